@@ -1,0 +1,84 @@
+"""Drive the UR5e along a flange path: IK, rigid-body feed-forward, contact torque, control."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from physics.params import RegimeParams
+from physics.robot.control import ControllerConfig, JointTrajectory, track
+from physics.robot.dynamics import Payload, rnea, with_payload
+from physics.robot.kinematics import inverse_path, jacobian_from_frames, link_transforms
+from physics.robot.ur5e import F64, UR5E, UR5eModel
+
+#: A wiping configuration (tool down, elbow up, ~0.45 m in front): picks the IK branch.
+WIPE_SEED = np.array([0.0, -1.39, 2.19, -2.37, -np.pi / 2, 0.0])
+
+
+@dataclass
+class ArmResult:
+    """Joint channels of a trial plus the torque parts the report looks at."""
+
+    joints: JointTrajectory
+    gravity: F64  # (N, 6) g(q) with the tool payload, N·m
+    contact: F64  # (N, 6) Jᵀ·w of the environment's wrench, N·m
+    feedforward: F64  # (N, 6) rigid-body model torque along the reference, N·m
+
+
+def surface_offset(p: RegimeParams) -> F64:
+    """Return the origin of the surface frame S in the robot base frame."""
+    return np.array([0.0, 0.0, p["robot.surface_z"]])
+
+
+def tool_model(p: RegimeParams) -> UR5eModel:
+    """Return the UR5e model with the tool's mass merged in as the payload."""
+    return with_payload(UR5E, Payload(mass=p["tool.mass"], com=(0.0, 0.0, p["tool.com_z"])))
+
+
+def flange_targets(position: F64, rotation: F64, p: RegimeParams) -> F64:
+    """Return flange poses (N, 4, 4) in the base frame from positions/rotations in S."""
+    n = position.shape[0]
+    target = np.zeros((n, 4, 4))
+    target[:, :3, :3] = rotation
+    target[:, :3, 3] = position + surface_offset(p)
+    target[:, 3, 3] = 1.0
+    return target
+
+
+def joint_inertia(q: F64, model: UR5eModel) -> F64:
+    """Return the diagonal of the joint-space inertia matrix M(q) at one configuration (6,)."""
+    qs = np.repeat(q[None, :], 6, axis=0)
+    cols = rnea(qs, np.zeros((6, 6)), np.eye(6), model, gravity=0.0)
+    return np.asarray(np.diag(cols))
+
+
+def drive_arm(*, q_ref: F64, wrench: F64, p: RegimeParams, rng: np.random.Generator,
+              dt: float, tracking: bool | None = None) -> ArmResult:
+    """Return measured joints and commanded torques along a joint reference q_ref (N, 6).
+
+    ``wrench`` (N, 6) is what the environment applies to the robot at the flange, in S
+    (force, moment about the flange origin); S has the base frame's axes, so it maps to
+    joint torques with the flange Jacobian's transpose. ``tracking`` overrides the
+    ``tracking_error`` effect (replay passes False: its q is already the measured one).
+    """
+    model = tool_model(p)
+    dq_ref = np.gradient(q_ref, dt, axis=0)
+    ddq_ref = np.gradient(dq_ref, dt, axis=0)
+    frames = link_transforms(q_ref, model)
+    feedforward = rnea(q_ref, dq_ref, ddq_ref, model, frames=frames)
+    zeros = np.zeros_like(q_ref)
+    gravity = rnea(q_ref, zeros, zeros, model, frames=frames)
+    jac = jacobian_from_frames(frames, frames[:, 6, :3, 3])
+    contact = np.einsum("nji,nj->ni", jac, wrench)  # Jᵀ·w
+    cfg = ControllerConfig.from_params(p)
+    if tracking is not None:
+        cfg = ControllerConfig(**{**cfg.__dict__, "tracking_error": tracking})
+    joints = track(q_ref=q_ref, dq_ref=dq_ref, feedforward=feedforward, contact_torque=contact,
+                   inertia=joint_inertia(q_ref[0], model), cfg=cfg, dt=dt, rng=rng)
+    return ArmResult(joints=joints, gravity=gravity, contact=contact, feedforward=feedforward)
+
+
+def solve_path(position: F64, rotation: F64, p: RegimeParams) -> F64:
+    """Return the joint reference (N, 6) that carries the flange along the planned path."""
+    return inverse_path(flange_targets(position, rotation, p), WIPE_SEED)

@@ -1,0 +1,118 @@
+"""Helpers shared by the registry's commands: opening the bank, output, errors."""
+
+from __future__ import annotations
+
+import functools
+import getpass
+import json
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import TYPE_CHECKING, Any, ParamSpec, TypeVar
+
+import typer
+
+if TYPE_CHECKING:
+    from registry.artifacts import LocalArtifactStore
+    from registry.db import Database
+
+P = ParamSpec("P")
+R = TypeVar("R")
+
+JSON_OPTION = typer.Option(False, "--json", help="Print JSON for scripts instead of a table.")
+BY_OPTION = typer.Option(None, "--by", help="Who does this (default: the login name).")
+
+
+def who(by: str | None) -> str:
+    """Return the actor name to record."""
+    return by or getpass.getuser()
+
+
+def open_database(*, check_schema: bool = True) -> Database:
+    """Open the configured database; refuse one that is not migrated to the latest revision."""
+    from registry import migrate
+    from registry.config import RegistryConfig
+    from registry.db import Database
+    from registry.errors import ConflictError
+
+    db = Database.from_url(RegistryConfig.from_env().database_url)
+    if check_schema and not migrate.is_up_to_date(db.engine):
+        current = migrate.current_revision(db.engine) or "empty"
+        raise ConflictError(
+            f"the database {db.engine.url.render_as_string(hide_password=True)} is at revision "
+            f"{current}, not {migrate.head_revision(db.engine)}; run `tipforce db upgrade`")
+    return db
+
+
+def open_store() -> LocalArtifactStore:
+    """Open the configured artifact store."""
+    from registry.artifacts import LocalArtifactStore
+    from registry.config import RegistryConfig
+
+    return LocalArtifactStore(RegistryConfig.from_env().artifacts_dir)
+
+
+@contextmanager
+def bank(write: bool = False) -> Iterator[Any]:
+    """Yield a session of the configured bank (committed at the end when ``write``)."""
+    db = open_database()
+    try:
+        with db.write() if write else db.read() as session:
+            yield session
+    finally:
+        db.dispose()
+
+
+def handle_errors(func: Callable[P, R]) -> Callable[P, R]:
+    """Turn registry errors into one red line on stderr and exit status 1."""
+
+    @functools.wraps(func)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        from registry.errors import RegistryError
+
+        try:
+            return func(*args, **kwargs)
+        except RegistryError as exc:
+            from rich.console import Console
+
+            Console(stderr=True).print(f"[red]error[/red] [{exc.code}] {exc.message}",
+                                       highlight=False, markup=True)
+            raise typer.Exit(1) from exc
+
+    return wrapper
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Return pydantic entities (or lists/dicts of them) as plain JSON-ready values."""
+    from pydantic import BaseModel
+
+    if isinstance(obj, BaseModel):
+        return obj.model_dump(mode="json")
+    if isinstance(obj, dict):
+        return {k: to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_jsonable(v) for v in obj]
+    return obj
+
+
+def print_json(obj: Any) -> None:
+    """Write an object as indented JSON to stdout."""
+    sys.stdout.write(json.dumps(to_jsonable(obj), indent=2, sort_keys=True) + "\n")
+
+
+def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
+    """Print a rich table for people."""
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=title)
+    for col in columns:
+        table.add_column(col)
+    for row in rows:
+        table.add_row(*("" if v is None else str(v) for v in row))
+    Console().print(table)
+
+
+def when(value: Any) -> str:
+    """Return a timestamp as a short UTC string."""
+    return value.strftime("%Y-%m-%d %H:%M:%S") if value is not None else ""

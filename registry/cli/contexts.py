@@ -1,0 +1,150 @@
+"""`tipforce contexts list|show|history|retire|export|import`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from registry.cli.common import (
+    BY_OPTION,
+    JSON_OPTION,
+    bank,
+    handle_errors,
+    print_json,
+    print_table,
+    when,
+    who,
+)
+
+contexts_app = typer.Typer(help="Inspect, retire, export and import context vectors.",
+                           no_args_is_help=True)
+MODEL_OPTION = typer.Option(None, "--model", "-m", help="name, name@VERSION or name@ALIAS.")
+
+
+def _z(z: tuple[float, ...]) -> str:
+    head = ", ".join(f"{v:.3f}" for v in z[:4])
+    return f"[{head}{', …' if len(z) > 4 else ''}] ({len(z)})"
+
+
+@contexts_app.command("list")
+@handle_errors
+def list_cmd(model: str | None = MODEL_OPTION,
+             all_: bool = typer.Option(False, "--all", help="Include retired contexts."),
+             as_json: bool = JSON_OPTION) -> None:
+    """List contexts, of one model version or of all."""
+    from registry.contexts.service import list_contexts
+    from registry.models.service import resolve_model
+
+    with bank() as session:
+        version_id = resolve_model(session=session, ref=model).id if model else None
+        contexts = list_contexts(session=session, model_version_id=version_id,
+                                 include_retired=all_)
+    if as_json:
+        print_json(contexts)
+        return
+    print_table("Contexts", ["id", "model", "surface", "tool", "status", "rev", "source",
+                             "rmse before→after", "z"], [
+        (c.id, f"{c.model_name}@{c.model_version}", c.surface, c.tool, c.status,
+         c.head_revision, c.current.source if c.current else "",
+         f"{c.current.rmse_before}→{c.current.rmse_after}" if c.current else "",
+         _z(c.current.z) if c.current else "") for c in contexts])
+
+
+@contexts_app.command("show")
+@handle_errors
+def show_cmd(context_id: int = typer.Argument(..., help="Context id."),
+             as_json: bool = JSON_OPTION) -> None:
+    """Show one context and its current revision."""
+    from registry.contexts.service import get_context_by_id
+
+    with bank() as session:
+        ctx = get_context_by_id(session=session, context_id=context_id)
+    if as_json:
+        print_json(ctx)
+        return
+    cur = ctx.current
+    print_table(f"Context {ctx.id}", ["field", "value"], [
+        ("model", f"{ctx.model_name}@{ctx.model_version}"), ("surface", ctx.surface),
+        ("tool", ctx.tool), ("status", ctx.status),
+        ("current revision", cur.revision if cur else None),
+        ("source", cur.source if cur else None), ("z", _z(cur.z) if cur else None),
+        ("rmse before / after", f"{cur.rmse_before} / {cur.rmse_after}" if cur else None),
+        ("support trials", len(cur.support_digests) if cur else 0),
+        ("created", f"{when(ctx.created_at)} by {ctx.created_by}"),
+    ])
+
+
+@contexts_app.command("history")
+@handle_errors
+def history_cmd(context_id: int = typer.Argument(..., help="Context id."),
+                as_json: bool = JSON_OPTION) -> None:
+    """Show every revision of a context."""
+    from registry.contexts.service import context_history
+
+    with bank() as session:
+        revisions = context_history(session=session, context_id=context_id)
+    if as_json:
+        print_json(revisions)
+        return
+    print_table(f"History of context {context_id}", ["rev", "current", "source", "rmse before",
+                                                     "rmse after", "trials", "when", "by"], [
+        (r.revision, "*" if r.is_current else "", r.source, r.rmse_before, r.rmse_after,
+         len(r.support_digests), when(r.created_at), r.created_by) for r in revisions])
+
+
+@contexts_app.command("retire")
+@handle_errors
+def retire_cmd(context_id: int = typer.Argument(..., help="Context id."),
+               by: str | None = BY_OPTION) -> None:
+    """Retire a context: kept with its history, no longer served."""
+    from registry.contexts.service import retire_context
+
+    with bank(write=True) as session:
+        ctx = retire_context(session=session, context_id=context_id, retired_by=who(by))
+    typer.echo(f"retired context {ctx.id} ({ctx.surface}, {ctx.tool})")
+
+
+@contexts_app.command("export")
+@handle_errors
+def export_cmd(model: str = typer.Option(..., "--model", "-m", help="name[@VERSION|@ALIAS]."),
+               output: Path | None = typer.Option(None, "--output", "-o",
+                                                  help="File to write (default stdout)."),
+               history: bool = typer.Option(False, "--history", help="Every revision."),
+               all_: bool = typer.Option(False, "--all", help="Include retired contexts.")
+               ) -> None:
+    """Export a version's contexts as JSON."""
+    from registry.contexts.transfer import export_contexts
+    from registry.models.service import resolve_model
+
+    with bank() as session:
+        version = resolve_model(session=session, ref=model)
+        doc = export_contexts(session=session, model_version_id=version.id, history=history,
+                              include_retired=all_)
+    text = doc.model_dump_json(indent=2) + "\n"
+    if output is None:
+        typer.echo(text, nl=False)
+    else:
+        output.write_text(text)
+        typer.echo(f"exported {len(doc.contexts)} context(s) of {version.ref} to {output}",
+                   err=True)
+
+
+@contexts_app.command("import")
+@handle_errors
+def import_cmd(file: Path = typer.Argument(..., exists=True, dir_okay=False),
+               model: str | None = typer.Option(
+                   None, "--model", "-m",
+                   help="Target version (default: the exported one; must be the same ONNX)."),
+               by: str | None = BY_OPTION, as_json: bool = JSON_OPTION) -> None:
+    """Import contexts exported from the same backbone; each becomes an imported revision."""
+    from registry.contexts.transfer import import_contexts, parse_export
+
+    doc = parse_export(file.read_bytes())
+    with bank(write=True) as session:
+        contexts = import_contexts(session=session, document=doc, created_by=who(by),
+                                   target_ref=model)
+    if as_json:
+        print_json(contexts)
+    else:
+        typer.echo(f"imported {len(contexts)} context(s)")

@@ -1,0 +1,1 @@
+"""The context bank: FiLM context vectors per (model version, surface, tool), with revisions."""

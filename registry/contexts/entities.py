@@ -1,0 +1,68 @@
+"""Plain, frozen entities of the context bank."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from registry.models.entities import Entity
+
+RevisionSource = Literal["pretrained", "adapted", "imported"]
+ContextStatus = Literal["active", "retired"]
+
+
+class ContextRevision(Entity):
+    """One stored value of a context vector z."""
+
+    id: int
+    context_id: int
+    revision: int
+    is_current: bool
+    source: RevisionSource
+    z: tuple[float, ...]
+    readout: dict[str, Any] | None
+    support_digests: tuple[str, ...]
+    rmse_before: float | None
+    rmse_after: float | None
+    job_id: str | None
+    note: str
+    created_at: datetime
+    created_by: str
+
+
+class Context(Entity):
+    """A context key with its current revision."""
+
+    id: int
+    model_version_id: int
+    model_name: str
+    model_version: int
+    surface: str
+    tool: str
+    status: ContextStatus
+    head_revision: int
+    created_at: datetime
+    created_by: str
+    retired_at: datetime | None
+    retired_by: str | None
+    current: ContextRevision | None
+
+    @property
+    def z(self) -> tuple[float, ...]:
+        """Return the current z (raises if the context has no revision, which cannot happen)."""
+        if self.current is None:
+            raise ValueError(f"context {self.id} has no current revision")
+        return self.current.z
+
+
+class NewRevision(Entity):
+    """What a caller supplies to record a context revision."""
+
+    z: tuple[float, ...]
+    source: RevisionSource = "adapted"
+    readout: dict[str, Any] | None = None
+    support_digests: tuple[str, ...] = ()
+    rmse_before: float | None = None
+    rmse_after: float | None = None
+    job_id: str | None = None
+    note: str = ""

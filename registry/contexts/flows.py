@@ -1,0 +1,122 @@
+"""Re-adapt: rebuild every context of one version onto another from the stored trials.
+
+The adaptation algorithm lives in ``training.adapt``; callers pass it as ``adapt`` so the
+registry imports neither torch nor onnxruntime. Each context is adapted outside any
+transaction (it may take seconds) and recorded in its own short write transaction.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any, Literal
+
+from registry.artifacts import ArtifactStore
+from registry.contexts.entities import Context, NewRevision
+from registry.contexts.service import add_revision, list_contexts
+from registry.db import Database
+from registry.models.entities import Entity, ModelVersion
+from registry.models.service import get_model_version_by_id
+from registry.trials.service import SupportTrial, find_support_trials
+
+log = logging.getLogger(__name__)
+
+
+class ReadaptItem(Entity):
+    """One context of the source version and the support trials stored for it."""
+
+    context_id: int
+    surface: str
+    tool: str
+    revision: int
+    trials: tuple[SupportTrial, ...]
+    missing_digests: tuple[str, ...]
+
+    @property
+    def ready(self) -> bool:
+        """Return whether every support trial is stored (so it can be rebuilt)."""
+        return bool(self.trials) and not self.missing_digests
+
+
+class AdaptRequest(Entity):
+    """What ``adapt`` receives: the target version, the key, the trials' bytes."""
+
+    version: ModelVersion
+    surface: str
+    tool: str
+    trials: tuple[tuple[SupportTrial, bytes], ...]
+
+
+class AdaptOutcome(Entity):
+    """What ``adapt`` returns."""
+
+    z: tuple[float, ...]
+    readout: dict[str, Any] | None = None
+    rmse_before: float | None = None
+    rmse_after: float | None = None
+
+
+AdaptFn = Callable[[AdaptRequest], AdaptOutcome]
+
+
+class ReadaptResult(Entity):
+    """What happened to one context."""
+
+    surface: str
+    tool: str
+    status: Literal["rebuilt", "skipped", "failed"]
+    reason: str = ""
+    context: Context | None = None
+
+
+def readapt_plan(*, db: Database, model_version_id: int) -> list[ReadaptItem]:
+    """List every active context of a version with its current revision's stored trials."""
+    with db.read() as session:
+        items = []
+        for ctx in list_contexts(session=session, model_version_id=model_version_id):
+            digests = ctx.current.support_digests if ctx.current else ()
+            found = find_support_trials(session=session, digests=digests)
+            items.append(ReadaptItem(
+                context_id=ctx.id, surface=ctx.surface, tool=ctx.tool,
+                revision=ctx.current.revision if ctx.current else 0,
+                trials=tuple(found[d] for d in digests if d in found),
+                missing_digests=tuple(d for d in digests if d not in found)))
+        return items
+
+
+def readapt_version(*, db: Database, store: ArtifactStore, source_version_id: int,
+                    target_version_id: int, adapt: AdaptFn,
+                    created_by: str) -> list[ReadaptResult]:
+    """Adapt every context of the source version onto the target; report each outcome."""
+    with db.read() as session:
+        target = get_model_version_by_id(session=session, model_version_id=target_version_id)
+    results = []
+    for item in readapt_plan(db=db, model_version_id=source_version_id):
+        if not item.ready:
+            missing = ", ".join(d[:12] for d in item.missing_digests)
+            reason = (f"support trials not stored: {missing}" if missing
+                      else "revision lists no support trials")
+            results.append(ReadaptResult(surface=item.surface, tool=item.tool, status="skipped",
+                                         reason=reason))
+            continue
+        try:
+            trials = tuple((t, store.get(t.digest)) for t in item.trials)
+            outcome = adapt(AdaptRequest(version=target, surface=item.surface, tool=item.tool,
+                                         trials=trials))
+            with db.write() as session:
+                ctx = add_revision(
+                    session=session, model_version_id=target.id, surface=item.surface,
+                    tool=item.tool, created_by=created_by, new=NewRevision(
+                        z=outcome.z, source="adapted", readout=outcome.readout,
+                        support_digests=tuple(t.digest for t in item.trials),
+                        rmse_before=outcome.rmse_before, rmse_after=outcome.rmse_after,
+                        note=f"re-adapted from context {item.context_id} revision "
+                             f"{item.revision}"))
+        except Exception as exc:  # one bad context must not stop the others
+            log.exception("re-adapting (%s, %s) failed", item.surface, item.tool)
+            results.append(ReadaptResult(surface=item.surface, tool=item.tool, status="failed",
+                                         reason=f"{type(exc).__name__}: {exc}"))
+            continue
+        results.append(ReadaptResult(surface=item.surface, tool=item.tool, status="rebuilt",
+                                     context=ctx))
+    return results

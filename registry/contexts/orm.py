@@ -1,0 +1,85 @@
+"""Tables of contexts and their revisions."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import (
+    CheckConstraint,
+    ForeignKey,
+    Index,
+    String,
+    Text,
+    UniqueConstraint,
+    text,
+)
+from sqlalchemy.orm import Mapped, mapped_column
+
+from registry.base import Base
+
+CONTEXT_STATUSES = ("active", "retired")
+REVISION_SOURCES = ("pretrained", "adapted", "imported")
+
+
+def _in(column: str, values: tuple[str, ...]) -> str:
+    return f"{column} IN (" + ", ".join(f"'{v}'" for v in values) + ")"
+
+
+class ContextRow(Base):
+    """A context key: one (model version, surface, tool); its z lives in revisions."""
+
+    __tablename__ = "contexts"
+    __table_args__ = (
+        UniqueConstraint("model_version_id", "surface", "tool"),
+        CheckConstraint(_in("status", CONTEXT_STATUSES), name="status_valid"),
+        CheckConstraint("head_revision >= 0", name="head_revision_nonneg"),
+        CheckConstraint("(status = 'retired') = (retired_at IS NOT NULL)",
+                        name="retired_has_time"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    model_version_id: Mapped[int] = mapped_column(
+        ForeignKey("model_versions.id", ondelete="CASCADE"))
+    surface: Mapped[str] = mapped_column(String(64))
+    tool: Mapped[str] = mapped_column(String(64))
+    status: Mapped[str] = mapped_column(String(16), default="active")
+    # Counter of revisions: incrementing it takes the row lock that orders concurrent writers.
+    head_revision: Mapped[int] = mapped_column(default=0)
+    created_at: Mapped[datetime]
+    created_by: Mapped[str] = mapped_column(String(128))
+    retired_at: Mapped[datetime | None]
+    retired_by: Mapped[str | None] = mapped_column(String(128))
+
+
+class ContextRevisionRow(Base):
+    """One value of a context's z, with where it came from and how well it fitted."""
+
+    __tablename__ = "context_revisions"
+    __table_args__ = (
+        UniqueConstraint("context_id", "revision"),
+        CheckConstraint("revision >= 1", name="revision_positive"),
+        CheckConstraint(_in("source", REVISION_SOURCES), name="source_valid"),
+        CheckConstraint("rmse_before IS NULL OR rmse_before >= 0", name="rmse_before_nonneg"),
+        CheckConstraint("rmse_after IS NULL OR rmse_after >= 0", name="rmse_after_nonneg"),
+        # At most one current revision per context, whatever the code does; the service
+        # clears the old flag and sets the new one in the same transaction.
+        Index("uq_context_revisions_current", "context_id", unique=True,
+              sqlite_where=text("is_current"), postgresql_where=text("is_current")),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    context_id: Mapped[int] = mapped_column(ForeignKey("contexts.id", ondelete="CASCADE"))
+    revision: Mapped[int]
+    is_current: Mapped[bool]
+    source: Mapped[str] = mapped_column(String(16))
+    z: Mapped[list[float]]
+    readout: Mapped[dict[str, Any] | None]
+    support_digests: Mapped[list[str]]
+    rmse_before: Mapped[float | None]
+    rmse_after: Mapped[float | None]
+    job_id: Mapped[str | None] = mapped_column(
+        String(32), ForeignKey("adaptation_jobs.id", ondelete="SET NULL"))
+    note: Mapped[str] = mapped_column(Text, default="")
+    created_at: Mapped[datetime]
+    created_by: Mapped[str] = mapped_column(String(128))

@@ -1,0 +1,172 @@
+"""Services of the context bank: record revisions, look contexts up, retire them."""
+
+from __future__ import annotations
+
+import logging
+import math
+
+from sqlalchemy import select, update
+from sqlalchemy.orm import Session
+
+from registry.base import check_key, check_sha256, utcnow
+from registry.contexts.entities import Context, ContextRevision, NewRevision
+from registry.contexts.orm import ContextRevisionRow, ContextRow
+from registry.db import insert_ignore
+from registry.errors import ConflictError, ContextModelMismatchError, InvalidError, NotFoundError
+from registry.models.orm import ModelVersionRow, RegisteredModelRow
+
+log = logging.getLogger(__name__)
+
+
+def revision_entity(row: ContextRevisionRow) -> ContextRevision:
+    """Convert a revision row to an entity."""
+    return ContextRevision(
+        id=row.id, context_id=row.context_id, revision=row.revision, is_current=row.is_current,
+        source=row.source, z=tuple(row.z), readout=row.readout,  # type: ignore[arg-type]
+        support_digests=tuple(row.support_digests), rmse_before=row.rmse_before,
+        rmse_after=row.rmse_after, job_id=row.job_id, note=row.note,
+        created_at=row.created_at, created_by=row.created_by)
+
+
+def _entity(session: Session, row: ContextRow) -> Context:
+    name, version = session.execute(
+        select(RegisteredModelRow.name, ModelVersionRow.version)
+        .join(ModelVersionRow, ModelVersionRow.model_id == RegisteredModelRow.id)
+        .where(ModelVersionRow.id == row.model_version_id)).one()
+    current = session.scalar(select(ContextRevisionRow).where(
+        ContextRevisionRow.context_id == row.id, ContextRevisionRow.is_current.is_(True)))
+    return Context(
+        id=row.id, model_version_id=row.model_version_id, model_name=name,
+        model_version=version, surface=row.surface, tool=row.tool,
+        status=row.status, head_revision=row.head_revision,  # type: ignore[arg-type]
+        created_at=row.created_at, created_by=row.created_by, retired_at=row.retired_at,
+        retired_by=row.retired_by, current=revision_entity(current) if current else None)
+
+
+def _check_z(z: tuple[float, ...], d_z: int) -> None:
+    if len(z) != d_z:
+        raise InvalidError(f"z has {len(z)} values but the model version expects d_z={d_z}",
+                           got=len(z), expected=d_z)
+    if not all(math.isfinite(v) for v in z):
+        raise InvalidError("z contains NaN or infinite values; refusing to store it")
+
+
+def add_revision(*, session: Session, model_version_id: int, surface: str, tool: str,
+                 new: NewRevision, created_by: str) -> Context:
+    """Record a new current revision of a context, creating (or reviving) the context."""
+    check_key(surface, what="surface")
+    check_key(tool, what="tool")
+    for digest in new.support_digests:
+        check_sha256(digest, what="support trial digest")
+    d_z = session.scalar(select(ModelVersionRow.d_z).where(ModelVersionRow.id == model_version_id))
+    if d_z is None:
+        raise NotFoundError(f"no model version with id {model_version_id}",
+                            model_version_id=model_version_id)
+    _check_z(new.z, d_z)
+    now = utcnow()
+    key = (ContextRow.model_version_id == model_version_id, ContextRow.surface == surface,
+           ContextRow.tool == tool)
+    insert_ignore(session, ContextRow.__table__, {
+        "model_version_id": model_version_id, "surface": surface, "tool": tool,
+        "status": "active", "head_revision": 0, "created_at": now, "created_by": created_by,
+    }, ("model_version_id", "surface", "tool"))
+    # Incrementing the counter locks the context row: a concurrent writer waits here and
+    # then gets the next number, so both revisions are kept and the later one is current.
+    context_id, revision = session.execute(
+        update(ContextRow).where(*key)
+        .values(head_revision=ContextRow.head_revision + 1, status="active", retired_at=None,
+                retired_by=None)
+        .returning(ContextRow.id, ContextRow.head_revision)
+        .execution_options(synchronize_session=False)).one()
+    session.execute(
+        update(ContextRevisionRow)
+        .where(ContextRevisionRow.context_id == context_id, ContextRevisionRow.is_current.is_(True))
+        .values(is_current=False).execution_options(synchronize_session=False))
+    session.add(ContextRevisionRow(
+        context_id=context_id, revision=revision, is_current=True, source=new.source,
+        z=list(new.z), readout=new.readout, support_digests=list(new.support_digests),
+        rmse_before=new.rmse_before, rmse_after=new.rmse_after, job_id=new.job_id,
+        note=new.note, created_at=now, created_by=created_by))
+    session.flush()
+    session.expire_all()
+    log.info("context %d (%s, %s) revision %d from %s by %s", context_id, surface, tool,
+             revision, new.source, created_by)
+    return get_context_by_id(session=session, context_id=context_id)
+
+
+def get_context_by_id(*, session: Session, context_id: int) -> Context:
+    """Return a context by id."""
+    row = session.get(ContextRow, context_id)
+    if row is None:
+        raise NotFoundError(f"no context with id {context_id}", context_id=context_id)
+    return _entity(session, row)
+
+
+def get_context(*, session: Session, model_version_id: int, surface: str, tool: str) -> Context:
+    """Return the context of one (model version, surface, tool)."""
+    row = session.scalar(select(ContextRow).where(
+        ContextRow.model_version_id == model_version_id, ContextRow.surface == surface,
+        ContextRow.tool == tool))
+    if row is None:
+        raise NotFoundError(
+            f"model version {model_version_id} has no context for surface {surface!r}, tool "
+            f"{tool!r}; adapt one from support trials first",
+            model_version_id=model_version_id, surface=surface, tool=tool)
+    return _entity(session, row)
+
+
+def context_for_inference(*, session: Session, model_version_id: int,
+                          surface: str | None = None, tool: str | None = None,
+                          context_id: int | None = None) -> Context:
+    """Return the active context to run with a version; another version's is an error."""
+    if context_id is not None:
+        ctx = get_context_by_id(session=session, context_id=context_id)
+    elif surface is not None and tool is not None:
+        ctx = get_context(session=session, model_version_id=model_version_id, surface=surface,
+                          tool=tool)
+    else:
+        raise InvalidError("choose a context by id, or by surface and tool")
+    if ctx.model_version_id != model_version_id:
+        raise ContextModelMismatchError(
+            f"context {ctx.id} ({ctx.surface}, {ctx.tool}) belongs to {ctx.model_name}@"
+            f"{ctx.model_version}, not to model version id {model_version_id}; a context only "
+            "works with the backbone that produced it: adapt or re-adapt it for this version",
+            context_id=ctx.id, context_model_version_id=ctx.model_version_id,
+            requested_model_version_id=model_version_id)
+    if ctx.status != "active":
+        raise ConflictError(f"context {ctx.id} ({ctx.surface}, {ctx.tool}) is retired; "
+                            "adapt a new revision to use it again", context_id=ctx.id)
+    return ctx
+
+
+def list_contexts(*, session: Session, model_version_id: int | None = None,
+                  include_retired: bool = False) -> list[Context]:
+    """Return contexts (of one version, or all), ordered by version, surface, tool."""
+    query = select(ContextRow)
+    if model_version_id is not None:
+        query = query.where(ContextRow.model_version_id == model_version_id)
+    if not include_retired:
+        query = query.where(ContextRow.status == "active")
+    query = query.order_by(ContextRow.model_version_id, ContextRow.surface, ContextRow.tool)
+    return [_entity(session, r) for r in session.scalars(query)]
+
+
+def context_history(*, session: Session, context_id: int) -> list[ContextRevision]:
+    """Return every revision of a context, oldest first."""
+    get_context_by_id(session=session, context_id=context_id)
+    rows = session.scalars(select(ContextRevisionRow)
+                           .where(ContextRevisionRow.context_id == context_id)
+                           .order_by(ContextRevisionRow.revision))
+    return [revision_entity(r) for r in rows]
+
+
+def retire_context(*, session: Session, context_id: int, retired_by: str) -> Context:
+    """Mark a context retired: it keeps its history but is no longer served."""
+    row = session.scalar(select(ContextRow).where(ContextRow.id == context_id).with_for_update())
+    if row is None:
+        raise NotFoundError(f"no context with id {context_id}", context_id=context_id)
+    if row.status == "retired":
+        raise ConflictError(f"context {context_id} is already retired", context_id=context_id)
+    row.status, row.retired_at, row.retired_by = "retired", utcnow(), retired_by
+    session.flush()
+    return _entity(session, row)

@@ -1,0 +1,142 @@
+"""Export a version's contexts as JSON and import them back, onto the same backbone only."""
+
+from __future__ import annotations
+
+import logging
+from datetime import datetime
+from typing import Any, Literal
+
+from sqlalchemy.orm import Session
+
+from registry.base import utcnow
+from registry.contexts.entities import Context, NewRevision, RevisionSource
+from registry.contexts.service import add_revision, context_history, list_contexts
+from registry.errors import ContextModelMismatchError, InvalidError
+from registry.models.entities import Entity, ModelVersion
+from registry.models.service import get_model_version_by_id, resolve_model
+
+log = logging.getLogger(__name__)
+FORMAT: Literal["tipforce.contexts"] = "tipforce.contexts"
+FORMAT_VERSION: Literal[1] = 1
+
+
+class ExportedRevision(Entity):
+    """A revision as written in an export file."""
+
+    revision: int
+    source: RevisionSource
+    z: tuple[float, ...]
+    readout: dict[str, Any] | None = None
+    support_digests: tuple[str, ...] = ()
+    rmse_before: float | None = None
+    rmse_after: float | None = None
+    note: str = ""
+    created_at: datetime
+    created_by: str
+
+
+class ExportedContext(Entity):
+    """A context in an export file: its key, status, and its revisions (current last)."""
+
+    surface: str
+    tool: str
+    status: Literal["active", "retired"]
+    revisions: tuple[ExportedRevision, ...]
+
+
+class ExportedModel(Entity):
+    """Which backbone the contexts belong to."""
+
+    name: str
+    version: int
+    sha256: str
+    d_z: int
+
+
+class ContextExport(Entity):
+    """The JSON document ``tipforce contexts export`` writes."""
+
+    format: Literal["tipforce.contexts"] = FORMAT
+    format_version: Literal[1] = FORMAT_VERSION
+    exported_at: datetime
+    model: ExportedModel
+    contexts: tuple[ExportedContext, ...]
+
+
+def export_contexts(*, session: Session, model_version_id: int, history: bool = False,
+                    include_retired: bool = False) -> ContextExport:
+    """Return a version's contexts (current revisions, or every revision) as a document."""
+    version = get_model_version_by_id(session=session, model_version_id=model_version_id)
+    exported = []
+    for ctx in list_contexts(session=session, model_version_id=model_version_id,
+                             include_retired=include_retired):
+        revisions = context_history(session=session, context_id=ctx.id) if history else (
+            [ctx.current] if ctx.current else [])
+        # Keep the current revision last, so an import makes the same one current.
+        revisions = sorted(revisions, key=lambda r: (r.is_current, r.revision))
+        exported.append(ExportedContext(
+            surface=ctx.surface, tool=ctx.tool, status=ctx.status, revisions=tuple(
+                ExportedRevision(
+                    revision=r.revision, source=r.source, z=r.z, readout=r.readout,
+                    support_digests=r.support_digests, rmse_before=r.rmse_before,
+                    rmse_after=r.rmse_after, note=r.note, created_at=r.created_at,
+                    created_by=r.created_by) for r in revisions)))
+    return ContextExport(
+        exported_at=utcnow(),
+        model=ExportedModel(name=version.name, version=version.version,
+                            sha256=version.artifact("model").sha256, d_z=version.d_z),
+        contexts=tuple(exported))
+
+
+def parse_export(data: str | bytes | dict[str, Any]) -> ContextExport:
+    """Validate an export document, saying what is wrong with it."""
+    from pydantic import ValidationError
+
+    try:
+        if isinstance(data, dict):
+            return ContextExport.model_validate(data)
+        return ContextExport.model_validate_json(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        raise InvalidError(f"not a valid context export: {where}: {first['msg']} "
+                           f"({exc.error_count()} problem(s))") from exc
+
+
+def _check_backbone(doc: ContextExport, target: ModelVersion) -> None:
+    if doc.model.sha256 != target.artifact("model").sha256 or doc.model.d_z != target.d_z:
+        raise ContextModelMismatchError(
+            f"these contexts were made for {doc.model.name}@{doc.model.version} (ONNX sha256 "
+            f"{doc.model.sha256[:12]}…, d_z={doc.model.d_z}), but the target is {target.ref} "
+            f"(sha256 {target.artifact('model').sha256[:12]}…, d_z={target.d_z}); a context "
+            "works only with its own backbone: re-adapt from the support trials instead",
+            exported_model=doc.model.model_dump(), target=target.ref)
+
+
+def import_contexts(*, session: Session, document: ContextExport, created_by: str,
+                    target_ref: str | None = None) -> list[Context]:
+    """Add the document's revisions as ``imported`` revisions of the same backbone's contexts.
+
+    The target defaults to the exported name@version; another target is accepted only if
+    its ONNX graph has the same sha256 (the same backbone registered again).
+    """
+    ref = target_ref or f"{document.model.name}@{document.model.version}"
+    target = resolve_model(session=session, ref=ref)
+    _check_backbone(document, target)
+    imported = []
+    for ctx in document.contexts:
+        result = None
+        for rev in ctx.revisions:
+            note = (f"imported from {document.model.name}@{document.model.version} revision "
+                    f"{rev.revision} ({rev.source} by {rev.created_by} at "
+                    f"{rev.created_at.isoformat()})" + (f"; {rev.note}" if rev.note else ""))
+            result = add_revision(
+                session=session, model_version_id=target.id, surface=ctx.surface, tool=ctx.tool,
+                new=NewRevision(z=rev.z, source="imported", readout=rev.readout,
+                                support_digests=rev.support_digests, rmse_before=rev.rmse_before,
+                                rmse_after=rev.rmse_after, note=note),
+                created_by=created_by)
+        if result is not None:
+            imported.append(result)
+    log.info("imported %d context(s) into %s", len(imported), target.ref)
+    return imported

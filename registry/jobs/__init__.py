@@ -1,0 +1,1 @@
+"""Durable adaptation jobs: a validated state machine, row-locked claiming, recovery."""

@@ -1,0 +1,205 @@
+"""Services for adaptation jobs: enqueue, claim with row locks, finish, recover.
+
+States: ``queued → running → succeeded | failed | cancelled``; ``queued → cancelled``;
+``running → queued`` only when a job is retried after its worker died.
+"""
+
+from __future__ import annotations
+
+import logging
+import uuid
+from datetime import datetime, timedelta
+from typing import Any, Literal
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from registry.base import check_key, utcnow
+from registry.errors import InvalidError, InvalidTransitionError, NotFoundError
+from registry.jobs.orm import AdaptationJobRow
+from registry.models.entities import Entity
+from registry.models.orm import ModelVersionRow
+
+log = logging.getLogger(__name__)
+JobState = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+FINAL_STATES: frozenset[str] = frozenset({"succeeded", "failed", "cancelled"})
+TRANSITIONS: dict[str, frozenset[str]] = {
+    "queued": frozenset({"running", "cancelled"}),
+    "running": frozenset({"succeeded", "failed", "cancelled", "queued"}),
+    "succeeded": frozenset(),
+    "failed": frozenset(),
+    "cancelled": frozenset(),
+}
+
+
+class Job(Entity):
+    """An adaptation job as stored."""
+
+    id: str
+    state: JobState
+    model_version_id: int
+    surface: str
+    tool: str
+    inputs: dict[str, Any]
+    result: dict[str, Any] | None
+    error: str | None
+    attempts: int
+    max_attempts: int
+    worker: str | None
+    created_at: datetime
+    created_by: str
+    updated_at: datetime
+    started_at: datetime | None
+    heartbeat_at: datetime | None
+    finished_at: datetime | None
+
+
+def _entity(row: AdaptationJobRow) -> Job:
+    return Job.model_validate({c: getattr(row, c) for c in Job.model_fields})
+
+
+def _transition(row: AdaptationJobRow, to: JobState, now: datetime) -> None:
+    if to not in TRANSITIONS[row.state]:
+        allowed = ", ".join(sorted(TRANSITIONS[row.state])) or "none (it is final)"
+        raise InvalidTransitionError(
+            f"job {row.id} is {row.state}; it cannot become {to} (allowed: {allowed})",
+            job_id=row.id, state=row.state, to=to)
+    row.state, row.updated_at = to, now
+    if to in FINAL_STATES:
+        row.finished_at = now
+    elif to == "running":
+        row.started_at = row.heartbeat_at = now
+        row.attempts += 1
+    elif to == "queued":
+        row.worker = row.heartbeat_at = None
+
+
+def _locked(session: Session, job_id: str) -> AdaptationJobRow:
+    row = session.scalar(select(AdaptationJobRow).where(AdaptationJobRow.id == job_id)
+                         .with_for_update())
+    if row is None:
+        raise NotFoundError(f"no adaptation job {job_id!r}", job_id=job_id)
+    return row
+
+
+def enqueue_job(*, session: Session, model_version_id: int, surface: str, tool: str,
+                inputs: dict[str, Any], created_by: str, max_attempts: int = 3) -> Job:
+    """Store a queued job and return it (commit before answering the client)."""
+    check_key(surface, what="surface")
+    check_key(tool, what="tool")
+    if max_attempts < 1:
+        raise InvalidError("max_attempts must be at least 1", max_attempts=max_attempts)
+    if session.get(ModelVersionRow, model_version_id) is None:
+        raise NotFoundError(f"no model version with id {model_version_id}",
+                            model_version_id=model_version_id)
+    now = utcnow()
+    row = AdaptationJobRow(
+        id=uuid.uuid4().hex, state="queued", model_version_id=model_version_id,
+        surface=surface, tool=tool, inputs=inputs, result=None, error=None, attempts=0,
+        max_attempts=max_attempts, created_at=now, created_by=created_by, updated_at=now)
+    session.add(row)
+    session.flush()
+    return _entity(row)
+
+
+def get_job(*, session: Session, job_id: str) -> Job:
+    """Return a job by id."""
+    row = session.get(AdaptationJobRow, job_id)
+    if row is None:
+        raise NotFoundError(f"no adaptation job {job_id!r}", job_id=job_id)
+    return _entity(row)
+
+
+def list_jobs(*, session: Session, state: JobState | None = None, limit: int = 100) -> list[Job]:
+    """Return jobs, newest first, optionally in one state."""
+    query = select(AdaptationJobRow)
+    if state is not None:
+        query = query.where(AdaptationJobRow.state == state)
+    rows = session.scalars(query.order_by(AdaptationJobRow.created_at.desc(),
+                                          AdaptationJobRow.id).limit(limit))
+    return [_entity(r) for r in rows]
+
+
+def claim_next_job(*, session: Session, worker: str) -> Job | None:
+    """Move the oldest queued job to running for this worker, or return None if none."""
+    # SKIP LOCKED (PostgreSQL) lets workers claim different jobs without waiting on each
+    # other; SQLite has no row locks, and the write transaction's lock serialises claims.
+    row = session.scalar(
+        select(AdaptationJobRow).where(AdaptationJobRow.state == "queued")
+        .order_by(AdaptationJobRow.created_at, AdaptationJobRow.id).limit(1)
+        .with_for_update(skip_locked=True))
+    if row is None:
+        return None
+    _transition(row, "running", utcnow())
+    row.worker = worker
+    session.flush()
+    return _entity(row)
+
+
+def heartbeat(*, session: Session, job_id: str, worker: str) -> Job:
+    """Record that the worker running this job is alive."""
+    row = _locked(session, job_id)
+    if row.state != "running" or row.worker != worker:
+        raise InvalidTransitionError(
+            f"job {job_id} is {row.state} (worker {row.worker}); {worker} no longer owns it",
+            job_id=job_id, state=row.state)
+    row.heartbeat_at = row.updated_at = utcnow()
+    session.flush()
+    return _entity(row)
+
+
+def complete_job(*, session: Session, job_id: str, result: dict[str, Any]) -> Job:
+    """Mark a running job succeeded with its result."""
+    row = _locked(session, job_id)
+    _transition(row, "succeeded", utcnow())
+    row.result, row.error = result, None
+    session.flush()
+    return _entity(row)
+
+
+def fail_job(*, session: Session, job_id: str, error: str, retry: bool = False) -> Job:
+    """Mark a running job failed, or queue it again when ``retry`` and attempts remain."""
+    row = _locked(session, job_id)
+    now = utcnow()
+    row.error = error
+    if retry and row.state == "running" and row.attempts < row.max_attempts:
+        _transition(row, "queued", now)
+    else:
+        _transition(row, "failed", now)
+    session.flush()
+    return _entity(row)
+
+
+def cancel_job(*, session: Session, job_id: str) -> Job:
+    """Cancel a queued or running job (a worker checks the state before saving results)."""
+    row = _locked(session, job_id)
+    _transition(row, "cancelled", utcnow())
+    session.flush()
+    return _entity(row)
+
+
+def recover_stale_jobs(*, session: Session, stale_after: timedelta | None = None) -> list[Job]:
+    """Requeue (or fail, when out of attempts) running jobs whose worker stopped beating.
+
+    With ``stale_after=None`` every running job counts as stale: call it that way when a
+    single in-process server starts, since no job can be running before it did.
+    """
+    now = utcnow()
+    query = select(AdaptationJobRow).where(AdaptationJobRow.state == "running")
+    if stale_after is not None:
+        query = query.where(AdaptationJobRow.heartbeat_at < now - stale_after)
+    recovered = []
+    for row in session.scalars(query.order_by(AdaptationJobRow.id)
+                               .with_for_update(skip_locked=True)):
+        who = row.worker or "unknown worker"
+        if row.attempts < row.max_attempts:
+            row.error = f"attempt {row.attempts} interrupted: {who} stopped; retrying"
+            _transition(row, "queued", now)
+        else:
+            row.error = (f"attempt {row.attempts} of {row.max_attempts} interrupted: {who} "
+                         "stopped; no attempts left")
+            _transition(row, "failed", now)
+        log.warning("recovered job %s: %s", row.id, row.error)
+        recovered.append(row)
+    session.flush()
+    return [_entity(r) for r in recovered]

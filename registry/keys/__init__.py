@@ -1,0 +1,1 @@
+"""API keys: random tokens stored as sha256 hashes, with scopes, revocable."""

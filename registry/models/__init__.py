@@ -1,0 +1,1 @@
+"""Model versions, their artifacts and metadata, and aliases with their history."""

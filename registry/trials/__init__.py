@@ -1,0 +1,1 @@
+"""Support trials: uploaded files stored once by content digest, with their metadata."""

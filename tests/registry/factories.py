@@ -1,0 +1,70 @@
+"""Builders for registry tests: metadata, tiny real ONNX graphs, versions, contexts."""
+
+from __future__ import annotations
+
+import hashlib
+from typing import Any
+
+from registry.artifacts import ArtifactStore
+from registry.contexts.entities import Context, NewRevision
+from registry.contexts.service import add_revision
+from registry.db import Database
+from registry.models.entities import ModelMetadata, ModelVersion
+from registry.models.service import register_model_version
+
+N_FEATURES = 24
+
+
+def digest_of(text: str) -> str:
+    """Return the sha256 hex of a string (a stand-in data or trial digest)."""
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def onnx_bytes(scale: float = 1.0) -> bytes:
+    """Return a small real ONNX graph (y = x * scale), distinct per scale."""
+    from onnx import TensorProto, helper
+
+    x = helper.make_tensor_value_info("x", TensorProto.FLOAT, ["B", "T", N_FEATURES])
+    y = helper.make_tensor_value_info("y", TensorProto.FLOAT, ["B", "T", N_FEATURES])
+    k = helper.make_tensor("k", TensorProto.FLOAT, [1], [scale])
+    graph = helper.make_graph([helper.make_node("Mul", ["x", "k"], ["y"])], "fake", [x], [y],
+                              initializer=[k])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    return bytes(model.SerializeToString())
+
+
+def metadata(**overrides: Any) -> ModelMetadata:
+    """Return valid model metadata; keyword arguments replace fields."""
+    fields: dict[str, Any] = {
+        "architecture": "lstm_film",
+        "config": {"hidden": 64, "head_hidden": 32},
+        "window_t": 64,
+        "sample_rate_hz": 300.0,
+        "normalisation": {"x_mean": [0.0] * N_FEATURES, "x_std": [1.0] * N_FEATURES,
+                          "y_mean": 100.0, "y_std": 50.0},
+        "fsr_calibration": {"coeffs": [0.0, 0.0, 0.0, 0.0, 0.0083, 0.0], "rmse_n": 0.05},
+        "d_z": 4,
+        "data_digest": digest_of("manifest"),
+        "metrics": {"val_rmse_adc": 12.5},
+    }
+    fields.update(overrides)
+    return ModelMetadata.model_validate(fields)
+
+
+def make_version(db: Database, store: ArtifactStore, name: str = "tipforce-lstm",
+                 scale: float = 1.0, **meta: Any) -> ModelVersion:
+    """Register a version in its own transaction and return it."""
+    with db.write() as session:
+        return register_model_version(session=session, store=store, name=name,
+                                      artifacts={"model": onnx_bytes(scale)},
+                                      metadata=metadata(**meta), created_by="tester")
+
+
+def make_context(db: Database, version: ModelVersion, surface: str = "steel",
+                 tool: str = "soft", z: tuple[float, ...] | None = None,
+                 **fields: Any) -> Context:
+    """Record a context revision in its own transaction and return the context."""
+    z = z if z is not None else tuple(0.1 * i for i in range(version.d_z))
+    with db.write() as session:
+        return add_revision(session=session, model_version_id=version.id, surface=surface,
+                            tool=tool, new=NewRevision(z=z, **fields), created_by="tester")

@@ -21,6 +21,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
+from threadpoolctl import threadpool_limits
 
 from physics.trial import FEATURES, Trial
 from training.head_np import F64, FilmHead, loss_and_grad
@@ -166,8 +167,11 @@ def fit_context(head: FilmHead, support: Support, cfg: AdaptConfig) -> AdaptResu
 
     theta0 = np.concatenate([z_init, w0, [c0]]) if with_readout else z_init
     rmse0 = _rmse_adc(head, support, z_init, None)
-    res = minimize(objective, theta0, jac=True, method="L-BFGS-B",
-                   options={"maxiter": cfg.max_iter, "ftol": cfg.tol, "gtol": 1e-9})
+    # Multi-threaded BLAS on these small products spins against other work on a shared
+    # machine (measured 10-50x slower); one thread is fastest here.
+    with threadpool_limits(limits=1, user_api="blas"):
+        res = minimize(objective, theta0, jac=True, method="L-BFGS-B",
+                       options={"maxiter": cfg.max_iter, "ftol": cfg.tol, "gtol": 1e-9})
     z, w, c = unpack(np.asarray(res.x, dtype=np.float64))
     readout = (w.copy(), c) if with_readout else None
     pred = head.predict(h, z, readout)

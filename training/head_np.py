@@ -93,8 +93,8 @@ def _frozen(a: NDArray[np.floating]) -> F64:
 
 def _trunk(m: FilmHead, feats: F64, gamma: F64, beta: F64) -> tuple[F64, F64, F64, F64]:
     """Forward through fc → LN → ReLU; return (s, q, n, inv_sigma) for the backward."""
-    ht = feats * gamma + beta  # (N, 128)
-    p = ht @ m.fc_w.T + m.fc_b  # (N, 32)
+    # (h ⊙ γ + β)·Aᵀ = h·(A diag γ)ᵀ + A·β: one (N,128)×(128,32) product, no (N,128) temps.
+    p = feats @ (m.fc_w * gamma).T + (m.fc_w @ beta + m.fc_b)  # (N, 32)
     mu = p.mean(axis=1, keepdims=True)
     d = p - mu
     inv = 1.0 / np.sqrt((d * d).mean(axis=1, keepdims=True) + m.ln_eps)
@@ -114,13 +114,12 @@ def loss_and_grad(m: FilmHead, feats: F64, y_norm: F64, z: F64, w: F64, c: float
     dy = 2.0 * r / N
     dw = s.T @ dy
     dc = float(dy.sum())
-    dq = np.outer(dy, w) * (q > 0)
-    dn = dq * m.ln_g
+    dn = np.outer(dy, w * m.ln_g) * (q > 0)
     # LayerNorm backward: (1/σ)(dn − mean(dn) − n·mean(dn·n)).
     dp = inv * (dn - dn.mean(axis=1, keepdims=True) - n * (dn * n).mean(axis=1, keepdims=True))
-    dht = dp @ m.fc_w  # (N, 128)
-    dgamma = (dht * feats).sum(axis=0)
-    dbeta = dht.sum(axis=0)
+    # dγ_k = Σ_n Σ_j dp[n,j]·A[j,k]·h[n,k] = Σ_j A[j,k]·(dpᵀH)[j,k]; dβ = Aᵀ·Σ_n dp[n].
+    dgamma = (m.fc_w * (dp.T @ feats)).sum(axis=0)
+    dbeta = m.fc_w.T @ dp.sum(axis=0)
     dz = _proj_grad(m.gamma_w1, m.gamma_b1, m.gamma_w2, z, dgamma)
     dz += _proj_grad(m.beta_w1, m.beta_b1, m.beta_w2, z, dbeta)
     return loss, dz, dw, dc

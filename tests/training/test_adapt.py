@@ -64,8 +64,8 @@ def test_adaptation_leaves_every_shared_byte_unchanged(tmp_path: Path) -> None:
     before = digests(tmp_path)
     rt = Runtime(tmp_path)
     head_before = {k: np.array(v, copy=True) for k, v in vars(rt.head).items()}
-    ds_root = write_synthetic_dataset(tmp_path.parent / f"{tmp_path.name}_ds", n_train=1, n_val=1, n_support=2,
-                                      n_test=0)
+    ds_root = write_synthetic_dataset(tmp_path.parent / f"{tmp_path.name}_ds", n_train=1,
+                                      n_val=1, n_support=2, n_test=0)
     ds = Dataset(ds_root)
     trials = ds.load(ds.select(surface="steel", tool="hard", split="support"))
     for mode in ("z", "z+readout"):

@@ -13,7 +13,7 @@ from physics.robot.kinematics import inverse_path, jacobian_from_frames, link_tr
 from physics.robot.ur5e import F64, UR5E, UR5eModel
 
 #: A wiping configuration (tool down, elbow up, ~0.45 m in front): picks the IK branch.
-WIPE_SEED = np.array([0.0, -1.39, 2.19, -2.37, -np.pi / 2, 0.0])
+WIPE_SEED = np.array([-0.16, -1.59, 2.09, -2.01, -1.23, -1.74])
 
 
 @dataclass
@@ -21,7 +21,6 @@ class ArmResult:
     """Joint channels of a trial plus the torque parts the report looks at."""
 
     joints: JointTrajectory
-    gravity: F64  # (N, 6) g(q) with the tool payload, N·m
     contact: F64  # (N, 6) Jᵀ·w of the environment's wrench, N·m
     feedforward: F64  # (N, 6) rigid-body model torque along the reference, N·m
 
@@ -67,8 +66,6 @@ def drive_arm(*, q_ref: F64, wrench: F64, p: RegimeParams, rng: np.random.Genera
     ddq_ref = np.gradient(dq_ref, dt, axis=0)
     frames = link_transforms(q_ref, model)
     feedforward = rnea(q_ref, dq_ref, ddq_ref, model, frames=frames)
-    zeros = np.zeros_like(q_ref)
-    gravity = rnea(q_ref, zeros, zeros, model, frames=frames)
     jac = jacobian_from_frames(frames, frames[:, 6, :3, 3])
     contact = np.einsum("nji,nj->ni", jac, wrench)  # Jᵀ·w
     cfg = ControllerConfig.from_params(p)
@@ -76,7 +73,7 @@ def drive_arm(*, q_ref: F64, wrench: F64, p: RegimeParams, rng: np.random.Genera
         cfg = ControllerConfig(**{**cfg.__dict__, "tracking_error": tracking})
     joints = track(q_ref=q_ref, dq_ref=dq_ref, feedforward=feedforward, contact_torque=contact,
                    inertia=joint_inertia(q_ref[0], model), cfg=cfg, dt=dt, rng=rng)
-    return ArmResult(joints=joints, gravity=gravity, contact=contact, feedforward=feedforward)
+    return ArmResult(joints=joints, contact=contact, feedforward=feedforward)
 
 
 def solve_path(position: F64, rotation: F64, p: RegimeParams) -> F64:

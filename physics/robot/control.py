@@ -89,12 +89,9 @@ def _loop_response(disturbance: F64, inertia: F64, cfg: ControllerConfig,
                    dt: float) -> tuple[F64, F64]:
     """Return e and ė of m ë + k_d ė + k_p e = d for every joint (bilinear discretisation)."""
     w = 2.0 * np.pi * cfg.bandwidth_hz
-    e = np.empty_like(disturbance)
-    for j in range(disturbance.shape[1]):
-        num = [1.0 / inertia[j]]
-        den = [1.0, 2.0 * cfg.damping_ratio * w, w * w]
-        b, a = signal.bilinear(num, den, fs=1.0 / dt)
-        e[:, j] = signal.lfilter(b, a, disturbance[:, j])
+    # One unit-inertia filter serves every joint: the inertia only scales the input.
+    b, a = signal.bilinear([1.0], [1.0, 2.0 * cfg.damping_ratio * w, w * w], fs=1.0 / dt)
+    e = signal.lfilter(b, a, disturbance / inertia, axis=0)
     de = np.gradient(e, dt, axis=0)
     return e, de
 

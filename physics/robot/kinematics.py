@@ -29,24 +29,26 @@ def link_transforms(q: F64, model: UR5eModel = UR5E) -> F64:
     n = q.shape[0]
     ct, st = np.cos(q), np.sin(q)
     ca, sa = np.cos(model.alpha), np.sin(model.alpha)
-    # Standard DH: A_i = Rz(theta) Tz(d) Tx(a) Rx(alpha).
-    a_mats = np.zeros((n, 6, 4, 4))
-    a_mats[..., 0, 0] = ct
-    a_mats[..., 0, 1] = -st * ca
-    a_mats[..., 0, 2] = st * sa
-    a_mats[..., 0, 3] = model.a * ct
-    a_mats[..., 1, 0] = st
-    a_mats[..., 1, 1] = ct * ca
-    a_mats[..., 1, 2] = -ct * sa
-    a_mats[..., 1, 3] = model.a * st
-    a_mats[..., 2, 1] = sa
-    a_mats[..., 2, 2] = ca
-    a_mats[..., 2, 3] = model.d
-    a_mats[..., 3, 3] = 1.0
-    frames = np.empty((n, 7, 4, 4))
-    frames[:, 0] = np.eye(4)
+    frames = np.zeros((n, 7, 4, 4))
+    frames[:, :, 3, 3] = 1.0
+    frames[:, 0, :3, :3] = np.eye(3)
+    # Standard DH, A_i = Rz(θ) Tz(d) Tx(a) Rx(α), composed column by column: with the
+    # previous axes x, y, z the new ones are x' = cθ x + sθ y, y' = cα(−sθ x + cθ y) + sα z,
+    # z' = −sα(−sθ x + cθ y) + cα z, and the origin moves by a x' + d z. (Elementwise on
+    # (N, 3) columns: much faster than N batched 4 × 4 products.)
+    x, y, z = (np.tile(e, (n, 1)) for e in np.eye(3))
+    o = np.zeros((n, 3))
     for i in range(6):
-        frames[:, i + 1] = frames[:, i] @ a_mats[:, i]
+        c, s_ = ct[:, i, None], st[:, i, None]
+        x_new = c * x + s_ * y
+        w = c * y - s_ * x
+        o = o + model.a[i] * x_new + model.d[i] * z
+        y, z = ca[i] * w + sa[i] * z, ca[i] * z - sa[i] * w
+        x = x_new
+        frames[:, i + 1, :3, 0] = x
+        frames[:, i + 1, :3, 1] = y
+        frames[:, i + 1, :3, 2] = z
+        frames[:, i + 1, :3, 3] = o
     return frames
 
 
@@ -121,23 +123,35 @@ def _continuation(seed: F64, target: F64, model: UR5eModel, steps: int = 4) -> F
     return _newton(q, target[None], model, iters=10, damping=1e-10, tol=1e-9)
 
 
-def inverse_path(target: F64, seed: F64, *, model: UR5eModel = UR5E, stride: int = 45,
-                 tol: float = 1e-6) -> F64:
+def _coarse_sequential(q0: F64, target: F64, model: UR5eModel) -> F64:
+    """Solve poses one by one, each seeded by extrapolating the previous two (fallback)."""
+    coarse = np.empty((target.shape[0], 6))
+    q_prev, step = q0[None, :], np.zeros((1, 6))
+    for k in range(target.shape[0]):
+        q_new = _newton(q_prev + step, target[k:k + 1], model, iters=8, damping=1e-8, tol=1e-7)
+        step, q_prev = q_new - q_prev, q_new
+        coarse[k] = q_prev[0]
+    return coarse
+
+
+def inverse_path(target: F64, seed: F64, *, model: UR5eModel = UR5E, stride: int = 15,
+                 tol: float = 1e-6, max_jump: float = 0.2) -> F64:
     """Return joint angles (N, 6) that put the flange on the target poses (N, 4, 4).
 
-    ``seed`` (6,) is a configuration near the first pose (it picks the IK branch).
+    ``seed`` (6,) is a configuration near the first pose (it picks the IK branch). The
+    coarse samples are first solved together from the first solution (a swabbing
+    template is small next to the arm, so Newton stays on that branch); if any step
+    between neighbours jumps by more than ``max_jump`` rad, they are re-solved one by one.
     """
     n = target.shape[0]
     coarse_idx = np.unique(np.r_[np.arange(0, n, stride), n - 1])
-    q_prev = _continuation(np.asarray(seed, dtype=np.float64), target[0], model)
-    coarse = np.empty((coarse_idx.size, 6))
-    step = np.zeros((1, 6))
-    for k, idx in enumerate(coarse_idx):
-        # Seed each coarse sample by extrapolating the last two: one or two steps suffice.
-        q_new = _newton(q_prev + step, target[idx:idx + 1], model, iters=8, damping=1e-8,
-                        tol=1e-7)
-        step, q_prev = q_new - q_prev, q_new
-        coarse[k] = q_prev[0]
+    q0 = _continuation(np.asarray(seed, dtype=np.float64), target[0], model)[0]
+    coarse = _newton(np.repeat(q0[None, :], coarse_idx.size, axis=0), target[coarse_idx], model,
+                     iters=12, damping=1e-8, tol=1e-9)
+    jumps = np.abs(np.diff(np.vstack([q0, coarse]), axis=0)).max()
+    if jumps > max_jump or residual(coarse, target[coarse_idx], model).max() > tol:
+        log.debug("IK: batch coarse pass jumped %.3f rad; solving sequentially", jumps)
+        coarse = _coarse_sequential(q0, target[coarse_idx], model)
     if coarse_idx.size > 1:
         q = CubicSpline(coarse_idx, coarse, axis=0)(np.arange(n))
     else:

@@ -1,0 +1,153 @@
+"""Write the nine-regime benchmark (or one regime) to ``DIR`` with its manifest.
+
+Baseline wood × standard: 56 ``train`` + 14 ``val`` trials; every other regime 5
+``support`` + 14 ``test`` trials; ``oracle=N`` adds N ``oracle`` training trials per
+shifted regime. Each trial's seed is derived from the benchmark seed, its regime and its
+index, so one trial can be regenerated alone and the whole set is reproducible.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Iterator, Mapping
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from physics.dataset import TrialEntry, file_digest, write_manifest
+from physics.trial import BASELINE, SURFACES, TOOLS, Format, regime_name, write_trial
+
+log = logging.getLogger(__name__)
+
+BASELINE_SPLITS = (("train", 56), ("val", 14))
+SHIFTED_SPLITS = (("support", 5), ("test", 14))
+MAX_WORKERS = 2  # the machine is shared: never more than two simulation processes
+
+
+@dataclass(frozen=True)
+class TrialJob:
+    """One trial to simulate and where to write it."""
+
+    surface: str
+    tool: str
+    split: str
+    index: int
+    seed: int
+    fmt: Format
+    overrides: Mapping[str, float] = field(default_factory=dict)
+    effects: Mapping[str, bool] = field(default_factory=dict)
+
+    @property
+    def file(self) -> str:
+        ext = "csv" if self.fmt == "csv" else "parquet"
+        return f"{regime_name(self.surface, self.tool)}/trial_{self.index:04d}.{ext}"
+
+
+def trial_seed(seed: int, surface: str, tool: str, index: int) -> int:
+    """Return the seed of trial ``index`` of a regime in a benchmark made with ``seed``."""
+    regime = SURFACES.index(surface) * len(TOOLS) + TOOLS.index(tool)
+    return seed * 1_000_000 + regime * 10_000 + index
+
+
+def regime_jobs(surface: str, tool: str, splits: tuple[tuple[str, int], ...], *, seed: int,
+                fmt: Format, overrides: Mapping[str, float] | None = None,
+                effects: Mapping[str, bool] | None = None) -> list[TrialJob]:
+    """Return the jobs of one regime, numbered across its splits in order."""
+    jobs: list[TrialJob] = []
+    for split, count in splits:
+        for _ in range(count):
+            index = len(jobs)
+            jobs.append(TrialJob(surface, tool, split, index,
+                                 trial_seed(seed, surface, tool, index), fmt,
+                                 dict(overrides or {}), dict(effects or {})))
+    return jobs
+
+
+def benchmark_jobs(*, seed: int = 0, oracle: int = 0, fmt: Format = "parquet",
+                   overrides: Mapping[str, float] | None = None,
+                   effects: Mapping[str, bool] | None = None,
+                   baseline_splits: tuple[tuple[str, int], ...] = BASELINE_SPLITS,
+                   shifted_splits: tuple[tuple[str, int], ...] = SHIFTED_SPLITS) -> list[TrialJob]:
+    """Return every job of the benchmark: baseline first, then the eight shifted regimes."""
+    jobs = regime_jobs(*BASELINE, baseline_splits, seed=seed, fmt=fmt, overrides=overrides,
+                       effects=effects)
+    shifted = (*shifted_splits, ("oracle", oracle)) if oracle else shifted_splits
+    for surface in SURFACES:
+        for tool in TOOLS:
+            if (surface, tool) != BASELINE:
+                jobs += regime_jobs(surface, tool, shifted, seed=seed, fmt=fmt,
+                                    overrides=overrides, effects=effects)
+    return jobs
+
+
+def run_job(job: TrialJob, root: Path) -> TrialEntry:
+    """Simulate one job, write its file under root and return its manifest entry."""
+    from physics.simulate import simulate_trial
+
+    trial = simulate_trial(job.surface, job.tool, seed=job.seed, overrides=job.overrides,
+                           effects=job.effects, trial_id=job.file.rsplit(".", 1)[0])
+    trial.meta["split"] = job.split
+    path = write_trial(trial, root / job.file, job.fmt)
+    return TrialEntry(file=job.file, surface=job.surface, tool=job.tool, split=job.split,
+                      seed=job.seed, sha256=file_digest(path))
+
+
+def _results(jobs: list[TrialJob], root: Path, workers: int) -> Iterator[TrialEntry]:
+    if workers <= 1:
+        for job in jobs:
+            yield run_job(job, root)
+        return
+    with ProcessPoolExecutor(max_workers=min(workers, MAX_WORKERS)) as pool:
+        yield from pool.map(run_job, jobs, [root] * len(jobs), chunksize=1)
+
+
+def write_jobs(out: str | Path, jobs: list[TrialJob], *, info: Mapping[str, object],
+               workers: int = MAX_WORKERS, progress: bool = True) -> Path:
+    """Simulate and write the jobs (rich progress bar), then the manifest; return its path."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    root = Path(out)
+    root.mkdir(parents=True, exist_ok=True)
+    entries: list[TrialEntry] = []
+    start = time.perf_counter()
+    columns = (*Progress.get_default_columns()[:2], MofNCompleteColumn(), BarColumn(),
+               TimeRemainingColumn())
+    with Progress(*columns, disable=not progress) as bar:
+        task = bar.add_task("simulating trials", total=len(jobs))
+        for entry in _results(jobs, root, workers):
+            entries.append(entry)
+            bar.update(task, advance=1, description=f"simulating {entry.regime}")
+    log.info("simulated %d trials in %.1f s", len(entries), time.perf_counter() - start)
+    return write_manifest(root, entries, {"kind": "simulated", **info})
+
+
+def write_benchmark(out: str | Path, *, seed: int = 0, oracle: int = 0,
+                    fmt: Format = "parquet", overrides: Mapping[str, float] | None = None,
+                    effects: Mapping[str, bool] | None = None, workers: int = MAX_WORKERS,
+                    progress: bool = True) -> Path:
+    """Write the nine-regime benchmark to ``out``; return the manifest path."""
+    from physics.simulate import simulator_version
+
+    jobs = benchmark_jobs(seed=seed, oracle=oracle, fmt=fmt, overrides=overrides, effects=effects)
+    info = {"simulator": simulator_version(), "seed": seed, "oracle": oracle, "format": fmt,
+            "overrides": dict(sorted((overrides or {}).items())),
+            "effects": dict(sorted((effects or {}).items()))}
+    return write_jobs(out, jobs, info=info, workers=workers, progress=progress)
+
+
+def write_regime(out: str | Path, surface: str, tool: str, *, trials: int, seed: int = 0,
+                 fmt: Format = "parquet", overrides: Mapping[str, float] | None = None,
+                 effects: Mapping[str, bool] | None = None, workers: int = MAX_WORKERS,
+                 progress: bool = True) -> Path:
+    """Write ``trials`` trials of one regime (baseline → ``train``, others → ``test``)."""
+    from physics.simulate import simulator_version
+
+    split = "train" if (surface, tool) == BASELINE else "test"
+    jobs = regime_jobs(surface, tool, ((split, trials),), seed=seed, fmt=fmt,
+                       overrides=overrides, effects=effects)
+    info = {"simulator": simulator_version(), "seed": seed, "format": fmt,
+            "regime": regime_name(surface, tool),
+            "overrides": dict(sorted((overrides or {}).items())),
+            "effects": dict(sorted((effects or {}).items()))}
+    return write_jobs(out, jobs, info=info, workers=workers, progress=progress)

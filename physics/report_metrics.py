@@ -1,0 +1,153 @@
+"""Numbers for the simulator report: ranges, history, regime differences (pure numpy)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from physics.interfaces import PHASES
+from physics.robot import UR5E
+from physics.trial import FEATURES, JOINT_POSITIONS, JOINT_TORQUES, JOINT_VELOCITIES, Trial
+
+WINDOW_S = 0.5
+LAG_STEP = 10  # samples between the window's taps (30 Hz inside the 0.5 s window)
+RIDGE_ALPHA = 1.0  # fixed in advance, on standardised inputs; not tuned on validation
+CALIBRATED_N = 5.0
+_PHASE = {name: i for i, name in enumerate(PHASES)}
+
+
+@dataclass
+class Ranges:
+    """Extremes of the channels over a set of trials, against the UR5e limits."""
+
+    fsr_max_calibrated: float  # max ADC where the true force is within 0-5 N
+    fsr_p999: float
+    fsr_min: float
+    torque_ratio: np.ndarray  # (6,) max |τ| / limit
+    speed_ratio: np.ndarray  # (6,) max |q̇| / limit
+
+
+def ranges(trials: list[Trial]) -> Ranges:
+    """Return the channel extremes over the trials."""
+    fsr = np.concatenate([t.frame["fsr"].to_numpy() for t in trials])
+    fn = np.concatenate([t.frame["gt_fn"].to_numpy() for t in trials])
+    tau = np.concatenate([t.frame.loc[:, list(JOINT_TORQUES)].to_numpy() for t in trials])
+    dq = np.concatenate([t.frame.loc[:, list(JOINT_VELOCITIES)].to_numpy() for t in trials])
+    cal = fn <= CALIBRATED_N
+    return Ranges(
+        fsr_max_calibrated=float(fsr[cal].max()), fsr_p999=float(np.percentile(fsr, 99.9)),
+        fsr_min=float(fsr.min()),
+        torque_ratio=np.abs(tau).max(axis=0) / UR5E.torque_limit,
+        speed_ratio=np.abs(dq).max(axis=0) / UR5E.velocity_limit)
+
+
+def _windows(x: np.ndarray, lags: np.ndarray) -> np.ndarray:
+    """Return rows [x_t, x_{t-l1}, ...] for t >= max lag, shape (N - L, F · len(lags))."""
+    start = int(lags.max())
+    return np.hstack([x[start - lag: x.shape[0] - lag] for lag in lags])
+
+
+def _design(trials: list[Trial], lags: np.ndarray, stride: int) -> tuple[np.ndarray, np.ndarray]:
+    xs, ys = [], []
+    start = round(WINDOW_S * 300)  # both models score the same samples
+    for t in trials:
+        x = t.frame.loc[:, list(FEATURES)].to_numpy(dtype=np.float64)
+        y = t.frame["fsr"].to_numpy(dtype=np.float64)
+        w = _windows(x, lags)[start - int(lags.max()):]
+        xs.append(w[::stride])
+        ys.append(y[start:][::stride])
+    return np.vstack(xs), np.concatenate(ys)
+
+
+def _ridge_rmse(train: list[Trial], val: list[Trial], lags: np.ndarray) -> float:
+    x, y = _design(train, lags, stride=3)
+    mu, sd = x.mean(axis=0), x.std(axis=0) + 1e-9
+    xs = np.hstack([(x - mu) / sd, np.ones((x.shape[0], 1))])
+    reg = RIDGE_ALPHA * np.eye(xs.shape[1])
+    reg[-1, -1] = 0.0  # the intercept is not penalised
+    coef = np.linalg.solve(xs.T @ xs + reg, xs.T @ y)
+    xv, yv = _design(val, lags, stride=1)
+    pred = np.hstack([(xv - mu) / sd, np.ones((xv.shape[0], 1))]) @ coef
+    return float(np.sqrt(np.mean((pred - yv) ** 2)))
+
+
+def history_rmse(train: list[Trial], val: list[Trial]) -> tuple[float, float]:
+    """Return the validation RMSE (ADC) of ridge on the current sample and on a 0.5 s window."""
+    current = _ridge_rmse(train, val, np.array([0]))
+    window = _ridge_rmse(train, val, np.arange(0, int(WINDOW_S * 300), LAG_STEP))
+    return current, window
+
+
+@dataclass
+class RegimeMetrics:
+    """How one regime behaves: loop loss, impact, and what the wrist sees of the tip."""
+
+    loop_loss: float  # energy lost over press + release, fraction of the press work
+    loop_area_mj: float
+    impact_overshoot: float  # peak force in the first 0.25 s of contact / planned force
+    impact_rate: float  # peak dF/dt in that window, N/s
+    wrist_r2: float  # R² of a linear fit of the true normal force from the wrist force in S
+    wrist_slope: float  # N of tip force per N of wrist normal force
+    wrist_lag_ms: float  # delay of the wrist normal force behind the tip force
+    moment_per_newton: float  # median |m_xy| / Fn while sliding, N·m/N
+
+
+def _wrist_force_in_s(trial: Trial) -> np.ndarray:
+    from physics.robot import forward
+
+    q = trial.frame.loc[:, list(JOINT_POSITIONS)].to_numpy()
+    rot = forward(q)[:, :3, :3]
+    f = trial.frame.loc[:, ["fx", "fy", "fz"]].to_numpy()
+    return np.asarray(np.einsum("nij,nj->ni", rot, f))
+
+
+def _lag_ms(a: np.ndarray, b: np.ndarray, max_lag: int = 90) -> float:
+    """Return the lag (ms) at which b best follows a (b delayed by the lag)."""
+    a, b = a - a.mean(), b - b.mean()
+    scores = [float(np.dot(a[: a.size - k], b[k:])) for k in range(max_lag)]
+    return 1000.0 * int(np.argmax(scores)) / 300.0
+
+
+def regime_metrics(trials: list[Trial]) -> RegimeMetrics:
+    """Return the regime's metrics, averaged over its trials."""
+    loss, area, over, rate, lag, mom = [], [], [], [], [], []
+    fz_all, fn_all = [], []
+    for trial in trials:
+        f = trial.frame
+        fn, x = f["gt_fn"].to_numpy(), f["gt_penetration"].to_numpy()
+        phase = f["gt_phase"].to_numpy()
+        press = np.isin(phase, [_PHASE["impact"], _PHASE["loading"], _PHASE["unloading"],
+                                _PHASE["lift_off"]])
+        dx = np.diff(x, prepend=x[0]) * press
+        w_in = float(np.sum(fn * np.clip(dx, 0, None)))
+        w_out = float(-np.sum(fn * np.clip(dx, None, 0)))
+        loss.append((w_in - w_out) / max(w_in, 1e-12))
+        area.append(1e3 * (w_in - w_out))
+        touching = np.flatnonzero(fn > 0.0)
+        if touching.size:
+            s = touching[0]
+            win = slice(s, s + 75)
+            target = max(float(f["gt_target_force"].to_numpy()[win].max()), 1e-6)
+            over.append(float(fn[win].max()) / target)
+            rate.append(float(np.max(np.abs(np.diff(fn[win]))) * 300.0))
+        fz = _wrist_force_in_s(trial)[:, 2]
+        contact = fn > 0.05
+        fz_all.append(fz[contact] - np.median(fz[~contact]))  # tare on the free-air samples
+        fn_all.append(fn[contact])
+        lag.append(_lag_ms(fn, -(fz - np.median(fz[~contact]))))
+        sliding = phase == _PHASE["sliding"]
+        m = np.hypot(f["mx"].to_numpy(), f["my"].to_numpy())
+        if (sliding & contact).any():
+            mom.append(float(np.median(m[sliding & contact] / fn[sliding & contact])))
+    fz_c, fn_c = np.concatenate(fz_all), np.concatenate(fn_all)
+    a = np.column_stack([fz_c, np.ones_like(fz_c)])
+    coef, *_ = np.linalg.lstsq(a, fn_c, rcond=None)
+    resid = fn_c - a @ coef
+    r2 = 1.0 - float(resid.var() / max(fn_c.var(), 1e-12))
+    return RegimeMetrics(
+        loop_loss=float(np.mean(loss)), loop_area_mj=float(np.mean(area)),
+        impact_overshoot=float(np.mean(over)) if over else float("nan"),
+        impact_rate=float(np.mean(rate)) if rate else float("nan"),
+        wrist_r2=r2, wrist_slope=float(coef[0]), wrist_lag_ms=float(np.median(lag)),
+        moment_per_newton=float(np.median(mom)) if mom else float("nan"))

@@ -38,6 +38,7 @@ def open_database(*, check_schema: bool = True) -> Database:
     db = Database.from_url(RegistryConfig.from_env().database_url)
     if check_schema and not migrate.is_up_to_date(db.engine):
         current = migrate.current_revision(db.engine) or "empty"
+        db.dispose()
         raise ConflictError(
             f"the database {db.engine.url.render_as_string(hide_password=True)} is at revision "
             f"{current}, not {migrate.head_revision(db.engine)}; run `tipforce db upgrade`")
@@ -74,9 +75,11 @@ def handle_errors(func: Callable[P, R]) -> Callable[P, R]:
             return func(*args, **kwargs)
         except RegistryError as exc:
             from rich.console import Console
+            from rich.markup import escape
 
-            Console(stderr=True).print(f"[red]error[/red] [{exc.code}] {exc.message}",
-                                       highlight=False, markup=True)
+            Console(stderr=True).print(
+                f"[red]error[/red] {escape(f'[{exc.code}]')} {escape(exc.message)}",
+                highlight=False, soft_wrap=True)
             raise typer.Exit(1) from exc
 
     return wrapper

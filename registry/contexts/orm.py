@@ -18,6 +18,10 @@ from sqlalchemy.orm import Mapped, mapped_column
 
 from registry.base import Base
 
+# Tables this module's foreign keys name must be on the metadata before mappers configure.
+from registry.jobs import orm as _jobs_orm  # noqa: F401
+from registry.models import orm as _models_orm  # noqa: F401
+
 CONTEXT_STATUSES = ("active", "retired")
 REVISION_SOURCES = ("pretrained", "adapted", "imported")
 

@@ -9,6 +9,7 @@ from sqlalchemy import CheckConstraint, ForeignKey, Index, String, Text
 from sqlalchemy.orm import Mapped, mapped_column
 
 from registry.base import Base
+from registry.models import orm as _models_orm  # noqa: F401 (target of the foreign key)
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
 

@@ -1,0 +1,70 @@
+"""API keys are stored hashed, checked with their scopes, and revocable."""
+
+from __future__ import annotations
+
+import hashlib
+
+import pytest
+from sqlalchemy import select
+
+from registry.db import Database
+from registry.errors import (
+    AuthenticationError,
+    ConflictError,
+    InvalidError,
+    PermissionDeniedError,
+)
+from registry.keys.orm import ApiKeyRow
+from registry.keys.service import create_api_key, list_api_keys, revoke_api_key, verify_api_key
+
+
+def test_only_the_hash_is_stored_and_the_token_verifies(db: Database) -> None:
+    with db.write() as s:
+        key, token = create_api_key(session=s, name="lab pc", scopes=["write"], created_by="a")
+    with db.read() as s:
+        stored = s.scalar(select(ApiKeyRow.token_hash).where(ApiKeyRow.id == key.id))
+        assert stored == hashlib.sha256(token.encode()).hexdigest()
+        assert token not in str(s.scalars(select(ApiKeyRow)).all()[0].__dict__)
+        assert verify_api_key(session=s, token=token, scope="read").id == key.id
+        assert verify_api_key(session=s, token=token, scope="write").scopes == ("write",)
+        with pytest.raises(PermissionDeniedError) as err:
+            verify_api_key(session=s, token=token, scope="admin")
+        assert err.value.code == "forbidden"
+
+
+@pytest.mark.parametrize("bad", ["", "Bearer x", "tfk_abc", "tfk_000000000000_wrong"])
+def test_malformed_or_unknown_tokens_are_refused(db: Database, bad: str) -> None:
+    with db.read() as s, pytest.raises(AuthenticationError) as err:
+        verify_api_key(session=s, token=bad)
+    assert err.value.code == "unauthorized"
+
+
+def test_a_wrong_secret_for_a_real_id_is_refused(db: Database) -> None:
+    with db.write() as s:
+        _key, token = create_api_key(session=s, name="x", scopes=["read"], created_by="a")
+    with db.read() as s, pytest.raises(AuthenticationError):
+        verify_api_key(session=s, token=token[:-2] + "zz")
+
+
+def test_revoked_keys_stop_working(db: Database) -> None:
+    with db.write() as s:
+        key, token = create_api_key(session=s, name="x", scopes=["admin"], created_by="a")
+    with db.write() as s:
+        assert revoke_api_key(session=s, key_id=key.id).revoked_at is not None
+    with db.write() as s, pytest.raises(ConflictError):
+        revoke_api_key(session=s, key_id=key.id)
+    with db.read() as s:
+        with pytest.raises(AuthenticationError, match="revoked"):
+            verify_api_key(session=s, token=token)
+        assert [k.active for k in list_api_keys(session=s)] == [False]
+        assert list_api_keys(session=s, include_revoked=False) == []
+
+
+def test_scopes_and_names_are_validated(db: Database) -> None:
+    with db.write() as s:
+        with pytest.raises(InvalidError, match="unknown scope"):
+            create_api_key(session=s, name="x", scopes=["root"], created_by="a")
+        with pytest.raises(InvalidError):
+            create_api_key(session=s, name="x", scopes=[], created_by="a")
+        with pytest.raises(InvalidError):
+            create_api_key(session=s, name=" ", scopes=["read"], created_by="a")

@@ -19,7 +19,13 @@ def migrations_dir() -> Path:
     """Return the directory of the installed ``migrations`` package."""
     import migrations
 
-    return Path(migrations.__file__).resolve().parent
+    # __path__ rather than __file__: an editable install made before migrations/ had an
+    # __init__.py maps it as a namespace package, which has no __file__.
+    for entry in migrations.__path__:
+        path = Path(entry)
+        if (path / "env.py").is_file():
+            return path.resolve()
+    raise RuntimeError(f"no Alembic env.py in the migrations package ({list(migrations.__path__)})")
 
 
 def alembic_config(engine: Engine) -> Config:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import getpass
 import json
+import logging
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -15,6 +16,9 @@ import typer
 if TYPE_CHECKING:
     from registry.artifacts import LocalArtifactStore
     from registry.db import Database
+
+# Alembic logs every plugin it loads at INFO; the commands print their own outcome.
+logging.getLogger("alembic").setLevel(logging.WARNING)
 
 P = ParamSpec("P")
 R = TypeVar("R")

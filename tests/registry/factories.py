@@ -22,7 +22,10 @@ def digest_of(text: str) -> str:
 
 def onnx_bytes(scale: float = 1.0) -> bytes:
     """Return a small real ONNX graph (y = x * scale), distinct per scale."""
-    from onnx import TensorProto, helper
+    try:
+        from onnx import TensorProto, helper
+    except ImportError:  # onnx comes with the train extra; the registry only hashes bytes
+        return f"fake onnx graph, scale {scale!r}".encode()
 
     x = helper.make_tensor_value_info("x", TensorProto.FLOAT, ["B", "T", N_FEATURES])
     y = helper.make_tensor_value_info("y", TensorProto.FLOAT, ["B", "T", N_FEATURES])

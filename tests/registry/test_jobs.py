@@ -137,3 +137,34 @@ def test_jobs_left_running_by_a_dead_worker_are_retried_or_failed(
         (restarted,) = recover_stale_jobs(session=s)
     assert restarted.id == fresh_id
     assert restarted.state == "queued"
+
+
+def test_finishing_an_adaptation_records_the_revision_with_the_job(
+        db: Database, version: ModelVersion) -> None:
+    from registry.contexts.flows import AdaptOutcome
+    from registry.contexts.service import list_contexts
+    from registry.jobs.flows import finish_adaptation
+
+    job_id = _enqueue(db, version)
+    with db.write() as s:
+        claim_next_job(session=s, worker="w")
+        job, ctx = finish_adaptation(
+            session=s, job_id=job_id, created_by="w",
+            outcome=AdaptOutcome(z=(1.0, 2.0, 3.0, 4.0), rmse_before=30.0, rmse_after=6.0))
+    assert job.state == "succeeded"
+    assert job.result == {"context_id": ctx.id, "revision": 1, "rmse_before": 30.0,
+                          "rmse_after": 6.0}
+    assert ctx.current is not None
+    assert ctx.current.job_id == job_id
+    assert ctx.current.support_digests == ("a" * 64,)
+    # A job cancelled while it ran leaves no revision behind.
+    other = _enqueue(db, version)
+    with db.write() as s:
+        claim_next_job(session=s, worker="w")
+        cancel_job(session=s, job_id=other)
+    with pytest.raises(InvalidTransitionError), db.write() as s:
+        finish_adaptation(session=s, job_id=other, created_by="w",
+                          outcome=AdaptOutcome(z=(0.0, 0.0, 0.0, 0.0)))
+    with db.read() as s:
+        (only,) = list_contexts(session=s)
+    assert only.head_revision == 1

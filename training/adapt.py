@@ -112,12 +112,11 @@ def window_features(rt: Runtime, x: NDArray[np.float32], ends: NDArray[np.int64]
     return rt.encode(np.ascontiguousarray(view[ends].transpose(0, 2, 1)))
 
 
-def encode(rt: Runtime, trials: Sequence[Trial], cfg: AdaptConfig) -> Support:
-    """Encode the labelled samples of trials once (features are context-free)."""
+def encode_each(rt: Runtime, trials: Sequence[Trial], cfg: AdaptConfig, *, stride: int = 1
+                ) -> list[Support]:
+    """Encode every stride-th labelled sample of each trial (features are context-free)."""
     start = time.perf_counter()
     arrays = [trial_arrays(t, rt.spec.feature_names or FEATURES) for t in trials]
-    total = sum(int(np.isfinite(y).sum()) for _, y in arrays)
-    stride = max(1, math.ceil(total / cfg.max_rows)) if cfg.max_rows else 1
     ends = [np.flatnonzero(np.isfinite(y))[::stride] for _, y in arrays]
     if cfg.encoding == "stream":
         feats = [f[e] for f, e in zip(stream_features(rt, [x for x, _ in arrays]), ends,
@@ -127,12 +126,30 @@ def encode(rt: Runtime, trials: Sequence[Trial], cfg: AdaptConfig) -> Support:
         feats = [window_features(rt, x, e, T) for (x, _), e in zip(arrays, ends, strict=True)]
     else:
         raise ValueError(f"unknown encoding {cfg.encoding!r}; expected 'stream' or 'window'")
-    y_adc = np.concatenate([y[e] for (_, y), e in zip(arrays, ends, strict=True)])
     h = rt.head
-    return Support(
-        features=np.concatenate(feats).astype(np.float64) if feats else np.zeros((0, 128)),
-        y_norm=(y_adc - h.y_mean) / h.y_std, y_adc=y_adc,
-        encode_seconds=time.perf_counter() - start)
+    secs = (time.perf_counter() - start) / max(len(trials), 1)
+    return [Support(features=f.astype(np.float64), y_norm=(y[e] - h.y_mean) / h.y_std,
+                    y_adc=y[e], encode_seconds=secs)
+            for f, (_, y), e in zip(feats, arrays, ends, strict=True)]
+
+
+def combine(parts: Sequence[Support], max_rows: int = 0) -> Support:
+    """Concatenate per-trial supports, keeping at most max_rows evenly strided rows."""
+    if not parts:
+        return Support(np.zeros((0, 128)), np.zeros(0), np.zeros(0))
+    total = sum(len(p.y_norm) for p in parts)
+    stride = max(1, math.ceil(total / max_rows)) if max_rows else 1
+    return Support(features=np.concatenate([p.features[::stride] for p in parts]),
+                   y_norm=np.concatenate([p.y_norm[::stride] for p in parts]),
+                   y_adc=np.concatenate([p.y_adc[::stride] for p in parts]),
+                   encode_seconds=sum(p.encode_seconds for p in parts))
+
+
+def encode(rt: Runtime, trials: Sequence[Trial], cfg: AdaptConfig) -> Support:
+    """Encode trials once and pool their labelled samples (≤ cfg.max_rows, strided)."""
+    total = sum(int(t.frame["fsr"].notna().sum()) if t.has_label else 0 for t in trials)
+    stride = max(1, math.ceil(total / cfg.max_rows)) if cfg.max_rows else 1
+    return combine(encode_each(rt, trials, cfg, stride=stride))
 
 
 def fit_context(head: FilmHead, support: Support, cfg: AdaptConfig) -> AdaptResult:

@@ -1,0 +1,74 @@
+"""Table IV end to end on a tiny synthetic benchmark (numbers meaningless, plumbing real)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.training.film_fixtures import write_synthetic_dataset
+from training.adapt import AdaptConfig, encode_each
+from training.context_select import auroc
+from training.film_train import FiLMTrainConfig
+from training.onnx_runtime import Runtime
+from training.table4 import ForgettingError, Table4Config, _check_retained, run_table4
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path, Path]:  # type: ignore[type-arg]
+    data = write_synthetic_dataset(tmp_path_factory.mktemp("ds"), n_train=3, n_val=2,
+                                   n_support=3, n_test=2, n_oracle=3)
+    out = tmp_path_factory.mktemp("t4")
+    cfg = Table4Config(
+        seeds=(0,), k=2, k_sweep=(1, 3), window=20, finetune_epochs=1,
+        oracle_minutes=0.05, oracle_epochs=1, selection_seconds=0.2,
+        pretrain=FiLMTrainConfig(max_epochs=2, patience=2, stream_batch=2, chunk=120,
+                                 burn_in=50, threads=1))
+    return run_table4(data, out, cfg), out, data
+
+
+def test_table4_writes_every_row(table: tuple[dict, Path, Path]) -> None:  # type: ignore[type-arg]
+    doc, out, _ = table
+    seed = doc["seeds"][0]
+    assert seed["retained"]["bit_identical"] is True
+    assert seed["retained"]["rmse"] == seed["baseline"]["rmse"]
+    assert set(seed["regimes"]) == {"steel__hard", "composite__soft"}
+    row = seed["regimes"]["steel__hard"]
+    assert set(row["few_shot"]) == {"z", "z+readout"}
+    assert set(row["sweep"]["z"]) == {"1", "3"}
+    assert {"rmse", "wood_rmse"} <= set(row["finetune"])
+    assert "rmse" in row["oracle"]
+    assert 0.0 <= row["few_shot"]["z"]["coverage"] <= 1.0
+    assert set(seed["selection"]["ood_auroc"]) == {"wood__standard", "steel__hard",
+                                                   "composite__soft"}
+    assert json.loads((out / "table4.json").read_text())["seeds"][0]["seed"] == 0
+    md = (out / "table4.md").read_text()
+    assert "SIMULATED" in md
+    assert "26.9" in md
+    assert (out / "table4.png").exists()
+    assert (out / "table4_sweep.png").exists()
+
+
+def test_changed_baseline_predictions_raise(table: tuple[dict, Path, Path]) -> None:  # type: ignore[type-arg]
+    _, out, data = table
+    from physics.dataset import Dataset
+
+    ds = Dataset(data)
+    val = ds.load(ds.select(surface="wood", tool="standard", split="val"))
+    art = out / "work" / "artifacts_seed0"
+    rt = Runtime(art)
+    acfg = AdaptConfig()
+    before = [rt.head.predict(p.features, rt.head.z0) for p in encode_each(rt, val, acfg)]
+    _check_retained(rt, art, val, before, acfg)
+    before[0] = before[0].copy()
+    before[0][0] = np.nextafter(before[0][0], np.inf)  # one ulp is enough to fail
+    with pytest.raises(ForgettingError, match="must never happen"):
+        _check_retained(rt, art, val, before, acfg)
+
+
+def test_auroc_extremes_and_ties() -> None:
+    assert auroc(np.array([3.0, 4.0]), np.array([1.0, 2.0])) == 1.0
+    assert auroc(np.array([1.0]), np.array([2.0])) == 0.0
+    assert auroc(np.array([1.0, 1.0]), np.array([1.0])) == 0.5

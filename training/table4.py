@@ -1,0 +1,232 @@
+"""Table IV: zero-shot vs few-shot context adaptation over the nine regimes, and more.
+
+Per seed: pretrain the FiLM model on the baseline regime (z₀ jointly), export the ONNX
+artifact set, then — from the artifacts only, like the service — adapt one context per
+shifted regime from K support trials and score it on the regime's test trials. The
+baseline's predictions are re-computed after all adaptations and must be bit-identical
+(asserted). Reference rows: whole-network fine-tuning on the same K trials (forgetting)
+and an in-domain oracle; a support-size sweep; label-free context selection with an
+OOD flag; per-context conformal intervals with their measured coverage.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from physics.dataset import Dataset
+from physics.trial import BASELINE, Trial, regime_name
+from training import table4_refs as refs
+from training.adapt import AdaptConfig, Support, combine, encode_each, fit_context, trial_arrays
+from training.artifacts import load_spec
+from training.conformal import conformal_quantile, coverage, interval_half_width
+from training.context_select import Selector, auroc, segment_descriptors
+from training.data import Splits, load_splits, prepare
+from training.export import export_artifacts
+from training.film_train import FiLMTrainConfig, pretrain_film
+from training.onnx_runtime import Runtime
+
+log = logging.getLogger(__name__)
+BASE = regime_name(*BASELINE)
+
+
+class ForgettingError(AssertionError):
+    """The baseline regime's predictions changed after adapting other contexts."""
+
+
+@dataclass
+class Table4Config:
+    """What a Table IV run does (recorded in table4.json)."""
+
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    k: int = 5
+    k_sweep: tuple[int, ...] = (1, 2, 3, 5, 10)
+    modes: tuple[str, ...] = ("z", "z+readout")
+    pretrain: FiLMTrainConfig = field(default_factory=FiLMTrainConfig)
+    window: int = 100
+    max_rows: int = 4000
+    finetune_epochs: int = 20  # 0 skips the fine-tuning reference
+    oracle: bool = True  # when the dataset has an `oracle` split
+    oracle_minutes: float = 2.0
+    oracle_epochs: int = 40
+    selection_seconds: float = 2.0
+    alpha: float = 0.1
+
+
+def _score(y: np.ndarray, pred: np.ndarray) -> dict[str, float]:
+    return asdict(refs.score(y, pred))
+
+
+def _regime_of(ds: Dataset, regime: str, split: str) -> list[Trial]:
+    surface, tool = regime.split("__")
+    return ds.load(ds.select(surface=surface, tool=tool, split=split))
+
+
+def _fit(rt: Runtime, parts: list[Support], mode: str, cfg: Table4Config,
+         test: Support) -> tuple[dict[str, Any], Any]:
+    acfg = AdaptConfig(k=len(parts), mode=mode, max_rows=cfg.max_rows)  # type: ignore[arg-type]
+    res = fit_context(rt.head, combine(parts, cfg.max_rows), acfg)
+    pred = rt.head.predict(test.features, res.z, res.readout)
+    out = {**_score(test.y_adc, pred), "support_rmse": res.support_rmse,
+           "seconds": res.seconds, "n_iter": res.n_iter}
+    return out, (res, pred, acfg)
+
+
+def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
+                  work: Path) -> dict[str, Any]:
+    """Run every Table IV measurement for one seed; return plain numbers."""
+    model, hist = pretrain_film(splits, replace(cfg.pretrain, seed=seed))
+    art = work / f"artifacts_seed{seed}"
+    export_artifacts(model, splits.norm, art, window=cfg.window, feature_names=splits.features,
+                     source={"data_digest": splits.digest, "seed": seed})
+    rt = Runtime(art)
+    head, acfg = rt.head, AdaptConfig(k=cfg.k, max_rows=cfg.max_rows)
+    val = _regime_of(ds, BASE, "val")
+    val_parts = encode_each(rt, val, acfg)
+    before = [head.predict(p.features, head.z0) for p in val_parts]
+    val_all = combine(val_parts)
+    half = max(1, len(val_parts) // 2)
+    q0 = conformal_quantile(np.concatenate(
+        [p.y_adc - b for p, b in zip(val_parts[:half], before[:half], strict=True)]), cfg.alpha)
+    out: dict[str, Any] = {
+        "seed": seed, "pretrain": hist[-1] | {"best_val_rmse_adc": min(
+            h["val_rmse_adc"] for h in hist)},
+        "baseline": _score(val_all.y_adc, np.concatenate(before)) | {
+            "interval": q0, "coverage": coverage(
+                np.concatenate([p.y_adc for p in val_parts[half:]]),
+                np.concatenate(before[half:]), q0) if len(val_parts) > 1 else float("nan")},
+        "regimes": {}}
+    val_td = prepare(val, [f"val_{i}" for i in range(len(val))], splits.features, splits.norm)
+    bank_desc = {BASE: _desc(rt, ds.load(ds.select(surface=BASELINE[0], tool=BASELINE[1],
+                                                   split="train")), cfg)}
+    query_desc = {BASE: _desc_each(rt, val, cfg)}
+    rng = np.random.default_rng(seed)
+    for regime in [r for r in ds.regimes() if r != BASE]:
+        support, test = _regime_of(ds, regime, "support"), _regime_of(ds, regime, "test")
+        if len(support) < 1 or not test:
+            log.warning("%s: no support/test trials, skipped", regime)
+            continue
+        sup_parts = encode_each(rt, support, acfg)
+        test_sup = combine(encode_each(rt, test, acfg))
+        order = rng.permutation(len(support))
+        k = min(cfg.k, len(support))
+        chosen = [sup_parts[i] for i in order[:k]]
+        row: dict[str, Any] = {
+            "k": k, "zero_shot": _score(test_sup.y_adc, head.predict(test_sup.features,
+                                                                     head.z0)),
+            "few_shot": {}, "sweep": {}}
+        for mode in cfg.modes:
+            few, (_, pred, mcfg) = _fit(rt, chosen, mode, cfg, test_sup)
+            if k >= 2:
+                q = interval_half_width(head, chosen, mcfg, cfg.alpha)
+                few |= {"interval": q, "coverage": coverage(test_sup.y_adc, pred, q)}
+            row["few_shot"][mode] = few
+            row["sweep"][mode] = {
+                str(kk): _fit(rt, [sup_parts[i] for i in order[:kk]], mode, cfg, test_sup)[0][
+                    "rmse"] for kk in cfg.k_sweep if kk <= len(support)}
+        if cfg.finetune_epochs:
+            row["finetune"] = _finetune(model, [support[i] for i in order[:k]], test, val_td,
+                                        splits, cfg, seed)
+        oracle = _regime_of(ds, regime, "oracle") if cfg.oracle else []
+        if len(oracle) >= 2:
+            n_val = max(1, len(oracle) // 5)
+            row["oracle"] = asdict(refs.oracle_score(
+                oracle[:-n_val], oracle[-n_val:], test, splits.features, seed=seed,
+                max_minutes=cfg.oracle_minutes, max_epochs=cfg.oracle_epochs))
+        out["regimes"][regime] = row
+        bank_desc[regime] = _desc(rt, support, cfg)
+        query_desc[regime] = _desc_each(rt, test, cfg)
+    out["retained"] = _check_retained(rt, art, val, before, acfg)
+    out["selection"] = _selection(bank_desc, query_desc)
+    return out
+
+
+def _finetune(model: Any, support: list[Trial], test: list[Trial], val_td: Any,
+              splits: Splits, cfg: Table4Config, seed: int) -> dict[str, float]:
+    sup_td = prepare(support, [f"s{i}" for i in range(len(support))], splits.features,
+                     splits.norm)
+    test_td = prepare(test, [f"t{i}" for i in range(len(test))], splits.features, splits.norm)
+    tuned = refs.finetune_full(model, sup_td, epochs=cfg.finetune_epochs, seed=seed,
+                               chunk=cfg.pretrain.chunk, burn_in=cfg.pretrain.burn_in)
+    own, wood = refs.stream_score(tuned, test_td, splits.norm), refs.stream_score(
+        tuned, val_td, splits.norm)
+    return {"rmse": own.rmse, "r2": own.r2, "wood_rmse": wood.rmse, "wood_r2": wood.r2}
+
+
+def _check_retained(rt: Runtime, art: Path, val: list[Trial], before: list[np.ndarray],
+                    acfg: AdaptConfig) -> dict[str, Any]:
+    """Re-encode the baseline from scratch and demand bit-identical predictions."""
+    load_spec(art)  # fails closed if any artifact byte changed
+    fresh = Runtime(art)
+    after = [fresh.head.predict(p.features, fresh.head.z0) for p in encode_each(fresh, val, acfg)]
+    same = all(np.array_equal(a, b) for a, b in zip(after, before, strict=True))
+    if not same:
+        raise ForgettingError("baseline predictions changed after adaptation: a shared weight "
+                              "or the baseline context was modified — this must never happen")
+    y = np.concatenate([trial_arrays(t, rt.spec.feature_names)[1] for t in val])
+    y = y[np.isfinite(y)]
+    return _score(y, np.concatenate(after)) | {"bit_identical": same}
+
+
+def _desc(rt: Runtime, trials: list[Trial], cfg: Table4Config) -> np.ndarray:
+    return np.concatenate(_desc_each(rt, trials, cfg))
+
+
+def _desc_each(rt: Runtime, trials: list[Trial], cfg: Table4Config) -> list[np.ndarray]:
+    xs = [trial_arrays(t, rt.spec.feature_names)[0] for t in trials]
+    return segment_descriptors(rt, xs, seconds=cfg.selection_seconds)
+
+
+def _selection(bank: dict[str, np.ndarray], queries: dict[str, list[np.ndarray]]
+               ) -> dict[str, Any]:
+    """Selection accuracy (per 2 s segment and per trial) and OOD AUROC per held-out regime."""
+    names = sorted(bank)
+    sel = Selector.fit(bank)
+    seg_hits, trial_hits = [], []
+    for name in names:
+        for d in queries[name]:
+            if len(d):
+                seg_hits += [s == name for s in sel.select(d)]
+                trial_hits.append(sel.rank(d)[0] == name)
+    ood: dict[str, float] = {}
+    for held in names:
+        if len(names) < 3:
+            break
+        sub = Selector.fit({n: bank[n] for n in names if n != held})
+        pos = np.concatenate([sub.ood_score(d) for d in queries[held] if len(d)])
+        neg = np.concatenate([sub.ood_score(d) for n in names if n != held
+                              for d in queries[n] if len(d)])
+        ood[held] = auroc(pos, neg)
+    return {"segment_accuracy": float(np.mean(seg_hits)) if seg_hits else float("nan"),
+            "trial_accuracy": float(np.mean(trial_hits)) if trial_hits else float("nan"),
+            "n_segments": len(seg_hits), "n_trials": len(trial_hits), "ood_auroc": ood}
+
+
+def run_table4(data: str | Path, out: str | Path, cfg: Table4Config | None = None
+               ) -> dict[str, Any]:
+    """Run Table IV over cfg.seeds and write table4.json, table4.md and figures to out."""
+    from training.table4_report import write_report
+
+    cfg = cfg or Table4Config()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ds = Dataset(data)
+    splits = load_splits(data)
+    per_seed = []
+    for seed in cfg.seeds:
+        log.info("Table IV: seed %d", seed)
+        per_seed.append(evaluate_seed(ds, splits, seed, cfg, out / "work"))
+        (out / "table4.json").write_text(json.dumps(
+            {"config": asdict(cfg), "data_digest": ds.digest, "seeds": per_seed},
+            indent=1, default=float) + "\n")
+    doc = {"config": asdict(cfg), "data_digest": ds.digest, "data": str(data),
+           "dataset_info": {k: v for k, v in ds.doc.items() if k != "trials"},
+           "seeds": per_seed}
+    (out / "table4.json").write_text(json.dumps(doc, indent=1, default=float) + "\n")
+    write_report(doc, out)
+    return doc

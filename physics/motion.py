@@ -57,27 +57,36 @@ def tool_rotation(tilt: float, heading: float) -> F64:
     return np.asarray(rz @ ry @ down)
 
 
+#: Distance covered in half a reversal, in units of speed × reversal time: ∫₀^½ (1 − 2 s(τ)) dτ.
+HALF_TURN = 0.34375
+
+
 def _stroke_velocity(t: F64, n_strokes: int, t_const: float, t_rev: float, speed: float,
                      spacing: float, side: float) -> tuple[F64, F64, NDArray[np.bool_]]:
-    """Return (vx, vy, reversal mask) of n S-strokes starting at t = 0."""
-    vy = np.zeros_like(t)
+    """Return (vx, vy, reversal mask) of n S-strokes starting at t = 0.
+
+    The along-stroke velocity ramps up from rest in t_rev / 2, cruises for t_const, turns
+    around in t_rev (v → −v, minimum-jerk), ... and ramps down to rest in t_rev / 2. The
+    step to the next stroke (a smooth bump of vx) happens inside each turn.
+    """
+    half = 0.5 * t_rev
+    sigma = smoothstep(t / half)
     vx = np.zeros_like(t)
     rev = np.zeros(t.shape, dtype=bool)
-    half = 0.5 * t_rev
-    start = 0.0
-    for k in range(n_strokes):
+    end = half + t_const  # start of the first turn
+    for k in range(n_strokes - 1):
+        tau = (t - end) / t_rev
         sign = 1.0 if k % 2 == 0 else -1.0
-        up = smoothstep((t - start) / half)
-        end = start + half + t_const
-        down = smoothstep((t - end) / half)
-        vy += sign * speed * (up - down)
-        if k < n_strokes - 1:
-            # The step to the next stroke happens inside the reversal (a smooth bump).
-            bump = np.clip((t - end) / t_rev, 0.0, 1.0)
-            vx += side * spacing / t_rev * 30.0 * bump**2 * (1.0 - bump) ** 2
-            rev |= (t >= end) & (t < end + t_rev)
-        start = end
-    return vx, vy, rev
+        inside = (tau >= 0.0) & (tau < 1.0)
+        # From +sign to -sign over the turn; afterwards the cruise at -sign continues.
+        sigma = np.where(tau >= 0.0, sign * (1.0 - 2.0 * smoothstep(tau)), sigma)
+        bump = np.clip(tau, 0.0, 1.0)
+        vx += side * spacing / t_rev * 30.0 * bump**2 * (1.0 - bump) ** 2
+        rev |= inside
+        end += t_rev + t_const
+    last = 1.0 if (n_strokes - 1) % 2 == 0 else -1.0
+    sigma = np.where(t >= end, last * (1.0 - smoothstep((t - end) / half)), sigma)
+    return vx, speed * sigma, rev
 
 
 def plan_trial(p: RegimeParams, rng: np.random.Generator) -> MotionPlan:
@@ -92,11 +101,13 @@ def plan_trial(p: RegimeParams, rng: np.random.Generator) -> MotionPlan:
     idle, t_app, t_dwell = p["motion.idle_time"], p["motion.approach_time"], p["motion.dwell_time"]
     t_lift, hover = p["motion.lift_time"], p["motion.hover_height"]
     t_slide = max(p["motion.duration"] - 2 * idle - t_app - t_dwell - t_lift, 2 * t_rev + 1.0)
-    per_stroke = p["motion.stroke_length"] / speed + 0.5 * t_rev
+    # A stroke (turn point to turn point) of length L takes L/v + (1 - 2·HALF_TURN)·t_rev.
+    per_stroke = p["motion.stroke_length"] / speed + (1.0 - 2 * HALF_TURN) * t_rev
     n_strokes = max(2, round(t_slide / per_stroke))
     # Fill the sliding time exactly: adjust the stroke length, keep it in a sane band.
-    length = float(np.clip(speed * (t_slide / n_strokes - 0.5 * t_rev), 0.05, 0.30))
-    t_const = max(length / speed - 0.5 * t_rev, 0.0)
+    length = float(np.clip(speed * (t_slide / n_strokes - (1.0 - 2 * HALF_TURN) * t_rev),
+                           0.05, 0.30))
+    t_const = max(length / speed - 2 * HALF_TURN * t_rev, 0.0)
     t_slide = n_strokes * (t_const + t_rev)
     total = 2 * idle + t_app + t_dwell + t_slide + t_lift
     n = round(total * SAMPLE_RATE_HZ) + 1

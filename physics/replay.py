@@ -44,24 +44,35 @@ def replay_params(trial: Trial, overrides: Mapping[str, float] | None,
 
 def infer_phases(kin_t: np.ndarray, position: np.ndarray, velocity: np.ndarray,
                  impact_time: float) -> NDArray[np.int8]:
-    """Return gt_phase codes inferred from the tip path alone (contact = tip below 0)."""
+    """Return gt_phase codes inferred from the tip path alone (contact = tip below 0).
+
+    In contact: before the first sliding sample the tool is loading, after the last one
+    unloading; between them, samples slower than 90 % of the cruise speed along the
+    stroke axis, with cruise samples on both sides, are reversals.
+    """
     touching = position[:, 2] < 0.0
     vz = velocity[:, 2]
-    tangential = np.linalg.norm(velocity[:, :2], axis=1)
     phase = np.full(kin_t.size, PHASE["free_air"])
     phase[~touching & (vz < -VERTICAL_SPEED)] = PHASE["approach"]
     phase[~touching & (vz > VERTICAL_SPEED)] = PHASE["lift_off"]
-    phase[touching & (vz <= 0.0)] = PHASE["loading"]
-    phase[touching & (vz > 0.0)] = PHASE["unloading"]
-    sliding = touching & (tangential > SLIDE_SPEED)
-    phase[sliding] = PHASE["sliding"]
-    # A slow contact sample between two sliding stretches is a stroke reversal.
-    idx = np.flatnonzero(sliding)
-    if idx.size:
-        between = touching & ~sliding
-        between[: idx[0]] = False
-        between[idx[-1]:] = False
-        phase[between] = PHASE["reversal"]
+    phase[touching] = PHASE["loading"]
+    fast = np.flatnonzero(touching & (np.linalg.norm(velocity[:, :2], axis=1) > SLIDE_SPEED))
+    if fast.size:
+        phase[touching & (np.arange(kin_t.size) > fast[-1])] = PHASE["unloading"]
+        block = np.zeros(kin_t.size, dtype=bool)
+        block[fast[0]:fast[-1] + 1] = True
+        block &= touching
+        phase[block] = PHASE["sliding"]
+        # The stroke axis: the dominant direction of the tangential velocity.
+        v = velocity[block, :2]
+        axis = np.linalg.svd(v - 0.0, full_matrices=False)[2][0]
+        along = np.abs(velocity[:, :2] @ axis)
+        cruise = np.flatnonzero(block & (along >= 0.9 * np.percentile(along[block], 95)))
+        if cruise.size:
+            slow = block & (along < 0.9 * np.percentile(along[block], 95))
+            slow[: cruise[0]] = False
+            slow[cruise[-1]:] = False
+            phase[slow] = PHASE["reversal"]
     starts = np.flatnonzero(touching & ~np.r_[False, touching[:-1]])
     for s in starts:
         window = touching & (kin_t >= kin_t[s]) & (kin_t < kin_t[s] + impact_time)

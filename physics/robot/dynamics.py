@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from physics.robot.kinematics import link_transforms
-from physics.robot.ur5e import F64, GRAVITY, UR5E, UR5eModel, cross
+from physics.robot.ur5e import F64, GRAVITY, UR5E, UR5eModel, cross, matvec, tmatvec
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,8 @@ def rnea(q: F64, dq: F64, ddq: F64, model: UR5eModel = UR5E,
     rot = frames[:, 1:, :3, :3]  # (N, 6, 3, 3) link frames 1..6
     org = frames[:, :, :3, 3]  # (N, 7, 3) origins o_0..o_6
     axis = frames[:, :6, :3, 2]  # (N, 6, 3) z_0..z_5: joint i turns about z_{i-1}
-    com = (rot @ model.com[None, :, :, None])[..., 0] + org[:, 1:]  # (N, 6, 3) world COMs
+    # (N, 6, 3) centres of mass in the base frame
+    com = matvec(rot, np.broadcast_to(model.com, rot.shape[:-1])) + org[:, 1:]
     omega = np.zeros((n, 3))
     alpha = np.zeros((n, 3))
     acc = np.zeros((n, 3))
@@ -69,12 +70,13 @@ def rnea(q: F64, dq: F64, ddq: F64, model: UR5eModel = UR5E,
         rc = com[:, i] - org[:, i + 1]
         acc_c = acc + cross(alpha, rc) + cross(omega, cross(omega, rc))
         # Inertia in the world frame: R diag(I) Rᵀ.
-        r_i = rot[:, i]
-        inertia = (r_i * model.inertia[i]) @ r_i.transpose(0, 2, 1)
-        i_omega = (inertia @ omega[..., None])[..., 0]
+        # Inertia terms in the link frame, where the inertia is diagonal: R I Rᵀ v.
+        r_i, inertia = rot[:, i], model.inertia[i]
+        i_omega = matvec(r_i, inertia * tmatvec(r_i, omega))
+        i_alpha = matvec(r_i, inertia * tmatvec(r_i, alpha))
         forces[:, i] = model.mass[i] * acc_c
         # Moment about the COM needed for the link's rotation.
-        moments[:, i] = (inertia @ alpha[..., None])[..., 0] + cross(omega, i_omega)
+        moments[:, i] = i_alpha + cross(omega, i_omega)
     tau = np.empty((n, 6))
     f_next = np.zeros((n, 3))
     n_next = np.zeros((n, 3))  # about o_i (the next joint's origin)

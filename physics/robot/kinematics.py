@@ -91,7 +91,11 @@ def pose_error(current: F64, target: F64) -> F64:
 
 def _newton(q: F64, target: F64, model: UR5eModel, iters: int, damping: float,
             tol: float = 0.0) -> F64:
-    """Run damped-least-squares steps on every sample at once (stop early below tol)."""
+    """Run Newton steps on every sample at once (stop early below tol).
+
+    With ``damping`` > 0 the step is damped least squares (robust far from the solution);
+    with 0 it is a plain square solve (fast, for the final full-rate polish).
+    """
     eye = np.eye(6)
     for _ in range(iters):
         frames = link_transforms(q, model)
@@ -99,8 +103,11 @@ def _newton(q: F64, target: F64, model: UR5eModel, iters: int, damping: float,
         if tol and float(np.abs(err).max()) < tol:
             break
         jac = jacobian_from_frames(frames, frames[:, 6, :3, 3])
-        jt = jac.transpose(0, 2, 1)
-        step = jt @ np.linalg.solve(jac @ jt + damping * eye, err[..., None])
+        if damping > 0.0:
+            jt = jac.transpose(0, 2, 1)
+            step = jt @ np.linalg.solve(jac @ jt + damping * eye, err[..., None])
+        else:
+            step = np.linalg.solve(jac, err[..., None])
         q = q + step[..., 0]
     return q
 
@@ -156,7 +163,7 @@ def inverse_path(target: F64, seed: F64, *, model: UR5eModel = UR5E, stride: int
         q = CubicSpline(coarse_idx, coarse, axis=0)(np.arange(n))
     else:
         q = np.repeat(coarse, n, axis=0)
-    q = _newton(q, target, model, iters=3, damping=1e-10, tol=1e-9)
+    q = _newton(q, target, model, iters=1, damping=0.0)  # the 20 Hz spline is ~1e-5 m off
     err = residual(q, target, model)
     worst = float(err.max())
     if worst > tol * 100:

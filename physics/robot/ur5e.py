@@ -66,3 +66,15 @@ def cross(a: F64, b: F64) -> F64:
     out[..., 1] = a2 * b0 - a0 * b2
     out[..., 2] = a0 * b1 - a1 * b0
     return out
+
+
+def matvec(m: F64, v: F64) -> F64:
+    """Return m @ v for stacks of 3 × 3 matrices and 3-vectors (elementwise, no batched matmul)."""
+    return np.asarray(m[..., 0] * v[..., 0, None] + m[..., 1] * v[..., 1, None]
+                      + m[..., 2] * v[..., 2, None])
+
+
+def tmatvec(m: F64, v: F64) -> F64:
+    """Return mᵀ @ v for stacks of 3 × 3 matrices and 3-vectors."""
+    return np.asarray(m[..., 0, :] * v[..., 0, None] + m[..., 1, :] * v[..., 1, None]
+                      + m[..., 2, :] * v[..., 2, None])

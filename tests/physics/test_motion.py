@@ -8,15 +8,11 @@ import pytest
 from physics.interfaces import PHASES
 from physics.motion import plan_trial, tool_rotation
 from physics.params import RegimeParams, load_regime
-from tests.physics import sim_standin
 
 
 @pytest.fixture
-def params(monkeypatch: pytest.MonkeyPatch) -> RegimeParams:
-    sim_standin.install(monkeypatch)
-    import physics.params
-
-    return physics.params.load_regime("wood", "standard")
+def params() -> RegimeParams:
+    return load_regime("wood", "standard")
 
 
 def test_tool_rotation_leans_the_tool_axis_by_the_tilt() -> None:
@@ -64,16 +60,9 @@ def test_phases_follow_the_swabbing_sequence(params: RegimeParams) -> None:
     assert set(np.unique(phase[touching])) <= contact_phases
 
 
-def test_depth_modulation_switch(monkeypatch: pytest.MonkeyPatch) -> None:
-    sim_standin.install(monkeypatch)
-    import physics.params
-
-    off = physics.params.load_regime("wood", "standard", effects={"depth_modulation": False})
+def test_depth_modulation_switch() -> None:
+    off = load_regime("wood", "standard", effects={"depth_modulation": False})
     rng = np.random.default_rng(1)
     plan = plan_trial(off.draw(rng), rng)
     sliding = plan.kin.phase == PHASES.index("sliding")
     assert np.ptp(plan.target_force[sliding]) < 1e-9
-
-
-def test_load_regime_is_the_real_one() -> None:
-    assert load_regime("wood", "standard")["motion.speed"] > 0

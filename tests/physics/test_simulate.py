@@ -5,18 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from physics.robot import UR5E
 from physics.trial import COLUMNS, JOINT_TORQUES, JOINT_VELOCITIES, check_columns, write_trial
-from tests.physics import sim_standin
 
 SHORT = {"motion.duration": 6.0}  # a short trial keeps the tests fast
-
-
-@pytest.fixture(autouse=True)
-def _standin(monkeypatch: pytest.MonkeyPatch) -> None:
-    sim_standin.install(monkeypatch)
 
 
 def test_trial_has_the_fixed_columns_and_metadata() -> None:

@@ -1,0 +1,104 @@
+"""Simulator speed: simulated seconds per wall-clock second on one core (target ≥ 100×).
+
+Usage: ``nice python bench/sim_speed.py [--trials 3]``. Prints one table per run: for
+every regime the simulated and wall time of whole trials (``simulate_trial``), and for
+the baseline regime the time of each stage, all as ratios to real time measured in the
+same run. The first trial (numba compilation, caches) is excluded as a warm-up.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one core, as the target says
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+
+from rich.console import Console  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+from physics.benchmark import trial_seed  # noqa: E402
+from physics.trial import SAMPLE_RATE_HZ, SURFACES, TOOLS, regime_name  # noqa: E402
+
+TARGET = 100.0
+
+
+def _stages(seed: int) -> tuple[float, dict[str, float]]:
+    """Run one baseline trial stage by stage; return its length and each stage's wall time."""
+    from physics.contact import simulate_contact
+    from physics.motion import plan_trial
+    from physics.params import load_regime
+    from physics.robot.arm import drive_arm, solve_path
+    from physics.simulate import assemble, sensor_channels, streams
+
+    times: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        times[name] = times.get(name, 0.0) + now - clock
+        clock = now
+
+    rngs = streams(seed)
+    p = load_regime("wood", "standard").draw(rngs["params"])
+    lap("parameters")
+    plan = plan_trial(p, rngs["motion"])
+    lap("motion plan")
+    contact = simulate_contact(plan.kin, p, rngs["contact"])
+    lap("contact chain")
+    wrench, ft, fsr = sensor_channels(plan, contact, p, rngs)
+    lap("sensors")
+    q_ref = solve_path(plan.flange_position, plan.rotation, p)
+    lap("inverse kinematics")
+    arm = drive_arm(q_ref=q_ref, wrench=wrench, p=p, rng=rngs["arm"], dt=1 / SAMPLE_RATE_HZ)
+    lap("dynamics + control")
+    assemble(plan, contact, arm, ft, fsr)
+    lap("assemble table")
+    return float(plan.kin.t[-1]), times
+
+
+def main() -> None:
+    """Time the simulator and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=3, help="timed trials per regime")
+    args = parser.parse_args()
+    from physics.simulate import simulate_trial
+
+    simulate_trial("wood", "standard", seed=999)  # warm-up: numba compile / load caches
+    table = Table(title="simulator speed, one core (ratio = simulated s / wall s; real time = 1×)")
+    for col in ("regime / stage", "trials", "simulated [s]", "wall [s]", "× real time", "≥ 100×"):
+        table.add_column(col, justify="right" if col != "regime / stage" else "left")
+    total_sim = total_wall = 0.0
+    for surface in SURFACES:
+        for tool in TOOLS:
+            sim = wall = 0.0
+            for i in range(args.trials):
+                start = time.perf_counter()
+                trial = simulate_trial(surface, tool, seed=trial_seed(0, surface, tool, i))
+                wall += time.perf_counter() - start
+                sim += float(trial.frame["t"].iloc[-1])
+            total_sim, total_wall = total_sim + sim, total_wall + wall
+            ratio = sim / wall
+            table.add_row(regime_name(surface, tool), str(args.trials), f"{sim:.1f}",
+                          f"{wall:.2f}", f"{ratio:.0f}×", "yes" if ratio >= TARGET else "NO")
+    ratio = total_sim / total_wall
+    table.add_row("[b]all regimes[/b]", str(9 * args.trials), f"{total_sim:.1f}",
+                  f"{total_wall:.2f}", f"[b]{ratio:.0f}×[/b]", "yes" if ratio >= TARGET else "NO",
+                  end_section=True)
+    sim, stages = 0.0, {}
+    for i in range(args.trials):
+        length, times = _stages(trial_seed(0, "wood", "standard", i))
+        sim += length
+        for k, v in times.items():
+            stages[k] = stages.get(k, 0.0) + v
+    for name, wall in stages.items():
+        table.add_row(f"  wood__standard: {name}", str(args.trials), f"{sim:.1f}", f"{wall:.3f}",
+                      f"{sim / wall:.0f}×", "")
+    Console().print(table)
+
+
+if __name__ == "__main__":
+    main()

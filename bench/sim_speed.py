@@ -88,7 +88,7 @@ def main() -> None:
     table.add_row("[b]all regimes[/b]", str(9 * args.trials), f"{total_sim:.1f}",
                   f"{total_wall:.2f}", f"[b]{ratio:.0f}×[/b]", "yes" if ratio >= TARGET else "NO",
                   end_section=True)
-    sim, stages = 0.0, {}
+    sim, stages = 0.0, dict[str, float]()
     for i in range(args.trials):
         length, times = _stages(trial_seed(0, "wood", "standard", i))
         sim += length

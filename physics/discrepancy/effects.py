@@ -1,0 +1,248 @@
+"""The candidate library: one bank of columns (or a transform) per vocabulary effect.
+
+Each effect is made linear in its weights with fixed grids of memory operators, so one
+least-squares solve scores it; the nonlinear parameters (time constants, radii, velocity
+scales) live on the grids. Bounds keep every bank physical — friction and hysteresis
+dissipate energy, relaxation moduli are positive, saturation only ever pulls the
+measured value back toward the clip level — which is also what keeps the banks from
+imitating each other (a sensor lag looks like a *negative* relaxation modulus).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import partial
+
+import numpy as np
+
+from physics.discrepancy.problem import Problem
+from physics.discrepancy.signals import (
+    F64,
+    delay,
+    log_grid,
+    lowpass,
+    play_bank,
+    powerlaw_state,
+    relaxation_state,
+)
+
+#: The vocabulary, in the order candidates are reported when they tie.
+VOCABULARY = ("coulomb_friction", "hysteresis", "viscoelastic_relaxation",
+              "nonlinear_stiffness", "sensor_lag", "sensor_drift", "saturation",
+              "parameter_error", "none")
+BANK_EFFECTS = VOCABULARY[:7]
+
+Transform = Callable[[F64], F64]
+
+
+@dataclass
+class Variant:
+    """One way of adding an effect: extra columns with bounds, or a transform of the model."""
+
+    effect: str
+    label: str
+    cols: F64  # (N, q); q may be 0 for a pure transform
+    lb: F64
+    ub: F64
+    names: list[str]
+    transform: Transform | None = None  # applied per file to every column and the offset
+    params: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class Context:
+    """What the banks need: the problem, the model's sign convention and current prediction."""
+
+    prob: Problem
+    orient: float  # +1 when the measured signal is the force driving the motion
+    prediction: F64  # current model prediction on every sample
+
+    @property
+    def v_scale(self) -> float:
+        return float(np.percentile(np.abs(self.prob.v), 95)) or 1.0
+
+    @property
+    def x_range(self) -> float:
+        lo, hi = np.percentile(self.prob.x, [2, 98])
+        return float(hi - lo) or 1.0
+
+    @property
+    def durations(self) -> list[float]:
+        return [float(self.prob.t[s][-1]) for s in self.prob.file_slices()]
+
+
+def _signed(q: int, orient: float) -> tuple[F64, F64]:
+    """Return bounds that make q weights non-negative in the physical orientation."""
+    if orient >= 0:
+        return np.zeros(q), np.full(q, np.inf)
+    return np.full(q, -np.inf), np.zeros(q)
+
+
+def _variant(effect: str, label: str, cols: list[F64], names: list[str],
+             bounds: tuple[F64, F64], **params: float) -> Variant:
+    return Variant(effect=effect, label=label, cols=np.column_stack(cols), lb=bounds[0],
+                   ub=bounds[1], names=names, params=dict(params))
+
+
+def friction(ctx: Context) -> list[Variant]:
+    """Dry friction: smoothed sign(v) and Stribeck bumps, optionally × normal force."""
+    v, vs = ctx.prob.v, ctx.v_scale
+    scales = vs * np.array([0.002, 0.006, 0.02, 0.06])
+    bumps = vs * np.array([0.03, 0.1, 0.3])
+    cols = [np.tanh(v / s) for s in scales]
+    sgn = np.tanh(v / scales[0])
+    cols += [np.exp(-((v / b) ** 2)) * sgn for b in bumps]
+    names = [f"tanh(v/{s:.3g})" for s in scales] + [f"stribeck({b:.3g})" for b in bumps]
+    # Presliding (Dahl/LuGre bristles): a stop operator whose radius is a micro-slip, which
+    # keeps the stuck force through holds where sign(v) would drop to zero.
+    radii = ctx.x_range * np.array([0.0005, 0.002, 0.006])
+    stops = ctx.prob.per_file(lambda s: play_bank(s, radii), ctx.prob.x) / radii
+    cols += [stops[:, i] for i in range(len(radii))]
+    names += [f"presliding(r={r:.3g})" for r in radii]
+    lb, ub = _signed(len(cols), ctx.orient)
+    if "damper" not in ctx.prob.free.names + ctx.prob.refit.names:
+        cols.append(v)
+        names.append("viscous")
+        lb, ub = np.append(lb, -np.inf), np.append(ub, np.inf)
+    out = [_variant("coulomb_friction", "sign/Stribeck bank", cols, names, (lb, ub))]
+    if ctx.prob.normal is not None:
+        fn = ctx.prob.normal
+        loaded = [c * fn for c in cols]
+        out.append(_variant("coulomb_friction", "load-dependent bank", loaded,
+                            [f"{n}*Fn" for n in names], (lb, ub)))
+    return out
+
+
+def hysteresis(ctx: Context) -> list[Variant]:
+    """Rate-independent hysteresis: stop operators (Prandtl–Ishlinskii) on the motion."""
+    # Radii start above the micro-slip of dry friction: material hysteresis changes over a
+    # visible part of the stroke, which is what tells it apart from friction.
+    radii = ctx.x_range * np.array([0.015, 0.03, 0.06, 0.12, 0.25, 0.4])
+    bank = ctx.prob.per_file(lambda s: play_bank(s, radii), ctx.prob.x)
+    cols = [bank[:, i] for i in range(len(radii))]
+    return [_variant("hysteresis", "stop-operator bank", cols,
+                     [f"stop(r={r:.3g})" for r in radii], _signed(len(cols), ctx.orient))]
+
+
+def relaxation(ctx: Context) -> list[Variant]:
+    """Fading memory: Maxwell branches on a log τ grid plus power-law kernels."""
+    dt = ctx.prob.dt
+    taus = log_grid(5 * dt, max(min(ctx.durations) / 3, 20 * dt), 8)
+    x = ctx.prob.x
+    cols = [ctx.prob.per_file(partial(relaxation_state, tau=float(tau), dt=dt), x)
+            for tau in taus]
+    names = [f"maxwell(tau={tau:.3g})" for tau in taus]
+    for alpha in (0.3, 0.6):
+        cols.append(ctx.prob.per_file(partial(powerlaw_state, alpha=alpha, t0=5 * dt, dt=dt), x))
+        names.append(f"powerlaw(alpha={alpha})")
+    return [_variant("viscoelastic_relaxation", "Prony + power-law bank", cols, names,
+                     _signed(len(cols), ctx.orient))]
+
+
+def stiffness(ctx: Context) -> list[Variant]:
+    """Static nonlinearity in the deformation: polynomial and contact-power terms."""
+    x = ctx.prob.x
+    centre, scale = float(np.median(x)), ctx.x_range / 2
+    z = (x - centre) / scale
+    cols = [z**2, z**3, z**4]
+    names = ["x^2", "x^3", "x^4"]
+    if float(np.min(x)) >= -0.02 * ctx.x_range:  # a one-sided deformation (penetration)
+        pos = np.maximum(x, 0.0) / (2 * scale)
+        cols += [pos**1.5, pos**2.5]
+        names += ["x^1.5", "x^2.5"]
+    q = len(cols)
+    return [_variant("nonlinear_stiffness", "power bank", cols, names,
+                     (np.full(q, -np.inf), np.full(q, np.inf)))]
+
+
+def lag(ctx: Context) -> list[Variant]:
+    """Sensor dynamics: the whole prediction through a first-order lag or a delay."""
+    dt = ctx.prob.dt
+    empty = np.zeros((ctx.prob.n, 0))
+    out = []
+    for k in (1, 2, 4, 8, 16, 32, 64):
+        tau = k * dt
+        out.append(Variant("sensor_lag", f"first-order lag {tau:.3g} s", empty, np.zeros(0),
+                           np.zeros(0), [], transform=partial(lowpass, tau=tau, dt=dt),
+                           params={"tau_s": tau}))
+    for d in (1, 3, 6, 12, 24):
+        out.append(Variant("sensor_lag", f"delay {d * dt:.3g} s", empty, np.zeros(0),
+                           np.zeros(0), [], transform=partial(delay, samples=d),
+                           params={"delay_s": d * dt}))
+    return out
+
+
+def drift(ctx: Context) -> list[Variant]:
+    """Slow sensor drift: per-file trends in time and a gain that changes with time."""
+    prob = ctx.prob
+    cols, names = [], []
+    has_offset = "offset" in prob.free.names + prob.refit.names
+    for f, sl in enumerate(prob.file_slices()):
+        t = prob.t[sl]
+        T = max(float(t[-1]), prob.dt)
+        funcs: list[tuple[str, F64]] = [("t", t / T), ("t^2", (t / T) ** 2),
+                                        ("1-exp(-t/0.2T)", 1 - np.exp(-t / (0.2 * T)))]
+        if f > 0 or not has_offset:
+            funcs.append(("1", np.ones_like(t)))
+        for name, col in funcs:
+            full = np.zeros(prob.n)
+            full[sl] = col
+            cols.append(full)
+            names.append(f"{name}[{f}]")
+    cols.append(ctx.prediction * prob.t / max(ctx.durations))
+    names.append("gain*t")
+    q = len(cols)
+    return [_variant("sensor_drift", "trend bank", cols, names,
+                     (np.full(q, -np.inf), np.full(q, np.inf)))]
+
+
+def saturation(ctx: Context) -> list[Variant]:
+    """Clipping of the measured signal: hinges of the prediction above/below levels."""
+    yhat = ctx.prediction
+    hi = np.percentile(yhat, [70, 85, 93, 97, 99.5])
+    lo = np.percentile(yhat, [0.5, 3, 7, 15, 30])
+    cols = [np.maximum(yhat - c, 0.0) for c in hi] + [np.maximum(c - yhat, 0.0) for c in lo]
+    names = [f"clip_hi({c:.3g})" for c in hi] + [f"clip_lo({c:.3g})" for c in lo]
+    lb = np.array([-1.0] * len(hi) + [0.0] * len(lo))
+    ub = np.array([0.0] * len(hi) + [1.0] * len(lo))
+    return [_variant("saturation", "hinge bank", cols, names, (lb, ub))]
+
+
+def gates(prob: Problem) -> dict[str, F64]:
+    """Return indicator columns of parts of the data an effect may be confined to."""
+    late = np.zeros(prob.n)
+    for sl in prob.file_slices():
+        t = prob.t[sl]
+        late[sl] = t > 0.5 * t[-1]
+    high = (prob.x > np.median(prob.x)).astype(float)
+    return {"late (t > T/2)": late, "early (t < T/2)": 1.0 - late,
+            f"x > {np.median(prob.x):.3g}": high, f"x < {np.median(prob.x):.3g}": 1.0 - high}
+
+
+def gated(variants: list[Variant], prob: Problem) -> list[Variant]:
+    """Return each column variant as is and confined to each gate."""
+    out = list(variants)
+    for v in variants:
+        if v.transform is not None or v.effect == "sensor_drift":
+            continue
+        for name, g in gates(prob).items():
+            out.append(Variant(effect=v.effect, label=f"{v.label}, only {name}",
+                               cols=v.cols * g[:, None], lb=v.lb, ub=v.ub,
+                               names=[f"{n}|{name}" for n in v.names], params=dict(v.params)))
+    return out
+
+
+#: Banks whose columns do not depend on the current prediction (computed once).
+STATIC_BANKS = ("coulomb_friction", "hysteresis", "viscoelastic_relaxation",
+                "nonlinear_stiffness", "sensor_lag")
+
+BANKS: dict[str, Callable[[Context], list[Variant]]] = {
+    "coulomb_friction": friction,
+    "hysteresis": hysteresis,
+    "viscoelastic_relaxation": relaxation,
+    "nonlinear_stiffness": stiffness,
+    "sensor_lag": lag,
+    "sensor_drift": drift,
+    "saturation": saturation,
+}

@@ -1,0 +1,122 @@
+"""The diagnosis problem: recordings stacked into one sample axis, split into time blocks.
+
+Every recording keeps its own time origin, and memory operators are applied file by file
+(``Problem.per_file``) so no state leaks from one recording into the next. Held-out data
+are whole time blocks spread evenly through each file; the remaining blocks are cross-
+validation folds for model selection, so the reported fit is never scored on samples it saw.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from physics.discrepancy.signals import F64
+
+I64 = NDArray[np.int64]
+
+
+class DiagnosisError(ValueError):
+    """The recordings or options cannot be diagnosed; the message says what to change."""
+
+
+@dataclass
+class Recording:
+    """One recording: its measured channel, its motion signal and any further columns."""
+
+    name: str
+    t: F64
+    y: F64
+    x: F64 | None = None
+    columns: dict[str, F64] = field(default_factory=dict)
+    phase: NDArray[np.str_] | None = None  # per-sample motion phase when known (swab)
+
+
+@dataclass
+class Terms:
+    """Named regressor columns of a nominal model."""
+
+    names: list[str]
+    matrix: F64  # (N, p)
+    values: dict[str, float] = field(default_factory=dict)  # nominal values, refit terms only
+
+    @classmethod
+    def empty(cls, n: int) -> Terms:
+        return cls(names=[], matrix=np.zeros((n, 0)))
+
+
+@dataclass
+class Problem:
+    """Stacked recordings with the nominal model's columns, kinematics and time blocks."""
+
+    files: list[str]
+    file_id: I64  # (N,)
+    t: F64  # (N,) time since the start of each file, s
+    dt: float
+    y: F64  # (N,) measured channel
+    base: F64  # (N,) fixed part of the nominal prediction
+    free: Terms  # always fitted (lumped terms without a value)
+    refit: Terms  # nominal parameters held at their value unless refitted
+    x: F64  # (N,) smoothed motion
+    v: F64
+    a: F64
+    normal: F64 | None
+    phase: NDArray[np.str_] | None
+    block: I64  # (N,) block index
+    holdout_blocks: I64
+    train_blocks: I64
+    fold: I64  # fold of each training block (aligned with train_blocks)
+    measured: str = "y"
+    motion: str = "x"
+    nominal_kind: str = "lumped"
+    nominal_parameters: dict[str, float] = field(default_factory=dict)
+    extras: dict[str, F64] = field(default_factory=dict)
+    orient: float = 1.0  # +1 when the measured signal is the force that drives the motion
+    window: int = 0  # Savitzky–Golay window of the derivatives, samples
+    alt: Problem | None = None  # the same data with derivatives for a lagged sensor
+
+    @property
+    def n(self) -> int:
+        return len(self.y)
+
+    @property
+    def holdout_mask(self) -> NDArray[np.bool_]:
+        return np.isin(self.block, self.holdout_blocks)
+
+    def per_file(self, fn: Callable[[F64], F64], signal: F64) -> F64:
+        """Apply an operator to each file's part of a stacked signal and restack the results."""
+        parts = [np.asarray(fn(signal[self.file_id == f])) for f in range(len(self.files))]
+        return np.concatenate(parts, axis=0)
+
+    def file_slices(self) -> list[slice]:
+        """Return the slice of each file in the stacked axis."""
+        edges = np.flatnonzero(np.diff(self.file_id)) + 1
+        starts = np.concatenate([[0], edges])
+        stops = np.concatenate([edges, [self.n]])
+        return [slice(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
+
+
+def make_blocks(lengths: list[int], holdout: float, *, blocks_per_file: int = 40,
+                folds: int = 5, min_block: int = 100) -> tuple[I64, I64, I64, I64]:
+    """Split files into contiguous blocks; spread held-out blocks evenly; fold the rest."""
+    if not 0.0 < holdout < 0.9:
+        raise DiagnosisError(f"--holdout {holdout}: expected a fraction in (0, 0.9), e.g. 0.25")
+    block = []
+    hold: list[int] = []
+    offset = 0
+    for n in lengths:
+        nb = int(np.clip(n // min_block, 4, blocks_per_file))
+        ids = np.minimum((np.arange(n) * nb) // n, nb - 1)
+        block.append(ids + offset)
+        k = max(1, round(nb * holdout))
+        picks = np.unique(np.floor((np.arange(k) + 0.5) * nb / k).astype(int))
+        hold.extend(int(p) + offset for p in picks)
+        offset += nb
+    all_blocks = np.arange(offset)
+    holdout_blocks = np.asarray(sorted(hold), dtype=np.int64)
+    train_blocks = np.setdiff1d(all_blocks, holdout_blocks).astype(np.int64)
+    fold = (np.arange(len(train_blocks)) % folds).astype(np.int64)
+    return np.concatenate(block).astype(np.int64), holdout_blocks, train_blocks, fold

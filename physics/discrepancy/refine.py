@@ -1,0 +1,253 @@
+"""Compact physical models of the named effects, with their parameters fitted.
+
+The banks say *which* effect; here each is replaced by a model a person would write down
+— Coulomb + viscous or Stribeck friction, a Zener element or a power law, a Jenkins
+(stop-operator) hysteresis element, a cubic or Hertz-type stiffness, a first-order lag or
+a delay, a linear or exponential drift, a clip — with its nonlinear parameter tuned on the
+training blocks. Among an effect's forms the simplest one within 1 % of the best
+cross-validated error is kept.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from physics.discrepancy.effects import Context, Variant
+from physics.discrepancy.fitting import Fit, fit_design
+from physics.discrepancy.problem import Problem
+from physics.discrepancy.select import assemble
+from physics.discrepancy.signals import (
+    F64,
+    delay,
+    lowpass,
+    play_bank,
+    powerlaw_state,
+    relaxation_state,
+)
+
+Maker = Callable[[float], Variant]
+
+
+@dataclass
+class Compact:
+    """The compact model of one effect and the fit it belongs to."""
+
+    effect: str
+    model: str
+    variant: Variant
+    fit: Fit
+    parameters: dict[str, float]
+
+
+def _var(effect: str, label: str, cols: list[F64], names: list[str], lb: list[float],
+         ub: list[float], **params: float) -> Variant:
+    return Variant(effect=effect, label=label, cols=np.column_stack(cols), lb=np.array(lb),
+                   ub=np.array(ub), names=names, params=dict(params))
+
+
+def _tune(prob: Problem, prior: list[Variant], make: Maker, lo: float, hi: float,
+          refit: bool) -> tuple[Variant, Fit]:
+    """Tune one positive nonlinear parameter on a log scale by training error."""
+    def sse(logp: float) -> float:
+        fit = fit_design(prob, assemble(prob, [*prior, make(float(np.exp(logp)))], refit=refit))
+        r = (prob.y - fit.prediction)[~prob.holdout_mask]
+        return float(r @ r)
+
+    grid = np.linspace(np.log(lo), np.log(hi), 7)
+    k = int(np.argmin([sse(g) for g in grid]))
+    a, b = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    res = minimize_scalar(sse, bounds=(a, b), method="bounded", options={"xatol": 0.02})
+    var = make(float(np.exp(res.x)))
+    return var, fit_design(prob, assemble(prob, [*prior, var], refit=refit))
+
+
+def _tune_int(prob: Problem, prior: list[Variant], make: Maker, hi: int,
+              refit: bool) -> tuple[Variant, Fit]:
+    """Tune a whole-number parameter: a coarse geometric scan, then every integer near the best."""
+    seen: dict[int, Fit] = {}
+
+    def fit_at(k: int) -> Fit:
+        if k not in seen:
+            seen[k] = fit_design(prob, assemble(prob, [*prior, make(float(k))], refit=refit))
+        return seen[k]
+
+    coarse = sorted({int(k) for k in np.geomspace(1, hi, 12).round()})
+    scores = [fit_at(k).cv_total for k in coarse]
+    i = int(np.argmin(scores))
+    lo_k = coarse[max(i - 1, 0)]
+    hi_k = coarse[min(i + 1, len(coarse) - 1)]
+    for k in range(lo_k, hi_k + 1):
+        fit_at(k)
+    best = min(seen, key=lambda k: seen[k].cv_total)
+    return make(float(best)), seen[best]
+
+
+def _forms(effect: str, ctx: Context) -> list[tuple[str, Maker | Variant, float, float]]:
+    """Return the compact forms of an effect: (model name, maker or fixed variant, range)."""
+    prob, o = ctx.prob, ctx.orient
+    pos, neg = (0.0, np.inf) if o >= 0 else (-np.inf, 0.0)
+    v, x, dt, vs, xr = prob.v, prob.x, prob.dt, ctx.v_scale, ctx.x_range
+    free = [-np.inf]
+    inf = [np.inf]
+    if effect == "coulomb_friction":
+        sgn = np.tanh(v / (1e-3 * vs))
+        extra = "damper" not in prob.free.names + prob.refit.names
+        vcols, vn, vl, vu = ([v], ["Fv"], free, inf) if extra else ([], [], [], [])
+        forms: list[tuple[str, Maker | Variant, float, float]] = [
+            ("Coulomb + viscous", _var(effect, "coulomb", [sgn, *vcols], ["Fc", *vn],
+                                       [pos, *vl], [neg, *vu]), 0, 0),
+            ("Stribeck", lambda s: _var(effect, "stribeck", [sgn, np.exp(-(v / s) ** 2) * sgn,
+                                        *vcols], ["Fc", "Fs-Fc", *vn], [pos, pos, *vl],
+                                        [neg, neg, *vu], vs_m_per_s=s), 0.01 * vs, 0.5 * vs),
+            ("tanh-smoothed Coulomb", lambda s: _var(effect, "tanh", [np.tanh(v / s), *vcols],
+                                                     ["Fc", *vn], [pos, *vl], [neg, *vu],
+                                                     v_smooth=s), 1e-3 * vs, 0.2 * vs),
+            ("Dahl (Coulomb with presliding stiffness)", lambda r: _var(
+                effect, "dahl", [prob.per_file(lambda s: play_bank(s, np.array([r]))[:, 0], x) / r,
+                                 *vcols], ["Fc", *vn], [pos, *vl], [neg, *vu],
+                presliding_m=r), 1e-4 * xr, 1e-2 * xr)]
+        if prob.normal is not None:
+            fn = prob.normal
+            forms.append(("Coulomb, load-dependent (mu*Fn)",
+                          _var(effect, "mu", [sgn * fn, *vcols], ["mu", *vn], [pos, *vl],
+                               [neg, *vu]), 0, 0))
+        return forms
+    if effect == "hysteresis":
+        return [("Jenkins element (stop operator)", lambda r: _var(
+            effect, "stop", [prob.per_file(lambda s: play_bank(s, np.array([r]))[:, 0], x)],
+            ["k_h"], [pos], [neg], radius=r), 0.01 * xr, 0.5 * xr)]
+    if effect == "viscoelastic_relaxation":
+        tmax = max(min(ctx.durations) / 2, 40 * dt)
+        return [
+            ("Zener (standard linear solid)", lambda tau: _var(
+                effect, "zener", [prob.per_file(lambda s: relaxation_state(s, tau, dt), x)],
+                ["k1"], [pos], [neg], tau_s=tau), 2 * dt, tmax),
+            ("power-law kernel", lambda al: _var(
+                effect, "powerlaw", [prob.per_file(lambda s: powerlaw_state(s, al, 5 * dt, dt),
+                                                   x)], ["k_pl"], [pos], [neg], alpha=al,
+                t0_s=5 * dt), 0.05, 1.5)]
+    if effect == "nonlinear_stiffness":
+        c, h = float(np.median(x)), xr / 2
+        z = (x - c) / h
+        forms = [("cubic polynomial", _var(effect, "cubic", [z**2, z**3], ["k2", "k3"],
+                                           free * 2, inf * 2, x_centre=c, x_scale=h), 0, 0)]
+        if float(np.min(x)) >= -0.02 * xr:
+            forms.append(("power law k*x^n", lambda n: _var(
+                effect, "power", [(np.maximum(x, 0) / h) ** n], ["k_n"], free, inf, n=n,
+                x_scale=h), 1.05, 4.0))
+        return forms
+    if effect == "sensor_lag":
+        empty = np.zeros((prob.n, 0))
+
+        def lag(tau: float) -> Variant:
+            return Variant(effect, "lag", empty, np.zeros(0), np.zeros(0), [],
+                           transform=lambda s: lowpass(s, tau, dt), params={"tau_s": tau})
+
+        def dly(k: int) -> Variant:
+            return Variant(effect, "delay", empty, np.zeros(0), np.zeros(0), [],
+                           transform=lambda s: delay(s, k), params={"delay_s": k * dt})
+        return [("first-order lag", lag, 0.5 * dt, 200 * dt),
+                ("pure delay", lambda k: dly(round(k)), -1.0, 100.0)]
+    if effect == "sensor_drift":
+        def trend(kind: str, T: float | None = None) -> Variant:
+            cols, names = [], []
+            for f, sl in enumerate(prob.file_slices()):
+                t = prob.t[sl]
+                for name, col in (("b1", t) if T is None else ("b_exp", 1 - np.exp(-t / T)),
+                                  ("b0", np.ones_like(t))):
+                    if name == "b0" and f == 0 and "offset" in prob.free.names + prob.refit.names:
+                        continue
+                    full = np.zeros(prob.n)
+                    full[sl] = col
+                    cols.append(full)
+                    names.append(f"{name}[{f}]")
+            q = len(cols)
+            return _var(effect, kind, cols, names, free * q, inf * q, **({} if T is None
+                                                                          else {"T_s": T}))
+        dur = max(ctx.durations)
+        gain = ctx.prediction * prob.t
+        return [("linear drift b0 + b1*t", trend("linear"), 0, 0),
+                ("exponential drift", lambda T: trend("exp", T), 0.02 * dur, 5 * dur),
+                ("gain drift (1 + g*t)", _var(effect, "gain", [gain], ["g_per_s"], free, inf),
+                 0, 0)]
+    if effect == "saturation":
+        yh = ctx.prediction
+        lo_q, hi_q = np.percentile(yh, [0.5, 99.5])
+        span = float(hi_q - lo_q) or 1.0
+        return [
+            ("clip above", lambda c: _var(effect, "clip_hi", [np.maximum(yh - (lo_q + c), 0)],
+                                          ["w_hi"], [-1.0], [0.0], level=float(lo_q + c)),
+             0.3 * span, 1.0 * span),
+            ("clip below", lambda c: _var(effect, "clip_lo", [np.maximum((hi_q - c) - yh, 0)],
+                                          ["w_lo"], [0.0], [1.0], level=float(hi_q - c)),
+             0.3 * span, 1.0 * span)]
+    return []
+
+
+def _gate(prob: Problem, prior: list[Variant], refit: bool, model: str, var: Variant,
+          fit: Fit) -> tuple[str, Variant, Fit]:
+    """Confine the effect to late samples or to a deformation range when that fits better."""
+    best = (model, var, fit)
+    for q in (0.3, 0.45, 0.6, 0.75):
+        late = np.zeros(prob.n, dtype=bool)
+        for sl in prob.file_slices():
+            late[sl] = prob.t[sl] >= q * prob.t[sl][-1]
+        level = float(np.quantile(prob.x, q))
+        options = [(f"only late (t >= {q:.2f} T)", "active_from_fraction_of_T", q, late),
+                   (f"only while x > {level:.3g}", "active_above_x", level, prob.x > level),
+                   (f"only while x < {level:.3g}", "active_below_x", level, prob.x < level)]
+        for text, key, value, mask in options:
+            g = Variant(effect=var.effect, label=var.label, cols=var.cols * mask[:, None],
+                        lb=var.lb, ub=var.ub, names=var.names, params={**var.params, key: value})
+            f = fit_design(prob, assemble(prob, [*prior, g], refit=refit))
+            if f.cv_total < 0.97 * best[2].cv_total:
+                best = (f"{model}, {text}", g, f)
+    return best
+
+
+def refine(prob: Problem, effect: str, ctx: Context, prior: list[Variant],
+           refit: bool) -> Compact | None:
+    """Fit the compact forms of one effect after the prior ones and keep the best simple one."""
+    results: list[tuple[str, Variant, Fit]] = []
+    for model, maker, lo, hi in _forms(effect, ctx):
+        if isinstance(maker, Variant):
+            var = maker
+            fit = fit_design(prob, assemble(prob, [*prior, var], refit=refit))
+        elif lo < 0:  # an integer parameter from 1 to hi
+            var, fit = _tune_int(prob, prior, maker, int(hi), refit)
+        else:
+            var, fit = _tune(prob, prior, maker, lo, hi, refit)
+        results.append((model, var, fit))
+    if not results:
+        return None
+    per_model: dict[str, tuple[str, Variant, Fit]] = {}
+    for r in results:  # best of each form, forms kept in order of simplicity
+        if r[0] not in per_model or r[2].cv_total < per_model[r[0]][2].cv_total:
+            per_model[r[0]] = r
+    best = min(r[2].cv_total for r in per_model.values())
+    model, var, fit = next(r for r in per_model.values() if r[2].cv_total <= 1.01 * best)
+    if var.transform is None and effect != "sensor_drift":
+        model, var, fit = _gate(prob, prior, refit, model, var, fit)
+    coef = fit.coef()
+    params = dict(var.params)
+    for name in var.names:
+        params[name] = coef[f"{effect}:{name}"]
+    for name in prob.free.names:
+        params.setdefault(f"nominal.{name}", coef[name])
+    for name in prob.refit.names:
+        if f"refit:{name}" in coef:
+            params[f"nominal.{name}"] = prob.refit.values[name] + coef[f"refit:{name}"]
+    if effect == "coulomb_friction":
+        # Friction laws are stated for the force that drives the motion (Fc > 0).
+        for key in ("Fc", "Fs-Fc", "mu"):
+            if key in params:
+                params[key] *= ctx.orient
+        if "Fs-Fc" in params:
+            params["Fs"] = params["Fc"] + params.pop("Fs-Fc")
+        if "nominal.damper" in params:
+            params["Fv"] = ctx.orient * params["nominal.damper"]
+    return Compact(effect=effect, model=model, variant=var, fit=fit, parameters=params)

@@ -1,0 +1,66 @@
+"""REPORT.json (schema ``tipforce.diagnosis/1``) and the short human summary."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from physics.discrepancy.diagnose import Diagnosis
+
+SCHEMA = "tipforce.diagnosis/1"
+
+
+def _num(x: float, digits: int = 6) -> float:
+    if not math.isfinite(x):
+        return 0.0
+    return float(f"{x:.{digits}g}")
+
+
+def to_report(d: Diagnosis) -> dict[str, Any]:
+    """Return the diagnosis as the REPORT.json document."""
+    prob = d.prob
+    nominal_params = dict(prob.nominal_parameters)
+    for name, value in d.selection.nominal.coef().items():
+        nominal_params[name] = value
+    return {
+        "schema": SCHEMA,
+        "nominal": {"kind": prob.nominal_kind,
+                    "parameters": {k: _num(v) for k, v in nominal_params.items()}},
+        "mismatch": {
+            "channels": [{"name": str(c["name"]), "rmse": _num(float(c["rmse"]))}
+                         for c in d.channels],
+            "segments": [{"file": s.file, "channel": prob.measured, "t_start": _num(s.t_start),
+                          "t_end": _num(s.t_end), "phase": s.phase, "share": _num(s.share, 4)}
+                         for s in d.segments],
+        },
+        "missing_physics": [{"effect": f.effect, "model": f.model,
+                             "parameters": {k: _num(v) for k, v in f.parameters.items()},
+                             "evidence": f.evidence, "confidence": _num(f.confidence, 3)}
+                            for f in d.findings],
+        "fit": {"channel": prob.measured, "holdout_rmse_before": _num(d.holdout_before),
+                "holdout_rmse_after": _num(d.holdout_after)},
+    }
+
+
+def summary(d: Diagnosis) -> list[str]:
+    """Return the human summary as lines of text (rich markup allowed)."""
+    prob = d.prob
+    lines = [f"[bold]Diagnosis[/bold] of {', '.join(prob.files)} — nominal {prob.nominal_kind}, "
+             f"channel {prob.measured}, {prob.n} samples, "
+             f"{len(prob.holdout_blocks)} held-out blocks"]
+    for i, f in enumerate(d.findings, 1):
+        params = ", ".join(f"{k}={v:.4g}" for k, v in list(f.parameters.items())[:6])
+        lines.append(f" {i}. [bold]{f.effect}[/bold] (confidence {f.confidence:.2f}) — "
+                     f"{f.model}: {params}")
+        lines.append(f"    evidence: {f.evidence}")
+    if d.segments:
+        s = d.segments[0]
+        lines.append(f" where: {len(d.segments)} segments hold "
+                     f"{100 * sum(x.share for x in d.segments):.0f} % of the residual energy; "
+                     f"largest {s.file} {s.t_start:.3g}–{s.t_end:.3g} s, {s.phase} "
+                     f"({100 * s.share:.1f} %)")
+    ratio = d.holdout_after / d.holdout_before if d.holdout_before else float("nan")
+    lines.append(f" held-out RMSE {d.holdout_before:.4g} → {d.holdout_after:.4g} "
+                 f"(×{ratio:.2f}); residual lag-1 autocorrelation "
+                 f"{d.whiteness_before['acf_lag1']:.3f} → {d.whiteness_after['acf_lag1']:.3f}")
+    return lines

@@ -1,0 +1,205 @@
+"""Name the missing physics: greedy group selection on time-blocked held-out errors.
+
+At every step each remaining effect adds its bank to the current model (nominal
+parameters refitted alongside) and is scored by the squared error of cross-validation
+blocks it was not fitted on. The best one enters only if it beats the current model, and
+the plain refit of the nominal parameters (``parameter_error``), by a margin that holds
+in most block-bootstrap resamples. Its confidence is the share of resamples in which it
+both wins and clears the margin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from physics.discrepancy.effects import BANKS, STATIC_BANKS, Context, Variant, gated
+from physics.discrepancy.fitting import Design, Fit, fit_design
+from physics.discrepancy.problem import Problem
+from physics.discrepancy.signals import F64
+
+
+@dataclass(frozen=True)
+class SelectConfig:
+    """Thresholds of the selection."""
+
+    min_gain: float = 0.03  # relative cut of cross-validated squared error to count
+    min_support: float = 0.9  # share of resamples that must show at least half that cut
+    max_effects: int = 3
+    n_boot: int = 400
+    seed: int = 0
+
+
+@dataclass
+class Step:
+    """One accepted effect: its chosen variant, the fit with it, gain and confidence."""
+
+    effect: str
+    variant: Variant | None
+    fit: Fit
+    gain: float
+    confidence: float
+    runner_up: str = ""
+
+
+@dataclass
+class Selection:
+    """The result of selection: nominal fit, steps taken and the candidate scores seen."""
+
+    nominal: Fit
+    steps: list[Step]
+    scores: list[dict[str, float]] = field(default_factory=list)  # per step: effect → gain
+    refit: bool = False
+    prob: Problem | None = None  # the problem the steps were fitted on (see Problem.alt)
+
+    @property
+    def final(self) -> Fit:
+        return self.steps[-1].fit if self.steps else self.nominal
+
+    @property
+    def chosen(self) -> list[Variant]:
+        return [s.variant for s in self.steps if s.variant is not None]
+
+
+def orientation(prob: Problem) -> float:
+    """Return +1 when the measured signal pushes the motion (positive damper/spring/mass)."""
+    names = prob.free.names + prob.refit.names
+    both = np.column_stack([prob.free.matrix, prob.refit.matrix])
+    if both.shape[1] == 0:
+        return 1.0
+    coef, *_ = np.linalg.lstsq(both, prob.y, rcond=None)
+    for term in ("damper", "spring", "mass"):
+        if term in names:
+            return 1.0 if coef[names.index(term)] >= 0 else -1.0
+    return 1.0
+
+
+PASSIVE = ("mass", "damper", "spring")
+
+
+def _nominal_bounds(prob: Problem, refit: bool, physical: bool) -> tuple[list[F64], list[F64]]:
+    """Return bounds of the nominal columns: passive terms keep their physical sign."""
+    lb, ub = [], []
+    o = prob.orient
+    for name in prob.free.names:
+        passive = physical and name in PASSIVE
+        lb.append(0.0 if passive and o > 0 else -np.inf)
+        ub.append(0.0 if passive and o < 0 else np.inf)
+    if refit:
+        for name in prob.refit.names:
+            passive = physical and name in PASSIVE
+            value = prob.refit.values[name]
+            lb.append(-value if passive and o > 0 else -np.inf)
+            ub.append(-value if passive and o < 0 else np.inf)
+    return [np.asarray(lb)], [np.asarray(ub)]
+
+
+def assemble(prob: Problem, chosen: list[Variant], *, refit: bool,
+             physical: bool = True) -> Design:
+    """Build the design of the nominal model plus the chosen effects."""
+    blocks = [prob.free.matrix] + ([prob.refit.matrix] if refit else [])
+    labels = list(prob.free.names) + ([f"refit:{n}" for n in prob.refit.names] if refit else [])
+    lb, ub = _nominal_bounds(prob, refit, physical and bool(chosen))
+    for v in chosen:
+        blocks.append(v.cols)
+        labels += [f"{v.effect}:{n}" for n in v.names]
+        lb.append(v.lb)
+        ub.append(v.ub)
+    A = np.column_stack(blocks) if blocks else np.zeros((prob.n, 0))
+    offset = prob.base.copy()
+    for v in chosen:
+        if v.transform is not None:
+            fn = v.transform
+            offset = prob.per_file(fn, offset)
+            A = np.column_stack([prob.per_file(fn, A[:, j]) for j in range(A.shape[1])]) \
+                if A.shape[1] else A
+    return Design(A=A, target=prob.y - offset, offset=offset, lb=np.concatenate(lb),
+                  ub=np.concatenate(ub), labels=labels)
+
+
+def _boot(cv: dict[str, F64], base: F64, cfg: SelectConfig, rng: np.random.Generator
+          ) -> tuple[dict[str, float], dict[str, float]]:
+    """Return per candidate: P(wins and clears the margin) and P(cut ≥ half the margin)."""
+    names = list(cv)
+    m = len(base)
+    idx = rng.integers(0, m, size=(cfg.n_boot, m))
+    totals = np.stack([cv[n][idx].sum(1) for n in names])  # (C, B)
+    base_t = base[idx].sum(1)
+    gains = 1.0 - totals / np.maximum(base_t, 1e-300)
+    win = np.argmin(totals, axis=0)
+    wins = {n: float(np.mean((win == i) & (gains[i] >= cfg.min_gain)))
+            for i, n in enumerate(names)}
+    support = {n: float(np.mean(gains[i] >= cfg.min_gain / 2)) for i, n in enumerate(names)}
+    return wins, support
+
+
+def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
+    """Run the greedy held-out selection over the effect banks and parameter refits."""
+    cfg = cfg or SelectConfig()
+    rng = np.random.default_rng(cfg.seed)
+    orient = orientation(prob)
+    prob.orient = orient
+    nominal = fit_design(prob, assemble(prob, [], refit=False))
+    has_refit = bool(prob.refit.names)
+    sel = Selection(nominal=nominal, steps=[])
+    current = nominal
+    refit_on = False
+    cache: dict[str, list[Variant]] = {}
+    for _ in range(cfg.max_effects):
+        ctx = Context(prob=prob, orient=orient, prediction=current.prediction)
+        done = {s.effect for s in sel.steps}
+        cands: dict[str, tuple[Fit, Variant | None]] = {}
+        lag_on_alt = False
+        for effect, bank in BANKS.items():
+            if effect in done:
+                continue
+            if effect in cache:
+                variants = cache[effect]
+            else:
+                variants = gated(bank(ctx), prob)
+                if effect in STATIC_BANKS:
+                    cache[effect] = variants
+            best: tuple[Fit, Variant] | None = None
+            for var in variants:
+                fit = fit_design(prob, assemble(prob, [*sel.chosen, var], refit=has_refit))
+                if best is None or fit.cv_total < best[0].cv_total:
+                    best = (fit, var)
+            if effect == "sensor_lag" and prob.alt is not None and not sel.steps:
+                alt = prob.alt
+                alt.orient = orient
+                for var in bank(Context(prob=alt, orient=orient, prediction=current.prediction)):
+                    fit = fit_design(alt, assemble(alt, [var], refit=has_refit))
+                    if best is None or fit.cv_total < best[0].cv_total:
+                        best, lag_on_alt = (fit, var), True
+            if best is not None:
+                cands[effect] = best
+        if has_refit and not refit_on:
+            cands["parameter_error"] = (
+                fit_design(prob, assemble(prob, sel.chosen, refit=True)), None)
+        base_cv = current.cv
+        gains = {k: 1.0 - f.cv_total / max(current.cv_total, 1e-300) for k, (f, _) in cands.items()}
+        sel.scores.append(gains)
+        order = sorted(cands, key=lambda k: cands[k][0].cv_total)
+        top = order[0]
+        wins, support = _boot({k: f.cv for k, (f, _) in cands.items()}, base_cv, cfg, rng)
+        if top != "parameter_error" and "parameter_error" in cands:
+            # A missing term must explain more than refitting the nominal parameters does.
+            pe_fit = cands["parameter_error"][0]
+            beyond = 1.0 - cands[top][0].cv_total / max(pe_fit.cv_total, 1e-300)
+            if beyond < cfg.min_gain and gains["parameter_error"] >= cfg.min_gain:
+                top = "parameter_error"
+        if gains[top] < cfg.min_gain or support[top] < cfg.min_support:
+            break
+        fit, chosen_var = cands[top]
+        if top == "sensor_lag" and lag_on_alt and prob.alt is not None:
+            prob, cache = prob.alt, {}  # later steps use the derivatives fit for a lag
+        runner = next((k for k in order if k != top), "")
+        sel.steps.append(Step(effect=top, variant=chosen_var, fit=fit, gain=gains[top],
+                              confidence=max(wins[top], 0.05), runner_up=runner))
+        if top == "parameter_error" or has_refit:
+            refit_on = has_refit
+        current = fit
+    sel.refit = refit_on
+    sel.prob = prob
+    return sel

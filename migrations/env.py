@@ -2,13 +2,23 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from alembic import context
 from sqlalchemy.engine import Connection
 
+from registry.base import UTCDateTime
 from registry.db import make_engine
 from registry.schema import metadata
 
 config = context.config
+
+
+def _render_item(type_: str, obj: Any, autogen_context: Any) -> str | bool:
+    # Migrations stay free of project types: UTCDateTime only adds Python-side conversion.
+    if type_ == "type" and isinstance(obj, UTCDateTime):
+        return "sa.DateTime(timezone=True)"
+    return False
 
 
 def _run(connection: Connection) -> None:
@@ -16,6 +26,7 @@ def _run(connection: Connection) -> None:
         connection=connection,
         target_metadata=metadata,
         compare_type=True,
+        render_item=_render_item,
         # SQLite cannot ALTER constraints; batch mode recreates the table instead.
         render_as_batch=connection.dialect.name == "sqlite",
     )

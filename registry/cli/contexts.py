@@ -46,7 +46,7 @@ def list_cmd(model: str | None = MODEL_OPTION,
     print_table("Contexts", ["id", "model", "surface", "tool", "status", "rev", "source",
                              "rmse before→after", "z"], [
         (c.id, f"{c.model_name}@{c.model_version}", c.surface, c.tool, c.status,
-         c.head_revision, c.current.source if c.current else "",
+         c.current_revision, c.current.source if c.current else "",
          f"{c.current.rmse_before}→{c.current.rmse_after}" if c.current else "",
          _z(c.current.z) if c.current else "") for c in contexts])
 

@@ -40,18 +40,16 @@ class Context(Entity):
     surface: str
     tool: str
     status: ContextStatus
-    head_revision: int
+    current_revision: int
     created_at: datetime
     created_by: str
     retired_at: datetime | None
     retired_by: str | None
-    current: ContextRevision | None
+    current: ContextRevision
 
     @property
     def z(self) -> tuple[float, ...]:
-        """Return the current z (raises if the context has no revision, which cannot happen)."""
-        if self.current is None:
-            raise ValueError(f"context {self.id} has no current revision")
+        """Return the current revision's z."""
         return self.current.z
 
 

@@ -8,11 +8,10 @@ from typing import Any
 from sqlalchemy import (
     CheckConstraint,
     ForeignKey,
-    Index,
+    ForeignKeyConstraint,
     String,
     Text,
     UniqueConstraint,
-    text,
 )
 from sqlalchemy.orm import Mapped, mapped_column
 
@@ -31,25 +30,35 @@ def _in(column: str, values: tuple[str, ...]) -> str:
 
 
 class ContextRow(Base):
-    """A context key: one (model version, surface, tool); its z lives in revisions."""
+    """A context key: one (model version, surface, tool); its z lives in revisions.
+
+    ``current_revision`` points at exactly one revision of this context (a composite
+    foreign key, checked at commit so a revision and the pointer can be written in one
+    transaction). The current revision is always the latest: going back to an older z is
+    a new revision that copies it, so the history stays append-only.
+    """
 
     __tablename__ = "contexts"
     __table_args__ = (
         UniqueConstraint("model_version_id", "surface", "tool"),
         CheckConstraint(_in("status", CONTEXT_STATUSES), name="status_valid"),
-        CheckConstraint("head_revision >= 0", name="head_revision_nonneg"),
         CheckConstraint("(status = 'retired') = (retired_at IS NOT NULL)",
                         name="retired_has_time"),
+        ForeignKeyConstraint(
+            ["id", "current_revision"],
+            ["context_revisions.context_id", "context_revisions.revision"],
+            deferrable=True, initially="DEFERRED", use_alter=True),
     )
 
-    id: Mapped[int] = mapped_column(primary_key=True)
+    # Explicit: as part of the pointer's composite foreign key it is no longer "auto".
+    id: Mapped[int] = mapped_column(primary_key=True, autoincrement=True)
     model_version_id: Mapped[int] = mapped_column(
         ForeignKey("model_versions.id", ondelete="CASCADE"))
     surface: Mapped[str] = mapped_column(String(64))
     tool: Mapped[str] = mapped_column(String(64))
     status: Mapped[str] = mapped_column(String(16), default="active")
-    # Counter of revisions: incrementing it takes the row lock that orders concurrent writers.
-    head_revision: Mapped[int] = mapped_column(default=0)
+    # Incrementing it takes the row lock that orders concurrent writers of this context.
+    current_revision: Mapped[int] = mapped_column(default=0)
     created_at: Mapped[datetime]
     created_by: Mapped[str] = mapped_column(String(128))
     retired_at: Mapped[datetime | None]
@@ -66,16 +75,11 @@ class ContextRevisionRow(Base):
         CheckConstraint(_in("source", REVISION_SOURCES), name="source_valid"),
         CheckConstraint("rmse_before IS NULL OR rmse_before >= 0", name="rmse_before_nonneg"),
         CheckConstraint("rmse_after IS NULL OR rmse_after >= 0", name="rmse_after_nonneg"),
-        # At most one current revision per context, whatever the code does; the service
-        # clears the old flag and sets the new one in the same transaction.
-        Index("uq_context_revisions_current", "context_id", unique=True,
-              sqlite_where=text("is_current"), postgresql_where=text("is_current")),
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)
     context_id: Mapped[int] = mapped_column(ForeignKey("contexts.id", ondelete="CASCADE"))
     revision: Mapped[int]
-    is_current: Mapped[bool]
     source: Mapped[str] = mapped_column(String(16))
     z: Mapped[list[float]]
     readout: Mapped[dict[str, Any] | None]

@@ -18,10 +18,11 @@ from registry.models.orm import ModelVersionRow, RegisteredModelRow
 log = logging.getLogger(__name__)
 
 
-def revision_entity(row: ContextRevisionRow) -> ContextRevision:
-    """Convert a revision row to an entity."""
+def revision_entity(row: ContextRevisionRow, current_revision: int) -> ContextRevision:
+    """Convert a revision row to an entity (``current_revision``: its context's pointer)."""
     return ContextRevision(
-        id=row.id, context_id=row.context_id, revision=row.revision, is_current=row.is_current,
+        id=row.id, context_id=row.context_id, revision=row.revision,
+        is_current=row.revision == current_revision,
         source=row.source, z=tuple(row.z), readout=row.readout,  # type: ignore[arg-type]
         support_digests=tuple(row.support_digests), rmse_before=row.rmse_before,
         rmse_after=row.rmse_after, job_id=row.job_id, note=row.note,
@@ -34,13 +35,17 @@ def _entity(session: Session, row: ContextRow) -> Context:
         .join(ModelVersionRow, ModelVersionRow.model_id == RegisteredModelRow.id)
         .where(ModelVersionRow.id == row.model_version_id)).one()
     current = session.scalar(select(ContextRevisionRow).where(
-        ContextRevisionRow.context_id == row.id, ContextRevisionRow.is_current.is_(True)))
+        ContextRevisionRow.context_id == row.id,
+        ContextRevisionRow.revision == row.current_revision))
+    if current is None:  # the schema's foreign key makes this impossible once committed
+        raise RuntimeError(f"context {row.id} points at missing revision {row.current_revision}")
     return Context(
         id=row.id, model_version_id=row.model_version_id, model_name=name,
         model_version=version, surface=row.surface, tool=row.tool,
-        status=row.status, head_revision=row.head_revision,  # type: ignore[arg-type]
+        status=row.status, current_revision=row.current_revision,  # type: ignore[arg-type]
         created_at=row.created_at, created_by=row.created_by, retired_at=row.retired_at,
-        retired_by=row.retired_by, current=revision_entity(current) if current else None)
+        retired_by=row.retired_by,
+        current=revision_entity(current, row.current_revision))
 
 
 def _check_z(z: tuple[float, ...], d_z: int) -> None:
@@ -68,22 +73,19 @@ def add_revision(*, session: Session, model_version_id: int, surface: str, tool:
            ContextRow.tool == tool)
     insert_ignore(session, ContextRow.__table__, {
         "model_version_id": model_version_id, "surface": surface, "tool": tool,
-        "status": "active", "head_revision": 0, "created_at": now, "created_by": created_by,
+        "status": "active", "current_revision": 0, "created_at": now, "created_by": created_by,
     }, ("model_version_id", "surface", "tool"))
-    # Incrementing the counter locks the context row: a concurrent writer waits here and
-    # then gets the next number, so both revisions are kept and the later one is current.
+    # Moving the pointer locks the context row: a concurrent writer waits here and then
+    # gets the next number, so both revisions are kept and the later one is current. The
+    # pointer names a revision inserted just below; the foreign key is checked at commit.
     context_id, revision = session.execute(
         update(ContextRow).where(*key)
-        .values(head_revision=ContextRow.head_revision + 1, status="active", retired_at=None,
-                retired_by=None)
-        .returning(ContextRow.id, ContextRow.head_revision)
+        .values(current_revision=ContextRow.current_revision + 1, status="active",
+                retired_at=None, retired_by=None)
+        .returning(ContextRow.id, ContextRow.current_revision)
         .execution_options(synchronize_session=False)).one()
-    session.execute(
-        update(ContextRevisionRow)
-        .where(ContextRevisionRow.context_id == context_id, ContextRevisionRow.is_current.is_(True))
-        .values(is_current=False).execution_options(synchronize_session=False))
     session.add(ContextRevisionRow(
-        context_id=context_id, revision=revision, is_current=True, source=new.source,
+        context_id=context_id, revision=revision, source=new.source,
         z=list(new.z), readout=new.readout, support_digests=list(new.support_digests),
         rmse_before=new.rmse_before, rmse_after=new.rmse_after, job_id=new.job_id,
         note=new.note, created_at=now, created_by=created_by))
@@ -153,11 +155,11 @@ def list_contexts(*, session: Session, model_version_id: int | None = None,
 
 def context_history(*, session: Session, context_id: int) -> list[ContextRevision]:
     """Return every revision of a context, oldest first."""
-    get_context_by_id(session=session, context_id=context_id)
+    ctx = get_context_by_id(session=session, context_id=context_id)
     rows = session.scalars(select(ContextRevisionRow)
                            .where(ContextRevisionRow.context_id == context_id)
                            .order_by(ContextRevisionRow.revision))
-    return [revision_entity(r) for r in rows]
+    return [revision_entity(r, ctx.current_revision) for r in rows]
 
 
 def retire_context(*, session: Session, context_id: int, retired_by: str) -> Context:
@@ -170,3 +172,21 @@ def retire_context(*, session: Session, context_id: int, retired_by: str) -> Con
     row.status, row.retired_at, row.retired_by = "retired", utcnow(), retired_by
     session.flush()
     return _entity(session, row)
+
+
+def revert_context(*, session: Session, context_id: int, revision: int,
+                   reverted_by: str) -> Context:
+    """Make an earlier revision's z current again, as a new revision that copies it."""
+    old = session.scalar(select(ContextRevisionRow).where(
+        ContextRevisionRow.context_id == context_id, ContextRevisionRow.revision == revision))
+    if old is None:
+        raise NotFoundError(f"context {context_id} has no revision {revision}",
+                            context_id=context_id, revision=revision)
+    ctx = session.get(ContextRow, context_id)
+    assert ctx is not None  # the revision's foreign key guarantees it
+    return add_revision(
+        session=session, model_version_id=ctx.model_version_id, surface=ctx.surface,
+        tool=ctx.tool, created_by=reverted_by, new=NewRevision(
+            z=tuple(old.z), source=old.source, readout=old.readout,  # type: ignore[arg-type]
+            support_digests=tuple(old.support_digests), rmse_before=old.rmse_before,
+            rmse_after=old.rmse_after, job_id=old.job_id, note=f"reverted to revision {revision}"))

@@ -81,7 +81,7 @@ def test_contexts_export_import_and_keys(cli: typer.Typer, db: Database, tmp_pat
     export = tmp_path / "ctx.json"
     run(cli, "contexts", "export", "--model", "tf", "-o", str(export))
     imported = json.loads(run(cli, "contexts", "import", str(export), "--json"))
-    assert imported[0]["head_revision"] == 2
+    assert imported[0]["current_revision"] == 2
     revs = json.loads(run(cli, "contexts", "history", str(ctx.id), "--json"))
     assert [r["source"] for r in revs] == ["adapted", "imported"]
     run(cli, "contexts", "retire", str(ctx.id))

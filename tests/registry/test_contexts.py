@@ -19,6 +19,7 @@ from registry.contexts.service import (
     get_context,
     list_contexts,
     retire_context,
+    revert_context,
 )
 from registry.db import Database
 from registry.errors import ConflictError, ContextModelMismatchError, InvalidError, NotFoundError
@@ -35,7 +36,7 @@ def test_revisions_accumulate_and_the_latest_is_current(db: Database,
                           rmse_after=9.5, support_digests=(digest_of("t1"), digest_of("t2")))
     assert first.id == second.id
     assert second.current is not None
-    assert (second.head_revision, second.current.revision) == (2, 2)
+    assert (second.current_revision, second.current.revision) == (2, 2)
     assert second.z == (0.5, 0.5, 0.5, 0.5)
     with db.read() as s:
         history = context_history(session=s, context_id=first.id)
@@ -90,19 +91,40 @@ def test_retired_contexts_are_not_served_until_adapted_again(db: Database,
     revived = make_context(db, v)
     assert revived.status == "active"
     assert revived.retired_at is None
-    assert revived.head_revision == 2
+    assert revived.current_revision == 2
 
 
-def test_the_schema_allows_only_one_current_revision(db: Database,
-                                                     store: LocalArtifactStore) -> None:
+def test_the_schema_keeps_exactly_one_current_revision(db: Database,
+                                                      store: LocalArtifactStore) -> None:
     v = make_version(db, store)
     ctx = make_context(db, v)
+    # The pointer must name an existing revision of this context (checked at commit) ...
+    with pytest.raises(sqlalchemy.exc.IntegrityError), db.write() as s:
+        s.execute(text("UPDATE contexts SET current_revision = 7 WHERE id = :c"), {"c": ctx.id})
+    # ... and revision numbers are unique per context.
     with pytest.raises(sqlalchemy.exc.IntegrityError), db.write() as s:
         s.execute(text(
-            "INSERT INTO context_revisions (context_id, revision, is_current, source, z, "
-            "support_digests, note, created_at, created_by) VALUES (:c, 2, :t, 'adapted', "
-            "'[0,0,0,0]', '[]', '', :now, 'rogue')"),
-            {"c": ctx.id, "t": True, "now": ctx.created_at.replace(tzinfo=None)})
+            "INSERT INTO context_revisions (context_id, revision, source, z, support_digests, "
+            "note, created_at, created_by) VALUES (:c, 1, 'adapted', '[0,0,0,0]', '[]', '', "
+            ":now, 'rogue')"), {"c": ctx.id, "now": ctx.created_at.replace(tzinfo=None)})
+    with db.read() as s:
+        assert get_context(session=s, model_version_id=v.id, surface="steel",
+                           tool="soft").current_revision == 1
+
+
+def test_revert_copies_an_earlier_revision_as_the_new_current(
+        db: Database, store: LocalArtifactStore) -> None:
+    v = make_version(db, store)
+    make_context(db, v, z=(1.0, 1.0, 1.0, 1.0), rmse_after=5.0)
+    ctx = make_context(db, v, z=(9.0, 9.0, 9.0, 9.0), rmse_after=50.0)
+    with db.write() as s:
+        back = revert_context(session=s, context_id=ctx.id, revision=1, reverted_by="ann")
+        with pytest.raises(NotFoundError):
+            revert_context(session=s, context_id=ctx.id, revision=9, reverted_by="ann")
+    assert back.current_revision == 3
+    assert back.z == (1.0, 1.0, 1.0, 1.0)
+    assert back.current.note == "reverted to revision 1"
+    assert back.current.rmse_after == 5.0
 
 
 def _check_no_lost_update(db: Database, model_version_id: int, total: int) -> None:
@@ -112,7 +134,7 @@ def _check_no_lost_update(db: Database, model_version_id: int, total: int) -> No
         history = context_history(session=s, context_id=ctx.id)
     assert [r.revision for r in history] == list(range(1, total + 1))
     assert [r.revision for r in history if r.is_current] == [total]
-    assert ctx.head_revision == total
+    assert ctx.current_revision == total
     assert ctx.current is not None
     assert ctx.current.revision == total
 

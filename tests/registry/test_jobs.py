@@ -167,4 +167,4 @@ def test_finishing_an_adaptation_records_the_revision_with_the_job(
                           outcome=AdaptOutcome(z=(0.0, 0.0, 0.0, 0.0)))
     with db.read() as s:
         (only,) = list_contexts(session=s)
-    assert only.head_revision == 1
+    assert only.current_revision == 1

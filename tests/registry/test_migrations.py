@@ -42,8 +42,9 @@ def test_constraints_follow_the_naming_convention(empty_engine: Engine) -> None:
     assert "uq_contexts_model_version_id_surface_tool" in uniques
     fks = {f["name"] for f in insp.get_foreign_keys("model_aliases")}
     assert "fk_model_aliases_model_id_version_model_versions" in fks
-    indexes = {i["name"]: i for i in insp.get_indexes("context_revisions")}
-    assert indexes["uq_context_revisions_current"]["unique"]
+    pointer = {f["name"]: f for f in insp.get_foreign_keys("contexts")}[
+        "fk_contexts_id_current_revision_context_revisions"]
+    assert pointer["options"] == {"deferrable": True, "initially": "DEFERRED"}
 
 
 def test_a_schema_drift_is_detected(empty_engine: Engine) -> None:

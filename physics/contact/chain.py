@@ -35,11 +35,14 @@ OUT_SIZE = 11
 def _gap(f: float, p: float, st: float, stem_on: bool, surf_on: bool,
          eps: np.ndarray, ess: np.ndarray, cos_: np.ndarray, scale_s: float,
          ept: np.ndarray, est: np.ndarray, cot: np.ndarray,
-         epc: np.ndarray, esc: np.ndarray, coc: np.ndarray) -> tuple[float, float]:
-    """Return g(F) and dg/dF for the chain this step."""
+         epc: np.ndarray, esc: np.ndarray,
+         coc: np.ndarray) -> tuple[float, float, float, float, float]:
+    """Return g(F), dg/dF and the three deflections (sponge, stem across, surface)."""
     xs, cs = el.inverse(eps, ess, cos_, f, scale_s)
     gap = xs - p
     slope = cs
+    xt = 0.0
+    xc = 0.0
     if stem_on:
         xt, ct = el.inverse(ept, est, cot, f * st, 1.0)
         gap += st * xt
@@ -48,43 +51,55 @@ def _gap(f: float, p: float, st: float, stem_on: bool, surf_on: bool,
         xc, cc = el.inverse(epc, esc, coc, f, 1.0)
         gap += xc
         slope += cc
-    return gap, slope
+    return gap, slope, xs, xt, xc
 
 
 @njit
 def _solve(p: float, f_guess: float, st: float, stem_on: bool, surf_on: bool,
            eps: np.ndarray, ess: np.ndarray, cos_: np.ndarray, scale_s: float,
            ept: np.ndarray, est: np.ndarray, cot: np.ndarray,
-           epc: np.ndarray, esc: np.ndarray, coc: np.ndarray) -> float:
-    """Return the normal force that closes the chain at penetration p (0: no contact)."""
-    g0, _ = _gap(0.0, p, st, stem_on, surf_on, eps, ess, cos_, scale_s,
-                 ept, est, cot, epc, esc, coc)
-    if g0 >= 0.0:
-        return 0.0
+           epc: np.ndarray, esc: np.ndarray,
+           coc: np.ndarray) -> tuple[float, float, float, float]:
+    """Return (F, x_sponge, δ⊥_stem, x_surface) closing the chain at penetration p.
+
+    F = 0 when the chain does not reach the surface. g is increasing in F, so a Newton
+    iteration from the previous sample's force, kept inside the bracket [lo, hi] of signs
+    seen so far (bisection when a step leaves it), converges in a few steps.
+    """
+    if p <= 0.0:  # elements cannot pull, so there is no contact above the surface
+        g, _, xs, xt, xc = _gap(0.0, p, st, stem_on, surf_on, eps, ess, cos_, scale_s,
+                                ept, est, cot, epc, esc, coc)
+        return 0.0, xs, xt, xc
     lo = 0.0
-    hi = max(2.0 * f_guess, 1.0)
-    for _ in range(60):
-        ghi, _ = _gap(hi, p, st, stem_on, surf_on, eps, ess, cos_, scale_s,
-                      ept, est, cot, epc, esc, coc)
-        if ghi >= 0.0:
-            break
-        lo = hi
-        hi *= 2.0
-    f = min(max(f_guess, lo), hi)
-    for _ in range(80):
-        g, dg = _gap(f, p, st, stem_on, surf_on, eps, ess, cos_, scale_s,
-                     ept, est, cot, epc, esc, coc)
+    hi = math.inf
+    f = f_guess
+    if f <= 0.0:
+        g, _, xs, xt, xc = _gap(0.0, p, st, stem_on, surf_on, eps, ess, cos_, scale_s,
+                                ept, est, cot, epc, esc, coc)
+        if g >= 0.0:
+            return 0.0, xs, xt, xc
+        f = p * scale_s * eps[el.A1]  # linear first guess
+    for _ in range(100):
+        g, dg, xs, xt, xc = _gap(f, p, st, stem_on, surf_on, eps, ess, cos_, scale_s,
+                                 ept, est, cot, epc, esc, coc)
         if abs(g) < 1e-11:
-            break
+            return f, xs, xt, xc
         if g > 0.0:
             hi = f
         else:
             lo = f
         nxt = f - g / dg if dg > 0.0 else -1.0
-        f = nxt if lo < nxt < hi else 0.5 * (lo + hi)
-        if hi - lo < 1e-10:
-            break
-    return f
+        if nxt <= lo or nxt >= hi:
+            if lo == 0.0 and nxt <= 0.0:
+                g0, _, x0s, x0t, x0c = _gap(0.0, p, st, stem_on, surf_on, eps, ess, cos_,
+                                            scale_s, ept, est, cot, epc, esc, coc)
+                if g0 >= 0.0:
+                    return 0.0, x0s, x0t, x0c
+            nxt = 0.5 * (lo + hi) if hi < math.inf else 2.0 * f + 1.0
+        if hi - lo < 1e-12 * (1.0 + f):
+            return f, xs, xt, xc
+        f = nxt
+    return f, xs, xt, xc
 
 
 @njit
@@ -116,17 +131,10 @@ def run(t: np.ndarray, pen: np.ndarray, tilt: np.ndarray, bx: np.ndarray, by: np
         el.prepare(ept, est, dt, cot)
         el.prepare(epc, esc, dt, coc)
         use_stem = stem_on and st > 1e-9
-        f = _solve(pen[i], f_prev, st, use_stem, surf_on, eps, ess, cos_, scale_s,
-                   ept, est, cot, epc, esc, coc)
-        xs, _ = el.inverse(eps, ess, cos_, f, scale_s)
+        f, xs, xt, xc = _solve(pen[i], f_prev, st, use_stem, surf_on, eps, ess, cos_,
+                               scale_s, ept, est, cot, epc, esc, coc)
         el.commit(eps, ess, cos_, xs, scale_s)
-        xt = 0.0
-        if use_stem:
-            xt, _ = el.inverse(ept, est, cot, f * st, 1.0)
         el.commit(ept, est, cot, xt, 1.0)
-        xc = 0.0
-        if surf_on:
-            xc, _ = el.inverse(epc, esc, coc, f, 1.0)
         el.commit(epc, esc, coc, xc, 1.0)
         # Impact: a pulse of peak Z·v_approach from each touch-down after a real lift.
         if f > 0.0:

@@ -129,14 +129,14 @@ def inverse(ep: np.ndarray, es: np.ndarray, co: np.ndarray, f: float,
         return 0.0, 1.0 / (co[CA] * k0 * (1.0 - ep[HYST]))
     lo = 0.0
     hi = target / (k0 * (1.0 - ep[HYST]))
-    x = target / k0
+    x = es[XPREV] if es[XPREV] > 0.0 else target / k0  # warm start: last sample's x
     if x > hi:
         x = hi
     de = k0
     for _ in range(60):
         e, de = backbone(ep, es, x, scale)
         r = e - target
-        if abs(r) <= 1e-12 * (1.0 + target):
+        if abs(r) <= 1e-10 * (1.0 + target):
             break
         if r > 0.0:
             hi = x

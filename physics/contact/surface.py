@@ -17,11 +17,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from physics.contact._jit import njit
 from physics.contact.element import element_vector
 from physics.params import RegimeParams
 
@@ -102,6 +104,19 @@ def texture_height(xy: F64, surface: SurfaceParams, rng: np.random.Generator) ->
     phase = rng.uniform(0.0, 2.0 * np.pi, TEXTURE_WAVES)
     if surface.texture_rms <= 0.0:
         return np.zeros(n)
-    wave = np.column_stack([np.cos(angle), np.sin(angle)]) * k[:, None]  # (K, 2)
     amp = surface.texture_rms * np.sqrt(2.0 / TEXTURE_WAVES)
-    return np.asarray(amp * np.cos(xy @ wave.T + phase).sum(axis=1))
+    return _wave_sum(np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]),
+                     k * np.cos(angle), k * np.sin(angle), phase, amp)
+
+
+@njit
+def _wave_sum(x: np.ndarray, y: np.ndarray, kx: np.ndarray, ky: np.ndarray,
+              phase: np.ndarray, amp: float) -> np.ndarray:
+    """Return amp · Σ cos(kx·x + ky·y + phase) per sample."""
+    out = np.zeros(x.shape[0])
+    for i in range(x.shape[0]):
+        acc = 0.0
+        for j in range(kx.shape[0]):
+            acc += math.cos(kx[j] * x[i] + ky[j] * y[i] + phase[j])
+        out[i] = amp * acc
+    return out

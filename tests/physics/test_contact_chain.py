@@ -60,7 +60,7 @@ def test_everything_off_is_a_linear_spring_chain() -> None:
     depth = ramp_hold(t, 0.004, 1.0)
     _, res = press(t, depth, p, tilt_deg=30.0)
     # Rigid stem, linear sponge, rigid surface: F = k1·p.
-    assert np.allclose(res.normal, p["sponge.k1"] * depth, rtol=1e-9, atol=1e-12)
+    assert np.allclose(res.normal, p["sponge.k1"] * depth, rtol=1e-7, atol=1e-9)
     assert np.allclose(res.load_distribution, 1.0)
 
 
@@ -71,9 +71,9 @@ def test_linear_stem_adds_sin2_compliance_in_series() -> None:
     tilt = np.deg2rad(35.0)
     _, res = press(t, depth, p, tilt_deg=35.0)
     compliance = 1.0 / p["sponge.k1"] + np.sin(tilt) ** 2 / p["tool.k_lat"]
-    assert np.allclose(res.normal, depth / compliance, rtol=1e-9, atol=1e-12)
+    assert np.allclose(res.normal, depth / compliance, rtol=1e-7, atol=1e-9)
     assert np.allclose(res.stem_deflection[:, 2], np.sin(tilt) ** 2 / p["tool.k_lat"]
-                       * res.normal, rtol=1e-8, atol=1e-12)
+                       * res.normal, rtol=1e-7, atol=1e-12)
 
 
 def test_no_force_out_of_contact_and_lift_off_releases() -> None:

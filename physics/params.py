@@ -17,6 +17,8 @@ effect with its default; ``--effects +name,-name`` turns them on or off.
 
 from __future__ import annotations
 
+import copy
+import functools
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
@@ -78,9 +80,16 @@ def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _load_document() -> dict[str, Any]:
-    text = resources.files("physics").joinpath("data/regimes.toml").read_text()
+@functools.lru_cache(maxsize=4)
+def _parse(text: str) -> dict[str, Any]:
     return tomllib.loads(text)
+
+
+def _load_document() -> dict[str, Any]:
+    # Parsing the file costs ~10 ms, a visible share of one simulated trial; the text is
+    # re-read every time so edits still count, and callers get their own copy.
+    text = resources.files("physics").joinpath("data/regimes.toml").read_text()
+    return copy.deepcopy(_parse(text))
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,9 @@ def naive_adapt(model, support, target_mse: float, *, lr: float, max_steps: int)
     z = torch.zeros(model.cfg.d_z, requires_grad=True)
     opt = torch.optim.Adam([z], lr=lr)
     start = time.perf_counter()
-    for step in range(1, max_steps + 1):
+    step = 0
+    while step < max_steps:
+        step += 1
         out, _ = model.forward_seq(xt, None, z)
         loss = ((out[mask] - yt[mask]) ** 2).mean()
         opt.zero_grad()

@@ -3,7 +3,9 @@
 Usage: ``nice python bench/sim_speed.py [--trials 3]``. Prints one table per run: for
 every regime the simulated and wall time of whole trials (``simulate_trial``), and for
 the baseline regime the time of each stage, all as ratios to real time measured in the
-same run. The first trial (numba compilation, caches) is excluded as a warm-up.
+same run. The first trial (numba compilation, caches) is excluded as a warm-up. The CPU
+columns (process time) show the one-core cost when the machine is shared and wall time
+includes waiting for a core; the verdict uses wall time. Stage rows: baseline regime.
 """
 
 from __future__ import annotations
@@ -51,9 +53,10 @@ def _stages(seed: int) -> tuple[float, dict[str, float]]:
     lap("contact chain")
     wrench, ft, fsr = sensor_channels(plan, contact, p, rngs)
     lap("sensors")
-    q_ref = solve_path(plan.flange_position, plan.rotation, p)
+    q_ref, frames = solve_path(plan.flange_position, plan.rotation, p)
     lap("inverse kinematics")
-    arm = drive_arm(q_ref=q_ref, wrench=wrench, p=p, rng=rngs["arm"], dt=1 / SAMPLE_RATE_HZ)
+    arm = drive_arm(q_ref=q_ref, wrench=wrench, p=p, rng=rngs["arm"], dt=1 / SAMPLE_RATE_HZ,
+                    frames=frames)
     lap("dynamics + control")
     assemble(plan, contact, arm, ft, fsr)
     lap("assemble table")
@@ -69,24 +72,27 @@ def main() -> None:
 
     simulate_trial("wood", "standard", seed=999)  # warm-up: numba compile / load caches
     table = Table(title="simulator speed, one core (ratio = simulated s / wall s; real time = 1×)")
-    for col in ("regime / stage", "trials", "simulated [s]", "wall [s]", "× real time", "≥ 100×"):
+    for col in ("regime / stage", "trials", "simulated [s]", "wall [s]", "× real time (wall)",
+                "CPU [s]", "× real time (CPU)", "≥ 100×"):
         table.add_column(col, justify="right" if col != "regime / stage" else "left")
-    total_sim = total_wall = 0.0
+    total_sim = total_wall = total_cpu = 0.0
     for surface in SURFACES:
         for tool in TOOLS:
-            sim = wall = 0.0
+            sim = wall = cpu = 0.0
             for i in range(args.trials):
-                start = time.perf_counter()
+                start, start_cpu = time.perf_counter(), time.process_time()
                 trial = simulate_trial(surface, tool, seed=trial_seed(0, surface, tool, i))
                 wall += time.perf_counter() - start
+                cpu += time.process_time() - start_cpu
                 sim += float(trial.frame["t"].iloc[-1])
-            total_sim, total_wall = total_sim + sim, total_wall + wall
-            ratio = sim / wall
+            total_sim, total_wall, total_cpu = total_sim + sim, total_wall + wall, total_cpu + cpu
             table.add_row(regime_name(surface, tool), str(args.trials), f"{sim:.1f}",
-                          f"{wall:.2f}", f"{ratio:.0f}×", "yes" if ratio >= TARGET else "NO")
+                          f"{wall:.2f}", f"{sim / wall:.0f}×", f"{cpu:.2f}", f"{sim / cpu:.0f}×",
+                          "yes" if sim / wall >= TARGET else "NO")
     ratio = total_sim / total_wall
     table.add_row("[b]all regimes[/b]", str(9 * args.trials), f"{total_sim:.1f}",
-                  f"{total_wall:.2f}", f"[b]{ratio:.0f}×[/b]", "yes" if ratio >= TARGET else "NO",
+                  f"{total_wall:.2f}", f"[b]{ratio:.0f}×[/b]", f"{total_cpu:.2f}",
+                  f"[b]{total_sim / total_cpu:.0f}×[/b]", "yes" if ratio >= TARGET else "NO",
                   end_section=True)
     sim, stages = 0.0, dict[str, float]()
     for i in range(args.trials):
@@ -95,9 +101,9 @@ def main() -> None:
         for k, v in times.items():
             stages[k] = stages.get(k, 0.0) + v
     for name, wall in stages.items():
-        table.add_row(f"  wood__standard: {name}", str(args.trials), f"{sim:.1f}", f"{wall:.3f}",
-                      f"{sim / wall:.0f}×", "")
-    Console().print(table)
+        table.add_row(f"  {name}", str(args.trials), f"{sim:.1f}", f"{wall:.3f}",
+                      f"{sim / wall:.0f}×", "", "", "")
+    Console(width=150).print(table)
 
 
 if __name__ == "__main__":

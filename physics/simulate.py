@@ -111,9 +111,9 @@ def simulate_parts(surface: str, tool: str, *, seed: int,
     plan = plan_trial(p, rngs["motion"])
     contact = simulate_contact(plan.kin, p, rngs["contact"])
     wrench, ft, fsr = sensor_channels(plan, contact, p, rngs)
-    q_ref = solve_path(plan.flange_position, plan.rotation, p)
+    q_ref, frames = solve_path(plan.flange_position, plan.rotation, p)
     arm = drive_arm(q_ref=q_ref, wrench=wrench, p=p, rng=rngs["arm"],
-                    dt=1.0 / SAMPLE_RATE_HZ)
+                    dt=1.0 / SAMPLE_RATE_HZ, frames=frames)
     frame = assemble(plan, contact, arm, ft, fsr)
     meta: dict[str, Any] = {
         "kind": "simulated",

@@ -9,7 +9,7 @@ import numpy as np
 from physics.params import RegimeParams
 from physics.robot.control import ControllerConfig, JointTrajectory, track
 from physics.robot.dynamics import Payload, rnea, with_payload
-from physics.robot.kinematics import inverse_path, jacobian_from_frames, link_transforms
+from physics.robot.kinematics import inverse_path_frames, jacobian_from_frames, link_transforms
 from physics.robot.ur5e import F64, UR5E, UR5eModel
 
 #: A wiping configuration (tool down, elbow up, ~0.45 m in front): picks the IK branch.
@@ -53,18 +53,21 @@ def joint_inertia(q: F64, model: UR5eModel) -> F64:
 
 
 def drive_arm(*, q_ref: F64, wrench: F64, p: RegimeParams, rng: np.random.Generator,
-              dt: float, tracking: bool | None = None) -> ArmResult:
+              dt: float, tracking: bool | None = None,
+              frames: F64 | None = None) -> ArmResult:
     """Return measured joints and commanded torques along a joint reference q_ref (N, 6).
 
     ``wrench`` (N, 6) is what the environment applies to the robot at the flange, in S
     (force, moment about the flange origin); S has the base frame's axes, so it maps to
     joint torques with the flange Jacobian's transpose. ``tracking`` overrides the
-    ``tracking_error`` effect (replay passes False: its q is already the measured one).
+    ``tracking_error`` effect (replay passes False: its q is already the measured one);
+    ``frames`` are q_ref's link frames when the caller has them (the IK does).
     """
     model = tool_model(p)
     dq_ref = np.gradient(q_ref, dt, axis=0)
     ddq_ref = np.gradient(dq_ref, dt, axis=0)
-    frames = link_transforms(q_ref, model)
+    if frames is None:
+        frames = link_transforms(q_ref, model)
     feedforward = rnea(q_ref, dq_ref, ddq_ref, model, frames=frames)
     jac = jacobian_from_frames(frames, frames[:, 6, :3, 3])
     contact = np.einsum("nji,nj->ni", jac, wrench)  # Jᵀ·w
@@ -76,6 +79,6 @@ def drive_arm(*, q_ref: F64, wrench: F64, p: RegimeParams, rng: np.random.Genera
     return ArmResult(joints=joints, contact=contact, feedforward=feedforward)
 
 
-def solve_path(position: F64, rotation: F64, p: RegimeParams) -> F64:
-    """Return the joint reference (N, 6) that carries the flange along the planned path."""
-    return inverse_path(flange_targets(position, rotation, p), WIPE_SEED)
+def solve_path(position: F64, rotation: F64, p: RegimeParams) -> tuple[F64, F64]:
+    """Return the joint reference (N, 6) along the planned flange path and its link frames."""
+    return inverse_path_frames(flange_targets(position, rotation, p), WIPE_SEED)

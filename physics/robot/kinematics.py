@@ -143,7 +143,14 @@ def _coarse_sequential(q0: F64, target: F64, model: UR5eModel) -> F64:
 
 def inverse_path(target: F64, seed: F64, *, model: UR5eModel = UR5E, stride: int = 15,
                  tol: float = 1e-6, max_jump: float = 0.2) -> F64:
-    """Return joint angles (N, 6) that put the flange on the target poses (N, 4, 4).
+    """Return joint angles (N, 6) that put the flange on the target poses (N, 4, 4)."""
+    return inverse_path_frames(target, seed, model=model, stride=stride, tol=tol,
+                               max_jump=max_jump)[0]
+
+
+def inverse_path_frames(target: F64, seed: F64, *, model: UR5eModel = UR5E, stride: int = 15,
+                        tol: float = 1e-6, max_jump: float = 0.2) -> tuple[F64, F64]:
+    """Return joint angles (N, 6) on the target poses and their link frames (N, 7, 4, 4).
 
     ``seed`` (6,) is a configuration near the first pose (it picks the IK branch). The
     coarse samples are first solved together from the first solution (a swabbing
@@ -164,7 +171,8 @@ def inverse_path(target: F64, seed: F64, *, model: UR5eModel = UR5E, stride: int
     else:
         q = np.repeat(coarse, n, axis=0)
     q = _newton(q, target, model, iters=1, damping=0.0)  # the 20 Hz spline is ~1e-5 m off
-    err = residual(q, target, model)
+    frames = link_transforms(q, model)
+    err = np.linalg.norm(pose_error(frames[:, 6], target)[:, :3], axis=1)
     worst = float(err.max())
     if worst > tol * 100:
         raise IKError(
@@ -172,4 +180,4 @@ def inverse_path(target: F64, seed: F64, *, model: UR5eModel = UR5E, stride: int
             f"{int(err.argmax())}: the path leaves the UR5e's workspace or passes a "
             "singularity; move the template (robot.template_x/_y) or reduce the tilt"
         )
-    return q
+    return q, frames

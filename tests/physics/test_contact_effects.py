@@ -194,3 +194,29 @@ def test_composite_adds_compliance_and_its_own_loss() -> None:
     rigid = regime("composite", off=(*quiet, "surface_compliance"))
     _, res = press(t, ramp_hold(t, 0.006, 1.0), rigid)
     assert np.all(res.surface_deflection == 0.0)
+
+
+def _loss(x: np.ndarray, f: np.ndarray) -> float:
+    """Return the loop's energy loss as a fraction of the loading work."""
+    loading = np.diff(x) > 0
+    work_in = float(np.sum((0.5 * (f[1:] + f[:-1]) * np.diff(x))[loading]))
+    return loop_area(x, f) / work_in
+
+
+def _element_loop(surface: str, tool: str, period: float, scale: float,
+                  off: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t = times(3 * period)
+    depth = scale * (0.004 + 0.003 * np.sin(2 * np.pi * t / period - np.pi / 2))
+    _, res = press(t, depth, regime(surface, tool, off=(*TRANSIENTS, *off)))
+    last = t >= 2 * period
+    return res.surface_deflection[last], res.stem_deflection[last, 2], res.normal[last]
+
+
+def test_composite_and_tpu_loop_losses_are_in_the_published_bands() -> None:
+    x_surface, _, f = _element_loop("composite", "standard", 2.0, 1.0, ("sponge_stiffening",))
+    assert 0.30 <= _loss(x_surface, f) <= 0.60  # physics.md: 30-60 % hysteresis
+    sponge_quiet = ("sponge_stiffening", "sponge_relaxation", "sponge_hysteresis")
+    _, x_stem, f = _element_loop("wood", "soft", 6.0, 4.0, sponge_quiet)
+    assert 0.10 <= _loss(x_stem, f) <= 0.25  # physics.md: TPU 10-20 % loss
+    _, x_stem, f = _element_loop("wood", "hard", 6.0, 1.0, sponge_quiet)
+    assert abs(_loss(x_stem, f)) < 1e-6  # PP: elastic

@@ -176,3 +176,21 @@ def test_concurrent_adaptations_keep_every_revision_processes(
                                                        for w in range(3)])
     assert sorted(n for ns in results for n in ns) == list(range(1, 13))
     _check_no_lost_update(db, v.id, 12)
+
+
+@pytest.mark.parametrize("sql", [
+    "UPDATE context_revisions SET z = '[9, 9, 9, 9]'",
+    "DELETE FROM context_revisions",
+    "UPDATE alias_events SET moved_by = 'someone else'",
+    "DELETE FROM alias_events",
+])
+def test_history_tables_are_append_only(db: Database, store: LocalArtifactStore,
+                                        sql: str) -> None:
+    from registry.models.aliases import set_alias
+
+    v = make_version(db, store)
+    make_context(db, v)
+    with db.write() as s:
+        set_alias(session=s, name=v.name, alias="production", version=1, moved_by="ann")
+    with pytest.raises(sqlalchemy.exc.IntegrityError, match="append-only"), db.write() as s:
+        s.execute(text(sql))

@@ -53,3 +53,13 @@ def test_a_schema_drift_is_detected(empty_engine: Engine) -> None:
         conn.exec_driver_sql("DROP INDEX ix_support_trials_surface_tool")
     diff = migrate.schema_diff(empty_engine)
     assert any(d[0] == "add_index" for d in diff)
+
+
+def test_each_revision_steps_down_and_up(empty_engine: Engine) -> None:
+    migrate.upgrade(empty_engine)
+    head = migrate.current_revision(empty_engine)
+    migrate.downgrade(empty_engine, "-1")
+    assert migrate.current_revision(empty_engine) not in (None, head)
+    migrate.upgrade(empty_engine, "+1")
+    assert migrate.current_revision(empty_engine) == head
+    assert migrate.schema_diff(empty_engine) == []

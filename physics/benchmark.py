@@ -122,6 +122,22 @@ def write_jobs(out: str | Path, jobs: list[TrialJob], *, info: Mapping[str, obje
     return write_manifest(root, entries, {"kind": "simulated", **info})
 
 
+def code_version() -> str:
+    """Return the git commit of the simulator code (``+dirty`` if modified), or ``unknown``."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
+                                text=True, check=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", ".", ":(exclude)discrepancy"],
+                               cwd=here,
+                               capture_output=True, text=True, check=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty.strip() else "")
+
+
 def write_benchmark(out: str | Path, *, seed: int = 0, oracle: int = 0,
                     fmt: Format = "parquet", overrides: Mapping[str, float] | None = None,
                     effects: Mapping[str, bool] | None = None, workers: int = MAX_WORKERS,
@@ -130,7 +146,8 @@ def write_benchmark(out: str | Path, *, seed: int = 0, oracle: int = 0,
     from physics.simulate import simulator_version
 
     jobs = benchmark_jobs(seed=seed, oracle=oracle, fmt=fmt, overrides=overrides, effects=effects)
-    info = {"simulator": simulator_version(), "seed": seed, "oracle": oracle, "format": fmt,
+    info = {"simulator": simulator_version(), "code": code_version(), "seed": seed,
+            "oracle": oracle, "format": fmt,
             "overrides": dict(sorted((overrides or {}).items())),
             "effects": dict(sorted((effects or {}).items()))}
     return write_jobs(out, jobs, info=info, workers=workers, progress=progress)

@@ -106,7 +106,10 @@ def save_film_checkpoint(path: str | Path, model: FiLMModel, splits: Splits,
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     bb: LSTMModel = model.backbone  # type: ignore[assignment]
-    torch.save({"state_dict": model.state_dict(), "arch": ARCH,
+    from training.checkpoint import code_version
+
+    torch.save({"state_dict": model.state_dict(), "arch": ARCH, "T": 0,
+                "code_version": code_version(),
                 "config": {"lstm": asdict(bb.config), "film": model.config_dict()},
                 "train_config": asdict(cfg), "normalisation": splits.norm.to_dict(),
                 "features": list(splits.features), "data_digest": splits.digest,

@@ -56,6 +56,8 @@ class Table4Config:
     oracle_epochs: int = 40
     selection_seconds: float = 2.0
     alpha: float = 0.1
+    # Start FiLM pretraining from a trained LSTM checkpoint (path; "{seed}" is replaced).
+    backbone: str | None = None
 
 
 def _score(y: np.ndarray, pred: np.ndarray) -> dict[str, float]:
@@ -80,7 +82,8 @@ def _fit(rt: Runtime, parts: list[Support], mode: str, cfg: Table4Config,
 def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
                   work: Path) -> dict[str, Any]:
     """Run every Table IV measurement for one seed; return plain numbers."""
-    model, hist = pretrain_film(splits, replace(cfg.pretrain, seed=seed))
+    model, hist = pretrain_film(splits, replace(cfg.pretrain, seed=seed),
+                                backbone=_backbone(cfg, seed, splits))
     art = work / f"artifacts_seed{seed}"
     export_artifacts(model, splits.norm, art, window=cfg.window, feature_names=splits.features,
                      source={"data_digest": splits.digest, "seed": seed})
@@ -116,9 +119,13 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
         order = rng.permutation(len(support))
         k = min(cfg.k, len(support))
         chosen = [sup_parts[i] for i in order[:k]]
+        oracle = _regime_of(ds, regime, "oracle")
+        # The benchmark has 5 support trials per regime; K > 5 in the sweep draws the extra
+        # trials from the regime's labelled `oracle` split (never from its test trials).
+        pool = [sup_parts[i] for i in order] + encode_each(rt, oracle, acfg)
         row: dict[str, Any] = {
-            "k": k, "zero_shot": _score(test_sup.y_adc, head.predict(test_sup.features,
-                                                                     head.z0)),
+            "k": k, "n_support": len(support), "n_pool": len(pool),
+            "zero_shot": _score(test_sup.y_adc, head.predict(test_sup.features, head.z0)),
             "few_shot": {}, "sweep": {}}
         for mode in cfg.modes:
             few, (_, pred, mcfg) = _fit(rt, chosen, mode, cfg, test_sup)
@@ -127,13 +134,12 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
                 few |= {"interval": q, "coverage": coverage(test_sup.y_adc, pred, q)}
             row["few_shot"][mode] = few
             row["sweep"][mode] = {
-                str(kk): _fit(rt, [sup_parts[i] for i in order[:kk]], mode, cfg, test_sup)[0][
-                    "rmse"] for kk in cfg.k_sweep if kk <= len(support)}
+                str(kk): _fit(rt, pool[:kk], mode, cfg, test_sup)[0]["rmse"]
+                for kk in cfg.k_sweep if kk <= len(pool)}
         if cfg.finetune_epochs:
             row["finetune"] = _finetune(model, [support[i] for i in order[:k]], test, val_td,
                                         splits, cfg, seed)
-        oracle = _regime_of(ds, regime, "oracle") if cfg.oracle else []
-        if len(oracle) >= 2:
+        if cfg.oracle and len(oracle) >= 2:
             n_val = max(1, len(oracle) // 5)
             row["oracle"] = asdict(refs.oracle_score(
                 oracle[:-n_val], oracle[-n_val:], test, splits.features, seed=seed,
@@ -144,6 +150,22 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
     out["retained"] = _check_retained(rt, art, val, before, acfg)
     out["selection"] = _selection(bank_desc, query_desc)
     return out
+
+
+def _backbone(cfg: Table4Config, seed: int, splits: Splits) -> Any:
+    """Load the trained LSTM to start from, checking it saw the same inputs."""
+    if not cfg.backbone:
+        return None
+    from training.checkpoint import load_checkpoint
+
+    ck = load_checkpoint(cfg.backbone.format(seed=seed))
+    if ck.arch != "lstm" or list(ck.features) != list(splits.features):
+        raise ValueError(f"{cfg.backbone}: need an `lstm` checkpoint trained on the features "
+                         f"{splits.features}; got arch {ck.arch!r} with {ck.features}")
+    if ck.data_digest != splits.digest:
+        log.warning("backbone %s was trained on other data (digest %s, ours %s)",
+                    cfg.backbone, ck.data_digest[:12], splits.digest[:12])
+    return ck.model
 
 
 def _finetune(model: Any, support: list[Trial], test: list[Trial], val_td: Any,
@@ -207,8 +229,8 @@ def _selection(bank: dict[str, np.ndarray], queries: dict[str, list[np.ndarray]]
             "n_segments": len(seg_hits), "n_trials": len(trial_hits), "ood_auroc": ood}
 
 
-def run_table4(data: str | Path, out: str | Path, cfg: Table4Config | None = None
-               ) -> dict[str, Any]:
+def run_table4(data: str | Path, out: str | Path, cfg: Table4Config | None = None, *,
+               command: str = "", notes: list[str] | None = None) -> dict[str, Any]:
     """Run Table IV over cfg.seeds and write table4.json, table4.md and figures to out."""
     from training.table4_report import write_report
 
@@ -225,6 +247,7 @@ def run_table4(data: str | Path, out: str | Path, cfg: Table4Config | None = Non
             {"config": asdict(cfg), "data_digest": ds.digest, "seeds": per_seed},
             indent=1, default=float) + "\n")
     doc = {"config": asdict(cfg), "data_digest": ds.digest, "data": str(data),
+           "command": command or "run_table4(...)", "notes": list(notes or []),
            "dataset_info": {k: v for k, v in ds.doc.items() if k != "trials"},
            "seeds": per_seed}
     (out / "table4.json").write_text(json.dumps(doc, indent=1, default=float) + "\n")

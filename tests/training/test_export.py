@@ -124,3 +124,22 @@ def test_altered_artifact_fails_closed(tmp_path: Path) -> None:
     head.write_bytes(head.read_bytes() + b"\0")
     with pytest.raises(ArtifactError, match="sha256"):
         load_spec(tmp_path)
+
+
+def test_film_checkpoint_exports_to_a_loadable_artifact_set(tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    from training.film_train import FiLMTrainConfig, save_film_checkpoint
+    from training.table4_cli import export_film
+
+    model = random_film_model(seed=6)
+    splits = SimpleNamespace(norm=random_norm(), features=[f"f{i}" for i in range(24)],
+                             digest="d" * 64)
+    ckpt = save_film_checkpoint(tmp_path / "film.pt", model, splits,  # type: ignore[arg-type]
+                                FiLMTrainConfig())
+    export_film(ckpt, tmp_path / "art", window=30)
+    rt = Runtime(tmp_path / "art")
+    assert rt.spec.window == 30
+    assert rt.spec.feature_names[0] == "f0"
+    x = np.random.default_rng(5).normal(size=(2, 9, 24)).astype(np.float32)
+    close(rt.predict(x, rt.baseline()), torch_window(model, x))

@@ -1,0 +1,77 @@
+"""Entry points for Table IV and the artifact export, for `tipforce reproduce --table 4`.
+
+training/cli.py owns the `reproduce` and `export` commands; it calls
+``reproduce_table4(...)`` for ``--table 4`` and ``export_film(...)`` for a FiLM checkpoint.
+Until then: ``python -m training.table4_cli --data DIR --out DIR [--seeds N] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import shlex
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from training.table4 import Table4Config
+
+
+def table4_config(*, seeds: int = 5, quick: bool = False, k: int = 5, oracle: bool = True,
+                  backbone: str | None = None) -> Table4Config:
+    """Return the Table IV config; ``quick`` shortens pretraining and the reference rows."""
+    cfg = Table4Config(seeds=tuple(range(seeds)), k=k, oracle=oracle, backbone=backbone)
+    if quick:
+        cfg = replace(cfg, finetune_epochs=5, oracle_minutes=0.5, oracle_epochs=5,
+                      k_sweep=(1, 3, 5), pretrain=replace(cfg.pretrain, max_epochs=8,
+                                                          max_minutes=2.0))
+    return cfg
+
+
+def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = False, k: int = 5,
+                     oracle: bool = True, backbone: str | None = None,
+                     command: str = "") -> Path:
+    """Run Table IV and write table4.{json,md,png} into out; return the Markdown path."""
+    from training.table4 import run_table4
+
+    cfg = table4_config(seeds=seeds, quick=quick, k=k, oracle=oracle, backbone=backbone)
+    notes = ["Reduced run (`--quick`): shorter pretraining, fine-tuning and oracle "
+             "training."] if quick else []
+    run_table4(data, out, cfg, command=command, notes=notes)
+    return out / "table4.md"
+
+
+def export_film(checkpoint: Path, out: Path, *, window: int = 100) -> Path:
+    """Export a FiLM checkpoint (training/film_train.py format) as the ONNX artifact set."""
+    from training.data import Normalisation
+    from training.export import export_artifacts
+    from training.film_train import load_film_checkpoint
+
+    model, doc = load_film_checkpoint(checkpoint)
+    export_artifacts(model, Normalisation.from_dict(doc["normalisation"]), out, window=window,
+                     feature_names=doc["features"],
+                     source={"checkpoint": str(checkpoint), "data_digest": doc["data_digest"],
+                             "code_version": doc.get("code_version", "")})
+    return out / "artifacts.json"
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Parse arguments and run Table IV (stand-in until `tipforce reproduce --table 4`)."""
+    ap = argparse.ArgumentParser(prog="python -m training.table4_cli", description=__doc__)
+    ap.add_argument("--data", type=Path, required=True)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--k", type=int, default=5)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--no-oracle", action="store_true")
+    ap.add_argument("--backbone", help="LSTM checkpoint to start from ({seed} is replaced)")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    command = "python -m training.table4_cli " + shlex.join(argv if argv is not None
+                                                             else sys.argv[1:])
+    reproduce_table4(data=args.data, out=args.out, seeds=args.seeds, quick=args.quick, k=args.k,
+                     oracle=not args.no_oracle, backbone=args.backbone, command=command)
+
+
+if __name__ == "__main__":
+    main()

@@ -12,6 +12,20 @@ def _g(x: float) -> str:
     return f"{x:.3g}"
 
 
+def _hold_changes(prob: Problem, r0: F64, still: np.ndarray) -> F64:
+    """Return the change of the residual across every hold of at least 0.2 s."""
+    out = []
+    min_len = max(int(0.2 / prob.dt), 3)
+    edges = np.flatnonzero(np.diff(still.astype(np.int8))) + 1
+    starts = np.concatenate([[0], edges])
+    stops = np.concatenate([edges, [len(still)]])
+    for a, b in zip(starts, stops, strict=True):
+        if still[a] and b - a >= min_len:
+            k = max((b - a) // 10, 1)
+            out.append(float(np.mean(r0[b - k:b]) - np.mean(r0[a:a + k])))
+    return np.asarray(out)
+
+
 def evidence(effect: str, prob: Problem, r0: F64, yhat0: F64, params: dict[str, float],
              gain: float, runner_up: str) -> str:
     """Return a sentence naming the signature of the effect in the nominal residual."""
@@ -32,11 +46,11 @@ def evidence(effect: str, prob: Problem, r0: F64, yhat0: F64, params: dict[str, 
                 f"{_g(params.get('radius', 0.0))} of travel, at slow and fast strokes alike "
                 f"(a rate-independent loop)" + tail)
     if effect == "viscoelastic_relaxation":
-        hold = ~moving
+        changes = _hold_changes(prob, r0, ~moving)
         txt = ""
-        if np.any(hold):
-            txt = (f"during holds ({100 * float(np.mean(hold)):.0f} % of samples) the residual "
-                   f"has std {_g(float(np.std(r0[hold])))} and decays instead of staying put; ")
+        if changes.size:
+            txt = (f"over {changes.size} holds the residual changes by a median "
+                   f"{_g(float(np.median(np.abs(changes))))}{unit} while the motion is still; ")
         tau = params.get("tau_s", params.get("alpha", 0.0))
         key = "tau" if "tau_s" in params else "alpha"
         return (txt + f"a fading-memory term of {prob.motion} ({key}={_g(tau)}) explains it, "

@@ -87,8 +87,8 @@ def evidence(effect: str, prob: Problem, r0: F64, yhat0: F64, params: dict[str, 
                 f"{100 * at_top:.1f} % of samples at the maximum {_g(top)}, minimum {_g(bot)}); "
                 f"the residual appears only beyond that level" + tail)
     if effect == "parameter_error":
-        changes = ", ".join(f"{k} {_g(params[k + '_nominal'])} → {_g(params[k])}"
-                            for k in prob.refit.names if k in params)
-        return (f"refitting the nominal parameters ({changes}) removes the mismatch; no "
+        refits = ", ".join(f"{k} {_g(params[k + '_nominal'])} → {_g(params[k])}"
+                           for k in prob.refit.names if k in params)
+        return (f"refitting the nominal parameters ({refits}) removes the mismatch; no "
                 f"extra term explains more than that" + tail)
     return tail.lstrip("; ")

@@ -1,0 +1,157 @@
+"""The service's errors and the one table that maps every error code to an HTTP status.
+
+::
+
+    registry.errors.RegistryError           code                    status
+    ├── NotFoundError                       not_found               404
+    ├── ConflictError                       conflict                409
+    │   └── InvalidTransitionError          invalid_transition      409
+    ├── InvalidError                        invalid                 422
+    │   └── UploadError (here)              invalid_upload          422
+    ├── ArtifactIntegrityError              integrity               500
+    ├── ContextModelMismatchError           context_model_mismatch  422
+    ├── AuthenticationError                 unauthorized            401
+    ├── PermissionDeniedError               forbidden               403
+    ├── PayloadTooLargeError (here)         payload_too_large       413
+    ├── RateLimitedError (here)             rate_limited            429
+    └── UnavailableError (here)             unavailable             503
+
+Open Inference Protocol routes (``/v2``) answer ``{"error": "<message>"}``; the
+resource routes answer ``{"error": {"code", "message", "details"}}``.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from sqlalchemy.exc import InterfaceError, OperationalError
+from sqlalchemy.exc import TimeoutError as PoolTimeoutError
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from registry.errors import InvalidError, RegistryError
+
+log = logging.getLogger(__name__)
+
+
+class UploadError(InvalidError):
+    """An uploaded trial file breaks the trial format; names the file, column and row."""
+
+    code = "invalid_upload"
+
+
+class PayloadTooLargeError(RegistryError):
+    """The request body, a file or a trial exceeds a configured limit."""
+
+    code = "payload_too_large"
+
+
+class RateLimitedError(RegistryError):
+    """The client sent more requests than the configured rate allows."""
+
+    code = "rate_limited"
+
+
+class UnavailableError(RegistryError):
+    """A dependency (the database) cannot be reached right now; retry later."""
+
+    code = "unavailable"
+
+
+STATUS_BY_CODE: dict[str, int] = {
+    "not_found": 404,
+    "conflict": 409,
+    "invalid_transition": 409,
+    "invalid": 422,
+    "invalid_upload": 422,
+    "integrity": 500,
+    "context_model_mismatch": 422,
+    "unauthorized": 401,
+    "forbidden": 403,
+    "payload_too_large": 413,
+    "rate_limited": 429,
+    "unavailable": 503,
+}
+#: OIP clients expect 400 for every bad request (KServe V2 spec); other codes keep theirs.
+OIP_STATUS_OVERRIDES: dict[str, int] = {"invalid": 400, "invalid_upload": 400,
+                                        "context_model_mismatch": 400}
+
+
+def is_oip(request: Request) -> bool:
+    """Return whether a request is on the Open Inference Protocol routes."""
+    return request.url.path.startswith("/v2")
+
+
+def status_for(code: str, *, oip: bool = False) -> int:
+    """Return the HTTP status of an error code."""
+    if oip and code in OIP_STATUS_OVERRIDES:
+        return OIP_STATUS_OVERRIDES[code]
+    return STATUS_BY_CODE.get(code, 500)
+
+
+def error_response(request: Request, *, code: str, message: str,
+                   details: dict[str, Any] | None = None) -> JSONResponse:
+    """Render an error in the shape the route family uses."""
+    oip = is_oip(request)
+    status = status_for(code, oip=oip)
+    body: dict[str, Any] = ({"error": message} if oip else
+                            {"error": {"code": code, "message": message,
+                                       "details": details or {}}})
+    headers = {"WWW-Authenticate": "Bearer"} if status == 401 else {}
+    if code == "rate_limited" and details and "retry_after_s" in details:
+        headers["Retry-After"] = str(max(1, round(float(details["retry_after_s"]))))
+    return JSONResponse(body, status_code=status, headers=headers)
+
+
+async def _registry_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, RegistryError)
+    if status_for(exc.code) >= 500:
+        log.error("%s %s failed: [%s] %s", request.method, request.url.path, exc.code,
+                  exc.message)
+    return error_response(request, code=exc.code, message=exc.message,
+                          details=_jsonable(exc.details))
+
+
+async def _validation_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, RequestValidationError)
+    problems = [f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors()]
+    return error_response(request, code="invalid",
+                          message="invalid request: " + "; ".join(problems[:5]),
+                          details={"problems": problems})
+
+
+async def _http_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, StarletteHTTPException)
+    code = {401: "unauthorized", 403: "forbidden", 404: "not_found", 405: "invalid",
+            413: "payload_too_large", 429: "rate_limited"}.get(exc.status_code, "invalid")
+    response = error_response(request, code=code, message=str(exc.detail))
+    response.status_code = exc.status_code
+    return response
+
+
+async def _database_error(request: Request, exc: Exception) -> JSONResponse:
+    # An unreachable or locked database is a temporary condition, not a server bug.
+    log.warning("database error on %s %s: %s", request.method, request.url.path,
+                type(exc).__name__)
+    return error_response(request, code="unavailable",
+                          message="the database is unreachable or busy; retry shortly")
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Attach the one mapping from typed errors to responses."""
+    app.add_exception_handler(RegistryError, _registry_error)
+    app.add_exception_handler(RequestValidationError, _validation_error)
+    app.add_exception_handler(StarletteHTTPException, _http_error)
+    app.add_exception_handler(OperationalError, _database_error)
+    app.add_exception_handler(InterfaceError, _database_error)
+    app.add_exception_handler(PoolTimeoutError, _database_error)
+
+
+def _jsonable(details: dict[str, Any]) -> dict[str, Any]:
+    import json
+
+    out: dict[str, Any] = json.loads(json.dumps(details, default=str))
+    return out

@@ -1,0 +1,1 @@
+"""Adaptation jobs: submission, the work itself, and the executors that run it."""

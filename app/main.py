@@ -1,0 +1,83 @@
+"""The FastAPI application factory: ``create_app(settings)``."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+from fastapi.responses import Response
+
+from app.errors import install_error_handlers
+from app.limits import BodyLimitMiddleware, RateLimitMiddleware
+from app.metrics import MetricsMiddleware, render
+from app.routes import adaptations, contexts, models, oip
+from app.settings import Settings
+from app.state import Services
+from registry.db import Database
+
+log = logging.getLogger(__name__)
+
+DESCRIPTION = """\
+Tip-force estimation for a deformable swab tool on a UR5e, with a bank of FiLM contexts.
+
+* **Inference** follows the Open Inference Protocol (KServe V2): `POST /v2/models/{name}/infer`
+  with a `window` input `[B, T, 24]` in raw units; request `parameters` choose the context
+  (`surface` + `tool`, or `context_id`); outputs `force_adc` and `force_n`.
+* **Adaptation**: `POST /adaptations` with K support trials → 202 and a durable job.
+* **Auth**: `Authorization: Bearer tfk_…` API keys with scopes read < write < admin; writes
+  always need a key, reads only when `TIPFORCE_READ_REQUIRES_KEY=true`.
+
+All accuracy figures of this project are measured on **simulated** data.
+"""
+
+
+def create_app(settings: Settings | None = None, *, db: Database | None = None,
+               start_jobs: bool = True) -> FastAPI:
+    """Build the application; the database and job executor start with its lifespan."""
+    settings = settings or Settings()
+    services = Services.build(settings, db=db)
+
+    @asynccontextmanager
+    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        if start_jobs:
+            services.jobs.start()
+        try:
+            yield
+        finally:
+            if start_jobs:
+                services.jobs.stop()
+
+    app = FastAPI(title="tipforce", version=_version(), description=DESCRIPTION,
+                  lifespan=lifespan)
+    app.state.services = services
+    install_error_handlers(app)
+    for module in (oip, models, contexts, adaptations):
+        app.include_router(module.router)
+
+    @app.get("/metrics", include_in_schema=False)
+    def metrics() -> Response:
+        body, content_type = render()
+        return Response(body, media_type=content_type)
+
+    if settings.cors_origins:
+        from fastapi.middleware.cors import CORSMiddleware
+
+        app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins,
+                           allow_methods=["GET", "POST", "PUT", "DELETE"],
+                           allow_headers=["Authorization", "Content-Type"])
+    app.add_middleware(RateLimitMiddleware, rate_per_s=settings.rate_limit_per_s,
+                       burst=settings.rate_limit_burst)
+    app.add_middleware(BodyLimitMiddleware, limit=settings.max_request_bytes)
+    app.add_middleware(MetricsMiddleware)
+    return app
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("tipforce")
+    except PackageNotFoundError:
+        return "0+unknown"

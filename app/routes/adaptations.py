@@ -1,0 +1,62 @@
+"""``/adaptations``: submit support trials for a durable adaptation job, follow it."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, File, Form, Response, UploadFile, status
+from starlette.concurrency import run_in_threadpool
+
+from app.deps import ReadAccess, ReadSession, ServicesDep, WriteAccess, WriteSession
+from app.jobs.flows import submit_adaptation
+from app.schemas.resources import AdaptationPublic, JobState
+from app.uploads import read_uploads
+from registry.jobs.service import cancel_job, get_job, list_jobs
+
+router = APIRouter(prefix="/adaptations", tags=["adaptations"])
+
+
+@router.post("", response_model=AdaptationPublic, status_code=status.HTTP_202_ACCEPTED,
+             summary="Adapt a context from K support trials",
+             description="The trials (CSV or Parquet in the trial format, with the `fsr` "
+                         "label) are validated, stored and a job is committed before the "
+                         "202 answer; follow it at the `Location` URL.")
+async def submit(
+    response: Response, services: ServicesDep, principal: WriteAccess,
+    trials: Annotated[list[UploadFile], File(description="K support trials.")],
+    surface: Annotated[str, Form(examples=["steel"])],
+    tool: Annotated[str, Form(examples=["hard"])],
+    model: Annotated[str, Form(description="name, name@version or name@alias",
+                               examples=["tipforce-lstm@production"])],
+    mode: Annotated[Literal["z", "z+readout"], Form()] = "z",
+) -> AdaptationPublic:
+    """Store the trials and a queued job; the job runs in the background."""
+    s = services.settings
+    uploads = await read_uploads(trials, s)
+    job = await run_in_threadpool(
+        submit_adaptation, db=services.db, store=services.store, model=model,
+        surface=surface, tool=tool, mode=mode, uploads=uploads, created_by=principal.name,
+        max_rows=s.max_rows_per_trial, max_attempts=s.job_max_attempts)
+    services.jobs.notify(job)
+    response.headers["Location"] = f"/adaptations/{job.id}"
+    return AdaptationPublic.of(job)
+
+
+@router.get("", response_model=list[AdaptationPublic], summary="List adaptation jobs")
+def list_all(session: ReadSession, _: ReadAccess, state: JobState | None = None,
+             limit: int = 100) -> list[AdaptationPublic]:
+    """Return jobs, newest first."""
+    return [AdaptationPublic.of(j) for j in list_jobs(session=session, state=state,
+                                                       limit=max(1, min(limit, 1000)))]
+
+
+@router.get("/{job_id}", response_model=AdaptationPublic, summary="Follow an adaptation job")
+def show(job_id: str, session: ReadSession, _: ReadAccess) -> AdaptationPublic:
+    """Return the job's state, RMSE before/after and the new context revision."""
+    return AdaptationPublic.of(get_job(session=session, job_id=job_id))
+
+
+@router.post("/{job_id}/cancel", response_model=AdaptationPublic, summary="Cancel a job")
+def cancel(job_id: str, session: WriteSession, _: WriteAccess) -> AdaptationPublic:
+    """Cancel a queued or running job (a running fit is not saved)."""
+    return AdaptationPublic.of(cancel_job(session=session, job_id=job_id))

@@ -1,0 +1,211 @@
+"""Bodies of the resource routes: models, contexts, adaptations."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from registry.contexts.entities import Context, ContextRevision
+from registry.jobs.service import Job
+from registry.models.entities import AliasEvent, ModelVersion, RegisteredModel
+
+
+class Schema(BaseModel):
+    """Base of the resource bodies."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+class ModelPublic(Schema):
+    """A registered model name."""
+
+    name: str
+    latest_version: int
+    aliases: dict[str, int]
+    created_at: datetime
+
+    @classmethod
+    def of(cls, m: RegisteredModel) -> ModelPublic:
+        """Build from the registry entity."""
+        return cls(name=m.name, latest_version=m.latest_version, aliases=m.aliases,
+                   created_at=m.created_at)
+
+
+class ArtifactPublic(Schema):
+    """One stored file of a version."""
+
+    role: str
+    filename: str
+    sha256: str
+    size_bytes: int
+
+
+class ModelVersionPublic(Schema):
+    """A model version with what a client needs to call it."""
+
+    name: str
+    version: int
+    ref: str
+    status: str
+    architecture: str
+    window_t: int
+    sample_rate_hz: float
+    d_z: int
+    features: list[str]
+    fsr_calibration: list[float]
+    metrics: dict[str, float]
+    description: str
+    aliases: list[str]
+    data_digest: str
+    artifacts: list[ArtifactPublic]
+    created_at: datetime
+    created_by: str
+
+    @classmethod
+    def of(cls, v: ModelVersion) -> ModelVersionPublic:
+        """Build from the registry entity."""
+        return cls(name=v.name, version=v.version, ref=v.ref, status=v.status,
+                   architecture=v.architecture, window_t=v.window_t,
+                   sample_rate_hz=v.sample_rate_hz, d_z=v.d_z,
+                   features=[f.name for f in v.features],
+                   fsr_calibration=list(v.fsr_calibration.coeffs), metrics=v.metrics,
+                   description=v.description, aliases=list(v.aliases),
+                   data_digest=v.data_digest,
+                   artifacts=[ArtifactPublic(**a.model_dump()) for a in v.artifacts],
+                   created_at=v.created_at, created_by=v.created_by)
+
+
+class AliasMove(Schema):
+    """``PUT /models/{name}/aliases/{alias}``: point an alias at a version or roll it back."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={
+        "examples": [{"version": 2, "note": "promote after validation"},
+                     {"rollback": True, "note": "v2 drifted"}]})
+
+    version: int | None = Field(default=None, ge=1)
+    rollback: bool = False
+    note: str = Field(default="", max_length=1000)
+
+
+class AliasEventPublic(Schema):
+    """One recorded move of an alias."""
+
+    alias: str
+    action: str
+    from_version: int | None
+    to_version: int | None
+    moved_at: datetime
+    moved_by: str
+    note: str
+
+    @classmethod
+    def of(cls, e: AliasEvent) -> AliasEventPublic:
+        """Build from the registry entity."""
+        return cls(alias=e.alias, action=e.action, from_version=e.from_version,
+                   to_version=e.to_version, moved_at=e.moved_at, moved_by=e.moved_by,
+                   note=e.note)
+
+
+class RevisionPublic(Schema):
+    """One revision of a context vector."""
+
+    revision: int
+    is_current: bool
+    source: str
+    z: list[float]
+    has_readout: bool
+    support_digests: list[str]
+    rmse_before: float | None
+    rmse_after: float | None
+    job_id: str | None
+    note: str
+    created_at: datetime
+    created_by: str
+
+    @classmethod
+    def of(cls, r: ContextRevision) -> RevisionPublic:
+        """Build from the registry entity."""
+        return cls(revision=r.revision, is_current=r.is_current, source=r.source, z=list(r.z),
+                   has_readout=bool(r.readout), support_digests=list(r.support_digests),
+                   rmse_before=r.rmse_before, rmse_after=r.rmse_after, job_id=r.job_id,
+                   note=r.note, created_at=r.created_at, created_by=r.created_by)
+
+
+class ContextPublic(Schema):
+    """A context of a model version with its current revision."""
+
+    id: int
+    model: str
+    surface: str
+    tool: str
+    status: str
+    revision: int | None
+    current: RevisionPublic | None
+    created_at: datetime
+    retired_at: datetime | None
+
+    @classmethod
+    def of(cls, c: Context) -> ContextPublic:
+        """Build from the registry entity."""
+        return cls(id=c.id, model=f"{c.model_name}@{c.model_version}", surface=c.surface,
+                   tool=c.tool, status=c.status,
+                   revision=c.current.revision if c.current else None,
+                   current=RevisionPublic.of(c.current) if c.current else None,
+                   created_at=c.created_at, retired_at=c.retired_at)
+
+
+JobState = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+
+
+class TrialPublic(Schema):
+    """A support trial of a job."""
+
+    filename: str
+    digest: str
+    rows: int | None
+
+
+class AdaptationPublic(Schema):
+    """An adaptation job: its state and, once done, the fit and the new revision."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{
+        "id": "3f2a…", "state": "succeeded", "model": "tipforce-lstm@1", "surface": "steel",
+        "tool": "hard", "mode": "z", "k": 5, "attempts": 1, "rmse_before": 61.2,
+        "rmse_after": 18.4, "context_id": 4, "revision": 1}]})
+
+    id: str
+    state: JobState
+    model: str
+    surface: str
+    tool: str
+    mode: str
+    k: int
+    trials: list[TrialPublic]
+    attempts: int
+    max_attempts: int
+    error: str | None
+    rmse_before: float | None = Field(description="Support RMSE [ADC] under the baseline z₀.")
+    rmse_after: float | None = Field(description="Support RMSE [ADC] under the fitted context.")
+    context_id: int | None
+    revision: int | None
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    created_by: str
+
+    @classmethod
+    def of(cls, j: Job) -> AdaptationPublic:
+        """Build from the registry entity."""
+        res: dict[str, Any] = j.result or {}
+        return cls(id=j.id, state=j.state, model=str(j.inputs.get("model", "")),
+                   surface=j.surface, tool=j.tool, mode=str(j.inputs.get("mode", "z")),
+                   k=int(j.inputs.get("k", 0)),
+                   trials=[TrialPublic(filename=t["filename"], digest=t["digest"],
+                                       rows=t.get("rows")) for t in j.inputs.get("trials", [])],
+                   attempts=j.attempts, max_attempts=j.max_attempts, error=j.error,
+                   rmse_before=res.get("rmse_before"), rmse_after=res.get("rmse_after"),
+                   context_id=res.get("context_id"), revision=res.get("revision"),
+                   created_at=j.created_at, started_at=j.started_at,
+                   finished_at=j.finished_at, created_by=j.created_by)

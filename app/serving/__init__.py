@@ -1,0 +1,1 @@
+"""Torch-free serving: artifact sets from the registry, loaded models, inference."""

@@ -1,0 +1,112 @@
+"""Loaded model versions: ONNX Runtime sessions per version and precomputed contexts.
+
+A version is loaded once (unpacked from the store and verified) and kept; a new version
+is loaded beside the old ones, so moving an alias never interrupts serving. Contexts
+are turned into the graphs' per-row inputs (γ, β, readout) once per revision.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.serving.bundle import SPEC_ROLE, materialise, verify_cached
+from registry.artifacts import ArtifactStore, sha256_file
+from registry.contexts.entities import Context
+from registry.errors import ArtifactIntegrityError, InvalidError
+from registry.models.entities import ModelVersion
+from training.artifacts import SPEC_FILE
+from training.onnx_runtime import ContextParams, Runtime, context_params
+
+log = logging.getLogger(__name__)
+F32 = NDArray[np.float32]
+
+
+def readout_of(ctx: Context) -> tuple[NDArray[np.float64], float] | None:
+    """Return a context's own readout (mode z+readout) as (w, b), or None for the shared one."""
+    readout = ctx.current.readout if ctx.current else None
+    if not readout:
+        return None
+    return np.asarray(readout["w"], dtype=np.float64), float(readout["b"])
+
+
+@dataclass
+class LoadedModel:
+    """One version ready to run: its runtime, calibration and context inputs."""
+
+    version: ModelVersion
+    runtime: Runtime
+    _contexts: dict[tuple[int, int], ContextParams] = field(default_factory=dict)
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def baseline(self) -> ContextParams:
+        """Return the baseline context (z₀, shared readout)."""
+        return self.runtime.baseline()
+
+    def context(self, ctx: Context) -> ContextParams:
+        """Return the graph inputs of a context's current revision (computed once)."""
+        if ctx.current is None:
+            raise InvalidError(f"context {ctx.id} has no revision to serve")
+        key = (ctx.id, ctx.current.revision)
+        with self._lock:
+            hit = self._contexts.get(key)
+        if hit is None:
+            hit = context_params(self.runtime.head, np.asarray(ctx.current.z, np.float64),
+                                 readout_of(ctx))
+            with self._lock:
+                self._contexts[key] = hit
+        return hit
+
+    def predict(self, x: F32, params: ContextParams) -> F32:
+        """Return force (ADC) at the last sample of each raw window (B, T, 24) → (B,)."""
+        return self.runtime.predict(x, params)
+
+    def to_newton(self, adc: F32) -> F32:
+        """Map ADC counts to newton with the version's FSR calibration polynomial."""
+        coeffs = np.asarray(self.version.fsr_calibration.coeffs, dtype=np.float64)
+        return np.polyval(coeffs, adc.astype(np.float64)).astype(np.float32)
+
+
+class ModelCache:
+    """Versions loaded in this process, keyed by version id."""
+
+    def __init__(self, store: ArtifactStore, cache_dir: Path, *, threads: int = 1) -> None:
+        self.store, self.cache_dir, self.threads = store, cache_dir, threads
+        self._models: dict[int, LoadedModel] = {}
+        self._lock = threading.Lock()
+        self._loading: dict[int, threading.Lock] = {}
+
+    def get(self, version: ModelVersion) -> LoadedModel:
+        """Return the loaded version, loading and verifying it on first use."""
+        hit = self._models.get(version.id)
+        if hit is not None:
+            return hit
+        with self._lock:
+            lock = self._loading.setdefault(version.id, threading.Lock())
+        with lock:  # one loader per version; others wait and reuse it
+            hit = self._models.get(version.id)
+            if hit is None:
+                hit = LoadedModel(version=version, runtime=self._load(version))
+                self._models[version.id] = hit
+        return hit
+
+    def _load(self, version: ModelVersion) -> Runtime:
+        root = materialise(version, self.store, self.cache_dir)
+        if sha256_file(root / SPEC_FILE) != version.artifact(SPEC_ROLE).sha256:
+            raise ArtifactIntegrityError(
+                f"cached {root / SPEC_FILE} does not match {version.ref}'s registered digest; "
+                f"delete {root} to unpack it again")
+        verify_cached(root)
+        runtime = Runtime(root, threads=self.threads, verify=False)
+        runtime.session("window")  # open now: a broken graph fails here, not mid-request
+        log.info("loaded %s from %s", version.ref, root)
+        return runtime
+
+    def loaded_ids(self) -> list[int]:
+        """Return the ids of the versions loaded in this process."""
+        return sorted(self._models)

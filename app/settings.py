@@ -1,0 +1,72 @@
+"""The service's one settings class: environment variables with the ``TIPFORCE_`` prefix.
+
+Defaults are safe for a lab workstation: SQLite in the per-user data directory (the
+registry's defaults, so the CLI and the server agree), reads open, writes keyed, and
+conservative limits on uploads and request rate.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from registry.config import RegistryConfig, default_data_dir, default_database_url, normalise_url
+
+JobBackend = Literal["inprocess", "procrastinate"]
+
+
+class Settings(BaseSettings):
+    """Configuration of the HTTP service (``TIPFORCE_<FIELD>`` in the environment)."""
+
+    model_config = SettingsConfigDict(env_prefix="TIPFORCE_", extra="ignore")
+
+    data_dir: Path = Field(default_factory=default_data_dir,
+                           description="Artifacts, uploads, model cache and the SQLite file.")
+    database_url: str = Field(default="", description="SQLAlchemy URL; empty: SQLite in data_dir.")
+    # Reads (inference, listing) may be open on a lab network; writes always need a key.
+    read_requires_key: bool = False
+    # Job execution: threads in the server, or procrastinate workers on PostgreSQL.
+    jobs: JobBackend = "inprocess"
+    job_threads: int = Field(default=1, ge=0, le=8)
+    job_poll_s: float = Field(default=1.0, gt=0)
+    job_max_attempts: int = Field(default=2, ge=1, le=10)
+    # Limits.
+    max_request_bytes: int = Field(default=64 * 1024 * 1024, ge=1024)
+    max_upload_files: int = Field(default=20, ge=1)
+    max_rows_per_trial: int = Field(default=200_000, ge=10)
+    max_infer_batch: int = Field(default=1024, ge=1)
+    max_infer_values: int = Field(default=4_000_000, ge=24)
+    rate_limit_per_s: float = Field(default=500.0, ge=0, description="Per client; 0 disables.")
+    rate_limit_burst: int = Field(default=1000, ge=1)
+    # Caches: how long a resolved model ref, context or API key is trusted (bounds how
+    # stale another replica's change can look here).
+    cache_ttl_s: float = Field(default=2.0, ge=0)
+    onnx_threads: int = Field(default=1, ge=1, le=16)
+    cors_origins: list[str] = Field(default_factory=list)
+
+    @field_validator("database_url")
+    @classmethod
+    def _normalise(cls, value: str) -> str:
+        return normalise_url(value) if value else value
+
+    @model_validator(mode="after")
+    def _fill_database(self) -> Settings:
+        if not self.database_url:
+            self.database_url = default_database_url(self.data_dir)
+        if self.jobs == "procrastinate" and not self.database_url.startswith("postgresql"):
+            raise ValueError("TIPFORCE_JOBS=procrastinate needs a PostgreSQL "
+                             "TIPFORCE_DATABASE_URL; use TIPFORCE_JOBS=inprocess with SQLite")
+        return self
+
+    @property
+    def registry(self) -> RegistryConfig:
+        """Return the registry's view of these locations."""
+        return RegistryConfig(data_dir=self.data_dir, database_url=self.database_url)
+
+    @property
+    def model_cache_dir(self) -> Path:
+        """Return where verified artifact sets are unpacked for ONNX Runtime."""
+        return self.data_dir / "model-cache"

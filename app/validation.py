@@ -1,0 +1,212 @@
+"""Checks of uploaded support trials beyond the column layout of physics/trial.py.
+
+Every error names the file, and where it can the column and the (0-based data) row, so
+a user can find the problem in a spreadsheet. Unit heuristics catch the usual mix-ups
+(degrees for radians, newtons for ADC counts); they are deliberately loose so that real
+recordings pass.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from dataclasses import dataclass
+from pathlib import PurePath
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from app.errors import PayloadTooLargeError, UploadError
+from physics.trial import (
+    COLUMNS,
+    FEATURES,
+    JOINT_POSITIONS,
+    JOINT_VELOCITIES,
+    LABEL,
+    METADATA_KEY,
+    WRENCH,
+    Trial,
+    TrialFormatError,
+    check_columns,
+)
+
+ADC_MIN, ADC_MAX = -50.0, 4095.0  # widest FSR range accepted (12-bit; noise dips below 0)
+NEWTON_LIKE_MAX = 50.0  # fractional labels all below this look like newtons, not counts
+MAX_ABS_Q = 2 * math.pi + 0.1  # UR5e joints turn ±360°: larger means degrees
+MAX_ABS_DQ = 2 * math.pi  # UR5e joint speed limit is π rad/s; beyond 2π looks like deg/s
+MAX_ABS_FORCE = 500.0  # N; the wrist sensor's range is ±200 N on the UR5e
+RATE_TOLERANCE = 0.02  # relative error of the median sample interval
+JITTER_TOLERANCE = 0.5  # a single interval may deviate this much from the median
+
+
+@dataclass(frozen=True)
+class CheckedTrial:
+    """A parsed, validated support trial and the facts the job records about it."""
+
+    filename: str
+    trial: Trial
+    n_rows: int
+    n_labelled: int
+    sample_rate_hz: float
+
+
+def safe_filename(name: str | None) -> str:
+    """Return the base name of an uploaded file (never a path), or raise UploadError."""
+    base = PurePath((name or "").replace("\\", "/")).name
+    if not base or base in (".", "..") or len(base) > 255 or "\x00" in base:
+        raise UploadError(f"invalid upload file name {name!r}; give a plain name such as "
+                          "trial_0001.parquet")
+    return base
+
+
+def parse_trial(data: bytes, filename: str) -> Trial:
+    """Parse CSV or Parquet bytes in the trial format (metadata from the Parquet footer)."""
+    suffix = PurePath(filename).suffix.lower()
+    if not data:
+        raise UploadError("file is empty", file=filename)
+    meta: dict[str, Any] = {}
+    try:
+        if suffix == ".parquet":
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            try:
+                table = pq.read_table(io.BytesIO(data))
+            except (pa.ArrowException, OSError, ValueError) as exc:
+                raise UploadError(f"not a readable Parquet file ({exc})", file=filename) from exc
+            raw = (table.schema.metadata or {}).get(METADATA_KEY)
+            if raw:
+                meta = _json_meta(raw, filename)
+            frame = table.to_pandas()
+        elif suffix == ".csv":
+            try:
+                text = data.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise UploadError(f"not UTF-8 text (byte {exc.start} is invalid); save the CSV "
+                                  "as UTF-8", file=filename) from exc
+            try:
+                frame = pd.read_csv(io.StringIO(text))
+            except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
+                raise UploadError(f"not a readable CSV file ({exc})", file=filename) from exc
+        else:
+            raise UploadError(f"unsupported extension {suffix!r}; upload .parquet or .csv",
+                              file=filename)
+        check_columns(frame, name=filename, require_label=True)
+    except TrialFormatError as exc:
+        raise UploadError(str(exc), file=exc.file or filename, column=exc.column,
+                          row=exc.row) from exc
+    return Trial(frame=frame, meta=meta)
+
+
+def _json_meta(raw: bytes, filename: str) -> dict[str, Any]:
+    try:
+        meta = json.loads(raw)
+    except ValueError as exc:
+        raise UploadError("the Parquet 'tipforce' metadata is not JSON", file=filename) from exc
+    return meta if isinstance(meta, dict) else {}
+
+
+def _fail(message: str, filename: str, column: str | None = None,
+          row: int | None = None) -> UploadError:
+    where = ", ".join(p for p in (f"file {filename!r}", f"column {column!r}" if column else "",
+                                  f"row {row}" if row is not None else "") if p)
+    return UploadError(f"{where}: {message}", file=filename, column=column, row=row)
+
+
+def _numeric(frame: pd.DataFrame, filename: str) -> None:
+    for col in COLUMNS:
+        if not pd.api.types.is_numeric_dtype(frame[col]):
+            values = pd.to_numeric(frame[col], errors="coerce")
+            bad = int(np.flatnonzero(values.isna() & frame[col].notna())[0])
+            raise _fail(f"value {frame[col].iloc[bad]!r} is not a number", filename, col, bad)
+
+
+def _finite(frame: pd.DataFrame, filename: str) -> None:
+    for col in ("t", *FEATURES):
+        values = frame[col].to_numpy(dtype=np.float64)
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise _fail(f"NaN or infinite value ({values[bad[0]]}); inputs must be finite",
+                        filename, col, int(bad[0]))
+    label = frame[LABEL].to_numpy(dtype=np.float64)
+    bad = np.flatnonzero(np.isinf(label))
+    if bad.size:
+        raise _fail("infinite FSR value; leave unlabelled samples empty", filename, LABEL,
+                    int(bad[0]))
+
+
+def _timing(t: np.ndarray, filename: str, rate_hz: float) -> float:
+    dt = np.diff(t)
+    bad = np.flatnonzero(dt <= 0)
+    if bad.size:
+        row = int(bad[0]) + 1
+        raise _fail(f"time does not increase ({t[row - 1]} then {t[row]}); sort the samples "
+                    "by t and drop duplicates", filename, "t", row)
+    median = float(np.median(dt))
+    measured = 1.0 / median
+    if abs(measured - rate_hz) > RATE_TOLERANCE * rate_hz:
+        raise _fail(f"sample rate from t is {measured:.1f} Hz but the model expects "
+                    f"{rate_hz:g} Hz; resample the recording", filename, "t")
+    jitter = np.flatnonzero(np.abs(dt - median) > JITTER_TOLERANCE * median)
+    if jitter.size:
+        row = int(jitter[0]) + 1
+        raise _fail(f"irregular sampling: interval {dt[row - 1] * 1e3:.2f} ms against "
+                    f"{median * 1e3:.2f} ms (dropped or repeated samples?)", filename, "t", row)
+    return measured
+
+
+def _units(frame: pd.DataFrame, filename: str) -> None:
+    checks = ([(c, MAX_ABS_Q, "rad; the values look like degrees") for c in JOINT_POSITIONS]
+              + [(c, MAX_ABS_DQ, "rad/s; the values look like deg/s") for c in JOINT_VELOCITIES]
+              + [(c, MAX_ABS_FORCE, "N; the values look like another unit")
+                 for c in WRENCH[:3]])
+    for col, limit, hint in checks:
+        values = np.abs(frame[col].to_numpy(dtype=np.float64))
+        bad = np.flatnonzero(values > limit)
+        if bad.size:
+            raise _fail(f"|value| {values[bad[0]]:.4g} exceeds {limit:.4g} {hint}", filename,
+                        col, int(bad[0]))
+    label = frame[LABEL].to_numpy(dtype=np.float64)
+    bad = np.flatnonzero((label < ADC_MIN) | (label > ADC_MAX))
+    if bad.size:
+        raise _fail(f"FSR value {label[bad[0]]:.4g} is outside the ADC range "
+                    f"[0, {ADC_MAX:g}] counts", filename, LABEL, int(bad[0]))
+    finite = label[np.isfinite(label)]
+    fractional = np.abs(finite - np.round(finite)) > 1e-6
+    if finite.size and fractional.mean() > 0.5 and np.abs(finite).max() < NEWTON_LIKE_MAX:
+        row = int(np.flatnonzero(np.isfinite(label))[int(np.argmax(fractional))])
+        raise _fail("FSR values are small fractions (max "
+                    f"{np.abs(finite).max():.3g}); the label must be ADC counts, not newtons",
+                    filename, LABEL, row)
+
+
+def check_trial(data: bytes, filename: str, *, window_t: int, sample_rate_hz: float,
+                max_rows: int, surface: str | None = None,
+                tool: str | None = None) -> CheckedTrial:
+    """Parse and validate one uploaded support trial; raise UploadError naming the problem."""
+    filename = safe_filename(filename)
+    trial = parse_trial(data, filename)
+    frame = trial.frame
+    if len(frame) > max_rows:
+        raise PayloadTooLargeError(
+            f"file {filename!r}: {len(frame)} rows exceed the limit of {max_rows} per trial",
+            file=filename, rows=len(frame), limit=max_rows)
+    if len(frame) < window_t:
+        raise _fail(f"{len(frame)} samples is shorter than the model's window T={window_t}",
+                    filename)
+    _numeric(frame, filename)
+    _finite(frame, filename)
+    rate = _timing(frame["t"].to_numpy(dtype=np.float64), filename, sample_rate_hz)
+    _units(frame, filename)
+    labelled = int(frame[LABEL].notna().sum())
+    if labelled == 0:
+        raise _fail("no labelled samples: support trials need the FSR label", filename, LABEL)
+    for key, wanted in (("surface", surface), ("tool", tool)):
+        found = trial.meta.get(key)
+        if wanted is not None and found not in (None, "", wanted):
+            raise _fail(f"the file's metadata says {key} {found!r}, but the request says "
+                        f"{wanted!r}", filename)
+    return CheckedTrial(filename=filename, trial=trial, n_rows=len(frame),
+                        n_labelled=labelled, sample_rate_hz=rate)

@@ -1,0 +1,243 @@
+"""Adam + early stopping on validation loss, deterministic on CPU, rich progress.
+
+The trainer knows an architecture only through its *mode* (see ``formulations``):
+``efficient`` training uses the architecture's own mode, ``naive`` recomputes every
+window from scratch (the baseline the speed benchmark compares against).
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+import math
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from training import formulations as fm
+from training.data import Splits, TrialData, Windows
+from training.models import architecture, build_model, count_parameters
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class TrainConfig:
+    """Everything that decides a training run (recorded in the checkpoint)."""
+
+    arch: str = "lstm"
+    model: dict[str, Any] = field(default_factory=dict)  # overrides of the model config
+    T: int = 100  # window length for window models and windowed evaluation
+    formulation: str = "efficient"  # or "naive": one full forward per window
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    grad_clip: float = 1.0
+    max_epochs: int = 40
+    patience: int = 6
+    max_minutes: float | None = None  # wall-clock cap on training
+    seed: int = 0
+    # One thread: on a shared 2-core machine a second OpenMP thread mostly spin-waits.
+    threads: int = 1
+    # stream mode (recurrent)
+    stream_batch: int = 16
+    seg_len: int = 3000
+    chunk: int = 300
+    burn_in: int = 300
+    # conv mode (causal convolutions)
+    conv_batch: int = 32
+    conv_chunk: int = 512
+    # window mode (and naive)
+    window_batch: int = 256
+    train_stride: int = 4  # a random 1-in-k subset of windows each epoch
+    windows_per_epoch: int | None = 60_000
+    val_stride: int = 4  # validation windows used for early stopping (window mode)
+
+
+@dataclass
+class EpochLog:
+    """One epoch of training."""
+
+    epoch: int
+    train_loss: float
+    val_loss: float
+    val_rmse_adc: float
+    seconds: float  # wall-clock since the start of training
+    samples: int  # labelled samples whose loss was back-propagated this epoch
+
+
+@dataclass
+class TrainResult:
+    """A trained model (best validation epoch restored) and how it got there."""
+
+    model: nn.Module
+    config: TrainConfig
+    history: list[EpochLog]
+    best_epoch: int
+    seconds: float
+    n_params: int
+
+
+def set_determinism(seed: int, threads: int) -> None:
+    """Seed torch and fix the thread count so CPU runs repeat bit for bit."""
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads)
+    torch.use_deterministic_algorithms(True)
+
+
+def model_mode(cfg: TrainConfig) -> str:
+    """Return the formulation that ``cfg`` trains with."""
+    if cfg.formulation == "naive":
+        return "window"
+    if cfg.formulation != "efficient":
+        raise ValueError(f"unknown formulation {cfg.formulation!r}; expected efficient|naive")
+    return architecture(cfg.arch).mode
+
+
+def make_model(cfg: TrainConfig, n_features: int) -> nn.Module:
+    """Build the model of ``cfg`` for ``n_features`` inputs."""
+    overrides = dict(cfg.model)
+    overrides["n_features"] = n_features
+    fields = architecture(cfg.arch).config_cls.__dataclass_fields__
+    if "T" in fields:
+        overrides.setdefault("T", cfg.T)
+    return build_model(cfg.arch, **overrides)
+
+
+def predict(model: nn.Module, trials: list[TrialData], mode: str, T: int,
+            stride: int = 1) -> list[fm.Prediction]:
+    """Predict normalised force per trial in the given mode."""
+    model.eval()
+    if mode == "stream":
+        return fm.predict_stream(model, trials)
+    if mode == "conv":
+        return fm.predict_conv(model, trials)
+    return fm.predict_windows(model, trials, T, stride=stride)
+
+
+def validation_loss(model: nn.Module, trials: list[TrialData], mode: str, T: int,
+                    stride: int, y_std: float) -> tuple[float, float]:
+    """Return pooled normalised MSE and RMSE in ADC over the validation trials."""
+    preds = predict(model, trials, mode, T, stride)
+    err = np.concatenate([p.y_norm - tr.y[p.t] for p, tr in zip(preds, trials, strict=True)])
+    mse = float(np.mean(err.astype(np.float64) ** 2))
+    return mse, math.sqrt(mse) * y_std
+
+
+def _batches(model: Any, splits: Splits, cfg: TrainConfig, mode: str,
+             rng: np.random.Generator, cache: dict[str, Windows]
+             ) -> Iterator[tuple[torch.Tensor, torch.Tensor, bool]]:
+    """Yield (inputs, labels, is_stream_chunk_start) work items of one epoch."""
+    if mode == "stream":
+        for x, y in fm.stream_batches(splits.train, batch=cfg.stream_batch,
+                                      seg_len=cfg.seg_len, chunk=cfg.chunk,
+                                      burn_in=cfg.burn_in, rng=rng):
+            for k, (xc, yc) in enumerate(fm.tbptt_chunks(x, y, cfg.chunk)):
+                yield xc, yc, k == 0
+    elif mode == "conv":
+        field_ = int(model.receptive_field)
+        if "conv" not in cache:
+            cache["conv"] = Windows(splits.train, cfg.conv_chunk + field_ - 1)
+        for x, y in fm.conv_batches(splits.train, batch=cfg.conv_batch, chunk=cfg.conv_chunk,
+                                    field=field_, rng=rng, windows=cache["conv"]):
+            yield x, y, True
+    else:
+        if "win" not in cache:
+            cache["win"] = Windows(splits.train, cfg.T)
+        for x, y in fm.window_batches(cache["win"], batch=cfg.window_batch,
+                                      stride=cfg.train_stride, rng=rng,
+                                      limit=cfg.windows_per_epoch):
+            yield x, y, True
+
+
+def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
+          on_epoch: Callable[[EpochLog], None] | None = None) -> TrainResult:
+    """Train ``cfg.arch`` on ``splits.train`` with early stopping on ``splits.val``."""
+    set_determinism(cfg.seed, cfg.threads)
+    rng = np.random.default_rng(cfg.seed)
+    mode = model_mode(cfg)
+    model: Any = make_model(cfg, len(splits.features))
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    val_stride = cfg.val_stride if mode == "window" else 1
+    history: list[EpochLog] = []
+    best = (math.inf, 0, copy.deepcopy(model.state_dict()))
+    cache: dict[str, Windows] = {}
+    start = time.perf_counter()
+    bar = _Bar(progress, f"{cfg.arch} seed {cfg.seed}", cfg.max_epochs)
+    with bar:
+        for epoch in range(1, cfg.max_epochs + 1):
+            model.train()
+            total, n_samples, state = 0.0, 0, None
+            for x, y, fresh in _batches(model, splits, cfg, mode, rng, cache):
+                if mode == "stream":
+                    if fresh:
+                        state = None
+                    out, state = model.forward_seq(x, state)
+                    state = tuple((h.detach(), c.detach()) for h, c in state)
+                elif mode == "conv":
+                    out = model.forward_seq(x)[:, -y.shape[1]:]
+                else:
+                    out = model(x)
+                loss = fm.masked_mse(out, y)
+                if loss is None:
+                    continue
+                opt.zero_grad(set_to_none=True)
+                loss.backward()  # type: ignore[no-untyped-call]
+                nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+                opt.step()
+                n = int(torch.isfinite(y).sum())
+                total += float(loss.detach()) * n
+                n_samples += n
+                if cfg.max_minutes and time.perf_counter() - start > 60 * cfg.max_minutes:
+                    break
+            val_mse, val_rmse = validation_loss(model, splits.val, mode, cfg.T, val_stride,
+                                                splits.norm.y_std)
+            entry = EpochLog(epoch, total / max(n_samples, 1), val_mse, val_rmse,
+                             time.perf_counter() - start, n_samples)
+            history.append(entry)
+            if on_epoch:
+                on_epoch(entry)
+            bar.advance(f"val RMSE {val_rmse:.1f} ADC")
+            if val_mse < best[0]:
+                best = (val_mse, epoch, copy.deepcopy(model.state_dict()))
+            timed_out = bool(cfg.max_minutes) and entry.seconds > 60 * (cfg.max_minutes or 0)
+            if epoch - best[1] >= cfg.patience or timed_out:
+                break
+    model.load_state_dict(best[2])
+    model.eval()
+    log.info("%s seed %d: best epoch %d, val RMSE %.2f ADC, %.0f s", cfg.arch, cfg.seed,
+             best[1], history[best[1] - 1].val_rmse_adc, history[-1].seconds)
+    return TrainResult(model, cfg, history, best[1], history[-1].seconds,
+                       count_parameters(model))
+
+
+class _Bar:
+    """A rich progress bar that is a no-op when disabled (tests, quiet runs)."""
+
+    def __init__(self, enabled: bool, label: str, total: int) -> None:
+        self.enabled, self.label, self.total = enabled, label, total
+        self._progress: Any = None
+
+    def __enter__(self) -> _Bar:
+        if self.enabled:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._progress = Progress(TextColumn("{task.description}"), BarColumn(),
+                                      TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
+                                      transient=True)
+            self._progress.__enter__()
+            self._task = self._progress.add_task(self.label, total=self.total, info="")
+        return self
+
+    def advance(self, info: str) -> None:
+        """Advance one epoch and show ``info``."""
+        if self._progress is not None:
+            self._progress.update(self._task, advance=1, info=info)
+
+    def __exit__(self, *exc: object) -> None:
+        if self._progress is not None:
+            self._progress.__exit__(*exc)

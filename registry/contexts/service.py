@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import ColumnElement, Select, select, update
 from sqlalchemy.orm import Session
 
 from registry.base import check_key, check_sha256, utcnow
@@ -29,16 +30,20 @@ def revision_entity(row: ContextRevisionRow, current_revision: int) -> ContextRe
         created_at=row.created_at, created_by=row.created_by)
 
 
-def _entity(session: Session, row: ContextRow) -> Context:
-    name, version = session.execute(
-        select(RegisteredModelRow.name, ModelVersionRow.version)
-        .join(ModelVersionRow, ModelVersionRow.model_id == RegisteredModelRow.id)
-        .where(ModelVersionRow.id == row.model_version_id)).one()
-    current = session.scalar(select(ContextRevisionRow).where(
-        ContextRevisionRow.context_id == row.id,
-        ContextRevisionRow.revision == row.current_revision))
-    if current is None:  # the schema's foreign key makes this impossible once committed
-        raise RuntimeError(f"context {row.id} points at missing revision {row.current_revision}")
+def _query() -> Select[ContextRow, ContextRevisionRow, str, int]:
+    # One round trip per lookup: the context, its current revision and its model's name.
+    return (
+        select(ContextRow, ContextRevisionRow, RegisteredModelRow.name, ModelVersionRow.version)
+        .join(ContextRevisionRow, (ContextRevisionRow.context_id == ContextRow.id)
+              & (ContextRevisionRow.revision == ContextRow.current_revision))
+        .join(ModelVersionRow, ModelVersionRow.id == ContextRow.model_version_id)
+        .join(RegisteredModelRow, RegisteredModelRow.id == ModelVersionRow.model_id))
+
+
+def _entity(found: Any) -> Context:
+    row: ContextRow
+    current: ContextRevisionRow
+    row, current, name, version = found
     return Context(
         id=row.id, model_version_id=row.model_version_id, model_name=name,
         model_version=version, surface=row.surface, tool=row.tool,
@@ -46,6 +51,11 @@ def _entity(session: Session, row: ContextRow) -> Context:
         created_at=row.created_at, created_by=row.created_by, retired_at=row.retired_at,
         retired_by=row.retired_by,
         current=revision_entity(current, row.current_revision))
+
+
+def _one(session: Session, *where: ColumnElement[bool]) -> Context | None:
+    found = session.execute(_query().where(*where)).one_or_none()
+    return _entity(found) if found else None
 
 
 def _check_z(z: tuple[float, ...], d_z: int) -> None:
@@ -98,23 +108,22 @@ def add_revision(*, session: Session, model_version_id: int, surface: str, tool:
 
 def get_context_by_id(*, session: Session, context_id: int) -> Context:
     """Return a context by id."""
-    row = session.get(ContextRow, context_id)
-    if row is None:
+    ctx = _one(session, ContextRow.id == context_id)
+    if ctx is None:
         raise NotFoundError(f"no context with id {context_id}", context_id=context_id)
-    return _entity(session, row)
+    return ctx
 
 
 def get_context(*, session: Session, model_version_id: int, surface: str, tool: str) -> Context:
     """Return the context of one (model version, surface, tool)."""
-    row = session.scalar(select(ContextRow).where(
-        ContextRow.model_version_id == model_version_id, ContextRow.surface == surface,
-        ContextRow.tool == tool))
-    if row is None:
+    ctx = _one(session, ContextRow.model_version_id == model_version_id,
+               ContextRow.surface == surface, ContextRow.tool == tool)
+    if ctx is None:
         raise NotFoundError(
             f"model version {model_version_id} has no context for surface {surface!r}, tool "
             f"{tool!r}; adapt one from support trials first",
             model_version_id=model_version_id, surface=surface, tool=tool)
-    return _entity(session, row)
+    return ctx
 
 
 def context_for_inference(*, session: Session, model_version_id: int,
@@ -144,13 +153,13 @@ def context_for_inference(*, session: Session, model_version_id: int,
 def list_contexts(*, session: Session, model_version_id: int | None = None,
                   include_retired: bool = False) -> list[Context]:
     """Return contexts (of one version, or all), ordered by version, surface, tool."""
-    query = select(ContextRow)
+    query = _query()
     if model_version_id is not None:
         query = query.where(ContextRow.model_version_id == model_version_id)
     if not include_retired:
         query = query.where(ContextRow.status == "active")
     query = query.order_by(ContextRow.model_version_id, ContextRow.surface, ContextRow.tool)
-    return [_entity(session, r) for r in session.scalars(query)]
+    return [_entity(found) for found in session.execute(query).all()]
 
 
 def context_history(*, session: Session, context_id: int) -> list[ContextRevision]:
@@ -171,7 +180,7 @@ def retire_context(*, session: Session, context_id: int, retired_by: str) -> Con
         raise ConflictError(f"context {context_id} is already retired", context_id=context_id)
     row.status, row.retired_at, row.retired_by = "retired", utcnow(), retired_by
     session.flush()
-    return _entity(session, row)
+    return get_context_by_id(session=session, context_id=context_id)
 
 
 def revert_context(*, session: Session, context_id: int, revision: int,

@@ -148,3 +148,20 @@ def import_cmd(file: Path = typer.Argument(..., exists=True, dir_okay=False),
         print_json(contexts)
     else:
         typer.echo(f"imported {len(contexts)} context(s)")
+
+
+@contexts_app.command("revert")
+@handle_errors
+def revert_cmd(context_id: int = typer.Argument(..., help="Context id."),
+               revision: int = typer.Argument(..., help="Earlier revision to make current."),
+               by: str | None = BY_OPTION, as_json: bool = JSON_OPTION) -> None:
+    """Make an earlier revision's z current again (recorded as a new revision)."""
+    from registry.contexts.service import revert_context
+
+    with bank(write=True) as session:
+        ctx = revert_context(session=session, context_id=context_id, revision=revision,
+                             reverted_by=who(by))
+    if as_json:
+        print_json(ctx)
+    else:
+        typer.echo(f"context {ctx.id}: revision {ctx.current_revision} now copies {revision}")

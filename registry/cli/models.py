@@ -173,3 +173,24 @@ def history_cmd(name: str = typer.Argument(..., help="Model name."),
                                              "note"], [
         (when(e.moved_at), e.alias, e.action, e.from_version, e.to_version, e.moved_by, e.note)
         for e in events])
+
+
+@models_app.command("status")
+@handle_errors
+def status_cmd(name: str = typer.Argument(..., help="Model name."),
+               version: int = typer.Argument(..., help="Version number."),
+               status: str = typer.Argument(..., help="ready or archived."),
+               as_json: bool = JSON_OPTION) -> None:
+    """Archive a version (no longer 'latest') or make it ready again."""
+    from registry.errors import InvalidError
+    from registry.models.service import set_version_status
+
+    if status not in ("ready", "archived"):
+        raise InvalidError(f"unknown status {status!r}; expected ready or archived")
+    with bank(write=True) as session:
+        v = set_version_status(session=session, name=name, version=version,
+                               status=status)  # type: ignore[arg-type]
+    if as_json:
+        print_json(v)
+    else:
+        typer.echo(f"{v.ref} is {v.status}")

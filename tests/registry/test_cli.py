@@ -65,6 +65,8 @@ def test_register_alias_and_inspect(cli: typer.Typer, tmp_path: Path) -> None:
     assert "production" in run(cli, "models", "history", "tf")
     assert "artifact model" in run(cli, "models", "show", "tf@1")
     assert "[not_found]" in run(cli, "models", "show", "tf@9", ok=False)
+    assert "archived" in run(cli, "models", "status", "tf", "1", "archived")
+    assert "[invalid]" in run(cli, "models", "status", "tf", "1", "gone", ok=False)
 
 
 def test_contexts_export_import_and_keys(cli: typer.Typer, db: Database, tmp_path: Path) -> None:
@@ -84,6 +86,8 @@ def test_contexts_export_import_and_keys(cli: typer.Typer, db: Database, tmp_pat
     assert imported[0]["current_revision"] == 2
     revs = json.loads(run(cli, "contexts", "history", str(ctx.id), "--json"))
     assert [r["source"] for r in revs] == ["adapted", "imported"]
+    reverted = json.loads(run(cli, "contexts", "revert", str(ctx.id), "1", "--json"))
+    assert reverted["current_revision"] == 3
     run(cli, "contexts", "retire", str(ctx.id))
     assert run(cli, "contexts", "list", "--json").strip() == "[]"
 

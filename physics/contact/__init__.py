@@ -12,9 +12,15 @@ TPU viscoelasticity), ``sponge`` (nonlinear stiffness, relaxation, hysteresis,
 stiffening), ``surface`` (compliance, texture, impacts), ``friction`` (load-dependent μ,
 Stribeck, stick-slip), ``distribution`` (the FSR load-distribution factor η), ``chain``
 (the compiled per-sample solve) on top of ``element`` (the shared element model).
+
+Simplifications, on purpose: the stem is massless and follows small-deflection beam
+theory (stretched for the soft TPU stem at high force; its tip rotation is capped for η);
+friction does not feed back into the stem's normal deflection (for a tilted flexible stick
+that coupling can jam at low tilt); the tool axis is u = (sin θ cos φ, sin θ sin φ, cos θ)
+for ``tilt`` θ and ``tilt_axis_angle`` φ, as in ``physics.motion``.
 """
 
-from physics.contact.model import ChainParams, simulate_contact
+from physics.contact.model import simulate_contact
 from physics.contact.static import static_penetration
 
-__all__ = ["ChainParams", "simulate_contact", "static_penetration"]
+__all__ = ["simulate_contact", "static_penetration"]

@@ -90,15 +90,27 @@ def contact_share(seed: int, n: int = 3) -> dict[str, float]:
             "five_n_wrist1": 5 * float(k[2])}
 
 
-def calibration_rmse(seed: int) -> dict[str, float]:
-    """Return the FSR calibration RMSE (N) of every regime."""
+def calibration_check(seed: int, by_regime: dict[str, list[Trial]]) -> dict[str, float]:
+    """Return the calibration RMSEs and, per regime, calibrated FSR vs true force in trials.
+
+    The texture-analyser calibration is one per FSR part (upright tool, rigid platen);
+    ``<regime>`` entries apply it to that regime's trials (contact samples, true force
+    within 0-5 N): the regime's shift of the FSR calibration, in N.
+    """
     from physics.calibration import fit_calibration
 
-    out = {}
-    for s in SURFACES:
-        for t in TOOLS:
-            cal = fit_calibration(load_regime(s, t), np.random.default_rng(seed))
-            out[regime_name(s, t)] = float(cal.rmse_n)
+    cal = fit_calibration(load_regime(*BASELINE), np.random.default_rng(seed))
+    out = {"rmse_n": float(cal.rmse_n),
+           "rmse_cycle_n": float(getattr(cal, "rmse_cycle_n", float("nan")))}
+    for name, trials in by_regime.items():
+        errs = []
+        for trial in trials:
+            fn = trial.frame["gt_fn"].to_numpy()
+            use = (fn > 0.2) & (fn <= 5.0)
+            errs.append(np.asarray(cal.to_newton(trial.frame["fsr"].to_numpy()[use])) - fn[use])
+        e = np.concatenate(errs) if errs else np.array([np.nan])
+        out[name] = float(np.sqrt(np.mean(e**2)))
+        out[name + ":bias"] = float(np.mean(e))
     return out
 
 
@@ -139,26 +151,31 @@ def _markdown(data: ReportData, rg: Ranges, hist: tuple[float, float], share: di
         f"| current sample only | {hist[0]:.1f} |",
         f"| last 0.5 s (15 taps, 30 Hz) | {hist[1]:.1f} |", "",
         "## The regimes differ", "",
-        "| regime | loop loss | loop area [mJ] | impact peak/target | peak dF/dt [N/s] | "
-        "R² tip~wrist | slope | wrist lag [ms] | m_xy/Fn [N·m/N] | calib. RMSE [N] |",
+        "| regime | loop loss | loop area [mJ] | impact spike [N] | peak dF/dt [N/s] | "
+        "R² tip~wrist | slope | wrist lag [ms] | m_xy/Fn [N·m/N] | FSR→N − true: RMSE / bias [N] |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, m in metrics.items():
-        c = cal.get(name, float("nan"))
+        c, bias = cal.get(name, float("nan")), cal.get(name + ":bias", float("nan"))
         lines.append(
-            f"| {name} | {m.loop_loss:.2f} | {m.loop_area_mj:.2f} | {m.impact_overshoot:.2f} | "
+            f"| {name} | {m.loop_loss:.2f} | {m.loop_area_mj:.2f} | {m.impact_spike:.2f} | "
             f"{m.impact_rate:.0f} | {m.wrist_r2:.3f} | {m.wrist_slope:.2f} | "
-            f"{m.wrist_lag_ms:.0f} | {m.moment_per_newton:.3f} | {c:.3f} |")
+            f"{m.wrist_lag_ms:.0f} | {m.moment_per_newton:.3f} | {c:.2f} / {bias:+.2f} |")
     lines += [
         "", "![loops](loops.png)", "", "![metrics](regimes.png)", "", "![wrist](wrist_vs_tip.png)",
         "", "![example trial](example_trial.png)", "",
         "Loop loss: energy lost over press and release as a fraction of the press work. "
-        "Impact: first 0.25 s of contact. Wrist: the wrist force rotated into S with the "
+        "Impact: first 0.25 s of contact; spike = force above its 0.1 s running median. "
+        "Wrist: the wrist force rotated into S with the "
         "forward kinematics, tared on free-air samples, fitted linearly to the true tip force; "
         "lag: delay of best cross-correlation.", "",
         "## FSR calibration", "",
         "5th-order polynomial ADC→N fitted on simulated texture-analyser presses of the wet "
-        "FSR, 0–5 N (paper: RMSE < 0.08 N); RMSE per regime in the table above.", "",
+        f"FSR, 0–5 N: RMSE {cal['rmse_n']:.3f} N on the loading strokes (paper: < 0.08 N), "
+        f"{cal['rmse_cycle_n']:.3f} N over whole press cycles (holds and unloading: "
+        "hysteresis, creep, lag). It is one calibration per FSR part; the last column of the "
+        "regime table applies it to each regime's trials (contact samples, true force 0–5 N): "
+        "how far surface and tool shift the calibrated FSR from the true tip force.", "",
         "## Parameters (baseline regime) and which are estimates", "",
         "`source = pub`: published fact (see physics.md); `est`: engineering estimate, "
         "randomised over its range where marked per trial. Chosen from the physics facts, "
@@ -181,7 +198,7 @@ def write_report(*, dataset: Path | None, out_dir: Path, seed: int = 0,
     log.info("ridge RMSE: current sample %.1f ADC, 0.5 s window %.1f ADC", *hist)
     share = contact_share(seed, n=1 if small else 3)
     metrics = {name: regime_metrics(trials) for name, trials in data.by_regime.items() if trials}
-    cal = calibration_rmse(seed)
+    cal = calibration_check(seed, data.by_regime)
     loops_figure(data.by_regime, out_dir / "loops.png")
     metrics_figure(metrics, out_dir / "regimes.png")
     wrist_figure(data.by_regime, out_dir / "wrist_vs_tip.png")

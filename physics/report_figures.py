@@ -45,7 +45,8 @@ def metrics_figure(metrics: dict[str, RegimeMetrics], path: Path) -> Path:
     """Bar charts of the regime metrics."""
     plt = _plt()
     names = list(metrics)
-    fields = (("loop_loss", "loop energy loss [-]"), ("impact_overshoot", "impact peak / target"),
+    fields = (("loop_loss", "loop energy loss [-]"),
+              ("impact_spike", "impact spike above running median [N]"),
               ("impact_rate", "peak dF/dt at impact [N/s]"), ("wrist_r2", "R² tip Fn ~ wrist Fz"),
               ("wrist_lag_ms", "wrist lag behind tip [ms]"),
               ("moment_per_newton", "|m_xy| / Fn sliding [N·m/N]"))
@@ -74,7 +75,7 @@ def wrist_figure(by_regime: dict[str, list[Trial]], path: Path) -> Path:
                 fz = _wrist_force_in_s(trials[0])[:, 2]
                 off = np.median(fz[f["gt_fn"].to_numpy() <= 0.0])
                 ax.plot(f["t"], f["gt_fn"], lw=0.7, label="tip Fn (true)")
-                ax.plot(f["t"], -(fz - off), lw=0.7, label="wrist −Fz in S (tared)")
+                ax.plot(f["t"], fz - off, lw=0.7, label="wrist Fz in S (tared)")
             ax.set_title(f"{surface} × {tool}", fontsize=9)
             ax.legend(fontsize=6)
     fig.suptitle("Wrist force is not tip force (simulated)")

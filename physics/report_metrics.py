@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import median_filter
 
 from physics.interfaces import PHASES
 from physics.robot import UR5E
@@ -85,7 +86,7 @@ class RegimeMetrics:
 
     loop_loss: float  # energy lost over press + release, fraction of the press work
     loop_area_mj: float
-    impact_overshoot: float  # peak force in the first 0.25 s of contact / planned force
+    impact_spike: float  # N: peak of the force above its 0.1 s running median, first 0.25 s
     impact_rate: float  # peak dF/dt in that window, N/s
     wrist_r2: float  # R² of a linear fit of the true normal force from the wrist force in S
     wrist_slope: float  # N of tip force per N of wrist normal force
@@ -105,13 +106,14 @@ def _wrist_force_in_s(trial: Trial) -> np.ndarray:
 def _lag_ms(a: np.ndarray, b: np.ndarray, max_lag: int = 90) -> float:
     """Return the lag (ms) at which b best follows a (b delayed by the lag)."""
     a, b = a - a.mean(), b - b.mean()
-    scores = [float(np.dot(a[: a.size - k], b[k:])) for k in range(max_lag)]
+    scores = [float(np.dot(a[: a.size - k], b[k:])) / (a.size - k) for k in range(max_lag)]
     return 1000.0 * int(np.argmax(scores)) / 300.0
 
 
 def regime_metrics(trials: list[Trial]) -> RegimeMetrics:
     """Return the regime's metrics, averaged over its trials."""
-    loss, area, over, rate, lag, mom = [], [], [], [], [], []
+    loss, area, over, rate, mom = [], [], [], [], []
+    lag: list[np.ndarray] = []  # tared wrist normal force per trial
     fz_all, fn_all = [], []
     for trial in trials:
         f = trial.frame
@@ -128,14 +130,14 @@ def regime_metrics(trials: list[Trial]) -> RegimeMetrics:
         if touching.size:
             s = touching[0]
             win = slice(s, s + 75)
-            target = max(float(f["gt_target_force"].to_numpy()[win].max()), 1e-6)
-            over.append(float(fn[win].max()) / target)
+            smooth = median_filter(fn, size=31, mode="nearest")
+            over.append(float(np.max(fn[win] - smooth[win])))
             rate.append(float(np.max(np.abs(np.diff(fn[win]))) * 300.0))
         fz = _wrist_force_in_s(trial)[:, 2]
         contact = fn > 0.05
         fz_all.append(fz[contact] - np.median(fz[~contact]))  # tare on the free-air samples
         fn_all.append(fn[contact])
-        lag.append(_lag_ms(fn, -(fz - np.median(fz[~contact]))))
+        lag.append(fz - np.median(fz[~contact]))
         sliding = phase == _PHASE["sliding"]
         m = np.hypot(f["mx"].to_numpy(), f["my"].to_numpy())
         if (sliding & contact).any():
@@ -143,11 +145,15 @@ def regime_metrics(trials: list[Trial]) -> RegimeMetrics:
     fz_c, fn_c = np.concatenate(fz_all), np.concatenate(fn_all)
     a = np.column_stack([fz_c, np.ones_like(fz_c)])
     coef, *_ = np.linalg.lstsq(a, fn_c, rcond=None)
+    # The wrist's normal force follows the tip force with the slope's sign.
+    sign = float(np.sign(coef[0])) or 1.0
+    lags = [_lag_ms(t.frame["gt_fn"].to_numpy(), sign * fz) for t, fz in zip(trials, lag,
+                                                                             strict=True)]
     resid = fn_c - a @ coef
     r2 = 1.0 - float(resid.var() / max(fn_c.var(), 1e-12))
     return RegimeMetrics(
         loop_loss=float(np.mean(loss)), loop_area_mj=float(np.mean(area)),
-        impact_overshoot=float(np.mean(over)) if over else float("nan"),
+        impact_spike=float(np.mean(over)) if over else float("nan"),
         impact_rate=float(np.mean(rate)) if rate else float("nan"),
-        wrist_r2=r2, wrist_slope=float(coef[0]), wrist_lag_ms=float(np.median(lag)),
+        wrist_r2=r2, wrist_slope=float(coef[0]), wrist_lag_ms=float(np.median(lags)),
         moment_per_newton=float(np.median(mom)) if mom else float("nan"))

@@ -96,7 +96,9 @@ def _platen_eta(load: F64, params: RegimeParams) -> F64:
     x = load / k
     for _ in range(20):  # fixed point on x = F / (k1 + k2·x + k3·x²)·(1 + h)
         x = load / (k * (1.0 + (sponge.k2 * x + sponge.k3 * x * x) / sponge.k1))
-    return load_distribution(effective_tilt=np.zeros_like(load),
+    zero = np.zeros_like(load)
+    return load_distribution(effective_tilt=zero, heading=zero,
+                             friction=np.zeros((load.size, 2)), normal=load,
                              strain=x / sponge.thickness, shift=0.0,
                              dist=DistributionParams.from_params(params))
 

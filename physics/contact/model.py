@@ -94,7 +94,8 @@ def simulate_contact(kin: TipKinematics, params: RegimeParams,
     axis = tool_axis(tilt, heading)
     stem_defl = deflection(force, out[:, chain.O_STEM_N], axis, cp.stem)
     rotation = bend_rotation(out[:, chain.O_STEM_LAT], cp.stem, cp.distribution.bend_rotation_max)
-    eta = load_distribution(effective_tilt=tilt + rotation,
+    eta = load_distribution(effective_tilt=tilt + rotation, heading=heading,
+                            friction=force[:, :2], normal=normal,
                             strain=out[:, chain.O_XS] / cp.sponge.thickness,
                             shift=cp.surface.eta_shift, dist=cp.distribution)
     return ContactResult(

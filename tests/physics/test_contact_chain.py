@@ -116,3 +116,21 @@ def test_load_distribution_falls_with_tilt_and_stays_in_range() -> None:
 def test_unknown_effect_is_reported() -> None:
     with pytest.raises(ParameterError, match="unknown effect"):
         regime(off=("sponge_relaxaton",))
+
+
+def test_friction_moves_the_load_with_the_stroke_direction() -> None:
+    def eta_by_direction(shear: float) -> tuple[float, float]:
+        p = regime(off=TRANSIENTS, contact__eta_shear=shear)
+        kin = Probe(depth=static_penetration(3.0, 0.5, p), slide=6.0, tilt=0.5,
+                    heading=np.pi / 2).kinematics()  # leaning toward +y, strokes along y
+        res = simulate_contact(kin, p, np.random.default_rng(0))
+        fast = (kin.phase == 4) & (np.abs(kin.velocity[:, 1]) > 0.05)
+        toward = fast & (kin.velocity[:, 1] > 0)
+        against = fast & (kin.velocity[:, 1] < 0)
+        return (float(res.load_distribution[toward].mean()),
+                float(res.load_distribution[against].mean()))
+
+    toward, against = eta_by_direction(0.5)
+    assert toward < against - 0.05  # dragging toward the lean adds to the tilt's shift
+    toward0, against0 = eta_by_direction(0.0)
+    assert toward0 == pytest.approx(against0, abs=0.01)

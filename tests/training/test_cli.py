@@ -1,0 +1,42 @@
+"""CLI: `tipforce train` writes a loadable checkpoint; a missing dataset says how to make one."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from typer.testing import CliRunner
+
+from training.checkpoint import load_checkpoint
+from training.cli import register
+
+
+def app() -> typer.Typer:
+    root = typer.Typer()
+    register(root)
+    return root
+
+
+def test_train_writes_a_checkpoint(tiny_bench: Path, tmp_path: Path) -> None:
+    out = tmp_path / "lstm.pt"
+    result = CliRunner().invoke(app(), ["train", "--data", str(tiny_bench), "--arch", "cnn",
+                                        "--out", str(out), "--epochs", "1", "--T", "40"])
+    assert result.exit_code == 0, result.output
+    ck = load_checkpoint(out)
+    assert ck.arch == "cnn"
+    assert ck.T == 40
+    assert ck.extra["metrics"]["rmse"] > 0
+
+
+def test_missing_data_explains_how_to_make_it(tmp_path: Path) -> None:
+    result = CliRunner().invoke(app(), ["reproduce", "--table", "1", "--data",
+                                        str(tmp_path / "none")])
+    assert result.exit_code != 0
+    assert "tipforce simulate --out" in result.output
+
+
+def test_unknown_arch_lists_the_valid_ones(tiny_bench: Path, tmp_path: Path) -> None:
+    result = CliRunner().invoke(app(), ["train", "--data", str(tiny_bench), "--arch", "gru",
+                                        "--out", str(tmp_path / "x.pt")])
+    assert result.exit_code != 0
+    assert "lstm" in result.output

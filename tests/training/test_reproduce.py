@@ -1,0 +1,53 @@
+"""Smoke runs of every reproduction table on the tiny synthetic benchmark (seconds each)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from training.reproduce import ReproduceConfig, reproduce
+from training.trainer import TrainConfig
+
+TINY = TrainConfig(max_epochs=1, patience=1, T=40, stream_batch=4, seg_len=450, chunk=150,
+                   burn_in=50, conv_chunk=128, windows_per_epoch=600, val_stride=8)
+
+
+def tiny(**kw: object) -> ReproduceConfig:
+    return ReproduceConfig(seeds=2, train=TINY, latency_reps=5, eval_stride=4, **kw)  # type: ignore[arg-type]
+
+
+def test_table1_writes_tables_figures_and_statistics(tiny_bench: Path, tmp_path: Path) -> None:
+    doc = reproduce("1", tiny_bench, tmp_path, tiny(archs=("cnn", "lstm")), command="x")
+    assert set(doc["rows"]) == {"cnn", "lstm"}
+    lstm = doc["rows"]["lstm"]
+    assert lstm["params"] == 60_545
+    assert lstm["rmse"]["std"] > 0  # two seeds really differ
+    assert len(lstm["per_trial_rmse_mean"]) == 3
+    assert doc["wilcoxon"]["best"] == doc["ranking"][0]
+    assert "windows_rmse" in doc["stream_vs_windows"]
+    for name in ("table1.md", "table1.json", "profiles.png", "residuals.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    md = (tmp_path / "table1.md").read_text()
+    assert "Simulated data" in md
+    assert "26.99" in md  # the paper's number beside ours
+    assert json.loads((tmp_path / "table1.json").read_text())["data_digest"]
+
+
+def test_tables_2_3_and_window_sweep(tiny_bench: Path, tmp_path: Path) -> None:
+    cfg = tiny(fractions=(0.25, 1.0), ablations=("full", "no_ft"), t_sweep=(20, 40))
+    cfg.seeds = 1
+    t2 = reproduce("2", tiny_bench, tmp_path, cfg)
+    assert [r["trials"] for r in t2["rows"]] == [2, 8]
+    t3 = reproduce("3", tiny_bench, tmp_path, cfg)
+    assert [r["input_dim"] for r in t3["rows"]] == [24, 18]
+    tw = reproduce("window", tiny_bench, tmp_path, cfg)
+    assert [r["T"] for r in tw["rows"]] == [20, 40]
+    assert (tmp_path / "window_T.png").exists()
+    assert "No F/T sensor" in (tmp_path / "table3.md").read_text()
+
+
+def test_unknown_table_is_refused(tiny_bench: Path, tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="expected one of 1, 2, 3, window"):
+        reproduce("5", tiny_bench, tmp_path, tiny())

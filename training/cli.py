@@ -1,0 +1,111 @@
+"""`tipforce train` and `tipforce reproduce` (registered on the root app by app/cli.py)."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+
+import typer
+
+NO_DATA = ("no benchmark at {path}: make one with `tipforce simulate --out {path}` "
+           "(it writes manifest.json and one folder per regime)")
+
+
+def _check_data(data: Path) -> None:
+    if not (data / "manifest.json").exists():
+        raise typer.BadParameter(NO_DATA.format(path=data), param_hint="--data")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the training commands to the root CLI."""
+
+    @app.command("train")
+    def train_cmd(
+        data: Path = typer.Option(..., "--data", help="Benchmark folder (manifest.json)."),
+        arch: str = typer.Option("lstm", "--arch", help="mlp, cnn, tcn, transformer or lstm."),
+        out: Path = typer.Option(..., "--out", help="Checkpoint file to write (.pt)."),
+        seed: int = typer.Option(0, "--seed"),
+        T: int = typer.Option(100, "--T", help="Window length (samples at 300 Hz)."),
+        epochs: int = typer.Option(40, "--epochs", help="Maximum epochs."),
+        patience: int = typer.Option(6, "--patience", help="Early-stopping patience."),
+        lr: float = typer.Option(1e-3, "--lr"),
+        minutes: float | None = typer.Option(None, "--minutes", help="Wall-clock cap."),
+        drop: list[str] = typer.Option([], "--drop",
+                                       help="Feature group to remove (repeatable): "
+                                       "position, velocity, torque, ft."),
+        fraction: float = typer.Option(1.0, "--fraction", help="Share of training trials."),
+        naive: bool = typer.Option(False, "--naive", help="Per-window formulation (slow)."),
+    ) -> None:
+        """Train one architecture on the baseline regime and save a checkpoint."""
+        from rich.console import Console
+
+        from training.checkpoint import save_checkpoint
+        from training.data import load_splits
+        from training.evaluate import trial_predictions
+        from training.metrics import evaluate
+        from training.models import architecture
+        from training.trainer import TrainConfig, model_mode, train
+
+        _check_data(data)
+        try:
+            architecture(arch)
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc), param_hint="--arch") from exc
+        console = Console()
+        splits = load_splits(data, drop=tuple(drop), train_fraction=fraction,
+                             subset_seed=seed)
+        cfg = TrainConfig(arch=arch, seed=seed, T=T, max_epochs=epochs, patience=patience,
+                          lr=lr, max_minutes=minutes,
+                          formulation="naive" if naive else "efficient")
+        res = train(splits, cfg, progress=True)
+        preds = trial_predictions(res.model, splits.val, splits.norm, mode=model_mode(cfg),
+                                  T=T)
+        ev = evaluate(preds)["pooled"]
+        from dataclasses import asdict
+
+        save_checkpoint(out, model=res.model, arch=arch, config=res.model.config,
+                        normalisation=splits.norm, features=splits.features, T=T,
+                        data_digest=splits.digest, train_config=asdict(cfg),
+                        metrics={k: float(v) for k, v in ev.items()},
+                        history=[asdict(h) for h in res.history])
+        console.print(f"[bold]{arch}[/]: {res.n_params:,} parameters, best epoch "
+                      f"{res.best_epoch}, {res.seconds:.0f} s; validation RMSE "
+                      f"{ev['rmse']:.2f} ADC, R² {ev['r2']:.4f} (simulated data) → {out}")
+
+    @app.command("reproduce")
+    def reproduce_cmd(
+        table: str = typer.Option(..., "--table", help="1, 2, 3, 4 or window (RMSE vs T)."),
+        data: Path = typer.Option(Path("data/bench"), "--data", help="Benchmark folder."),
+        out: Path = typer.Option(Path("results"), "--out", help="Report folder."),
+        seeds: int = typer.Option(5, "--seeds", min=1),
+        quick: bool = typer.Option(False, "--quick", help="Reduced run (< 10 min on 2 cores)."),
+        budget: float | None = typer.Option(None, "--budget-minutes",
+                                            help="Quick runs: training minutes per table."),
+    ) -> None:
+        """Reproduce one of the paper's tables on the (simulated) benchmark."""
+        from rich.console import Console
+
+        _check_data(data)
+        console = Console()
+        command = "tipforce " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+        if table == "4":
+            from training import table4
+
+            cfg4 = table4.Table4Config(seeds=tuple(range(seeds)))
+            table4.run_table4(data, out, cfg4)
+            console.print(f"Table IV written to {out}")
+            return
+        from training.reproduce import TABLES, ReproduceConfig, quick_config, reproduce
+
+        if table not in TABLES:
+            raise typer.BadParameter(f"expected one of {', '.join(TABLES)} or 4",
+                                     param_hint="--table")
+        cfg = quick_config(seeds) if quick else ReproduceConfig(seeds=seeds)
+        if budget is not None:
+            cfg.budget_minutes = budget
+        cfg.progress = True
+        doc = reproduce(table, data, out, cfg, command=command)
+        name = f"table{table}" if table.isdigit() else f"table_{table}"
+        console.print(f"Table {table} ({doc['wall_seconds'] / 60:.1f} min) → "
+                      f"{out / (name + '.md')}")

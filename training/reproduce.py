@@ -1,0 +1,262 @@
+"""`tipforce reproduce`: the paper's Tables I–III (and two studies beyond it) on a benchmark.
+
+Every number is measured in this run on the given (simulated) dataset; the paper's
+numbers are printed beside ours for comparison only (``training.paper``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from training.data import ABLATIONS, Splits, load_splits
+from training.evaluate import trial_predictions
+from training.metrics import TrialPrediction, evaluate, wilcoxon_p
+from training.models import ARCHITECTURES, architecture
+from training.trainer import TrainConfig, model_mode, train
+
+log = logging.getLogger(__name__)
+
+FRACTIONS = (0.10, 0.15, 0.30, 0.50, 1.00)
+T_SWEEP = (25, 50, 100, 200, 300, 600)
+
+
+@dataclass
+class ReproduceConfig:
+    """What a reproduction run does; ``quick`` caps training time to fit a time budget."""
+
+    seeds: int = 5
+    quick: bool = False
+    archs: tuple[str, ...] = tuple(ARCHITECTURES)
+    fractions: tuple[float, ...] = FRACTIONS
+    ablations: tuple[str, ...] = tuple(ABLATIONS)
+    t_sweep: tuple[int, ...] = T_SWEEP
+    train: TrainConfig = field(default_factory=TrainConfig)
+    budget_minutes: float = 7.0  # quick: total training minutes shared by a table's runs
+    eval_stride: int = 1  # window models' validation windows (1 = every labelled sample)
+    latency_reps: int = 200
+    progress: bool = False
+
+
+def quick_config(seeds: int, **kw: Any) -> ReproduceConfig:
+    """Return the reduced configuration of ``--quick`` (< 10 minutes per table on 2 cores)."""
+    return ReproduceConfig(seeds=seeds, quick=True, eval_stride=4, latency_reps=100,
+                           train=TrainConfig(max_epochs=25, patience=4), **kw)
+
+
+def _per_run(cfg: ReproduceConfig, n_runs: int) -> TrainConfig:
+    if not cfg.quick:
+        return cfg.train
+    return dataclasses.replace(cfg.train, max_minutes=cfg.budget_minutes / max(n_runs, 1))
+
+
+def run_one(splits: Splits, tcfg: TrainConfig, *, eval_stride: int, progress: bool = False,
+            windows_too: bool = False) -> tuple[dict[str, Any], list[TrialPrediction], Any]:
+    """Train one model and score it on the validation trials (and as windows if asked)."""
+    res = train(splits, tcfg, progress=progress)
+    mode = model_mode(tcfg)
+    preds = trial_predictions(res.model, splits.val, splits.norm, mode=mode, T=tcfg.T,
+                              stride=eval_stride if mode == "window" else 1)
+    ev = evaluate(preds)
+    rec: dict[str, Any] = {
+        "arch": tcfg.arch, "seed": tcfg.seed, "mode": mode, "params": res.n_params,
+        "train_seconds": res.seconds, "best_epoch": res.best_epoch,
+        "epochs": len(res.history), **ev["pooled"],
+        "per_trial_rmse": [t["rmse"] for t in ev["per_trial"]],
+        "newton_source": ev["newton_source"],
+    }
+    if windows_too and mode == "stream":
+        wpreds = trial_predictions(res.model, splits.val, splits.norm, mode="window",
+                                   T=tcfg.T, stride=eval_stride)
+        wev = evaluate(wpreds)
+        rec["windows"] = {**wev["pooled"],
+                          "per_trial_rmse": [t["rmse"] for t in wev["per_trial"]]}
+    return rec, preds, res
+
+
+def summarise(records: Sequence[dict[str, Any]], keys: Sequence[str] = ("rmse", "mae", "r2",
+              "rmse_n")) -> dict[str, Any]:
+    """Return mean and std over seeds of the given pooled scores."""
+    out: dict[str, Any] = {"n_seeds": len(records)}
+    for k in keys:
+        vals = np.array([r[k] for r in records], np.float64)
+        out[k] = {"mean": float(vals.mean()), "std": float(vals.std(ddof=1)) if len(vals) > 1
+                  else 0.0}
+    return out
+
+
+def _trial_means(records: Sequence[dict[str, Any]], key: str = "per_trial_rmse") -> list[float]:
+    return list(np.mean(np.array([r[key] for r in records]), axis=0))
+
+
+def table1(data: Path, cfg: ReproduceConfig, out: Path) -> dict[str, Any]:
+    """Table I: every architecture × seeds; latency; Wilcoxon best vs runner-up."""
+    from training.figures import profile_figure, residual_histogram
+    from training.latency import onnx_latency, stream_step_latency, torch_latency
+
+    splits = load_splits(data)
+    per_run = _per_run(cfg, len(cfg.archs) * cfg.seeds)
+    rows: dict[str, Any] = {}
+    figure_preds: dict[str, list[TrialPrediction]] = {}
+    for arch in cfg.archs:
+        records: list[dict[str, Any]] = []
+        model: Any = None
+        for seed in range(cfg.seeds):
+            tcfg = dataclasses.replace(per_run, arch=arch, seed=seed)
+            rec, preds, res = run_one(splits, tcfg, eval_stride=cfg.eval_stride,
+                                      progress=cfg.progress, windows_too=True)
+            records.append(rec)
+            if seed == 0:
+                figure_preds[architecture(arch).label] = preds
+                model = res.model
+        n_feat = len(splits.features)
+        eager = torch_latency(model, per_run.T, n_feat, reps=cfg.latency_reps)
+        ort_lat, ort_err = onnx_latency(model, per_run.T, n_feat, reps=cfg.latency_reps)
+        row = {"label": architecture(arch).label, "params": records[0]["params"],
+               "latency_ms": eager.p50_ms, "latency_ort_ms": ort_lat.p50_ms,
+               "ort_max_abs_diff": ort_err, **summarise(records),
+               "per_trial_rmse_mean": _trial_means(records), "runs": records,
+               "field": _history_of(model, dataclasses.replace(per_run, arch=arch))}
+        if architecture(arch).mode == "stream":
+            row["stream_step_ms"] = stream_step_latency(model, n_feat).p50_ms
+            wins = [r["windows"] for r in records]
+            row["windows"] = {**summarise(wins), "per_trial_rmse_mean": _trial_means(wins)}
+        rows[arch] = row
+    ranked = sorted(rows, key=lambda a: rows[a]["rmse"]["mean"])
+    best, second = ranked[0], ranked[1] if len(ranked) > 1 else ranked[0]
+    doc: dict[str, Any] = {
+        "rows": rows, "ranking": ranked,
+        "wilcoxon": {"best": best, "runner_up": second, "n_trials": len(splits.val),
+                     "p": wilcoxon_p(rows[best]["per_trial_rmse_mean"],
+                                     rows[second]["per_trial_rmse_mean"])},
+    }
+    if "lstm" in rows:
+        lw = rows["lstm"]["windows"]
+        doc["stream_vs_windows"] = {
+            "stream_rmse": rows["lstm"]["rmse"], "windows_rmse": lw["rmse"], "T": per_run.T,
+            "p": wilcoxon_p(rows["lstm"]["per_trial_rmse_mean"], lw["per_trial_rmse_mean"])}
+        residual_histogram(figure_preds[architecture("lstm").label], out / "residuals.png",
+                           "LSTM (stream), validation")
+    profile_figure(figure_preds, out / "profiles.png")
+    return doc
+
+
+def _history_of(model: Any, tcfg: TrainConfig) -> int | None:
+    """Return how many past samples a model's output depends on (None = unbounded)."""
+    mode = architecture(tcfg.arch).mode
+    if mode == "conv":
+        return int(model.receptive_field)
+    return tcfg.T if mode == "window" else None
+
+
+def table2(data: Path, cfg: ReproduceConfig, out: Path) -> dict[str, Any]:
+    """Table II: the LSTM trained on 10–100 % of the training trials."""
+    per_run = _per_run(cfg, len(cfg.fractions) * cfg.seeds)
+    rows = []
+    for frac in cfg.fractions:
+        records = []
+        for seed in range(cfg.seeds):
+            splits = load_splits(data, train_fraction=frac, subset_seed=seed)
+            tcfg = dataclasses.replace(per_run, arch="lstm", seed=seed)
+            rec, _, _ = run_one(splits, tcfg, eval_stride=cfg.eval_stride,
+                                progress=cfg.progress)
+            rec["n_train"] = len(splits.train)
+            records.append(rec)
+        rows.append({"fraction": frac, "trials": records[0]["n_train"], **summarise(records),
+                     "runs": records})
+    return {"rows": rows}
+
+
+def table3(data: Path, cfg: ReproduceConfig, out: Path) -> dict[str, Any]:
+    """Table III: the LSTM with each input modality removed."""
+    per_run = _per_run(cfg, len(cfg.ablations) * cfg.seeds)
+    rows = []
+    for name in cfg.ablations:
+        splits = load_splits(data, drop=ABLATIONS[name])
+        records = []
+        for seed in range(cfg.seeds):
+            tcfg = dataclasses.replace(per_run, arch="lstm", seed=seed)
+            rec, _, _ = run_one(splits, tcfg, eval_stride=cfg.eval_stride,
+                                progress=cfg.progress)
+            records.append(rec)
+        rows.append({"config": name, "input_dim": len(splits.features), **summarise(records),
+                     "per_trial_rmse_mean": _trial_means(records), "runs": records})
+    full = next((r for r in rows if r["config"] == "full"), None)
+    for r in rows:
+        if full is not None and r is not full:
+            r["p_vs_full"] = wilcoxon_p(r["per_trial_rmse_mean"], full["per_trial_rmse_mean"])
+    return {"rows": rows}
+
+
+def table_window(data: Path, cfg: ReproduceConfig, out: Path) -> dict[str, Any]:
+    """Beyond the paper: LSTM RMSE against the history length T it is trained and run with.
+
+    For each T the LSTM is trained on segments of T samples from a zero state (loss on the
+    last T/2 steps, so it learns with T/2…T samples of history) and scored on fresh
+    windows of T; the stream-trained LSTM scored as a stream is the T = ∞ reference.
+    """
+    from training.figures import curve_figure
+
+    splits = load_splits(data)
+    per_run = _per_run(cfg, (len(cfg.t_sweep) + 1) * cfg.seeds)
+    rows = []
+    for T in cfg.t_sweep:
+        records = []
+        for seed in range(cfg.seeds):
+            tcfg = dataclasses.replace(
+                per_run, arch="lstm", seed=seed, T=T, seg_len=T, burn_in=T // 2,
+                chunk=T, stream_batch=max(16, 48_000 // T))
+            res = train(splits, tcfg, progress=cfg.progress)
+            preds = trial_predictions(res.model, splits.val, splits.norm, mode="window", T=T,
+                                      stride=cfg.eval_stride)
+            records.append({"seed": seed, **evaluate(preds)["pooled"],
+                            "train_seconds": res.seconds})
+        rows.append({"T": T, "seconds": T / 300.0, **summarise(records), "runs": records})
+    stream = []
+    for seed in range(cfg.seeds):
+        rec, _, _ = run_one(splits, dataclasses.replace(per_run, arch="lstm", seed=seed),
+                            eval_stride=cfg.eval_stride, progress=cfg.progress)
+        stream.append(rec)
+    doc: dict[str, Any] = {"rows": rows, "stream": summarise(stream)}
+    curve_figure([r["T"] for r in rows], {
+        "windows of T": [r["rmse"]["mean"] for r in rows],
+        "stream (T = ∞)": [doc["stream"]["rmse"]["mean"]] * len(rows)}, out / "window_T.png",
+        xlabel="history T, samples (300 Hz)", ylabel="validation RMSE, ADC",
+        title="LSTM: RMSE against history length (simulated data)", logx=True)
+    return doc
+
+
+TABLES = {"1": table1, "2": table2, "3": table3, "window": table_window}
+
+
+def reproduce(table: str, data: str | Path, out: str | Path, cfg: ReproduceConfig,
+              command: str = "") -> dict[str, Any]:
+    """Run one table, write table<N>.json and table<N>.md (and figures) under ``out``."""
+    from physics.dataset import Dataset
+    from training.report import write_markdown
+
+    if table not in TABLES:
+        raise ValueError(f"unknown table {table!r}; expected one of {', '.join(TABLES)} or 4")
+    data, out = Path(data), Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ds = Dataset(data)
+    start = time.perf_counter()
+    doc = TABLES[table](data, cfg, out)
+    doc.update({
+        "table": table, "command": command, "data": str(data), "data_digest": ds.digest,
+        "dataset_info": {k: v for k, v in ds.doc.items() if k != "trials"},
+        "config": dataclasses.asdict(cfg), "wall_seconds": time.perf_counter() - start,
+    })
+    name = f"table{table}" if table.isdigit() else f"table_{table}"
+    (out / f"{name}.json").write_text(json.dumps(doc, indent=1, default=float) + "\n")
+    write_markdown(doc, out / f"{name}.md")
+    log.info("table %s written to %s in %.0f s", table, out, doc["wall_seconds"])
+    return doc

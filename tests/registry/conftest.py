@@ -45,14 +45,19 @@ class PgSchema:
     def __init__(self, url: str) -> None:
         self.url = url
         self.name = f"t_{uuid.uuid4().hex[:12]}"
-        self._admin = create_engine(url, poolclass=NullPool)
+        self._admin = create_engine(
+            url, poolclass=NullPool, connect_args={"options": "-csynchronous_commit=off"})
         with self._admin.begin() as conn:
             conn.exec_driver_sql(f'CREATE SCHEMA "{self.name}"')
 
     def engine(self, **kwargs: object) -> Engine:
         """Return an engine whose connections use only this schema."""
-        return make_engine(self.url, connect_args={"options": f"-csearch_path={self.name}"},
-                           **kwargs)  # type: ignore[arg-type]
+        return make_engine(self.url, connect_args={"options": self.options}, **kwargs)  # type: ignore[arg-type]
+
+    @property
+    def options(self) -> str:
+        """Return libpq options: this schema only; no fsync wait per commit (tests only)."""
+        return f"-csearch_path={self.name} -csynchronous_commit=off"
 
     def drop(self) -> None:
         """Drop the schema with everything in it."""

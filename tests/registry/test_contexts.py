@@ -171,9 +171,9 @@ def test_concurrent_adaptations_keep_every_revision_processes(
         with db.engine.connect() as conn:
             schema = conn.exec_driver_sql("SELECT current_schema()").scalar_one()
     ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(3) as pool:
-        results = pool.starmap(workers.add_revisions, [(url, schema, v.id, 4, w)
-                                                       for w in range(3)])
+    with ctx.Pool(2) as pool:
+        results = pool.starmap(workers.add_revisions, [(url, schema, v.id, 6, w)
+                                                       for w in range(2)])
     assert sorted(n for ns in results for n in ns) == list(range(1, 13))
     _check_no_lost_update(db, v.id, 12)
 

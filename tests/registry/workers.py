@@ -10,7 +10,8 @@ from registry.db import Database, make_engine
 def add_revisions(url: str, schema: str | None, model_version_id: int, n: int,
                   worker: int) -> list[int]:
     """Add n revisions of the same context from a fresh process; return their numbers."""
-    kwargs = {"connect_args": {"options": f"-csearch_path={schema}"}} if schema else {}
+    options = f"-csearch_path={schema} -csynchronous_commit=off"
+    kwargs = {"connect_args": {"options": options}} if schema else {}
     db = Database(make_engine(url, **kwargs))  # type: ignore[arg-type]
     numbers = []
     try:

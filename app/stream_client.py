@@ -1,0 +1,242 @@
+"""Stream samples to ``WS /v2/models/{name}/stream`` and get one estimate per sample back.
+
+::
+
+    from app.stream_client import open_stream
+
+    with open_stream("http://127.0.0.1:8000", "tipforce-lstm", surface="steel",
+                     tool="hard") as s:
+        est = s.send(samples)            # (n, 24) raw inputs → Estimates
+        est.newton                       # (n,) force in N, one per sample
+
+``open_async_stream`` gives the same API as coroutines. Frames go binary (float32) by
+default; ``binary=False`` sends JSON. An ``error`` answer raises ``StreamError`` (the
+stream stays usable); a closed socket raises ``StreamClosed`` with the close code.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import AsyncIterator, Iterator
+from contextlib import asynccontextmanager, contextmanager, suppress
+from typing import Any
+from urllib.parse import urlsplit, urlunsplit
+
+import numpy as np
+from numpy.typing import ArrayLike
+from websockets.asyncio.client import ClientConnection as AsyncConnection
+from websockets.asyncio.client import connect as async_connect
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import ClientConnection, connect
+
+from app.streaming.protocol import (
+    Estimates,
+    decode_estimates,
+    encode_binary,
+    estimates_from_json,
+)
+
+__all__ = ["AsyncStream", "Estimates", "Stream", "StreamClosed", "StreamError",
+           "open_async_stream", "open_stream", "stream_url"]
+
+
+class StreamError(Exception):
+    """The server answered a frame or message with an error; the stream is still open."""
+
+    def __init__(self, code: str, message: str, seq: int | None = None) -> None:
+        super().__init__(f"[{code}] {message}")
+        self.code, self.message, self.seq = code, message, seq
+
+
+class StreamClosed(Exception):
+    """The server closed the stream (``code``, ``reason``: see the protocol's close codes)."""
+
+    def __init__(self, code: int | None, reason: str) -> None:
+        super().__init__(f"stream closed ({code}): {reason}")
+        self.code, self.reason = code, reason
+
+
+def stream_url(base_url: str, model: str) -> str:
+    """Return the ws:// URL of a model's stream endpoint from the server's http(s) URL."""
+    parts = urlsplit(base_url)
+    scheme = {"http": "ws", "https": "wss"}.get(parts.scheme, parts.scheme)
+    path = parts.path.rstrip("/") + f"/v2/models/{model}/stream"
+    return urlunsplit((scheme, parts.netloc, path, "", ""))
+
+
+def _open_message(*, version: str | None, surface: str | None, tool: str | None,
+                  context_id: int | None, mode: str, label: str,
+                  window_t: int | None) -> str:
+    msg: dict[str, Any] = {"type": "open", "mode": mode, "label": label}
+    for key, value in (("version", version), ("surface", surface), ("tool", tool),
+                       ("context_id", context_id), ("window_t", window_t)):
+        if value is not None:
+            msg[key] = value
+    return json.dumps(msg)
+
+
+def _reply(raw: str | bytes) -> dict[str, Any] | Estimates:
+    if isinstance(raw, bytes):
+        return decode_estimates(raw)
+    msg: dict[str, Any] = json.loads(raw)
+    if msg.get("type") == "error":
+        raise StreamError(str(msg.get("code")), str(msg.get("message")), msg.get("seq"))
+    if msg.get("type") == "estimates":
+        return estimates_from_json(msg)
+    return msg
+
+
+def _frame(seq: int, samples: ArrayLike, fsr: ArrayLike | None, binary: bool) -> str | bytes:
+    rows = np.asarray(samples, dtype=np.float32)
+    if rows.ndim == 1:
+        rows = rows[None]
+    fsr_arr = None if fsr is None else np.asarray(fsr, dtype=np.float32).reshape(-1)
+    if binary:
+        return encode_binary(seq, rows, fsr_arr)
+    msg: dict[str, Any] = {"type": "frame", "seq": seq, "samples": rows.tolist()}
+    if fsr_arr is not None:
+        msg["fsr"] = fsr_arr.tolist()
+    return json.dumps(msg)
+
+
+def _headers(api_key: str | None) -> dict[str, str]:
+    return {"Authorization": f"Bearer {api_key}"} if api_key else {}
+
+
+class Stream:
+    """An open stream (synchronous)."""
+
+    def __init__(self, ws: ClientConnection, info: dict[str, Any], binary: bool) -> None:
+        self.ws, self.info, self.binary = ws, info, binary
+        self.seq = 0
+
+    def _recv(self) -> dict[str, Any] | Estimates:
+        try:
+            return _reply(self.ws.recv())
+        except ConnectionClosed as exc:
+            rcvd = exc.rcvd
+            raise StreamClosed(rcvd.code if rcvd else None, rcvd.reason if rcvd else "") from None
+
+    def send(self, samples: ArrayLike, fsr: ArrayLike | None = None,
+             seq: int | None = None) -> Estimates:
+        """Send one frame of samples (n, 24) (or windows in window mode); return estimates."""
+        self.seq = self.seq + 1 if seq is None else seq
+        self.ws.send(_frame(self.seq, samples, fsr, self.binary))
+        reply = self._recv()
+        if not isinstance(reply, Estimates):
+            raise StreamError("unexpected", f"expected estimates, got {reply}")
+        return reply
+
+    def _control(self, msg: dict[str, Any]) -> dict[str, Any]:
+        self.ws.send(json.dumps(msg))
+        reply = self._recv()
+        assert isinstance(reply, dict)
+        return reply
+
+    def reset(self) -> None:
+        """Zero the stream's recurrent state on the server."""
+        self._control({"type": "reset"})
+
+    def set_context(self, *, surface: str | None = None, tool: str | None = None,
+                    context_id: int | None = None) -> dict[str, Any]:
+        """Switch to another context (None everywhere: the baseline); return its description."""
+        return self._control({"type": "context", "surface": surface, "tool": tool,
+                              "context_id": context_id})
+
+    def close(self) -> None:
+        """Close the stream cleanly."""
+        with suppress(StreamClosed, ConnectionClosed):
+            self._control({"type": "close"})
+        self.ws.close()
+
+
+@contextmanager
+def open_stream(base_url: str, model: str, *, version: str | None = None,
+                surface: str | None = None, tool: str | None = None,
+                context_id: int | None = None, mode: str = "stateful", binary: bool = True,
+                api_key: str | None = None, label: str = "",
+                window_t: int | None = None) -> Iterator[Stream]:
+    """Open a stream on a model (version number or alias; the latest by default)."""
+    with connect(stream_url(base_url, model), additional_headers=_headers(api_key),
+                 max_size=2**24) as ws:
+        ws.send(_open_message(version=version, surface=surface, tool=tool,
+                              context_id=context_id, mode=mode, label=label,
+                              window_t=window_t))
+        stream = Stream(ws, {}, binary)
+        info = stream._recv()
+        assert isinstance(info, dict)
+        stream.info = info
+        try:
+            yield stream
+        finally:
+            stream.close()
+
+
+class AsyncStream:
+    """An open stream (asyncio)."""
+
+    def __init__(self, ws: AsyncConnection, info: dict[str, Any], binary: bool) -> None:
+        self.ws, self.info, self.binary = ws, info, binary
+        self.seq = 0
+
+    async def _recv(self) -> dict[str, Any] | Estimates:
+        try:
+            return _reply(await self.ws.recv())
+        except ConnectionClosed as exc:
+            rcvd = exc.rcvd
+            raise StreamClosed(rcvd.code if rcvd else None, rcvd.reason if rcvd else "") from None
+
+    async def send(self, samples: ArrayLike, fsr: ArrayLike | None = None,
+                   seq: int | None = None) -> Estimates:
+        """Send one frame of samples; return its estimates."""
+        self.seq = self.seq + 1 if seq is None else seq
+        await self.ws.send(_frame(self.seq, samples, fsr, self.binary))
+        reply = await self._recv()
+        if not isinstance(reply, Estimates):
+            raise StreamError("unexpected", f"expected estimates, got {reply}")
+        return reply
+
+    async def _control(self, msg: dict[str, Any]) -> dict[str, Any]:
+        await self.ws.send(json.dumps(msg))
+        reply = await self._recv()
+        assert isinstance(reply, dict)
+        return reply
+
+    async def reset(self) -> None:
+        """Zero the stream's recurrent state on the server."""
+        await self._control({"type": "reset"})
+
+    async def set_context(self, *, surface: str | None = None, tool: str | None = None,
+                          context_id: int | None = None) -> dict[str, Any]:
+        """Switch to another context; return its description."""
+        return await self._control({"type": "context", "surface": surface, "tool": tool,
+                                    "context_id": context_id})
+
+    async def close(self) -> None:
+        """Close the stream cleanly."""
+        with suppress(StreamClosed, ConnectionClosed):
+            await self._control({"type": "close"})
+        await self.ws.close()
+
+
+@asynccontextmanager
+async def open_async_stream(base_url: str, model: str, *, version: str | None = None,
+                            surface: str | None = None, tool: str | None = None,
+                            context_id: int | None = None, mode: str = "stateful",
+                            binary: bool = True, api_key: str | None = None,
+                            label: str = "", window_t: int | None = None
+                            ) -> AsyncIterator[AsyncStream]:
+    """Open a stream on a model, as an async context manager."""
+    async with async_connect(stream_url(base_url, model), additional_headers=_headers(api_key),
+                             max_size=2**24) as ws:
+        await ws.send(_open_message(version=version, surface=surface, tool=tool,
+                                    context_id=context_id, mode=mode, label=label,
+                                    window_t=window_t))
+        stream = AsyncStream(ws, {}, binary)
+        info = await stream._recv()
+        assert isinstance(info, dict)
+        stream.info = info
+        try:
+            yield stream
+        finally:
+            await stream.close()

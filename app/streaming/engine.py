@@ -1,0 +1,229 @@
+"""The stream engine: every live stream of a model version stepped together, tick by tick.
+
+This is the "oldest" strategy of Triton's sequence batcher without its extra hop: frames
+that arrive while a tick runs wait for the next one, and each tick gathers their slots'
+state and contexts from the pool, makes one ONNX Runtime call per frame length (all
+frames have the same length in practice) and scatters the new state back. ONNX Runtime
+runs in a worker thread (it releases the GIL), so the event loop keeps reading sockets.
+
+``strategy`` selects baselines for the benchmark: ``unbatched`` (one call per frame) and
+``naive`` (recompute a full window for every sample, no state).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections import defaultdict
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from numpy.typing import NDArray
+
+from app.serving.models import LoadedModel
+from app.streaming.pool import StatePool
+
+F32 = NDArray[np.float32]
+Strategy = Literal["batched", "unbatched", "naive"]
+STRATEGIES: tuple[Strategy, ...] = ("batched", "unbatched", "naive")
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Result:
+    """Estimates of one frame: ADC, newton and the interval bounds (newton) if known."""
+
+    adc: F32
+    newton: F32
+    interval: tuple[F32, F32] | None
+
+
+@dataclass
+class _Work:
+    slot: int
+    kind: Literal["step", "window"]
+    x: F32  # step: (T, F); window: (W, T, F)
+    future: asyncio.Future[Result] = field(repr=False)
+
+
+@dataclass
+class EngineStats:
+    """Counters of one engine (read by the dashboard and the benchmark)."""
+
+    ticks: int = 0
+    calls: int = 0
+    rows: int = 0
+    compute_s: float = 0.0
+    max_batch: int = 0
+
+
+class VersionEngine:
+    """The pool and the tick loop of one loaded model version."""
+
+    def __init__(self, model: LoadedModel, *, capacity: int, strategy: Strategy = "batched",
+                 executor: ThreadPoolExecutor | None = None) -> None:
+        if strategy not in STRATEGIES:
+            raise ValueError(f"unknown stream strategy {strategy!r}; expected one of "
+                             f"{', '.join(STRATEGIES)}")
+        self.model, self.strategy = model, strategy
+        rt = model.runtime
+        spec = rt.spec
+        self.n_features, self.window_t = spec.n_features, spec.window
+        self._state_in = [p.input for p in spec.state_pairs]
+        self._state_out = [p.output for p in spec.state_pairs]
+        self.pool = StatePool(capacity, state_names=self._state_in, hidden=spec.hidden,
+                              d_h=spec.d_h, d_readout=spec.d_readout)
+        self._step = rt.session("step")
+        self._window = rt.session("window")
+        self._step_outputs = ["force", *self._state_out]
+        self._executor = executor or ThreadPoolExecutor(1, thread_name_prefix="tf-stream")
+        self._pending: list[_Work] = []
+        self._wake: asyncio.Event | None = None
+        self._task: asyncio.Task[None] | None = None
+        self._inflight: set[int] = set()
+        self._deferred_release: set[int] = set()
+        self._history: dict[int, F32] = {}  # naive: the last T-1 samples of each slot
+        self.stats = EngineStats()
+
+    # --- slots (event-loop thread only) -------------------------------------------------
+    def allocate(self) -> int:
+        """Return a fresh slot (zero state)."""
+        slot = self.pool.allocate()
+        self._history.pop(slot, None)
+        return slot
+
+    def reset(self, slot: int) -> None:
+        """Zero a slot's state (its frames are never in flight when the owner resets)."""
+        self.pool.zero(slot)
+        self._history.pop(slot, None)
+
+    def release(self, slot: int) -> None:
+        """Free a slot, after its in-flight frame (if any) has been computed."""
+        if slot in self._inflight:
+            self._deferred_release.add(slot)
+        else:
+            self._history.pop(slot, None)
+            self.pool.release(slot)
+
+    # --- submission ---------------------------------------------------------------------
+    async def submit(self, slot: int, x: F32, kind: Literal["step", "window"] = "step"
+                     ) -> Result:
+        """Queue one frame of a slot for the next tick and wait for its estimates."""
+        loop = asyncio.get_running_loop()
+        if self._task is None or self._task.done():
+            self._wake = asyncio.Event()
+            self._task = loop.create_task(self._run(), name="tipforce-stream-ticks")
+        assert self._wake is not None
+        work = _Work(slot=slot, kind=kind, x=x, future=loop.create_future())
+        self._pending.append(work)
+        self._wake.set()
+        return await work.future
+
+    async def _run(self) -> None:
+        loop = asyncio.get_running_loop()
+        assert self._wake is not None
+        while True:
+            await self._wake.wait()
+            self._wake.clear()
+            batch, self._pending = self._pending, []
+            if not batch:
+                continue
+            self._inflight = {w.slot for w in batch}
+            try:
+                results = await loop.run_in_executor(self._executor, self._compute, batch)
+            except Exception as exc:  # a failed call fails its frames, not the loop
+                log.exception("stream tick failed")
+                for w in batch:
+                    if not w.future.done():
+                        w.future.set_exception(exc)
+            else:
+                for w, r in zip(batch, results, strict=True):
+                    if not w.future.done():
+                        w.future.set_result(r)
+            finally:
+                self._inflight = set()
+                for slot in self._deferred_release:
+                    self._history.pop(slot, None)
+                    self.pool.release(slot)
+                self._deferred_release.clear()
+
+    def close(self) -> None:
+        """Stop the tick loop."""
+        if self._task is not None:
+            self._task.cancel()
+
+    # --- compute (worker thread) --------------------------------------------------------
+    def _compute(self, batch: list[_Work]) -> list[Result]:
+        start = time.perf_counter()
+        adc: list[F32 | None] = [None] * len(batch)
+        groups: dict[tuple[str, int], list[int]] = defaultdict(list)
+        for i, w in enumerate(batch):
+            if self.strategy == "naive" and w.kind == "step":
+                adc[i] = self._naive(w)
+            elif self.strategy == "unbatched":
+                groups[(w.kind, -1 - i)].append(i)  # one group, one call per frame
+            else:
+                groups[(w.kind, w.x.shape[-2])].append(i)
+        for (kind, _), members in groups.items():
+            outs = (self._steps if kind == "step" else self._windows)(
+                [batch[i] for i in members])
+            for i, out in zip(members, outs, strict=True):
+                adc[i] = out
+        self.stats.ticks += 1
+        self.stats.max_batch = max(self.stats.max_batch, len(batch))
+        results = []
+        for w, a in zip(batch, adc, strict=True):
+            assert a is not None  # every frame belongs to exactly one group
+            results.append(self._finish(w.slot, a))
+        self.stats.compute_s += time.perf_counter() - start
+        return results
+
+    def _steps(self, works: list[_Work]) -> list[F32]:
+        idx = np.fromiter((w.slot for w in works), dtype=np.int64, count=len(works))
+        x = np.stack([w.x for w in works]) if len(works) > 1 else works[0].x[None]
+        feeds = {"x": np.ascontiguousarray(x, np.float32), **self.pool.gather_state(idx),
+                 **self.pool.context_rows(idx)}
+        outs = self._step.run(self._step_outputs, feeds)
+        # artifacts.json pairs each output with its input explicitly (never by name order).
+        self.pool.scatter_state(idx, dict(zip(self._state_in, outs[1:], strict=True)))
+        self._count(len(works) * x.shape[1])
+        force: F32 = outs[0]
+        return list(force)
+
+    def _windows(self, works: list[_Work]) -> list[F32]:
+        counts = [len(w.x) for w in works]
+        idx = np.repeat(np.fromiter((w.slot for w in works), np.int64, len(works)), counts)
+        x = np.concatenate([w.x for w in works])
+        feeds = {"x": np.ascontiguousarray(x, np.float32), **self.pool.context_rows(idx)}
+        force: F32 = self._window.run(["force"], feeds)[0]
+        self._count(len(x))
+        return np.split(force, np.cumsum(counts)[:-1])
+
+    def _naive(self, w: _Work) -> F32:
+        t = self.window_t
+        hist = self._history.get(w.slot)
+        if hist is None:  # warm-up: pad the first window with its first sample
+            hist = np.repeat(w.x[:1], t - 1, axis=0)
+        seq = np.concatenate([hist, w.x])  # (T-1+n, F)
+        windows = sliding_window_view(seq, (t, seq.shape[1]))[:, 0]  # (n, T, F)
+        self._history[w.slot] = seq[-(t - 1):].copy() if t > 1 else seq[:0].copy()
+        idx = np.full(len(windows), w.slot, np.int64)
+        feeds = {"x": np.ascontiguousarray(windows, np.float32), **self.pool.context_rows(idx)}
+        force: F32 = self._window.run(["force"], feeds)[0]
+        self._count(len(windows))
+        return force
+
+    def _count(self, rows: int) -> None:
+        self.stats.calls += 1
+        self.stats.rows += rows
+
+    def _finish(self, slot: int, adc: F32) -> Result:
+        newton = self.model.to_newton(adc)
+        q = float(self.pool.half_width[slot])
+        if np.isnan(q):
+            return Result(adc, newton, None)
+        return Result(adc, newton, (self.model.to_newton(adc - q), self.model.to_newton(adc + q)))

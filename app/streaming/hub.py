@@ -1,0 +1,56 @@
+"""The streams of one server process: an engine per loaded model version and the live board."""
+
+from __future__ import annotations
+
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
+from fastapi import FastAPI
+
+from app.serving.models import LoadedModel
+from app.state import Services
+from app.streaming.engine import VersionEngine
+from app.streaming.live import LiveBoard
+from app.streaming.settings import StreamSettings
+
+
+class StreamHub:
+    """Engines keyed by model version id, sharing one ONNX Runtime worker thread."""
+
+    def __init__(self, services: Services, settings: StreamSettings | None = None) -> None:
+        self.services = services
+        self.settings = settings or StreamSettings()
+        self.live = LiveBoard(self.settings.history_samples)
+        self._engines: dict[int, VersionEngine] = {}
+        # One worker: ticks of all versions run one after another while the event loop
+        # (the other core) reads and writes sockets.
+        self._executor = ThreadPoolExecutor(1, thread_name_prefix="tf-stream")
+        self._lock = threading.Lock()
+
+    def engine(self, model: LoadedModel) -> VersionEngine:
+        """Return the engine of a loaded version (built on first use)."""
+        with self._lock:
+            eng = self._engines.get(model.version.id)
+            if eng is None:
+                eng = VersionEngine(model, capacity=self.settings.max_streams,
+                                    strategy=self.settings.strategy, executor=self._executor)
+                self._engines[model.version.id] = eng
+            return eng
+
+    def engines(self) -> list[VersionEngine]:
+        """Return the engines built so far."""
+        with self._lock:
+            return list(self._engines.values())
+
+
+_hub_lock = threading.Lock()
+
+
+def hub_of(app: FastAPI) -> StreamHub:
+    """Return the app's stream hub, creating it on first use."""
+    with _hub_lock:
+        hub: StreamHub | None = getattr(app.state, "streams", None)
+        if hub is None:
+            hub = StreamHub(app.state.services)
+            app.state.streams = hub
+        return hub

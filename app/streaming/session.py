@@ -1,0 +1,311 @@
+"""One WebSocket stream: open, frames, context switches, reset, close and the idle timeout."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import uuid
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from fastapi import WebSocket
+from fastapi.security import HTTPAuthorizationCredentials
+from pydantic import ValidationError
+
+from app.deps import authorise
+from app.metrics import ACTIVE_STREAMS
+from app.serving.infer import ContextChoice
+from app.serving.models import LoadedModel
+from app.streaming.engine import VersionEngine
+from app.streaming.hub import StreamHub
+from app.streaming.live import LiveStream
+from app.streaming.protocol import (
+    CLIENT_MESSAGE,
+    CloseCode,
+    CloseMsg,
+    ContextMsg,
+    ContextRef,
+    Frame,
+    FrameError,
+    FrameMsg,
+    OpenMsg,
+    ProtocolViolation,
+    ResetMsg,
+    decode_binary,
+    encode_estimates,
+    estimates_json,
+    frame_from_json,
+)
+from registry.contexts.entities import Context
+from registry.errors import AuthenticationError, PermissionDeniedError, RegistryError
+
+log = logging.getLogger(__name__)
+Message = OpenMsg | FrameMsg | ContextMsg | ResetMsg | CloseMsg
+_VIOLATIONS = {"json_invalid", "json_type", "union_tag_invalid", "union_tag_not_found",
+               "model_attributes_type", "dict_type"}
+
+
+class _Disconnected(Exception):
+    pass
+
+
+class _Closed(Exception):
+    pass
+
+
+def half_width_of(ctx: Context | None) -> float | None:
+    """Return a context's conformal interval half-width (ADC), if its revision stores one."""
+    readout = ctx.current.readout if ctx is not None and ctx.current is not None else None
+    value = readout.get("interval_adc") if readout else None
+    return float(value) if isinstance(value, int | float) else None
+
+
+@dataclass
+class _Open:
+    """What an opened stream holds."""
+
+    model: LoadedModel
+    engine: VersionEngine
+    slot: int
+    mode: str
+    window_t: int
+    live: LiveStream
+    last_seq: int = -1
+
+
+class StreamConnection:
+    """Serve one socket until it closes."""
+
+    def __init__(self, ws: WebSocket, hub: StreamHub, name: str) -> None:
+        self.ws, self.hub, self.name = ws, hub, name
+        self.settings = hub.settings
+        self.id = uuid.uuid4().hex[:12]
+        self.s: _Open | None = None
+
+    async def serve(self) -> None:
+        """Accept, open the stream, answer frames; always free the slot at the end."""
+        await self.ws.accept()
+        try:
+            while self.s is None:
+                await self._guard(self._await_open())
+            while True:
+                await self._guard(self._next())
+        except ProtocolViolation as v:
+            await self._close(v.code, v.reason, error=True)
+        except TimeoutError:
+            what = "stream" if self.s else "socket (no open message)"
+            await self._close(CloseCode.IDLE, f"{what} idle for more than "
+                              f"{self._timeout():g} s; its state was freed: open a new stream")
+        except (_Disconnected, _Closed):
+            pass
+        except Exception:
+            log.exception("stream %s failed", self.id)
+            await self._close(CloseCode.INTERNAL, "internal error; see the server log")
+        finally:
+            self._free()
+
+    async def _await_open(self) -> None:
+        msg = await self._receive(self.settings.open_timeout_s)
+        if not isinstance(msg, OpenMsg):
+            raise ProtocolViolation("the first message must be {\"type\": \"open\", ...}")
+        await self._open(msg)
+
+    async def _next(self) -> None:
+        await self._dispatch(await self._receive(self.settings.idle_timeout_s))
+
+    def _timeout(self) -> float:
+        return self.settings.idle_timeout_s if self.s else self.settings.open_timeout_s
+
+    async def _guard(self, work: Any) -> None:
+        try:
+            await work
+        except FrameError as err:
+            if self.s is not None:
+                self.s.live.errors += 1
+            await self.ws.send_text(json.dumps(err.to_message()))
+
+    async def _receive(self, timeout: float) -> Message | Frame:
+        async with asyncio.timeout(timeout):
+            message = await self.ws.receive()
+        if message["type"] == "websocket.disconnect":
+            raise _Disconnected
+        data: bytes | None = message.get("bytes")
+        text: str | None = message.get("text")
+        size = len(data) if data is not None else len(text or "")
+        if size > self.settings.max_message_bytes:
+            raise ProtocolViolation(f"message of {size} bytes exceeds the limit of "
+                                    f"{self.settings.max_message_bytes}", CloseCode.TOO_BIG)
+        if data is not None:
+            if self.s is None:
+                raise ProtocolViolation("open the stream with a JSON open message before "
+                                        "sending binary frames")
+            return decode_binary(data)
+        return self._parse(text or "")
+
+    def _parse(self, text: str) -> Message:
+        try:
+            return CLIENT_MESSAGE.validate_json(text)
+        except ValidationError as exc:
+            errors = exc.errors(include_url=False)
+            if any(e["type"] in _VIOLATIONS or not e["loc"] for e in errors):
+                raise ProtocolViolation(
+                    "not a message of this protocol (JSON object with type open, frame, "
+                    f"context, reset or close): {errors[0]['msg']}") from None
+            first = errors[0]
+            where = ".".join(str(p) for p in first["loc"][1:])
+            raise FrameError(f"bad_{first['loc'][0]}",
+                             f"invalid {first['loc'][0]} message at {where}: {first['msg']}"
+                             ) from None
+
+    async def _dispatch(self, msg: Message | Frame) -> None:
+        assert self.s is not None
+        if isinstance(msg, Frame):
+            await self._frame(msg)
+        elif isinstance(msg, FrameMsg):
+            await self._frame(frame_from_json(msg))
+        elif isinstance(msg, ContextMsg):
+            await self._switch(msg)
+        elif isinstance(msg, ResetMsg):
+            self.s.engine.reset(self.s.slot)
+            await self.ws.send_text(json.dumps({"type": "reset", "seq": self.s.last_seq}))
+        elif isinstance(msg, CloseMsg):
+            await self.ws.send_text(json.dumps({"type": "closed", "seq": self.s.last_seq}))
+            await self._close(CloseCode.NORMAL, "closed by the client")
+            raise _Closed
+        else:
+            raise ProtocolViolation("the stream is already open; send frames, context, "
+                                    "reset or close")
+
+    # --- open and context ---------------------------------------------------------------
+    def _authorise(self, api_key: str | None) -> None:
+        header = self.ws.headers.get("authorization", "")
+        token = header[7:].strip() if header.lower().startswith("bearer ") else api_key
+        creds = HTTPAuthorizationCredentials(scheme="Bearer", credentials=token) if token else None
+        try:
+            authorise(self.hub.services, creds, "read")
+        except (AuthenticationError, PermissionDeniedError) as exc:
+            raise ProtocolViolation(exc.message, CloseCode.POLICY) from None
+
+    def _resolve(self, msg: OpenMsg) -> tuple[LoadedModel, Context | None]:
+        inference = self.hub.services.inference
+        try:
+            model = inference.loaded(self.name, msg.version)
+            return model, self._context(model, msg)
+        except RegistryError as exc:
+            raise FrameError(exc.code, exc.message) from None
+
+    def _context(self, model: LoadedModel, ref: ContextRef) -> Context | None:
+        choice = ContextChoice(surface=ref.surface, tool=ref.tool, context_id=ref.context_id)
+        return self.hub.services.inference.context(model.version, choice)
+
+    async def _open(self, msg: OpenMsg) -> None:
+        self._authorise(msg.api_key)
+        model, ctx = await asyncio.to_thread(self._resolve, msg)
+        params = model.baseline() if ctx is None else model.context(ctx)
+        engine = self.hub.engine(model)
+        window_t = msg.window_t or engine.window_t
+        try:
+            slot = engine.allocate()
+        except Exception as exc:
+            raise FrameError("unavailable", f"{exc}; retry later") from None
+        engine.pool.set_context(slot, params, half_width_of(ctx))
+        live = self.hub.live.add(id=self.id, model=model.version.ref, context=_label(ctx),
+                                 mode=msg.mode, label=msg.label)
+        self.s = _Open(model=model, engine=engine, slot=slot, mode=msg.mode,
+                       window_t=window_t, live=live)
+        ACTIVE_STREAMS.inc()
+        v = model.version
+        await self.ws.send_text(json.dumps({
+            "type": "opened", "stream_id": self.id, "model": v.ref, "version": v.version,
+            "context": _describe(ctx), "mode": msg.mode, "window_t": window_t,
+            "n_features": engine.n_features, "features": [f.name for f in v.features],
+            "sample_rate_hz": v.sample_rate_hz, "idle_timeout_s": self.settings.idle_timeout_s,
+            "interval": half_width_of(ctx) is not None,
+            "max_rows_per_frame": self.settings.max_rows_per_frame}))
+
+    async def _switch(self, msg: ContextMsg) -> None:
+        assert self.s is not None
+        s = self.s
+        try:
+            ctx = await asyncio.to_thread(self._context, s.model, msg)
+        except RegistryError as exc:
+            raise FrameError(exc.code, f"{exc.message}; the stream keeps its context "
+                                       f"{s.live.context}") from None
+        params = s.model.baseline() if ctx is None else s.model.context(ctx)
+        # FiLM acts after the LSTM, so h/c stay valid under the new context.
+        s.engine.pool.set_context(s.slot, params, half_width_of(ctx))
+        s.live.context = _label(ctx)
+        await self.ws.send_text(json.dumps({"type": "context", "context": _describe(ctx),
+                                            "interval": half_width_of(ctx) is not None}))
+
+    # --- frames -------------------------------------------------------------------------
+    def _check(self, f: Frame) -> None:
+        assert self.s is not None
+        s, n_features = self.s, self.s.engine.n_features
+        if f.seq <= s.last_seq:
+            raise FrameError("out_of_order", f"seq {f.seq} is not after the last accepted "
+                             f"seq {s.last_seq}: duplicate or out of order, frame ignored", f.seq)
+        rows, width = f.rows.shape
+        if width != n_features:
+            raise FrameError("bad_width", f"samples have {width} values, expected "
+                             f"{n_features} (the model's inputs in order)", f.seq)
+        if rows == 0 or rows > self.settings.max_rows_per_frame:
+            raise FrameError("bad_rows", f"frame has {rows} samples; send 1 to "
+                             f"{self.settings.max_rows_per_frame}", f.seq)
+        if s.mode == "window" and rows % s.window_t:
+            raise FrameError("bad_rows", f"window mode: {rows} rows are not whole windows of "
+                             f"{s.window_t} samples", f.seq)
+        if not np.isfinite(f.rows).all():
+            r, c = (int(i[0]) for i in np.nonzero(~np.isfinite(f.rows)))
+            raise FrameError("not_finite", f"NaN or infinite value at sample {r}, feature "
+                             f"{s.model.version.features[c].name!r}; frame ignored", f.seq)
+
+    async def _frame(self, f: Frame) -> None:
+        assert self.s is not None
+        self._check(f)
+        s = self.s
+        if s.mode == "window":
+            x = f.rows.reshape(-1, s.window_t, f.rows.shape[1])
+            res = await s.engine.submit(s.slot, x, "window")
+        else:
+            res = await s.engine.submit(s.slot, f.rows, "step")
+        s.last_seq = f.seq
+        if f.binary:
+            await self.ws.send_bytes(encode_estimates(f.seq, res.adc, res.newton, res.interval))
+        else:
+            await self.ws.send_text(json.dumps(estimates_json(f.seq, res.adc, res.newton,
+                                                              res.interval)))
+        fsr = f.fsr
+        if fsr is not None and s.mode == "window":
+            fsr = fsr.reshape(-1, s.window_t)[:, -1]
+        s.live.record(res.newton, None if fsr is None else s.model.to_newton(fsr))
+
+    # --- teardown -----------------------------------------------------------------------
+    async def _close(self, code: int, reason: str, *, error: bool = False) -> None:
+        try:
+            if error:
+                await self.ws.send_text(json.dumps({"type": "error", "code": "protocol",
+                                                    "message": reason, "seq": None}))
+            await self.ws.close(code=code, reason=reason[:120])
+        except Exception:  # the peer is gone already
+            log.debug("stream %s: close after disconnect", self.id)
+
+    def _free(self) -> None:
+        if self.s is not None:
+            self.s.engine.release(self.s.slot)
+            self.hub.live.remove(self.id)
+            ACTIVE_STREAMS.dec()
+            self.s = None
+
+
+def _label(ctx: Context | None) -> str:
+    return "baseline" if ctx is None else f"{ctx.surface}×{ctx.tool} r{ctx.current_revision}"
+
+
+def _describe(ctx: Context | None) -> dict[str, Any] | None:
+    if ctx is None:
+        return None
+    return {"id": ctx.id, "surface": ctx.surface, "tool": ctx.tool,
+            "revision": ctx.current_revision}

@@ -1,0 +1,25 @@
+"""Settings of the stream endpoint (``TIPFORCE_STREAM_<FIELD>`` in the environment)."""
+
+from __future__ import annotations
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from app.streaming.engine import Strategy
+
+
+class StreamSettings(BaseSettings):
+    """Limits and timeouts of ``WS /v2/models/{name}/stream``."""
+
+    model_config = SettingsConfigDict(env_prefix="TIPFORCE_STREAM_", extra="ignore")
+
+    # Triton's sequence batcher frees an idle sequence's slot after 1 s by default; a
+    # robot between trials pauses longer, so the default here is more forgiving.
+    idle_timeout_s: float = Field(default=10.0, gt=0)
+    open_timeout_s: float = Field(default=10.0, gt=0)
+    max_streams: int = Field(default=4096, ge=1, description="Slots per model version.")
+    max_rows_per_frame: int = Field(default=3000, ge=1)
+    max_message_bytes: int = Field(default=4 * 1024 * 1024, ge=1024)
+    strategy: Strategy = "batched"
+    history_samples: int = Field(default=1500, ge=10,
+                                 description="Recent samples kept per stream for the dashboard.")

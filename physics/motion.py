@@ -26,6 +26,8 @@ from physics.trial import SAMPLE_RATE_HZ
 
 PHASE = {name: np.int8(i) for i, name in enumerate(PHASES)}
 FORCE_GRID = 7  # static_penetration evaluations to map the force profile to depth
+TEMPLATE_MAX = 0.25  # m: templates run from ~10 × 10 to 25 × 25 cm (physics.md)
+MIN_STROKE = 0.08  # m: shortest stroke once the sliding time is shared out
 
 
 @dataclass
@@ -106,7 +108,7 @@ def plan_trial(p: RegimeParams, rng: np.random.Generator) -> MotionPlan:
     n_strokes = max(2, round(t_slide / per_stroke))
     # Fill the sliding time exactly: adjust the stroke length, keep it in a sane band.
     length = float(np.clip(speed * (t_slide / n_strokes - (1.0 - 2 * HALF_TURN) * t_rev),
-                           0.05, 0.30))
+                           MIN_STROKE, TEMPLATE_MAX))
     t_const = max(length / speed - 2 * HALF_TURN * t_rev, 0.0)
     t_slide = n_strokes * (t_const + t_rev)
     total = 2 * idle + t_app + t_dwell + t_slide + t_lift
@@ -134,8 +136,10 @@ def plan_trial(p: RegimeParams, rng: np.random.Generator) -> MotionPlan:
     lift = smoothstep((t - l0) / t_lift)
     z = np.where(t >= l0, -depth_t * (1.0 - lift) + hover * lift, z)
 
-    vx, vy, rev = _stroke_velocity(t - t_s0, n_strokes, t_const, t_rev, speed,
-                                   p["motion.stroke_spacing"], side=float(rng.choice([-1, 1])))
+    # Many short strokes step less, so the swept area stays within the template.
+    spacing = min(p["motion.stroke_spacing"], TEMPLATE_MAX / (n_strokes - 1))
+    vx, vy, rev = _stroke_velocity(t - t_s0, n_strokes, t_const, t_rev, speed, spacing,
+                                   side=float(rng.choice([-1, 1])))
     x0 = p["robot.template_x"] + p["motion.start_x"]
     y0 = p["robot.template_y"] + p["motion.start_y"] - 0.5 * length
     # Plain summation of the smooth velocity keeps velocity and position consistent.
@@ -165,7 +169,8 @@ def plan_trial(p: RegimeParams, rng: np.random.Generator) -> MotionPlan:
     flange = position + p["tool.stem_length"] * u
     kin = TipKinematics(t=t, position=position, velocity=velocity, tilt=np.full(n, tilt),
                         tilt_axis_angle=np.full(n, heading), phase=phase)
-    info = {"n_strokes": n_strokes, "stroke_length": length, "duration": float(t[-1]),
+    info = {"n_strokes": n_strokes, "stroke_length": length, "stroke_spacing": spacing,
+            "duration": float(t[-1]),
             "press_depth": float(np.interp(force, grid, depths)), "contact_start": float(
                 t[min(first, n - 1)])}
     return MotionPlan(kin=kin, flange_position=flange, rotation=rotation, accel=accel,

@@ -25,7 +25,7 @@ def test_tool_rotation_leans_the_tool_axis_by_the_tilt() -> None:
     assert np.arctan2(u[1], u[0]) == pytest.approx(heading)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5])
 def test_plans_stay_in_the_published_ranges(params: RegimeParams, seed: int) -> None:
     rng = np.random.default_rng(seed)
     p = params.draw(rng)
@@ -40,6 +40,9 @@ def test_plans_stay_in_the_published_ranges(params: RegimeParams, seed: int) -> 
     assert 0.03 * 0.95 <= speed.max() <= 0.15 * 1.05
     assert plan.target_force.max() <= 5.0 * 1.21
     assert plan.info["n_strokes"] >= 2
+    # The swept area stays inside a 25 × 25 cm template.
+    assert np.ptp(kin.position[:, 0]) <= 0.25 + 1e-9
+    assert np.ptp(kin.position[:, 1]) <= 0.25 + 0.01
     # The flange sits one stem length up the tool axis from the tip.
     lever = np.linalg.norm(plan.flange_position - kin.position, axis=1)
     np.testing.assert_allclose(lever, p["tool.stem_length"])

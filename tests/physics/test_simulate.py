@@ -82,3 +82,18 @@ def test_effect_switches_change_the_torques() -> None:
     # Without tracking error the measured joints are the reference; with it they differ a bit.
     dq = np.abs(base["q2"].to_numpy() - no_track["q2"].to_numpy()).max()
     assert 0.0 < dq < 1e-2
+
+
+def test_joint_speeds_match_the_wiping_scale() -> None:
+    from physics.motion import PHASE
+    from physics.simulate import simulate_trial
+
+    f = simulate_trial("wood", "standard", seed=3,
+                       overrides={**SHORT, "motion.speed": 0.1}).frame
+    sliding = f["gt_phase"].to_numpy() == PHASE["sliding"]
+    dq = np.percentile(np.abs(f.loc[sliding, list(JOINT_VELOCITIES)].to_numpy()), 90, axis=0)
+    # physics.md: at 100 mm/s ~0.22 rad/s on base and wrist 3, 0.03-0.10 on shoulder/elbow.
+    assert 0.15 < dq[0] < 0.35
+    assert 0.15 < dq[5] < 0.40
+    assert dq[1] < 0.15
+    assert dq[2] < 0.15

@@ -4,6 +4,20 @@ Services are keyword-only functions taking the session first; wrap each unit of 
 ``Database.write()`` (commits) or ``Database.read()``. Entities are frozen pydantic models;
 no ORM row leaves the package. Errors derive from ``registry.errors.RegistryError`` and
 carry a ``code``.
+
+Example (what a route or a worker does)::
+
+    db = Database.from_url(RegistryConfig.from_env().database_url)
+    store = LocalArtifactStore(RegistryConfig.from_env().artifacts_dir)
+    with db.read() as session:
+        version = resolve_model(session=session, ref="tipforce-lstm@production")
+        ctx = context_for_inference(session=session, model_version_id=version.id,
+                                    surface="steel", tool="soft")
+    onnx = store.get(version.artifact("model").sha256)  # verified, or ArtifactIntegrityError
+
+On SQLite use ``db.write()`` for every unit of work that writes (it takes the write lock
+up front); at start-up of a single-process server call
+``recover_stale_jobs(session=..., stale_after=None)``.
 """
 
 from __future__ import annotations

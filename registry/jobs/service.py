@@ -19,6 +19,7 @@ from registry.errors import InvalidError, InvalidTransitionError, NotFoundError
 from registry.jobs.orm import AdaptationJobRow
 from registry.models.entities import Entity
 from registry.models.orm import ModelVersionRow
+from registry.trials.orm import SupportTrialRow
 
 log = logging.getLogger(__name__)
 JobState = Literal["queued", "running", "succeeded", "failed", "cancelled"]
@@ -84,7 +85,10 @@ def _locked(session: Session, job_id: str) -> AdaptationJobRow:
 
 def enqueue_job(*, session: Session, model_version_id: int, surface: str, tool: str,
                 inputs: dict[str, Any], created_by: str, max_attempts: int = 3) -> Job:
-    """Store a queued job and return it (commit before answering the client)."""
+    """Store a queued job and return it (commit before answering the client).
+
+    ``inputs["trials"]``, when given, lists the digests of stored support trials.
+    """
     check_key(surface, what="surface")
     check_key(tool, what="tool")
     if max_attempts < 1:
@@ -92,6 +96,15 @@ def enqueue_job(*, session: Session, model_version_id: int, surface: str, tool: 
     if session.get(ModelVersionRow, model_version_id) is None:
         raise NotFoundError(f"no model version with id {model_version_id}",
                             model_version_id=model_version_id)
+    digests = inputs.get("trials", [])
+    if not isinstance(digests, list) or not all(isinstance(d, str) for d in digests):
+        raise InvalidError("inputs['trials'] must be a list of support trial digests")
+    stored = set(session.scalars(select(SupportTrialRow.digest)
+                                 .where(SupportTrialRow.digest.in_(digests))))
+    missing = [d for d in digests if d not in stored]
+    if missing:
+        raise NotFoundError(f"support trial(s) not stored: {', '.join(missing)}; upload them "
+                            "before queueing the job", missing=missing)
     now = utcnow()
     row = AdaptationJobRow(
         id=uuid.uuid4().hex, state="queued", model_version_id=model_version_id,

@@ -26,6 +26,7 @@ from registry.jobs.service import (
     recover_stale_jobs,
 )
 from registry.models.entities import ModelVersion
+from registry.trials.orm import SupportTrialRow
 
 from .factories import make_version
 
@@ -37,6 +38,10 @@ def version(db: Database, store: LocalArtifactStore) -> ModelVersion:
 
 def _enqueue(db: Database, version: ModelVersion, max_attempts: int = 3) -> str:
     with db.write() as s:
+        if s.get(SupportTrialRow, "a" * 64) is None:
+            s.add(SupportTrialRow(digest="a" * 64, filename="a.csv", file_format="csv",
+                                  size_bytes=1, surface="steel", tool="soft", n_rows=None,
+                                  meta={}, uploaded_at=utcnow(), uploaded_by="ann"))
         return enqueue_job(session=s, model_version_id=version.id, surface="steel", tool="soft",
                            inputs={"mode": "z", "trials": ["a" * 64]}, created_by="ann",
                            max_attempts=max_attempts).id
@@ -168,3 +173,9 @@ def test_finishing_an_adaptation_records_the_revision_with_the_job(
     with db.read() as s:
         (only,) = list_contexts(session=s)
     assert only.current_revision == 1
+
+
+def test_jobs_need_stored_trials(db: Database, version: ModelVersion) -> None:
+    with db.write() as s, pytest.raises(NotFoundError, match="not stored"):
+        enqueue_job(session=s, model_version_id=version.id, surface="steel", tool="soft",
+                    inputs={"trials": ["b" * 64]}, created_by="ann")

@@ -1,4 +1,4 @@
-"""Run an app on a real uvicorn server on a free localhost port, in a thread."""
+"""Run an app on a real uvicorn server in a background thread (demo, benchmarks, tests)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,15 @@ import uvicorn
 from fastapi import FastAPI
 
 
+def wait_forever() -> None:
+    """Block until Ctrl-C (the server keeps running in its thread)."""
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        return
+
+
 def free_port() -> int:
     """Return a TCP port that was free a moment ago."""
     with socket.socket() as s:
@@ -21,21 +30,21 @@ def free_port() -> int:
 
 
 @contextmanager
-def running(app: FastAPI) -> Iterator[str]:
+def running(app: FastAPI, *, host: str = "127.0.0.1", port: int | None = None,
+            log_level: str = "warning") -> Iterator[str]:
     """Serve the app (lifespan included) and yield its base URL; stop it afterwards."""
-    port = free_port()
-    config = uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
-                            lifespan="on", ws="none")
+    port = port or free_port()
+    config = uvicorn.Config(app, host=host, port=port, log_level=log_level, lifespan="on")
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     deadline = time.monotonic() + 20
     while not server.started:
         if not thread.is_alive() or time.monotonic() > deadline:
-            raise RuntimeError("uvicorn did not start")
+            raise RuntimeError(f"uvicorn did not start on {host}:{port} (port in use?)")
         time.sleep(0.01)
     try:
-        yield f"http://127.0.0.1:{port}"
+        yield f"http://{host}:{port}"
     finally:
         server.should_exit = True
         thread.join(timeout=20)

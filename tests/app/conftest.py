@@ -16,6 +16,7 @@ from fastapi import FastAPI
 from sqlalchemy import create_engine
 from sqlalchemy.pool import NullPool
 
+from app.background import running
 from app.main import create_app
 from app.serving.bundle import bundle_from_dir, metadata_from_spec
 from app.settings import Settings
@@ -27,7 +28,6 @@ from registry.keys.service import create_api_key
 from registry.models.aliases import set_alias
 from registry.models.service import register_model_version
 from tests.app.builders import export_tiny_backbone
-from tests.app.server import running
 from training.artifacts import load_spec
 
 PG_ENV = "TIPFORCE_TEST_POSTGRES_URL"

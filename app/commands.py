@@ -1,0 +1,107 @@
+"""`tipforce serve|worker|demo`: the service's commands (heavy imports inside the bodies)."""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+import typer
+
+HOST_OPTION = typer.Option("127.0.0.1", "--host", help="Interface to listen on.")
+PORT_OPTION = typer.Option(8000, "--port", help="TCP port.")
+
+
+def serve(
+    host: str = HOST_OPTION,
+    port: int = PORT_OPTION,
+    migrate: bool = typer.Option(True, "--migrate/--no-migrate",
+                                 help="Upgrade the database schema before serving."),
+    log_level: str = typer.Option("info", "--log-level", help="uvicorn log level."),
+) -> None:
+    """Serve the HTTP API (settings from TIPFORCE_* environment variables)."""
+    import uvicorn
+
+    from app.main import create_app
+    from app.settings import Settings
+
+    settings = Settings()
+    if migrate:
+        _upgrade(settings.database_url)
+    typer.echo(f"tipforce serving on http://{host}:{port} (docs at /docs, data in "
+               f"{settings.data_dir}, jobs {settings.jobs})")
+    uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level)
+
+
+def worker(
+    concurrency: int = typer.Option(1, "--concurrency", min=1, max=16,
+                                    help="Jobs run at once by this worker."),
+) -> None:
+    """Run adaptation jobs from the procrastinate queue (TIPFORCE_JOBS=procrastinate)."""
+    from app.jobs.executor import worker_name
+    from app.jobs.queue import QUEUE, WorkerContext, apply_schema, make_app, set_context
+    from app.serving.models import ModelCache
+    from app.settings import Settings
+    from registry.artifacts import LocalArtifactStore
+    from registry.db import Database
+
+    settings = Settings()
+    if not settings.database_url.startswith("postgresql"):
+        typer.secho("`tipforce worker` needs TIPFORCE_DATABASE_URL=postgresql://… (the "
+                    "in-process executor of `tipforce serve` handles SQLite)", fg="red",
+                    err=True)
+        raise typer.Exit(2)
+    db = Database.from_url(settings.database_url)
+    store = LocalArtifactStore(settings.registry.artifacts_dir)
+    set_context(WorkerContext(db=db, store=store, name=worker_name("worker"),
+                              models=ModelCache(store, settings.model_cache_dir,
+                                                threads=settings.onnx_threads)))
+    queue_app = make_app(settings.database_url)
+    with queue_app.open():
+        if apply_schema(queue_app):
+            typer.echo("created procrastinate's tables")
+    typer.echo(f"worker taking jobs from queue {QUEUE!r} (concurrency {concurrency})")
+    queue_app.run_worker(queues=[QUEUE], concurrency=concurrency, install_signal_handlers=True)
+
+
+def demo(
+    host: str = HOST_OPTION,
+    port: int = PORT_OPTION,
+    data_dir: Path | None = typer.Option(None, "--data-dir",
+                                         help="Where to keep everything (default: "
+                                              "TIPFORCE_DATA_DIR or the user data dir)."),
+    minutes: float = typer.Option(1.5, "--train-minutes", min=0.1,
+                                  help="Wall-clock cap on backbone training."),
+    serve_after: bool = typer.Option(True, "--serve/--no-serve",
+                                     help="Keep serving after the setup (Ctrl-C stops)."),
+) -> None:
+    """Simulate, train, export, register, adapt the eight shifted regimes, then serve."""
+    from app.demo import DemoConfig, run_demo
+
+    run_demo(DemoConfig(host=host, port=port, data_dir=data_dir, train_minutes=minutes,
+                        serve=serve_after))
+
+
+def _upgrade(url: str) -> None:
+    from registry import migrate
+    from registry.db import make_engine
+
+    engine = make_engine(url)
+    try:
+        migrate.upgrade(engine)
+    finally:
+        engine.dispose()
+
+
+def register(app: typer.Typer) -> None:
+    """Add the service's commands to the root `tipforce` app."""
+    app.command("serve")(serve)
+    app.command("worker")(worker)
+    app.command("demo")(demo)
+    # The streaming issue's commands (`tipforce stream ...`) live beside the streaming code.
+    try:
+        streaming_cli = importlib.import_module("app.streaming.cli")
+    except ModuleNotFoundError as exc:
+        if exc.name != "app.streaming.cli" and exc.name != "app.streaming":
+            raise
+        return
+    streaming_cli.register(app)

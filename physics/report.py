@@ -125,6 +125,21 @@ def _estimates_table() -> list[str]:
     return lines
 
 
+def _regime_differences() -> list[str]:
+    base = load_regime(*BASELINE)
+    lines = ["| regime | parameters that differ from the baseline (value, source) |", "|---|---|"]
+    for s in SURFACES:
+        for t in TOOLS:
+            if (s, t) == BASELINE:
+                continue
+            reg = load_regime(s, t)
+            diff = [f"`{k}` {reg.specs[k].value:g} ({reg.specs[k].source})"
+                    for k in sorted(reg.specs)
+                    if k not in base.specs or reg.specs[k] != base.specs[k]]
+            lines.append(f"| {regime_name(s, t)} | {', '.join(diff) or '—'} |")
+    return lines
+
+
 def _markdown(data: ReportData, rg: Ranges, hist: tuple[float, float], share: dict[str, float],
               metrics: dict[str, RegimeMetrics], cal: dict[str, float]) -> str:
     joints = " / ".join(f"{v:.2f}" for v in rg.torque_ratio)
@@ -181,6 +196,8 @@ def _markdown(data: ReportData, rg: Ranges, hist: tuple[float, float], share: di
         "randomised over its range where marked per trial. Chosen from the physics facts, "
         "not tuned to make any model win.", "",
         *_estimates_table(), "",
+        "Per regime, the parameters that differ from the baseline:", "",
+        *_regime_differences(), "",
     ]
     return "\n".join(lines)
 

@@ -60,6 +60,9 @@ def test_inverse_kinematics_round_trips_a_smooth_path() -> None:
     q = WIPE_SEED + 0.2 * np.sin(np.outer(t, [1.0, 0.7, 1.3, 0.9, 1.1, 1.5]))
     q_back = inverse_path(forward(q), WIPE_SEED + 0.05)
     np.testing.assert_allclose(q_back, q, atol=1e-6)
+    # The one-by-one fallback (taken when the batch pass jumps) finds the same path.
+    q_seq = inverse_path(forward(q), WIPE_SEED + 0.05, max_jump=0.0)
+    np.testing.assert_allclose(q_seq, q, atol=1e-6)
 
 
 def _lagrangian_terms(q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -120,3 +123,31 @@ def test_payload_adds_its_static_jacobian_torque() -> None:
     jac = jacobian(q, np.array(payload.com))[0]
     expected = jac[:3].T @ np.array([0.0, 0.0, payload.mass * 9.81])
     np.testing.assert_allclose(extra[0], expected, atol=1e-9)
+
+
+def test_controller_feedback_cancels_a_steady_disturbance() -> None:
+    from physics.params import load_regime
+    from physics.robot import ControllerConfig, track
+
+    cfg = ControllerConfig.from_params(load_regime("wood", "standard"))
+    n, dt = 900, 1 / 300
+    q_ref = np.tile(WIPE_SEED, (n, 1))
+    contact = np.zeros((n, 6))
+    contact[300:, 1] = 2.0  # a 2 N·m step of contact torque on the shoulder
+    out = track(q_ref=q_ref, dq_ref=np.zeros((n, 6)), feedforward=np.zeros((n, 6)),
+                contact_torque=contact, inertia=np.ones(6), cfg=cfg, dt=dt,
+                rng=np.random.default_rng(0))
+    # Settled: the feedback torque is -d (within the ripple), the error is small.
+    assert np.median(out.tau[-150:, 1]) == pytest.approx(-2.0, abs=0.1)
+    assert 0.0 < np.abs(out.tracking_error[-150:, 1]).max() < 1e-3
+
+
+def test_friction_opposes_motion_and_saturates() -> None:
+    from physics.robot import Friction
+
+    fr = Friction(coulomb=np.full(6, 3.0), viscous=np.zeros(6), smoothing=0.01)
+    dq = np.array([[-1.0] * 6, [0.0] * 6, [1.0] * 6])
+    tau = fr.torque(dq)
+    np.testing.assert_allclose(tau[0], -3.0, atol=1e-6)
+    np.testing.assert_allclose(tau[1], 0.0)
+    np.testing.assert_allclose(tau[2], 3.0, atol=1e-6)

@@ -157,7 +157,9 @@ def _markdown(data: ReportData, rg: Ranges, hist: tuple[float, float], share: di
         f"(gravity there {share['gravity_shoulder']:.1f} / {share['gravity_elbow']:.1f} N·m); "
         f"a 5 N tip force maps to {share['five_n_shoulder']:.2f} / {share['five_n_elbow']:.2f} / "
         f"{share['five_n_wrist1']:.2f} N·m on shoulder / elbow / wrist 1 "
-        "(physics.md: ~2.3 / ~2.3 / ~0.5).", "",
+        f"({share['five_n_shoulder'] / share['gravity_shoulder']:.1%} / "
+        f"{share['five_n_elbow'] / share['gravity_elbow']:.1%} of gravity; "
+        "physics.md: ~2.3 / ~2.3 / ~0.5 N·m, ~10 %).", "",
         "## History matters", "",
         f"Ridge regression (α = 1 on standardised inputs, fixed in advance) from the 24 inputs "
         f"to the FSR, trained on {len(data.train)} baseline training trials, scored on "

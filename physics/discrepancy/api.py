@@ -48,9 +48,10 @@ def diagnose_files(paths: Sequence[str | Path], nominal: str, *, measured: str |
     if kind == "swab":
         from physics.discrepancy.swab import swab_problem
 
-        prob = swab_problem([Path(p) for p in paths], measured=measured or "fsr",
-                            holdout=holdout, effects=effects, overrides=overrides or {})
-        return diagnose_problem(prob, config, extra_channels=prob.extras_channels())
+        prob, channels = swab_problem([Path(p) for p in paths], measured=measured or "fsr",
+                                      holdout=holdout, effects=effects,
+                                      overrides=overrides or {})
+        return diagnose_problem(prob, config, extra_channels=channels)
     if motion is None:
         raise DiagnosisError("--nominal lumped needs --motion COLUMN (the position-like signal)")
     if measured is None:

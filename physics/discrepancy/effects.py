@@ -121,8 +121,17 @@ def hysteresis(ctx: Context) -> list[Variant]:
     radii = ctx.x_range * np.array([0.015, 0.03, 0.06, 0.12, 0.25, 0.4])
     bank = ctx.prob.per_file(lambda s: play_bank(s, radii), ctx.prob.x)
     cols = [bank[:, i] for i in range(len(radii))]
-    return [_variant("hysteresis", "stop-operator bank", cols,
-                     [f"stop(r={r:.3g})" for r in radii], _signed(len(cols), ctx.orient))]
+    out = [_variant("hysteresis", "stop-operator bank", cols,
+                    [f"stop(r={r:.3g})" for r in radii], _signed(len(cols), ctx.orient))]
+    if ctx.prob.nominal_kind == "swab":
+        # A sensor's own loop (the FSR reads high on unloading): stops on the predicted force.
+        yr = float(np.ptp(ctx.prediction)) or 1.0
+        fr = yr * np.array([0.01, 0.03, 0.08, 0.2])
+        fb = ctx.prob.per_file(lambda s: play_bank(s, fr), ctx.prediction)
+        out.append(_variant("hysteresis", "stop operators on the predicted signal",
+                            [fb[:, i] for i in range(len(fr))],
+                            [f"stopF(r={r:.3g})" for r in fr], _signed(len(fr), 1.0)))
+    return out
 
 
 def relaxation(ctx: Context) -> list[Variant]:
@@ -190,8 +199,11 @@ def drift(ctx: Context) -> list[Variant]:
             full[sl] = col
             cols.append(full)
             names.append(f"{name}[{f}]")
-    cols.append(ctx.prediction * prob.t / max(ctx.durations))
-    names.append("gain*t")
+    if prob.nominal_kind == "lumped":
+        # A gain drifting with time. Not for swab: under a steady press it is what sponge
+        # relaxation and FSR creep look like, and the vocabulary names those relaxation.
+        cols.append(ctx.prediction * prob.t / max(ctx.durations))
+        names.append("gain*t")
     q = len(cols)
     return [_variant("sensor_drift", "trend bank", cols, names,
                      (np.full(q, -np.inf), np.full(q, np.inf)))]
@@ -234,7 +246,7 @@ def gated(variants: list[Variant], prob: Problem) -> list[Variant]:
 
 
 #: Banks whose columns do not depend on the current prediction (computed once).
-STATIC_BANKS = ("coulomb_friction", "hysteresis", "viscoelastic_relaxation",
+STATIC_BANKS = ("coulomb_friction", "viscoelastic_relaxation",
                 "nonlinear_stiffness", "sensor_lag")
 
 BANKS: dict[str, Callable[[Context], list[Variant]]] = {

@@ -117,9 +117,17 @@ def _forms(effect: str, ctx: Context) -> list[tuple[str, Maker | Variant, float,
                                [neg, *vu]), 0, 0))
         return forms
     if effect == "hysteresis":
-        return [("Jenkins element (stop operator)", lambda r: _var(
+        forms = [("Jenkins element (stop operator)", lambda r: _var(
             effect, "stop", [prob.per_file(lambda s: play_bank(s, np.array([r]))[:, 0], x)],
             ["k_h"], [pos], [neg], radius=r), 0.01 * xr, 0.5 * xr)]
+        if prob.nominal_kind == "swab":
+            yh = ctx.prediction
+            yr = float(np.ptp(yh)) or 1.0
+            forms.append(("sensor play operator on the predicted signal", lambda r: _var(
+                effect, "stopF",
+                [prob.per_file(lambda s: play_bank(s, np.array([r]))[:, 0], yh) / r],
+                ["half_loop"], [0.0], [np.inf], radius_signal=r), 0.005 * yr, 0.3 * yr))
+        return forms
     if effect == "viscoelastic_relaxation":
         tmax = max(min(ctx.durations) / 2, 40 * dt)
         return [
@@ -170,10 +178,13 @@ def _forms(effect: str, ctx: Context) -> list[tuple[str, Maker | Variant, float,
                                                                           else {"T_s": T}))
         dur = max(ctx.durations)
         gain = ctx.prediction * prob.t
-        return [("linear drift b0 + b1*t", trend("linear"), 0, 0),
-                ("exponential drift", lambda T: trend("exp", T), 0.02 * dur, 5 * dur),
-                ("gain drift (1 + g*t)", _var(effect, "gain", [gain], ["g_per_s"], free, inf),
-                 0, 0)]
+        drifts: list[tuple[str, Maker | Variant, float, float]] = [
+            ("linear drift b0 + b1*t", trend("linear"), 0, 0),
+            ("exponential drift", lambda T: trend("exp", T), 0.02 * dur, 5 * dur)]
+        if prob.nominal_kind == "lumped":
+            drifts.append(("gain drift (1 + g*t)",
+                           _var(effect, "gain", [gain], ["g_per_s"], free, inf), 0, 0))
+        return drifts
     if effect == "saturation":
         yh = ctx.prediction
         lo_q, hi_q = np.percentile(yh, [0.5, 99.5])

@@ -105,3 +105,53 @@ def confusion(outcomes: list[Outcome]) -> tuple[list[str], np.ndarray]:
             continue
         m[labels.index(o.case.truth[0]), labels.index(o.predicted)] += 1
     return labels, m
+
+
+#: Swab cases: (simulator effect switched off in the nominal, the vocabulary name it is).
+SWAB_CASES: tuple[tuple[str, str], ...] = (
+    ("", "none"),
+    ("sponge_hysteresis", "hysteresis"),
+    ("fsr_hysteresis", "hysteresis"),
+    ("sponge_relaxation", "viscoelastic_relaxation"),
+    ("sponge_nonlinear", "nonlinear_stiffness"),
+    ("fsr_lag", "sensor_lag"),
+    ("fsr_creep", "viscoelastic_relaxation"),  # creep under load: fading memory
+)
+#: Stochastic effects a replay cannot reproduce (another seed draws another texture).
+SWAB_BASE = "-surface_texture"
+
+
+def run_swab_case(switch: str, truth: str, *, seeds: tuple[int, ...] = (3, 4),
+                  surface: str = "wood", tool: str = "standard",
+                  replayed: bool = True) -> Outcome:
+    """Simulate trials with every default effect on, replay them with one switched off.
+
+    With ``replayed`` the recordings are themselves replays (noise seed 1) of the simulated
+    joint paths with every effect on, so the comparison isolates the concealed effect from
+    the replay's own reconstruction error; without it the recordings are the simulated
+    trials as written by the simulator.
+    """
+    import time
+    from pathlib import Path
+
+    from physics.discrepancy.diagnose import diagnose_problem
+    from physics.discrepancy.swab import replay, swab_problem
+    from physics.params import parse_effects
+    from physics.simulate import simulate_trial
+
+    trials = [simulate_trial(surface, tool, seed=s, effects=parse_effects(SWAB_BASE))
+              for s in seeds]
+    if replayed:
+        trials = [replay(t, effects=SWAB_BASE, overrides={}, seed=1) for t in trials]
+    off = SWAB_BASE + (f",-{switch}" if switch else "")
+    start = time.perf_counter()
+    prob, channels = swab_problem([Path(f"{surface}__{tool}_{s}") for s in seeds],
+                                  measured="fsr", holdout=0.25, effects=off, overrides={},
+                                  trials=trials)
+    d = diagnose_problem(prob, extra_channels=channels)
+    seconds = time.perf_counter() - start
+    kind = "replayed" if replayed else "simulated"
+    concealed = () if truth == "none" else ((truth, switch),)
+    case = Case(f"swab ({kind}) -{switch or 'nothing'}", concealed)
+    return Outcome(case=case, ranked=[f.effect for f in d.findings], before=d.holdout_before,
+                   after=d.holdout_after, overlap=1.0, seconds=seconds)

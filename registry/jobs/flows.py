@@ -7,11 +7,7 @@ from sqlalchemy.orm import Session
 from registry.contexts.entities import Context, NewRevision
 from registry.contexts.flows import AdaptOutcome
 from registry.contexts.service import add_revision
-from registry.errors import InvalidError
-from registry.jobs.service import Job, complete_job, get_job
-
-#: Key of ``Job.inputs`` that lists the support trials' digests, in order.
-TRIALS_KEY = "trials"
+from registry.jobs.service import Job, complete_job, get_job, trial_digests
 
 
 def finish_adaptation(*, session: Session, job_id: str, outcome: AdaptOutcome,
@@ -22,9 +18,7 @@ def finish_adaptation(*, session: Session, job_id: str, outcome: AdaptOutcome,
     since the caller's transaction rolls back, no revision is left behind.
     """
     job = get_job(session=session, job_id=job_id)
-    digests = job.inputs.get(TRIALS_KEY, [])
-    if not isinstance(digests, list) or not all(isinstance(d, str) for d in digests):
-        raise InvalidError(f"job {job_id}: inputs[{TRIALS_KEY!r}] must be a list of digests")
+    digests = trial_digests(job.inputs)
     mode = job.inputs.get("mode", "z")
     ctx = add_revision(
         session=session, model_version_id=job.model_version_id, surface=job.surface,

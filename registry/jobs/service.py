@@ -55,6 +55,22 @@ class Job(Entity):
     finished_at: datetime | None
 
 
+def trial_digests(inputs: dict[str, Any]) -> list[str]:
+    """Return the support trial digests listed in a job's ``inputs["trials"]``, in order."""
+    trials = inputs.get("trials", [])
+    if not isinstance(trials, list):
+        raise InvalidError("inputs['trials'] must be a list of support trials")
+    digests = []
+    for item in trials:
+        digest = item.get("digest") if isinstance(item, dict) else item
+        if not isinstance(digest, str):
+            raise InvalidError(
+                "each entry of inputs['trials'] must be a digest or a mapping with 'digest'",
+                entry=repr(item)[:80])
+        digests.append(digest)
+    return digests
+
+
 def _entity(row: AdaptationJobRow) -> Job:
     return Job.model_validate({c: getattr(row, c) for c in Job.model_fields})
 
@@ -87,7 +103,8 @@ def enqueue_job(*, session: Session, model_version_id: int, surface: str, tool: 
                 inputs: dict[str, Any], created_by: str, max_attempts: int = 3) -> Job:
     """Store a queued job and return it (commit before answering the client).
 
-    ``inputs["trials"]``, when given, lists the digests of stored support trials.
+    ``inputs["trials"]``, when given, lists stored support trials: digests, or mappings
+    with a ``digest`` key (and whatever else the caller keeps, e.g. file names).
     """
     check_key(surface, what="surface")
     check_key(tool, what="tool")
@@ -96,9 +113,7 @@ def enqueue_job(*, session: Session, model_version_id: int, surface: str, tool: 
     if session.get(ModelVersionRow, model_version_id) is None:
         raise NotFoundError(f"no model version with id {model_version_id}",
                             model_version_id=model_version_id)
-    digests = inputs.get("trials", [])
-    if not isinstance(digests, list) or not all(isinstance(d, str) for d in digests):
-        raise InvalidError("inputs['trials'] must be a list of support trial digests")
+    digests = trial_digests(inputs)
     stored = set(session.scalars(select(SupportTrialRow.digest)
                                  .where(SupportTrialRow.digest.in_(digests))))
     missing = [d for d in digests if d not in stored]

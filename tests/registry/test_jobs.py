@@ -12,7 +12,7 @@ from sqlalchemy import update
 from registry.artifacts import LocalArtifactStore
 from registry.base import utcnow
 from registry.db import Database
-from registry.errors import InvalidTransitionError, NotFoundError
+from registry.errors import InvalidError, InvalidTransitionError, NotFoundError
 from registry.jobs.orm import AdaptationJobRow
 from registry.jobs.service import (
     cancel_job,
@@ -179,3 +179,16 @@ def test_jobs_need_stored_trials(db: Database, version: ModelVersion) -> None:
     with db.write() as s, pytest.raises(NotFoundError, match="not stored"):
         enqueue_job(session=s, model_version_id=version.id, surface="steel", tool="soft",
                     inputs={"trials": ["b" * 64]}, created_by="ann")
+
+
+def test_trials_may_be_listed_as_mappings_with_a_digest(db: Database,
+                                                        version: ModelVersion) -> None:
+    _enqueue(db, version)  # stores trial a…a
+    with db.write() as s:
+        job = enqueue_job(session=s, model_version_id=version.id, surface="steel", tool="soft",
+                          inputs={"trials": [{"digest": "a" * 64, "filename": "a.csv"}]},
+                          created_by="ann")
+        with pytest.raises(InvalidError):
+            enqueue_job(session=s, model_version_id=version.id, surface="steel", tool="soft",
+                        inputs={"trials": [{"name": "a.csv"}]}, created_by="ann")
+    assert job.inputs["trials"][0]["filename"] == "a.csv"

@@ -9,8 +9,15 @@ tilts the sponge face further and moves the load toward its edge (see ``distribu
 
 Hard PP, the standard 3M stick and soft TPU differ only in k (TPU is 30–100× softer) and in
 TPU's viscoelasticity: one Prony term (τ 0.5–2 s) relaxing a fraction of the bending
-force, which is what gives its 10–20 % loop loss. Effect switches: ``stem_bending`` (off:
-rigid stem), ``stem_viscoelastic`` (off: elastic stem).
+force, which is what gives its 10–20 % loop loss.
+
+While the sponge slides, the tip mass (sponge + the stem's effective mass) hangs between
+the friction at the surface and the stem's in-plane spring, so the flange feels friction
+through a second-order low-pass at ω = √(k_t / m) (≈ 17 Hz soft, 38 Hz standard, 59 Hz
+hard): softer stems low-pass and delay what the wrist sees. Normally the tip is held by
+the stiff sponge (≈ 100 Hz): that direction passes unfiltered. Effect switches:
+``stem_bending`` (off: rigid stem), ``stem_viscoelastic`` (off: elastic stem),
+``stem_dynamics`` (off: the flange feels the tip force at once).
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.signal import bilinear, lfilter, lfilter_zi
 
 from physics.contact.element import element_vector
 from physics.params import RegimeParams
@@ -36,6 +44,8 @@ class StemParams:
     relax: float  # fraction of the bending force that relaxes (TPU)
     tau: float  # s
     bending: bool  # False: rigid stem
+    tip_mass: float  # kg, 0 = no stem dynamics
+    damping_ratio: float
 
     @classmethod
     def from_params(cls, p: RegimeParams) -> StemParams:
@@ -46,6 +56,8 @@ class StemParams:
             relax=p["tool.relax"] if p.enabled("stem_viscoelastic") else 0.0,
             tau=p["tool.tau"],
             bending=p.enabled("stem_bending"),
+            tip_mass=p["tool.tip_mass"] if p.enabled("stem_dynamics") else 0.0,
+            damping_ratio=p["tool.damping_ratio"],
         )
 
     def element(self) -> np.ndarray:
@@ -89,3 +101,18 @@ def bend_rotation(lateral_deflection: F64, stem: StemParams, limit: float) -> F6
     if not stem.bending:
         return np.zeros_like(lateral_deflection)
     return np.minimum(BEND_ROTATION * np.abs(lateral_deflection) / stem.bend_length, limit)
+
+
+def flange_force(force: F64, tilt: F64, stem: StemParams, dt: float) -> F64:
+    """Return the force (N, 3) the stem passes to the flange: in-plane through the tip mass."""
+    if not stem.bending or stem.tip_mass <= 0.0:
+        return force
+    k_t = 1.0 / float(np.median(stem.tangential_compliance(tilt)))
+    fs = 1.0 / dt
+    # Pre-warp so the discrete filter keeps the continuous natural frequency.
+    omega = 2.0 * fs * np.tan(min(np.sqrt(k_t / stem.tip_mass), 0.9 * np.pi * fs) / (2.0 * fs))
+    b, a = bilinear([omega * omega], [1.0, 2.0 * stem.damping_ratio * omega, omega * omega], fs)
+    out = np.array(force, dtype=np.float64)
+    zi = lfilter_zi(b, a)[:, None] * out[0, :2][None, :]
+    out[:, :2], _ = lfilter(b, a, out[:, :2], axis=0, zi=zi)
+    return out

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import butter, lfilter, lfilter_zi
 
+from physics.contact.stem import StemParams, flange_force
 from physics.interfaces import ContactResult, TipKinematics
 from physics.params import RegimeParams
 from physics.sensors.fsr import sample_step
@@ -50,11 +51,14 @@ def true_tip_wrench_at_flange(kin: TipKinematics, contact: ContactResult, rotati
                               params: RegimeParams) -> F64:
     """Return the contact wrench on the robot at the flange, in S: (N, 6) [F, M about flange].
 
-    Only the environment's force on the tip, moved to the flange (the tool's own weight
-    and inertia are the robot's payload, not part of it). Joint torques: τ = Jᵀ·wrench.
+    The environment's force on the tip as the stem passes it on (in-plane through the tip
+    mass, see ``physics.contact.stem``), with its moment about the flange (the tool's own
+    weight and inertia are the robot's payload, not part of it). τ = Jᵀ·wrench.
     """
     _check(kin.t.shape[0], rotation)
-    force = np.asarray(contact.force, dtype=np.float64)
+    force = flange_force(np.asarray(contact.force, dtype=np.float64),
+                         np.asarray(kin.tilt, dtype=np.float64), StemParams.from_params(params),
+                         sample_step(kin.t))
     moment = np.cross(_tip_lever(contact, rotation, params), force)
     return np.asarray(np.column_stack([force, moment]))
 

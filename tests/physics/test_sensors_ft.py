@@ -12,7 +12,8 @@ from physics.params import RegimeParams
 from physics.sensors import true_tip_wrench_at_flange, wrist_ft
 from tests.physics.contact_support import regime
 
-FT_EFFECTS = ("ft_noise", "ft_drift", "ft_lowpass", "ft_quantisation", "tool_gravity_inertia")
+FT_EFFECTS = ("ft_noise", "ft_drift", "ft_lowpass", "ft_quantisation", "tool_gravity_inertia",
+              "stem_dynamics")
 
 
 def _rotation(tilt: float, heading: float, n: int) -> np.ndarray:
@@ -40,7 +41,7 @@ def _read(p: RegimeParams, kin: TipKinematics, res: ContactResult, rot: np.ndarr
 
 
 def test_true_wrench_is_the_tip_force_moved_to_the_flange() -> None:
-    p = regime()
+    p = regime(off=("stem_dynamics",))
     kin, res, rot = _trial(p)
     w = true_tip_wrench_at_flange(kin, res, rot, p)
     assert w.shape == (kin.t.size, 6)
@@ -124,3 +125,29 @@ def test_wrist_ft_is_deterministic_and_checks_shapes() -> None:
     assert np.array_equal(_read(p, kin, res, rot, seed=3), _read(p, kin, res, rot, seed=3))
     with pytest.raises(ValueError, match="rotation"):
         _read(p, kin, res, rot[:-1])
+
+
+def _friction_gain(tool: str, hz: float, off: tuple[str, ...] = ()) -> float:
+    """Return the amplitude ratio flange / tip of an in-plane friction tone."""
+    p = regime(tool=tool, off=off)
+    t = np.arange(3000) / 300.0
+    n = t.size
+    fx = 0.2 * np.sin(2 * np.pi * hz * t)
+    res = ContactResult(force=np.column_stack([fx, np.zeros(n), np.full(n, 3.0)]),
+                        normal=np.full(n, 3.0), sponge_compression=np.zeros(n),
+                        stem_deflection=np.zeros((n, 3)), surface_deflection=np.zeros(n),
+                        load_distribution=np.ones(n))
+    kin = TipKinematics(t=t, position=np.zeros((n, 3)), velocity=np.zeros((n, 3)),
+                        tilt=np.full(n, 0.5), tilt_axis_angle=np.zeros(n),
+                        phase=np.zeros(n, dtype=np.int8))
+    w = true_tip_wrench_at_flange(kin, res, _rotation(0.5, 0.0, n), p)
+    return float(np.std(w[1000:, 0]) / np.std(fx[1000:]))
+
+
+def test_softer_stems_low_pass_the_in_plane_force() -> None:
+    soft, standard, hard = (_friction_gain(tool, 25.0) for tool in ("soft", "standard", "hard"))
+    assert soft < 0.8
+    assert soft < standard
+    assert soft < hard
+    assert _friction_gain("hard", 2.0) == pytest.approx(1.0, abs=0.05)
+    assert _friction_gain("soft", 25.0, off=("stem_dynamics",)) == pytest.approx(1.0)

@@ -4,8 +4,9 @@ Usage: ``nice python bench/sim_speed.py [--trials 3]``. Prints one table per run
 every regime the simulated and wall time of whole trials (``simulate_trial``), and for
 the baseline regime the time of each stage, all as ratios to real time measured in the
 same run. The first trial (numba compilation, caches) is excluded as a warm-up. The CPU
-columns (process time) show the one-core cost when the machine is shared and wall time
-includes waiting for a core; the verdict uses wall time. Stage rows: baseline regime.
+columns (process time) are the one-core cost: on a shared machine wall time also counts
+the time spent waiting for a core, so the verdict uses CPU time (on a quiet machine the
+two agree). Stage rows: the baseline regime, wall time.
 """
 
 from __future__ import annotations
@@ -71,9 +72,9 @@ def main() -> None:
     from physics.simulate import simulate_trial
 
     simulate_trial("wood", "standard", seed=999)  # warm-up: numba compile / load caches
-    table = Table(title="simulator speed, one core (ratio = simulated s / wall s; real time = 1×)")
+    table = Table(title="simulator speed, one core (× real time = simulated s / elapsed s)")
     for col in ("regime / stage", "trials", "simulated [s]", "wall [s]", "× real time (wall)",
-                "CPU [s]", "× real time (CPU)", "≥ 100×"):
+                "CPU [s]", "× real time (CPU)", "≥ 100× (CPU)"):
         table.add_column(col, justify="right" if col != "regime / stage" else "left")
     total_sim = total_wall = total_cpu = 0.0
     for surface in SURFACES:
@@ -88,11 +89,12 @@ def main() -> None:
             total_sim, total_wall, total_cpu = total_sim + sim, total_wall + wall, total_cpu + cpu
             table.add_row(regime_name(surface, tool), str(args.trials), f"{sim:.1f}",
                           f"{wall:.2f}", f"{sim / wall:.0f}×", f"{cpu:.2f}", f"{sim / cpu:.0f}×",
-                          "yes" if sim / wall >= TARGET else "NO")
+                          "yes" if sim / cpu >= TARGET else "NO")
     ratio = total_sim / total_wall
     table.add_row("[b]all regimes[/b]", str(9 * args.trials), f"{total_sim:.1f}",
                   f"{total_wall:.2f}", f"[b]{ratio:.0f}×[/b]", f"{total_cpu:.2f}",
-                  f"[b]{total_sim / total_cpu:.0f}×[/b]", "yes" if ratio >= TARGET else "NO",
+                  f"[b]{total_sim / total_cpu:.0f}×[/b]",
+                  "yes" if total_sim / total_cpu >= TARGET else "NO",
                   end_section=True)
     sim, stages = 0.0, dict[str, float]()
     for i in range(args.trials):

@@ -37,7 +37,8 @@ def simulate(
     replay: Annotated[Path | None, typer.Option(
         help="Recorded trial whose sensor channels to predict from its joint path.")] = None,
     report: Annotated[bool, typer.Option(
-        help="Write the simulator report (ranges, history, regimes) from the dataset at --out.")
+        help="Write the simulator report (ranges, history, regimes) on the dataset at --out "
+             "(without --out: on a small set simulated now).")
     ] = False,
     report_dir: Annotated[Path, typer.Option(help="Where the report goes.")] = DEFAULT_REPORT_DIR,
     workers: Annotated[int, typer.Option(help="Simulation processes (at most 2).")] = 2,
@@ -104,8 +105,12 @@ def _replay(file: Path, out: Path | None, overrides: dict[str, float],
 def _report(out: Path | None, report_dir: Path, *, seed: int) -> None:
     from rich.console import Console
 
+    from physics.dataset import MANIFEST
     from physics.report import write_report
 
+    if out is not None and not (out / MANIFEST).exists():
+        _fail(f"{out / MANIFEST} not found: write the benchmark first (tipforce simulate "
+              f"--out {out}), or leave out --out to report on a small set simulated now")
     path = write_report(dataset=out, out_dir=report_dir, seed=seed)
     Console().print(f"wrote {path}")
 

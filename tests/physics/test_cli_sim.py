@@ -69,3 +69,9 @@ def test_replay_needs_an_output_file(app: typer.Typer, tmp_path: Path) -> None:
     code, text = _run(app, "simulate", "--replay", str(tmp_path / "x.parquet"))
     assert code == 2
     assert "--out FILE2" in text
+
+
+def test_report_needs_a_dataset_at_out(app: typer.Typer, tmp_path: Path) -> None:
+    code, text = _run(app, "simulate", "--report", "--out", str(tmp_path))
+    assert code == 2
+    assert "manifest.json" in text

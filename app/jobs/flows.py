@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -23,18 +22,18 @@ from app.serving.models import LoadedModel, ModelCache
 from app.validation import CheckedTrial, check_trial, parse_trial
 from registry.artifacts import ArtifactStore
 from registry.base import check_key
-from registry.contexts.entities import NewRevision
-from registry.contexts.service import add_revision
+from registry.contexts.flows import AdaptOutcome
 from registry.db import Database
 from registry.errors import InvalidError, InvalidTransitionError, RegistryError
+from registry.jobs.flows import finish_adaptation
 from registry.jobs.service import (
     Job,
     claim_next_job,
-    complete_job,
     enqueue_job,
     fail_job,
     get_job,
     heartbeat,
+    trial_digests,
 )
 from registry.models.service import get_model_version_by_id, resolve_model
 from registry.trials.service import store_support_trial
@@ -87,8 +86,8 @@ def submit_adaptation(*, db: Database, store: ArtifactStore, model: str, surface
             session=session, model_version_id=version.id, surface=surface, tool=tool,
             created_by=created_by, max_attempts=max_attempts, inputs={
                 "model": version.ref, "mode": mode, "k": len(trials),
-                "trials": [{"digest": t.digest, "filename": ck.filename, "rows": ck.n_rows}
-                           for t, (_, ck) in zip(trials, checked, strict=True)]})
+                "trials": [t.digest for t in trials],
+                "files": [{"filename": ck.filename, "rows": ck.n_rows} for _, ck in checked]})
     job_event("queued")
     log.info("job %s queued: %s %s×%s from %d trial(s)", job.id, version.ref, surface, tool,
              len(trials))
@@ -122,32 +121,24 @@ def fit(model: LoadedModel, trials: Sequence[Any], mode: Mode) -> dict[str, Any]
 def run_adaptation(*, db: Database, store: ArtifactStore, models: ModelCache, job: Job,
                    worker: str) -> Job:
     """Run a claimed (running) job to the end; return it succeeded or failed."""
-    start = time.perf_counter()
     try:
         with db.read() as session:
             version = get_model_version_by_id(session=session,
                                               model_version_id=job.model_version_id)
         loaded = models.get(version)
-        trials = [parse_trial(store.get(t["digest"]), t["filename"])
-                  for t in job.inputs["trials"]]
+        names = [f["filename"] for f in job.inputs.get("files", [])]
+        digests = trial_digests(job.inputs)
+        trials = [parse_trial(store.get(d), names[i] if i < len(names) else f"{d}.parquet")
+                  for i, d in enumerate(digests)]
         with db.write() as session:
             heartbeat(session=session, job_id=job.id, worker=worker)
         outcome = fit(loaded, trials, job.inputs.get("mode", "z"))
         with db.write() as session:
-            ctx = add_revision(
-                session=session, model_version_id=version.id, surface=job.surface,
-                tool=job.tool, created_by=job.created_by, new=NewRevision(
-                    z=tuple(outcome["z"]), source="adapted", readout=outcome["readout"],
-                    support_digests=tuple(t["digest"] for t in job.inputs["trials"]),
-                    rmse_before=outcome["rmse_before"], rmse_after=outcome["rmse_after"],
-                    job_id=job.id, note=f"adapted by job {job.id} ({outcome['n_rows']} rows, "
-                                        f"mode {job.inputs.get('mode', 'z')})"))
-            assert ctx.current is not None
-            done = complete_job(session=session, job_id=job.id, result={
-                "context_id": ctx.id, "revision": ctx.current.revision,
-                "rmse_before": outcome["rmse_before"], "rmse_after": outcome["rmse_after"],
-                "n_rows": outcome["n_rows"], "n_iter": outcome["n_iter"],
-                "seconds": time.perf_counter() - start})
+            done, _ctx = finish_adaptation(
+                session=session, job_id=job.id, created_by=job.created_by,
+                outcome=AdaptOutcome(z=tuple(outcome["z"]), readout=outcome["readout"],
+                                     rmse_before=outcome["rmse_before"],
+                                     rmse_after=outcome["rmse_after"]))
     except InvalidTransitionError as exc:  # cancelled meanwhile: nothing was saved
         log.info("job %s was not saved: %s", job.id, exc.message)
         with db.read() as session:

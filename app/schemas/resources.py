@@ -167,6 +167,14 @@ class TrialPublic(Schema):
     rows: int | None
 
 
+def _trials(inputs: dict[str, Any]) -> list[TrialPublic]:
+    digests = inputs.get("trials", [])
+    files = inputs.get("files", [])
+    return [TrialPublic(digest=d, filename=files[i]["filename"] if i < len(files) else "",
+                        rows=files[i].get("rows") if i < len(files) else None)
+            for i, d in enumerate(digests)]
+
+
 class AdaptationPublic(Schema):
     """An adaptation job: its state and, once done, the fit and the new revision."""
 
@@ -202,8 +210,7 @@ class AdaptationPublic(Schema):
         return cls(id=j.id, state=j.state, model=str(j.inputs.get("model", "")),
                    surface=j.surface, tool=j.tool, mode=str(j.inputs.get("mode", "z")),
                    k=int(j.inputs.get("k", 0)),
-                   trials=[TrialPublic(filename=t["filename"], digest=t["digest"],
-                                       rows=t.get("rows")) for t in j.inputs.get("trials", [])],
+                   trials=_trials(j.inputs),
                    attempts=j.attempts, max_attempts=j.max_attempts, error=j.error,
                    rmse_before=res.get("rmse_before"), rmse_after=res.get("rmse_after"),
                    context_id=res.get("context_id"), revision=res.get("revision"),

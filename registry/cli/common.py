@@ -110,16 +110,24 @@ def print_json(obj: Any) -> None:
 def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
     """Print a rich table for people."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
-    table = Table(title=title)
+    table = Table(title=escape(title))
     for col in columns:
         table.add_column(col)
     for row in rows:
-        table.add_row(*("" if v is None else str(v) for v in row))
+        # Escape: units like "[rad]" would otherwise be read as rich markup and vanish.
+        table.add_row(*("" if v is None else escape(str(v)) for v in row))
     Console().print(table)
 
 
 def when(value: Any) -> str:
     """Return a timestamp as a short UTC string."""
     return value.strftime("%Y-%m-%d %H:%M:%S") if value is not None else ""
+
+
+def describe_validation_error(exc: Any) -> str:
+    """Return a pydantic ValidationError as one line per problem: ``field: message``."""
+    return "; ".join(f"{'.'.join(str(p) for p in err['loc']) or 'document'}: {err['msg']}"
+                     for err in exc.errors())

@@ -37,6 +37,9 @@ def register_cmd(
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Register a new version of a model from its ONNX file and metadata."""
+    from pydantic import ValidationError
+
+    from registry.cli.common import describe_validation_error
     from registry.errors import InvalidError
     from registry.models.aliases import set_alias
     from registry.models.entities import ModelMetadata
@@ -44,8 +47,9 @@ def register_cmd(
 
     try:
         metadata = ModelMetadata.model_validate_json(meta.read_text())
-    except ValueError as exc:
-        raise InvalidError(f"{meta}: invalid metadata: {exc}") from exc
+    except ValidationError as exc:
+        raise InvalidError(f"{meta}: invalid metadata: {describe_validation_error(exc)} "
+                           "(fields: see registry.models.entities.ModelMetadata)") from exc
     files: dict[str, bytes | Path] = {"model": onnx}
     for spec in artifact:
         role, sep, path = spec.partition("=")

@@ -165,3 +165,63 @@ def revert_cmd(context_id: int = typer.Argument(..., help="Context id."),
         print_json(ctx)
     else:
         typer.echo(f"context {ctx.id}: revision {ctx.current_revision} now copies {revision}")
+
+
+def _load_adapt(spec: str) -> object:
+    import importlib
+
+    from registry.errors import InvalidError
+
+    module_name, sep, attr = spec.partition(":")
+    if not sep:
+        raise InvalidError(f"--adapt {spec!r}: expected module:function")
+    try:
+        return getattr(importlib.import_module(module_name), attr)
+    except (ImportError, AttributeError) as exc:
+        raise InvalidError(f"--adapt {spec!r}: cannot load it ({exc})") from exc
+
+
+@contexts_app.command("readapt")
+@handle_errors
+def readapt_cmd(
+    source: str = typer.Option(..., "--from", help="Version whose contexts to rebuild."),
+    target: str = typer.Option(..., "--to", help="Version to rebuild them for."),
+    adapt: str | None = typer.Option(
+        None, "--adapt", help="module:function taking an AdaptRequest, returning an "
+                              "AdaptOutcome (see registry.contexts.flows)."),
+    dry_run: bool = typer.Option(False, "--dry-run", help="Only list what would be rebuilt."),
+    by: str | None = BY_OPTION, as_json: bool = JSON_OPTION,
+) -> None:
+    """Rebuild every context of one version onto another from the stored support trials."""
+    from registry.cli.common import open_database, open_store
+    from registry.contexts.flows import readapt_plan, readapt_version
+    from registry.errors import InvalidError
+    from registry.models.service import resolve_model
+
+    db = open_database()
+    try:
+        with db.read() as session:
+            src = resolve_model(session=session, ref=source)
+            dst = resolve_model(session=session, ref=target)
+        if dry_run:
+            plan = readapt_plan(db=db, model_version_id=src.id)
+            if as_json:
+                print_json(plan)
+                return
+            print_table(f"Re-adapt plan {src.ref} → {dst.ref}", ["surface", "tool", "rev",
+                                                                 "trials", "missing", "ready"],
+                        [(i.surface, i.tool, i.revision, len(i.trials), len(i.missing_digests),
+                          "yes" if i.ready else "no") for i in plan])
+            return
+        if adapt is None:
+            raise InvalidError("pass --adapt module:function (or --dry-run to see the plan)")
+        results = readapt_version(db=db, store=open_store(), source_version_id=src.id,
+                                  target_version_id=dst.id, adapt=_load_adapt(adapt),  # type: ignore[arg-type]
+                                  created_by=who(by))
+    finally:
+        db.dispose()
+    if as_json:
+        print_json(results)
+        return
+    print_table(f"Re-adapted {src.ref} → {dst.ref}", ["surface", "tool", "status", "reason"],
+                [(r.surface, r.tool, r.status, r.reason) for r in results])

@@ -107,3 +107,27 @@ def test_db_commands(cli: typer.Typer) -> None:
     assert "needs `tipforce db upgrade`" in run(cli, "db", "current")
     run(cli, "db", "upgrade")
     assert "up to date" in run(cli, "db", "current")
+
+
+def test_readapt_plan_and_run(cli: typer.Typer, db: Database, tmp_path: Path) -> None:
+    from registry.artifacts import LocalArtifactStore
+    from registry.trials.service import store_support_trial
+
+    from .factories import make_context, make_version
+
+    store = LocalArtifactStore(tmp_path / "data" / "artifacts")
+    old = make_version(db, store, "tf")
+    make_version(db, store, "tf", scale=2.0, d_z=3)
+    with db.write() as s:
+        digest = store_support_trial(session=s, store=store, data=b"trial", filename="t.csv",
+                                     surface="steel", tool="soft", uploaded_by="ann").digest
+    make_context(db, old, support_digests=(digest,))
+    plan = json.loads(run(cli, "contexts", "readapt", "--from", "tf@1", "--to", "tf@2",
+                          "--dry-run", "--json"))
+    assert [(p["surface"], len(p["trials"])) for p in plan] == [("steel", 1)]
+    assert "[invalid]" in run(cli, "contexts", "readapt", "--from", "tf@1", "--to", "tf@2",
+                              ok=False)
+    done = json.loads(run(cli, "contexts", "readapt", "--from", "tf@1", "--to", "tf@2",
+                          "--adapt", "tests.registry.workers:fake_adapt", "--json"))
+    assert [(r["status"], r["context"]["current"]["z"]) for r in done] == [
+        ("rebuilt", [0.5, 0.5, 0.5])]

@@ -26,3 +26,12 @@ def add_revisions(url: str, schema: str | None, model_version_id: int, n: int,
     finally:
         db.dispose()
     return numbers
+
+
+def fake_adapt(request: object) -> object:
+    """An adapt function for the CLI test: z = 0.5 of the right length, RMSE 10 → 2."""
+    from registry.contexts.flows import AdaptOutcome, AdaptRequest
+
+    assert isinstance(request, AdaptRequest)
+    assert request.trials, "re-adapt passes the stored support trials"
+    return AdaptOutcome(z=(0.5,) * request.version.d_z, rmse_before=10.0, rmse_after=2.0)

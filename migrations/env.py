@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 from alembic import context
 from sqlalchemy.engine import Connection
 
 from registry.base import UTCDateTime
+from registry.config import DATABASE_URL_ENV, normalise_url
 from registry.db import make_engine
 from registry.schema import metadata
 
@@ -53,7 +55,9 @@ def run_migrations_online() -> None:
     if connection is not None:
         _run(connection)
         return
-    engine = make_engine(config.get_main_option("sqlalchemy.url"))
+    # Run as `alembic ...` from the repository: honour the project's URL variable first.
+    engine = make_engine(normalise_url(os.environ.get(DATABASE_URL_ENV, ""))
+                         or config.get_main_option("sqlalchemy.url"))
     try:
         with engine.connect() as conn:
             _run(conn)

@@ -37,6 +37,8 @@ class TrainConfig:
     lr: float = 1e-3
     weight_decay: float = 0.0
     grad_clip: float = 1.0
+    lr_decay: float = 0.5  # multiply lr by this when val loss stalls for lr_patience epochs
+    lr_patience: int = 2
     max_epochs: int = 40
     patience: int = 6
     max_minutes: float | None = None  # wall-clock cap on training
@@ -162,6 +164,8 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
     mode = model_mode(cfg)
     model: Any = make_model(cfg, len(splits.features))
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(
+        opt, factor=cfg.lr_decay, patience=cfg.lr_patience, min_lr=cfg.lr * 1e-2)
     val_stride = cfg.val_stride if mode == "window" else 1
     history: list[EpochLog] = []
     best = (math.inf, 0, copy.deepcopy(model.state_dict()))
@@ -202,6 +206,7 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
             if on_epoch:
                 on_epoch(entry)
             bar.advance(f"val RMSE {val_rmse:.1f} ADC")
+            sched.step(val_mse)
             if val_mse < best[0]:
                 best = (val_mse, epoch, copy.deepcopy(model.state_dict()))
             timed_out = bool(cfg.max_minutes) and entry.seconds > 60 * (cfg.max_minutes or 0)

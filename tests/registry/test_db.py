@@ -49,3 +49,15 @@ def test_the_registry_imports_neither_torch_nor_onnxruntime() -> None:
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             check=False)
     assert result.returncode == 0, result.stderr
+
+
+def test_in_memory_sqlite_needs_no_directory(tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    db = Database.from_url("sqlite://")
+    try:
+        with db.read() as s:
+            assert s.execute(text("SELECT 1")).scalar_one() == 1
+    finally:
+        db.dispose()
+    assert list(tmp_path.iterdir()) == []

@@ -82,6 +82,11 @@ def register(app: typer.Typer) -> None:
         quick: bool = typer.Option(False, "--quick", help="Reduced run (< 10 min on 2 cores)."),
         budget: float | None = typer.Option(None, "--budget-minutes",
                                             help="Quick runs: training minutes per table."),
+        k: int = typer.Option(5, "--k", help="Table 4: support trials per regime."),
+        oracle: bool = typer.Option(True, "--oracle/--no-oracle",
+                                    help="Table 4: oracle reference row (needs `oracle` trials)."),
+        backbone: str | None = typer.Option(None, "--backbone",
+                                            help="Table 4: pretrained FiLM checkpoint to reuse."),
     ) -> None:
         """Reproduce one of the paper's tables on the (simulated) benchmark."""
         from rich.console import Console
@@ -90,11 +95,11 @@ def register(app: typer.Typer) -> None:
         console = Console()
         command = "tipforce " + " ".join(shlex.quote(a) for a in sys.argv[1:])
         if table == "4":
-            from training import table4
+            from training.table4_cli import reproduce_table4
 
-            cfg4 = table4.Table4Config(seeds=tuple(range(seeds)))
-            table4.run_table4(data, out, cfg4)
-            console.print(f"Table IV written to {out}")
+            md = reproduce_table4(data=data, out=out, seeds=seeds, quick=quick, k=k,
+                                  oracle=oracle, backbone=backbone, command=command)
+            console.print(f"Table IV → {md}")
             return
         from training.reproduce import TABLES, ReproduceConfig, quick_config, reproduce
 
@@ -109,3 +114,18 @@ def register(app: typer.Typer) -> None:
         name = f"table{table}" if table.isdigit() else f"table_{table}"
         console.print(f"Table {table} ({doc['wall_seconds'] / 60:.1f} min) → "
                       f"{out / (name + '.md')}")
+
+    @app.command("export")
+    def export_cmd(
+        checkpoint: Path = typer.Option(..., "--checkpoint", help="FiLM checkpoint (.pt)."),
+        out: Path = typer.Option(..., "--out", help="Folder for the ONNX artifact set."),
+        window: int = typer.Option(100, "--window", help="Window length of the window graph."),
+    ) -> None:
+        """Export a FiLM checkpoint as the ONNX artifact set the server loads."""
+        from rich.console import Console
+
+        from training.table4_cli import export_film
+
+        if not checkpoint.exists():
+            raise typer.BadParameter(f"{checkpoint}: no such file", param_hint="--checkpoint")
+        Console().print(f"artifacts → {export_film(checkpoint, out, window=window)}")

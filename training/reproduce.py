@@ -49,7 +49,7 @@ class ReproduceConfig:
 def quick_config(seeds: int, **kw: Any) -> ReproduceConfig:
     """Return the reduced configuration of ``--quick`` (< 10 minutes per table on 2 cores)."""
     return ReproduceConfig(seeds=seeds, quick=True, eval_stride=4, latency_reps=100,
-                           train=TrainConfig(max_epochs=25, patience=4), **kw)
+                           train=TrainConfig(max_epochs=40, patience=6), **kw)
 
 
 def _per_run(cfg: ReproduceConfig, n_runs: int) -> TrainConfig:

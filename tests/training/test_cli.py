@@ -40,3 +40,10 @@ def test_unknown_arch_lists_the_valid_ones(tiny_bench: Path, tmp_path: Path) -> 
                                         "--out", str(tmp_path / "x.pt")])
     assert result.exit_code != 0
     assert "lstm" in result.output
+
+
+def test_export_refuses_a_missing_checkpoint(tmp_path: Path) -> None:
+    result = CliRunner().invoke(app(), ["export", "--checkpoint", str(tmp_path / "none.pt"),
+                                        "--out", str(tmp_path / "art")])
+    assert result.exit_code != 0
+    assert "no such file" in result.output

@@ -15,11 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import sqlalchemy.exc
 from sqlalchemy import Engine, create_engine, event, make_url
 from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session, sessionmaker
 
 from registry.config import default_database_url, normalise_url
+from registry.errors import ConflictError
 
 SQLITE_BUSY_TIMEOUT_MS = 30_000
 _WRITE_OPTION = "tipforce_write"
@@ -81,9 +83,18 @@ class Database:
 
     @contextmanager
     def write(self) -> Iterator[Session]:
-        """Yield a session whose work is committed at the end, rolled back on error."""
-        with self._write() as session, session.begin():
-            yield session
+        """Yield a session whose work is committed at the end, rolled back on error.
+
+        A constraint the database enforces (unique key, foreign key, check, append-only
+        trigger) surfaces as ConflictError, so callers handle one error hierarchy.
+        """
+        try:
+            with self._write() as session, session.begin():
+                yield session
+        except sqlalchemy.exc.IntegrityError as exc:
+            reason = str(exc.orig).strip().splitlines()[0] if exc.orig else str(exc)
+            raise ConflictError(f"the database refused the change: {reason}",
+                                reason=reason) from exc
 
     @contextmanager
     def read(self) -> Iterator[Session]:

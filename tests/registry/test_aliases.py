@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-import sqlalchemy.exc
 from sqlalchemy import text
 
 from registry.artifacts import LocalArtifactStore
@@ -77,5 +76,5 @@ def test_the_schema_forbids_an_alias_to_another_models_version(
     make_version(db, store, "other")  # only version 1 exists for 'other'
     with db.write() as s:
         set_alias(session=s, name="other", alias="production", version=1, moved_by="x")
-    with pytest.raises(sqlalchemy.exc.IntegrityError), db.write() as s:
+    with pytest.raises(ConflictError, match="database refused"), db.write() as s:
         s.execute(text("UPDATE model_aliases SET version = 3 WHERE alias = 'production'"))

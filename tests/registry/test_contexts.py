@@ -7,7 +7,6 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
-import sqlalchemy.exc
 from sqlalchemy import text
 
 from registry.artifacts import LocalArtifactStore
@@ -99,10 +98,10 @@ def test_the_schema_keeps_exactly_one_current_revision(db: Database,
     v = make_version(db, store)
     ctx = make_context(db, v)
     # The pointer must name an existing revision of this context (checked at commit) ...
-    with pytest.raises(sqlalchemy.exc.IntegrityError), db.write() as s:
+    with pytest.raises(ConflictError, match="database refused"), db.write() as s:
         s.execute(text("UPDATE contexts SET current_revision = 7 WHERE id = :c"), {"c": ctx.id})
     # ... and revision numbers are unique per context.
-    with pytest.raises(sqlalchemy.exc.IntegrityError), db.write() as s:
+    with pytest.raises(ConflictError, match="database refused"), db.write() as s:
         s.execute(text(
             "INSERT INTO context_revisions (context_id, revision, source, z, support_digests, "
             "note, created_at, created_by) VALUES (:c, 1, 'adapted', '[0,0,0,0]', '[]', '', "
@@ -192,5 +191,5 @@ def test_history_tables_are_append_only(db: Database, store: LocalArtifactStore,
     make_context(db, v)
     with db.write() as s:
         set_alias(session=s, name=v.name, alias="production", version=1, moved_by="ann")
-    with pytest.raises(sqlalchemy.exc.IntegrityError, match="append-only"), db.write() as s:
+    with pytest.raises(ConflictError, match="append-only"), db.write() as s:
         s.execute(text(sql))

@@ -127,5 +127,5 @@ def register(app: typer.Typer) -> None:
         from training.table4_cli import export_film
 
         if not checkpoint.exists():
-            raise typer.BadParameter(f"{checkpoint}: no such file", param_hint="--checkpoint")
+            raise typer.BadParameter(f"no such file: {checkpoint}", param_hint="--checkpoint")
         Console().print(f"artifacts → {export_film(checkpoint, out, window=window)}")

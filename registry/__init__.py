@@ -12,5 +12,11 @@ Import services and entities from :mod:`registry.services`; errors from
 * ``artifacts`` (content-addressed store), ``db`` (engines, sessions), ``migrate``
   (Alembic in code), ``config`` (data dir and database URL), ``cli`` (commands)
 
+Invariants kept by the schema itself, not only by code: versions numbered per model
+(unique key + counter row), aliases point at a version of their own model (composite
+foreign key), each context has exactly one current revision (a deferred composite foreign
+key from the context to its latest revision), alias moves and context revisions are
+append-only (triggers), job states and sources are checked (CHECK constraints).
+
 This package never imports torch or onnxruntime.
 """

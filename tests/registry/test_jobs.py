@@ -192,3 +192,11 @@ def test_trials_may_be_listed_as_mappings_with_a_digest(db: Database,
             enqueue_job(session=s, model_version_id=version.id, surface="steel", tool="soft",
                         inputs={"trials": [{"name": "a.csv"}]}, created_by="ann")
     assert job.inputs["trials"][0]["filename"] == "a.csv"
+
+
+def test_only_the_owning_worker_may_heartbeat(db: Database, version: ModelVersion) -> None:
+    job_id = _enqueue(db, version)
+    with db.write() as s:
+        claim_next_job(session=s, worker="w1")
+    with db.write() as s, pytest.raises(InvalidTransitionError, match="no longer owns"):
+        heartbeat(session=s, job_id=job_id, worker="w2")

@@ -68,3 +68,16 @@ def test_scopes_and_names_are_validated(db: Database) -> None:
             create_api_key(session=s, name="x", scopes=[], created_by="a")
         with pytest.raises(InvalidError):
             create_api_key(session=s, name=" ", scopes=["read"], created_by="a")
+
+
+def test_touch_records_last_use(db: Database) -> None:
+    from registry.keys.service import touch_api_key
+
+    with db.write() as s:
+        key, _token = create_api_key(session=s, name="x", scopes=["read"], created_by="a")
+    assert key.last_used_at is None
+    with db.write() as s:
+        touch_api_key(session=s, key_id=key.id)
+    with db.read() as s:
+        (back,) = list_api_keys(session=s)
+    assert back.last_used_at is not None

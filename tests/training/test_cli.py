@@ -10,6 +10,8 @@ from typer.testing import CliRunner
 from training.checkpoint import load_checkpoint
 from training.cli import register
 
+WIDE = {"COLUMNS": "400"}  # rich wraps error boxes at the terminal width
+
 
 def app() -> typer.Typer:
     root = typer.Typer()
@@ -30,7 +32,7 @@ def test_train_writes_a_checkpoint(tiny_bench: Path, tmp_path: Path) -> None:
 
 def test_missing_data_explains_how_to_make_it(tmp_path: Path) -> None:
     result = CliRunner().invoke(app(), ["reproduce", "--table", "1", "--data",
-                                        str(tmp_path / "none")])
+                                        str(tmp_path / "none")], env=WIDE)
     assert result.exit_code != 0
     assert "tipforce simulate --out" in result.output
 
@@ -44,6 +46,6 @@ def test_unknown_arch_lists_the_valid_ones(tiny_bench: Path, tmp_path: Path) -> 
 
 def test_export_refuses_a_missing_checkpoint(tmp_path: Path) -> None:
     result = CliRunner().invoke(app(), ["export", "--checkpoint", str(tmp_path / "none.pt"),
-                                        "--out", str(tmp_path / "art")])
+                                        "--out", str(tmp_path / "art")], env=WIDE)
     assert result.exit_code != 0
     assert "no such file" in result.output

@@ -169,23 +169,25 @@ def _markdown(data: ReportData, rg: Ranges, hist: tuple[float, float], share: di
         f"| last 0.5 s (15 taps, 30 Hz) | {hist[1]:.1f} |", "",
         "## The regimes differ", "",
         "| regime | loop loss | loop area [mJ] | impact spike [N] | peak dF/dt [N/s] | "
-        "R² tip~wrist | slope | wrist lag [ms] | m_xy/Fn [N·m/N] | FSR→N − true: RMSE / bias [N] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "R² tip~wrist | slope | m_xy/Fn [N·m/N] | FSR→N − true: RMSE / bias [N] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, m in metrics.items():
         c, bias = cal.get(name, float("nan")), cal.get(name + ":bias", float("nan"))
         lines.append(
             f"| {name} | {m.loop_loss:.2f} | {m.loop_area_mj:.2f} | {m.impact_spike:.2f} | "
             f"{m.impact_rate:.0f} | {m.wrist_r2:.3f} | {m.wrist_slope:.2f} | "
-            f"{m.wrist_lag_ms:.0f} | {m.moment_per_newton:.3f} | {c:.2f} / {bias:+.2f} |")
+            f"{m.moment_per_newton:.3f} | {c:.2f} / {bias:+.2f} |")
     lines += [
         "", "![loops](loops.png)", "", "![metrics](regimes.png)", "", "![wrist](wrist_vs_tip.png)",
         "", "![example trial](example_trial.png)", "",
         "Loop loss: energy lost over press and release as a fraction of the press work. "
         "Impact: first 0.25 s of contact; spike = force above its 0.1 s running median. "
         "Wrist: the wrist force rotated into S with the "
-        "forward kinematics, tared on free-air samples, fitted linearly to the true tip force; "
-        "lag: delay of best cross-correlation.", "",
+        "forward kinematics, tared on free-air samples, fitted linearly to the true tip force "
+        "(R², slope); m_xy/Fn: the wrist's in-plane moment per newton of tip force while "
+        "sliding. (No wrist-behind-tip delay is reported: under the F/T noise, drift and "
+        "0.5 N quantisation it cannot be measured to a few ms from these channels.)", "",
         "## FSR calibration", "",
         "5th-order polynomial ADC→N fitted on simulated texture-analyser presses of the wet "
         f"FSR, 0–5 N: RMSE {cal['rmse_n']:.3f} N on the loading strokes (paper: < 0.08 N), "

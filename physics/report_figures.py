@@ -48,10 +48,10 @@ def metrics_figure(metrics: dict[str, RegimeMetrics], path: Path) -> Path:
     fields = (("loop_loss", "loop energy loss [-]"),
               ("impact_spike", "impact spike above running median [N]"),
               ("impact_rate", "peak dF/dt at impact [N/s]"), ("wrist_r2", "R² tip Fn ~ wrist Fz"),
-              ("wrist_lag_ms", "wrist lag behind tip [ms]"),
               ("moment_per_newton", "|m_xy| / Fn sliding [N·m/N]"))
     fig, axes = plt.subplots(3, 2, figsize=(12, 10))
-    for ax, (key, label) in zip(axes.ravel(), fields, strict=True):
+    axes.ravel()[-1].axis("off")
+    for ax, (key, label) in zip(axes.ravel()[:-1], fields, strict=True):
         ax.bar(range(len(names)), [getattr(metrics[n], key) for n in names])
         ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize=7)
         ax.set_title(label, fontsize=9)

@@ -90,7 +90,6 @@ class RegimeMetrics:
     impact_rate: float  # peak dF/dt in that window, N/s
     wrist_r2: float  # R² of a linear fit of the true normal force from the wrist force in S
     wrist_slope: float  # N of tip force per N of wrist normal force
-    wrist_lag_ms: float  # delay of the wrist normal force behind the tip force
     moment_per_newton: float  # median |m_xy| / Fn while sliding, N·m/N
 
 
@@ -103,17 +102,9 @@ def _wrist_force_in_s(trial: Trial) -> np.ndarray:
     return np.asarray(np.einsum("nij,nj->ni", rot, f))
 
 
-def _lag_ms(a: np.ndarray, b: np.ndarray, max_lag: int = 90) -> float:
-    """Return the lag (ms) at which b best follows a (b delayed by the lag)."""
-    a, b = a - a.mean(), b - b.mean()
-    scores = [float(np.dot(a[: a.size - k], b[k:])) / (a.size - k) for k in range(max_lag)]
-    return 1000.0 * int(np.argmax(scores)) / 300.0
-
-
 def regime_metrics(trials: list[Trial]) -> RegimeMetrics:
     """Return the regime's metrics, averaged over its trials."""
     loss, area, over, rate, mom = [], [], [], [], []
-    lag: list[np.ndarray] = []  # tared wrist normal force per trial
     fz_all, fn_all = [], []
     for trial in trials:
         f = trial.frame
@@ -137,7 +128,6 @@ def regime_metrics(trials: list[Trial]) -> RegimeMetrics:
         contact = fn > 0.05
         fz_all.append(fz[contact] - np.median(fz[~contact]))  # tare on the free-air samples
         fn_all.append(fn[contact])
-        lag.append(fz - np.median(fz[~contact]))
         sliding = phase == _PHASE["sliding"]
         m = np.hypot(f["mx"].to_numpy(), f["my"].to_numpy())
         if (sliding & contact).any():
@@ -145,15 +135,11 @@ def regime_metrics(trials: list[Trial]) -> RegimeMetrics:
     fz_c, fn_c = np.concatenate(fz_all), np.concatenate(fn_all)
     a = np.column_stack([fz_c, np.ones_like(fz_c)])
     coef, *_ = np.linalg.lstsq(a, fn_c, rcond=None)
-    # The wrist's normal force follows the tip force with the slope's sign.
-    sign = float(np.sign(coef[0])) or 1.0
-    lags = [_lag_ms(t.frame["gt_fn"].to_numpy(), sign * fz) for t, fz in zip(trials, lag,
-                                                                             strict=True)]
     resid = fn_c - a @ coef
     r2 = 1.0 - float(resid.var() / max(fn_c.var(), 1e-12))
     return RegimeMetrics(
         loop_loss=float(np.mean(loss)), loop_area_mj=float(np.mean(area)),
         impact_spike=float(np.mean(over)) if over else float("nan"),
         impact_rate=float(np.mean(rate)) if rate else float("nan"),
-        wrist_r2=r2, wrist_slope=float(coef[0]), wrist_lag_ms=float(np.median(lags)),
+        wrist_r2=r2, wrist_slope=float(coef[0]),
         moment_per_newton=float(np.median(mom)) if mom else float("nan"))

@@ -137,7 +137,10 @@ def hysteresis(ctx: Context) -> list[Variant]:
 def relaxation(ctx: Context) -> list[Variant]:
     """Fading memory: Maxwell branches on a log τ grid plus power-law kernels."""
     dt = ctx.prob.dt
-    taus = log_grid(5 * dt, max(min(ctx.durations) / 3, 20 * dt), 8)
+    # Branches faster than the derivative filter are a damper in disguise: start above it.
+    tau_min = max(5 * dt, 0.5 * ctx.prob.window * dt)
+    # ... and end well inside the recording: a memory as long as the file is a drift.
+    taus = log_grid(tau_min, max(min(ctx.durations) / 10, 8 * tau_min), 8)
     x = ctx.prob.x
     cols = [ctx.prob.per_file(partial(relaxation_state, tau=float(tau), dt=dt), x)
             for tau in taus]
@@ -170,12 +173,14 @@ def lag(ctx: Context) -> list[Variant]:
     dt = ctx.prob.dt
     empty = np.zeros((ctx.prob.n, 0))
     out = []
-    for k in (1, 2, 4, 8, 16, 32, 64):
+    # Dense grids: a mis-set delay leaves an error ∝ dF/dt, which the choice of derivative
+    # window (see Problem.alt) then tries to hide.
+    for k in (1, 2, 3, 4, 6, 8, 11, 16, 22, 32, 45, 64):
         tau = k * dt
         out.append(Variant("sensor_lag", f"first-order lag {tau:.3g} s", empty, np.zeros(0),
                            np.zeros(0), [], transform=partial(lowpass, tau=tau, dt=dt),
                            params={"tau_s": tau}))
-    for d in (1, 3, 6, 12, 24):
+    for d in (1, 2, 3, 4, 6, 8, 11, 16, 22, 32, 45):
         out.append(Variant("sensor_lag", f"delay {d * dt:.3g} s", empty, np.zeros(0),
                            np.zeros(0), [], transform=partial(delay, samples=d),
                            params={"delay_s": d * dt}))

@@ -1,0 +1,71 @@
+"""Speed of `tipforce diagnose` on 10 trials (target ≤ 60 s on 2 cores).
+
+Run: nice python bench/diagnose_speed.py [--trials 10]
+Times, in the same run: the swab nominal alone (10 replays) against the whole swab
+diagnosis, and the lumped nominal fit alone against the whole lumped diagnosis of 10
+simulated 40 s recordings. Data are simulated here (setup, not timed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from physics.discrepancy.api import diagnose_files, diagnose_recordings, frame_recording
+from physics.discrepancy.nominal import lumped_problem, parse_nominal
+from physics.discrepancy.swab import nominal_effects, replay
+from physics.discrepancy.synthetic import Case, simulate
+from physics.simulate import simulate_trial
+from physics.trial import read_trial, write_trial
+
+TARGET_S = 60.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--trials", type=int, default=10)
+    args = parser.parse_args()
+    n = args.trials
+    rows: list[tuple[str, float, float]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = []
+        for i in range(n):
+            trial = simulate_trial("wood", "standard", seed=100 + i)
+            paths.append(write_trial(trial, Path(tmp) / f"trial_{i:04d}.parquet"))
+        start = time.perf_counter()
+        for p in paths:
+            replay(read_trial(p), effects=nominal_effects(None), overrides={})
+        base = time.perf_counter() - start
+        start = time.perf_counter()
+        diagnose_files(paths, "swab")
+        rows.append((f"swab, {n} trials", base, time.perf_counter() - start))
+
+    recs = []
+    for i in range(n):
+        sim = simulate(Case("drift", (("sensor_drift", "linear"),), seed=200 + i))
+        recs.append(frame_recording(sim.frame, name=f"rec{i}", measured="force", motion="x"))
+    spec = parse_nominal("lumped:mass,damper,spring,offset")[1]
+    assert spec is not None
+    start = time.perf_counter()
+    lumped_problem(recs, spec, holdout=0.25)
+    base = time.perf_counter() - start
+    start = time.perf_counter()
+    diagnose_recordings(recs, "lumped:mass,damper,spring,offset", measured="force", motion="x")
+    rows.append((f"lumped, {n} × 40 s at 500 Hz", base, time.perf_counter() - start))
+
+    table = Table(title=f"tipforce diagnose — {n} trials (target ≤ {TARGET_S:.0f} s)")
+    for col in ("case", "nominal only, s", "diagnosis, s", "ratio", "≤ target"):
+        table.add_column(col)
+    for name, b, d in rows:
+        table.add_row(name, f"{b:.1f}", f"{d:.1f}", f"{d / b:.1f}×",
+                      "yes" if d <= TARGET_S else "NO")
+    Console().print(table)
+
+
+if __name__ == "__main__":
+    main()

@@ -24,7 +24,7 @@ from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
 
 from physics.trial import FEATURES, Trial
-from training.head_np import F64, FilmHead, loss_and_grad
+from training.head_np import F64, FilmHead, loss_and_grad, loss_and_grad_projected
 from training.onnx_runtime import Runtime
 
 log = logging.getLogger(__name__)
@@ -43,7 +43,7 @@ class AdaptConfig:
     init: Literal["zero", "baseline"] = "zero"
     encoding: Encoding = "stream"  # how the backbone was trained and the server runs
     window: int = 0  # window length for encoding="window" (0: the artifact's)
-    max_rows: int = 4000  # labelled samples kept (evenly strided) for the fit
+    max_rows: int = 2000  # labelled samples kept (evenly strided): 300 Hz is oversampled
     l2_z: float = 1e-4
     l2_readout: float = 1e-2
     max_iter: int = 300
@@ -165,31 +165,22 @@ def fit_context(head: FilmHead, support: Support, cfg: AdaptConfig) -> AdaptResu
     with_readout = cfg.mode == "z+readout"
     h, yn = support.features, support.y_norm
 
-    def unpack(theta: F64) -> tuple[F64, F64, float]:
+    def objective(z: F64) -> tuple[float, F64]:
         if with_readout:
-            return theta[:d_z], theta[d_z:-1], float(theta[-1])
-        return theta, w0, c0
+            loss, dz, _, _ = loss_and_grad_projected(head, h, yn, z, cfg.l2_readout)
+        else:
+            loss, dz, _, _ = loss_and_grad(head, h, yn, z, w0, c0)
+        return loss + cfg.l2_z * float(z @ z), dz + 2 * cfg.l2_z * z
 
-    def objective(theta: F64) -> tuple[float, F64]:
-        z, w, c = unpack(theta)
-        loss, dz, dw, dc = loss_and_grad(head, h, yn, z, w, c)
-        loss += cfg.l2_z * float(z @ z)
-        dz = dz + 2 * cfg.l2_z * z
-        if not with_readout:
-            return loss, dz
-        dev_w, dev_c = w - w0, c - c0
-        loss += cfg.l2_readout * float(dev_w @ dev_w + dev_c * dev_c)
-        return loss, np.concatenate([dz, dw + 2 * cfg.l2_readout * dev_w,
-                                     [dc + 2 * cfg.l2_readout * dev_c]])
-
-    theta0 = np.concatenate([z_init, w0, [c0]]) if with_readout else z_init
     rmse0 = _rmse_adc(head, support, z_init, None)
     # Multi-threaded BLAS on these small products spins against other work on a shared
     # machine (measured 10-50x slower); one thread is fastest here.
     with threadpool_limits(limits=1, user_api="blas"):
-        res = minimize(objective, theta0, jac=True, method="L-BFGS-B",
+        res = minimize(objective, z_init, jac=True, method="L-BFGS-B",
                        options={"maxiter": cfg.max_iter, "ftol": cfg.tol, "gtol": 1e-9})
-    z, w, c = unpack(np.asarray(res.x, dtype=np.float64))
+        z = np.asarray(res.x, dtype=np.float64)
+        w, c = (loss_and_grad_projected(head, h, yn, z, cfg.l2_readout)[2:] if with_readout
+                else (w0, c0))
     readout = (w.copy(), c) if with_readout else None
     pred = head.predict(h, z, readout)
     resid = support.y_adc - pred

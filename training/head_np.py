@@ -107,7 +107,35 @@ def loss_and_grad(m: FilmHead, feats: F64, y_norm: F64, z: F64, w: F64, c: float
                   ) -> tuple[float, F64, F64, float]:
     """Mean squared error (normalised units) and its gradients w.r.t. z, readout w and c."""
     gamma, beta = m.gamma_beta(z)
-    s, q, n, inv = _trunk(m, feats, gamma, beta)
+    fwd = _trunk(m, feats, gamma, beta)
+    return _loss_grad(m, feats, y_norm, z, w, c, fwd)
+
+
+def loss_and_grad_projected(m: FilmHead, feats: F64, y_norm: F64, z: F64, lam: float
+                            ) -> tuple[float, F64, F64, float]:
+    """Loss and z-gradient with the readout (w, c) solved exactly for this z.
+
+    Variable projection: for fixed z the readout is a ridge regression (pulled towards the
+    shared readout with weight ``lam``), solved in closed form; by the envelope theorem the
+    gradient of the projected loss is the partial z-gradient at the optimal readout. The
+    optimiser then searches only d_z numbers. Returns (loss incl. the ridge term, dz, w, c).
+    """
+    gamma, beta = m.gamma_beta(z)
+    fwd = _trunk(m, feats, gamma, beta)
+    s1 = np.concatenate([fwd[0], np.ones((len(feats), 1))], axis=1)  # (N, 33)
+    n = len(feats)
+    theta0 = np.concatenate([m.readout_w, [m.readout_b]])
+    a = s1.T @ s1 / n + lam * np.eye(s1.shape[1])
+    theta = np.linalg.solve(a, s1.T @ y_norm / n + lam * theta0)
+    w, c = theta[:-1], float(theta[-1])
+    loss, dz, _, _ = _loss_grad(m, feats, y_norm, z, w, c, fwd)
+    dev = theta - theta0
+    return loss + lam * float(dev @ dev), dz, w, c
+
+
+def _loss_grad(m: FilmHead, feats: F64, y_norm: F64, z: F64, w: F64, c: float,
+               fwd: tuple[F64, F64, F64, F64]) -> tuple[float, F64, F64, float]:
+    s, q, n, inv = fwd
     r = s @ w + c - y_norm  # (N,)
     N = r.shape[0]
     loss = float(r @ r / N)

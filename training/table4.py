@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from physics.dataset import Dataset
 from physics.trial import BASELINE, Trial, regime_name
@@ -28,7 +29,14 @@ from training.conformal import conformal_quantile, coverage, interval_half_width
 from training.context_select import Selector, auroc, segment_descriptors
 from training.data import Splits, load_splits, prepare
 from training.export import export_artifacts
-from training.film_train import FiLMTrainConfig, pretrain_film
+from training.film import FiLMModel
+from training.film_train import (
+    ARCH,
+    FiLMTrainConfig,
+    load_film_checkpoint,
+    pretrain_film,
+    save_film_checkpoint,
+)
 from training.onnx_runtime import Runtime
 
 log = logging.getLogger(__name__)
@@ -49,14 +57,15 @@ class Table4Config:
     modes: tuple[str, ...] = ("z", "z+readout")
     pretrain: FiLMTrainConfig = field(default_factory=FiLMTrainConfig)
     window: int = 100
-    max_rows: int = 4000
+    max_rows: int = 2000
     finetune_epochs: int = 20  # 0 skips the fine-tuning reference
     oracle: bool = True  # when the dataset has an `oracle` split
     oracle_minutes: float = 2.0
     oracle_epochs: int = 40
     selection_seconds: float = 2.0
     alpha: float = 0.1
-    # Start FiLM pretraining from a trained LSTM checkpoint (path; "{seed}" is replaced).
+    # A checkpoint per seed ("{seed}" is replaced): a FiLM checkpoint (film_train.py) is
+    # used as is; an `lstm` checkpoint (training/checkpoint.py) starts FiLM pretraining.
     backbone: str | None = None
 
 
@@ -82,8 +91,9 @@ def _fit(rt: Runtime, parts: list[Support], mode: str, cfg: Table4Config,
 def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
                   work: Path) -> dict[str, Any]:
     """Run every Table IV measurement for one seed; return plain numbers."""
-    model, hist = pretrain_film(splits, replace(cfg.pretrain, seed=seed),
-                                backbone=_backbone(cfg, seed, splits))
+    model, hist = _pretrained(cfg, seed, splits)
+    save_film_checkpoint(work / f"film_seed{seed}.pt", model, splits, cfg.pretrain,
+                         {"history": hist})
     art = work / f"artifacts_seed{seed}"
     export_artifacts(model, splits.norm, art, window=cfg.window, feature_names=splits.features,
                      source={"data_digest": splits.digest, "seed": seed})
@@ -152,19 +162,35 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
     return out
 
 
-def _backbone(cfg: Table4Config, seed: int, splits: Splits) -> Any:
+def _pretrained(cfg: Table4Config, seed: int, splits: Splits
+                ) -> tuple[FiLMModel, list[dict[str, float]]]:
+    """Return this seed's FiLM model: from a FiLM checkpoint, or pretrained here."""
+    path = cfg.backbone.format(seed=seed) if cfg.backbone else None
+    if path and torch.load(path, map_location="cpu", weights_only=True).get("arch") == ARCH:
+        model, doc = load_film_checkpoint(path)
+        if list(doc["features"]) != list(splits.features):
+            raise ValueError(f"{path}: trained on features {doc['features']}, the benchmark "
+                             f"gives {splits.features}")
+        if doc["data_digest"] != splits.digest:
+            log.warning("FiLM checkpoint %s was trained on other data", path)
+        return model, list(doc.get("history") or [{"val_rmse_adc": float("nan")}])
+    return pretrain_film(splits, replace(cfg.pretrain, seed=seed),
+                         backbone=_backbone(path, splits))
+
+
+def _backbone(path: str | None, splits: Splits) -> Any:
     """Load the trained LSTM to start from, checking it saw the same inputs."""
-    if not cfg.backbone:
+    if not path:
         return None
     from training.checkpoint import load_checkpoint
 
-    ck = load_checkpoint(cfg.backbone.format(seed=seed))
+    ck = load_checkpoint(path)
     if ck.arch != "lstm" or list(ck.features) != list(splits.features):
-        raise ValueError(f"{cfg.backbone}: need an `lstm` checkpoint trained on the features "
+        raise ValueError(f"{path}: need an `lstm` checkpoint trained on the features "
                          f"{splits.features}; got arch {ck.arch!r} with {ck.features}")
     if ck.data_digest != splits.digest:
         log.warning("backbone %s was trained on other data (digest %s, ours %s)",
-                    cfg.backbone, ck.data_digest[:12], splits.digest[:12])
+                    path, ck.data_digest[:12], splits.digest[:12])
     return ck.model
 
 

@@ -41,6 +41,20 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
     return out / "table4.md"
 
 
+def train_film(*, data: Path, out: Path, seed: int = 0, max_minutes: float | None = None,
+               max_epochs: int = 30, backbone: Path | None = None) -> Path:
+    """Pretrain a FiLM model (backbone + projectors + head + z₀) and save its checkpoint."""
+    from training.checkpoint import load_checkpoint
+    from training.data import load_splits
+    from training.film_train import FiLMTrainConfig, pretrain_film, save_film_checkpoint
+
+    splits = load_splits(data)
+    cfg = FiLMTrainConfig(seed=seed, max_minutes=max_minutes, max_epochs=max_epochs)
+    bb = load_checkpoint(backbone).model if backbone else None
+    model, hist = pretrain_film(splits, cfg, backbone=bb)  # type: ignore[arg-type]
+    return save_film_checkpoint(out, model, splits, cfg, {"history": hist})
+
+
 def export_film(checkpoint: Path, out: Path, *, window: int = 100) -> Path:
     """Export a FiLM checkpoint (training/film_train.py format) as the ONNX artifact set."""
     from training.data import Normalisation
@@ -64,9 +78,18 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--k", type=int, default=5)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-oracle", action="store_true")
-    ap.add_argument("--backbone", help="LSTM checkpoint to start from ({seed} is replaced)")
+    ap.add_argument("--backbone", help="FiLM or LSTM checkpoint per seed ({seed} is replaced)")
+    ap.add_argument("--pretrain-only", action="store_true",
+                    help="only pretrain: write OUT/film_seed{seed}.pt for each seed")
+    ap.add_argument("--max-minutes", type=float, help="pretraining wall-clock cap per seed")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    if args.pretrain_only:
+        for seed in range(args.seeds):
+            bb = Path(args.backbone.format(seed=seed)) if args.backbone else None
+            train_film(data=args.data, out=args.out / f"film_seed{seed}.pt", seed=seed,
+                       max_minutes=args.max_minutes, backbone=bb)
+        return
     command = "python -m training.table4_cli " + shlex.join(argv if argv is not None
                                                              else sys.argv[1:])
     reproduce_table4(data=args.data, out=args.out, seeds=args.seeds, quick=args.quick, k=args.k,

@@ -73,3 +73,27 @@ def test_numpy_head_matches_torch_and_its_gradient_matches_autograd() -> None:
     ro = m64.backbone.readout[3]
     np.testing.assert_allclose(dw, ro.weight.grad[0].numpy(), rtol=1e-7, atol=1e-12)
     assert dc == pytest.approx(float(ro.bias.grad[0]), rel=1e-7)
+
+
+def test_projected_readout_gradient_matches_finite_differences() -> None:
+    from training.head_np import loss_and_grad_projected
+
+    head = film_head_from_model(random_film_model(seed=7), random_norm())
+    rng = np.random.default_rng(1)
+    feats, y = rng.normal(size=(80, 128)), rng.normal(size=80)
+    z = rng.normal(size=8) * 0.3
+    loss, dz, w, _ = loss_and_grad_projected(head, feats, y, z, 1e-2)
+    eps = 1e-6
+    num = np.array([(loss_and_grad_projected(head, feats, y, z + eps * e, 1e-2)[0]
+                     - loss_and_grad_projected(head, feats, y, z - eps * e, 1e-2)[0]) / (2 * eps)
+                    for e in np.eye(8)])
+    np.testing.assert_allclose(dz, num, rtol=1e-5, atol=1e-8)
+    # The solved readout is the ridge minimiser: the loss is its value, a nudge raises it.
+    c = loss_and_grad_projected(head, feats, y, z, 1e-2)[3]
+
+    def ridge(w_: np.ndarray, c_: float) -> float:
+        dev = np.concatenate([w_ - head.readout_w, [c_ - head.readout_b]])
+        return loss_and_grad(head, feats, y, z, w_, c_)[0] + 1e-2 * float(dev @ dev)
+
+    assert loss == pytest.approx(ridge(w, c), rel=1e-10)
+    assert ridge(w + 1e-3 * rng.normal(size=32), c) > loss

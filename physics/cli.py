@@ -24,7 +24,9 @@ def simulate(
         help="Only this surface (wood, steel, composite); with --tool, one regime.")] = None,
     tool: Annotated[str | None, typer.Option(
         help="Only this tool (standard, hard, soft).")] = None,
-    trials: Annotated[int, typer.Option(help="Trials to write for one regime.")] = 10,
+    trials: Annotated[int, typer.Option(
+        help="Trials to write for one regime (split train for the baseline, test otherwise).")
+    ] = 10,
     seed: Annotated[int, typer.Option(help="Benchmark seed (trial seeds derive from it).")] = 0,
     fmt: Annotated[str, typer.Option("--format", help="parquet or csv.")] = "parquet",
     set_: Annotated[list[str] | None, typer.Option(

@@ -198,7 +198,11 @@ def _markdown(data: ReportData, rg: Ranges, hist: tuple[float, float], share: di
         "## Parameters (baseline regime) and which are estimates", "",
         "`source = pub`: published fact (see physics.md); `est`: engineering estimate, "
         "randomised over its range where marked per trial. Chosen from the physics facts, "
-        "not tuned to make any model win.", "",
+        "not tuned to make any model win. The UR5e model itself lives in code "
+        "(`physics/robot/ur5e.py`): DH geometry, link masses and centres of mass (pub, UR's "
+        "DH page), upper-arm and forearm principal inertias (pub, ROS description; their "
+        "axis mapping est), the other links' inertias (est, ≤ 0.007 kg·m²), velocity and "
+        "torque limits (pub).", "",
         *_estimates_table(), "",
         "Per regime, the parameters that differ from the baseline:", "",
         *_regime_differences(), "",

@@ -63,6 +63,7 @@ class Table4Config:
     oracle_minutes: float = 2.0
     oracle_epochs: int = 40
     selection_seconds: float = 2.0
+    selection_kind: str = "raw"  # descriptor of training/context_select.py
     alpha: float = 0.1
     # A checkpoint per seed ("{seed}" is replaced): a FiLM checkpoint (film_train.py) is
     # used as is; an `lstm` checkpoint (training/checkpoint.py) starts FiLM pretraining.
@@ -227,7 +228,7 @@ def _desc(rt: Runtime, trials: list[Trial], cfg: Table4Config) -> np.ndarray:
 
 def _desc_each(rt: Runtime, trials: list[Trial], cfg: Table4Config) -> list[np.ndarray]:
     xs = [trial_arrays(t, rt.spec.feature_names)[0] for t in trials]
-    return segment_descriptors(rt, xs, seconds=cfg.selection_seconds)
+    return segment_descriptors(rt, xs, seconds=cfg.selection_seconds, kind=cfg.selection_kind)
 
 
 def _selection(bank: dict[str, np.ndarray], queries: dict[str, list[np.ndarray]]

@@ -89,10 +89,10 @@ def lumped_problem(recs: list[Recording], spec: LumpedSpec, *, holdout: float,
     t = np.concatenate([r.t - r.t[0] for r in recs])
     known = []
     for name in inputs:
-        missing = [r.name for r in recs if name not in r.columns]
-        if missing:
-            raise DiagnosisError(f"--input {name!r} is not a column of {', '.join(missing)}")
-        known.append(np.concatenate([r.columns[name] for r in recs]))
+        if not any(name in r.columns for r in recs):
+            raise DiagnosisError(f"--input {name!r} is not a column of any recording")
+        # A file without the column had no such input applied (e.g. no external pulses).
+        known.append(np.concatenate([r.columns.get(name, np.zeros(len(r.y))) for r in recs]))
 
     def build(window: int) -> Problem:
         parts = [savgol_derivatives(r.x, dt, window) for r in recs if r.x is not None]

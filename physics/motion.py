@@ -138,9 +138,11 @@ def plan_trial(p: RegimeParams, rng: np.random.Generator) -> MotionPlan:
 
     # Many short strokes step less, so the swept area stays within the template.
     spacing = min(p["motion.stroke_spacing"], TEMPLATE_MAX / (n_strokes - 1))
-    vx, vy, rev = _stroke_velocity(t - t_s0, n_strokes, t_const, t_rev, speed, spacing,
-                                   side=float(rng.choice([-1, 1])))
-    x0 = p["robot.template_x"] + p["motion.start_x"]
+    side = float(rng.choice([-1, 1]))
+    vx, vy, rev = _stroke_velocity(t - t_s0, n_strokes, t_const, t_rev, speed, spacing, side)
+    # The swept area is centred on the template (plus the start offset), whichever way the
+    # strokes step, so the arm never folds in toward its base.
+    x0 = p["robot.template_x"] + p["motion.start_x"] - 0.5 * side * spacing * (n_strokes - 1)
     y0 = p["robot.template_y"] + p["motion.start_y"] - 0.5 * length
     # Plain summation of the smooth velocity keeps velocity and position consistent.
     x = x0 + np.cumsum(vx) * dt

@@ -47,7 +47,7 @@ class AdaptConfig:
     l2_z: float = 1e-4
     l2_readout: float = 1e-2
     max_iter: int = 300
-    tol: float = 1e-10
+    tol: float = 1e-9  # L-BFGS-B relative loss reduction to stop at
 
 
 @dataclass
@@ -177,7 +177,7 @@ def fit_context(head: FilmHead, support: Support, cfg: AdaptConfig) -> AdaptResu
     # machine (measured 10-50x slower); one thread is fastest here.
     with threadpool_limits(limits=1, user_api="blas"):
         res = minimize(objective, z_init, jac=True, method="L-BFGS-B",
-                       options={"maxiter": cfg.max_iter, "ftol": cfg.tol, "gtol": 1e-9})
+                       options={"maxiter": cfg.max_iter, "ftol": cfg.tol, "gtol": 1e-7})
         z = np.asarray(res.x, dtype=np.float64)
         w, c = (loss_and_grad_projected(head, h, yn, z, cfg.l2_readout)[2:] if with_readout
                 else (w0, c0))

@@ -59,6 +59,7 @@ class Table4Config:
     window: int = 100
     max_rows: int = 2000
     finetune_epochs: int = 20  # 0 skips the fine-tuning reference
+    refs_seeds: int | None = None  # run fine-tune/oracle rows for the first N seeds (None: all)
     oracle: bool = True  # when the dataset has an `oracle` split
     oracle_minutes: float = 2.0
     oracle_epochs: int = 40
@@ -120,6 +121,7 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
                                                    split="train")), cfg)}
     query_desc = {BASE: _desc_each(rt, val, cfg)}
     rng = np.random.default_rng(seed)
+    with_refs = cfg.refs_seeds is None or seed in cfg.seeds[: cfg.refs_seeds]
     for regime in [r for r in ds.regimes() if r != BASE]:
         support, test = _regime_of(ds, regime, "support"), _regime_of(ds, regime, "test")
         if len(support) < 1 or not test:
@@ -147,10 +149,10 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
             row["sweep"][mode] = {
                 str(kk): _fit(rt, pool[:kk], mode, cfg, test_sup)[0]["rmse"]
                 for kk in cfg.k_sweep if kk <= len(pool)}
-        if cfg.finetune_epochs:
+        if with_refs and cfg.finetune_epochs:
             row["finetune"] = _finetune(model, [support[i] for i in order[:k]], test, val_td,
                                         splits, cfg, seed)
-        if cfg.oracle and len(oracle) >= 2:
+        if with_refs and cfg.oracle and len(oracle) >= 2:
             n_val = max(1, len(oracle) // 5)
             row["oracle"] = asdict(refs.oracle_score(
                 oracle[:-n_val], oracle[-n_val:], test, splits.features, seed=seed,
@@ -257,8 +259,13 @@ def _selection(bank: dict[str, np.ndarray], queries: dict[str, list[np.ndarray]]
 
 
 def run_table4(data: str | Path, out: str | Path, cfg: Table4Config | None = None, *,
-               command: str = "", notes: list[str] | None = None) -> dict[str, Any]:
-    """Run Table IV over cfg.seeds and write table4.json, table4.md and figures to out."""
+               command: str = "", notes: list[str] | None = None,
+               work: str | Path | None = None) -> dict[str, Any]:
+    """Run Table IV over cfg.seeds and write table4.json, table4.md and figures to out.
+
+    Checkpoints and artifacts of every seed go to ``work`` (default ``out/work``): keep it
+    outside a committed report folder.
+    """
     from training.table4_report import write_report
 
     cfg = cfg or Table4Config()
@@ -269,7 +276,8 @@ def run_table4(data: str | Path, out: str | Path, cfg: Table4Config | None = Non
     per_seed = []
     for seed in cfg.seeds:
         log.info("Table IV: seed %d", seed)
-        per_seed.append(evaluate_seed(ds, splits, seed, cfg, out / "work"))
+        per_seed.append(evaluate_seed(ds, splits, seed, cfg,
+                                      Path(work) if work else out / "work"))
         (out / "table4.json").write_text(json.dumps(
             {"config": asdict(cfg), "data_digest": ds.digest, "seeds": per_seed},
             indent=1, default=float) + "\n")

@@ -30,14 +30,21 @@ def table4_config(*, seeds: int = 5, quick: bool = False, k: int = 5, oracle: bo
 
 def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = False, k: int = 5,
                      oracle: bool = True, backbone: str | None = None,
-                     command: str = "") -> Path:
+                     command: str = "", work: Path | None = None,
+                     refs_seeds: int | None = None, finetune_epochs: int | None = None,
+                     oracle_minutes: float | None = None) -> Path:
     """Run Table IV and write table4.{json,md,png} into out; return the Markdown path."""
     from training.table4 import run_table4
 
-    cfg = table4_config(seeds=seeds, quick=quick, k=k, oracle=oracle, backbone=backbone)
+    cfg = replace(table4_config(seeds=seeds, quick=quick, k=k, oracle=oracle,
+                                backbone=backbone), refs_seeds=refs_seeds)
+    if finetune_epochs is not None:
+        cfg = replace(cfg, finetune_epochs=finetune_epochs)
+    if oracle_minutes is not None:
+        cfg = replace(cfg, oracle_minutes=oracle_minutes)
     notes = ["Reduced run (`--quick`): shorter pretraining, fine-tuning and oracle "
              "training."] if quick else []
-    run_table4(data, out, cfg, command=command, notes=notes)
+    run_table4(data, out, cfg, command=command, notes=notes, work=work)
     return out / "table4.md"
 
 
@@ -82,6 +89,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--pretrain-only", action="store_true",
                     help="only pretrain: write OUT/film_seed{seed}.pt for each seed")
     ap.add_argument("--max-minutes", type=float, help="pretraining wall-clock cap per seed")
+    ap.add_argument("--work", type=Path, help="checkpoints/artifacts folder (default OUT/work)")
+    ap.add_argument("--refs-seeds", type=int, help="fine-tune/oracle rows for the first N seeds")
+    ap.add_argument("--finetune-epochs", type=int, help="epochs of the fine-tuning reference")
+    ap.add_argument("--oracle-minutes", type=float, help="training cap of each oracle model")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     if args.pretrain_only:
@@ -93,7 +104,9 @@ def main(argv: list[str] | None = None) -> None:
     command = "python -m training.table4_cli " + shlex.join(argv if argv is not None
                                                              else sys.argv[1:])
     reproduce_table4(data=args.data, out=args.out, seeds=args.seeds, quick=args.quick, k=args.k,
-                     oracle=not args.no_oracle, backbone=args.backbone, command=command)
+                     oracle=not args.no_oracle, backbone=args.backbone, command=command,
+                     work=args.work, refs_seeds=args.refs_seeds,
+                     finetune_epochs=args.finetune_epochs, oracle_minutes=args.oracle_minutes)
 
 
 if __name__ == "__main__":

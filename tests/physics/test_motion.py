@@ -69,3 +69,15 @@ def test_depth_modulation_switch() -> None:
     plan = plan_trial(off.draw(rng), rng)
     sliding = plan.kin.phase == PHASES.index("sliding")
     assert np.ptp(plan.target_force[sliding]) < 1e-9
+
+
+def test_swept_area_stays_in_front_of_the_robot(params: RegimeParams) -> None:
+    for seed in range(30):
+        rng = np.random.default_rng(100 + seed)
+        p = params.draw(rng)
+        plan = plan_trial(p, rng)
+        centre = np.array([p["robot.template_x"] + p["motion.start_x"],
+                           p["robot.template_y"] + p["motion.start_y"]])
+        # Centred on the template (± half of 25 cm), never folding in toward the base.
+        assert np.abs(plan.kin.position[:, :2] - centre).max() <= 0.5 * 0.25 + 0.01
+        assert np.linalg.norm(plan.kin.position[:, :2], axis=1).min() > 0.28

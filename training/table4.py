@@ -98,7 +98,7 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
                          {"history": hist})
     art = work / f"artifacts_seed{seed}"
     export_artifacts(model, splits.norm, art, window=cfg.window, feature_names=splits.features,
-                     source={"data_digest": splits.digest, "seed": seed})
+                     source={"data_digest": splits.digest, "seed": seed, "encoding": "stream"})
     rt = Runtime(art)
     head, acfg = rt.head, AdaptConfig(k=cfg.k, max_rows=cfg.max_rows)
     val = _regime_of(ds, BASE, "val")

@@ -72,7 +72,9 @@ def export_film(checkpoint: Path, out: Path, *, window: int = 100) -> Path:
     export_artifacts(model, Normalisation.from_dict(doc["normalisation"]), out, window=window,
                      feature_names=doc["features"],
                      source={"checkpoint": str(checkpoint), "data_digest": doc["data_digest"],
-                             "code_version": doc.get("code_version", "")})
+                             "code_version": doc.get("code_version", ""),
+                             # pretrained in the stream formulation: fit contexts on streams
+                             "encoding": "stream"})
     return out / "artifacts.json"
 
 

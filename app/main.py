@@ -12,9 +12,11 @@ from fastapi.responses import Response
 from app.errors import install_error_handlers
 from app.limits import BodyLimitMiddleware, RateLimitMiddleware
 from app.metrics import MetricsMiddleware, render
+from app.dashboard import routes as dashboard
 from app.routes import adaptations, contexts, models, oip
 from app.settings import Settings
 from app.state import Services
+from app.streaming import routes as streaming
 from registry.db import Database
 
 log = logging.getLogger(__name__)
@@ -55,6 +57,8 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
     install_error_handlers(app)
     for module in (oip, models, contexts, adaptations):
         app.include_router(module.router)
+    app.include_router(streaming.router)
+    app.include_router(dashboard.router)
 
     @app.get("/metrics", include_in_schema=False)
     def metrics() -> Response:

@@ -30,6 +30,7 @@ from app.streaming.pool import StatePool
 F32 = NDArray[np.float32]
 Strategy = Literal["batched", "unbatched", "naive"]
 STRATEGIES: tuple[Strategy, ...] = ("batched", "unbatched", "naive")
+MAX_ROWS_PER_CALL = 2048  # B×T of one step call
 log = logging.getLogger(__name__)
 
 
@@ -175,23 +176,29 @@ class VersionEngine:
                 adc[i] = out
         self.stats.ticks += 1
         self.stats.max_batch = max(self.stats.max_batch, len(batch))
-        results = []
-        for w, a in zip(batch, adc, strict=True):
-            assert a is not None  # every frame belongs to exactly one group
-            results.append(self._finish(w.slot, a))
+        results = self._finish(batch, adc)
         self.stats.compute_s += time.perf_counter() - start
         return results
 
     def _steps(self, works: list[_Work]) -> list[F32]:
         idx = np.fromiter((w.slot for w in works), dtype=np.int64, count=len(works))
-        x = np.stack([w.x for w in works]) if len(works) > 1 else works[0].x[None]
-        feeds = {"x": np.ascontiguousarray(x, np.float32), **self.pool.gather_state(idx),
-                 **self.pool.context_rows(idx)}
-        outs = self._step.run(self._step_outputs, feeds)
-        # artifacts.json pairs each output with its input explicitly (never by name order).
-        self.pool.scatter_state(idx, dict(zip(self._state_in, outs[1:], strict=True)))
-        self._count(len(works) * x.shape[1])
-        force: F32 = outs[0]
+        x = np.stack([w.x for w in works]) if len(works) > 1 else works[0].x[None]  # (B,T,F)
+        b, t = x.shape[:2]
+        state = self.pool.gather_state(idx)
+        ctx = self.pool.context_rows(idx)
+        # ORT's LSTM slows down once B×T outgrows the cache (B=1000, T=10 ran ~3× slower
+        # per step than T=5 here): long frames of large batches go in time chunks.
+        chunk = max(1, min(t, MAX_ROWS_PER_CALL // b))
+        forces = []
+        for lo in range(0, t, chunk):
+            feeds = {"x": np.ascontiguousarray(x[:, lo:lo + chunk], np.float32), **state, **ctx}
+            outs = self._step.run(self._step_outputs, feeds)
+            # artifacts.json pairs each output with its input explicitly (never by name order).
+            state = dict(zip(self._state_in, outs[1:], strict=True))
+            forces.append(outs[0])
+            self._count(b * feeds["x"].shape[1])
+        self.pool.scatter_state(idx, state)
+        force: F32 = forces[0] if len(forces) == 1 else np.concatenate(forces, axis=1)
         return list(force)
 
     def _windows(self, works: list[_Work]) -> list[F32]:
@@ -221,9 +228,22 @@ class VersionEngine:
         self.stats.calls += 1
         self.stats.rows += rows
 
-    def _finish(self, slot: int, adc: F32) -> Result:
-        newton = self.model.to_newton(adc)
-        q = float(self.pool.half_width[slot])
-        if np.isnan(q):
-            return Result(adc, newton, None)
-        return Result(adc, newton, (self.model.to_newton(adc - q), self.model.to_newton(adc + q)))
+    def _finish(self, batch: list[_Work], adc: list[F32 | None]) -> list[Result]:
+        """Convert every estimate of the tick to newton (and interval) in one go."""
+        parts = [a for a in adc if a is not None]
+        assert len(parts) == len(batch)  # every frame belongs to exactly one group
+        counts = np.fromiter((len(a) for a in parts), np.int64, len(parts))
+        flat = np.concatenate(parts)
+        rows = np.repeat(np.fromiter((w.slot for w in batch), np.int64, len(batch)), counts)
+        cuts = np.cumsum(counts)[:-1]
+        newton = np.split(self.model.to_newton(flat), cuts)
+        q = self.pool.half_width[rows]
+        known = ~np.isnan(q)
+        if not known.any():
+            return [Result(a, n, None) for a, n in zip(parts, newton, strict=True)]
+        q = np.where(known, q, 0.0).astype(np.float32)
+        low = np.split(self.model.to_newton(flat - q), cuts)
+        high = np.split(self.model.to_newton(flat + q), cuts)
+        has = np.split(known, cuts)
+        return [Result(a, n, (lo, hi) if h[0] else None)
+                for a, n, lo, hi, h in zip(parts, newton, low, high, has, strict=True)]

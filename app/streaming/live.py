@@ -22,6 +22,7 @@ class LiveStream:
     mode: str
     label: str
     capacity: int
+    rate_hz: float = 300.0
     opened_at: float = field(default_factory=time.time)
     last_seen: float = field(default_factory=time.time)
     count: int = 0  # samples seen since open; the ring holds the last `capacity`
@@ -54,6 +55,7 @@ class LiveStream:
         """Return the stream's description as JSON-ready values."""
         return {"id": self.id, "model": self.model, "context": self.context,
                 "mode": self.mode, "label": self.label, "samples": self.count,
+                "rate_hz": self.rate_hz,
                 "frames": self.frames, "errors": self.errors,
                 "opened_at": self.opened_at, "idle_s": round(time.time() - self.last_seen, 2)}
 
@@ -66,10 +68,11 @@ class LiveBoard:
         self._streams: dict[str, LiveStream] = {}
         self._lock = threading.Lock()
 
-    def add(self, *, id: str, model: str, context: str, mode: str, label: str) -> LiveStream:
+    def add(self, *, id: str, model: str, context: str, mode: str, label: str,
+            rate_hz: float = 300.0) -> LiveStream:
         """Register an opened stream."""
         s = LiveStream(id=id, model=model, context=context, mode=mode, label=label,
-                       capacity=self.capacity)
+                       capacity=self.capacity, rate_hz=rate_hz)
         with self._lock:
             self._streams[id] = s
         return s

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import inspect
 import json
 import logging
 import uuid
@@ -179,12 +180,14 @@ class StreamConnection:
                                     "reset or close")
 
     # --- open and context ---------------------------------------------------------------
-    def _authorise(self, api_key: str | None) -> None:
+    async def _authorise(self, api_key: str | None) -> None:
         header = self.ws.headers.get("authorization", "")
         token = header[7:].strip() if header.lower().startswith("bearer ") else api_key
         creds = HTTPAuthorizationCredentials(scheme="Bearer", credentials=token) if token else None
         try:
-            authorise(self.hub.services, creds, "read")
+            checked = authorise(self.hub.services, creds, "read")
+            if inspect.isawaitable(checked):  # the dependency is async in app/deps.py
+                await checked
         except (AuthenticationError, PermissionDeniedError) as exc:
             raise ProtocolViolation(exc.message, CloseCode.POLICY) from None
 
@@ -201,7 +204,7 @@ class StreamConnection:
         return self.hub.services.inference.context(model.version, choice)
 
     async def _open(self, msg: OpenMsg) -> None:
-        self._authorise(msg.api_key)
+        await self._authorise(msg.api_key)
         model, ctx = await asyncio.to_thread(self._resolve, msg)
         params = model.baseline() if ctx is None else model.context(ctx)
         engine = self.hub.engine(model)
@@ -212,7 +215,8 @@ class StreamConnection:
             raise FrameError("unavailable", f"{exc}; retry later") from None
         engine.pool.set_context(slot, params, half_width_of(ctx))
         live = self.hub.live.add(id=self.id, model=model.version.ref, context=_label(ctx),
-                                 mode=msg.mode, label=msg.label)
+                                 mode=msg.mode, label=msg.label,
+                                 rate_hz=model.version.sample_rate_hz)
         self.s = _Open(model=model, engine=engine, slot=slot, mode=msg.mode,
                        window_t=window_t, live=live)
         ACTIVE_STREAMS.inc()

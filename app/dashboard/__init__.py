@@ -1,0 +1,1 @@
+"""The server-rendered dashboard: context bank, PCA map, models, jobs, live streams."""

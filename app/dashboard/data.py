@@ -1,0 +1,147 @@
+"""What the dashboard shows, read from the registry into plain view models (no HTML here)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from datetime import datetime
+from typing import Any
+
+import numpy as np
+from sqlalchemy.orm import Session
+
+from physics.trial import SURFACES, TOOLS
+from registry.contexts.entities import Context, ContextRevision
+from registry.contexts.service import context_history, get_context_by_id, list_contexts
+from registry.jobs.service import Job, list_jobs
+from registry.models.aliases import alias_history
+from registry.models.entities import AliasEvent, ModelVersion
+from registry.models.service import get_model_version, list_models, list_versions
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One (surface, tool) cell of the context bank matrix."""
+
+    surface: str
+    tool: str
+    context: Context | None
+
+    @property
+    def support(self) -> int:
+        """Return the number of support trials of the current revision."""
+        return len(self.context.current.support_digests) if self.context else 0
+
+
+@dataclass(frozen=True)
+class Bank:
+    """The context bank of one model version as a surface × tool matrix."""
+
+    version: ModelVersion
+    surfaces: list[str]
+    tools: list[str]
+    cells: dict[tuple[str, str], Cell]
+    pca: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class ModelRow:
+    """A model with its versions and the history of its aliases."""
+
+    name: str
+    aliases: dict[str, int]
+    versions: list[ModelVersion]
+    history: list[AliasEvent] = field(default_factory=list)
+
+
+def _ordered(known: tuple[str, ...], found: set[str]) -> list[str]:
+    # The paper's regimes first, in their usual order, then anything else a lab added.
+    return [k for k in known if k in found or not found] + sorted(found - set(known))
+
+
+def pick_version(session: Session, model: str | None, version: str | None
+                 ) -> ModelVersion | None:
+    """Return the version to show: the one asked for, else production/latest of the first model."""
+    models = list_models(session=session)
+    if not models:
+        return None
+    name = model or models[0].name
+    if version is None:
+        aliases = next((m.aliases for m in models if m.name == name), {})
+        version = "production" if "production" in aliases else None
+    return get_model_version(session=session, name=name, ref=version)
+
+
+def pca_2d(z: np.ndarray) -> tuple[np.ndarray, list[float]]:
+    """Project rows of z on their first two principal components; return coords, variance ratios."""
+    coords = np.zeros((len(z), 2))
+    if len(z) < 2:
+        return coords, [0.0, 0.0]
+    centred = z - z.mean(axis=0)
+    _, s, vt = np.linalg.svd(centred, full_matrices=False)
+    comps = vt[:2]
+    # Singular vectors have arbitrary signs: fix them so the map does not flip on reload.
+    comps = comps * np.sign(comps[np.arange(len(comps)), np.abs(comps).argmax(axis=1)])[:, None]
+    coords[:, :len(comps)] = centred @ comps.T
+    var = s**2
+    total = float(var.sum())
+    ratio = [float(v) / total if total > 0 else 0.0 for v in var[:2]]
+    return coords, ratio + [0.0] * (2 - len(ratio))
+
+
+def bank(session: Session, version: ModelVersion) -> Bank:
+    """Return the version's context bank matrix and the PCA map of all its context vectors."""
+    contexts = list_contexts(session=session, model_version_id=version.id, include_retired=True)
+    surfaces = _ordered(SURFACES, {c.surface for c in contexts})
+    tools = _ordered(TOOLS, {c.tool for c in contexts})
+    by_key = {(c.surface, c.tool): c for c in contexts}
+    cells = {(s, t): Cell(s, t, by_key.get((s, t))) for s in surfaces for t in tools}
+    points: list[dict[str, Any]] = []
+    for ctx in contexts:
+        for rev in context_history(session=session, context_id=ctx.id):
+            points.append({"surface": ctx.surface, "tool": ctx.tool, "revision": rev.revision,
+                           "current": rev.is_current, "context_id": ctx.id, "z": rev.z})
+    if points:
+        coords, ratio = pca_2d(np.asarray([p["z"] for p in points], dtype=np.float64))
+        for p, (x, y) in zip(points, coords, strict=True):
+            p["x"], p["y"] = float(x), float(y)
+            del p["z"]
+    else:
+        ratio = [0.0, 0.0]
+    return Bank(version=version, surfaces=surfaces, tools=tools, cells=cells,
+                pca={"points": points, "variance": ratio})
+
+
+def models(session: Session) -> list[ModelRow]:
+    """Return every model with its versions and alias history."""
+    return [ModelRow(name=m.name, aliases=m.aliases,
+                     versions=list_versions(session=session, name=m.name),
+                     history=alias_history(session=session, name=m.name))
+            for m in list_models(session=session)]
+
+
+def jobs(session: Session, limit: int = 50) -> list[Job]:
+    """Return the latest adaptation jobs, newest first."""
+    return list_jobs(session=session, limit=limit)
+
+
+@dataclass(frozen=True)
+class ContextPage:
+    """One context with its revisions."""
+
+    context: Context
+    revisions: list[ContextRevision]
+
+    def z_chart(self) -> dict[str, Any]:
+        """Return z per revision for the bar chart (newest last)."""
+        return {"revisions": [{"revision": r.revision, "z": list(r.z), "current": r.is_current,
+                               "created": _iso(r.created_at)} for r in self.revisions]}
+
+
+def context_page(session: Session, context_id: int) -> ContextPage:
+    """Return a context and its revision history."""
+    return ContextPage(context=get_context_by_id(session=session, context_id=context_id),
+                       revisions=context_history(session=session, context_id=context_id))
+
+
+def _iso(when: datetime) -> str:
+    return when.strftime("%Y-%m-%d %H:%M")

@@ -1,0 +1,115 @@
+"""``/dashboard``: the context bank, models, jobs and live streams, rendered on the server.
+
+Every asset ships with the package: the templates and CSS/JS here, and plotly's own
+bundled ``plotly.min.js`` from the ``plotly`` pip package (no CDN).
+"""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter, Query, Request
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
+from fastapi.templating import Jinja2Templates
+
+from app.dashboard import data
+from app.deps import ReadAccess, ReadSession
+from app.streaming.hub import hub_of
+from registry.errors import NotFoundError
+
+HERE = Path(__file__).parent
+STATIC = HERE / "static"
+templates = Jinja2Templates(directory=HERE / "templates")
+templates.env.filters["tojson_compact"] = lambda v: json.dumps(v, separators=(",", ":"))
+router = APIRouter(prefix="/dashboard", tags=["dashboard"], include_in_schema=False)
+_CACHE = {"Cache-Control": "public, max-age=86400"}
+
+
+@cache
+def plotly_js() -> Path:
+    """Return the path of plotly's bundled JS inside the installed plotly package."""
+    import plotly
+
+    path = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
+    if not path.exists():
+        raise NotFoundError(f"{path} is missing: reinstall the plotly package "
+                            "(`pip install plotly`)")
+    return path
+
+
+@router.get("/static/plotly.min.js", name="dashboard_plotly")
+def plotly_asset() -> FileResponse:
+    """Serve plotly's bundled JS."""
+    return FileResponse(plotly_js(), media_type="text/javascript", headers=_CACHE)
+
+
+@router.get("/static/{name}", name="dashboard_asset")
+def asset(name: str) -> FileResponse:
+    """Serve one of the dashboard's own assets."""
+    path = STATIC / name
+    if name not in {p.name for p in STATIC.iterdir()}:  # never a path outside STATIC
+        raise NotFoundError(f"no dashboard asset {name!r}")
+    media = "text/css" if name.endswith(".css") else "text/javascript"
+    return FileResponse(path, media_type=media)
+
+
+@router.get("", response_class=HTMLResponse, name="dashboard")
+def index(request: Request, session: ReadSession, _: ReadAccess,
+          model: str | None = None, version: str | None = None) -> HTMLResponse:
+    """Render the context bank matrix, the PCA map, models and jobs."""
+    picked = data.pick_version(session, model, version)
+    bank = data.bank(session, picked) if picked else None
+    return templates.TemplateResponse(request, "index.html", {
+        "bank": bank, "models": data.models(session), "jobs": data.jobs(session),
+        "version": picked, "page": "bank"})
+
+
+@router.get("/contexts/{context_id}", response_class=HTMLResponse,
+            name="dashboard_context")
+def context(request: Request, context_id: int, session: ReadSession,
+            _: ReadAccess) -> HTMLResponse:
+    """Render one context's revision history and z."""
+    page = data.context_page(session, context_id)
+    return templates.TemplateResponse(request, "context.html",
+                                      {"ctx": page.context, "page_data": page, "page": "bank"})
+
+
+@router.get("/live", response_class=HTMLResponse, name="dashboard_live")
+def live(request: Request, _: ReadAccess) -> HTMLResponse:
+    """Render the live panel (it polls the streams API)."""
+    return templates.TemplateResponse(request, "live.html", {"page": "live"})
+
+
+@router.get("/api/streams", name="dashboard_streams")
+def streams(request: Request, _: ReadAccess) -> JSONResponse:
+    """Return the live streams of this server process and the engines' counters."""
+    hub = hub_of(request.app)
+    engines = [{"model": e.model.version.ref, "strategy": e.strategy,
+                "slots_in_use": e.pool.in_use, "ticks": e.stats.ticks,
+                "calls": e.stats.calls, "rows": e.stats.rows,
+                "max_batch": e.stats.max_batch} for e in hub.engines()]
+    return JSONResponse({"streams": [s.summary() for s in hub.live.list()],
+                         "engines": engines})
+
+
+@router.get("/api/streams/{stream_id}", name="dashboard_stream")
+def stream_samples(request: Request, stream_id: str, _: ReadAccess,
+                   after: int = Query(0, ge=0)) -> JSONResponse:
+    """Return a stream's estimates (and FSR) in newton after sample index ``after``."""
+    s = hub_of(request.app).live.get(stream_id)
+    if s is None:
+        raise NotFoundError(f"no live stream {stream_id!r} (it closed or timed out)")
+    first, est, fsr = s.since(after)
+    rate = s.rate_hz
+    body: dict[str, Any] = {**s.summary(), "first": first, "next": first + len(est),
+                            "t": [round((first + i) / rate, 4) for i in range(len(est))],
+                            "estimate_n": _clean(est), "fsr_n": _clean(fsr)}
+    return JSONResponse(body)
+
+
+def _clean(values: np.ndarray) -> list[float | None]:
+    return [None if np.isnan(v) else round(float(v), 4) for v in values]

@@ -1,0 +1,323 @@
+"""Loopback load on ``WS /v2/models/{name}/stream``: N robots at 300 Hz, 10 samples a frame.
+
+The server runs in one process (uvicorn, one event loop plus the ONNX Runtime worker
+thread) and the robots in another (asyncio + websockets, binary frames), so the load
+generator never shares the server's interpreter. Each robot sends a frame every
+33.3 ms on its own schedule (random phase), waits for the estimates, and records
+
+* latency: frame sent → estimates received (p50, p99 over all frames);
+* late: estimates arrived after the robot's next frame was due (> one frame period
+  after the frame's scheduled time), or the frame itself left more than one period late
+  because the robot was still waiting;
+* dropped: frames never answered within 1 s, or lost with a closed socket.
+
+Server CPU is read from /proc (user + system time of the server process over the run).
+Each strategy gets a fresh server: ``batched`` (the engine), ``naive`` (recompute a full
+window per sample, one call per frame) and optionally ``unbatched`` (state, one call per
+frame). Inputs are synthetic raw samples around the model's normalisation; the backbone
+is a randomly initialised FiLM LSTM of the production shape (2×64 LSTM, T=64): cost does
+not depend on the weights.
+
+    python bench/stream_load.py --robots 10,100,300,1000 --duration 10
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import random
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+MODEL = "bench"
+REGIMES = [(s, t) for s in ("wood", "steel", "composite") for t in ("standard", "hard", "soft")]
+
+
+# --- setup (parent process) -------------------------------------------------------------
+def export_backbone(out: Path, window: int) -> Path:
+    """Export a randomly initialised FiLM LSTM with a normalisation fitted on synthetic trials."""
+    import torch
+
+    from physics.trial import FEATURES
+    from training.data import Normalisation, raw_arrays
+    from training.export import export_artifacts
+    from training.film import FiLMConfig, FiLMModel
+    from training.models.lstm import LSTMModel
+    from training.synthetic import synthetic_trial
+
+    torch.manual_seed(0)
+    model = FiLMModel(LSTMModel(), FiLMConfig(d_z=8)).eval()
+    arrays = [raw_arrays(synthetic_trial(100 + i, 600), FEATURES) for i in range(3)]
+    norm = Normalisation.fit([a[0] for a in arrays], [a[1] for a in arrays])
+    export_artifacts(model, norm, out, window=window,
+                     source={"arch": "lstm_film", "data_digest": "0" * 64})
+    return out
+
+
+def setup_registry(data_dir: Path, backbone: Path) -> None:
+    """Migrate a SQLite registry, register the backbone and nine contexts."""
+    from app.serving.bundle import bundle_from_dir, metadata_from_spec
+    from registry import migrate
+    from registry.artifacts import LocalArtifactStore
+    from registry.config import default_database_url
+    from registry.contexts.entities import NewRevision
+    from registry.contexts.service import add_revision
+    from registry.db import Database
+    from registry.models.service import register_model_version
+    from training.artifacts import load_spec
+
+    url = default_database_url(data_dir)
+    db = Database.from_url(url)
+    migrate.upgrade(db.engine)
+    spec = load_spec(backbone)
+    rng = np.random.default_rng(0)
+    with db.write() as session:
+        v = register_model_version(
+            session=session, store=LocalArtifactStore(data_dir / "artifacts"), name=MODEL,
+            artifacts=bundle_from_dir(backbone),
+            metadata=metadata_from_spec(spec, data_digest="0" * 64), created_by="bench")
+        for surface, tool in REGIMES:
+            z = np.asarray(spec.z0) + 0.3 * rng.standard_normal(spec.d_z)
+            add_revision(session=session, model_version_id=v.id, surface=surface, tool=tool,
+                         created_by="bench", new=NewRevision(z=tuple(map(float, z))))
+    db.dispose()
+
+
+def start_server(data_dir: Path, port: int, strategy: str) -> subprocess.Popen[bytes]:
+    """Start the server process and wait until it answers."""
+    import httpx
+
+    env = {**os.environ, "TIPFORCE_DATA_DIR": str(data_dir),
+           "TIPFORCE_STREAM_STRATEGY": strategy, "TIPFORCE_RATE_LIMIT_PER_S": "0",
+           "TIPFORCE_STREAM_IDLE_TIMEOUT_S": "30"}
+    proc = subprocess.Popen([sys.executable, __file__, "serve", "--port", str(port)], env=env)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/v2/health/live", timeout=1).is_success:
+                return proc
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    proc.kill()
+    raise RuntimeError("the bench server did not start in 60 s")
+
+
+def serve(port: int) -> None:
+    """Run the server (child process)."""
+    import logging
+
+    import uvicorn
+
+    from app.main import create_app
+    from app.settings import Settings
+
+    logging.basicConfig(level=logging.WARNING)
+    app = create_app(Settings(), start_jobs=False)
+    uvicorn.run(app, host="127.0.0.1", port=port, log_level="warning",
+                ws="websockets-sansio", ws_max_size=2**22, ws_per_message_deflate=False,
+                access_log=False)
+
+
+def free_port() -> int:
+    """Return a TCP port that was free a moment ago."""
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port: int = sock.getsockname()[1]
+        return port
+
+
+def cpu_seconds(pid: int) -> float:
+    """Return user + system CPU seconds of a process."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+# --- load generator (child process) -----------------------------------------------------
+async def robot(i: int, url: str, rows: np.ndarray, *, duration: float, rate: float,
+                frame: int, start_at: float, out: dict[str, list[float]],
+                counts: dict[str, int]) -> None:
+    """One robot: open a stream, send a frame every frame/rate seconds, record latencies."""
+    from websockets.asyncio.client import connect
+
+    from app.streaming.protocol import decode_estimates, encode_binary
+
+    surface, tool = REGIMES[i % len(REGIMES)]
+    period = frame / rate
+    try:
+        async with connect(url, max_size=2**22, ping_interval=None, compression=None) as ws:
+            await ws.send(json.dumps({"type": "open", "surface": surface, "tool": tool,
+                                      "label": f"robot-{i}"}))
+            opened = json.loads(await ws.recv())
+            if opened.get("type") != "opened":
+                counts["open_failed"] += 1
+                return
+            t0 = start_at + random.random() * period
+            k, n = 0, len(rows)
+            while True:
+                due = t0 + k * period
+                if due > start_at + duration:
+                    break
+                now = time.perf_counter()
+                if due > now:
+                    await asyncio.sleep(due - now)
+                sent = time.perf_counter()
+                lo = (k * frame) % (n - frame)
+                await ws.send(encode_binary(k + 1, rows[lo:lo + frame]))
+                counts["sent"] += 1
+                try:
+                    reply = await asyncio.wait_for(ws.recv(), timeout=1.0)
+                except TimeoutError:
+                    break
+                got = time.perf_counter()
+                est = decode_estimates(reply if isinstance(reply, bytes) else b"")
+                if est.seq == k + 1 and len(est.adc) == frame:
+                    counts["answered"] += 1
+                    counts["samples"] += frame
+                    out["latency"].append(got - sent)
+                    if got - due > period or sent - due > period:
+                        counts["late"] += 1
+                k += 1
+    except Exception:  # a closed or refused socket: its frames count as dropped
+        counts["errors"] += 1
+
+
+async def load_main(url: str, robots: int, duration: float, rate: float, frame: int,
+                    seed: int) -> dict[str, Any]:
+    """Run the robots and return counts and latency percentiles."""
+    rng = np.random.default_rng(seed)
+    rows = (rng.standard_normal((3000, 24)) * 0.5).astype(np.float32)
+    out: dict[str, list[float]] = {"latency": []}
+    counts = dict.fromkeys(("sent", "answered", "samples", "dropped", "late", "errors",
+                            "open_failed"), 0)
+    # Robots connect during a 2 s ramp; the measured window starts after it.
+    start_at = time.perf_counter() + 2.0 + robots / 500
+    cpu0, t0 = time.process_time(), time.perf_counter()
+    await asyncio.gather(*(robot(i, url, rows, duration=duration, rate=rate, frame=frame,
+                                 start_at=start_at, out=out, counts=counts)
+                           for i in range(robots)))
+    lat = np.asarray(out["latency"]) * 1e3
+    expected = robots * int(duration * rate / frame)
+    # Every frame that was due but never answered (timeouts, closed sockets) is dropped.
+    counts["dropped"] = max(0, expected - counts["answered"])
+    return {**counts, "expected": expected,
+            "p50_ms": float(np.percentile(lat, 50)) if lat.size else float("nan"),
+            "p99_ms": float(np.percentile(lat, 99)) if lat.size else float("nan"),
+            "max_ms": float(lat.max()) if lat.size else float("nan"),
+            "gen_cpu_s": time.process_time() - cpu0, "gen_wall_s": time.perf_counter() - t0}
+
+
+def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
+             generators: int) -> dict[str, Any]:
+    """Run the load in separate generator processes; merge their results."""
+    url = f"ws://127.0.0.1:{port}/v2/models/{MODEL}/stream"
+    shares = [robots // generators + (1 if g < robots % generators else 0)
+              for g in range(generators)]
+    procs = [subprocess.Popen([sys.executable, __file__, "load", "--url", url, "--robots",
+                               str(n), "--duration", str(duration), "--rate", str(rate),
+                               "--frame", str(frame), "--seed", str(g)],
+                              stdout=subprocess.PIPE) for g, n in enumerate(shares) if n]
+    results = [json.loads(p.communicate()[0].decode().strip().splitlines()[-1]) for p in procs]
+    merged: dict[str, Any] = {k: sum(r[k] for r in results) for k in (
+        "sent", "answered", "samples", "dropped", "late", "errors", "open_failed",
+        "expected", "gen_cpu_s")}
+    # Percentiles of merged processes: the worst generator's (conservative).
+    for k in ("p50_ms", "p99_ms", "max_ms"):
+        merged[k] = max(r[k] for r in results)
+    return merged
+
+
+# --- driver ------------------------------------------------------------------------------
+def main() -> None:
+    """Run every strategy × robot count and print the table."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="cmd")
+    s = sub.add_parser("serve")
+    s.add_argument("--port", type=int, required=True)
+    g = sub.add_parser("load")
+    g.add_argument("--url", required=True)
+    for p in (ap, g):
+        p.add_argument("--duration", type=float, default=10.0)
+        p.add_argument("--rate", type=float, default=300.0)
+        p.add_argument("--frame", type=int, default=10)
+    g.add_argument("--robots", type=int, required=True)
+    g.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--robots", default="10,100,300,1000")
+    ap.add_argument("--strategies", default="batched,naive")
+    ap.add_argument("--naive-max", type=int, default=300,
+                    help="skip the naive server above this many robots (it saturates)")
+    ap.add_argument("--generators", type=int, default=1, help="load processes")
+    ap.add_argument("--window", type=int, default=64)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args()
+    if args.cmd == "serve":
+        serve(args.port)
+        return
+    if args.cmd == "load":
+        print(json.dumps(asyncio.run(load_main(args.url, args.robots, args.duration,
+                                               args.rate, args.frame, args.seed))))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(width=170)
+    rows: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        data = Path(tmp) / "data"
+        setup_registry(data, export_backbone(Path(tmp) / "backbone", args.window))
+        for strategy in args.strategies.split(","):
+            for n in (int(v) for v in args.robots.split(",")):
+                if strategy == "naive" and n > args.naive_max:
+                    continue
+                port = free_port()
+                server = start_server(data, port, strategy)
+                load0 = os.getloadavg()[0]
+                try:
+                    c0, w0 = cpu_seconds(server.pid), time.perf_counter()
+                    res = run_load(port, n, args.duration, args.rate, args.frame,
+                                   args.generators)
+                    cpu = (cpu_seconds(server.pid) - c0) / (time.perf_counter() - w0)
+                finally:
+                    server.terminate()
+                    server.wait(timeout=30)
+                row = {"strategy": strategy, "robots": n, "server_cpu": cpu,
+                       "load_before": load0, "samples_per_s": res["samples"] / args.duration,
+                       **res}
+                rows.append(row)
+                console.print(row)
+    table = Table(title=f"stream load: {args.rate:g} Hz, {args.frame} samples/frame, "
+                        f"{args.duration:g} s per run")
+    for col in ("server", "robots", "samples/s", "p50 ms", "p99 ms", "late", "dropped",
+                "server CPU", "gen CPU", "loadavg", "µs CPU/sample", "vs batched"):
+        table.add_column(col, justify="right")
+    base = {r["robots"]: r for r in rows if r["strategy"] == "batched"}
+    for r in rows:
+        per = 1e6 * r["server_cpu"] * args.duration / max(r["samples"], 1)
+        b = base.get(r["robots"])
+        ratio = (per / (1e6 * b["server_cpu"] * args.duration / max(b["samples"], 1))
+                 if b and r is not b else 1.0)
+        table.add_row(r["strategy"], str(r["robots"]), f"{r['samples_per_s']:,.0f}",
+                      f"{r['p50_ms']:.2f}", f"{r['p99_ms']:.2f}",
+                      f"{r['late']}/{r['expected']}", str(r["dropped"]),
+                      f"{100 * r['server_cpu']:.0f}%",
+                      f"{100 * r['gen_cpu_s'] / args.duration:.0f}%",
+                      f"{r['load_before']:.1f}", f"{per:.1f}", f"{ratio:.1f}×")
+    console.print(table)
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()

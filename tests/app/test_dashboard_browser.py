@@ -1,0 +1,139 @@
+"""The dashboard in a real browser: Playwright driving Debian's chromium.
+
+Run as a script to refresh the screenshots in docs/results/::
+
+    python tests/app/test_dashboard_browser.py
+
+Never `playwright install`: the test uses /usr/bin/chromium
+(`apt-get install -y chromium`) and is skipped when it is missing.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run"]
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@contextmanager
+def browser_page() -> Iterator[Any]:
+    """Yield a Playwright page on Debian's chromium (1400×900, a laptop screen)."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
+        try:
+            yield browser.new_page(viewport={"width": 1400, "height": 900})
+        finally:
+            browser.close()
+
+
+@contextmanager
+def robot_streaming(url: str, senv: Any, seconds: float) -> Iterator[None]:
+    """Stream a synthetic signal with an FSR trace in the background (for the live panel)."""
+    from app.stream_client import open_stream
+    from tests.app.stream_helpers import raw_samples
+
+    stop = threading.Event()
+
+    def run() -> None:
+        x = raw_samples(senv.runtime, 3000, seed=11)
+        fsr = 240 + 200 * np.sin(np.arange(3000) / 40.0)
+        with open_stream(url, "tiny", surface="steel", tool="hard", label="robot-1") as s:
+            k, end = 0, time.monotonic() + seconds
+            while not stop.is_set() and time.monotonic() < end:
+                lo = (k * 10) % 2990
+                s.send(x[lo:lo + 10], fsr=fsr[lo:lo + 10])
+                k += 1
+                time.sleep(10 / 300)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join(timeout=10)
+
+
+def check_dashboard(url: str, senv: Any, out: Path) -> list[Path]:
+    """Open the bank, find nine cells, open a cell's history, watch a live stream; save PNGs."""
+    shots = [out / "dashboard.png", out / "dashboard_context.png", out / "dashboard_live.png"]
+    with browser_page() as page:
+        page.goto(f"{url}/dashboard")
+        cells = page.locator('[data-testid="cell"]')
+        assert cells.count() == 9
+        page.wait_for_selector("#pca .main-svg")  # plotly drew the PCA map
+        page.screenshot(path=str(shots[0]), full_page=True)
+        page.locator('[data-testid="cell"][data-surface="steel"][data-tool="soft"] a').click()
+        page.wait_for_selector('[data-testid="history"]')
+        assert "steel × soft" in page.locator('[data-testid="context-title"]').inner_text()
+        assert page.locator('[data-testid="history"] tbody tr').count() >= 2
+        page.wait_for_selector("#zchart .main-svg")
+        page.screenshot(path=str(shots[1]), full_page=True)
+        with robot_streaming(url, senv, seconds=30):
+            page.goto(f"{url}/dashboard/live")
+            page.wait_for_function(
+                "document.querySelector('#stream-pick').options.length > 1", timeout=15000)
+            page.wait_for_function(
+                "document.getElementById('live').data[0].x.length > 100", timeout=15000)
+            page.screenshot(path=str(shots[2]), full_page=True)
+    return shots
+
+
+@pytest.mark.skipif(not Path(CHROMIUM).exists(),
+                    reason=f"{CHROMIUM} is missing: apt-get install -y chromium")
+def test_dashboard_in_chromium(database: Any, tmp_path: Path, backbone_dir: Path) -> None:
+    pytest.importorskip("playwright", reason="pip install playwright (never `playwright "
+                                             "install`: the test uses Debian's chromium)")
+    from tests.app.stream_helpers import build, serving
+
+    senv = build(database, tmp_path, backbone_dir, revisions=2)
+    with serving(senv.app) as url:
+        shots = check_dashboard(url, senv, tmp_path)
+    assert all(p.stat().st_size > 10_000 for p in shots)
+
+
+def main() -> None:
+    """Build a demo-like registry (tiny model, nine contexts), open it, save screenshots."""
+    import tempfile
+
+    sys.path.insert(0, str(ROOT))
+    from registry import migrate
+    from registry.config import sqlite_url
+    from registry.db import Database
+    from tests.app.builders import export_tiny_backbone
+    from tests.app.stream_helpers import build, serving
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp_path = Path(tmp)
+        backbone = export_tiny_backbone(tmp_path / "backbone")
+        db_path = tmp_path / "tipforce.db"
+        db = Database.from_url(sqlite_url(db_path))
+        migrate.upgrade(db.engine)
+        senv = build(db, tmp_path, backbone, revisions=2)
+        out = ROOT / "docs" / "results"
+        out.mkdir(parents=True, exist_ok=True)
+        with serving(senv.app) as url:
+            shots = check_dashboard(url, senv, Path(tmp))
+        for shot in shots:
+            shutil.copy(shot, out / shot.name)
+            print(f"wrote {out / shot.name}")
+        db.dispose()
+
+
+if __name__ == "__main__":
+    main()

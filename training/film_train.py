@@ -89,6 +89,8 @@ def pretrain_film(splits: Splits, cfg: FiLMTrainConfig, *,
         secs = time.perf_counter() - start
         history.append({"epoch": epoch, "val_mse": mse,
                         "val_rmse_adc": math.sqrt(mse) * splits.norm.y_std, "seconds": secs})
+        log.info("FiLM pretraining epoch %d: val RMSE %.2f ADC, %.0f s", epoch,
+                 history[-1]["val_rmse_adc"], secs)
         if mse < best[0]:
             best = (mse, epoch, copy.deepcopy(model.state_dict()))
         if epoch - best[1] >= cfg.patience or (cfg.max_minutes and secs > 60 * cfg.max_minutes):

@@ -40,6 +40,9 @@ __all__ = ["AsyncStream", "Estimates", "Stream", "StreamClosed", "StreamError",
            "open_async_stream", "open_stream", "stream_url"]
 
 
+PROTOCOL = "protocol"  # the error code the server sends right before closing
+
+
 class StreamError(Exception):
     """The server answered a frame or message with an error; the stream is still open."""
 
@@ -99,6 +102,11 @@ def _frame(seq: int, samples: ArrayLike, fsr: ArrayLike | None, binary: bool) ->
     return json.dumps(msg)
 
 
+def _closed(exc: ConnectionClosed) -> StreamClosed:
+    rcvd = exc.rcvd
+    return StreamClosed(rcvd.code if rcvd else None, rcvd.reason if rcvd else "")
+
+
 def _headers(api_key: str | None) -> dict[str, str]:
     return {"Authorization": f"Bearer {api_key}"} if api_key else {}
 
@@ -112,10 +120,15 @@ class Stream:
 
     def _recv(self) -> dict[str, Any] | Estimates:
         try:
-            return _reply(self.ws.recv())
+            try:
+                return _reply(self.ws.recv())
+            except StreamError as err:
+                if err.code != PROTOCOL:
+                    raise
+                self.ws.recv()  # a protocol error is followed by the close
+                raise
         except ConnectionClosed as exc:
-            rcvd = exc.rcvd
-            raise StreamClosed(rcvd.code if rcvd else None, rcvd.reason if rcvd else "") from None
+            raise _closed(exc) from None
 
     def send(self, samples: ArrayLike, fsr: ArrayLike | None = None,
              seq: int | None = None) -> Estimates:
@@ -181,10 +194,15 @@ class AsyncStream:
 
     async def _recv(self) -> dict[str, Any] | Estimates:
         try:
-            return _reply(await self.ws.recv())
+            try:
+                return _reply(await self.ws.recv())
+            except StreamError as err:
+                if err.code != PROTOCOL:
+                    raise
+                await self.ws.recv()  # a protocol error is followed by the close
+                raise
         except ConnectionClosed as exc:
-            rcvd = exc.rcvd
-            raise StreamClosed(rcvd.code if rcvd else None, rcvd.reason if rcvd else "") from None
+            raise _closed(exc) from None
 
     async def send(self, samples: ArrayLike, fsr: ArrayLike | None = None,
                    seq: int | None = None) -> Estimates:

@@ -226,6 +226,7 @@ class StreamConnection:
             "context": _describe(ctx), "mode": msg.mode, "window_t": window_t,
             "n_features": engine.n_features, "features": [f.name for f in v.features],
             "sample_rate_hz": v.sample_rate_hz, "idle_timeout_s": self.settings.idle_timeout_s,
+            "fsr_coeffs": list(v.fsr_calibration.coeffs),
             "interval": half_width_of(ctx) is not None,
             "max_rows_per_frame": self.settings.max_rows_per_frame}))
 

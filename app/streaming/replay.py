@@ -1,0 +1,160 @@
+"""Replay trials at robot rate as N robots through the stream client, with a live table."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.live import Live
+from rich.table import Table
+
+from app.stream_client import StreamClosed, StreamError, open_async_stream
+from physics.trial import Trial, read_trial
+
+SHOWN_ROBOTS = 16  # rows of the live table; the summary row covers every robot
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """What to replay, where, and how fast."""
+
+    files: list[Path]
+    url: str
+    model: str
+    version: str | None = None
+    robots: int = 1
+    surface: str | None = None
+    tool: str | None = None
+    baseline: bool = False
+    rate: float = 300.0
+    frame: int = 10
+    loop: bool = False
+    duration: float | None = None
+    binary: bool = True
+    api_key: str | None = None
+
+
+@dataclass
+class RobotStats:
+    """Running figures of one robot."""
+
+    name: str
+    file: str
+    context: str = "…"
+    samples: int = 0
+    frames: int = 0
+    late: int = 0
+    errors: int = 0
+    last_est: float = float("nan")
+    last_fsr: float = float("nan")
+    sq_err: float = 0.0
+    n_err: int = 0
+    latency_ms: list[float] = field(default_factory=list)
+    state: str = "connecting"
+
+    @property
+    def rmse(self) -> float:
+        """Return the running RMSE (N) of the estimate against the FSR."""
+        return float(np.sqrt(self.sq_err / self.n_err)) if self.n_err else float("nan")
+
+    def percentile(self, q: float) -> float:
+        """Return a latency percentile (ms) over the frames so far."""
+        return float(np.percentile(self.latency_ms, q)) if self.latency_ms else float("nan")
+
+
+async def _robot(i: int, trial: Trial, path: Path, cfg: ReplayConfig, st: RobotStats,
+                 stop_at: float | None) -> None:
+    x = trial.features()
+    fsr = trial.label() if trial.has_label else None
+    surface = None if cfg.baseline else (cfg.surface or trial.surface or None)
+    tool = None if cfg.baseline else (cfg.tool or trial.tool or None)
+    period = cfg.frame / cfg.rate
+    try:
+        async with open_async_stream(cfg.url, cfg.model, version=cfg.version, surface=surface,
+                                     tool=tool, binary=cfg.binary, api_key=cfg.api_key,
+                                     label=st.name) as s:
+            ctx = s.info.get("context")
+            st.context = f"{ctx['surface']}×{ctx['tool']} r{ctx['revision']}" if ctx else "z₀"
+            coeffs = np.asarray(s.info.get("fsr_coeffs", [1 / 120, 0]), np.float64)
+            st.state = "streaming"
+            start = time.perf_counter() + (i % 10) * period / 10  # spread the robots
+            k = 0
+            while True:
+                lo = (k * cfg.frame) % len(x) if cfg.loop else k * cfg.frame
+                if lo + cfg.frame > len(x) or (stop_at and time.perf_counter() > stop_at):
+                    break
+                if cfg.loop and lo == 0 and k:
+                    await s.reset()
+                due = start + k * period
+                delay = due - time.perf_counter()
+                if delay > 0:
+                    await asyncio.sleep(delay)
+                chunk = slice(lo, lo + cfg.frame)
+                f = None if fsr is None else fsr[chunk]
+                sent = time.perf_counter()
+                try:
+                    est = await s.send(x[chunk], fsr=f)
+                except StreamError:
+                    st.errors += 1
+                    k += 1
+                    continue
+                now = time.perf_counter()
+                st.latency_ms.append(1e3 * (now - sent))
+                st.late += now - due > period
+                st.frames += 1
+                st.samples += cfg.frame
+                st.last_est = float(est.newton[-1])
+                if f is not None:
+                    fsr_n = np.polyval(coeffs, f.astype(np.float64))
+                    st.last_fsr = float(fsr_n[-1])
+                    st.sq_err += float(np.sum((est.newton - fsr_n) ** 2))
+                    st.n_err += len(f)
+                k += 1
+            st.state = "done"
+    except StreamClosed as exc:
+        st.state = f"closed {exc.code}: {exc.reason}"
+    except StreamError as exc:
+        st.state = f"error {exc.code}: {exc.message}"
+
+
+def _table(stats: list[RobotStats], elapsed: float) -> Table:
+    t = Table(title=f"tipforce stream replay · {len(stats)} robot(s) · {elapsed:.1f} s",
+              caption="estimate vs the trial's FSR, in newton")
+    for col in ("robot", "file", "context", "samples", "estimate N", "FSR N", "RMSE N",
+                "p50 ms", "p99 ms", "late", "errors", "state"):
+        t.add_column(col, justify="right" if col not in ("robot", "file", "context",
+                                                         "state") else "left")
+    for st in stats[:SHOWN_ROBOTS]:
+        t.add_row(st.name, st.file, st.context, f"{st.samples:,}", f"{st.last_est:.3f}",
+                  f"{st.last_fsr:.3f}", f"{st.rmse:.3f}", f"{st.percentile(50):.2f}",
+                  f"{st.percentile(99):.2f}", str(st.late), str(st.errors), st.state)
+    if len(stats) > SHOWN_ROBOTS:
+        lat = [v for st in stats for v in st.latency_ms]
+        t.add_row(f"all {len(stats)}", "", "", f"{sum(s.samples for s in stats):,}", "", "",
+                  "", f"{np.percentile(lat, 50):.2f}" if lat else "",
+                  f"{np.percentile(lat, 99):.2f}" if lat else "",
+                  str(sum(s.late for s in stats)), str(sum(s.errors for s in stats)), "")
+    return t
+
+
+async def run_replay(cfg: ReplayConfig, console: Console) -> list[RobotStats]:
+    """Replay the trials as cfg.robots robots until the trials end (or the duration)."""
+    trials = [read_trial(p) for p in cfg.files]
+    stats = [RobotStats(name=f"robot-{i + 1}", file=cfg.files[i % len(trials)].name)
+             for i in range(cfg.robots)]
+    t0 = time.perf_counter()
+    stop_at = t0 + cfg.duration if cfg.duration else None
+    tasks = [asyncio.create_task(_robot(i, trials[i % len(trials)], cfg.files[i % len(trials)],
+                                        cfg, stats[i], stop_at)) for i in range(cfg.robots)]
+    with Live(_table(stats, 0.0), console=console, refresh_per_second=4) as live:
+        while not all(t.done() for t in tasks):
+            await asyncio.sleep(0.25)
+            live.update(_table(stats, time.perf_counter() - t0))
+        live.update(_table(stats, time.perf_counter() - t0))
+    for t in tasks:
+        t.result()  # surface an unexpected exception of a robot
+    return stats

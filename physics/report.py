@@ -17,8 +17,16 @@ import numpy as np
 
 from physics.benchmark import trial_seed
 from physics.params import load_regime
-from physics.report_figures import loops_figure, metrics_figure, wrist_figure
-from physics.report_metrics import Ranges, RegimeMetrics, history_rmse, ranges, regime_metrics
+from physics.report_figures import loops_figure, metrics_figure, press_loops_figure, wrist_figure
+from physics.report_metrics import (
+    PressLoop,
+    Ranges,
+    RegimeMetrics,
+    history_rmse,
+    press_loop,
+    ranges,
+    regime_metrics,
+)
 from physics.trial import BASELINE, SURFACES, TOOLS, Trial, regime_name
 
 log = logging.getLogger(__name__)
@@ -141,7 +149,8 @@ def _regime_differences() -> list[str]:
 
 
 def _markdown(data: ReportData, rg: Ranges, hist: tuple[float, float], share: dict[str, float],
-              metrics: dict[str, RegimeMetrics], cal: dict[str, float]) -> str:
+              metrics: dict[str, RegimeMetrics], loops: dict[str, PressLoop],
+              cal: dict[str, float]) -> str:
     joints = " / ".join(f"{v:.2f}" for v in rg.torque_ratio)
     speeds = " / ".join(f"{v:.2f}" for v in rg.speed_ratio)
     lines = [
@@ -168,20 +177,25 @@ def _markdown(data: ReportData, rg: Ranges, hist: tuple[float, float], share: di
         f"| current sample only | {hist[0]:.1f} |",
         f"| last 0.5 s (15 taps, 30 Hz) | {hist[1]:.1f} |", "",
         "## The regimes differ", "",
-        "| regime | loop loss | loop area [mJ] | impact spike [N] | peak dF/dt [N/s] | "
+        "| regime | press loop loss | loop area [mJ] | impact spike [N] | peak dF/dt [N/s] | "
         "R² tip~wrist | slope | m_xy/Fn [N·m/N] | FSR→N − true: RMSE / bias [N] |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, m in metrics.items():
         c, bias = cal.get(name, float("nan")), cal.get(name + ":bias", float("nan"))
+        loop = loops[name]
         lines.append(
-            f"| {name} | {m.loop_loss:.2f} | {m.loop_area_mj:.2f} | {m.impact_spike:.2f} | "
+            f"| {name} | {loop.loss:.2f} | {loop.area_mj:.2f} | {m.impact_spike:.2f} | "
             f"{m.impact_rate:.0f} | {m.wrist_r2:.3f} | {m.wrist_slope:.2f} | "
             f"{m.moment_per_newton:.3f} | {c:.2f} / {bias:+.2f} |")
     lines += [
-        "", "![loops](loops.png)", "", "![metrics](regimes.png)", "", "![wrist](wrist_vs_tip.png)",
-        "", "![example trial](example_trial.png)", "",
-        "Loop loss: energy lost over press and release as a fraction of the press work. "
+        "", "![press loops](loops.png)", "", "![trial loops](trial_loops.png)", "",
+        "![metrics](regimes.png)", "", "![wrist](wrist_vs_tip.png)", "",
+        "![example trial](example_trial.png)", "",
+        "Press loop: the contact chain alone at the regime's nominal parameters, pressed "
+        "straight down (tilt 32°) to the depth planned for 3 N over 2 s and released over "
+        "2 s; loss = dissipated fraction of the work put in. The other columns come from "
+        "the regime's trials (test split; baseline: validation). "
         "Impact: first 0.25 s of contact; spike = force above its 0.1 s running median. "
         "Wrist: the wrist force rotated into S with the "
         "forward kinematics, tared on free-air samples, fitted linearly to the true tip force "
@@ -223,11 +237,14 @@ def write_report(*, dataset: Path | None, out_dir: Path, seed: int = 0,
     log.info("ridge RMSE: current sample %.1f ADC, 0.5 s window %.1f ADC", *hist)
     share = contact_share(seed, n=1 if small else 3)
     metrics = {name: regime_metrics(trials) for name, trials in data.by_regime.items() if trials}
+    loops = {regime_name(s, t): press_loop(load_regime(s, t), seed) for s in SURFACES
+             for t in TOOLS}
     cal = calibration_check(seed, data.by_regime)
-    loops_figure(data.by_regime, out_dir / "loops.png")
+    press_loops_figure(loops, out_dir / "loops.png")
+    loops_figure(data.by_regime, out_dir / "trial_loops.png")
     metrics_figure(metrics, out_dir / "regimes.png")
     wrist_figure(data.by_regime, out_dir / "wrist_vs_tip.png")
     plot_trial(data.val[0], out_dir / "example_trial.png")
     path = out_dir / "report.md"
-    path.write_text(_markdown(data, rg, hist, share, metrics, cal))
+    path.write_text(_markdown(data, rg, hist, share, metrics, loops, cal))
     return path

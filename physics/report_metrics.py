@@ -8,6 +8,7 @@ import numpy as np
 from scipy.ndimage import median_filter
 
 from physics.interfaces import PHASES
+from physics.params import RegimeParams
 from physics.robot import UR5E
 from physics.trial import FEATURES, JOINT_POSITIONS, JOINT_TORQUES, JOINT_VELOCITIES, Trial
 
@@ -82,10 +83,8 @@ def history_rmse(train: list[Trial], val: list[Trial]) -> tuple[float, float]:
 
 @dataclass
 class RegimeMetrics:
-    """How one regime behaves: loop loss, impact, and what the wrist sees of the tip."""
+    """How one regime's trials behave: impacts, and what the wrist sees of the tip."""
 
-    loop_loss: float  # energy lost over press + release, fraction of the press work
-    loop_area_mj: float
     impact_spike: float  # N: peak of the force above its 0.1 s running median, first 0.25 s
     impact_rate: float  # peak dF/dt in that window, N/s
     wrist_r2: float  # R² of a linear fit of the true normal force from the wrist force in S
@@ -104,19 +103,12 @@ def _wrist_force_in_s(trial: Trial) -> np.ndarray:
 
 def regime_metrics(trials: list[Trial]) -> RegimeMetrics:
     """Return the regime's metrics, averaged over its trials."""
-    loss, area, over, rate, mom = [], [], [], [], []
+    over, rate, mom = [], [], []
     fz_all, fn_all = [], []
     for trial in trials:
         f = trial.frame
-        fn, x = f["gt_fn"].to_numpy(), f["gt_penetration"].to_numpy()
+        fn = f["gt_fn"].to_numpy()
         phase = f["gt_phase"].to_numpy()
-        press = np.isin(phase, [_PHASE["impact"], _PHASE["loading"], _PHASE["unloading"],
-                                _PHASE["lift_off"]])
-        dx = np.diff(x, prepend=x[0]) * press
-        w_in = float(np.sum(fn * np.clip(dx, 0, None)))
-        w_out = float(-np.sum(fn * np.clip(dx, None, 0)))
-        loss.append((w_in - w_out) / max(w_in, 1e-12))
-        area.append(1e3 * (w_in - w_out))
         touching = np.flatnonzero(fn > 0.0)
         if touching.size:
             s = touching[0]
@@ -138,8 +130,39 @@ def regime_metrics(trials: list[Trial]) -> RegimeMetrics:
     resid = fn_c - a @ coef
     r2 = 1.0 - float(resid.var() / max(fn_c.var(), 1e-12))
     return RegimeMetrics(
-        loop_loss=float(np.mean(loss)), loop_area_mj=float(np.mean(area)),
         impact_spike=float(np.mean(over)) if over else float("nan"),
         impact_rate=float(np.mean(rate)) if rate else float("nan"),
         wrist_r2=r2, wrist_slope=float(coef[0]),
         moment_per_newton=float(np.median(mom)) if mom else float("nan"))
+
+
+@dataclass
+class PressLoop:
+    """A controlled press and release of one regime at its nominal parameters."""
+
+    depth: np.ndarray  # (N,) commanded depth, m
+    force: np.ndarray  # (N,) true normal force, N
+    loss: float  # dissipated fraction of the work put in
+    area_mj: float
+
+
+PRESS_FORCE = 3.0  # N: the middle of the 1-5 N range
+PRESS_TILT = np.deg2rad(32.0)
+PRESS_TIME = 2.0  # s down, then the same up
+
+
+def press_loop(params: RegimeParams, seed: int = 0) -> PressLoop:
+    """Press the tool straight down to 3 N (quasi-static plan) and release; return the loop."""
+    from physics.contact import simulate_contact, static_penetration
+    from physics.contact.probe import depth_profile
+
+    depth = static_penetration(PRESS_FORCE, float(PRESS_TILT), params)
+    t = np.arange(round(2 * PRESS_TIME * 300) + 1) / 300.0
+    x = depth * (1.0 - np.abs(t - PRESS_TIME) / PRESS_TIME)
+    kin = depth_profile(t, x, tilt=float(PRESS_TILT), heading=float(np.pi / 2))
+    fn = simulate_contact(kin, params, np.random.default_rng(seed)).normal
+    dx = np.diff(x, prepend=x[0])
+    w_in = float(np.sum(fn * np.clip(dx, 0, None)))
+    w_out = float(-np.sum(fn * np.clip(dx, None, 0)))
+    return PressLoop(depth=x, force=fn, loss=(w_in - w_out) / max(w_in, 1e-12),
+                     area_mj=1e3 * (w_in - w_out))

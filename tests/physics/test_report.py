@@ -70,5 +70,6 @@ def test_report_writes_markdown_and_figures(tiny_dataset: Path, tmp_path: Path) 
         assert heading in text
     assert "simulated" in text
     assert text.count("| wood__standard |") == 1
-    for png in ("loops.png", "regimes.png", "wrist_vs_tip.png", "example_trial.png"):
+    for png in ("loops.png", "trial_loops.png", "regimes.png", "wrist_vs_tip.png",
+                "example_trial.png"):
         assert (tmp_path / png).stat().st_size > 1000

@@ -40,6 +40,7 @@ class TrialJob:
 
     @property
     def file(self) -> str:
+        """Return the trial's path relative to the dataset root."""
         ext = "csv" if self.fmt == "csv" else "parquet"
         return f"{regime_name(self.surface, self.tool)}/trial_{self.index:04d}.{ext}"
 

@@ -142,8 +142,10 @@ def relaxation(ctx: Context) -> list[Variant]:
     # ... and end well inside the recording: a memory as long as the file is a drift.
     taus = log_grid(tau_min, max(min(ctx.durations) / 10, 8 * tau_min), 8)
     x = ctx.prob.x
+    # Each branch less its viscous limit τ·ẋ: what is left is the memory itself, so a fast
+    # branch cannot stand in for the nominal damper (that share goes to the damper term).
     cols = [ctx.prob.per_file(partial(relaxation_state, tau=float(tau), dt=dt), x)
-            for tau in taus]
+            - float(tau) * ctx.prob.v for tau in taus]
     names = [f"maxwell(tau={tau:.3g})" for tau in taus]
     for alpha in (0.3, 0.6):
         cols.append(ctx.prob.per_file(partial(powerlaw_state, alpha=alpha, t0=5 * dt, dt=dt), x))

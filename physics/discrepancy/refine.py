@@ -132,8 +132,9 @@ def _forms(effect: str, ctx: Context) -> list[tuple[str, Maker | Variant, float,
         tmax = max(min(ctx.durations) / 8, 40 * dt)
         return [
             ("Zener (standard linear solid)", lambda tau: _var(
-                effect, "zener", [prob.per_file(lambda s: relaxation_state(s, tau, dt), x)],
-                ["k1"], [pos], [neg], tau_s=tau), max(2 * dt, 0.5 * prob.window * dt), tmax),
+                effect, "zener",
+                [prob.per_file(lambda s: relaxation_state(s, tau, dt), x) - tau * v],
+                ["k1"], [pos], [neg], tau_s=tau), max(5 * dt, 0.5 * prob.window * dt), tmax),
             ("power-law kernel", lambda al: _var(
                 effect, "powerlaw", [prob.per_file(lambda s: powerlaw_state(s, al, 5 * dt, dt),
                                                    x)], ["k_pl"], [pos], [neg], alpha=al,

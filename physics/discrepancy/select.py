@@ -134,16 +134,6 @@ def _boot(cv: dict[str, F64], base: F64, cfg: SelectConfig, rng: np.random.Gener
     return wins, support
 
 
-def _displaces(prob: Problem, nominal: Fit, fit: Fit) -> bool:
-    """Return whether a fit pins a passive nominal term, clearly non-zero before, at zero."""
-    before, after = nominal.coef(), fit.coef()
-    for name in prob.free.names:
-        if name in PASSIVE and abs(before.get(name, 0.0)) > 0 and name in after:
-            if abs(after[name]) <= 1e-6 * abs(before[name]):
-                return True
-    return False
-
-
 def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
     """Run the greedy held-out selection over the effect banks and parameter refits."""
     cfg = cfg or SelectConfig()
@@ -190,11 +180,6 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
         base_cv = current.cv
         gains = {k: 1.0 - f.cv_total / max(current.cv_total, 1e-300) for k, (f, _) in cands.items()}
         sel.scores.append(gains)
-        # An effect that only works by zeroing a passive nominal term (a short relaxation
-        # standing in for the damper) replaces the nominal model rather than completing it.
-        cands = {k: c for k, c in cands.items() if not _displaces(prob, nominal, c[0])}
-        if not cands:
-            break
         order = sorted(cands, key=lambda k: cands[k][0].cv_total)
         top = order[0]
         wins, support = _boot({k: f.cv for k, (f, _) in cands.items()}, base_cv, cfg, rng)

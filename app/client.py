@@ -102,6 +102,13 @@ def _force(body: dict[str, Any]) -> Force:
                  version=body["model_version"], parameters=body.get("parameters", {}))
 
 
+def _encode(body: dict[str, Any]) -> dict[str, Any]:
+    """Return httpx arguments sending a JSON body (pydantic-core: ~7× faster than json)."""
+    from pydantic_core import to_json
+
+    return {"content": to_json(body), "headers": {"Content-Type": "application/json"}}
+
+
 def _infer_path(model: str, version: str | int | None) -> str:
     if version is None:
         return f"/v2/models/{model}/infer"
@@ -153,7 +160,7 @@ class Client:
               context_id: int | None = None) -> Force:
         """Estimate force for raw windows (B, T, 24) or one (T, 24) under a context."""
         return _force(self._json("POST", _infer_path(model, version),
-                                 json=_infer_body(windows, surface, tool, context_id)))
+                                 **_encode(_infer_body(windows, surface, tool, context_id))))
 
     def models(self) -> list[dict[str, Any]]:
         """List registered models."""
@@ -257,7 +264,7 @@ class AsyncClient:
                     tool: str | None = None, context_id: int | None = None) -> Force:
         """Estimate force for raw windows under a context."""
         return _force(await self._json("POST", _infer_path(model, version),
-                                       json=_infer_body(windows, surface, tool, context_id)))
+                                       **_encode(_infer_body(windows, surface, tool, context_id))))
 
     async def models(self) -> list[dict[str, Any]]:
         """List registered models."""

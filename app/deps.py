@@ -1,15 +1,20 @@
-"""Dependencies of the routes, as ``Annotated`` aliases: services, sessions, access."""
+"""Dependencies of the routes, as ``Annotated`` aliases: services, sessions, access.
+
+Services and access checks are ``async`` so a request does not hop to a worker thread
+for each of them: on a loaded 2-core machine every hop can wait a scheduler time slice.
+"""
 
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
 from app.state import Services
 from registry.errors import AuthenticationError, PermissionDeniedError
@@ -18,7 +23,7 @@ from registry.keys.service import ApiKey, Scope, verify_api_key
 _bearer = HTTPBearer(auto_error=False, description="An API key: `Authorization: Bearer tfk_…`")
 
 
-def get_services(request: Request) -> Services:
+async def get_services(request: Request) -> Services:
     """Return the process's services."""
     services: Services = request.app.state.services
     return services
@@ -56,25 +61,56 @@ class Principal:
         return f"{self.key.name} (key {self.key.id})"[:128] if self.key else "anonymous"
 
 
-def _verify(services: Services, token: str) -> ApiKey:
+def _loader(services: Services, token: str) -> Callable[[], ApiKey]:
     def load() -> ApiKey:
         with services.db.read() as session:
             return verify_api_key(session=session, token=token)
 
+    return load
+
+
+async def authorise_async(services: Services,
+                          credentials: HTTPAuthorizationCredentials | None,
+                          scope: Scope) -> Principal:
+    """Like ``authorise``, but a cached key costs no thread hop (only a miss does)."""
+    anonymous = _anonymous(services, credentials, scope)
+    if anonymous is not None:
+        return anonymous
+    assert credentials is not None
     # Keyed by the token's hash so no plain token is kept in memory longer than needed.
-    return services.keys.get_or_load(hashlib.sha256(token.encode()).hexdigest(), load)
+    digest = hashlib.sha256(credentials.credentials.encode()).hexdigest()
+    key = services.keys.peek(digest)
+    if key is None:
+        key = await run_in_threadpool(services.keys.get_or_load, digest,
+                                      _loader(services, credentials.credentials))
+    return _check_scope(key, scope)
 
 
 def authorise(services: Services, credentials: HTTPAuthorizationCredentials | None,
               scope: Scope) -> Principal:
     """Return the principal for a request needing ``scope``, or raise 401/403 errors."""
+    anonymous = _anonymous(services, credentials, scope)
+    if anonymous is not None:
+        return anonymous
+    assert credentials is not None
+    digest = hashlib.sha256(credentials.credentials.encode()).hexdigest()
+    return _check_scope(services.keys.get_or_load(digest, _loader(services,
+                                                                  credentials.credentials)),
+                        scope)
+
+
+def _anonymous(services: Services, credentials: HTTPAuthorizationCredentials | None,
+               scope: Scope) -> Principal | None:
     if credentials is None or not credentials.credentials:
         if scope == "read" and not services.settings.read_requires_key:
             return Principal(key=None)
         raise AuthenticationError(f"this needs an API key with scope {scope!r}: send "
                                   "'Authorization: Bearer tfk_…' (create one with "
                                   "`tipforce keys create`)")
-    key = _verify(services, credentials.credentials)
+    return None
+
+
+def _check_scope(key: ApiKey, scope: Scope) -> Principal:
     if not key.allows(scope):
         raise PermissionDeniedError(
             f"API key {key.id} ({key.name}) has scopes {', '.join(key.scopes)}; this needs "
@@ -82,16 +118,16 @@ def authorise(services: Services, credentials: HTTPAuthorizationCredentials | No
     return Principal(key=key)
 
 
-def _read(services: ServicesDep, credentials: Credentials) -> Principal:
-    return authorise(services, credentials, "read")
+async def _read(services: ServicesDep, credentials: Credentials) -> Principal:
+    return await authorise_async(services, credentials, "read")
 
 
-def _write(services: ServicesDep, credentials: Credentials) -> Principal:
-    return authorise(services, credentials, "write")
+async def _write(services: ServicesDep, credentials: Credentials) -> Principal:
+    return await authorise_async(services, credentials, "write")
 
 
-def _admin(services: ServicesDep, credentials: Credentials) -> Principal:
-    return authorise(services, credentials, "admin")
+async def _admin(services: ServicesDep, credentials: Credentials) -> Principal:
+    return await authorise_async(services, credentials, "admin")
 
 
 ReadAccess = Annotated[Principal, Depends(_read)]

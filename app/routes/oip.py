@@ -6,7 +6,9 @@ import time
 from typing import Any
 
 import numpy as np
-from fastapi import APIRouter
+from fastapi import APIRouter, Request, Response
+from pydantic import ValidationError
+from starlette.concurrency import run_in_threadpool
 
 from app.deps import ReadAccess, ServicesDep
 from app.metrics import INFER, INFER_COMPUTE, INFER_FAILURES
@@ -33,6 +35,7 @@ router = APIRouter(prefix="/v2", tags=["inference (Open Inference Protocol)"],
                               404: {"model": OipError}, 503: {"model": OipError}})
 PLATFORM = "onnx_onnxv1"
 KNOWN_PARAMETERS = ("surface", "tool", "context_id")
+INLINE_VALUES = 16_384  # inputs up to this many values are inferred on the event loop
 
 
 def _server_version() -> str:
@@ -189,17 +192,49 @@ def _infer(services: Services, name: str, ref: str | None,
                            data=values[n].astype(float).tolist()) for n in wanted])
 
 
+async def _parse(request: Request) -> InferenceRequest:
+    # One pass of pydantic-core's JSON parser: several times faster than FastAPI's
+    # json.loads + validation for a window of a few thousand floats.
+    try:
+        return InferenceRequest.model_validate_json(await request.body())
+    except ValidationError as exc:
+        problems = [f"{'.'.join(str(p) for p in e['loc']) or 'body'}: {e['msg']}"
+                    for e in exc.errors()[:5]]
+        raise InvalidError("invalid inference request: " + "; ".join(problems)) from exc
+
+
+async def _infer_async(services: Services, name: str, ref: str | None,
+                       request: Request) -> Response:
+    body = await _parse(request)
+    # Small requests run on the event loop (no thread hop, a few hundred µs of ONNX
+    # Runtime); large ones go to the thread pool so they do not hold up other requests.
+    values = sum(len(t.data) for t in body.inputs)
+    if values <= INLINE_VALUES and services.inference.is_warm(name, ref,
+                                                              _choice(body.parameters)):
+        out = _infer(services, name, ref, body)
+    else:
+        out = await run_in_threadpool(_infer, services, name, ref, body)
+    return Response(out.model_dump_json(), media_type="application/json")
+
+
+#: The request body is parsed by hand (see ``_parse``); this documents it in OpenAPI.
+BODY_DOC: dict[str, Any] = {"requestBody": {"required": True, "content": {
+    "application/json": {"schema": {"$ref": "#/components/schemas/InferenceRequest"}}}}}
+
+
 @router.post("/models/{name}/infer", response_model=InferenceResponse,
-             summary="Infer tip force (latest ready version, or name@alias)")
-def infer(name: str, body: InferenceRequest, services: ServicesDep,
-          _: ReadAccess) -> InferenceResponse:
+             summary="Infer tip force (latest ready version, or name@alias)",
+             openapi_extra=BODY_DOC)
+async def infer(name: str, request: Request, services: ServicesDep,
+                _: ReadAccess) -> Response:
     """Estimate the force at the last sample of each raw window under the chosen context."""
-    return _infer(services, name, None, body)
+    return await _infer_async(services, name, None, request)
 
 
 @router.post("/models/{name}/versions/{version}/infer", response_model=InferenceResponse,
-             summary="Infer tip force with one version (number or alias)")
-def infer_version(name: str, version: str, body: InferenceRequest, services: ServicesDep,
-                  _: ReadAccess) -> InferenceResponse:
+             summary="Infer tip force with one version (number or alias)",
+             openapi_extra=BODY_DOC)
+async def infer_version(name: str, version: str, request: Request, services: ServicesDep,
+                        _: ReadAccess) -> Response:
     """Estimate the force with a given version (number or alias)."""
-    return _infer(services, name, version, body)
+    return await _infer_async(services, name, version, request)

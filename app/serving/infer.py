@@ -66,6 +66,15 @@ class Inference:
         self._versions.clear()
         self._contexts.clear()
 
+    def is_warm(self, name: str, ref: str | None, choice: ContextChoice) -> bool:
+        """Return whether a request can run without touching the database or the disk."""
+        if ref is None and "@" in name:
+            name, ref = parse_model_ref(name)
+        version = self._versions.peek((name, ref))
+        if version is None or not self.models.is_loaded(version.id):
+            return False
+        return choice.baseline or self._contexts.peek((version.id, choice)) is not None
+
     def version(self, name: str, ref: str | None = None) -> ModelVersion:
         """Return the version ``name`` (``name@ref`` allowed) or ``ref`` names."""
         if ref is None and "@" in name:

@@ -107,6 +107,10 @@ class ModelCache:
         log.info("loaded %s from %s", version.ref, root)
         return runtime
 
+    def is_loaded(self, version_id: int) -> bool:
+        """Return whether a version is loaded in this process."""
+        return version_id in self._models
+
     def loaded_ids(self) -> list[int]:
         """Return the ids of the versions loaded in this process."""
         return sorted(self._models)

@@ -18,6 +18,12 @@ class TTLCache(Generic[V]):
         self._items: dict[Hashable, tuple[float, V]] = {}
         self._lock = threading.Lock()
 
+    def peek(self, key: Hashable) -> V | None:
+        """Return the cached, fresh value of key, or None."""
+        with self._lock:
+            hit = self._items.get(key)
+        return hit[1] if hit is not None and hit[0] > time.monotonic() else None
+
     def get_or_load(self, key: Hashable, load: Callable[[], V]) -> V:
         """Return the cached value of key, loading (outside the lock) when absent or stale."""
         now = time.monotonic()

@@ -5,14 +5,15 @@ from __future__ import annotations
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 from fastapi import FastAPI
 from fastapi.responses import Response
 
+from app.dashboard import routes as dashboard
 from app.errors import install_error_handlers
 from app.limits import BodyLimitMiddleware, RateLimitMiddleware
 from app.metrics import MetricsMiddleware, render
-from app.dashboard import routes as dashboard
 from app.routes import adaptations, contexts, models, oip
 from app.settings import Settings
 from app.state import Services
@@ -60,6 +61,8 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
     app.include_router(streaming.router)
     app.include_router(dashboard.router)
 
+    _document_manual_bodies(app)
+
     @app.get("/metrics", include_in_schema=False)
     def metrics() -> Response:
         body, content_type = render()
@@ -76,6 +79,27 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
     app.add_middleware(BodyLimitMiddleware, limit=settings.max_request_bytes)
     app.add_middleware(MetricsMiddleware)
     return app
+
+
+def _document_manual_bodies(app: FastAPI) -> None:
+    """Add the bodies that routes parse by hand (OIP infer) to the OpenAPI components."""
+    from fastapi.openapi.utils import get_openapi
+
+    from app.schemas.oip import InferenceRequest
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            doc = get_openapi(title=app.title, version=app.version,
+                              description=app.description, routes=app.routes)
+            schema = InferenceRequest.model_json_schema(
+                ref_template="#/components/schemas/{model}")
+            components = doc.setdefault("components", {}).setdefault("schemas", {})
+            components.update(schema.pop("$defs", {}))
+            components["InferenceRequest"] = schema
+            app.openapi_schema = doc
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
 
 def _version() -> str:

@@ -72,7 +72,8 @@ def diagnose_problem(prob: Problem, cfg: SelectConfig | None = None,
             model = "refit of " + ", ".join(prob.refit.names)
         else:
             ctx = Context(prob=work, orient=orient, prediction=current.prediction)
-            compact = refine(work, step.effect, ctx, prior, refit=has_refit)
+            gate = step.variant.gate if step.variant is not None else ""
+            compact = refine(work, step.effect, ctx, prior, refit=has_refit, gate=gate)
             if compact is None:
                 continue
             prior.append(compact.variant)

@@ -48,6 +48,7 @@ class Variant:
     names: list[str]
     transform: Transform | None = None  # applied per file to every column and the offset
     params: dict[str, float] = field(default_factory=dict)
+    gate: str = ""  # "", "late", "early", "high", "low": the part of the data it is confined to
 
 
 @dataclass
@@ -235,8 +236,11 @@ def gates(prob: Problem) -> dict[str, F64]:
         t = prob.t[sl]
         late[sl] = t > 0.5 * t[-1]
     high = (prob.x > np.median(prob.x)).astype(float)
-    return {"late (t > T/2)": late, "early (t < T/2)": 1.0 - late,
-            f"x > {np.median(prob.x):.3g}": high, f"x < {np.median(prob.x):.3g}": 1.0 - high}
+    return {"late": late, "early": 1.0 - late, "high": high, "low": 1.0 - high}
+
+
+GATE_TEXT = {"late": "late (t > T/2)", "early": "early (t < T/2)", "high": "x above its median",
+             "low": "x below its median"}
 
 
 def gated(variants: list[Variant], prob: Problem) -> list[Variant]:
@@ -246,9 +250,10 @@ def gated(variants: list[Variant], prob: Problem) -> list[Variant]:
         if v.transform is not None or v.effect == "sensor_drift":
             continue
         for name, g in gates(prob).items():
-            out.append(Variant(effect=v.effect, label=f"{v.label}, only {name}",
+            out.append(Variant(effect=v.effect, label=f"{v.label}, only {GATE_TEXT[name]}",
                                cols=v.cols * g[:, None], lb=v.lb, ub=v.ub,
-                               names=[f"{n}|{name}" for n in v.names], params=dict(v.params)))
+                               names=[f"{n}|{name}" for n in v.names], params=dict(v.params),
+                               gate=name))
     return out
 
 

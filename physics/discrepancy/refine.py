@@ -200,40 +200,61 @@ def _forms(effect: str, ctx: Context) -> list[tuple[str, Maker | Variant, float,
     return []
 
 
-def _gate(prob: Problem, prior: list[Variant], refit: bool, model: str, var: Variant,
-          fit: Fit) -> tuple[str, Variant, Fit]:
-    """Confine the effect to late samples or to a deformation range when that fits better."""
-    best = (model, var, fit)
+def _gate_masks(prob: Problem, kind: str) -> list[tuple[str, str, float, F64]]:
+    """Return candidate masks of one gate kind: (text, parameter name, level, mask)."""
+    out = []
     for q in (0.3, 0.45, 0.6, 0.75):
-        late = np.zeros(prob.n, dtype=bool)
+        late = np.zeros(prob.n)
         for sl in prob.file_slices():
             late[sl] = prob.t[sl] >= q * prob.t[sl][-1]
         level = float(np.quantile(prob.x, q))
-        options = [(f"only late (t >= {q:.2f} T)", "active_from_fraction_of_T", q, late),
-                   (f"only while x > {level:.3g}", "active_above_x", level, prob.x > level),
-                   (f"only while x < {level:.3g}", "active_below_x", level, prob.x < level)]
-        for text, key, value, mask in options:
-            g = Variant(effect=var.effect, label=var.label, cols=var.cols * mask[:, None],
-                        lb=var.lb, ub=var.ub, names=var.names, params={**var.params, key: value})
-            f = fit_design(prob, assemble(prob, [*prior, g], refit=refit))
-            if f.cv_total < 0.97 * best[2].cv_total:
-                best = (f"{model}, {text}", g, f)
-    return best
+        if kind == "late":
+            out.append((f"only late (t >= {q:.2f} T)", "active_from_fraction_of_T", q, late))
+        elif kind == "early":
+            out.append((f"only early (t < {q:.2f} T)", "active_until_fraction_of_T", q,
+                        1.0 - late))
+        elif kind == "high":
+            out.append((f"only while x > {level:.3g}", "active_above_x", level,
+                        (prob.x > level).astype(float)))
+        elif kind == "low":
+            out.append((f"only while x < {level:.3g}", "active_below_x", level,
+                        (prob.x < level).astype(float)))
+    return out
+
+
+def _masked(var: Variant, key: str, value: float, mask: F64) -> Variant:
+    return Variant(effect=var.effect, label=var.label, cols=var.cols * mask[:, None],
+                   lb=var.lb, ub=var.ub, names=var.names, params={**var.params, key: value},
+                   gate=key)
 
 
 def refine(prob: Problem, effect: str, ctx: Context, prior: list[Variant],
-           refit: bool) -> Compact | None:
-    """Fit the compact forms of one effect after the prior ones and keep the best simple one."""
+           refit: bool, gate: str = "") -> Compact | None:
+    """Fit the compact forms of one effect after the prior ones and keep the best simple one.
+
+    With a gate (the bank was chosen confined to part of the data), every form is tuned
+    under each level of that gate, so its time constant is not a compromise with the part
+    of the data where the effect is absent.
+    """
     results: list[tuple[str, Variant, Fit]] = []
+    masks = _gate_masks(prob, gate) if gate else [("", "", 0.0, np.ones(prob.n))]
     for model, maker, lo, hi in _forms(effect, ctx):
-        if isinstance(maker, Variant):
-            var = maker
-            fit = fit_design(prob, assemble(prob, [*prior, var], refit=refit))
-        elif lo < 0:  # an integer parameter from 1 to hi
-            var, fit = _tune_int(prob, prior, maker, int(hi), refit)
-        else:
-            var, fit = _tune(prob, prior, maker, lo, hi, refit)
-        results.append((model, var, fit))
+        for text, key, value, mask in masks:
+            name = f"{model}, {text}" if text else model
+
+            def make(p: float, maker: Maker | Variant = maker, key: str = key,
+                     value: float = value, mask: F64 = mask) -> Variant:
+                var = maker if isinstance(maker, Variant) else maker(p)
+                return _masked(var, key, value, mask) if key else var
+
+            if isinstance(maker, Variant):
+                var = make(0.0)
+                fit = fit_design(prob, assemble(prob, [*prior, var], refit=refit))
+            elif lo < 0:  # an integer parameter from 1 to hi
+                var, fit = _tune_int(prob, prior, make, int(hi), refit)
+            else:
+                var, fit = _tune(prob, prior, make, lo, hi, refit)
+            results.append((name.split(", only")[0] if gate else name, var, fit))
     if not results:
         return None
     per_model: dict[str, tuple[str, Variant, Fit]] = {}
@@ -242,8 +263,9 @@ def refine(prob: Problem, effect: str, ctx: Context, prior: list[Variant],
             per_model[r[0]] = r
     best = min(r[2].cv_total for r in per_model.values())
     model, var, fit = next(r for r in per_model.values() if r[2].cv_total <= 1.01 * best)
-    if var.transform is None and effect != "sensor_drift":
-        model, var, fit = _gate(prob, prior, refit, model, var, fit)
+    if gate:
+        text = next(t for t, k, v, _ in masks if k == var.gate and v == var.params.get(k))
+        model = f"{model}, {text}"
     coef = fit.coef()
     params = dict(var.params)
     for name in var.names:

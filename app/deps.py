@@ -39,13 +39,16 @@ def read_session(services: ServicesDep) -> Iterator[Session]:
 
 
 def write_session(services: ServicesDep) -> Iterator[Session]:
-    """Yield a session committed after the route returns (before the response is sent)."""
+    """Yield a session committed when the route returns (before the response is sent)."""
     with services.db.write() as session:
         yield session
 
 
-ReadSession = Annotated[Session, Depends(read_session)]
-WriteSession = Annotated[Session, Depends(write_session)]
+# scope="function": the transaction ends when the route returns, *before* the response
+# is sent, so a client never reads its own write as missing and a failed commit is
+# answered as an error (FastAPI's default "request" scope would commit after sending).
+ReadSession = Annotated[Session, Depends(read_session, scope="function")]
+WriteSession = Annotated[Session, Depends(write_session, scope="function")]
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
 
 

@@ -37,7 +37,7 @@ async def submit(
         submit_adaptation, db=services.db, store=services.store, model=model,
         surface=surface, tool=tool, mode=mode, uploads=uploads, created_by=principal.name,
         max_rows=s.max_rows_per_trial, max_attempts=s.job_max_attempts)
-    services.jobs.notify(job)
+    await run_in_threadpool(services.jobs.notify, job)
     response.headers["Location"] = f"/adaptations/{job.id}"
     return AdaptationPublic.of(job)
 

@@ -116,8 +116,8 @@ def register_tiny(db: Database, store: LocalArtifactStore, backbone: Path,
 def make_settings(tmp_path: Path, db: Database, **overrides: object) -> Settings:
     """Return settings on the test's data directory and database."""
     url = db.engine.url.render_as_string(hide_password=False)
-    return Settings(data_dir=tmp_path / "data", database_url=url, job_poll_s=0.05,
-                    cache_ttl_s=0.0, **overrides)  # type: ignore[arg-type]
+    values: dict[str, object] = {"job_poll_s": 0.05, "cache_ttl_s": 0.0, **overrides}
+    return Settings(data_dir=tmp_path / "data", database_url=url, **values)  # type: ignore[arg-type]
 
 
 def _keys(db: Database) -> dict[str, dict[str, str]]:

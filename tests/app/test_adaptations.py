@@ -98,3 +98,34 @@ def test_unknown_model_and_bad_key_names_are_refused(env: Env) -> None:
     r = upload(env, files + files)
     assert r.status_code == 422
     assert "named" in r.json()["error"]["message"]
+
+
+def test_cached_lookups_see_a_new_revision_at_once(env: Env, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """With a long cache TTL, a job finished in this process still shows up immediately."""
+    from app.background import running
+    from app.main import create_app
+    from tests.app.conftest import make_settings
+
+    env.app.state.services.jobs.stop()  # let the second app's thread take the jobs
+    settings = make_settings(tmp_path / "cached", env.db, cache_ttl_s=600.0)
+    settings.data_dir = env.settings.data_dir
+    x = trial(70).features()[None, :WINDOW_T]
+    body = {"parameters": {"surface": SURFACE, "tool": TOOL}, "inputs": [
+        {"name": "window", "shape": list(x.shape), "datatype": "FP32",
+         "data": x.reshape(-1).tolist()}]}
+    import httpx
+
+    with running(create_app(settings, db=env.db)) as url, \
+            httpx.Client(base_url=url, headers=env.writer, timeout=60) as c:
+        revisions = []
+        for n in (2, 3):
+            files = [("trials", (f"k{n}_{i}.parquet", trial_bytes(trial(80 + 10 * n + i)),
+                                 "application/octet-stream")) for i in range(n)]
+            job = c.post("/adaptations", files=files, data={
+                "model": "tiny@1", "surface": SURFACE, "tool": TOOL}).json()
+            assert wait_for_job(c, job["id"])["state"] == "succeeded"
+            for _ in range(2):  # the second call is served from the warm caches
+                r = c.post("/v2/models/tiny/infer", json=body)
+                assert r.status_code == 200, r.text
+                revisions.append(r.json()["parameters"]["context_revision"])
+    assert revisions == [1, 1, 2, 2]

@@ -28,6 +28,7 @@ import asyncio
 import json
 import os
 import random
+import struct
 import subprocess
 import sys
 import tempfile
@@ -94,14 +95,17 @@ def setup_registry(data_dir: Path, backbone: Path) -> None:
     db.dispose()
 
 
-def start_server(data_dir: Path, port: int, strategy: str) -> subprocess.Popen[bytes]:
+def start_server(data_dir: Path, port: int, strategy: str, *, offload: bool = True,
+                 ws: str = "websockets-sansio") -> subprocess.Popen[bytes]:
     """Start the server process and wait until it answers."""
     import httpx
 
     env = {**os.environ, "TIPFORCE_DATA_DIR": str(data_dir),
            "TIPFORCE_STREAM_STRATEGY": strategy, "TIPFORCE_RATE_LIMIT_PER_S": "0",
-           "TIPFORCE_STREAM_IDLE_TIMEOUT_S": "30"}
-    proc = subprocess.Popen([sys.executable, __file__, "serve", "--port", str(port)], env=env)
+           "TIPFORCE_STREAM_IDLE_TIMEOUT_S": "30",
+           "TIPFORCE_STREAM_OFFLOAD": "true" if offload else "false"}
+    proc = subprocess.Popen([sys.executable, __file__, "serve", "--port", str(port),
+                             "--ws", ws], env=env)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         try:
@@ -113,7 +117,7 @@ def start_server(data_dir: Path, port: int, strategy: str) -> subprocess.Popen[b
     raise RuntimeError("the bench server did not start in 60 s")
 
 
-def serve(port: int) -> None:
+def serve(port: int, ws: str) -> None:
     """Run the server (child process)."""
     import logging
 
@@ -125,7 +129,7 @@ def serve(port: int) -> None:
     logging.basicConfig(level=logging.WARNING)
     app = create_app(Settings(), start_jobs=False)
     uvicorn.run(app, host="127.0.0.1", port=port, log_level="warning",
-                ws="websockets-sansio", ws_max_size=2**22, ws_per_message_deflate=False,
+                ws=ws, ws_max_size=2**22, ws_per_message_deflate=False,
                 access_log=False)
 
 
@@ -146,52 +150,117 @@ def cpu_seconds(pid: int) -> float:
 
 
 # --- load generator (child process) -----------------------------------------------------
+# A minimal RFC 6455 client on asyncio streams: the robots stand in for machines on a
+# network, so the generator should cost as little CPU as possible on this shared box
+# (the websockets client spent ~3× more per frame here). Server frames are unmasked and
+# small, so they never arrive fragmented.
+class MiniWS:
+    """Just enough WebSocket for the load generator: handshake, masked sends, reads."""
+
+    def __init__(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self.reader, self.writer = reader, writer
+        self.mask = os.urandom(4)
+        self._mask_arr = np.frombuffer(self.mask * 1024, np.uint8)
+
+    @classmethod
+    async def connect(cls, url: str) -> MiniWS:
+        """Open a socket and upgrade it."""
+        import base64
+        from urllib.parse import urlsplit
+
+        u = urlsplit(url)
+        reader, writer = await asyncio.open_connection(u.hostname, u.port)
+        key = base64.b64encode(os.urandom(16)).decode()
+        writer.write((f"GET {u.path} HTTP/1.1\r\nHost: {u.hostname}:{u.port}\r\n"
+                      "Upgrade: websocket\r\nConnection: Upgrade\r\n"
+                      f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
+                      ).encode())
+        head = await reader.readuntil(b"\r\n\r\n")
+        if b" 101 " not in head.split(b"\r\n", 1)[0]:
+            raise ConnectionError(f"upgrade refused: {head[:80]!r}")
+        return cls(reader, writer)
+
+    def send(self, payload: bytes, opcode: int = 2) -> None:
+        """Queue one masked frame (opcode 1 text, 2 binary)."""
+        n = len(payload)
+        if n < 126:
+            head = struct.pack("!BB", 0x80 | opcode, 0x80 | n)
+        elif n < 65536:
+            head = struct.pack("!BBH", 0x80 | opcode, 0x80 | 126, n)
+        else:
+            head = struct.pack("!BBQ", 0x80 | opcode, 0x80 | 127, n)
+        if n > self._mask_arr.size:
+            self._mask_arr = np.frombuffer(self.mask * (n // 4 + 1), np.uint8)
+        body = np.frombuffer(payload, np.uint8) ^ self._mask_arr[:n]
+        self.writer.write(head + self.mask + body.tobytes())
+
+    async def recv(self) -> tuple[int, bytes]:
+        """Return (opcode, payload) of the next frame."""
+        b0, b1 = await self.reader.readexactly(2)
+        n = b1 & 0x7F
+        if n == 126:
+            (n,) = struct.unpack("!H", await self.reader.readexactly(2))
+        elif n == 127:
+            (n,) = struct.unpack("!Q", await self.reader.readexactly(8))
+        return b0 & 0x0F, await self.reader.readexactly(n)
+
+    def close(self) -> None:
+        """Send a close frame and drop the socket."""
+        self.send(struct.pack("!H", 1000), opcode=8)
+        self.writer.close()
+
+
 async def robot(i: int, url: str, rows: np.ndarray, *, duration: float, rate: float,
                 frame: int, start_at: float, out: dict[str, list[float]],
                 counts: dict[str, int]) -> None:
     """One robot: open a stream, send a frame every frame/rate seconds, record latencies."""
-    from websockets.asyncio.client import connect
-
     from app.streaming.protocol import decode_estimates, encode_binary
 
     surface, tool = REGIMES[i % len(REGIMES)]
     period = frame / rate
     try:
-        async with connect(url, max_size=2**22, ping_interval=None, compression=None) as ws:
-            await ws.send(json.dumps({"type": "open", "surface": surface, "tool": tool,
-                                      "label": f"robot-{i}"}))
-            opened = json.loads(await ws.recv())
-            if opened.get("type") != "opened":
-                counts["open_failed"] += 1
-                return
-            t0 = start_at + random.random() * period
-            k, n = 0, len(rows)
-            while True:
-                due = t0 + k * period
-                if due > start_at + duration:
-                    break
-                now = time.perf_counter()
-                if due > now:
-                    await asyncio.sleep(due - now)
-                sent = time.perf_counter()
-                lo = (k * frame) % (n - frame)
-                await ws.send(encode_binary(k + 1, rows[lo:lo + frame]))
-                counts["sent"] += 1
-                try:
-                    reply = await asyncio.wait_for(ws.recv(), timeout=1.0)
-                except TimeoutError:
-                    break
-                got = time.perf_counter()
-                est = decode_estimates(reply if isinstance(reply, bytes) else b"")
+        ws = await MiniWS.connect(url)
+    except (OSError, ConnectionError):
+        counts["open_failed"] += 1
+        return
+    try:
+        ws.send(json.dumps({"type": "open", "surface": surface, "tool": tool,
+                            "label": f"robot-{i}"}).encode(), opcode=1)
+        _, opened = await ws.recv()
+        if json.loads(opened).get("type") != "opened":
+            counts["open_failed"] += 1
+            return
+        t0 = start_at + random.random() * period
+        k, n = 0, len(rows)
+        while True:
+            due = t0 + k * period
+            if due > start_at + duration:
+                break
+            now = time.perf_counter()
+            if due > now:
+                await asyncio.sleep(due - now)
+            sent = time.perf_counter()
+            lo = (k * frame) % (n - frame)
+            ws.send(encode_binary(k + 1, rows[lo:lo + frame]))
+            counts["sent"] += 1
+            try:
+                opcode, reply = await asyncio.wait_for(ws.recv(), timeout=1.0)
+            except TimeoutError:
+                break
+            got = time.perf_counter()
+            if opcode == 2:
+                est = decode_estimates(reply)
                 if est.seq == k + 1 and len(est.adc) == frame:
                     counts["answered"] += 1
                     counts["samples"] += frame
                     out["latency"].append(got - sent)
                     if got - due > period or sent - due > period:
                         counts["late"] += 1
-                k += 1
-    except Exception:  # a closed or refused socket: its frames count as dropped
+            k += 1
+    except (OSError, asyncio.IncompleteReadError):  # the socket died: the rest is dropped
         counts["errors"] += 1
+    finally:
+        ws.close()
 
 
 async def load_main(url: str, robots: int, duration: float, rate: float, frame: int,
@@ -246,6 +315,7 @@ def main() -> None:
     sub = ap.add_subparsers(dest="cmd")
     s = sub.add_parser("serve")
     s.add_argument("--port", type=int, required=True)
+    s.add_argument("--ws", default="websockets-sansio")
     g = sub.add_parser("load")
     g.add_argument("--url", required=True)
     for p in (ap, g):
@@ -261,9 +331,13 @@ def main() -> None:
     ap.add_argument("--generators", type=int, default=1, help="load processes")
     ap.add_argument("--window", type=int, default=64)
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--ws", default="websockets-sansio",
+                    help="uvicorn WebSocket implementation of the server")
+    ap.add_argument("--offload", action=argparse.BooleanOptionalAction, default=True,
+                    help="ONNX Runtime in a worker thread (TIPFORCE_STREAM_OFFLOAD)")
     args = ap.parse_args()
     if args.cmd == "serve":
-        serve(args.port)
+        serve(args.port, args.ws)
         return
     if args.cmd == "load":
         print(json.dumps(asyncio.run(load_main(args.url, args.robots, args.duration,
@@ -282,7 +356,7 @@ def main() -> None:
                 if strategy == "naive" and n > args.naive_max:
                     continue
                 port = free_port()
-                server = start_server(data, port, strategy)
+                server = start_server(data, port, strategy, offload=args.offload, ws=args.ws)
                 load0 = os.getloadavg()[0]
                 try:
                     c0, w0 = cpu_seconds(server.pid), time.perf_counter()
@@ -292,7 +366,8 @@ def main() -> None:
                 finally:
                     server.terminate()
                     server.wait(timeout=30)
-                row = {"strategy": strategy, "robots": n, "server_cpu": cpu,
+                row = {"strategy": strategy if args.offload else f"{strategy} (inline)",
+                       "robots": n, "server_cpu": cpu,
                        "load_before": load0, "samples_per_s": res["samples"] / args.duration,
                        **res}
                 rows.append(row)

@@ -66,11 +66,11 @@ class VersionEngine:
     """The pool and the tick loop of one loaded model version."""
 
     def __init__(self, model: LoadedModel, *, capacity: int, strategy: Strategy = "batched",
-                 executor: ThreadPoolExecutor | None = None) -> None:
+                 executor: ThreadPoolExecutor | None = None, offload: bool = True) -> None:
         if strategy not in STRATEGIES:
             raise ValueError(f"unknown stream strategy {strategy!r}; expected one of "
                              f"{', '.join(STRATEGIES)}")
-        self.model, self.strategy = model, strategy
+        self.model, self.strategy, self.offload = model, strategy, offload
         rt = model.runtime
         spec = rt.spec
         self.n_features, self.window_t = spec.n_features, spec.window
@@ -135,7 +135,10 @@ class VersionEngine:
                 continue
             self._inflight = {w.slot for w in batch}
             try:
-                results = await loop.run_in_executor(self._executor, self._compute, batch)
+                if self.offload:
+                    results = await loop.run_in_executor(self._executor, self._compute, batch)
+                else:  # on the loop: no thread wake-ups, but no socket I/O meanwhile
+                    results = self._compute(batch)
             except Exception as exc:  # a failed call fails its frames, not the loop
                 log.exception("stream tick failed")
                 for w in batch:

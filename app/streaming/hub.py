@@ -33,7 +33,8 @@ class StreamHub:
             eng = self._engines.get(model.version.id)
             if eng is None:
                 eng = VersionEngine(model, capacity=self.settings.max_streams,
-                                    strategy=self.settings.strategy, executor=self._executor)
+                                    strategy=self.settings.strategy, executor=self._executor,
+                                    offload=self.settings.offload)
                 self._engines[model.version.id] = eng
             return eng
 

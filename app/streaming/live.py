@@ -38,9 +38,21 @@ class LiveStream:
     def record(self, estimate_n: F32, fsr_n: F32 | None) -> None:
         """Append one frame's estimates (and FSR) to the ring."""
         n = len(estimate_n)
-        pos = (self.count + np.arange(n)) % self.capacity
-        self.estimate_n[pos] = estimate_n
-        self.fsr_n[pos] = np.nan if fsr_n is None else fsr_n
+        if n > self.capacity:  # only the newest `capacity` samples fit
+            skip = n - self.capacity
+            self.count += skip
+            estimate_n = estimate_n[skip:]
+            fsr_n = None if fsr_n is None else fsr_n[skip:]
+            n = self.capacity
+        start = self.count % self.capacity
+        head = min(n, self.capacity - start)  # up to the end of the ring, then wrap
+        for dst, src in ((self.estimate_n, estimate_n), (self.fsr_n, fsr_n)):
+            if src is None:
+                dst[start:start + head] = np.nan
+                dst[:n - head] = np.nan
+            else:
+                dst[start:start + head] = src[:head]
+                dst[:n - head] = src[head:]
         self.count += n
         self.frames += 1
         self.last_seen = time.time()

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from fastapi import WebSocket
+from fastapi import WebSocket, WebSocketDisconnect
 from fastapi.security import HTTPAuthorizationCredentials
 from pydantic import ValidationError
 
@@ -99,7 +99,7 @@ class StreamConnection:
             what = "stream" if self.s else "socket (no open message)"
             await self._close(CloseCode.IDLE, f"{what} idle for more than "
                               f"{self._timeout():g} s; its state was freed: open a new stream")
-        except (_Disconnected, _Closed):
+        except (_Disconnected, _Closed, WebSocketDisconnect):
             pass
         except Exception:
             log.exception("stream %s failed", self.id)

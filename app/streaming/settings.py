@@ -21,5 +21,9 @@ class StreamSettings(BaseSettings):
     max_rows_per_frame: int = Field(default=3000, ge=1)
     max_message_bytes: int = Field(default=4 * 1024 * 1024, ge=1024)
     strategy: Strategy = "batched"
+    # ONNX Runtime in a worker thread (it releases the GIL, so sockets are served while a
+    # tick computes). False runs ticks on the event loop: two thread wake-ups fewer per
+    # tick, which helps on an oversubscribed machine (see docs/results/streaming.md).
+    offload: bool = True
     history_samples: int = Field(default=1500, ge=10,
                                  description="Recent samples kept per stream for the dashboard.")

@@ -168,3 +168,20 @@ def test_body_size_and_rate_limits(env: Env, tmp_path: Path) -> None:
 def test_malformed_keys_are_401_on_writes(env: Env, header: str) -> None:
     r = env.client.post("/contexts/1/retire", headers={"Authorization": header})
     assert r.status_code == 401
+
+
+def test_an_unreachable_database_answers_503(tmp_path: Path) -> None:
+    from app.settings import Settings
+
+    settings = Settings(data_dir=tmp_path, database_url="postgresql://nobody@127.0.0.1:9/none",
+                        cache_ttl_s=0.0)
+    app = create_app(settings, start_jobs=False)
+    with running(app) as url, httpx.Client(base_url=url) as c:
+        assert c.get("/v2/health/live").status_code == 200
+        assert c.get("/v2/health/ready").status_code == 503
+        r = c.get("/models")
+        assert r.status_code == 503
+        assert r.json()["error"]["code"] == "unavailable"
+        r = c.get("/v2/models/tiny")
+        assert r.status_code == 503
+        assert "database" in r.json()["error"]

@@ -308,6 +308,47 @@ def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
     return merged
 
 
+# --- engine alone (no sockets) -----------------------------------------------------------
+def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
+                 repeats: int = 15) -> list[dict[str, Any]]:
+    """Time one tick of N frames in the engine itself, batched vs naive, in this process."""
+    import asyncio as aio
+
+    from app.streaming.engine import VersionEngine, _Work
+    from training.onnx_runtime import Runtime
+
+    class _Model:  # the part of a LoadedModel the engine uses
+        def __init__(self, rt: Runtime) -> None:
+            self.runtime = rt
+
+        def to_newton(self, adc: np.ndarray) -> np.ndarray:
+            return (adc / 120.0).astype(np.float32)
+
+    rt = Runtime(backbone)
+    loop = aio.new_event_loop()
+    rng = np.random.default_rng(0)
+    rows = []
+    for n in robots:
+        for strategy in ("batched", "naive"):
+            eng = VersionEngine(_Model(rt), capacity=n, strategy=strategy)  # type: ignore[arg-type]
+            slots = [eng.allocate() for _ in range(n)]
+            for slot in slots:
+                eng.pool.set_context(slot, rt.baseline(), None)
+            works = [_Work(slot, "step", (rng.standard_normal((frame, 24)) * 0.5)
+                           .astype(np.float32), loop.create_future()) for slot in slots]
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                eng._compute(works)
+                times.append(time.perf_counter() - t0)
+            tick = float(np.median(times))
+            rows.append({"robots": n, "strategy": strategy, "tick_ms": 1e3 * tick,
+                         "us_per_sample": 1e6 * tick / (n * frame),
+                         "core_share": tick * rate / frame})
+    loop.close()
+    return rows
+
+
 # --- driver ------------------------------------------------------------------------------
 def main() -> None:
     """Run every strategy × robot count and print the table."""
@@ -333,6 +374,8 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--ws", default="websockets-sansio",
                     help="uvicorn WebSocket implementation of the server")
+    ap.add_argument("--engine-only", action="store_true",
+                    help="only time the engine's ticks in this process (no sockets)")
     ap.add_argument("--offload", action=argparse.BooleanOptionalAction, default=True,
                     help="ONNX Runtime in a worker thread (TIPFORCE_STREAM_OFFLOAD)")
     args = ap.parse_args()
@@ -350,9 +393,25 @@ def main() -> None:
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "data"
-        setup_registry(data, export_backbone(Path(tmp) / "backbone", args.window))
+        backbone = export_backbone(Path(tmp) / "backbone", args.window)
+        counts = [int(v) for v in args.robots.split(",")]
+        eng = engine_table(backbone, counts, args.frame, args.rate)
+        et = Table(title=f"engine alone: one tick = one {args.frame}-sample frame of every "
+                         "robot (median, this process, no sockets)")
+        for col in ("robots", "strategy", "tick ms", "µs/sample", "core share at rate",
+                    "naive/batched"):
+            et.add_column(col, justify="right")
+        for r in eng:
+            b = next(x for x in eng if x["robots"] == r["robots"] and x["strategy"] == "batched")
+            et.add_row(str(r["robots"]), r["strategy"], f"{r['tick_ms']:.2f}",
+                       f"{r['us_per_sample']:.2f}", f"{100 * r['core_share']:.0f}%",
+                       f"{r['tick_ms'] / b['tick_ms']:.1f}×")
+        console.print(et)
+        if args.engine_only:
+            return
+        setup_registry(data, backbone)
         for strategy in args.strategies.split(","):
-            for n in (int(v) for v in args.robots.split(",")):
+            for n in counts:
                 if strategy == "naive" and n > args.naive_max:
                     continue
                 port = free_port()
@@ -391,7 +450,7 @@ def main() -> None:
                       f"{r['load_before']:.1f}", f"{per:.1f}", f"{ratio:.1f}×")
     console.print(table)
     if args.json:
-        args.json.write_text(json.dumps(rows, indent=1))
+        args.json.write_text(json.dumps({"socket": rows, "engine": eng}, indent=1))
 
 
 if __name__ == "__main__":

@@ -52,7 +52,8 @@ def robot_streaming(url: str, senv: Any, seconds: float) -> Iterator[None]:
     def run() -> None:
         x = raw_samples(senv.runtime, 3000, seed=11)
         fsr = 240 + 200 * np.sin(np.arange(3000) / 40.0)
-        with open_stream(url, "tiny", surface="steel", tool="hard", label="robot-1") as s:
+        with open_stream(url, "tiny", version="production", surface="steel", tool="hard",
+                         label="robot-1") as s:
             k, end = 0, time.monotonic() + seconds
             while not stop.is_set() and time.monotonic() < end:
                 lo = (k * 10) % 2990
@@ -107,6 +108,54 @@ def test_dashboard_in_chromium(database: Any, tmp_path: Path, backbone_dir: Path
     assert all(p.stat().st_size > 10_000 for p in shots)
 
 
+def demo_extras(senv: Any, backbone: Path) -> None:
+    """Make the screenshot look like a lab's bank: varied revisions, jobs, a second version."""
+    import hashlib
+
+    from registry.artifacts import LocalArtifactStore
+    from registry.contexts.entities import NewRevision
+    from registry.contexts.service import add_revision
+    from registry.jobs.service import claim_next_job, complete_job, enqueue_job, fail_job
+    from registry.models.aliases import set_alias
+    from tests.app.conftest import register_tiny
+
+    rng = np.random.default_rng(3)
+    with senv.db.write() as session:
+        for i, (surface, tool) in enumerate(sorted(senv.contexts)):
+            if (surface, tool) == ("wood", "standard"):
+                continue  # the baseline regime keeps its pretrained context
+            k = int(rng.integers(3, 9))
+            before = float(rng.uniform(35, 70))
+            z = senv.zs[(surface, tool)] + 0.2 * rng.standard_normal(len(senv.zs[(surface, tool)]))
+            add_revision(session=session, model_version_id=1, surface=surface, tool=tool,
+                         created_by="demo", new=NewRevision(
+                             z=tuple(map(float, z)), rmse_before=before,
+                             rmse_after=before * float(rng.uniform(0.3, 0.6)),
+                             support_digests=tuple(hashlib.sha256(f"{i}-{j}".encode())
+                                                   .hexdigest() for j in range(k)),
+                             note=f"adapted from {k} support trials"))
+        for surface, tool in (("steel", "hard"), ("composite", "soft"), ("wood", "soft"),
+                              ("steel", "soft")):
+            enqueue_job(session=session, model_version_id=1, surface=surface, tool=tool,
+                        inputs={"k": 5, "mode": "z"}, created_by="demo")
+        for outcome in ("succeeded", "succeeded", "failed"):
+            job = claim_next_job(session=session, worker="demo-worker")
+            assert job is not None
+            if outcome == "failed":
+                fail_job(session=session, job_id=job.id, error="InvalidError: trial t3.csv: "
+                         "column fz has NaN at row 812")
+            else:
+                complete_job(session=session, job_id=job.id, result={
+                    "rmse_before": float(rng.uniform(40, 60)),
+                    "rmse_after": float(rng.uniform(15, 25))})
+    register_tiny(senv.db, LocalArtifactStore(senv.settings.registry.artifacts_dir), backbone)
+    with senv.db.write() as session:
+        set_alias(session=session, name="tiny", alias="production", version=1,
+                  moved_by="demo", note="rolled back: v2 is only a candidate")
+        set_alias(session=session, name="tiny", alias="staging", version=2, moved_by="demo",
+                  note="candidate backbone")
+
+
 def main() -> None:
     """Build a demo-like registry (tiny model, nine contexts), open it, save screenshots."""
     import tempfile
@@ -125,6 +174,7 @@ def main() -> None:
         db = Database.from_url(sqlite_url(db_path))
         migrate.upgrade(db.engine)
         senv = build(db, tmp_path, backbone, revisions=2)
+        demo_extras(senv, backbone)
         out = ROOT / "docs" / "results"
         out.mkdir(parents=True, exist_ok=True)
         with serving(senv.app) as url:

@@ -21,6 +21,7 @@ from registry.db import Database
 log = logging.getLogger(__name__)
 QUEUE = "adaptations"
 TASK = "tipforce.adapt"
+SWEEP_TASK = "tipforce.sweep"
 STALE_AFTER = timedelta(minutes=5)
 
 
@@ -54,6 +55,13 @@ def make_app(database_url: str, **pool_args: Any) -> procrastinate.App:
     def adapt(job_id: str) -> None:
         run_task(job_id)
 
+    # A job whose announcement was lost (the server died between its commit and the
+    # defer) is still queued in the jobs table: a sweep every minute runs such jobs.
+    @app.periodic(cron="* * * * *", periodic_id="sweep")
+    @app.task(name=SWEEP_TASK, queue=QUEUE, pass_context=False)
+    def sweep(timestamp: int) -> None:
+        run_sweep()
+
     return app
 
 
@@ -80,6 +88,19 @@ def run_task(job_id: str) -> None:
         recover_stale_jobs(session=session, stale_after=STALE_AFTER)
     job = run_next(db=ctx.db, store=ctx.store, models=ctx.models, worker=ctx.name)
     log.info("task for job %s ran %s", job_id, job.id if job else "nothing (queue empty)")
+
+
+def run_sweep(limit: int = 100) -> int:
+    """Run queued jobs until none is left (at most ``limit``); return how many ran."""
+    from app.jobs.flows import run_next
+
+    if _context is None:
+        raise RuntimeError("worker context not set; start workers with `tipforce worker`")
+    ran = 0
+    while ran < limit and run_next(db=_context.db, store=_context.store,
+                                   models=_context.models, worker=_context.name) is not None:
+        ran += 1
+    return ran
 
 
 def apply_schema(app: procrastinate.App) -> bool:

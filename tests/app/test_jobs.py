@@ -148,3 +148,17 @@ def _search_path(db: object) -> str:
     assert isinstance(db, Database)
     with db.engine.connect() as conn:
         return str(conn.exec_driver_sql("SHOW search_path").scalar())
+
+
+def test_the_worker_sweep_runs_jobs_whose_announcement_was_lost(bank: Bank) -> None:
+    from app.jobs.executor import worker_name
+    from app.jobs.queue import WorkerContext, run_sweep, set_context
+    from app.serving.models import ModelCache
+
+    job_id = queue_job(bank)  # stored, but no procrastinate task was deferred
+    store = LocalArtifactStore(bank.settings.registry.artifacts_dir)
+    set_context(WorkerContext(db=bank.db, store=store, name=worker_name("sweep"),
+                              models=ModelCache(store, bank.settings.model_cache_dir)))
+    assert run_sweep() == 1
+    with bank.db.read() as session:
+        assert get_job(session=session, job_id=job_id).state == "succeeded"

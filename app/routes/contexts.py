@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from typing import Annotated
+
+from fastapi import APIRouter, Path
 
 from app.deps import ReadAccess, ReadSession, ServicesDep, WriteAccess, WriteSession
 from app.schemas.resources import ContextPublic, RevisionPublic
@@ -16,6 +18,7 @@ from registry.contexts.transfer import ContextExport, export_contexts, import_co
 from registry.models.service import resolve_model
 
 router = APIRouter(prefix="/contexts", tags=["contexts"])
+ContextId = Annotated[int, Path(ge=1, le=2**31 - 1, description="A context's id.")]
 
 
 @router.get("", response_model=list[ContextPublic], summary="List contexts")
@@ -49,21 +52,21 @@ def import_(document: ContextExport, services: ServicesDep, session: WriteSessio
 
 
 @router.get("/{context_id}", response_model=ContextPublic, summary="Show a context")
-def show(context_id: int, session: ReadSession, _: ReadAccess) -> ContextPublic:
+def show(context_id: ContextId, session: ReadSession, _: ReadAccess) -> ContextPublic:
     """Return a context and its current revision."""
     return ContextPublic.of(get_context_by_id(session=session, context_id=context_id))
 
 
 @router.get("/{context_id}/history", response_model=list[RevisionPublic],
             summary="A context's revisions")
-def history(context_id: int, session: ReadSession, _: ReadAccess) -> list[RevisionPublic]:
+def history(context_id: ContextId, session: ReadSession, _: ReadAccess) -> list[RevisionPublic]:
     """Return every revision of a context, oldest first."""
     return [RevisionPublic.of(r) for r in context_history(session=session,
                                                           context_id=context_id)]
 
 
 @router.post("/{context_id}/retire", response_model=ContextPublic, summary="Retire a context")
-def retire(context_id: int, services: ServicesDep, session: WriteSession,
+def retire(context_id: ContextId, services: ServicesDep, session: WriteSession,
            principal: WriteAccess) -> ContextPublic:
     """Stop serving a context; its history is kept."""
     ctx = retire_context(session=session, context_id=context_id, retired_by=principal.name)

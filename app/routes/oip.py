@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -35,6 +36,7 @@ router = APIRouter(prefix="/v2", tags=["inference (Open Inference Protocol)"],
                               404: {"model": OipError}, 503: {"model": OipError}})
 PLATFORM = "onnx_onnxv1"
 KNOWN_PARAMETERS = ("surface", "tool", "context_id")
+MAX_ID = 2**31 - 1  # database integer ids; larger values cannot name anything
 INLINE_VALUES = 16_384  # inputs up to this many values are inferred on the event loop
 
 
@@ -143,6 +145,8 @@ def _choice(parameters: dict[str, Any] | None) -> ContextChoice:
     for key in ("surface", "tool"):
         if key in params and not isinstance(params[key], str):
             raise InvalidError(f"parameter {key!r} must be a string")
+    if cid is not None and not 1 <= int(cid) <= MAX_ID:
+        raise InvalidError(f"context_id {cid} is out of range (1 to {MAX_ID})")
     return ContextChoice(surface=params.get("surface"), tool=params.get("tool"),
                          context_id=int(cid) if cid is not None else None)
 
@@ -159,7 +163,7 @@ def _window(body: InferenceRequest) -> np.ndarray:
     except (ValueError, TypeError) as exc:
         raise InvalidError("input data must be numbers (flat row-major, or nested like the "
                            "shape)") from exc
-    expected = int(np.prod(tensor.shape))
+    expected = math.prod(tensor.shape)  # exact: a huge shape must not overflow int64
     if flat.size != expected:
         raise InvalidError(f"input has {flat.size} values but shape {tensor.shape} needs "
                            f"{expected}")

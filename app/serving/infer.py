@@ -12,11 +12,12 @@ from app.serving.ttl import TTLCache
 from registry.contexts.entities import Context
 from registry.contexts.service import context_for_inference
 from registry.db import Database
-from registry.errors import InvalidError
+from registry.errors import InvalidError, NotFoundError
 from registry.models.entities import ModelVersion
 from registry.models.service import get_model_version, parse_model_ref
 
 F32 = NDArray[np.float32]
+MAX_VERSION = 2**31 - 1  # a larger number is no version (and would overflow the column)
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,9 @@ class Inference:
         """Return the version ``name`` (``name@ref`` allowed) or ``ref`` names."""
         if ref is None and "@" in name:
             name, ref = parse_model_ref(name)
+
+        if ref is not None and ref.isdigit() and int(ref) > MAX_VERSION:
+            raise NotFoundError(f"model {name!r} has no version {ref}", name=name)
 
         def load() -> ModelVersion:
             with self.db.read() as session:

@@ -79,10 +79,17 @@ def test_infer_matches_direct_runtime_and_converts_to_newton(env: Env) -> None:
         {"name": "window", "shape": [1, 1, 24], "datatype": "FP32", "data": [0.0] * 24}]},
      "unknown request parameter"),
     ({"inputs": []}, "inputs"),
+    ({"parameters": {"context_id": 2**40}, "inputs": [
+        {"name": "window", "shape": [1, 1, 24], "datatype": "FP32", "data": [0.0] * 24}]},
+     "out of range"),
+    ({"inputs": [{"name": "window", "shape": [2**40, 2**40, 24], "datatype": "FP32",
+                  "data": [0.0] * 24}]}, "needs"),
+    ("not json", "invalid inference request"),
 ])
-def test_bad_infer_requests_answer_400_with_error_string(env: Env, body: dict[str, object],
+def test_bad_infer_requests_answer_400_with_error_string(env: Env, body: dict[str, object] | str,
                                                           fragment: str) -> None:
-    r = env.client.post("/v2/models/tiny/infer", json=body)
+    r = (env.client.post("/v2/models/tiny/infer", content=body) if isinstance(body, str)
+         else env.client.post("/v2/models/tiny/infer", json=body))
     assert r.status_code == 400, r.text
     assert set(r.json()) == {"error"}
     assert fragment in r.json()["error"]
@@ -110,3 +117,5 @@ def test_unknown_model_version_and_context_are_404(env: Env) -> None:
     assert "adapt" in r.json()["error"]
     r = c.post("/v2/models/tiny/infer", json=infer_body(x, context_id=999))
     assert r.status_code == 404
+    assert c.get("/v2/models/tiny/versions/99999999999999999999").status_code == 404
+    assert c.get("/contexts/99999999999999").status_code == 422

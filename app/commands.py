@@ -69,7 +69,8 @@ def demo(
     data_dir: Path | None = typer.Option(None, "--data-dir",
                                          help="Where to keep everything (default: "
                                               "TIPFORCE_DATA_DIR or the user data dir)."),
-    minutes: float = typer.Option(1.5, "--train-minutes", min=0.1,
+    epochs: int = typer.Option(3, "--epochs", min=1, help="Backbone training epochs."),
+    minutes: float = typer.Option(3.0, "--train-minutes", min=0.1,
                                   help="Wall-clock cap on backbone training."),
     serve_after: bool = typer.Option(True, "--serve/--no-serve",
                                      help="Keep serving after the setup (Ctrl-C stops)."),
@@ -78,7 +79,7 @@ def demo(
     from app.demo import DemoConfig, run_demo
 
     run_demo(DemoConfig(host=host, port=port, data_dir=data_dir, train_minutes=minutes,
-                        serve=serve_after))
+                        epochs=epochs, serve=serve_after))
 
 
 def _upgrade(url: str) -> None:

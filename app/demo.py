@@ -31,7 +31,7 @@ class DemoConfig:
     host: str = "127.0.0.1"
     port: int = 8000
     data_dir: Path | None = None
-    train_minutes: float = 1.5
+    train_minutes: float = 3.0
     serve: bool = True
     seed: int = 0
     train_trials: int = 12
@@ -40,6 +40,8 @@ class DemoConfig:
     test_trials: int = 2
     window: int = 150  # samples (0.5 s at 300 Hz) per inference window
     eval_stride: int = 40  # one test window every this many samples
+    mode: str = "z"  # adaptation mode of the eight regimes (the paper's: z only)
+    epochs: int = 3  # a fixed count keeps the backbone reproducible (minutes only cap it)
 
 
 def simulate(cfg: DemoConfig, root: Path, console: Console) -> Path:
@@ -70,9 +72,9 @@ def train_and_export(cfg: DemoConfig, bench: Path, out: Path, console: Console) 
                          "missing): pip install -e '.[train]'") from exc
     splits = load_splits(bench)
     with console.status(f"training the FiLM LSTM on {len(splits.train)} baseline trials "
-                        f"(≤ {cfg.train_minutes:g} min)…"):
+                        f"({cfg.epochs} epochs, ≤ {cfg.train_minutes:g} min)…"):
         model, history = pretrain_film(splits, FiLMTrainConfig(
-            max_epochs=40, patience=4, max_minutes=cfg.train_minutes, seed=cfg.seed,
+            max_epochs=cfg.epochs, patience=4, max_minutes=cfg.train_minutes, seed=cfg.seed,
             threads=2, stream_batch=8, seg_len=1500, chunk=300, burn_in=150))
     best = min(history, key=lambda h: h["val_mse"])
     console.print(f"trained {len(history)} epochs; best validation RMSE "
@@ -147,7 +149,7 @@ def adapt_and_score(cfg: DemoConfig, bench: Path, client: Any, ref: str,
         for surface, tool in regimes:
             support = ds.select(surface=surface, tool=tool, split="support")
             job = client.adapt([bench / e.file for e in support], model=ref, surface=surface,
-                               tool=tool, timeout_s=300)
+                               tool=tool, mode=cfg.mode, timeout_s=300)
             errs_base, errs_ctx = [], []
             for trial in ds.load(ds.select(surface=surface, tool=tool, split="test")):
                 x, ends = _windows(trial.features(), cfg.window, cfg.eval_stride)

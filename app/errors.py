@@ -28,6 +28,7 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
 from sqlalchemy.exc import InterfaceError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
@@ -75,6 +76,31 @@ STATUS_BY_CODE: dict[str, int] = {
     "rate_limited": 429,
     "unavailable": 503,
 }
+
+
+class ErrorDetail(BaseModel):
+    """What went wrong: a stable code, a message saying what to do, and details."""
+
+    code: str = Field(examples=["not_found"])
+    message: str = Field(examples=["no context with id 7"])
+    details: dict[str, Any] = Field(default_factory=dict)
+
+
+class ErrorBody(BaseModel):
+    """The error body of the resource routes."""
+
+    error: ErrorDetail
+
+
+#: Documented on every resource route, so the OpenAPI schema names every status it answers.
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    status: {"model": ErrorBody, "description": description} for status, description in (
+        (400, "Malformed request body"), (401, "Missing or unknown API key"),
+        (403, "The API key lacks the needed scope"), (404, "No such resource"),
+        (409, "Conflicts with the current state"), (413, "Over a configured size limit"),
+        (422, "Invalid request or upload"), (429, "Rate limited; see Retry-After"),
+        (503, "The database is unreachable; retry shortly"))}
+
 #: OIP clients expect 400 for every bad request (KServe V2 spec); other codes keep theirs.
 OIP_STATUS_OVERRIDES: dict[str, int] = {"invalid": 400, "invalid_upload": 400,
                                         "context_model_mismatch": 400}

@@ -11,7 +11,7 @@ from fastapi import FastAPI
 from fastapi.responses import Response
 
 from app.dashboard import routes as dashboard
-from app.errors import install_error_handlers
+from app.errors import ERROR_RESPONSES, install_error_handlers
 from app.limits import BodyLimitMiddleware, RateLimitMiddleware
 from app.metrics import MetricsMiddleware, render
 from app.routes import adaptations, contexts, models, oip
@@ -56,8 +56,9 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
                   lifespan=lifespan)
     app.state.services = services
     install_error_handlers(app)
-    for module in (oip, models, contexts, adaptations):
-        app.include_router(module.router)
+    app.include_router(oip.router)
+    for module in (models, contexts, adaptations):
+        app.include_router(module.router, responses=ERROR_RESPONSES)
     app.include_router(streaming.router)
     app.include_router(dashboard.router)
 

@@ -63,6 +63,10 @@ class Table4Config:
     oracle: bool = True  # when the dataset has an `oracle` split
     oracle_minutes: float = 2.0
     oracle_epochs: int = 40
+    # "scratch": an LSTM trained on the oracle trials alone (trainer.py); "finetune": the
+    # pretrained network fine-tuned on them (a cheaper upper bound on a busy machine).
+    oracle_mode: str = "scratch"
+    oracle_trials: int | None = None  # use at most this many oracle trials
     selection_seconds: float = 2.0
     selection_kind: str = "raw"  # descriptor of training/context_select.py
     alpha: float = 0.1
@@ -153,10 +157,7 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
             row["finetune"] = _finetune(model, [support[i] for i in order[:k]], test, val_td,
                                         splits, cfg, seed)
         if with_refs and cfg.oracle and len(oracle) >= 2:
-            n_val = max(1, len(oracle) // 5)
-            row["oracle"] = asdict(refs.oracle_score(
-                oracle[:-n_val], oracle[-n_val:], test, splits.features, seed=seed,
-                max_minutes=cfg.oracle_minutes, max_epochs=cfg.oracle_epochs))
+            row["oracle"] = _oracle(model, oracle[: cfg.oracle_trials], test, splits, cfg, seed)
         out["regimes"][regime] = row
         bank_desc[regime] = _desc(rt, support, cfg)
         query_desc[regime] = _desc_each(rt, test, cfg)
@@ -207,6 +208,25 @@ def _finetune(model: Any, support: list[Trial], test: list[Trial], val_td: Any,
     own, wood = refs.stream_score(tuned, test_td, splits.norm), refs.stream_score(
         tuned, val_td, splits.norm)
     return {"rmse": own.rmse, "r2": own.r2, "wood_rmse": wood.rmse, "wood_r2": wood.r2}
+
+
+def _oracle(model: Any, oracle: list[Trial], test: list[Trial], splits: Splits,
+            cfg: Table4Config, seed: int) -> dict[str, Any]:
+    if cfg.oracle_mode == "finetune":
+        td = prepare(oracle, [f"o{i}" for i in range(len(oracle))], splits.features, splits.norm)
+        test_td = prepare(test, [f"t{i}" for i in range(len(test))], splits.features,
+                          splits.norm)
+        tuned = refs.finetune_full(model, td, epochs=cfg.oracle_epochs, seed=seed,
+                                   chunk=cfg.pretrain.chunk, burn_in=cfg.pretrain.burn_in)
+        return asdict(refs.stream_score(tuned, test_td, splits.norm)) | {
+            "mode": "finetune", "n_trials": len(oracle)}
+    if cfg.oracle_mode != "scratch":
+        raise ValueError(f"unknown oracle_mode {cfg.oracle_mode!r}; expected scratch|finetune")
+    n_val = max(1, len(oracle) // 5)
+    return asdict(refs.oracle_score(
+        oracle[:-n_val], oracle[-n_val:], test, splits.features, seed=seed,
+        max_minutes=cfg.oracle_minutes, max_epochs=cfg.oracle_epochs)) | {
+        "mode": "scratch", "n_trials": len(oracle)}
 
 
 def _check_retained(rt: Runtime, art: Path, val: list[Trial], before: list[np.ndarray],

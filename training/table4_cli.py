@@ -13,6 +13,7 @@ import shlex
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from training.table4 import Table4Config
 
@@ -32,7 +33,8 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
                      oracle: bool = True, backbone: str | None = None,
                      command: str = "", work: Path | None = None,
                      refs_seeds: int | None = None, finetune_epochs: int | None = None,
-                     oracle_minutes: float | None = None) -> Path:
+                     oracle_minutes: float | None = None,
+                     overrides: dict[str, Any] | None = None) -> Path:
     """Run Table IV and write table4.{json,md,png} into out; return the Markdown path."""
     from training.table4 import run_table4
 
@@ -42,6 +44,7 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
         cfg = replace(cfg, finetune_epochs=finetune_epochs)
     if oracle_minutes is not None:
         cfg = replace(cfg, oracle_minutes=oracle_minutes)
+    cfg = replace(cfg, **(overrides or {}))
     notes = ["Reduced run (`--quick`): shorter pretraining, fine-tuning and oracle "
              "training."] if quick else []
     run_table4(data, out, cfg, command=command, notes=notes, work=work)
@@ -78,6 +81,28 @@ def export_film(checkpoint: Path, out: Path, *, window: int = 100) -> Path:
     return out / "artifacts.json"
 
 
+def merge_table4(parts: list[Path], out: Path, *, command: str = "",
+                 notes: list[str] | None = None) -> Path:
+    """Merge table4.json files of runs over disjoint seeds into one report in out."""
+    import json
+
+    from training.table4_report import write_report
+
+    docs = [json.loads((p / "table4.json").read_text()) for p in parts]
+    if len({d["data_digest"] for d in docs}) != 1:
+        raise ValueError("the runs saw different benchmarks (data digests differ)")
+    seeds = sorted((s for d in docs for s in d["seeds"]), key=lambda s: int(s["seed"]))
+    if len({s["seed"] for s in seeds}) != len(seeds):
+        raise ValueError("the runs share a seed; merge runs over disjoint seeds")
+    doc = dict(docs[0]) | {"seeds": seeds, "command": command or docs[0].get("command", ""),
+                           "notes": list(notes or []) + [n for d in docs for n in d["notes"]],
+                           "merged_from": [str(p) for p in parts]}
+    doc["config"] = dict(doc["config"]) | {"seeds": [s["seed"] for s in seeds]}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table4.json").write_text(json.dumps(doc, indent=1, default=float) + "\n")
+    return write_report(doc, out)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Parse arguments and run Table IV (stand-in until `tipforce reproduce --table 4`)."""
     ap = argparse.ArgumentParser(prog="python -m training.table4_cli", description=__doc__)
@@ -95,6 +120,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--refs-seeds", type=int, help="fine-tune/oracle rows for the first N seeds")
     ap.add_argument("--finetune-epochs", type=int, help="epochs of the fine-tuning reference")
     ap.add_argument("--oracle-minutes", type=float, help="training cap of each oracle model")
+    ap.add_argument("--oracle-mode", choices=("scratch", "finetune"), default="scratch")
+    ap.add_argument("--oracle-epochs", type=int)
+    ap.add_argument("--oracle-trials", type=int, help="use at most N oracle trials")
+    ap.add_argument("--seed-offset", type=int, default=0, help="first seed (seeds N..N+S-1)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     if args.pretrain_only:
@@ -108,7 +137,12 @@ def main(argv: list[str] | None = None) -> None:
     reproduce_table4(data=args.data, out=args.out, seeds=args.seeds, quick=args.quick, k=args.k,
                      oracle=not args.no_oracle, backbone=args.backbone, command=command,
                      work=args.work, refs_seeds=args.refs_seeds,
-                     finetune_epochs=args.finetune_epochs, oracle_minutes=args.oracle_minutes)
+                     finetune_epochs=args.finetune_epochs, oracle_minutes=args.oracle_minutes,
+                     overrides={k: v for k, v in (
+                         ("oracle_mode", args.oracle_mode), ("oracle_epochs", args.oracle_epochs),
+                         ("oracle_trials", args.oracle_trials),
+                         ("seeds", tuple(range(args.seed_offset, args.seed_offset + args.seeds))),
+                     ) if v is not None})
 
 
 if __name__ == "__main__":

@@ -72,3 +72,20 @@ def test_auroc_extremes_and_ties() -> None:
     assert auroc(np.array([3.0, 4.0]), np.array([1.0, 2.0])) == 1.0
     assert auroc(np.array([1.0]), np.array([2.0])) == 0.0
     assert auroc(np.array([1.0, 1.0]), np.array([1.0])) == 0.5
+
+
+def test_runs_over_disjoint_seeds_merge_into_one_report(
+        table: tuple[dict, Path, Path], tmp_path: Path) -> None:  # type: ignore[type-arg]
+    from training.table4_cli import merge_table4
+
+    doc, out, _ = table
+    other = json.loads(json.dumps(doc, default=float))
+    other["seeds"][0]["seed"] = 7
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "table4.json").write_text(json.dumps(other))
+    md = merge_table4([out, tmp_path / "b"], tmp_path / "m", command="merged")
+    merged = json.loads((tmp_path / "m" / "table4.json").read_text())
+    assert [s["seed"] for s in merged["seeds"]] == [0, 7]
+    assert "Seeds: 2 (0, 7)" in md.read_text()
+    with pytest.raises(ValueError, match="share a seed"):
+        merge_table4([out, out], tmp_path / "m2")

@@ -1,7 +1,8 @@
 """Speed of `tipforce diagnose` on 10 trials (target ≤ 60 s on 2 cores).
 
 Run: nice python bench/diagnose_speed.py [--trials 10]
-Times, in the same run: the swab nominal alone (10 replays) against the whole swab
+Wall and CPU seconds (CPU tells what a quiet machine would take when others share the
+cores). Times, in the same run: the swab nominal alone (10 replays) against the whole swab
 diagnosis, and the lumped nominal fit alone against the whole lumped diagnosis of 10
 simulated 40 s recordings. Data are simulated here (setup, not timed).
 """
@@ -31,7 +32,7 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=10)
     args = parser.parse_args()
     n = args.trials
-    rows: list[tuple[str, float, float]] = []
+    rows: list[tuple[str, float, float, float]] = []
     with tempfile.TemporaryDirectory() as tmp:
         paths = []
         for i in range(n):
@@ -41,9 +42,10 @@ def main() -> None:
         for p in paths:
             replay(read_trial(p), effects=nominal_effects(None), overrides={})
         base = time.perf_counter() - start
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         diagnose_files(paths, "swab")
-        rows.append((f"swab, {n} trials", base, time.perf_counter() - start))
+        rows.append((f"swab, {n} trials", base, time.perf_counter() - start,
+                     time.process_time() - cpu))
 
     recs = []
     for i in range(n):
@@ -54,15 +56,17 @@ def main() -> None:
     start = time.perf_counter()
     lumped_problem(recs, spec, holdout=0.25)
     base = time.perf_counter() - start
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     diagnose_recordings(recs, "lumped:mass,damper,spring,offset", measured="force", motion="x")
-    rows.append((f"lumped, {n} × 40 s at 500 Hz", base, time.perf_counter() - start))
+    rows.append((f"lumped, {n} × 40 s at 500 Hz", base, time.perf_counter() - start,
+                 time.process_time() - cpu))
 
     table = Table(title=f"tipforce diagnose — {n} trials (target ≤ {TARGET_S:.0f} s)")
-    for col in ("case", "nominal only, s", "diagnosis, s", "ratio", "≤ target"):
+    for col in ("case", "nominal only, s", "diagnosis, s", "ratio", "diagnosis CPU, s",
+                "≤ target (wall)"):
         table.add_column(col)
-    for name, b, d in rows:
-        table.add_row(name, f"{b:.1f}", f"{d:.1f}", f"{d / b:.1f}×",
+    for name, b, d, c in rows:
+        table.add_row(name, f"{b:.1f}", f"{d:.1f}", f"{d / b:.1f}×", f"{c:.1f}",
                       "yes" if d <= TARGET_S else "NO")
     Console().print(table)
 

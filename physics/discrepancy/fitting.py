@@ -125,3 +125,49 @@ def fit_design(prob: Problem, design: Design) -> Fit:
     w = solve(grams.G[tb].sum(0), grams.g[tb].sum(0), design.lb, design.ub)
     pred = design.offset + design.A @ w
     return Fit(design=design, w=w, cv=cv, prediction=pred)
+
+
+@dataclass
+class Base:
+    """A design with its block Gram matrices, reused while candidate columns are added."""
+
+    design: Design
+    grams: Grams
+
+
+def base_of(prob: Problem, design: Design) -> Base:
+    """Return a design with its block Gram matrices computed once."""
+    return Base(design=design, grams=block_grams(design, prob.block, int(prob.block.max()) + 1))
+
+
+def fit_augmented(prob: Problem, base: Base, cols: F64, lb: F64, ub: F64,
+                  labels: list[str]) -> Fit:
+    """Fit the base design plus extra columns, computing only the new Gram blocks."""
+    A0, y = base.design.A, base.design.target
+    p0, q = base.design.p, cols.shape[1]
+    n_blocks = base.grams.G.shape[0]
+    G = np.zeros((n_blocks, p0 + q, p0 + q))
+    g = np.zeros((n_blocks, p0 + q))
+    G[:, :p0, :p0] = base.grams.G
+    g[:, :p0] = base.grams.g
+    edges = np.flatnonzero(np.diff(prob.block)) + 1
+    starts = np.concatenate([[0], edges])
+    stops = np.concatenate([edges, [prob.n]])
+    for a, b in zip(starts, stops, strict=True):
+        k = int(prob.block[a])
+        Vb = cols[a:b]
+        cross = Vb.T @ A0[a:b]
+        G[k, p0:, :p0] = cross
+        G[k, :p0, p0:] = cross.T
+        G[k, p0:, p0:] = Vb.T @ Vb
+        g[k, p0:] = Vb.T @ y[a:b]
+    grams = Grams(G=G, g=g, s=base.grams.s)
+    design = Design(A=np.zeros((0, p0 + q)), target=y, offset=base.design.offset,
+                    lb=np.concatenate([base.design.lb, lb]),
+                    ub=np.concatenate([base.design.ub, ub]),
+                    labels=[*base.design.labels, *labels])
+    cv = cv_errors(grams, design, prob.train_blocks, prob.fold)
+    tb = prob.train_blocks
+    w = solve(G[tb].sum(0), g[tb].sum(0), design.lb, design.ub)
+    pred = base.design.offset + A0 @ w[:p0] + cols @ w[p0:]
+    return Fit(design=design, w=w, cv=cv, prediction=pred)

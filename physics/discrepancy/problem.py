@@ -88,8 +88,10 @@ class Problem:
 
     def per_file(self, fn: Callable[[F64], F64], signal: F64) -> F64:
         """Apply an operator to each file's part of a stacked signal and restack the results."""
-        parts = [np.asarray(fn(signal[self.file_id == f])) for f in range(len(self.files))]
-        return np.concatenate(parts, axis=0)
+        slices = self.file_slices()
+        if len(slices) == 1:
+            return np.asarray(fn(signal))
+        return np.concatenate([np.asarray(fn(signal[s])) for s in slices], axis=0)
 
     def file_slices(self) -> list[slice]:
         """Return the slice of each file in the stacked axis."""

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from physics.discrepancy.effects import BANKS, STATIC_BANKS, Context, Variant, gated
-from physics.discrepancy.fitting import Design, Fit, fit_design
+from physics.discrepancy.fitting import Base, Design, Fit, base_of, fit_augmented, fit_design
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
 
@@ -96,24 +96,28 @@ def _nominal_bounds(prob: Problem, refit: bool, physical: bool) -> tuple[list[F6
 
 
 def assemble(prob: Problem, chosen: list[Variant], *, refit: bool,
-             physical: bool = True) -> Design:
-    """Build the design of the nominal model plus the chosen effects."""
+             physical: bool | None = None) -> Design:
+    """Build the design of the nominal model plus the chosen effects.
+
+    Passive nominal terms keep their physical sign once any effect is added (``physical``
+    defaults to that); the plain nominal fit is unconstrained least squares.
+    """
     blocks = [prob.free.matrix] + ([prob.refit.matrix] if refit else [])
     labels = list(prob.free.names) + ([f"refit:{n}" for n in prob.refit.names] if refit else [])
-    lb, ub = _nominal_bounds(prob, refit, physical and bool(chosen))
+    lb, ub = _nominal_bounds(prob, refit, bool(chosen) if physical is None else physical)
     for v in chosen:
         blocks.append(v.cols)
         labels += [f"{v.effect}:{n}" for n in v.names]
         lb.append(v.lb)
         ub.append(v.ub)
-    A = np.column_stack(blocks) if blocks else np.zeros((prob.n, 0))
+    A = np.hstack([b.reshape(prob.n, -1) for b in blocks]) if blocks else np.zeros((prob.n, 0))
     offset = prob.base.copy()
     for v in chosen:
         if v.transform is not None:
             fn = v.transform
-            offset = prob.per_file(fn, offset)
-            A = np.column_stack([prob.per_file(fn, A[:, j]) for j in range(A.shape[1])]) \
-                if A.shape[1] else A
+            # Transforms act along axis 0, so the offset and all columns go through at once.
+            both = prob.per_file(fn, np.column_stack([offset, A]))
+            offset, A = both[:, 0], both[:, 1:]
     return Design(A=A, target=prob.y - offset, offset=offset, lb=np.concatenate(lb),
                   ub=np.concatenate(ub), labels=labels)
 
@@ -134,6 +138,15 @@ def _boot(cv: dict[str, F64], base: F64, cfg: SelectConfig, rng: np.random.Gener
     return wins, support
 
 
+def _fit_with(prob: Problem, base: Base, chosen: list[Variant], var: Variant,
+              refit: bool) -> Fit:
+    """Fit the current model plus one variant (column variants reuse the base Grams)."""
+    if var.transform is not None or any(v.transform is not None for v in chosen):
+        return fit_design(prob, assemble(prob, [*chosen, var], refit=refit))
+    labels = [f"{var.effect}:{n}" for n in var.names]
+    return fit_augmented(prob, base, var.cols, var.lb, var.ub, labels)
+
+
 def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
     """Run the greedy held-out selection over the effect banks and parameter refits."""
     cfg = cfg or SelectConfig()
@@ -151,6 +164,7 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
         done = {s.effect for s in sel.steps}
         cands: dict[str, tuple[Fit, Variant | None]] = {}
         lag_on_alt = False
+        base = base_of(prob, assemble(prob, sel.chosen, refit=has_refit, physical=True))
         for effect, bank in BANKS.items():
             if effect in done:
                 continue
@@ -162,7 +176,7 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
                     cache[effect] = variants
             best: tuple[Fit, Variant] | None = None
             for var in variants:
-                fit = fit_design(prob, assemble(prob, [*sel.chosen, var], refit=has_refit))
+                fit = _fit_with(prob, base, sel.chosen, var, has_refit)
                 if best is None or fit.cv_total < best[0].cv_total:
                     best = (fit, var)
             if effect == "sensor_lag" and prob.alt is not None and not sel.steps:

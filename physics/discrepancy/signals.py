@@ -35,7 +35,8 @@ def lowpass(x: F64, tau: float, dt: float) -> F64:
     if tau <= 0:
         return x.astype(np.float64, copy=True)
     e = float(np.exp(-dt / tau))
-    y, _ = lfilter([1.0 - e], [1.0, -e], x, zi=[e * x[0]])
+    # Works along axis 0 for (N,) and (N, p) alike; the state starts at rest at x[0].
+    y, _ = lfilter([1.0 - e], [1.0, -e], x, axis=0, zi=e * x[:1])
     return np.asarray(y, dtype=np.float64)
 
 

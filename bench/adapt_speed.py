@@ -89,6 +89,8 @@ def main() -> None:
     cfg = AdaptConfig(k=len(sup_trials), max_rows=0)  # every labelled sample, like the naive
     adapt(rt, sup_trials, cfg)  # warm the ONNX sessions once, as a server would
     ours = adapt(rt, sup_trials, cfg)
+    # What the service runs: the default evenly strided subsample of the support samples.
+    ours_default = adapt(rt, sup_trials, AdaptConfig(k=len(sup_trials)))
     held = encode(rt, test_trials, cfg)
 
     def test_rmse(z: np.ndarray) -> float:
@@ -109,11 +111,16 @@ def main() -> None:
     table.add_row("cached features + L-BFGS (ours, ONNX+numpy)", f"{ours.seconds:.3f}",
                   str(ours.n_iter), f"{ours.support_rmse:.2f}", f"{test_rmse(ours.z):.2f}",
                   "1.0×")
+    table.add_row(f"ours, default {AdaptConfig().max_rows}-row subsample",
+                  f"{ours_default.seconds:.3f}", str(ours_default.n_iter),
+                  f"{ours_default.support_rmse:.2f}*", f"{test_rmse(ours_default.z):.2f}",
+                  f"{ours_default.seconds / ours.seconds:.2f}×")
     table.add_row("naive: full LSTM fwd+bwd + Adam (torch)", f"{secs:.3f}", str(steps),
                   f"{naive_support:.2f}", f"{test_rmse(z_naive):.2f}",
                   f"{secs / ours.seconds:.1f}× slower")
     console = Console(width=150)
     console.print(table)
+    console.print("* support RMSE on its own subsample")
     reached = naive_support <= ours.support_rmse * 1.001
     console.print(f"encoding {ours.encode_seconds:.3f} s + fit {ours.fit_seconds:.3f} s; "
                     f"naive reached our support RMSE: {reached}"

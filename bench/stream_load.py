@@ -143,6 +143,15 @@ def free_port() -> int:
         return port
 
 
+def server_latency(port: int) -> dict[str, float]:
+    """Return the server's own frame times (p50/p99 ms) from its dashboard API."""
+    import httpx
+
+    body = httpx.get(f"http://127.0.0.1:{port}/dashboard/api/streams", timeout=10).json()
+    latency: dict[str, float] = body["frame_latency_ms"]
+    return latency
+
+
 def cpu_seconds(pid: int) -> float:
     """Return user + system CPU seconds of a process."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -308,6 +317,14 @@ def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
     return merged
 
 
+def busy_share(seconds: float = 2.0) -> float:
+    """Return the share of one core a pure-Python busy loop gets now (machine contention)."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    while time.perf_counter() - t0 < seconds:
+        pass
+    return (time.process_time() - c0) / (time.perf_counter() - t0)
+
+
 # --- engine alone (no sockets) -----------------------------------------------------------
 def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
                  repeats: int = 15) -> list[dict[str, Any]]:
@@ -390,6 +407,9 @@ def main() -> None:
     from rich.table import Table
 
     console = Console(width=170)
+    share = busy_share()
+    console.print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; a "
+                  f"busy loop at this process's priority got {100 * share:.0f}% of one core")
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "data"
@@ -422,6 +442,7 @@ def main() -> None:
                     res = run_load(port, n, args.duration, args.rate, args.frame,
                                    args.generators)
                     cpu = (cpu_seconds(server.pid) - c0) / (time.perf_counter() - w0)
+                    res["server_ms"] = server_latency(port)
                 finally:
                     server.terminate()
                     server.wait(timeout=30)
@@ -433,24 +454,29 @@ def main() -> None:
                 console.print(row)
     table = Table(title=f"stream load: {args.rate:g} Hz, {args.frame} samples/frame, "
                         f"{args.duration:g} s per run")
-    for col in ("server", "robots", "samples/s", "p50 ms", "p99 ms", "late", "dropped",
-                "server CPU", "gen CPU", "loadavg", "µs CPU/sample", "vs batched"):
+    for col in ("server", "robots", "samples/s", "p50 ms", "p99 ms", "server p50/p99 ms",
+                "late", "dropped",
+                "server CPU", "gen CPU", "loadavg", "µs CPU/sample", "CPU/sample ratio"):
         table.add_column(col, justify="right")
-    base = {r["robots"]: r for r in rows if r["strategy"] == "batched"}
+    # Ratios against the first strategy run (batched by default), same robot count.
+    base = {r["robots"]: r for r in rows if r["strategy"] == rows[0]["strategy"]} if rows else {}
     for r in rows:
         per = 1e6 * r["server_cpu"] * args.duration / max(r["samples"], 1)
-        b = base.get(r["robots"])
-        ratio = (per / (1e6 * b["server_cpu"] * args.duration / max(b["samples"], 1))
-                 if b and r is not b else 1.0)
+        ref = base.get(r["robots"])
+        ratio = (per / (1e6 * ref["server_cpu"] * args.duration / max(ref["samples"], 1))
+                 if ref and r is not ref else 1.0)
         table.add_row(r["strategy"], str(r["robots"]), f"{r['samples_per_s']:,.0f}",
                       f"{r['p50_ms']:.2f}", f"{r['p99_ms']:.2f}",
+                      f"{r['server_ms'].get('p50', float('nan')):.2f} / "
+                      f"{r['server_ms'].get('p99', float('nan')):.2f}",
                       f"{r['late']}/{r['expected']}", str(r["dropped"]),
                       f"{100 * r['server_cpu']:.0f}%",
                       f"{100 * r['gen_cpu_s'] / args.duration:.0f}%",
                       f"{r['load_before']:.1f}", f"{per:.1f}", f"{ratio:.1f}×")
     console.print(table)
     if args.json:
-        args.json.write_text(json.dumps({"socket": rows, "engine": eng}, indent=1))
+        args.json.write_text(json.dumps({"socket": rows, "engine": eng, "busy_share": share,
+                                         "load": os.getloadavg()[0]}, indent=1))
 
 
 if __name__ == "__main__":

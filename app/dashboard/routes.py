@@ -93,7 +93,7 @@ def streams(request: Request, _: ReadAccess) -> JSONResponse:
                 "calls": e.stats.calls, "rows": e.stats.rows,
                 "max_batch": e.stats.max_batch} for e in hub.engines()]
     return JSONResponse({"streams": [s.summary() for s in hub.live.list()],
-                         "engines": engines})
+                         "engines": engines, "frame_latency_ms": hub.frame_latency_ms()})
 
 
 @router.get("/api/streams/{stream_id}", name="dashboard_stream")

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import threading
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 
+import numpy as np
 from fastapi import FastAPI
 
 from app.serving.models import LoadedModel
@@ -22,6 +24,9 @@ class StreamHub:
         self.settings = settings or StreamSettings()
         self.live = LiveBoard(self.settings.history_samples)
         self._engines: dict[int, VersionEngine] = {}
+        # Server-side time of the latest frames (taken from uvicorn's queue → estimates
+        # written), so a load test can tell the server's share of a round trip.
+        self.frame_seconds: deque[float] = deque(maxlen=200_000)
         # One worker: ticks of all versions run one after another while the event loop
         # (the other core) reads and writes sockets.
         self._executor = ThreadPoolExecutor(1, thread_name_prefix="tf-stream")
@@ -37,6 +42,14 @@ class StreamHub:
                                     offload=self.settings.offload)
                 self._engines[model.version.id] = eng
             return eng
+
+    def frame_latency_ms(self) -> dict[str, float]:
+        """Return p50/p99/max (ms) and count of the recorded server-side frame times."""
+        if not self.frame_seconds:
+            return {"n": 0}
+        ms = 1e3 * np.fromiter(self.frame_seconds, np.float64, len(self.frame_seconds))
+        return {"n": float(ms.size), "p50": float(np.percentile(ms, 50)),
+                "p99": float(np.percentile(ms, 99)), "max": float(ms.max())}
 
     def engines(self) -> list[VersionEngine]:
         """Return the engines built so far."""

@@ -6,6 +6,7 @@ import asyncio
 import inspect
 import json
 import logging
+import time
 import uuid
 from dataclasses import dataclass
 from typing import Any
@@ -269,6 +270,7 @@ class StreamConnection:
 
     async def _frame(self, f: Frame) -> None:
         assert self.s is not None
+        start = time.perf_counter()
         self._check(f)
         s = self.s
         if s.mode == "window":
@@ -286,6 +288,7 @@ class StreamConnection:
         if fsr is not None and s.mode == "window":
             fsr = fsr.reshape(-1, s.window_t)[:, -1]
         s.live.record(res.newton, None if fsr is None else s.model.to_newton(fsr))
+        self.hub.frame_seconds.append(time.perf_counter() - start)
 
     # --- teardown -----------------------------------------------------------------------
     async def _close(self, code: int, reason: str, *, error: bool = False) -> None:

@@ -91,6 +91,7 @@ def streams(request: Request, _: ReadAccess) -> JSONResponse:
     engines = [{"model": e.model.version.ref, "strategy": e.strategy,
                 "slots_in_use": e.pool.in_use, "ticks": e.stats.ticks,
                 "calls": e.stats.calls, "rows": e.stats.rows,
+                "compute_s": round(e.stats.compute_s, 3),
                 "max_batch": e.stats.max_batch} for e in hub.engines()]
     return JSONResponse({"streams": [s.summary() for s in hub.live.list()],
                          "engines": engines, "frame_latency_ms": hub.frame_latency_ms()})

@@ -106,18 +106,18 @@ def main() -> None:
                                                                         z_naive)) ** 2)))
     table = Table(title=f"Adaptation, {len(sup_trials)} support trials of {args.regime} "
                         f"({ours.n_rows} labelled samples), {args.threads} thread(s)")
-    for col in ("method", "wall-clock s", "iterations", "support RMSE", "test RMSE", "ratio"):
+    for col in ("method", "wall-clock s", "iterations", "support RMSE", "test RMSE",
+                "naive time / this"):
         table.add_column(col)
     table.add_row("cached features + L-BFGS (ours, ONNX+numpy)", f"{ours.seconds:.3f}",
                   str(ours.n_iter), f"{ours.support_rmse:.2f}", f"{test_rmse(ours.z):.2f}",
-                  "1.0×")
+                  f"{secs / ours.seconds:.1f}×")
     table.add_row(f"ours, default {AdaptConfig().max_rows}-row subsample",
                   f"{ours_default.seconds:.3f}", str(ours_default.n_iter),
                   f"{ours_default.support_rmse:.2f}*", f"{test_rmse(ours_default.z):.2f}",
-                  f"{ours_default.seconds / ours.seconds:.2f}×")
+                  f"{secs / ours_default.seconds:.1f}×")
     table.add_row("naive: full LSTM fwd+bwd + Adam (torch)", f"{secs:.3f}", str(steps),
-                  f"{naive_support:.2f}", f"{test_rmse(z_naive):.2f}",
-                  f"{secs / ours.seconds:.1f}× slower")
+                  f"{naive_support:.2f}", f"{test_rmse(z_naive):.2f}", "1.0×")
     console = Console(width=150)
     console.print(table)
     console.print("* support RMSE on its own subsample")

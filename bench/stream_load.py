@@ -461,7 +461,9 @@ def main() -> None:
     # Ratios against the first strategy run (batched by default), same robot count.
     base = {r["robots"]: r for r in rows if r["strategy"] == rows[0]["strategy"]} if rows else {}
     for r in rows:
-        per = 1e6 * r["server_cpu"] * args.duration / max(r["samples"], 1)
+        # CPU per *answered* sample: meaningless when (almost) nothing was answered.
+        per = (1e6 * r["server_cpu"] * args.duration / r["samples"] if r["samples"]
+               else float("nan"))
         ref = base.get(r["robots"])
         ratio = (per / (1e6 * ref["server_cpu"] * args.duration / max(ref["samples"], 1))
                  if ref and r is not ref else 1.0)

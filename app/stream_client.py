@@ -170,8 +170,9 @@ def open_stream(base_url: str, model: str, *, version: str | None = None,
                 api_key: str | None = None, label: str = "",
                 window_t: int | None = None) -> Iterator[Stream]:
     """Open a stream on a model (version number or alias; the latest by default)."""
+    # No permessage-deflate: float32 samples barely compress and zlib costs both ends CPU.
     with connect(stream_url(base_url, model), additional_headers=_headers(api_key),
-                 max_size=2**24) as ws:
+                 max_size=2**24, compression=None) as ws:
         ws.send(_open_message(version=version, surface=surface, tool=tool,
                               context_id=context_id, mode=mode, label=label,
                               window_t=window_t))
@@ -246,7 +247,7 @@ async def open_async_stream(base_url: str, model: str, *, version: str | None = 
                             ) -> AsyncIterator[AsyncStream]:
     """Open a stream on a model, as an async context manager."""
     async with async_connect(stream_url(base_url, model), additional_headers=_headers(api_key),
-                             max_size=2**24) as ws:
+                             max_size=2**24, compression=None) as ws:
         await ws.send(_open_message(version=version, surface=surface, tool=tool,
                                     context_id=context_id, mode=mode, label=label,
                                     window_t=window_t))

@@ -25,6 +25,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from app.serving.models import LoadedModel
+from app.streaming.metrics import TICK_ROWS
 from app.streaming.pool import StatePool
 
 F32 = NDArray[np.float32]
@@ -133,6 +134,7 @@ class VersionEngine:
             batch, self._pending = self._pending, []
             if not batch:
                 continue
+            TICK_ROWS.observe(len(batch))
             self._inflight = {w.slot for w in batch}
             try:
                 if self.offload:

@@ -23,6 +23,7 @@ from app.serving.models import LoadedModel
 from app.streaming.engine import VersionEngine
 from app.streaming.hub import StreamHub
 from app.streaming.live import LiveStream
+from app.streaming.metrics import CLOSES, FRAME_ERRORS, FRAME_SECONDS, FRAMES
 from app.streaming.protocol import (
     CLIENT_MESSAGE,
     CloseCode,
@@ -124,6 +125,7 @@ class StreamConnection:
         try:
             await work
         except FrameError as err:
+            FRAME_ERRORS.labels(code=err.code).inc()
             if self.s is not None:
                 self.s.live.errors += 1
             await self.ws.send_text(json.dumps(err.to_message()))
@@ -288,10 +290,14 @@ class StreamConnection:
         if fsr is not None and s.mode == "window":
             fsr = fsr.reshape(-1, s.window_t)[:, -1]
         s.live.record(res.newton, None if fsr is None else s.model.to_newton(fsr))
-        self.hub.frame_seconds.append(time.perf_counter() - start)
+        elapsed = time.perf_counter() - start
+        self.hub.frame_seconds.append(elapsed)
+        FRAME_SECONDS.observe(elapsed)
+        FRAMES.labels(model=s.model.version.ref).inc()
 
     # --- teardown -----------------------------------------------------------------------
     async def _close(self, code: int, reason: str, *, error: bool = False) -> None:
+        CLOSES.labels(code=str(code)).inc()
         try:
             if error:
                 await self.ws.send_text(json.dumps({"type": "error", "code": "protocol",

@@ -253,3 +253,22 @@ def test_reads_that_need_a_key_close_with_policy(database: Database, tmp_path: P
         code, reason = ws.closed_with()
         assert code == CloseCode.POLICY
         assert "API key" in reason
+
+
+def test_metrics_count_frames_errors_and_closes(senv: StreamEnv, client: Client) -> None:
+    from prometheus_client import REGISTRY
+
+    def value(name: str, **labels: str) -> float:
+        return REGISTRY.get_sample_value(name, labels) or 0.0
+
+    frames0 = value("tipforce_stream_frames_total", model="tiny@1")
+    errors0 = value("tipforce_stream_frame_errors_total", code="bad_width")
+    x = raw_samples(senv.runtime, 10)
+    with client.websocket_connect(PATH) as ws:
+        _open(ws)
+        ws.send_bytes(encode_binary(1, x))
+        ws.receive_bytes()
+        ws.send_bytes(encode_binary(2, x[:, :3]))
+        ws.receive_json()
+    assert value("tipforce_stream_frames_total", model="tiny@1") == frames0 + 1
+    assert value("tipforce_stream_frame_errors_total", code="bad_width") == errors0 + 1

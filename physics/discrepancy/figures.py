@@ -92,8 +92,19 @@ def write_figures(d: Diagnosis, out_dir: Path) -> list[Path]:
     step = max(prob.n // 8000, 1)
     ax.scatter(xv[::step], r0[::step], s=2, c=np.sign(prob.v[::step]), cmap="coolwarm",
                alpha=0.5)
-    bx, by = _binned(xv, r0)
-    ax.plot(bx, by, "k-", lw=1.5, label="binned mean")
+    if d.findings[0].effect in ("hysteresis", "nonlinear_stiffness", "viscoelastic_relaxation"):
+        # Loading and unloading branches apart: a loop is hysteresis, one curve is stiffness.
+        for sel, colour, name in ((prob.v > 0, "C3", "mean, v > 0"),
+                                  (prob.v < 0, "C0", "mean, v < 0")):
+            if np.count_nonzero(sel) > 100:
+                bx, by = _binned(xv[sel], r0[sel], 25)
+                ax.plot(bx, by, "-", color=colour, lw=2, label=name)
+    else:
+        bx, by = _binned(xv, r0)
+        ax.plot(bx, by, "k-", lw=1.5, label="binned mean")
+    lo, hi = np.percentile(r0, [0.5, 99.5])
+    pad = 0.2 * (hi - lo)
+    ax.set_ylim(lo - pad, hi + pad)
     ax.set_xlabel(label)
     ax.set_ylabel(f"residual of {prob.measured}, nominal")
     ax.set_title(f"{d.findings[0].effect}: {title}", fontsize=9)

@@ -151,8 +151,42 @@ def relaxation(ctx: Context) -> list[Variant]:
     for alpha in (0.3, 0.6):
         cols.append(ctx.prob.per_file(partial(powerlaw_state, alpha=alpha, t0=5 * dt, dt=dt), x))
         names.append(f"powerlaw(alpha={alpha})")
-    return [_variant("viscoelastic_relaxation", "Prony + power-law bank", cols, names,
-                     _signed(len(cols), ctx.orient))]
+    out = [_variant("viscoelastic_relaxation", "Prony + power-law bank", cols, names,
+                    _signed(len(cols), ctx.orient))]
+    if ctx.prob.normal is not None:
+        out.append(_creep(ctx))
+    return out
+
+
+def loaded_time(prob: Problem) -> F64:
+    """Return the time since the current contact began (0 out of contact), per sample."""
+    fn = prob.normal if prob.normal is not None else np.zeros(prob.n)
+    touching = fn > 0.05 * (float(np.max(fn)) or 1.0)
+    out = np.zeros(prob.n)
+    start = 0.0
+    new_file = np.r_[True, np.diff(prob.file_id) != 0]
+    begins = touching & (new_file | ~np.r_[False, touching[:-1]])
+    for i in range(prob.n):
+        if begins[i]:
+            start = prob.t[i]
+        out[i] = prob.t[i] - start if touching[i] else 0.0
+    return out
+
+
+def _creep(ctx: Context) -> Variant:
+    """Creep and stress relaxation under a held load: the prediction × a function of load time."""
+    tl = loaded_time(ctx.prob)
+    dt = ctx.prob.dt
+    cols, names = [], []
+    for t0 in log_grid(10 * dt, max(min(ctx.durations) / 4, 20 * dt), 4):
+        cols.append(ctx.prediction * np.log10(1.0 + tl / t0))
+        names.append(f"creep(log, t0={t0:.3g})")
+        cols.append(ctx.prediction * (1.0 - np.exp(-tl / t0)))
+        names.append(f"creep(exp, tau={t0:.3g})")
+    q = len(cols)
+    # Either sign: a sensor creeps up, a sponge under a held press relaxes down.
+    return _variant("viscoelastic_relaxation", "creep under load", cols, names,
+                    (np.full(q, -np.inf), np.full(q, np.inf)))
 
 
 def stiffness(ctx: Context) -> list[Variant]:
@@ -258,7 +292,7 @@ def gated(variants: list[Variant], prob: Problem) -> list[Variant]:
 
 
 #: Banks whose columns do not depend on the current prediction (computed once).
-STATIC_BANKS = ("coulomb_friction", "viscoelastic_relaxation",
+STATIC_BANKS = ("coulomb_friction",
                 "nonlinear_stiffness", "sensor_lag")
 
 BANKS: dict[str, Callable[[Context], list[Variant]]] = {

@@ -130,7 +130,7 @@ def _forms(effect: str, ctx: Context) -> list[tuple[str, Maker | Variant, float,
         return forms
     if effect == "viscoelastic_relaxation":
         tmax = max(min(ctx.durations) / 8, 40 * dt)
-        return [
+        forms = [
             ("Zener (standard linear solid)", lambda tau: _var(
                 effect, "zener",
                 [prob.per_file(lambda s: relaxation_state(s, tau, dt), x) - tau * v],
@@ -139,6 +139,19 @@ def _forms(effect: str, ctx: Context) -> list[tuple[str, Maker | Variant, float,
                 effect, "powerlaw", [prob.per_file(lambda s: powerlaw_state(s, al, 5 * dt, dt),
                                                    x)], ["k_pl"], [pos], [neg], alpha=al,
                 t0_s=5 * dt), 0.05, 1.5)]
+        if prob.normal is not None:
+            from physics.discrepancy.effects import loaded_time
+
+            tl, yh = loaded_time(prob), ctx.prediction
+            dur = min(ctx.durations)
+            forms += [
+                ("creep under load, log law", lambda t0: _var(
+                    effect, "creep_log", [yh * np.log10(1 + tl / t0)], ["c_log"], free, inf,
+                    t0_s=t0), 5 * dt, dur),
+                ("relaxation under load, exponential", lambda tau: _var(
+                    effect, "creep_exp", [yh * (1 - np.exp(-tl / tau))], ["c_exp"], free, inf,
+                    tau_s=tau), 5 * dt, dur)]
+        return forms
     if effect == "nonlinear_stiffness":
         c, h = float(np.median(x)), xr / 2
         z = (x - c) / h

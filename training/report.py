@@ -24,6 +24,8 @@ HEADER = ("> **Simulated data.** Every number below was measured on the tipforce
 
 def _ms(d: dict[str, Any], key: str, digits: int = 2) -> str:
     v = d[key]
+    if d.get("n_seeds", 2) < 2:
+        return f"{v['mean']:.{digits}f}"  # one seed: no spread to show
     return f"{v['mean']:.{digits}f} ± {v['std']:.{digits}f}"
 
 

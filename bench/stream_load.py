@@ -96,7 +96,7 @@ def setup_registry(data_dir: Path, backbone: Path) -> None:
 
 
 def start_server(data_dir: Path, port: int, strategy: str, *, offload: bool = True,
-                 ws: str = "websockets-sansio") -> subprocess.Popen[bytes]:
+                 ws: str = "websockets-sansio", workers: int = 1) -> subprocess.Popen[bytes]:
     """Start the server process and wait until it answers."""
     import httpx
 
@@ -105,7 +105,7 @@ def start_server(data_dir: Path, port: int, strategy: str, *, offload: bool = Tr
            "TIPFORCE_STREAM_IDLE_TIMEOUT_S": "30",
            "TIPFORCE_STREAM_OFFLOAD": "true" if offload else "false"}
     proc = subprocess.Popen([sys.executable, __file__, "serve", "--port", str(port),
-                             "--ws", ws], env=env)
+                             "--ws", ws, "--workers", str(workers)], env=env)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         try:
@@ -117,18 +117,28 @@ def start_server(data_dir: Path, port: int, strategy: str, *, offload: bool = Tr
     raise RuntimeError("the bench server did not start in 60 s")
 
 
-def serve(port: int, ws: str) -> None:
+def make_app() -> Any:
+    """Build the bench server's app (the uvicorn factory of multi-process runs)."""
+    from app.main import create_app
+    from app.settings import Settings
+
+    return create_app(Settings(), start_jobs=False)
+
+
+def serve(port: int, ws: str, workers: int = 1) -> None:
     """Run the server (child process)."""
     import logging
 
     import uvicorn
 
-    from app.main import create_app
-    from app.settings import Settings
-
     logging.basicConfig(level=logging.WARNING)
-    app = create_app(Settings(), start_jobs=False)
-    uvicorn.run(app, host="127.0.0.1", port=port, log_level="warning",
+    if workers > 1:  # each process has its own engine; robots are split by accept()
+        sys.path.insert(0, str(Path(__file__).parent))
+        uvicorn.run("stream_load:make_app", factory=True, workers=workers, host="127.0.0.1",
+                    port=port, log_level="warning", ws=ws, ws_per_message_deflate=False,
+                    access_log=False)
+        return
+    uvicorn.run(make_app(), host="127.0.0.1", port=port, log_level="warning",
                 ws=ws, ws_max_size=2**22, ws_per_message_deflate=False,
                 access_log=False)
 
@@ -153,9 +163,21 @@ def server_latency(port: int) -> dict[str, float]:
 
 
 def cpu_seconds(pid: int) -> float:
-    """Return user + system CPU seconds of a process."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """Return user + system CPU seconds of a process and its live descendants."""
+    stats: dict[int, tuple[int, float]] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            stats[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK"))
+    total, todo = 0.0, [pid]
+    while todo:
+        p = todo.pop()
+        total += stats.get(p, (0, 0.0))[1]
+        todo.extend(c for c, (ppid, _) in stats.items() if ppid == p)
+    return total
 
 
 # --- load generator (child process) -----------------------------------------------------
@@ -374,6 +396,7 @@ def main() -> None:
     s = sub.add_parser("serve")
     s.add_argument("--port", type=int, required=True)
     s.add_argument("--ws", default="websockets-sansio")
+    s.add_argument("--workers", type=int, default=1)
     g = sub.add_parser("load")
     g.add_argument("--url", required=True)
     for p in (ap, g):
@@ -391,13 +414,15 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--ws", default="websockets-sansio",
                     help="uvicorn WebSocket implementation of the server")
+    ap.add_argument("--server-workers", type=int, default=1,
+                    help="server processes (uvicorn workers; batching is per process)")
     ap.add_argument("--engine-only", action="store_true",
                     help="only time the engine's ticks in this process (no sockets)")
     ap.add_argument("--offload", action=argparse.BooleanOptionalAction, default=True,
                     help="ONNX Runtime in a worker thread (TIPFORCE_STREAM_OFFLOAD)")
     args = ap.parse_args()
     if args.cmd == "serve":
-        serve(args.port, args.ws)
+        serve(args.port, args.ws, args.workers)
         return
     if args.cmd == "load":
         print(json.dumps(asyncio.run(load_main(args.url, args.robots, args.duration,
@@ -435,7 +460,8 @@ def main() -> None:
                 if strategy == "naive" and n > args.naive_max:
                     continue
                 port = free_port()
-                server = start_server(data, port, strategy, offload=args.offload, ws=args.ws)
+                server = start_server(data, port, strategy, offload=args.offload, ws=args.ws,
+                                      workers=args.server_workers)
                 load0 = os.getloadavg()[0]
                 try:
                     c0, w0 = cpu_seconds(server.pid), time.perf_counter()

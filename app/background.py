@@ -34,7 +34,8 @@ def running(app: FastAPI, *, host: str = "127.0.0.1", port: int | None = None,
             log_level: str = "warning") -> Iterator[str]:
     """Serve the app (lifespan included) and yield its base URL; stop it afterwards."""
     port = port or free_port()
-    config = uvicorn.Config(app, host=host, port=port, log_level=log_level, lifespan="on")
+    config = uvicorn.Config(app, host=host, port=port, log_level=log_level, lifespan="on",
+                            ws_per_message_deflate=False)
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()

@@ -28,7 +28,28 @@ import httpx
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ApiError", "AsyncClient", "Client", "Force", "JobFailedError"]
+from app.stream_client import (
+    AsyncStream,
+    Stream,
+    StreamClosed,
+    StreamError,
+    open_async_stream,
+    open_stream,
+)
+
+__all__ = [
+    "ApiError",
+    "AsyncClient",
+    "AsyncStream",
+    "Client",
+    "Force",
+    "JobFailedError",
+    "Stream",
+    "StreamClosed",
+    "StreamError",
+    "open_async_stream",
+    "open_stream",
+]
 
 FINAL_STATES = ("succeeded", "failed", "cancelled")
 

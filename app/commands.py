@@ -29,7 +29,9 @@ def serve(
         _upgrade(settings.database_url)
     typer.echo(f"tipforce serving on http://{host}:{port} (docs at /docs, data in "
                f"{settings.data_dir}, jobs {settings.jobs})")
-    uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level)
+    # Float32 frames barely compress: per-message deflate would only cost CPU per frame.
+    uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level,
+                ws_per_message_deflate=False)
 
 
 def worker(

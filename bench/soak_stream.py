@@ -107,6 +107,7 @@ def main() -> None:
     ap.add_argument("--window-s", type=float, default=30.0, help="length of one load window")
     ap.add_argument("--generators", type=int, default=1)
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--name", default="soak", help="prefix of the figure and JSON files")
     args = ap.parse_args()
 
     from rich.console import Console
@@ -162,12 +163,12 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     title = (f"soak {args.minutes:g} min: {args.robots} robots at {args.rate:g} Hz "
              f"(loopback, shared 2-core machine)")
-    plot(sampler.samples, windows, args.out / "soak_rss.png", title)
-    (args.out / "soak.json").write_text(json.dumps({
+    plot(sampler.samples, windows, args.out / f"{args.name}_rss.png", title)
+    (args.out / f"{args.name}.json").write_text(json.dumps({
         "args": {k: str(v) for k, v in vars(args).items()}, "rss_start_mb": rss_start,
         "rss_end_mb": rss_end, "windows": windows, "totals": totals,
         "samples": sampler.samples}, indent=1))
-    console.print(f"wrote {args.out / 'soak_rss.png'} and soak.json")
+    console.print(f"wrote {args.out / args.name}_rss.png and {args.name}.json")
 
 
 if __name__ == "__main__":

@@ -281,11 +281,15 @@ class StreamConnection:
         else:
             res = await s.engine.submit(s.slot, f.rows, "step")
         s.last_seq = f.seq
-        if f.binary:
-            await self.ws.send_bytes(encode_estimates(f.seq, res.adc, res.newton, res.interval))
-        else:
-            await self.ws.send_text(json.dumps(estimates_json(f.seq, res.adc, res.newton,
-                                                              res.interval)))
+        try:
+            if f.binary:
+                await self.ws.send_bytes(encode_estimates(f.seq, res.adc, res.newton,
+                                                          res.interval))
+            else:
+                await self.ws.send_text(json.dumps(estimates_json(f.seq, res.adc, res.newton,
+                                                                  res.interval)))
+        except RuntimeError as exc:  # the peer closed while its frame ran: uvicorn refuses
+            raise _Disconnected from exc  # the send after its close handshake; not an error
         fsr = f.fsr
         if fsr is not None and s.mode == "window":
             fsr = fsr.reshape(-1, s.window_t)[:, -1]

@@ -292,7 +292,8 @@ def gated(variants: list[Variant], prob: Problem) -> list[Variant]:
 
 
 #: Banks whose columns do not depend on the current prediction (computed once).
-STATIC_BANKS = ("coulomb_friction",
+#: (Relaxation is static too unless the creep columns, built on the prediction, are in.)
+STATIC_BANKS = ("coulomb_friction", "viscoelastic_relaxation",
                 "nonlinear_stiffness", "sensor_lag")
 
 BANKS: dict[str, Callable[[Context], list[Variant]]] = {

@@ -172,7 +172,8 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
                 variants = cache[effect]
             else:
                 variants = gated(bank(ctx), prob)
-                if effect in STATIC_BANKS:
+                creep = effect == "viscoelastic_relaxation" and prob.normal is not None
+                if effect in STATIC_BANKS and not creep:
                     cache[effect] = variants
             best: tuple[Fit, Variant] | None = None
             for var in variants:

@@ -15,6 +15,7 @@ initialised FiLM LSTM of the production shape (cost does not depend on the weigh
 from __future__ import annotations
 
 import argparse
+import asyncio
 import json
 import os
 import sys
@@ -31,6 +32,48 @@ sys.path.insert(0, str(ROOT))
 import stream_load as sl  # noqa: E402 - the streaming benchmark's server and load generator
 
 OUT = ROOT / "docs" / "results" / "reliability"
+
+
+def answer_pings() -> None:
+    """Make the generator's minimal client answer pings (uvicorn pings every 20 s).
+
+    stream_load's client reads a ping as if it were the estimates, after which every
+    answer looks one frame behind: fine for its 10-s runs, not for a soak.
+    """
+    raw_recv = sl.MiniWS.recv
+
+    async def recv(self: sl.MiniWS) -> tuple[int, bytes]:
+        while True:
+            opcode, payload = await raw_recv(self)
+            if opcode == 9:  # ping → pong with the same payload
+                self.send(payload, opcode=10)
+            elif opcode != 10:
+                return opcode, payload
+
+    sl.MiniWS.recv = recv  # type: ignore[method-assign]
+
+
+def generate(argv: list[str]) -> None:
+    """Child process: stream_load's load generator, answering pings."""
+    ap = argparse.ArgumentParser()
+    for name, kind in (("--url", str), ("--robots", int), ("--duration", float),
+                       ("--rate", float), ("--frame", int), ("--seed", int)):
+        ap.add_argument(name, type=kind, required=True)
+    a = ap.parse_args(argv)
+    answer_pings()
+    print(json.dumps(asyncio.run(sl.load_main(a.url, a.robots, a.duration, a.rate, a.frame,
+                                              a.seed))))
+
+
+def run_load(port: int, robots: int, window_s: float, rate: float, frame: int,
+             generators: int) -> dict[str, Any]:
+    """stream_load.run_load, with this file's ping-answering generator as the child."""
+    own = sl.__dict__["__file__"]
+    sl.__dict__["__file__"] = __file__  # run_load spawns `<__file__> load ...`
+    try:
+        return sl.run_load(port, robots, window_s, rate, frame, generators)
+    finally:
+        sl.__dict__["__file__"] = own
 
 
 def rss_mb(pid: int) -> float:
@@ -84,10 +127,11 @@ def plot(samples: list[tuple[float, float, float]], windows: list[dict[str, Any]
     a2.plot(t, [100 * s[2] for s in samples], color="tab:gray", alpha=0.4, lw=0.8)
     a2.set_ylabel("server CPU (% of a core)", color="tab:gray")
     a.set_title(title, fontsize=9)
-    b.step([w["end_s"] / 60 for w in windows], [w["p99_ms"] for w in windows], where="pre",
-           label="p99")
-    b.step([w["end_s"] / 60 for w in windows], [w["p50_ms"] for w in windows], where="pre",
-           label="p50")
+    # One step per window, from the previous window's end to its own.
+    ends = [0.0] + [w["end_s"] / 60 for w in windows]
+    for key, name in (("p99_ms", "p99"), ("p50_ms", "p50")):
+        values = [w[key] for w in windows]
+        b.step(ends, [values[0], *values], where="pre", label=name)
     b.axhline(20, color="tab:red", ls="--", lw=0.8, label="target p99 20 ms")
     b.set_ylabel("frame latency (ms)")
     b.set_xlabel("minutes")
@@ -127,8 +171,8 @@ def main() -> None:
         sampler.start()
         try:
             for w in range(n_windows):
-                res = sl.run_load(port, args.robots, args.window_s, args.rate, args.frame,
-                                  args.generators)
+                res = run_load(port, args.robots, args.window_s, args.rate, args.frame,
+                               args.generators)
                 res["end_s"] = time.perf_counter() - sampler.t0
                 res["rss_mb"] = rss_mb(server.pid)
                 windows.append(res)
@@ -172,4 +216,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:2] == ["load"]:
+        generate(sys.argv[2:])
+    else:
+        main()

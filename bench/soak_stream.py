@@ -170,13 +170,13 @@ def main() -> None:
         rss_start = rss_mb(server.pid)
         sampler.start()
         try:
-            for w in range(n_windows):
+            for k in range(n_windows):
                 res = run_load(port, args.robots, args.window_s, args.rate, args.frame,
                                args.generators)
                 res["end_s"] = time.perf_counter() - sampler.t0
                 res["rss_mb"] = rss_mb(server.pid)
                 windows.append(res)
-                console.print(f"window {w + 1}/{n_windows}: {res['answered']}/{res['expected']}"
+                console.print(f"window {k + 1}/{n_windows}: {res['answered']}/{res['expected']}"
                               f" frames, dropped {res['dropped']}, late {res['late']}, errors "
                               f"{res['errors']}, p99 {res['p99_ms']:.1f} ms, RSS "
                               f"{res['rss_mb']:.1f} MiB")

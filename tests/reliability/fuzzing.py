@@ -15,6 +15,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import seed as hseed
 from hypothesis.errors import Unsatisfiable
 
 CHECK_NAMES = ("not_a_server_error", "response_schema_conformance",
@@ -58,8 +60,6 @@ def fuzz(url: str, identities: Mapping[str, dict[str, str]], *, max_examples: in
          seed: int = 0) -> list[OperationResult]:
     """Fuzz every operation of ``url``'s schema under each identity; return the results."""
     import schemathesis
-    from hypothesis import HealthCheck, Phase, given, settings
-    from hypothesis import seed as hseed
     from schemathesis import GenerationMode
 
     schema = schemathesis.openapi.from_url(f"{url}/openapi.json")
@@ -67,25 +67,23 @@ def fuzz(url: str, identities: Mapping[str, dict[str, str]], *, max_examples: in
     checks = _checks()
     results: list[OperationResult] = []
     for item in schema.get_all_operations():
-        op = item.ok()
+        op: Any = item.ok()  # type: ignore[union-attr]  # an invalid schema fails here
         if any(op.path.startswith(p) for p in exclude_paths):
             continue
         for who, headers in identities.items():
             res = OperationResult(label=f"{op.method.upper()} {op.path}", identity=who)
             for mode in modes:
-                _run_operation(op, mode, headers, url, checks, res, max_examples,
-                               seed, given, settings, hseed, Phase, HealthCheck)
+                _run_operation(op, mode, headers, url, checks, res, max_examples, seed)
             results.append(res)
     return results
 
 
 def _run_operation(op: Any, mode: Any, headers: dict[str, str], url: str, checks: list[Any],
-                   res: OperationResult, max_examples: int, seed: int, given: Any,
-                   settings: Any, hseed: Any, phase: Any, health: Any) -> None:
+                   res: OperationResult, max_examples: int, seed: int) -> None:
     @hseed(seed)
     @settings(max_examples=max_examples, deadline=None, database=None,
-              phases=[phase.explicit, phase.generate],
-              suppress_health_check=list(health))
+              phases=[Phase.explicit, Phase.generate],
+              suppress_health_check=list(HealthCheck))
     @given(op.as_strategy(generation_mode=mode))
     def one(case: Any) -> None:
         response = case.call(base_url=url, headers=headers, timeout=60)

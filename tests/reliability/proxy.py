@@ -66,9 +66,16 @@ class TcpProxy:
         """Listen again on the same port."""
         self._call(self._listen(self.port))
 
+    async def _shutdown(self) -> None:
+        await self._cut()
+        tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+        for t in tasks:
+            t.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+
     def stop(self) -> None:
-        """Cut and stop the loop thread."""
-        self._call(self._cut())
+        """Cut, end the connection tasks and stop the loop thread."""
+        self._call(self._shutdown())
         self._loop.call_soon_threadsafe(self._loop.stop)
         self._thread.join(10)
         self._loop.close()

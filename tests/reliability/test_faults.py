@@ -77,7 +77,8 @@ def test_kill_9_during_an_adaptation_job(renv: Env, proc: ServerProcess) -> None
     # One revision per succeeded job and nothing else: no half-written context.
     with renv.db.read() as session:
         from registry.contexts.service import context_history
-        history = context_history(session=session, context_id=int(done[0]["context_id"]))
+        history = context_history(session=session,
+                                  context_id=int(str(done[0]["context_id"])))
     assert len(history) == len(revisions) == 3
     assert sorted(h.revision for h in history) == [1, 2, 3]
     assert {d["revision"] for d in done} == {1, 2, 3}

@@ -46,16 +46,16 @@ def test_keys_are_stored_as_hashes_only(renv: Env, tmp_path: Path) -> None:
 
 
 def test_tokens_are_compared_in_constant_time(renv: Env, monkeypatch: pytest.MonkeyPatch) -> None:
-    import registry.keys.service as keys
+    import hmac
 
     calls: list[tuple[str, str]] = []
-    real = keys.hmac.compare_digest
+    real = hmac.compare_digest
 
     def spy(a: str, b: str) -> bool:
         calls.append((a, b))
-        return real(a, b)
+        return bool(real(a, b))
 
-    monkeypatch.setattr(keys.hmac, "compare_digest", spy)
+    monkeypatch.setattr("registry.keys.service.hmac.compare_digest", spy)
     token = _token(renv)
     wrong = token[:-4] + ("AAAA" if not token.endswith("AAAA") else "BBBB")
     assert renv.client.post("/contexts/1/retire",
@@ -90,7 +90,7 @@ def test_every_mutating_route_refuses_no_key_and_a_read_key(renv: Env) -> None:
             continue
         if not isinstance(route, APIRoute):
             continue
-        for method in sorted(route.methods & MUTATING):
+        for method in sorted((route.methods or set()) & MUTATING):
             if route.path in READ_ONLY_POSTS:
                 continue
             for headers, status in (({}, 401), (renv.reader, 403)):

@@ -58,11 +58,13 @@ def test_kill_9_during_an_adaptation_job(renv: Env, proc: ServerProcess) -> None
     with httpx.Client(base_url=proc.url, timeout=30) as c:
         jobs = [_submit(c, renv.writer, 100 + 10 * i) for i in range(3)]
         deadline = time.monotonic() + 60
-        seen = "queued"
-        while seen != "running" and time.monotonic() < deadline:
-            seen = c.get(f"/adaptations/{jobs[0]}").json()["state"]
+        running: list[str] = []
+        while not running and time.monotonic() < deadline:  # any of the three will do
+            running = [j for j in jobs if c.get(f"/adaptations/{j}").json()["state"]
+                       == "running"]
     proc.kill()  # SIGKILL: no shutdown handler, the fit is cut wherever it was
-    assert seen == "running"
+    assert running, "no job was seen running"
+    killed = jobs.index(running[0])
     assert integrity(db_file) == "ok"
     before = rows(renv.db)
     assert any(r for r in before["adaptation_jobs"])
@@ -71,7 +73,7 @@ def test_kill_9_during_an_adaptation_job(renv: Env, proc: ServerProcess) -> None
         done = [wait_for_job(c, j) for j in jobs]
     proc.stop()
     assert [d["state"] for d in done] == ["succeeded"] * 3, done
-    assert done[0]["attempts"] == 2  # the killed attempt, then the retry
+    assert done[killed]["attempts"] == 2  # the killed attempt, then the retry
     after = rows(renv.db)
     revisions = after["context_revisions"]
     # One revision per succeeded job and nothing else: no half-written context.

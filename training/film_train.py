@@ -70,20 +70,9 @@ def pretrain_film(splits: Splits, cfg: FiLMTrainConfig, *,
     start = time.perf_counter()
     for epoch in range(1, cfg.max_epochs + 1):
         model.train()
-        for x, y in fm.stream_batches(splits.train, batch=cfg.stream_batch, seg_len=cfg.seg_len,
-                                      chunk=cfg.chunk, burn_in=cfg.burn_in, rng=rng):
-            state = None
-            for xc, yc in fm.tbptt_chunks(x, y, cfg.chunk):
-                out, st = model.forward_seq(xc, state)
-                state = ((st[0][0].detach(), st[0][1].detach()),
-                         (st[1][0].detach(), st[1][1].detach()))
-                loss = fm.masked_mse(out, yc)
-                if loss is None:
-                    continue
-                opt.zero_grad(set_to_none=True)
-                loss.backward()  # type: ignore[no-untyped-call]
-                nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-                opt.step()
+        batches = fm.stream_batches(splits.train, batch=cfg.stream_batch, seg_len=cfg.seg_len,
+                                    chunk=cfg.chunk, burn_in=cfg.burn_in, rng=rng)
+        tbptt_epoch(model, batches, opt, chunk=cfg.chunk, grad_clip=cfg.grad_clip)
         model.eval()
         mse = val_mse(model, splits.val)
         secs = time.perf_counter() - start
@@ -130,3 +119,21 @@ def load_film_checkpoint(path: str | Path) -> tuple[FiLMModel, dict[str, Any]]:
     model.load_state_dict(doc["state_dict"])
     model.eval()
     return model, doc
+
+
+def tbptt_epoch(model: FiLMModel, batches: Any, opt: torch.optim.Optimizer, *, chunk: int,
+                grad_clip: float) -> None:
+    """Run one epoch of truncated BPTT: state carried across chunks, gradients cut between."""
+    for x, y in batches:
+        state = None
+        for xc, yc in fm.tbptt_chunks(x, y, chunk):
+            out, st = model.forward_seq(xc, state)
+            state = ((st[0][0].detach(), st[0][1].detach()),
+                     (st[1][0].detach(), st[1][1].detach()))
+            loss = fm.masked_mse(out, yc)
+            if loss is None:
+                continue
+            opt.zero_grad(set_to_none=True)
+            loss.backward()  # type: ignore[no-untyped-call]
+            nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
+            opt.step()

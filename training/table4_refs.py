@@ -24,6 +24,7 @@ from physics.trial import Trial
 from training import formulations as fm
 from training.data import Normalisation, Splits, TrialData, prepare, raw_arrays
 from training.film import FiLMModel
+from training.film_train import tbptt_epoch
 
 
 @dataclass
@@ -62,20 +63,9 @@ def finetune_full(model: FiLMModel, support: Sequence[TrialData], *, epochs: int
     opt = torch.optim.Adam(tuned.parameters(), lr=lr)
     tuned.train()
     for _ in range(epochs):
-        for x, y in fm.stream_batches(support, batch=batch, seg_len=seg_len, chunk=chunk,
-                                      burn_in=burn_in, rng=rng):
-            state = None
-            for xc, yc in fm.tbptt_chunks(x, y, chunk):
-                out, st = tuned.forward_seq(xc, state)
-                state = ((st[0][0].detach(), st[0][1].detach()),
-                         (st[1][0].detach(), st[1][1].detach()))
-                loss = fm.masked_mse(out, yc)
-                if loss is None:
-                    continue
-                opt.zero_grad(set_to_none=True)
-                loss.backward()  # type: ignore[no-untyped-call]
-                nn.utils.clip_grad_norm_(tuned.parameters(), 1.0)
-                opt.step()
+        batches = fm.stream_batches(support, batch=batch, seg_len=seg_len, chunk=chunk,
+                                    burn_in=burn_in, rng=rng)
+        tbptt_epoch(tuned, batches, opt, chunk=chunk, grad_clip=1.0)
     tuned.eval()
     return tuned
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -14,6 +13,7 @@ import numpy as np
 import uvicorn
 from fastapi import FastAPI
 
+from app.background import free_port
 from app.main import create_app
 from app.settings import Settings
 from app.streaming.hub import StreamHub
@@ -83,14 +83,6 @@ def raw_samples(runtime: Runtime, n: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     out: np.ndarray = (mean + std * rng.standard_normal((n, mean.size))).astype(np.float32)
     return out
-
-
-def free_port() -> int:
-    """Return a TCP port that was free a moment ago."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
 
 
 @contextmanager

@@ -110,6 +110,7 @@ def register(settings: Any, export_dir: Path, splits: Any, seed: int) -> tuple[s
     _upgrade(settings.database_url)
     db = Database.from_url(settings.database_url)
     store = LocalArtifactStore(settings.registry.artifacts_dir)
+    # Contexts fitted on fresh windows: the demo scores held-out trials on the window route.
     meta = metadata_from_spec(load_spec(export_dir), data_digest=splits.digest,
                               fsr_coeffs=calibration_coeffs(seed), overrides={
                                   "description": "tipforce demo backbone (simulated data)",

@@ -15,7 +15,6 @@ initialised FiLM LSTM of the production shape (cost does not depend on the weigh
 from __future__ import annotations
 
 import argparse
-import asyncio
 import json
 import os
 import sys
@@ -32,48 +31,6 @@ sys.path.insert(0, str(ROOT))
 import stream_load as sl  # noqa: E402 - the streaming benchmark's server and load generator
 
 OUT = ROOT / "docs" / "results" / "reliability"
-
-
-def answer_pings() -> None:
-    """Make the generator's minimal client answer pings (uvicorn pings every 20 s).
-
-    stream_load's client reads a ping as if it were the estimates, after which every
-    answer looks one frame behind: fine for its 10-s runs, not for a soak.
-    """
-    raw_recv = sl.MiniWS.recv
-
-    async def recv(self: sl.MiniWS) -> tuple[int, bytes]:
-        while True:
-            opcode, payload = await raw_recv(self)
-            if opcode == 9:  # ping → pong with the same payload
-                self.send(payload, opcode=10)
-            elif opcode != 10:
-                return opcode, payload
-
-    sl.MiniWS.recv = recv  # type: ignore[method-assign]
-
-
-def generate(argv: list[str]) -> None:
-    """Child process: stream_load's load generator, answering pings."""
-    ap = argparse.ArgumentParser()
-    for name, kind in (("--url", str), ("--robots", int), ("--duration", float),
-                       ("--rate", float), ("--frame", int), ("--seed", int)):
-        ap.add_argument(name, type=kind, required=True)
-    a = ap.parse_args(argv)
-    answer_pings()
-    print(json.dumps(asyncio.run(sl.load_main(a.url, a.robots, a.duration, a.rate, a.frame,
-                                              a.seed))))
-
-
-def run_load(port: int, robots: int, window_s: float, rate: float, frame: int,
-             generators: int) -> dict[str, Any]:
-    """stream_load.run_load, with this file's ping-answering generator as the child."""
-    own = sl.__dict__["__file__"]
-    sl.__dict__["__file__"] = __file__  # run_load spawns `<__file__> load ...`
-    try:
-        return sl.run_load(port, robots, window_s, rate, frame, generators)
-    finally:
-        sl.__dict__["__file__"] = own
 
 
 def rss_mb(pid: int) -> float:
@@ -171,7 +128,7 @@ def main() -> None:
         sampler.start()
         try:
             for k in range(n_windows):
-                res = run_load(port, args.robots, args.window_s, args.rate, args.frame,
+                res = sl.run_load(port, args.robots, args.window_s, args.rate, args.frame,
                                args.generators)
                 res["end_s"] = time.perf_counter() - sampler.t0
                 res["rss_mb"] = rss_mb(server.pid)
@@ -216,7 +173,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    if sys.argv[1:2] == ["load"]:
-        generate(sys.argv[2:])
-    else:
-        main()
+    main()

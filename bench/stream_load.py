@@ -226,14 +226,23 @@ class MiniWS:
         self.writer.write(head + self.mask + body.tobytes())
 
     async def recv(self) -> tuple[int, bytes]:
-        """Return (opcode, payload) of the next frame."""
-        b0, b1 = await self.reader.readexactly(2)
-        n = b1 & 0x7F
-        if n == 126:
-            (n,) = struct.unpack("!H", await self.reader.readexactly(2))
-        elif n == 127:
-            (n,) = struct.unpack("!Q", await self.reader.readexactly(8))
-        return b0 & 0x0F, await self.reader.readexactly(n)
+        """Return (opcode, payload) of the next data or close frame.
+
+        Pings are answered with a pong and pongs skipped here, so a server's keep-alive
+        (uvicorn pings every 20 s) never reads as a robot's reply.
+        """
+        while True:
+            b0, b1 = await self.reader.readexactly(2)
+            n = b1 & 0x7F
+            if n == 126:
+                (n,) = struct.unpack("!H", await self.reader.readexactly(2))
+            elif n == 127:
+                (n,) = struct.unpack("!Q", await self.reader.readexactly(8))
+            opcode, payload = b0 & 0x0F, await self.reader.readexactly(n)
+            if opcode == 9:
+                self.send(payload, opcode=10)
+            elif opcode != 10:
+                return opcode, payload
 
     def close(self) -> None:
         """Send a close frame and drop the socket."""

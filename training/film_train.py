@@ -40,7 +40,7 @@ class FiLMTrainConfig:
     patience: int = 5
     max_minutes: float | None = None
     seed: int = 0
-    threads: int = 2
+    threads: int = 1  # one core per run: two runs share the 2-core machine
     stream_batch: int = 16
     seg_len: int = 3000
     chunk: int = 300

@@ -18,6 +18,7 @@ from typing import Any, Literal
 import numpy as np
 
 from app.metrics import job_event
+from app.serving.bundle import DEFAULT_ENCODING
 from app.serving.models import LoadedModel, ModelCache
 from app.validation import CheckedTrial, check_trial, parse_trial
 from registry.artifacts import ArtifactStore
@@ -103,9 +104,10 @@ def fit(model: LoadedModel, trials: Sequence[Any], mode: Mode) -> dict[str, Any]
     from training.adapt import AdaptConfig, encode, fit_context
 
     rt = model.runtime
-    # Fit on the features the window endpoint computes (fresh windows of T samples) unless
-    # the version says its contexts are for streams (state carried over whole trials).
-    encoding = str(model.version.extra.get("encoding", "window"))
+    # Fit on the features the backbone was trained with: "stream" (state carried over whole
+    # trials, as the stream engine runs) unless the version's metadata says "window" (fresh
+    # windows of T samples, as the window endpoint computes). metadata_from_spec records it.
+    encoding = str(model.version.extra.get("encoding", DEFAULT_ENCODING))
     cfg = AdaptConfig(k=len(trials), mode=mode, encoding=encoding)  # type: ignore[arg-type]
     support = encode(rt, list(trials), cfg)
     result = fit_context(rt.head, support, cfg)

@@ -82,6 +82,9 @@ def bundle_from_uploads(files: Mapping[str, bytes]) -> tuple[ArtifactSet, dict[s
     return spec, {role: files[name] for role, name in files_by_role(spec).items()}
 
 
+DEFAULT_ENCODING = "stream"  # FiLM pretraining and the stream engine carry state over trials
+
+
 def metadata_from_spec(spec: ArtifactSet, *, data_digest: str,
                        fsr_coeffs: tuple[float, ...] = NOMINAL_FSR_COEFFS,
                        overrides: Mapping[str, Any] | None = None) -> ModelMetadata:
@@ -97,8 +100,13 @@ def metadata_from_spec(spec: ArtifactSet, *, data_digest: str,
         "fsr_calibration": FsrCalibration(coeffs=tuple(fsr_coeffs)).model_dump(),
         "d_z": spec.d_z,
         "data_digest": data_digest,
+        # How the exporter says contexts are fitted (`training.adapt.AdaptConfig.encoding`):
+        # "stream" for backbones trained on whole trials with carried state.
+        "extra": {"encoding": str(spec.source.get("encoding", DEFAULT_ENCODING))},
     }
-    base.update(overrides or {})
+    overrides = dict(overrides or {})
+    base["extra"] = {**base["extra"], **overrides.pop("extra", {})}
+    base.update(overrides)
     try:
         meta = ModelMetadata.model_validate(base)
     except ValueError as exc:

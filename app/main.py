@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -46,6 +47,7 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
         if start_jobs:
             services.jobs.start()
+        gc.freeze()  # start-up objects live for good; see app/streaming/hub.py _freeze_heap
         try:
             yield
         finally:

@@ -125,6 +125,26 @@ def make_app() -> Any:
     return create_app(Settings(), start_jobs=False)
 
 
+def _gc_log() -> None:
+    """With GCLOG=1 in the environment, print every collection longer than 1 ms."""
+    if not os.environ.get("GCLOG"):
+        return
+    import gc
+
+    started: list[float] = [0.0]
+
+    def log(phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            started[0] = time.perf_counter()
+            return
+        ms = (time.perf_counter() - started[0]) * 1e3
+        if ms > 1:
+            print(f"GC gen{info['generation']} {ms:.1f} ms at {time.time():.1f} "
+                  f"pid {os.getpid()}", file=sys.stderr, flush=True)
+
+    gc.callbacks.append(log)
+
+
 def serve(port: int, ws: str, workers: int = 1) -> None:
     """Run the server (child process)."""
     import logging
@@ -132,6 +152,7 @@ def serve(port: int, ws: str, workers: int = 1) -> None:
     import uvicorn
 
     logging.basicConfig(level=logging.WARNING)
+    _gc_log()
     if workers > 1:  # each process has its own engine; robots are split by accept()
         sys.path.insert(0, str(Path(__file__).parent))
         uvicorn.run("stream_load:make_app", factory=True, workers=workers, host="127.0.0.1",
@@ -159,6 +180,14 @@ def server_latency(port: int) -> dict[str, float]:
 
     body = httpx.get(f"http://127.0.0.1:{port}/dashboard/api/streams", timeout=10).json()
     latency: dict[str, float] = body["frame_latency_ms"]
+    # Frames stepped together per tick (one server process's /metrics; with several
+    # processes, whichever answered).
+    text = httpx.get(f"http://127.0.0.1:{port}/metrics", timeout=10).text
+    found = dict(line.split(" ", 1) for line in text.splitlines()
+                 if line.startswith("tipforce_stream_tick_frames_"))
+    ticks = float(found.get("tipforce_stream_tick_frames_count", "0"))
+    if ticks:
+        latency["frames_per_tick"] = float(found["tipforce_stream_tick_frames_sum"]) / ticks
     return latency
 
 
@@ -329,7 +358,7 @@ async def load_main(url: str, robots: int, duration: float, rate: float, frame: 
 
 
 def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
-             generators: int) -> dict[str, Any]:
+             generators: int, cpus: set[int] | None = None) -> dict[str, Any]:
     """Run the load in separate generator processes; merge their results."""
     url = f"ws://127.0.0.1:{port}/v2/models/{MODEL}/stream"
     shares = [robots // generators + (1 if g < robots % generators else 0)
@@ -338,6 +367,9 @@ def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
                                str(n), "--duration", str(duration), "--rate", str(rate),
                                "--frame", str(frame), "--seed", str(g)],
                               stdout=subprocess.PIPE) for g, n in enumerate(shares) if n]
+    if cpus:
+        for p in procs:
+            os.sched_setaffinity(p.pid, cpus)
     results = [json.loads(p.communicate()[0].decode().strip().splitlines()[-1]) for p in procs]
     merged: dict[str, Any] = {k: sum(r[k] for r in results) for k in (
         "sent", "answered", "samples", "dropped", "late", "errors", "open_failed",
@@ -423,6 +455,9 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--ws", default="websockets-sansio",
                     help="uvicorn WebSocket implementation of the server")
+    ap.add_argument("--pin", action="store_true",
+                    help="server on CPU 0, load generators on the other CPUs (the robots "
+                         "are other machines in a deployment)")
     ap.add_argument("--server-workers", type=int, default=1,
                     help="server processes (uvicorn workers; batching is per process)")
     ap.add_argument("--engine-only", action="store_true",
@@ -434,8 +469,11 @@ def main() -> None:
         serve(args.port, args.ws, args.workers)
         return
     if args.cmd == "load":
-        print(json.dumps(asyncio.run(load_main(args.url, args.robots, args.duration,
-                                               args.rate, args.frame, args.seed))))
+        _gc_log()
+        import uvloop  # the server's loop too (uvicorn picks it): keep the load generator light
+
+        print(json.dumps(uvloop.run(load_main(args.url, args.robots, args.duration,
+                                              args.rate, args.frame, args.seed))))
         return
     from rich.console import Console
     from rich.table import Table
@@ -471,11 +509,15 @@ def main() -> None:
                 port = free_port()
                 server = start_server(data, port, strategy, offload=args.offload, ws=args.ws,
                                       workers=args.server_workers)
+                gen_cpus = None
+                if args.pin:
+                    os.sched_setaffinity(server.pid, {0})
+                    gen_cpus = set(range(1, os.cpu_count() or 2))
                 load0 = os.getloadavg()[0]
                 try:
                     c0, w0 = cpu_seconds(server.pid), time.perf_counter()
                     res = run_load(port, n, args.duration, args.rate, args.frame,
-                                   args.generators)
+                                   args.generators, gen_cpus)
                     cpu = (cpu_seconds(server.pid) - c0) / (time.perf_counter() - w0)
                     res["server_ms"] = server_latency(port)
                 finally:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import threading
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
@@ -41,6 +42,7 @@ class StreamHub:
                                     strategy=self.settings.strategy, executor=self._executor,
                                     offload=self.settings.offload)
                 self._engines[model.version.id] = eng
+                _freeze_heap()
             return eng
 
     def frame_latency_ms(self) -> dict[str, float]:
@@ -55,6 +57,17 @@ class StreamHub:
         """Return the engines built so far."""
         with self._lock:
             return list(self._engines.values())
+
+
+def _freeze_heap() -> None:
+    """Move every object alive now (the app, the loaded model) out of the collector's view.
+
+    A full (generation 2) collection walks the whole heap: with a model and hundreds of
+    streams loaded it took 12–64 ms in the stream benchmark, every stream's frames waiting
+    meanwhile. Frozen objects are never scanned again, so later collections see only the
+    streams' own objects.
+    """
+    gc.freeze()
 
 
 _hub_lock = threading.Lock()

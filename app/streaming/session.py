@@ -75,6 +75,7 @@ class _Open:
     mode: str
     window_t: int
     live: LiveStream
+    frames: Any  # FRAMES' child for this stream's model version (label looked up once)
     last_seq: int = -1
 
 
@@ -86,18 +87,34 @@ class StreamConnection:
         self.settings = hub.settings
         self.id = uuid.uuid4().hex[:12]
         self.s: _Open | None = None
+        self._last_message = 0.0  # loop time of the latest message (the idle watchdog reads it)
+        self._idle = False
 
     async def serve(self) -> None:
         """Accept, open the stream, answer frames; always free the slot at the end."""
         await self.ws.accept()
+        loop = asyncio.get_running_loop()
+        self._last_message = loop.time()
+        watchdog = loop.create_task(self._watch(asyncio.current_task()))
         try:
             while self.s is None:
-                await self._guard(self._await_open())
-            while True:
-                await self._guard(self._next())
+                try:
+                    await self._await_open()
+                except FrameError as err:
+                    await self._report(err)
+            while True:  # the hot path: one iteration per frame, no extra coroutine layers
+                try:
+                    await self._dispatch(await self._receive())
+                except FrameError as err:
+                    await self._report(err)
         except ProtocolViolation as v:
             await self._close(v.code, v.reason, error=True)
-        except TimeoutError:
+        except asyncio.CancelledError:
+            if not self._idle:
+                raise
+            task = asyncio.current_task()
+            if task is not None:
+                task.uncancel()  # our own watchdog's cancel, handled here
             what = "stream" if self.s else "socket (no open message)"
             await self._close(CloseCode.IDLE, f"{what} idle for more than "
                               f"{self._timeout():g} s; its state was freed: open a new stream")
@@ -107,32 +124,43 @@ class StreamConnection:
             log.exception("stream %s failed", self.id)
             await self._close(CloseCode.INTERNAL, "internal error; see the server log")
         finally:
+            watchdog.cancel()
             self._free()
 
+    async def _watch(self, task: asyncio.Task[Any] | None) -> None:
+        """Cancel ``task`` once no message came for the timeout.
+
+        One sleeping task per socket instead of ``asyncio.timeout`` around every receive:
+        at 9,000 frames/s re-arming a timer per frame was a measurable share of the loop.
+        """
+        loop = asyncio.get_running_loop()
+        while task is not None:
+            left = self._last_message + self._timeout() - loop.time()
+            if left <= 0:
+                self._idle = True
+                task.cancel()
+                return
+            await asyncio.sleep(left)
+
     async def _await_open(self) -> None:
-        msg = await self._receive(self.settings.open_timeout_s)
+        msg = await self._receive()
         if not isinstance(msg, OpenMsg):
             raise ProtocolViolation("the first message must be {\"type\": \"open\", ...}")
         await self._open(msg)
 
-    async def _next(self) -> None:
-        await self._dispatch(await self._receive(self.settings.idle_timeout_s))
-
     def _timeout(self) -> float:
         return self.settings.idle_timeout_s if self.s else self.settings.open_timeout_s
 
-    async def _guard(self, work: Any) -> None:
-        try:
-            await work
-        except FrameError as err:
-            FRAME_ERRORS.labels(code=err.code).inc()
-            if self.s is not None:
-                self.s.live.errors += 1
-            await self.ws.send_text(json.dumps(err.to_message()))
+    async def _report(self, err: FrameError) -> None:
+        """Answer a bad message with an error on the socket; the stream stays open."""
+        FRAME_ERRORS.labels(code=err.code).inc()
+        if self.s is not None:
+            self.s.live.errors += 1
+        await self.ws.send_text(json.dumps(err.to_message()))
 
-    async def _receive(self, timeout: float) -> Message | Frame:
-        async with asyncio.timeout(timeout):
-            message = await self.ws.receive()
+    async def _receive(self) -> Message | Frame:
+        message = await self.ws.receive()
+        self._last_message = asyncio.get_running_loop().time()
         if message["type"] == "websocket.disconnect":
             raise _Disconnected
         data: bytes | None = message.get("bytes")
@@ -221,7 +249,8 @@ class StreamConnection:
                                  mode=msg.mode, label=msg.label,
                                  rate_hz=model.version.sample_rate_hz)
         self.s = _Open(model=model, engine=engine, slot=slot, mode=msg.mode,
-                       window_t=window_t, live=live)
+                       window_t=window_t, live=live,
+                       frames=FRAMES.labels(model=model.version.ref))
         ACTIVE_STREAMS.inc()
         v = model.version
         await self.ws.send_text(json.dumps({
@@ -297,7 +326,7 @@ class StreamConnection:
         elapsed = time.perf_counter() - start
         self.hub.frame_seconds.append(elapsed)
         FRAME_SECONDS.observe(elapsed)
-        FRAMES.labels(model=s.model.version.ref).inc()
+        s.frames.inc()
 
     # --- teardown -----------------------------------------------------------------------
     async def _close(self, code: int, reason: str, *, error: bool = False) -> None:

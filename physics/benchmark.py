@@ -15,6 +15,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from physics.dataset import TrialEntry, file_digest, write_manifest
 from physics.trial import BASELINE, SURFACES, TOOLS, Format, regime_name, write_trial
 
@@ -139,6 +141,27 @@ def code_version() -> str:
     return commit + ("+dirty" if dirty.strip() else "")
 
 
+def calibrations(regimes: list[tuple[str, str]], *, seed: int = 0,
+                 overrides: Mapping[str, float] | None = None,
+                 effects: Mapping[str, bool] | None = None) -> dict[str, dict[str, object]]:
+    """Fit each regime's FSR calibration (ADC → N) once, on the bench, before any trial.
+
+    The manifest carries them, and :meth:`physics.dataset.Dataset.load` puts each into its
+    trials' metadata (``meta["calibration"]``), where the training metrics find it.
+    """
+    from physics.calibration import fit_calibration
+    from physics.params import load_regime
+
+    out: dict[str, dict[str, object]] = {}
+    for surface, tool in regimes:
+        params = load_regime(surface, tool, overrides=overrides, effects=effects)
+        cal = fit_calibration(params, np.random.default_rng([seed, 7919]))
+        out[regime_name(surface, tool)] = {
+            "coeffs": [float(c) for c in cal.coeffs], "rmse_n": cal.rmse_n,
+            "rmse_cycle_n": cal.rmse_cycle_n, "adc_max": cal.adc_max}
+    return out
+
+
 def write_benchmark(out: str | Path, *, seed: int = 0, oracle: int = 0,
                     fmt: Format = "parquet", overrides: Mapping[str, float] | None = None,
                     effects: Mapping[str, bool] | None = None, workers: int = MAX_WORKERS,
@@ -150,7 +173,9 @@ def write_benchmark(out: str | Path, *, seed: int = 0, oracle: int = 0,
     info = {"simulator": simulator_version(), "code": code_version(), "seed": seed,
             "oracle": oracle, "format": fmt,
             "overrides": dict(sorted((overrides or {}).items())),
-            "effects": dict(sorted((effects or {}).items()))}
+            "effects": dict(sorted((effects or {}).items())),
+            "calibration": calibrations(sorted({(j.surface, j.tool) for j in jobs}), seed=seed,
+                                        overrides=overrides, effects=effects)}
     return write_jobs(out, jobs, info=info, workers=workers, progress=progress)
 
 
@@ -167,5 +192,7 @@ def write_regime(out: str | Path, surface: str, tool: str, *, trials: int, seed:
     info = {"simulator": simulator_version(), "seed": seed, "format": fmt,
             "regime": regime_name(surface, tool),
             "overrides": dict(sorted((overrides or {}).items())),
-            "effects": dict(sorted((effects or {}).items()))}
+            "effects": dict(sorted((effects or {}).items())),
+            "calibration": calibrations([(surface, tool)], seed=seed, overrides=overrides,
+                                        effects=effects)}
     return write_jobs(out, jobs, info=info, workers=workers, progress=progress)

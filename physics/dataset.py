@@ -100,5 +100,16 @@ class Dataset:
         ]
 
     def load(self, entries: list[TrialEntry]) -> list[Trial]:
-        """Read the trial files of the given entries."""
-        return [read_trial(self.root / e.file) for e in entries]
+        """Read the trial files of the given entries, with their regime's FSR calibration.
+
+        The calibration lives in the manifest (one per regime, fitted before the trials),
+        so it is added to each trial's ``meta["calibration"]`` unless the file has one.
+        """
+        cal: dict[str, Any] = self.doc.get("calibration", {})
+        trials = []
+        for e in entries:
+            trial = read_trial(self.root / e.file)
+            if e.regime in cal:
+                trial.meta.setdefault("calibration", cal[e.regime])
+            trials.append(trial)
+        return trials

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from physics.benchmark import benchmark_jobs, regime_jobs, write_jobs
@@ -53,3 +54,19 @@ def test_process_pool_gives_the_same_files(tmp_path: Path) -> None:
     write_jobs(tmp_path / "serial", jobs, info={}, workers=1, progress=False)
     write_jobs(tmp_path / "pool", jobs, info={}, workers=2, progress=False)
     assert Dataset(tmp_path / "serial").digest == Dataset(tmp_path / "pool").digest
+
+
+def test_trials_carry_their_regime_calibration(tmp_path: Path) -> None:
+    from physics.benchmark import calibrations
+    from training.metrics import to_newton
+
+    cal = calibrations([("wood", "standard")], overrides=SHORT)
+    write_jobs(tmp_path, _tiny()[:1], info={"calibration": cal}, workers=1, progress=False)
+    ds = Dataset(tmp_path)
+    (trial,) = ds.load(ds.select(split="train"))
+    coeffs = trial.meta["calibration"]["coeffs"]
+    assert len(coeffs) == 6  # 5th order, fitted on the bench (paper: < 0.08 N)
+    assert cal["wood__standard"]["rmse_n"] < 0.08
+    newton, how = to_newton(np.array([0.0, 120.0, 600.0]), trial.meta)
+    assert how == "calibration polynomial"
+    assert newton[0] < 0.1 < newton[1] < newton[2] < 6.0  # monotone over the used range

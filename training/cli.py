@@ -17,13 +17,37 @@ def _check_data(data: Path) -> None:
         raise typer.BadParameter(NO_DATA.format(path=data), param_hint="--data")
 
 
+def _train_film(data: Path, out: Path, *, seed: int, epochs: int, minutes: float | None,
+                unsupported: dict[str, bool]) -> None:
+    """Pretrain the FiLM LSTM (backbone, projectors, head and z₀) and save its checkpoint."""
+    from rich.console import Console
+
+    from training.film_train import load_film_checkpoint
+    from training.table4_cli import train_film
+
+    given = [flag for flag, set_ in unsupported.items() if set_]
+    if given:
+        raise typer.BadParameter(f"{', '.join(given)} not supported with --arch lstm_film "
+                                 "(it trains on whole trials with the paper's settings)",
+                                 param_hint="--arch")
+    path = train_film(data=data, out=out, seed=seed, max_minutes=minutes, max_epochs=epochs)
+    _, doc = load_film_checkpoint(path)
+    best = min(doc["history"], key=lambda h: h["val_mse"])
+    Console().print(f"[bold]lstm_film[/]: best epoch {best['epoch']} of {len(doc['history'])}, "
+                    f"{doc['history'][-1]['seconds']:.0f} s; validation RMSE (z₀, streamed) "
+                    f"{best['val_rmse_adc']:.2f} ADC (simulated data) → {path}\n"
+                    f"next: tipforce export --checkpoint {path} --out ARTIFACTS_DIR")
+
+
 def register(app: typer.Typer) -> None:
     """Add the training commands to the root CLI."""
 
     @app.command("train")
     def train_cmd(
         data: Path = typer.Option(..., "--data", help="Benchmark folder (manifest.json)."),
-        arch: str = typer.Option("lstm", "--arch", help="mlp, cnn, tcn, transformer or lstm."),
+        arch: str = typer.Option("lstm", "--arch",
+                                 help="mlp, cnn, tcn, transformer, lstm, or lstm_film (the "
+                                 "FiLM backbone the server loads: `tipforce export` it)."),
         out: Path = typer.Option(..., "--out", help="Checkpoint file to write (.pt)."),
         seed: int = typer.Option(0, "--seed"),
         T: int = typer.Option(100, "--T", help="Window length (samples at 300 Hz)."),
@@ -48,6 +72,12 @@ def register(app: typer.Typer) -> None:
         from training.trainer import TrainConfig, model_mode, train
 
         _check_data(data)
+        if arch == "lstm_film":
+            _train_film(data, out, seed=seed, epochs=epochs, minutes=minutes,
+                        unsupported={"--T": T != 100, "--lr": lr != 1e-3, "--drop": bool(drop),
+                                     "--fraction": fraction != 1.0, "--naive": naive,
+                                     "--patience": patience != 6})
+            return
         try:
             architecture(arch)
         except ValueError as exc:

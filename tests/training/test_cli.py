@@ -49,3 +49,28 @@ def test_export_refuses_a_missing_checkpoint(tmp_path: Path) -> None:
                                         "--out", str(tmp_path / "art")], env=WIDE)
     assert result.exit_code != 0
     assert "no such file" in result.output
+
+
+def test_train_film_then_export_gives_the_server_artifacts(tiny_bench: Path,
+                                                           tmp_path: Path) -> None:
+    from training.artifacts import load_spec
+
+    ck = tmp_path / "film.pt"
+    result = CliRunner().invoke(app(), ["train", "--data", str(tiny_bench), "--arch",
+                                        "lstm_film", "--out", str(ck), "--epochs", "1"], env=WIDE)
+    assert result.exit_code == 0, result.output
+    assert "tipforce export" in result.output
+    result = CliRunner().invoke(app(), ["export", "--checkpoint", str(ck), "--out",
+                                        str(tmp_path / "art"), "--window", "32"], env=WIDE)
+    assert result.exit_code == 0, result.output
+    spec = load_spec(tmp_path / "art")
+    assert spec.window == 32
+    assert spec.source["encoding"] == "stream"
+
+
+def test_train_film_refuses_window_only_options(tiny_bench: Path, tmp_path: Path) -> None:
+    result = CliRunner().invoke(app(), ["train", "--data", str(tiny_bench), "--arch",
+                                        "lstm_film", "--out", str(tmp_path / "f.pt"), "--T",
+                                        "50"], env=WIDE)
+    assert result.exit_code != 0
+    assert "--T" in result.output

@@ -9,17 +9,18 @@ from __future__ import annotations
 import json
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Query, Request
-from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
+from fastapi import APIRouter, Depends, Form, Query, Request
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse
+from fastapi.security import HTTPAuthorizationCredentials
 from fastapi.templating import Jinja2Templates
 
 from app.dashboard import data
-from app.deps import ReadAccess, ReadSession
+from app.deps import Credentials, Principal, ReadSession, ServicesDep, authorise_async
 from app.streaming.hub import hub_of
-from registry.errors import NotFoundError
+from registry.errors import AuthenticationError, NotFoundError, PermissionDeniedError
 
 HERE = Path(__file__).parent
 STATIC = HERE / "static"
@@ -27,6 +28,41 @@ templates = Jinja2Templates(directory=HERE / "templates")
 templates.env.filters["tojson_compact"] = lambda v: json.dumps(v, separators=(",", ":"))
 router = APIRouter(prefix="/dashboard", tags=["dashboard"], include_in_schema=False)
 _CACHE = {"Cache-Control": "public, max-age=86400"}
+# A browser cannot add an Authorization header to a page load, so when reads need a key
+# (TIPFORCE_READ_REQUIRES_KEY) the dashboard takes it once from a sign-in form and keeps
+# it in an HttpOnly, SameSite=Strict cookie; the header still works for scripts.
+KEY_COOKIE = "tipforce_key"
+
+
+def _token(request: Request, credentials: HTTPAuthorizationCredentials | None
+           ) -> HTTPAuthorizationCredentials | None:
+    cookie = request.cookies.get(KEY_COOKIE)
+    if credentials is None and cookie:
+        return HTTPAuthorizationCredentials(scheme="Bearer", credentials=cookie)
+    return credentials
+
+
+async def _api_access(request: Request, services: ServicesDep,
+                      credentials: Credentials) -> Principal:
+    return await authorise_async(services, _token(request, credentials), "read")
+
+
+async def _page_access(request: Request, services: ServicesDep,
+                       credentials: Credentials) -> Principal | None:
+    """Return who reads the page, or None when a sign-in is needed (the page shows it)."""
+    try:
+        return await authorise_async(services, _token(request, credentials), "read")
+    except (AuthenticationError, PermissionDeniedError):
+        return None
+
+
+ApiAccess = Annotated[Principal, Depends(_api_access)]
+PageAccess = Annotated[Principal | None, Depends(_page_access)]
+
+
+def _sign_in(request: Request, error: str | None = None) -> HTMLResponse:
+    return templates.TemplateResponse(request, "login.html", {"page": "login", "error": error},
+                                      status_code=401)
 
 
 @cache
@@ -58,9 +94,11 @@ def asset(name: str) -> FileResponse:
 
 
 @router.get("", response_class=HTMLResponse, name="dashboard")
-def index(request: Request, session: ReadSession, _: ReadAccess,
+def index(request: Request, session: ReadSession, who: PageAccess,
           model: str | None = None, version: str | None = None) -> HTMLResponse:
     """Render the context bank matrix, the PCA map, models and jobs."""
+    if who is None:
+        return _sign_in(request)
     picked = data.pick_version(session, model, version)
     bank = data.bank(session, picked) if picked else None
     return templates.TemplateResponse(request, "index.html", {
@@ -71,21 +109,25 @@ def index(request: Request, session: ReadSession, _: ReadAccess,
 @router.get("/contexts/{context_id}", response_class=HTMLResponse,
             name="dashboard_context")
 def context(request: Request, context_id: int, session: ReadSession,
-            _: ReadAccess) -> HTMLResponse:
+            who: PageAccess) -> HTMLResponse:
     """Render one context's revision history and z."""
+    if who is None:
+        return _sign_in(request)
     page = data.context_page(session, context_id)
     return templates.TemplateResponse(request, "context.html",
                                       {"ctx": page.context, "page_data": page, "page": "bank"})
 
 
 @router.get("/live", response_class=HTMLResponse, name="dashboard_live")
-def live(request: Request, _: ReadAccess) -> HTMLResponse:
+def live(request: Request, who: PageAccess) -> HTMLResponse:
     """Render the live panel (it polls the streams API)."""
+    if who is None:
+        return _sign_in(request)
     return templates.TemplateResponse(request, "live.html", {"page": "live"})
 
 
 @router.get("/api/streams", name="dashboard_streams")
-def streams(request: Request, _: ReadAccess) -> JSONResponse:
+def streams(request: Request, _: ApiAccess) -> JSONResponse:
     """Return the live streams of this server process and the engines' counters."""
     hub = hub_of(request.app)
     engines = [{"model": e.model.version.ref, "strategy": e.strategy,
@@ -98,7 +140,7 @@ def streams(request: Request, _: ReadAccess) -> JSONResponse:
 
 
 @router.get("/api/streams/{stream_id}", name="dashboard_stream")
-def stream_samples(request: Request, stream_id: str, _: ReadAccess,
+def stream_samples(request: Request, stream_id: str, _: ApiAccess,
                    after: int = Query(0, ge=0)) -> JSONResponse:
     """Return a stream's estimates (and FSR) in newton after sample index ``after``."""
     s = hub_of(request.app).live.get(stream_id)
@@ -114,3 +156,27 @@ def stream_samples(request: Request, stream_id: str, _: ReadAccess,
 
 def _clean(values: np.ndarray) -> list[float | None]:
     return [None if np.isnan(v) else round(float(v), 4) for v in values]
+
+
+@router.post("/login", response_class=HTMLResponse, name="dashboard_login", response_model=None)
+async def login(request: Request, services: ServicesDep,
+                key: Annotated[str, Form()] = "") -> HTMLResponse | RedirectResponse:
+    """Check an API key with scope ``read`` and keep it in a cookie for the dashboard."""
+    creds = HTTPAuthorizationCredentials(scheme="Bearer", credentials=key.strip())
+    try:
+        await authorise_async(services, creds if key.strip() else None, "read")
+    except (AuthenticationError, PermissionDeniedError) as exc:
+        return _sign_in(request, exc.message)
+    target = request.url_for("dashboard").path
+    response = RedirectResponse(target, status_code=303)
+    response.set_cookie(KEY_COOKIE, key.strip(), httponly=True, samesite="strict",
+                        secure=request.url.scheme == "https", path="/dashboard")
+    return response
+
+
+@router.get("/logout", name="dashboard_logout")
+def logout(request: Request) -> RedirectResponse:
+    """Forget the dashboard's key cookie."""
+    response = RedirectResponse(request.url_for("dashboard").path, status_code=303)
+    response.delete_cookie(KEY_COOKIE, path="/dashboard")
+    return response

@@ -88,3 +88,34 @@ def test_pca_is_stable_and_explains_the_variance() -> None:
     again, _ = pca_2d(z[::-1])
     np.testing.assert_allclose(again[::-1], coords, atol=1e-9)
     assert pca_2d(z[:1])[0].shape == (1, 2)
+
+
+def test_dashboard_signs_in_with_a_key_when_reads_need_one(database: Database, tmp_path: Path,
+                                                           backbone_dir: Path) -> None:
+    from registry.keys.service import create_api_key
+
+    senv = build(database, tmp_path, backbone_dir, read_requires_key=True)
+    with database.write() as session:
+        _, reader = create_api_key(session=session, name="lab", scopes=["read"],
+                                   created_by="tests")
+    with serving(senv.app) as url, httpx.Client(base_url=url, timeout=30) as client:
+        page = client.get("/dashboard")
+        assert page.status_code == 401
+        assert 'data-testid="login"' in page.text
+        assert client.get("/dashboard/api/streams").status_code == 401
+        wrong = client.post("/dashboard/login", data={"key": "tfk_not-a-key"})
+        assert wrong.status_code == 401
+        assert "role=\"alert\"" in wrong.text
+        assert "tipforce_key" not in client.cookies
+        ok = client.post("/dashboard/login", data={"key": reader})
+        assert ok.status_code == 303
+        assert client.cookies.get("tipforce_key") == reader
+        page = client.get("/dashboard")
+        assert page.status_code == 200
+        assert len(re.findall(r'data-testid="cell"', page.text)) == 9
+        assert client.get("/dashboard/api/streams").status_code == 200
+        client.get("/dashboard/logout")
+        assert client.get("/dashboard").status_code == 401
+        # Scripts keep using the header.
+        headers = {"Authorization": f"Bearer {reader}"}
+        assert client.get("/dashboard", headers=headers).status_code == 200

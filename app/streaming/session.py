@@ -11,7 +11,6 @@ import uuid
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 from fastapi import WebSocket, WebSocketDisconnect
 from fastapi.security import HTTPAuthorizationCredentials
 from pydantic import ValidationError
@@ -20,6 +19,7 @@ from app.deps import authorise
 from app.metrics import ACTIVE_STREAMS
 from app.serving.infer import ContextChoice
 from app.serving.models import LoadedModel
+from app.streaming.checks import check_frame, describe, half_width_of, label
 from app.streaming.engine import VersionEngine
 from app.streaming.hub import StreamHub
 from app.streaming.live import LiveStream
@@ -56,13 +56,6 @@ class _Disconnected(Exception):
 
 class _Closed(Exception):
     pass
-
-
-def half_width_of(ctx: Context | None) -> float | None:
-    """Return a context's conformal interval half-width (ADC), if its revision stores one."""
-    readout = ctx.current.readout if ctx is not None and ctx.current is not None else None
-    value = readout.get("interval_adc") if readout else None
-    return float(value) if isinstance(value, int | float) else None
 
 
 @dataclass
@@ -245,7 +238,7 @@ class StreamConnection:
         except Exception as exc:
             raise FrameError("unavailable", f"{exc}; retry later") from None
         engine.pool.set_context(slot, params, half_width_of(ctx))
-        live = self.hub.live.add(id=self.id, model=model.version.ref, context=_label(ctx),
+        live = self.hub.live.add(id=self.id, model=model.version.ref, context=label(ctx),
                                  mode=msg.mode, label=msg.label,
                                  rate_hz=model.version.sample_rate_hz)
         self.s = _Open(model=model, engine=engine, slot=slot, mode=msg.mode,
@@ -255,7 +248,7 @@ class StreamConnection:
         v = model.version
         await self.ws.send_text(json.dumps({
             "type": "opened", "stream_id": self.id, "model": v.ref, "version": v.version,
-            "context": _describe(ctx), "mode": msg.mode, "window_t": window_t,
+            "context": describe(ctx), "mode": msg.mode, "window_t": window_t,
             "n_features": engine.n_features, "features": [f.name for f in v.features],
             "sample_rate_hz": v.sample_rate_hz, "idle_timeout_s": self.settings.idle_timeout_s,
             "fsr_coeffs": list(v.fsr_calibration.coeffs),
@@ -273,31 +266,17 @@ class StreamConnection:
         params = s.model.baseline() if ctx is None else s.model.context(ctx)
         # FiLM acts after the LSTM, so h/c stay valid under the new context.
         s.engine.pool.set_context(s.slot, params, half_width_of(ctx))
-        s.live.context = _label(ctx)
-        await self.ws.send_text(json.dumps({"type": "context", "context": _describe(ctx),
+        s.live.context = label(ctx)
+        await self.ws.send_text(json.dumps({"type": "context", "context": describe(ctx),
                                             "interval": half_width_of(ctx) is not None}))
 
     # --- frames -------------------------------------------------------------------------
     def _check(self, f: Frame) -> None:
         assert self.s is not None
-        s, n_features = self.s, self.s.engine.n_features
-        if f.seq <= s.last_seq:
-            raise FrameError("out_of_order", f"seq {f.seq} is not after the last accepted "
-                             f"seq {s.last_seq}: duplicate or out of order, frame ignored", f.seq)
-        rows, width = f.rows.shape
-        if width != n_features:
-            raise FrameError("bad_width", f"samples have {width} values, expected "
-                             f"{n_features} (the model's inputs in order)", f.seq)
-        if rows == 0 or rows > self.settings.max_rows_per_frame:
-            raise FrameError("bad_rows", f"frame has {rows} samples; send 1 to "
-                             f"{self.settings.max_rows_per_frame}", f.seq)
-        if s.mode == "window" and rows % s.window_t:
-            raise FrameError("bad_rows", f"window mode: {rows} rows are not whole windows of "
-                             f"{s.window_t} samples", f.seq)
-        if not np.isfinite(f.rows).all():
-            r, c = (int(i[0]) for i in np.nonzero(~np.isfinite(f.rows)))
-            raise FrameError("not_finite", f"NaN or infinite value at sample {r}, feature "
-                             f"{s.model.version.features[c].name!r}; frame ignored", f.seq)
+        s = self.s
+        check_frame(f, last_seq=s.last_seq, features=s.model.version.features,
+                    max_rows=self.settings.max_rows_per_frame,
+                    window_t=s.window_t if s.mode == "window" else None)
 
     async def _frame(self, f: Frame) -> None:
         assert self.s is not None
@@ -345,14 +324,3 @@ class StreamConnection:
             self.hub.live.remove(self.id)
             ACTIVE_STREAMS.dec()
             self.s = None
-
-
-def _label(ctx: Context | None) -> str:
-    return "baseline" if ctx is None else f"{ctx.surface}×{ctx.tool} r{ctx.current_revision}"
-
-
-def _describe(ctx: Context | None) -> dict[str, Any] | None:
-    if ctx is None:
-        return None
-    return {"id": ctx.id, "surface": ctx.surface, "tool": ctx.tool,
-            "revision": ctx.current_revision}

@@ -24,11 +24,8 @@ not depend on the weights.
 from __future__ import annotations
 
 import argparse
-import asyncio
 import json
 import os
-import random
-import struct
 import subprocess
 import sys
 import tempfile
@@ -42,7 +39,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 MODEL = "bench"
-REGIMES = [(s, t) for s in ("wood", "steel", "composite") for t in ("standard", "hard", "soft")]
+ROBOTS = Path(__file__).with_name("stream_robots.py")  # the load generator's process
+
+from stream_robots import REGIMES, gc_log  # noqa: E402 - the robots' side of the benchmark
 
 
 # --- setup (parent process) -------------------------------------------------------------
@@ -125,26 +124,6 @@ def make_app() -> Any:
     return create_app(Settings(), start_jobs=False)
 
 
-def _gc_log() -> None:
-    """With GCLOG=1 in the environment, print every collection longer than 1 ms."""
-    if not os.environ.get("GCLOG"):
-        return
-    import gc
-
-    started: list[float] = [0.0]
-
-    def log(phase: str, info: dict[str, int]) -> None:
-        if phase == "start":
-            started[0] = time.perf_counter()
-            return
-        ms = (time.perf_counter() - started[0]) * 1e3
-        if ms > 1:
-            print(f"GC gen{info['generation']} {ms:.1f} ms at {time.time():.1f} "
-                  f"pid {os.getpid()}", file=sys.stderr, flush=True)
-
-    gc.callbacks.append(log)
-
-
 def serve(port: int, ws: str, workers: int = 1) -> None:
     """Run the server (child process)."""
     import logging
@@ -152,7 +131,7 @@ def serve(port: int, ws: str, workers: int = 1) -> None:
     import uvicorn
 
     logging.basicConfig(level=logging.WARNING)
-    _gc_log()
+    gc_log()
     if workers > 1:  # each process has its own engine; robots are split by accept()
         sys.path.insert(0, str(Path(__file__).parent))
         uvicorn.run("stream_load:make_app", factory=True, workers=workers, host="127.0.0.1",
@@ -209,161 +188,13 @@ def cpu_seconds(pid: int) -> float:
     return total
 
 
-# --- load generator (child process) -----------------------------------------------------
-# A minimal RFC 6455 client on asyncio streams: the robots stand in for machines on a
-# network, so the generator should cost as little CPU as possible on this shared box
-# (the websockets client spent ~3× more per frame here). Server frames are unmasked and
-# small, so they never arrive fragmented.
-class MiniWS:
-    """Just enough WebSocket for the load generator: handshake, masked sends, reads."""
-
-    def __init__(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        self.reader, self.writer = reader, writer
-        self.mask = os.urandom(4)
-        self._mask_arr = np.frombuffer(self.mask * 1024, np.uint8)
-
-    @classmethod
-    async def connect(cls, url: str) -> MiniWS:
-        """Open a socket and upgrade it."""
-        import base64
-        from urllib.parse import urlsplit
-
-        u = urlsplit(url)
-        reader, writer = await asyncio.open_connection(u.hostname, u.port)
-        key = base64.b64encode(os.urandom(16)).decode()
-        writer.write((f"GET {u.path} HTTP/1.1\r\nHost: {u.hostname}:{u.port}\r\n"
-                      "Upgrade: websocket\r\nConnection: Upgrade\r\n"
-                      f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
-                      ).encode())
-        head = await reader.readuntil(b"\r\n\r\n")
-        if b" 101 " not in head.split(b"\r\n", 1)[0]:
-            raise ConnectionError(f"upgrade refused: {head[:80]!r}")
-        return cls(reader, writer)
-
-    def send(self, payload: bytes, opcode: int = 2) -> None:
-        """Queue one masked frame (opcode 1 text, 2 binary)."""
-        n = len(payload)
-        if n < 126:
-            head = struct.pack("!BB", 0x80 | opcode, 0x80 | n)
-        elif n < 65536:
-            head = struct.pack("!BBH", 0x80 | opcode, 0x80 | 126, n)
-        else:
-            head = struct.pack("!BBQ", 0x80 | opcode, 0x80 | 127, n)
-        if n > self._mask_arr.size:
-            self._mask_arr = np.frombuffer(self.mask * (n // 4 + 1), np.uint8)
-        body = np.frombuffer(payload, np.uint8) ^ self._mask_arr[:n]
-        self.writer.write(head + self.mask + body.tobytes())
-
-    async def recv(self) -> tuple[int, bytes]:
-        """Return (opcode, payload) of the next data or close frame.
-
-        Pings are answered with a pong and pongs skipped here, so a server's keep-alive
-        (uvicorn pings every 20 s) never reads as a robot's reply.
-        """
-        while True:
-            b0, b1 = await self.reader.readexactly(2)
-            n = b1 & 0x7F
-            if n == 126:
-                (n,) = struct.unpack("!H", await self.reader.readexactly(2))
-            elif n == 127:
-                (n,) = struct.unpack("!Q", await self.reader.readexactly(8))
-            opcode, payload = b0 & 0x0F, await self.reader.readexactly(n)
-            if opcode == 9:
-                self.send(payload, opcode=10)
-            elif opcode != 10:
-                return opcode, payload
-
-    def close(self) -> None:
-        """Send a close frame and drop the socket."""
-        self.send(struct.pack("!H", 1000), opcode=8)
-        self.writer.close()
-
-
-async def robot(i: int, url: str, rows: np.ndarray, *, duration: float, rate: float,
-                frame: int, start_at: float, out: dict[str, list[float]],
-                counts: dict[str, int]) -> None:
-    """One robot: open a stream, send a frame every frame/rate seconds, record latencies."""
-    from app.streaming.protocol import decode_estimates, encode_binary
-
-    surface, tool = REGIMES[i % len(REGIMES)]
-    period = frame / rate
-    try:
-        ws = await MiniWS.connect(url)
-    except (OSError, ConnectionError):
-        counts["open_failed"] += 1
-        return
-    try:
-        ws.send(json.dumps({"type": "open", "surface": surface, "tool": tool,
-                            "label": f"robot-{i}"}).encode(), opcode=1)
-        _, opened = await ws.recv()
-        if json.loads(opened).get("type") != "opened":
-            counts["open_failed"] += 1
-            return
-        t0 = start_at + random.random() * period
-        k, n = 0, len(rows)
-        while True:
-            due = t0 + k * period
-            if due > start_at + duration:
-                break
-            now = time.perf_counter()
-            if due > now:
-                await asyncio.sleep(due - now)
-            sent = time.perf_counter()
-            lo = (k * frame) % (n - frame)
-            ws.send(encode_binary(k + 1, rows[lo:lo + frame]))
-            counts["sent"] += 1
-            try:
-                opcode, reply = await asyncio.wait_for(ws.recv(), timeout=1.0)
-            except TimeoutError:
-                break
-            got = time.perf_counter()
-            if opcode == 2:
-                est = decode_estimates(reply)
-                if est.seq == k + 1 and len(est.adc) == frame:
-                    counts["answered"] += 1
-                    counts["samples"] += frame
-                    out["latency"].append(got - sent)
-                    if got - due > period or sent - due > period:
-                        counts["late"] += 1
-            k += 1
-    except (OSError, asyncio.IncompleteReadError):  # the socket died: the rest is dropped
-        counts["errors"] += 1
-    finally:
-        ws.close()
-
-
-async def load_main(url: str, robots: int, duration: float, rate: float, frame: int,
-                    seed: int) -> dict[str, Any]:
-    """Run the robots and return counts and latency percentiles."""
-    rng = np.random.default_rng(seed)
-    rows = (rng.standard_normal((3000, 24)) * 0.5).astype(np.float32)
-    out: dict[str, list[float]] = {"latency": []}
-    counts = dict.fromkeys(("sent", "answered", "samples", "dropped", "late", "errors",
-                            "open_failed"), 0)
-    # Robots connect during a 2 s ramp; the measured window starts after it.
-    start_at = time.perf_counter() + 2.0 + robots / 500
-    cpu0, t0 = time.process_time(), time.perf_counter()
-    await asyncio.gather(*(robot(i, url, rows, duration=duration, rate=rate, frame=frame,
-                                 start_at=start_at, out=out, counts=counts)
-                           for i in range(robots)))
-    lat = np.asarray(out["latency"]) * 1e3
-    expected = robots * int(duration * rate / frame)
-    # Every frame that was due but never answered (timeouts, closed sockets) is dropped.
-    counts["dropped"] = max(0, expected - counts["answered"])
-    return {**counts, "expected": expected,
-            "p50_ms": float(np.percentile(lat, 50)) if lat.size else float("nan"),
-            "p99_ms": float(np.percentile(lat, 99)) if lat.size else float("nan"),
-            "max_ms": float(lat.max()) if lat.size else float("nan"),
-            "gen_cpu_s": time.process_time() - cpu0, "gen_wall_s": time.perf_counter() - t0}
-
-
 def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
              generators: int, cpus: set[int] | None = None) -> dict[str, Any]:
     """Run the load in separate generator processes; merge their results."""
     url = f"ws://127.0.0.1:{port}/v2/models/{MODEL}/stream"
     shares = [robots // generators + (1 if g < robots % generators else 0)
               for g in range(generators)]
-    procs = [subprocess.Popen([sys.executable, __file__, "load", "--url", url, "--robots",
+    procs = [subprocess.Popen([sys.executable, str(ROBOTS), "--url", url, "--robots",
                                str(n), "--duration", str(duration), "--rate", str(rate),
                                "--frame", str(frame), "--seed", str(g)],
                               stdout=subprocess.PIPE) for g, n in enumerate(shares) if n]
@@ -438,14 +269,9 @@ def main() -> None:
     s.add_argument("--port", type=int, required=True)
     s.add_argument("--ws", default="websockets-sansio")
     s.add_argument("--workers", type=int, default=1)
-    g = sub.add_parser("load")
-    g.add_argument("--url", required=True)
-    for p in (ap, g):
-        p.add_argument("--duration", type=float, default=10.0)
-        p.add_argument("--rate", type=float, default=300.0)
-        p.add_argument("--frame", type=int, default=10)
-    g.add_argument("--robots", type=int, required=True)
-    g.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--rate", type=float, default=300.0)
+    ap.add_argument("--frame", type=int, default=10)
     ap.add_argument("--robots", default="10,100,300,1000")
     ap.add_argument("--strategies", default="batched,naive")
     ap.add_argument("--naive-max", type=int, default=300,
@@ -467,13 +293,6 @@ def main() -> None:
     args = ap.parse_args()
     if args.cmd == "serve":
         serve(args.port, args.ws, args.workers)
-        return
-    if args.cmd == "load":
-        _gc_log()
-        import uvloop  # the server's loop too (uvicorn picks it): keep the load generator light
-
-        print(json.dumps(uvloop.run(load_main(args.url, args.robots, args.duration,
-                                              args.rate, args.frame, args.seed))))
         return
     from rich.console import Console
     from rich.table import Table
@@ -523,7 +342,10 @@ def main() -> None:
                 finally:
                     server.terminate()
                     server.wait(timeout=30)
-                row = {"strategy": strategy if args.offload else f"{strategy} (inline)",
+                label = strategy + ("" if args.offload else " (inline)") + (
+                    f" ×{args.server_workers} procs" if args.server_workers > 1 else "") + (
+                    " pinned" if args.pin else "")
+                row = {"strategy": label,
                        "robots": n, "server_cpu": cpu,
                        "load_before": load0, "samples_per_s": res["samples"] / args.duration,
                        **res}
@@ -532,7 +354,7 @@ def main() -> None:
     table = Table(title=f"stream load: {args.rate:g} Hz, {args.frame} samples/frame, "
                         f"{args.duration:g} s per run")
     for col in ("server", "robots", "samples/s", "p50 ms", "p99 ms", "server p50/p99 ms",
-                "late", "dropped",
+                "late", "dropped", "frames/tick",
                 "server CPU", "gen CPU", "loadavg", "µs CPU/sample", "CPU/sample ratio"):
         table.add_column(col, justify="right")
     # Ratios against the first strategy run (batched by default), same robot count.
@@ -549,6 +371,7 @@ def main() -> None:
                       f"{r['server_ms'].get('p50', float('nan')):.2f} / "
                       f"{r['server_ms'].get('p99', float('nan')):.2f}",
                       f"{r['late']}/{r['expected']}", str(r["dropped"]),
+                      f"{r['server_ms'].get('frames_per_tick', float('nan')):.1f}",
                       f"{100 * r['server_cpu']:.0f}%",
                       f"{100 * r['gen_cpu_s'] / args.duration:.0f}%",
                       f"{r['load_before']:.1f}", f"{per:.1f}", f"{ratio:.1f}×")

@@ -109,6 +109,8 @@ def main() -> None:
     ap.add_argument("--generators", type=int, default=1)
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--name", default="soak", help="prefix of the figure and JSON files")
+    ap.add_argument("--pin", action="store_true",
+                    help="server on CPU 0, load generators on the other CPUs")
     args = ap.parse_args()
 
     from rich.console import Console
@@ -123,13 +125,17 @@ def main() -> None:
         sl.setup_registry(data, sl.export_backbone(Path(tmp) / "backbone", 64))
         port = sl.free_port()
         server = sl.start_server(data, port, "batched")
+        gen_cpus = None
+        if args.pin:
+            os.sched_setaffinity(server.pid, {0})
+            gen_cpus = set(range(1, os.cpu_count() or 2))
         sampler = Sampler(server.pid)
         rss_start = rss_mb(server.pid)
         sampler.start()
         try:
             for k in range(n_windows):
                 res = sl.run_load(port, args.robots, args.window_s, args.rate, args.frame,
-                               args.generators)
+                                  args.generators, gen_cpus)
                 res["end_s"] = time.perf_counter() - sampler.t0
                 res["rss_mb"] = rss_mb(server.pid)
                 windows.append(res)

@@ -288,6 +288,8 @@ def main() -> None:
                     help="server processes (uvicorn workers; batching is per process)")
     ap.add_argument("--engine-only", action="store_true",
                     help="only time the engine's ticks in this process (no sockets)")
+    ap.add_argument("--engine", action=argparse.BooleanOptionalAction, default=True,
+                    help="time the engine alone first (--no-engine: only the socket load)")
     ap.add_argument("--offload", action=argparse.BooleanOptionalAction, default=True,
                     help="ONNX Runtime in a worker thread (TIPFORCE_STREAM_OFFLOAD)")
     args = ap.parse_args()
@@ -306,7 +308,7 @@ def main() -> None:
         data = Path(tmp) / "data"
         backbone = export_backbone(Path(tmp) / "backbone", args.window)
         counts = [int(v) for v in args.robots.split(",")]
-        eng = engine_table(backbone, counts, args.frame, args.rate)
+        eng = engine_table(backbone, counts, args.frame, args.rate) if args.engine else []
         et = Table(title=f"engine alone: one tick = one {args.frame}-sample frame of every "
                          "robot (median, this process, no sockets)")
         for col in ("robots", "strategy", "tick ms", "µs/sample", "core share at rate",
@@ -317,7 +319,8 @@ def main() -> None:
             et.add_row(str(r["robots"]), r["strategy"], f"{r['tick_ms']:.2f}",
                        f"{r['us_per_sample']:.2f}", f"{100 * r['core_share']:.0f}%",
                        f"{r['tick_ms'] / b['tick_ms']:.1f}×")
-        console.print(et)
+        if eng:
+            console.print(et)
         if args.engine_only:
             return
         setup_registry(data, backbone)

@@ -69,25 +69,32 @@ def _table1(doc: dict[str, Any]) -> list[str]:
 
 
 def _table2(doc: dict[str, Any]) -> list[str]:
-    lines = ["| Data fraction | Trials | RMSE (ADC) | MAE (ADC) | R² | paper: trials / RMSE / "
-             "MAE / R² |", "|---|---|---|---|---|---|"]
+    lines = ["| Data fraction | Trials | RMSE (ADC) | RMSE (N) | MAE (ADC) | R² | paper: trials / "
+             "RMSE / MAE / R² |", "|---|---|---|---|---|---|---|"]
     for r in doc["rows"]:
         p = PAPER_T2.get(round(r["fraction"], 2))
         lines.append(f"| {r['fraction']:.0%} | {r['trials']} | {_ms(r, 'rmse')} | "
-                     f"{_ms(r, 'mae')} | {_ms(r, 'r2', 4)} | "
+                     f"{_ms(r, 'rmse_n', 3)} | {_ms(r, 'mae')} | {_ms(r, 'r2', 4)} | "
                      + (f"{p[0]} / {p[1]} / {p[2]} / {p[3]} |" if p else "– |"))
-    return lines
+    return [*lines, "", _newton_note(doc)]
 
 
 def _table3(doc: dict[str, Any]) -> list[str]:
-    lines = ["| Configuration | Input dim | RMSE (ADC) | Wilcoxon p vs full | paper RMSE |",
-             "|---|---|---|---|---|"]
+    lines = ["| Configuration | Input dim | RMSE (ADC) | RMSE (N) | Wilcoxon p vs full | "
+             "paper RMSE |", "|---|---|---|---|---|---|"]
     for r in doc["rows"]:
         p = r.get("p_vs_full")
         lines.append(f"| {LABELS_T3.get(r['config'], r['config'])} | {r['input_dim']} | "
-                     f"{_ms(r, 'rmse')} | {'–' if p is None else f'{p:.3g}'} | "
-                     f"{PAPER_T3.get(r['config'], '–')} |")
-    return lines
+                     f"{_ms(r, 'rmse')} | {_ms(r, 'rmse_n', 3)} | "
+                     f"{'–' if p is None else f'{p:.3g}'} | {PAPER_T3.get(r['config'], '–')} |")
+    return [*lines, "", _newton_note(doc)]
+
+
+def _newton_note(doc: dict[str, Any]) -> str:
+    """Say how ADC counts became newtons (the trials' calibration or the nominal 120/N)."""
+    sources = sorted({s for r in doc["rows"] for run in r.get("runs", [])
+                      for s in run.get("newton_source", [])})
+    return f"Newtons: {', '.join(sources) or 'not recorded'}."
 
 
 def _table_window(doc: dict[str, Any]) -> list[str]:

@@ -205,6 +205,7 @@ def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
     merged: dict[str, Any] = {k: sum(r[k] for r in results) for k in (
         "sent", "answered", "samples", "dropped", "late", "errors", "open_failed",
         "expected", "gen_cpu_s")}
+    merged["active_s"] = max(r["active_s"] for r in results)
     # Percentiles of merged processes: the worst generator's (conservative).
     for k in ("p50_ms", "p99_ms", "max_ms"):
         merged[k] = max(r[k] for r in results)
@@ -340,7 +341,8 @@ def main() -> None:
                     c0, w0 = cpu_seconds(server.pid), time.perf_counter()
                     res = run_load(port, n, args.duration, args.rate, args.frame,
                                    args.generators, gen_cpus)
-                    cpu = (cpu_seconds(server.pid) - c0) / (time.perf_counter() - w0)
+                    cpu_s = cpu_seconds(server.pid) - c0
+                    cpu = cpu_s / (time.perf_counter() - w0)
                     res["server_ms"] = server_latency(port)
                 finally:
                     server.terminate()
@@ -350,7 +352,9 @@ def main() -> None:
                     " pinned" if args.pin else "")
                 row = {"strategy": label,
                        "robots": n, "server_cpu": cpu,
-                       "load_before": load0, "samples_per_s": res["samples"] / args.duration,
+                       "server_cpu_s": cpu_s, "load_before": load0,
+                       # over the time the robots were actually sending (≥ --duration)
+                       "samples_per_s": res["samples"] / max(res["active_s"], args.duration),
                        **res}
                 rows.append(row)
                 console.print(row)
@@ -364,10 +368,9 @@ def main() -> None:
     base = {r["robots"]: r for r in rows if r["strategy"] == rows[0]["strategy"]} if rows else {}
     for r in rows:
         # CPU per *answered* sample: meaningless when (almost) nothing was answered.
-        per = (1e6 * r["server_cpu"] * args.duration / r["samples"] if r["samples"]
-               else float("nan"))
+        per = 1e6 * r["server_cpu_s"] / r["samples"] if r["samples"] else float("nan")
         ref = base.get(r["robots"])
-        ratio = (per / (1e6 * ref["server_cpu"] * args.duration / max(ref["samples"], 1))
+        ratio = (per / (1e6 * ref["server_cpu_s"] / max(ref["samples"], 1))
                  if ref and r is not ref else 1.0)
         table.add_row(r["strategy"], str(r["robots"]), f"{r['samples_per_s']:,.0f}",
                       f"{r['p50_ms']:.2f}", f"{r['p99_ms']:.2f}",

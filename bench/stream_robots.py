@@ -196,7 +196,10 @@ async def load_main(url: str, robots: int, duration: float, rate: float, frame: 
             "p50_ms": float(np.percentile(lat, 50)) if lat.size else float("nan"),
             "p99_ms": float(np.percentile(lat, 99)) if lat.size else float("nan"),
             "max_ms": float(lat.max()) if lat.size else float("nan"),
-            "gen_cpu_s": time.process_time() - cpu0, "gen_wall_s": time.perf_counter() - t0}
+            "gen_cpu_s": time.process_time() - cpu0, "gen_wall_s": time.perf_counter() - t0,
+            # From the first due frame to the last reply: longer than --duration when the
+            # server fell behind (each robot still sends every frame due in the window).
+            "active_s": time.perf_counter() - start_at}
 
 
 def main() -> None:

@@ -162,9 +162,11 @@ def _clean(values: np.ndarray) -> list[float | None]:
 async def login(request: Request, services: ServicesDep,
                 key: Annotated[str, Form()] = "") -> HTMLResponse | RedirectResponse:
     """Check an API key with scope ``read`` and keep it in a cookie for the dashboard."""
+    if not key.strip():
+        return _sign_in(request, "enter an API key (tfk_…)")
     creds = HTTPAuthorizationCredentials(scheme="Bearer", credentials=key.strip())
     try:
-        await authorise_async(services, creds if key.strip() else None, "read")
+        await authorise_async(services, creds, "read")
     except (AuthenticationError, PermissionDeniedError) as exc:
         return _sign_in(request, exc.message)
     target = request.url_for("dashboard").path

@@ -119,3 +119,11 @@ def test_dashboard_signs_in_with_a_key_when_reads_need_one(database: Database, t
         # Scripts keep using the header.
         headers = {"Authorization": f"Bearer {reader}"}
         assert client.get("/dashboard", headers=headers).status_code == 200
+
+
+def test_sign_in_without_a_key_says_so(served: tuple[StreamEnv, httpx.Client]) -> None:
+    _, client = served
+    r = client.post("/dashboard/login", data={"key": "  "})
+    assert r.status_code == 401
+    assert "enter an API key" in r.text
+    assert "tipforce_key" not in client.cookies

@@ -46,7 +46,7 @@ class DemoConfig:
 
 def simulate(cfg: DemoConfig, root: Path, console: Console) -> Path:
     """Write the reduced nine-regime benchmark (reused when already there)."""
-    from physics.benchmark import benchmark_jobs, write_jobs
+    from physics.benchmark import benchmark_jobs, calibrations, write_jobs
     from physics.simulate import simulator_version
 
     if (root / "manifest.json").exists():
@@ -56,8 +56,11 @@ def simulate(cfg: DemoConfig, root: Path, console: Console) -> Path:
                           baseline_splits=(("train", cfg.train_trials), ("val", cfg.val_trials)),
                           shifted_splits=(("support", cfg.support_trials),
                                           ("test", cfg.test_trials)))
+    regimes = sorted({(j.surface, j.tool) for j in jobs})
     write_jobs(root, jobs, info={"simulator": simulator_version(), "seed": cfg.seed,
-                                 "demo": True}, progress=True)
+                                 "demo": True,
+                                 "calibration": calibrations(regimes, seed=cfg.seed)},
+               progress=True)
     return root
 
 
@@ -86,17 +89,21 @@ def train_and_export(cfg: DemoConfig, bench: Path, out: Path, console: Console) 
     return splits
 
 
-def calibration_coeffs(seed: int) -> tuple[float, ...]:
-    """Fit the simulated FSR's ADC → N polynomial (texture-analyser presses)."""
-    from physics.calibration import fit_calibration
-    from physics.params import load_regime
-    from physics.trial import BASELINE
+def calibration_coeffs(bench: Path, seed: int) -> tuple[float, ...]:
+    """Return the baseline's ADC → N polynomial: the manifest's, or fitted for an older one."""
+    from physics.benchmark import calibrations
+    from physics.dataset import Dataset
+    from physics.trial import BASELINE, regime_name
 
-    params = load_regime(*BASELINE).draw(np.random.default_rng(seed))
-    return tuple(float(c) for c in fit_calibration(params, np.random.default_rng(seed)).coeffs)
+    name = regime_name(*BASELINE)
+    cal = Dataset(bench).doc.get("calibration", {}).get(name)
+    if cal is None:  # a benchmark reused from before manifests carried the calibration
+        cal = calibrations([BASELINE], seed=seed)[name]
+    return tuple(float(c) for c in cal["coeffs"])
 
 
-def register(settings: Any, export_dir: Path, splits: Any, seed: int) -> tuple[str, str]:
+def register(settings: Any, export_dir: Path, splits: Any, bench: Path,
+             seed: int) -> tuple[str, str]:
     """Migrate the bank, register the export as the next version, alias it; return ref, key."""
     from app.commands import _upgrade
     from app.serving.bundle import bundle_from_dir, metadata_from_spec
@@ -112,7 +119,7 @@ def register(settings: Any, export_dir: Path, splits: Any, seed: int) -> tuple[s
     store = LocalArtifactStore(settings.registry.artifacts_dir)
     # Contexts fitted on fresh windows: the demo scores held-out trials on the window route.
     meta = metadata_from_spec(load_spec(export_dir), data_digest=splits.digest,
-                              fsr_coeffs=calibration_coeffs(seed), overrides={
+                              fsr_coeffs=calibration_coeffs(bench, seed), overrides={
                                   "description": "tipforce demo backbone (simulated data)",
                                   "extra": {"encoding": "window", "demo": True}})
     try:
@@ -201,7 +208,7 @@ def run_demo(cfg: DemoConfig) -> None:
     bench = simulate(cfg, work / "benchmark", console)
     export_dir = work / f"export-{int(time.time())}"
     splits = train_and_export(cfg, bench, export_dir, console)
-    ref, token = register(settings, export_dir, splits, cfg.seed)
+    ref, token = register(settings, export_dir, splits, bench, cfg.seed)
     console.print(f"registered {ref} as {MODEL}@{ALIAS}")
     app = create_app(settings)
     with running(app, host=cfg.host, port=cfg.port) as url, \

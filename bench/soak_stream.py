@@ -1,6 +1,6 @@
 """Soak of the streaming benchmark: N robots at 300 Hz for minutes, memory over time.
 
-Reuses bench/stream_load.py (its server process, registry setup and load generator):
+Reuses bench/stream_server.py and bench/stream_load.py (server, registry, load generator):
 one server (batched engine) stays up for the whole soak; the load runs in consecutive
 windows (each window's robots open fresh streams, so slots are allocated and freed
 again and again) while a thread samples the server's RSS and CPU every second. Prints
@@ -28,7 +28,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT))
 
-import stream_load as sl  # noqa: E402 - the streaming benchmark's server and load generator
+import stream_load as sl  # noqa: E402 - the streaming benchmark's load generator
+import stream_server as srv  # noqa: E402 - and its server
+
+from app.background import free_port  # noqa: E402
 
 OUT = ROOT / "docs" / "results" / "reliability"
 
@@ -122,9 +125,9 @@ def main() -> None:
     windows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "data"
-        sl.setup_registry(data, sl.export_backbone(Path(tmp) / "backbone", 64))
-        port = sl.free_port()
-        server = sl.start_server(data, port, "batched")
+        srv.setup_registry(data, srv.export_backbone(Path(tmp) / "backbone", 64))
+        port = free_port()
+        server = srv.start_server(data, port, "batched")
         gen_cpus = None
         if args.pin:
             os.sched_setaffinity(server.pid, {0})

@@ -38,136 +38,17 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-MODEL = "bench"
 ROBOTS = Path(__file__).with_name("stream_robots.py")  # the load generator's process
 
-from stream_robots import REGIMES, gc_log  # noqa: E402 - the robots' side of the benchmark
+from stream_server import (  # noqa: E402 - the server's side of the benchmark
+    MODEL,
+    export_backbone,
+    server_latency,
+    setup_registry,
+    start_server,
+)
 
-
-# --- setup (parent process) -------------------------------------------------------------
-def export_backbone(out: Path, window: int) -> Path:
-    """Export a randomly initialised FiLM LSTM with a normalisation fitted on synthetic trials."""
-    import torch
-
-    from physics.trial import FEATURES
-    from training.data import Normalisation, raw_arrays
-    from training.export import export_artifacts
-    from training.film import FiLMConfig, FiLMModel
-    from training.models.lstm import LSTMModel
-    from training.synthetic import synthetic_trial
-
-    torch.manual_seed(0)
-    model = FiLMModel(LSTMModel(), FiLMConfig(d_z=8)).eval()
-    arrays = [raw_arrays(synthetic_trial(100 + i, 600), FEATURES) for i in range(3)]
-    norm = Normalisation.fit([a[0] for a in arrays], [a[1] for a in arrays])
-    export_artifacts(model, norm, out, window=window,
-                     source={"arch": "lstm_film", "data_digest": "0" * 64})
-    return out
-
-
-def setup_registry(data_dir: Path, backbone: Path) -> None:
-    """Migrate a SQLite registry, register the backbone and nine contexts."""
-    from app.serving.bundle import bundle_from_dir, metadata_from_spec
-    from registry import migrate
-    from registry.artifacts import LocalArtifactStore
-    from registry.config import default_database_url
-    from registry.contexts.entities import NewRevision
-    from registry.contexts.service import add_revision
-    from registry.db import Database
-    from registry.models.service import register_model_version
-    from training.artifacts import load_spec
-
-    url = default_database_url(data_dir)
-    db = Database.from_url(url)
-    migrate.upgrade(db.engine)
-    spec = load_spec(backbone)
-    rng = np.random.default_rng(0)
-    with db.write() as session:
-        v = register_model_version(
-            session=session, store=LocalArtifactStore(data_dir / "artifacts"), name=MODEL,
-            artifacts=bundle_from_dir(backbone),
-            metadata=metadata_from_spec(spec, data_digest="0" * 64), created_by="bench")
-        for surface, tool in REGIMES:
-            z = np.asarray(spec.z0) + 0.3 * rng.standard_normal(spec.d_z)
-            add_revision(session=session, model_version_id=v.id, surface=surface, tool=tool,
-                         created_by="bench", new=NewRevision(z=tuple(map(float, z))))
-    db.dispose()
-
-
-def start_server(data_dir: Path, port: int, strategy: str, *, offload: bool = True,
-                 ws: str = "websockets-sansio", workers: int = 1) -> subprocess.Popen[bytes]:
-    """Start the server process and wait until it answers."""
-    import httpx
-
-    env = {**os.environ, "TIPFORCE_DATA_DIR": str(data_dir),
-           "TIPFORCE_STREAM_STRATEGY": strategy, "TIPFORCE_RATE_LIMIT_PER_S": "0",
-           "TIPFORCE_STREAM_IDLE_TIMEOUT_S": "30",
-           "TIPFORCE_STREAM_OFFLOAD": "true" if offload else "false"}
-    proc = subprocess.Popen([sys.executable, __file__, "serve", "--port", str(port),
-                             "--ws", ws, "--workers", str(workers)], env=env)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/v2/health/live", timeout=1).is_success:
-                return proc
-        except httpx.HTTPError:
-            time.sleep(0.2)
-    proc.kill()
-    raise RuntimeError("the bench server did not start in 60 s")
-
-
-def make_app() -> Any:
-    """Build the bench server's app (the uvicorn factory of multi-process runs)."""
-    from app.main import create_app
-    from app.settings import Settings
-
-    return create_app(Settings(), start_jobs=False)
-
-
-def serve(port: int, ws: str, workers: int = 1) -> None:
-    """Run the server (child process)."""
-    import logging
-
-    import uvicorn
-
-    logging.basicConfig(level=logging.WARNING)
-    gc_log()
-    if workers > 1:  # each process has its own engine; robots are split by accept()
-        sys.path.insert(0, str(Path(__file__).parent))
-        uvicorn.run("stream_load:make_app", factory=True, workers=workers, host="127.0.0.1",
-                    port=port, log_level="warning", ws=ws, ws_per_message_deflate=False,
-                    access_log=False)
-        return
-    uvicorn.run(make_app(), host="127.0.0.1", port=port, log_level="warning",
-                ws=ws, ws_max_size=2**22, ws_per_message_deflate=False,
-                access_log=False)
-
-
-def free_port() -> int:
-    """Return a TCP port that was free a moment ago."""
-    import socket
-
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
-
-
-def server_latency(port: int) -> dict[str, float]:
-    """Return the server's own frame times (p50/p99 ms) from its dashboard API."""
-    import httpx
-
-    body = httpx.get(f"http://127.0.0.1:{port}/dashboard/api/streams", timeout=10).json()
-    latency: dict[str, float] = body["frame_latency_ms"]
-    # Frames stepped together per tick (one server process's /metrics; with several
-    # processes, whichever answered).
-    text = httpx.get(f"http://127.0.0.1:{port}/metrics", timeout=10).text
-    found = dict(line.split(" ", 1) for line in text.splitlines()
-                 if line.startswith("tipforce_stream_tick_frames_"))
-    ticks = float(found.get("tipforce_stream_tick_frames_count", "0"))
-    if ticks:
-        latency["frames_per_tick"] = float(found["tipforce_stream_tick_frames_sum"]) / ticks
-    return latency
+from app.background import free_port  # noqa: E402
 
 
 def cpu_seconds(pid: int) -> float:
@@ -265,11 +146,6 @@ def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
 def main() -> None:
     """Run every strategy × robot count and print the table."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    sub = ap.add_subparsers(dest="cmd")
-    s = sub.add_parser("serve")
-    s.add_argument("--port", type=int, required=True)
-    s.add_argument("--ws", default="websockets-sansio")
-    s.add_argument("--workers", type=int, default=1)
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--rate", type=float, default=300.0)
     ap.add_argument("--frame", type=int, default=10)
@@ -294,9 +170,6 @@ def main() -> None:
     ap.add_argument("--offload", action=argparse.BooleanOptionalAction, default=True,
                     help="ONNX Runtime in a worker thread (TIPFORCE_STREAM_OFFLOAD)")
     args = ap.parse_args()
-    if args.cmd == "serve":
-        serve(args.port, args.ws, args.workers)
-        return
     from rich.console import Console
     from rich.table import Table
 

@@ -20,14 +20,23 @@ from __future__ import annotations
 import asyncio
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import httpx
-import numpy as np
 from numpy.typing import NDArray
 
+from app.client_protocol import (
+    ApiError,
+    Force,
+    JobFailedError,
+    encode_body,
+    infer_body,
+    infer_path,
+    parse_force,
+    raise_for_status,
+    upload_files,
+)
 from app.stream_client import (
     AsyncStream,
     Stream,
@@ -54,100 +63,6 @@ __all__ = [
 FINAL_STATES = ("succeeded", "failed", "cancelled")
 
 
-class ApiError(Exception):
-    """The server answered an error; ``code`` is stable, ``message`` says what to do."""
-
-    def __init__(self, status: int, code: str, message: str,
-                 details: dict[str, Any] | None = None) -> None:
-        super().__init__(f"[{status} {code}] {message}")
-        self.status, self.code, self.message = status, code, message
-        self.details = details or {}
-
-
-class JobFailedError(Exception):
-    """An adaptation job ended in ``failed`` or ``cancelled``."""
-
-    def __init__(self, job: dict[str, Any]) -> None:
-        super().__init__(f"adaptation job {job['id']} {job['state']}: {job.get('error')}")
-        self.job = job
-
-
-@dataclass(frozen=True)
-class Force:
-    """Estimated tip force at the last sample of each window, and the context used."""
-
-    adc: NDArray[np.float32]
-    newton: NDArray[np.float32]
-    model: str
-    version: str
-    parameters: dict[str, Any]
-
-
-def _raise_for(r: httpx.Response) -> None:
-    if r.is_success:
-        return
-    try:
-        body = r.json()
-    except ValueError:
-        raise ApiError(r.status_code, "http_error", r.text[:500]) from None
-    err = body.get("error") if isinstance(body, dict) else None
-    if isinstance(err, dict):
-        raise ApiError(r.status_code, str(err.get("code")), str(err.get("message")),
-                       err.get("details"))
-    code = {400: "invalid", 401: "unauthorized", 403: "forbidden", 404: "not_found",
-            413: "payload_too_large", 429: "rate_limited", 503: "unavailable"}.get(
-                r.status_code, "http_error")
-    raise ApiError(r.status_code, code, str(err if err is not None else body))
-
-
-def _infer_body(windows: NDArray[Any], surface: str | None, tool: str | None,
-                context_id: int | None) -> dict[str, Any]:
-    x = np.asarray(windows, dtype=np.float32)
-    if x.ndim == 2:
-        x = x[None]
-    params: dict[str, Any] = {}
-    if context_id is not None:
-        params["context_id"] = int(context_id)
-    if surface is not None or tool is not None:
-        params.update(surface=surface, tool=tool)
-    body: dict[str, Any] = {"inputs": [{"name": "window", "shape": list(x.shape),
-                                        "datatype": "FP32", "data": x.reshape(-1).tolist()}]}
-    if params:
-        body["parameters"] = params
-    return body
-
-
-def _force(body: dict[str, Any]) -> Force:
-    outs = {o["name"]: np.asarray(o["data"], dtype=np.float32) for o in body["outputs"]}
-    return Force(adc=outs["force_adc"], newton=outs["force_n"], model=body["model_name"],
-                 version=body["model_version"], parameters=body.get("parameters", {}))
-
-
-def _encode(body: dict[str, Any]) -> dict[str, Any]:
-    """Return httpx arguments sending a JSON body (pydantic-core: ~7× faster than json)."""
-    from pydantic_core import to_json
-
-    return {"content": to_json(body), "headers": {"Content-Type": "application/json"}}
-
-
-def _infer_path(model: str, version: str | int | None) -> str:
-    if version is None:
-        return f"/v2/models/{model}/infer"
-    return f"/v2/models/{model}/versions/{version}/infer"
-
-
-def _files(trials: Sequence[str | Path | tuple[str, bytes]]) -> list[tuple[str, Any]]:
-    out: list[tuple[str, Any]] = []
-    for t in trials:
-        if isinstance(t, tuple):
-            name, data = t
-        else:
-            path = Path(t)
-            name, data = path.name, path.read_bytes()
-        out.append(("trials", (name, data, "application/octet-stream")))
-    return out
-
-
 class Client:
     """A synchronous client; use it as a context manager or call ``close()``."""
 
@@ -169,7 +84,7 @@ class Client:
 
     def _json(self, method: str, path: str, **kwargs: Any) -> Any:
         r = self._http.request(method, path, **kwargs)
-        _raise_for(r)
+        raise_for_status(r)
         return r.json()
 
     def ready(self) -> bool:
@@ -180,8 +95,8 @@ class Client:
               surface: str | None = None, tool: str | None = None,
               context_id: int | None = None) -> Force:
         """Estimate force for raw windows (B, T, 24) or one (T, 24) under a context."""
-        return _force(self._json("POST", _infer_path(model, version),
-                                 **_encode(_infer_body(windows, surface, tool, context_id))))
+        body = encode_body(infer_body(windows, surface, tool, context_id))
+        return parse_force(self._json("POST", infer_path(model, version), **body))
 
     def models(self) -> list[dict[str, Any]]:
         """List registered models."""
@@ -220,7 +135,7 @@ class Client:
                           ) -> dict[str, Any]:
         """Upload support trials; return the queued job (202) without waiting."""
         out: dict[str, Any] = self._json(
-            "POST", "/adaptations", files=_files(trials),
+            "POST", "/adaptations", files=upload_files(trials),
             data={"model": model, "surface": surface, "tool": tool, "mode": mode})
         return out
 
@@ -273,7 +188,7 @@ class AsyncClient:
 
     async def _json(self, method: str, path: str, **kwargs: Any) -> Any:
         r = await self._http.request(method, path, **kwargs)
-        _raise_for(r)
+        raise_for_status(r)
         return r.json()
 
     async def ready(self) -> bool:
@@ -284,8 +199,8 @@ class AsyncClient:
                     version: str | int | None = None, surface: str | None = None,
                     tool: str | None = None, context_id: int | None = None) -> Force:
         """Estimate force for raw windows under a context."""
-        return _force(await self._json("POST", _infer_path(model, version),
-                                       **_encode(_infer_body(windows, surface, tool, context_id))))
+        body = encode_body(infer_body(windows, surface, tool, context_id))
+        return parse_force(await self._json("POST", infer_path(model, version), **body))
 
     async def models(self) -> list[dict[str, Any]]:
         """List registered models."""
@@ -313,7 +228,7 @@ class AsyncClient:
                                 ) -> dict[str, Any]:
         """Upload support trials; return the queued job."""
         out: dict[str, Any] = await self._json(
-            "POST", "/adaptations", files=_files(trials),
+            "POST", "/adaptations", files=upload_files(trials),
             data={"model": model, "surface": surface, "tool": tool, "mode": mode})
         return out
 

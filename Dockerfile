@@ -16,6 +16,7 @@ WORKDIR /src
 COPY pyproject.toml README.md alembic.ini ./
 COPY app ./app
 COPY registry ./registry
+COPY runtime ./runtime
 COPY training ./training
 COPY physics ./physics
 COPY migrations ./migrations

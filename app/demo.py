@@ -112,7 +112,7 @@ def register(settings: Any, export_dir: Path, splits: Any, bench: Path,
     from registry.keys.service import create_api_key
     from registry.models.aliases import set_alias
     from registry.models.service import register_model_version
-    from training.artifacts import load_spec
+    from runtime.artifacts import load_spec
 
     _upgrade(settings.database_url)
     db = Database.from_url(settings.database_url)
@@ -193,9 +193,9 @@ def report(rows: list[tuple[str, str, dict[str, Any], float, float]], console: C
 def run_demo(cfg: DemoConfig) -> None:
     """Run the whole demo; keep serving at the end when ``cfg.serve``."""
     from app.background import running, wait_forever
-    from app.client import Client
     from app.main import create_app
     from app.settings import Settings
+    from client.http import Client
 
     console = Console()
     start = time.perf_counter()

@@ -1,7 +1,7 @@
 """Adaptation speed: cached-feature L-BFGS (ours) vs the naive Adam loop, same run.
 
 Ours: encode the K support trials once with the ONNX encoder, then fit z with L-BFGS
-and the analytic numpy gradient (training/adapt.py) — no torch. Naive: PyTorch, z as the
+and the analytic numpy gradient (runtime/adapt.py) — no torch. Naive: PyTorch, z as the
 only trainable tensor, but every step runs the full forward and backward through the
 LSTM over all support trials, with Adam; it stops once its support loss is at least as
 low as ours (equal or better RMSE), or at --max-steps.
@@ -23,11 +23,11 @@ from rich.console import Console
 from rich.table import Table
 
 from physics.dataset import Dataset
-from training.adapt import AdaptConfig, adapt, encode
+from runtime.adapt import AdaptConfig, adapt, encode
+from runtime.onnx_runtime import Runtime
 from training.data import load_splits, prepare
 from training.export import export_artifacts
 from training.film_train import FiLMTrainConfig, load_film_checkpoint, pretrain_film
-from training.onnx_runtime import Runtime
 
 
 def naive_adapt(model, support, target_mse: float, *, lr: float, max_steps: int):  # type: ignore[no-untyped-def]

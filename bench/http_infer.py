@@ -2,7 +2,7 @@
 
 The server runs in its own process (`tipforce serve`, SQLite, keep-alive HTTP/1.1 on
 loopback); the direct baseline calls the same window graph through
-``training.onnx_runtime.Runtime`` in this process. The ratio column is HTTP p50 over
+``runtime.onnx_runtime.Runtime`` in this process. The ratio column is HTTP p50 over
 direct p50 for the same (B, T): the cost of JSON, HTTP, routing, auth and look-ups.
 
     python bench/http_infer.py [--requests 300] [--artifacts DIR]
@@ -56,7 +56,7 @@ def prepare(data_dir: Path, artifacts: Path) -> str:
     from registry.db import Database
     from registry.keys.service import create_api_key
     from registry.models.service import register_model_version
-    from training.artifacts import load_spec
+    from runtime.artifacts import load_spec
 
     db = Database.from_url(sqlite_url(data_dir / DB_FILENAME))
     migrate.upgrade(db.engine)
@@ -121,7 +121,7 @@ def percentiles(samples: list[float]) -> tuple[float, float]:
 
 def time_direct(artifacts: Path, x: np.ndarray, n: int) -> list[float]:
     """Time the window graph called directly (baseline context), n calls."""
-    from training.onnx_runtime import Runtime
+    from runtime.onnx_runtime import Runtime
 
     rt = Runtime(artifacts)
     ctx = rt.baseline()

@@ -39,7 +39,7 @@ def main() -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from app.client import Client
+    from client.http import Client
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--k", type=int, default=5)

@@ -108,7 +108,7 @@ def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
     import asyncio as aio
 
     from app.streaming.engine import VersionEngine, _Work
-    from training.onnx_runtime import Runtime
+    from runtime.onnx_runtime import Runtime
 
     class _Model:  # the part of a LoadedModel the engine uses
         def __init__(self, rt: Runtime) -> None:

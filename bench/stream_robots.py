@@ -125,7 +125,7 @@ async def robot(i: int, url: str, rows: np.ndarray, *, duration: float, rate: fl
                 frame: int, start_at: float, out: dict[str, list[float]],
                 counts: dict[str, int]) -> None:
     """One robot: open a stream, send a frame every frame/rate seconds, record latencies."""
-    from app.streaming.protocol import decode_estimates, encode_binary
+    from client.wire import decode_estimates, encode_binary
 
     surface, tool = REGIMES[i % len(REGIMES)]
     period = frame / rate

@@ -57,7 +57,7 @@ def setup_registry(data_dir: Path, backbone: Path) -> None:
     from registry.contexts.service import add_revision
     from registry.db import Database
     from registry.models.service import register_model_version
-    from training.artifacts import load_spec
+    from runtime.artifacts import load_spec
 
     url = default_database_url(data_dir)
     db = Database.from_url(url)

@@ -17,8 +17,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from training import onnx_graphs as g
-from training.artifacts import (
+from runtime.artifacts import (
     HEAD_FILE,
     SPEC_FILE,
     ArtifactSet,
@@ -28,8 +27,9 @@ from training.artifacts import (
     sha256_file,
     state_pairs,
 )
+from runtime.head_np import FilmHead
+from training import onnx_graphs as g
 from training.film import FiLMModel
-from training.head_np import FilmHead
 
 log = logging.getLogger(__name__)
 

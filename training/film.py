@@ -4,7 +4,7 @@ The backbone is any module with the ``LSTMModel`` interface of the shared contra
 (``features(x, state) -> (feats (B,T,128), state)`` and ``head(h) -> force``). FiLM acts
 *after* the recurrent layers and before the regression head, so the features of a window
 do not depend on the context: adaptation can encode support windows once and optimise
-z on the cached features (training/adapt.py).
+z on the cached features (runtime/adapt.py).
 """
 
 from __future__ import annotations

@@ -22,11 +22,12 @@ import torch
 
 from physics.dataset import Dataset
 from physics.trial import BASELINE, Trial, regime_name
+from runtime.adapt import AdaptConfig, Support, combine, encode_each, fit_context, trial_arrays
+from runtime.artifacts import load_spec
+from runtime.conformal import conformal_quantile, coverage, interval_half_width
+from runtime.context_select import Selector, auroc, segment_descriptors
+from runtime.onnx_runtime import Runtime
 from training import table4_refs as refs
-from training.adapt import AdaptConfig, Support, combine, encode_each, fit_context, trial_arrays
-from training.artifacts import load_spec
-from training.conformal import conformal_quantile, coverage, interval_half_width
-from training.context_select import Selector, auroc, segment_descriptors
 from training.data import Splits, load_splits, prepare
 from training.export import export_artifacts
 from training.film import FiLMModel
@@ -37,7 +38,6 @@ from training.film_train import (
     pretrain_film,
     save_film_checkpoint,
 )
-from training.onnx_runtime import Runtime
 
 log = logging.getLogger(__name__)
 BASE = regime_name(*BASELINE)
@@ -68,7 +68,7 @@ class Table4Config:
     oracle_mode: str = "scratch"
     oracle_trials: int | None = None  # use at most this many oracle trials
     selection_seconds: float = 2.0
-    selection_kind: str = "raw"  # descriptor of training/context_select.py
+    selection_kind: str = "raw"  # descriptor of runtime/context_select.py
     alpha: float = 0.1
     # A checkpoint per seed ("{seed}" is replaced): a FiLM checkpoint (film_train.py) is
     # used as is; an `lstm` checkpoint (training/checkpoint.py) starts FiLM pretraining.

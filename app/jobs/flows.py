@@ -101,7 +101,7 @@ def _rmse(y: np.ndarray, pred: np.ndarray) -> float:
 
 def fit(model: LoadedModel, trials: Sequence[Any], mode: Mode) -> dict[str, Any]:
     """Fit a context on the trials; return z, readout and RMSE (ADC) before and after."""
-    from training.adapt import AdaptConfig, encode, fit_context
+    from runtime.adapt import AdaptConfig, encode, fit_context
 
     rt = model.runtime
     # Fit on the features the backbone was trained with: "stream" (state carried over whole

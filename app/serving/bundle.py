@@ -22,7 +22,7 @@ from typing import Any
 from registry.artifacts import ArtifactStore, sha256_bytes
 from registry.errors import ArtifactIntegrityError, InvalidError
 from registry.models.entities import FsrCalibration, ModelMetadata, ModelVersion, Normalisation
-from training.artifacts import SPEC_FILE, ArtifactError, ArtifactSet, load_spec
+from runtime.artifacts import SPEC_FILE, ArtifactError, ArtifactSet, load_spec
 
 log = logging.getLogger(__name__)
 SPEC_ROLE = "spec"
@@ -100,7 +100,7 @@ def metadata_from_spec(spec: ArtifactSet, *, data_digest: str,
         "fsr_calibration": FsrCalibration(coeffs=tuple(fsr_coeffs)).model_dump(),
         "d_z": spec.d_z,
         "data_digest": data_digest,
-        # How the exporter says contexts are fitted (`training.adapt.AdaptConfig.encoding`):
+        # How the exporter says contexts are fitted (`runtime.adapt.AdaptConfig.encoding`):
         # "stream" for backbones trained on whole trials with carried state.
         "extra": {"encoding": str(spec.source.get("encoding", DEFAULT_ENCODING))},
     }

@@ -20,8 +20,8 @@ from registry.artifacts import ArtifactStore, sha256_file
 from registry.contexts.entities import Context
 from registry.errors import ArtifactIntegrityError, InvalidError
 from registry.models.entities import ModelVersion
-from training.artifacts import SPEC_FILE
-from training.onnx_runtime import ContextParams, Runtime, context_params
+from runtime.artifacts import SPEC_FILE
+from runtime.onnx_runtime import ContextParams, Runtime, context_params
 
 log = logging.getLogger(__name__)
 F32 = NDArray[np.float32]

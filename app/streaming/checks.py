@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from app.streaming.protocol import Frame, FrameError
+from client.wire import Frame, FrameError
 from registry.contexts.entities import Context
 
 

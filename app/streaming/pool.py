@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from training.onnx_runtime import ContextParams
+from runtime.onnx_runtime import ContextParams
 
 F32 = NDArray[np.float32]
 I64 = NDArray[np.int64]

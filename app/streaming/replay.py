@@ -12,7 +12,7 @@ from rich.console import Console
 from rich.live import Live
 from rich.table import Table
 
-from app.stream_client import StreamClosed, StreamError, open_async_stream
+from client.stream import StreamClosed, StreamError, open_async_stream
 from physics.trial import Trial, read_trial
 
 SHOWN_ROBOTS = 16  # rows of the live table; the summary row covers every robot

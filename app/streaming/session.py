@@ -24,7 +24,7 @@ from app.streaming.engine import VersionEngine
 from app.streaming.hub import StreamHub
 from app.streaming.live import LiveStream
 from app.streaming.metrics import CLOSES, FRAME_ERRORS, FRAME_SECONDS, FRAMES
-from app.streaming.protocol import (
+from client.wire import (
     CLIENT_MESSAGE,
     CloseCode,
     CloseMsg,

@@ -1,6 +1,6 @@
 """Re-adapt: rebuild every context of one version onto another from the stored trials.
 
-The adaptation algorithm lives in ``training.adapt``; callers pass it as ``adapt`` so the
+The adaptation algorithm lives in ``runtime.adapt``; callers pass it as ``adapt`` so the
 registry imports neither torch nor onnxruntime. Each context is adapted outside any
 transaction (it may take seconds) and recorded in its own short write transaction.
 """

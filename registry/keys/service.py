@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import re
 import secrets
 from collections.abc import Iterable
 from datetime import datetime
-from typing import Literal
+from typing import Literal, NamedTuple
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -64,6 +65,27 @@ def hash_token(token: str) -> str:
     return hashlib.sha256(token.encode()).hexdigest()
 
 
+class TokenParts(NamedTuple):
+    """The pieces of a token ``tfk_<id>_<secret>``."""
+
+    key_id: str
+    secret: str
+
+
+def parse_token(token: str) -> TokenParts:
+    """Split a token into its key id and secret; raise when it is not ``tfk_<id>_<secret>``.
+
+    The id is hex (no ``_``); the secret is URL-safe base64, whose alphabet includes ``_``
+    and ``-``, so the token is split on the first two underscores only, never from the right.
+    """
+    prefix, sep1, rest = token.partition("_")
+    key_id, sep2, secret = rest.partition("_")
+    if (prefix != PREFIX or not sep1 or not sep2 or not secret
+            or not re.fullmatch(r"[0-9a-f]+", key_id)):
+        raise AuthenticationError("malformed API key; expected a token like tfk_<id>_<secret>")
+    return TokenParts(key_id, secret)
+
+
 def _entity(row: ApiKeyRow) -> ApiKey:
     return ApiKey(id=row.id, name=row.name, scopes=tuple(row.scopes),  # type: ignore[arg-type]
                   created_at=row.created_at, created_by=row.created_by,
@@ -99,10 +121,7 @@ def create_api_key(*, session: Session, name: str, scopes: Iterable[str],
 
 def verify_api_key(*, session: Session, token: str, scope: Scope | None = None) -> ApiKey:
     """Return the key a token belongs to; raise unless it is valid, active and scoped."""
-    parts = token.split("_", 2)
-    if len(parts) != 3 or parts[0] != PREFIX or not parts[1] or not parts[2]:
-        raise AuthenticationError("malformed API key; expected a token like tfk_<id>_<secret>")
-    row = session.get(ApiKeyRow, parts[1])
+    row = session.get(ApiKeyRow, parse_token(token).key_id)
     # Compare the hash even for an unknown id so timing does not reveal which ids exist.
     expected = row.token_hash if row is not None else hash_token("")
     if not hmac.compare_digest(hash_token(token), expected) or row is None:

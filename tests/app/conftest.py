@@ -27,8 +27,8 @@ from registry.db import Database, make_engine
 from registry.keys.service import create_api_key
 from registry.models.aliases import set_alias
 from registry.models.service import register_model_version
+from runtime.artifacts import load_spec
 from tests.app.builders import export_tiny_backbone
-from training.artifacts import load_spec
 
 PG_ENV = "TIPFORCE_TEST_POSTGRES_URL"
 BACKENDS = ["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)]

@@ -24,8 +24,8 @@ from registry.contexts.entities import NewRevision
 from registry.contexts.service import add_revision
 from registry.db import Database
 from registry.models.service import get_model_version
+from runtime.onnx_runtime import Runtime
 from tests.app.conftest import make_settings, register_tiny
-from training.onnx_runtime import Runtime
 
 
 @dataclass

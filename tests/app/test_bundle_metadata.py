@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from app.serving.bundle import DEFAULT_ENCODING, metadata_from_spec
-from training.artifacts import SPEC_FILE, load_spec
+from runtime.artifacts import SPEC_FILE, load_spec
 
 
 def _with_source(backbone_dir: Path, tmp_path: Path, **source: str) -> Path:

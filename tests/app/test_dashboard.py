@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from app.dashboard.data import pca_2d
-from app.stream_client import open_stream
+from client.stream import open_stream
 from registry.db import Database
 from tests.app.stream_helpers import StreamEnv, build, raw_samples, serving
 

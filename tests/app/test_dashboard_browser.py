@@ -44,7 +44,7 @@ def browser_page() -> Iterator[Any]:
 @contextmanager
 def robot_streaming(url: str, senv: Any, seconds: float) -> Iterator[None]:
     """Stream a synthetic signal with an FSR trace in the background (for the live panel)."""
-    from app.stream_client import open_stream
+    from client.stream import open_stream
     from tests.app.stream_helpers import raw_samples
 
     stop = threading.Event()

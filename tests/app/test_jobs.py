@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from app.background import running
-from app.client import ApiError, AsyncClient, Client
 from app.jobs.flows import Upload, submit_adaptation
 from app.main import create_app
 from app.settings import Settings
+from client.http import ApiError, AsyncClient, Client
 from registry.artifacts import LocalArtifactStore
 from registry.db import Database
 from registry.jobs.service import claim_next_job, get_job, recover_stale_jobs

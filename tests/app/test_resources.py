@@ -14,8 +14,8 @@ from app.main import create_app
 from registry.contexts.entities import NewRevision
 from registry.contexts.service import add_revision
 from registry.models.service import resolve_model
+from runtime.artifacts import SPEC_FILE, load_spec
 from tests.app.conftest import Env, make_settings
-from training.artifacts import SPEC_FILE, load_spec
 
 
 def bundle_files(root: Path) -> list[tuple[str, tuple[str, bytes, str]]]:

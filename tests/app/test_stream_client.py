@@ -12,7 +12,7 @@ import typer
 from typer.testing import CliRunner
 
 from app.stream_cli import register
-from app.stream_client import (
+from client.stream import (
     StreamClosed,
     StreamError,
     open_async_stream,
@@ -21,9 +21,9 @@ from app.stream_client import (
 )
 from physics.trial import write_trial
 from registry.db import Database
+from runtime.onnx_runtime import context_params
 from tests.app.builders import trial
 from tests.app.stream_helpers import StreamEnv, build, raw_samples, serving
-from training.onnx_runtime import context_params
 
 
 @pytest.fixture

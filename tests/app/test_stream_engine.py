@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from app.streaming.engine import VersionEngine
+from runtime.onnx_runtime import ContextParams, Runtime, context_params
 from tests.app.stream_helpers import raw_samples
-from training.onnx_runtime import ContextParams, Runtime, context_params
 
 
 @dataclass

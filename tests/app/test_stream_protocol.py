@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.streaming.protocol import (
+from client.wire import (
     HEADER_BYTES,
     FrameError,
     FrameMsg,

@@ -14,11 +14,11 @@ import pytest
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
-from app.streaming.protocol import CloseCode, decode_estimates, encode_binary
 from app.streaming.settings import StreamSettings
+from client.wire import CloseCode, decode_estimates, encode_binary
 from registry.db import Database
+from runtime.onnx_runtime import context_params
 from tests.app.stream_helpers import StreamEnv, build, raw_samples, serving
-from training.onnx_runtime import context_params
 
 PATH = "/v2/models/tiny/stream"
 

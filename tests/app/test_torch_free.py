@@ -19,7 +19,7 @@ from app.cli import build
 build()
 from app.main import create_app
 from app.settings import Settings
-import app.jobs.flows, app.jobs.queue, app.client, training.adapt
+import app.jobs.flows, app.jobs.queue, client.http, runtime.adapt
 create_app(Settings(data_dir=tempfile.mkdtemp()))
 assert not [m for m in sys.modules if m.split(".")[0] in ("torch", "onnx")]
 print("ok")

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import hashlib
+import string
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from sqlalchemy import select
 
 from registry.db import Database
@@ -15,7 +18,13 @@ from registry.errors import (
     PermissionDeniedError,
 )
 from registry.keys.orm import ApiKeyRow
-from registry.keys.service import create_api_key, list_api_keys, revoke_api_key, verify_api_key
+from registry.keys.service import (
+    create_api_key,
+    list_api_keys,
+    parse_token,
+    revoke_api_key,
+    verify_api_key,
+)
 
 
 def test_only_the_hash_is_stored_and_the_token_verifies(db: Database) -> None:
@@ -81,3 +90,29 @@ def test_touch_records_last_use(db: Database) -> None:
     with db.read() as s:
         (back,) = list_api_keys(session=s)
     assert back.last_used_at is not None
+
+
+_URLSAFE = string.ascii_letters + string.digits + "-_"
+
+
+@given(key_id=st.text(alphabet="0123456789abcdef", min_size=1, max_size=16),
+       secret=st.text(alphabet=_URLSAFE, min_size=1, max_size=64))
+def test_token_parsing_survives_every_secret_character(key_id: str, secret: str) -> None:
+    # The secret's alphabet (URL-safe base64) contains "_": a token must still split into
+    # exactly the id and the whole secret, wherever the underscores fall.
+    parts = parse_token(f"tfk_{key_id}_{secret}")
+    assert parts == (key_id, secret)
+
+
+@pytest.mark.parametrize("bad", ["", "tfk", "tfk_", "tfk_abc", "tfk_abc_", "xyz_abc_s",
+                                 "tfk__secret", "tfk_ABC_secret", "tfk_a-b_secret"])
+def test_malformed_tokens_are_refused(bad: str) -> None:
+    with pytest.raises(AuthenticationError, match="malformed API key"):
+        parse_token(bad)
+
+
+def test_created_tokens_parse_back_to_their_id(db: Database) -> None:
+    for _ in range(50):
+        with db.write() as s:
+            key, token = create_api_key(session=s, name="n", scopes=["read"], created_by="t")
+        assert parse_token(token).key_id == key.id

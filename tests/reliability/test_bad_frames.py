@@ -12,8 +12,8 @@ import pytest
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
-from app.streaming.protocol import CloseCode, decode_estimates, encode_binary
 from app.streaming.settings import StreamSettings
+from client.wire import CloseCode, decode_estimates, encode_binary
 from registry.db import Database
 from tests.app.stream_helpers import StreamEnv, build, raw_samples, serving
 from tests.reliability.state import rows

@@ -16,7 +16,7 @@ from sqlalchemy import create_engine
 from sqlalchemy.pool import NullPool
 from websockets.sync.client import connect
 
-from app.streaming.protocol import decode_estimates, encode_binary
+from client.wire import decode_estimates, encode_binary
 from registry.db import Database
 from tests.app.builders import SURFACE, TOOL, trial, trial_bytes
 from tests.app.conftest import PG_ENV, Env, _keys, wait_for_job

@@ -13,6 +13,7 @@ import pytest
 from fastapi.routing import APIRoute, APIWebSocketRoute
 from starlette.routing import BaseRoute
 
+from registry.keys.service import parse_token
 from tests.app.conftest import Env
 from tests.reliability.state import rows
 
@@ -37,7 +38,8 @@ def test_keys_are_stored_as_hashes_only(renv: Env, tmp_path: Path) -> None:
     dump = json.dumps(rows(renv.db), default=str)
     raw = b"".join(p.read_bytes() for p in tmp_path.rglob("*.db*") if p.is_file())
     for token in tokens:
-        secret = token.rsplit("_", 1)[1]
+        secret = parse_token(token).secret
+        assert len(secret) >= 40  # the whole 256-bit secret, never a short fragment of it
         assert token not in dump
         assert secret not in dump
         assert secret.encode() not in raw
@@ -109,7 +111,7 @@ def test_the_stream_needs_a_key_when_reads_do(database: object, tmp_path: Path,
     from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect
 
-    from app.streaming.protocol import CloseCode
+    from client.wire import CloseCode
     from registry.db import Database
     from tests.app.stream_helpers import build, serving
 
@@ -157,9 +159,10 @@ def test_no_secret_in_the_logs(renv: Env, caplog: pytest.LogCaptureFixture,
     assert renv.client.post("/contexts/999/retire", headers=auth).status_code == 404
     bad = {"Authorization": f"Bearer {token}x"}
     assert renv.client.post("/contexts/999/retire", headers=bad).status_code == 401
-    revoke = CliRunner().invoke(build(), ["keys", "revoke", token.split("_")[1]])
+    revoke = CliRunner().invoke(build(), ["keys", "revoke", parse_token(token).key_id])
     assert revoke.exit_code == 0, revoke.output
-    secret = token.rsplit("_", 1)[1]
+    secret = parse_token(token).secret
+    assert len(secret) >= 40
     assert caplog.records  # something was logged (the capture works)
     assert secret not in caplog.text
     assert secret not in revoke.output

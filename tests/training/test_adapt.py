@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from physics.dataset import Dataset
+from runtime.adapt import AdaptConfig, adapt, encode
+from runtime.onnx_runtime import Runtime
 from tests.training.film_fixtures import random_film_model, random_norm, write_synthetic_dataset
-from training.adapt import AdaptConfig, adapt, encode
 from training.data import load_splits
 from training.export import export_artifacts
 from training.film_train import FiLMTrainConfig, pretrain_film
-from training.onnx_runtime import Runtime
 
 
 @pytest.fixture(scope="module")

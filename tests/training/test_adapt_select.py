@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from training.conformal import conformal_quantile, coverage
-from training.context_select import Selector, auroc, contact_segments
+from runtime.conformal import conformal_quantile, coverage
+from runtime.context_select import Selector, auroc, contact_segments
 
 
 def test_selector_picks_the_nearest_context_and_flags_an_unknown_one() -> None:

@@ -53,7 +53,7 @@ def test_export_refuses_a_missing_checkpoint(tmp_path: Path) -> None:
 
 def test_train_film_then_export_gives_the_server_artifacts(tiny_bench: Path,
                                                            tmp_path: Path) -> None:
-    from training.artifacts import load_spec
+    from runtime.artifacts import load_spec
 
     ck = tmp_path / "film.pt"
     result = CliRunner().invoke(app(), ["train", "--data", str(tiny_bench), "--arch",

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import torch
 
+from runtime.artifacts import ArtifactError, StateNames, load_spec
+from runtime.onnx_runtime import Runtime, context_params
 from tests.training.film_fixtures import random_film_model, random_norm
-from training.artifacts import ArtifactError, StateNames, load_spec
 from training.export import export_artifacts
 from training.film import FiLMModel
-from training.onnx_runtime import Runtime, context_params
 
 SHAPES = [(1, 1), (1, 37), (3, 5), (8, 64), (2, 300)]
 # Names chosen so sorted(inputs) and sorted(outputs) give different layer/kind orders.

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from runtime.head_np import loss_and_grad
 from tests.training.film_fixtures import random_film_model, random_norm
 from training.export import film_head_from_model
-from training.head_np import loss_and_grad
 
 
 def test_gamma_is_identity_and_beta_zero_at_init() -> None:
@@ -76,7 +76,7 @@ def test_numpy_head_matches_torch_and_its_gradient_matches_autograd() -> None:
 
 
 def test_projected_readout_gradient_matches_finite_differences() -> None:
-    from training.head_np import loss_and_grad_projected
+    from runtime.head_np import loss_and_grad_projected
 
     head = film_head_from_model(random_film_model(seed=7), random_norm())
     rng = np.random.default_rng(1)

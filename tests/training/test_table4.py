@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from runtime.adapt import AdaptConfig, encode_each
+from runtime.context_select import auroc
+from runtime.onnx_runtime import Runtime
 from tests.training.film_fixtures import write_synthetic_dataset
-from training.adapt import AdaptConfig, encode_each
-from training.context_select import auroc
 from training.film_train import FiLMTrainConfig
-from training.onnx_runtime import Runtime
 from training.table4 import ForgettingError, Table4Config, _check_retained, run_table4
 
 

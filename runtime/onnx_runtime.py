@@ -14,8 +14,8 @@ import numpy as np
 import onnxruntime as ort
 from numpy.typing import NDArray
 
-from training.artifacts import ArtifactError, ArtifactSet, load_spec
-from training.head_np import FilmHead
+from runtime.artifacts import ArtifactError, ArtifactSet, load_spec
+from runtime.head_np import FilmHead
 
 F32 = NDArray[np.float32]
 

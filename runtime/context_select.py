@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from scipy.stats import rankdata
 
 from physics.trial import SAMPLE_RATE_HZ
-from training.onnx_runtime import Runtime
+from runtime.onnx_runtime import Runtime
 
 F64 = NDArray[np.float64]
 FORCE_COLUMNS = ("fx", "fy", "fz")

@@ -2,7 +2,7 @@
 
 ::
 
-    from app.client import Client
+    from client.http import Client
 
     with Client("http://127.0.0.1:8000", api_key="tfk_…") as tf:
         job = tf.adapt(["t1.parquet", "t2.parquet"], model="tipforce-lstm@production",
@@ -26,7 +26,7 @@ from typing import Any
 import httpx
 from numpy.typing import NDArray
 
-from app.client_protocol import (
+from client.protocol import (
     ApiError,
     Force,
     JobFailedError,
@@ -37,7 +37,7 @@ from app.client_protocol import (
     raise_for_status,
     upload_files,
 )
-from app.stream_client import (
+from client.stream import (
     AsyncStream,
     Stream,
     StreamClosed,

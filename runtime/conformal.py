@@ -15,8 +15,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from training.adapt import AdaptConfig, Support, combine, fit_context
-from training.head_np import F64, FilmHead
+from runtime.adapt import AdaptConfig, Support, combine, fit_context
+from runtime.head_np import F64, FilmHead
 
 
 def conformal_quantile(abs_residuals: F64, alpha: float) -> float:

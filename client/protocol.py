@@ -1,6 +1,6 @@
 """What the Python client sends and reads: request bodies, answers and errors of the API.
 
-``app.client`` (``Client``, ``AsyncClient``) builds on these; they hold no connection.
+``client.http`` (``Client``, ``AsyncClient``) builds on these; they hold no connection.
 """
 
 from __future__ import annotations

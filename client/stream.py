@@ -2,7 +2,7 @@
 
 ::
 
-    from app.stream_client import open_stream
+    from client.stream import open_stream
 
     with open_stream("http://127.0.0.1:8000", "tipforce-lstm", surface="steel",
                      tool="hard") as s:
@@ -29,7 +29,7 @@ from websockets.asyncio.client import connect as async_connect
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
-from app.streaming.protocol import (
+from client.wire import (
     Estimates,
     decode_estimates,
     encode_binary,

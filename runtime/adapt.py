@@ -4,7 +4,7 @@ The backbone, projectors and head are frozen, so the LSTM features of the suppor
 trials do not depend on the context: encode them once with the ONNX encoder, then
 optimise only z (d_z = 8 numbers; optionally also a readout copy owned by the new
 context) on the cached features with L-BFGS and the analytic gradient of
-training/head_np.py. A new context starts at z = 0 (paper). Loss: mean squared error in
+runtime/head_np.py. A new context starts at z = 0 (paper). Loss: mean squared error in
 normalised units plus a small L2 pull (z towards 0, the readout copy towards the
 shared readout) that keeps K = 1 fits from running off.
 """
@@ -24,8 +24,8 @@ from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
 
 from physics.trial import FEATURES, Trial
-from training.head_np import F64, FilmHead, loss_and_grad, loss_and_grad_projected
-from training.onnx_runtime import Runtime
+from runtime.head_np import F64, FilmHead, loss_and_grad, loss_and_grad_projected
+from runtime.onnx_runtime import Runtime
 
 log = logging.getLogger(__name__)
 

@@ -4,12 +4,19 @@ Baseline wood × standard: 56 ``train`` + 14 ``val`` trials; every other regime 
 ``support`` + 14 ``test`` trials; ``oracle=N`` adds N ``oracle`` training trials per
 shifted regime. Each trial's seed is derived from the benchmark seed, its regime and its
 index, so one trial can be regenerated alone and the whole set is reproducible.
+
+A *protocol* (``physics/data/protocols.toml``) says how trials of one regime differ:
+``paper`` repeats one planned trajectory per regime and tares the wrist F/T at the start
+of each trial (the paper: "identical motion trajectories"); ``varied`` redraws the whole
+motion plan per trial and never tares.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
+import tomllib
 from collections.abc import Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -25,6 +32,67 @@ log = logging.getLogger(__name__)
 BASELINE_SPLITS = (("train", 56), ("val", 14))
 SHIFTED_SPLITS = (("support", 5), ("test", 14))
 MAX_WORKERS = 2  # the machine is shared: never more than two simulation processes
+DEFAULT_PROTOCOL = "paper"
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """How the trials of one regime differ (one table of ``physics/data/protocols.toml``)."""
+
+    name: str
+    description: str
+    plan: str  # "shared" (one plan per regime) or "per_trial"
+    tare_seconds: float
+
+    def plan_seed(self, seed: int) -> int | None:
+        """Return the plan seed of a benchmark made with ``seed`` (None: plan per trial).
+
+        One plan seed per benchmark seed, the same for every regime: the force target,
+        speed, tilt and strokes are identical across regimes, only the press depth follows
+        each regime's nominal materials.
+        """
+        if self.plan != "shared":
+            return None
+        return int(np.random.SeedSequence([seed, 0x504C414E]).generate_state(1)[0])
+
+    def record(self) -> dict[str, object]:
+        """Return what the manifest stores: the settings and the digest of the file."""
+        import hashlib
+
+        return {"name": self.name, "description": self.description, "plan": self.plan,
+                "tare_seconds": self.tare_seconds, "file": "physics/data/protocols.toml",
+                "file_sha256": hashlib.sha256(_protocols_text().encode()).hexdigest()}
+
+
+def _protocols_text() -> str:
+    from importlib import resources
+
+    return resources.files("physics").joinpath("data/protocols.toml").read_text()
+
+
+@functools.lru_cache(maxsize=1)
+def _protocol_tables() -> dict[str, dict[str, object]]:
+    return tomllib.loads(_protocols_text())
+
+
+def protocol_names() -> list[str]:
+    """Return the protocols defined in ``physics/data/protocols.toml``."""
+    return sorted(_protocol_tables())
+
+
+def load_protocol(name: str) -> Protocol:
+    """Return the named protocol, or raise ValueError listing the known ones."""
+    tables = _protocol_tables()
+    if name not in tables:
+        raise ValueError(f"unknown protocol {name!r}; expected one of {', '.join(sorted(tables))}")
+    t = tables[name]
+    plan = str(t.get("plan", ""))
+    if plan not in ("shared", "per_trial"):
+        raise ValueError(f"protocol {name!r}: plan {plan!r}, expected shared or per_trial")
+    tare = t.get("tare_seconds", 0.0)
+    if not isinstance(tare, int | float) or tare < 0:
+        raise ValueError(f"protocol {name!r}: tare_seconds {tare!r}, expected a number >= 0")
+    return Protocol(name, str(t.get("description", "")), plan, float(tare))
 
 
 @dataclass(frozen=True)
@@ -39,6 +107,9 @@ class TrialJob:
     fmt: Format
     overrides: Mapping[str, float] = field(default_factory=dict)
     effects: Mapping[str, bool] = field(default_factory=dict)
+    plan_seed: int | None = None  # set: the regime's shared plan (protocol ``paper``)
+    tare_seconds: float = 0.0
+    protocol: str = "varied"
 
     @property
     def file(self) -> str:
@@ -55,15 +126,23 @@ def trial_seed(seed: int, surface: str, tool: str, index: int) -> int:
 
 def regime_jobs(surface: str, tool: str, splits: tuple[tuple[str, int], ...], *, seed: int,
                 fmt: Format, overrides: Mapping[str, float] | None = None,
-                effects: Mapping[str, bool] | None = None) -> list[TrialJob]:
-    """Return the jobs of one regime, numbered across its splits in order."""
+                effects: Mapping[str, bool] | None = None,
+                protocol: str = "varied") -> list[TrialJob]:
+    """Return the jobs of one regime, numbered across its splits in order.
+
+    This low-level builder defaults to ``varied`` (what its callers were written for);
+    ``benchmark_jobs`` and the writers default to ``paper``.
+    """
+    proto = load_protocol(protocol)
+    plan_seed = proto.plan_seed(seed)
     jobs: list[TrialJob] = []
     for split, count in splits:
         for _ in range(count):
             index = len(jobs)
             jobs.append(TrialJob(surface, tool, split, index,
                                  trial_seed(seed, surface, tool, index), fmt,
-                                 dict(overrides or {}), dict(effects or {})))
+                                 dict(overrides or {}), dict(effects or {}),
+                                 plan_seed, proto.tare_seconds, proto.name))
     return jobs
 
 
@@ -71,16 +150,17 @@ def benchmark_jobs(*, seed: int = 0, oracle: int = 0, fmt: Format = "parquet",
                    overrides: Mapping[str, float] | None = None,
                    effects: Mapping[str, bool] | None = None,
                    baseline_splits: tuple[tuple[str, int], ...] = BASELINE_SPLITS,
-                   shifted_splits: tuple[tuple[str, int], ...] = SHIFTED_SPLITS) -> list[TrialJob]:
+                   shifted_splits: tuple[tuple[str, int], ...] = SHIFTED_SPLITS,
+                   protocol: str = DEFAULT_PROTOCOL) -> list[TrialJob]:
     """Return every job of the benchmark: baseline first, then the eight shifted regimes."""
     jobs = regime_jobs(*BASELINE, baseline_splits, seed=seed, fmt=fmt, overrides=overrides,
-                       effects=effects)
+                       effects=effects, protocol=protocol)
     shifted = (*shifted_splits, ("oracle", oracle)) if oracle else shifted_splits
     for surface in SURFACES:
         for tool in TOOLS:
             if (surface, tool) != BASELINE:
                 jobs += regime_jobs(surface, tool, shifted, seed=seed, fmt=fmt,
-                                    overrides=overrides, effects=effects)
+                                    overrides=overrides, effects=effects, protocol=protocol)
     return jobs
 
 
@@ -89,8 +169,10 @@ def run_job(job: TrialJob, root: Path) -> TrialEntry:
     from physics.simulate import simulate_trial
 
     trial = simulate_trial(job.surface, job.tool, seed=job.seed, overrides=job.overrides,
-                           effects=job.effects, trial_id=job.file.rsplit(".", 1)[0])
+                           effects=job.effects, trial_id=job.file.rsplit(".", 1)[0],
+                           plan_seed=job.plan_seed, tare_seconds=job.tare_seconds)
     trial.meta["split"] = job.split
+    trial.meta["protocol"] = job.protocol
     path = write_trial(trial, root / job.file, job.fmt)
     return TrialEntry(file=job.file, surface=job.surface, tool=job.tool, split=job.split,
                       seed=job.seed, sha256=file_digest(path))
@@ -165,12 +247,14 @@ def calibrations(regimes: list[tuple[str, str]], *, seed: int = 0,
 def write_benchmark(out: str | Path, *, seed: int = 0, oracle: int = 0,
                     fmt: Format = "parquet", overrides: Mapping[str, float] | None = None,
                     effects: Mapping[str, bool] | None = None, workers: int = MAX_WORKERS,
-                    progress: bool = True) -> Path:
+                    progress: bool = True, protocol: str = DEFAULT_PROTOCOL) -> Path:
     """Write the nine-regime benchmark to ``out``; return the manifest path."""
     from physics.simulate import simulator_version
 
-    jobs = benchmark_jobs(seed=seed, oracle=oracle, fmt=fmt, overrides=overrides, effects=effects)
+    jobs = benchmark_jobs(seed=seed, oracle=oracle, fmt=fmt, overrides=overrides, effects=effects,
+                          protocol=protocol)
     info = {"simulator": simulator_version(), "code": code_version(), "seed": seed,
+            "protocol": load_protocol(protocol).record(),
             "oracle": oracle, "format": fmt,
             "overrides": dict(sorted((overrides or {}).items())),
             "effects": dict(sorted((effects or {}).items())),
@@ -182,14 +266,15 @@ def write_benchmark(out: str | Path, *, seed: int = 0, oracle: int = 0,
 def write_regime(out: str | Path, surface: str, tool: str, *, trials: int, seed: int = 0,
                  fmt: Format = "parquet", overrides: Mapping[str, float] | None = None,
                  effects: Mapping[str, bool] | None = None, workers: int = MAX_WORKERS,
-                 progress: bool = True) -> Path:
+                 progress: bool = True, protocol: str = DEFAULT_PROTOCOL) -> Path:
     """Write ``trials`` trials of one regime (baseline → ``train``, others → ``test``)."""
     from physics.simulate import simulator_version
 
     split = "train" if (surface, tool) == BASELINE else "test"
     jobs = regime_jobs(surface, tool, ((split, trials),), seed=seed, fmt=fmt,
-                       overrides=overrides, effects=effects)
+                       overrides=overrides, effects=effects, protocol=protocol)
     info = {"simulator": simulator_version(), "seed": seed, "format": fmt,
+            "protocol": load_protocol(protocol).record(),
             "regime": regime_name(surface, tool),
             "overrides": dict(sorted((overrides or {}).items())),
             "effects": dict(sorted((effects or {}).items())),

@@ -44,6 +44,10 @@ def simulate(
     ] = False,
     report_dir: Annotated[Path, typer.Option(help="Where the report goes.")] = DEFAULT_REPORT_DIR,
     workers: Annotated[int, typer.Option(help="Simulation processes (at most 2).")] = 2,
+    protocol: Annotated[str, typer.Option(
+        help="Benchmark protocol (physics/data/protocols.toml): paper = one planned "
+             "trajectory per regime and the F/T tared per trial; varied = every trial "
+             "redraws its plan.")] = "paper",
 ) -> None:
     """Simulate swabbing trials: the nine-regime benchmark, one regime, a replay or the report."""
     from physics.params import ParameterError, parse_effects, parse_set
@@ -58,17 +62,17 @@ def simulate(
             _report(out, report_dir, seed=seed)
         else:
             _generate(out, surface, tool, trials=trials, seed=seed, fmt=fmt, overrides=overrides,
-                      effects=switches, oracle=oracle, workers=workers)
+                      effects=switches, oracle=oracle, workers=workers, protocol=protocol)
     except (ParameterError, ValueError, FileNotFoundError) as exc:
         _fail(str(exc))
 
 
 def _generate(out: Path | None, surface: str | None, tool: str | None, *, trials: int,
               seed: int, fmt: str, overrides: dict[str, float], effects: dict[str, bool],
-              oracle: int, workers: int) -> None:
+              oracle: int, workers: int, protocol: str = "paper") -> None:
     from rich.console import Console
 
-    from physics.benchmark import write_benchmark, write_regime
+    from physics.benchmark import load_protocol, write_benchmark, write_regime
     from physics.params import load_regime
     from physics.trial import BASELINE, Format
 
@@ -76,17 +80,18 @@ def _generate(out: Path | None, surface: str | None, tool: str | None, *, trials
         _fail("--out DIR is required: where should the trials go?")
         return
     fmt_: Format = "csv" if fmt == "csv" else "parquet"
+    load_protocol(protocol)  # fail fast on an unknown name (ValueError → exit 2)
     if surface is None and tool is None:
         load_regime(*BASELINE, overrides=overrides, effects=effects)  # fail fast on typos
         path = write_benchmark(out, seed=seed, oracle=oracle, fmt=fmt_, overrides=overrides,
-                               effects=effects, workers=workers)
+                               effects=effects, workers=workers, protocol=protocol)
     else:
         s, t = surface or BASELINE[0], tool or BASELINE[1]
         load_regime(s, t, overrides=overrides, effects=effects)
         if trials < 1:
             _fail(f"--trials {trials}: need at least one trial")
         path = write_regime(out, s, t, trials=trials, seed=seed, fmt=fmt_, overrides=overrides,
-                            effects=effects, workers=workers)
+                            effects=effects, workers=workers, protocol=protocol)
     Console().print(f"wrote {path} (simulated data)")
 
 

@@ -177,3 +177,27 @@ def plan_trial(p: RegimeParams, rng: np.random.Generator) -> MotionPlan:
                 t[min(first, n - 1)])}
     return MotionPlan(kin=kin, flange_position=flange, rotation=rotation, accel=accel,
                       target_force=np.where(touching, force_t, 0.0), info=info)
+
+
+def with_plan_motion(p: RegimeParams, base: RegimeParams) -> RegimeParams:
+    """Return drawn parameters ``p`` with every ``motion.*`` parameter back at ``base``'s value.
+
+    Under the ``paper`` protocol the trial's materials and sensors vary, the plan does not.
+    """
+    from dataclasses import replace
+
+    specs = dict(p.specs)
+    for key, spec in base.specs.items():
+        if key.startswith("motion."):
+            specs[key] = spec
+    return replace(p, specs=specs)
+
+
+def shared_plan(base: RegimeParams, plan_seed: int) -> MotionPlan:
+    """Return the one plan every trial of a regime repeats under the ``paper`` protocol.
+
+    ``base`` holds the regime's nominal (undrawn) parameters: the motion at its nominal
+    values, the press depth planned on nominal materials, the plan's random choices from
+    ``plan_seed``, so the flange path is identical in every trial with that seed.
+    """
+    return plan_trial(base, np.random.default_rng(plan_seed))

@@ -3,6 +3,15 @@
 Every random draw comes from its own stream spawned from the trial seed (parameters,
 motion, contact, arm, wrist sensor, FSR), so the same seed gives the same bytes and
 switching one effect off does not reshuffle the others' noise.
+
+The contact happens where the arm actually is. With ``tracking_error`` on, the measured
+joints q = q_ref + e sit ~0.3 mm off the planned path, and e is itself driven by the
+contact torque: the contact chain and the joint loop are solved together by fixed-point
+iteration (each pass runs the chain on the tip path of the previous pass's measured q;
+the arm is ~10x stiffer than the sponge, so a pass shrinks the change ~7x). The sensors
+then read the contact along the written q, which is what lets ``physics.replay`` give a
+simulated trial back from its joints (a contact on the plan instead put ~25 ADC of
+"missing physics" into every replay).
 """
 
 from __future__ import annotations
@@ -15,10 +24,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from physics.interfaces import ContactResult
-from physics.motion import MotionPlan, plan_trial
+from physics.interfaces import ContactResult, TipKinematics
+from physics.motion import PHASE, MotionPlan, plan_trial
 from physics.params import RegimeParams, load_regime
-from physics.robot.arm import ArmResult, drive_arm, solve_path
+from physics.robot.arm import ArmResult, drive_arm, solve_path, surface_offset, tool_model
+from physics.robot.kinematics import forward
 from physics.trial import (
     JOINT_POSITIONS,
     JOINT_TORQUES,
@@ -30,6 +40,10 @@ from physics.trial import (
 )
 
 STREAMS = ("params", "motion", "contact", "arm", "wrist", "fsr")
+#: Closed-loop passes of contact chain + joint loop: stop when q moves less than this (rad),
+#: ~0.5 µm at the tip, ~1 mN through the sponge, or after MAX_PASSES.
+LOOP_TOLERANCE = 1e-7
+MAX_PASSES = 12
 
 
 def simulator_version() -> str:
@@ -87,34 +101,120 @@ def assemble(plan: MotionPlan, contact: ContactResult, arm: ArmResult, ft: np.nd
     return frame
 
 
+def joint_path(t: np.ndarray, q: np.ndarray, p: RegimeParams, *,
+               phase: np.ndarray | None = None, target_force: np.ndarray | None = None,
+               info: dict[str, Any] | None = None) -> MotionPlan:
+    """Return the tip kinematics and flange poses in S of a joint trajectory q (N, 6).
+
+    The one reconstruction both the simulator (on its measured joints) and the replay (on
+    a recording's) use, so that the two see the same tip path to the last bit. Without
+    ``phase`` every sample is labelled free air (the replay infers its own).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    dt = float(np.median(np.diff(t)))
+    flange = forward(q, tool_model(p))
+    rotation = flange[:, :3, :3].copy()
+    flange_pos = flange[:, :3, 3] - surface_offset(p)
+    axis = -rotation[:, :, 2]  # tool axis u, from tip to flange
+    tip = flange_pos - p["tool.stem_length"] * axis
+    velocity = np.gradient(tip, dt, axis=0)
+    accel = np.gradient(np.gradient(flange_pos, dt, axis=0), dt, axis=0)
+    tilt = np.arccos(np.clip(axis[:, 2], -1.0, 1.0))
+    heading = np.arctan2(axis[:, 1], axis[:, 0])
+    codes = (np.full(t.size, PHASE["free_air"]) if phase is None
+             else np.asarray(phase, dtype=np.int8))
+    kin = TipKinematics(t=t, position=tip, velocity=velocity, tilt=tilt,
+                        tilt_axis_angle=heading, phase=codes)
+    return MotionPlan(kin=kin, flange_position=flange_pos, rotation=rotation, accel=accel,
+                      target_force=np.zeros(t.size) if target_force is None else target_force,
+                      info=dict(info or {}))
+
+
 @dataclass
 class SimulationParts:
     """A simulated trial plus the intermediate results the report inspects."""
 
     trial: Trial
     params: RegimeParams
-    plan: MotionPlan
+    plan: MotionPlan  # the planned path (phases, target force)
     contact: ContactResult
     arm: ArmResult
     wrench: np.ndarray  # (N, 6) environment wrench at the flange, in S
+    path: MotionPlan | None = None  # where the tip went: the contact ran on this path
+    passes: int = 1  # closed-loop passes of contact chain + joint loop
+
+
+def close_the_loop(plan: MotionPlan, p: RegimeParams, seed: int, q_ref: np.ndarray,
+                   frames: np.ndarray) -> tuple[MotionPlan, ContactResult, ArmResult, int]:
+    """Solve the contact chain and the joint loop together (see the module docstring).
+
+    Every pass draws its texture and ripple from fresh copies of the same streams, so
+    only the path changes between passes. Returns the final path, the contact along it,
+    the arm and the number of passes.
+    """
+    from physics.contact import simulate_contact
+    from physics.sensors import true_tip_wrench_at_flange
+
+    path, last_q, passes = plan, None, 0
+    while True:
+        rngs = streams(seed)
+        contact = simulate_contact(path.kin, p, rngs["contact"])
+        wrench = true_tip_wrench_at_flange(path.kin, contact, path.rotation, p)
+        arm = drive_arm(q_ref=q_ref, wrench=wrench, p=p, rng=rngs["arm"],
+                        dt=1.0 / SAMPLE_RATE_HZ, frames=frames)
+        passes += 1
+        if not p.enabled("tracking_error"):
+            return path, contact, arm, passes  # q = q_ref: the plan is where the tip went
+        q = arm.joints.q
+        converged = last_q is not None and float(np.abs(q - last_q).max()) < LOOP_TOLERANCE
+        path = joint_path(plan.kin.t, q, p, phase=plan.kin.phase,
+                          target_force=plan.target_force, info=plan.info)
+        if converged or passes >= MAX_PASSES:
+            contact = simulate_contact(path.kin, p, streams(seed)["contact"])
+            return path, contact, arm, passes
+        last_q = q
+
+
+def tare(ft: np.ndarray, seconds: float) -> np.ndarray:
+    """Return the wrench with the mean of its first ``seconds`` subtracted from every channel.
+
+    This is what a UR driver's zeroFtSensor does with the robot at rest before a trial
+    (the driver zeroes on the current reading; averaging the first samples is the same up
+    to sensor noise). 0 s leaves the reading as it is.
+    """
+    n = round(seconds * SAMPLE_RATE_HZ)
+    if n <= 0:
+        return ft
+    return np.asarray(ft - ft[:n].mean(axis=0), dtype=np.float64)
 
 
 def simulate_parts(surface: str, tool: str, *, seed: int,
                    overrides: Mapping[str, float] | None = None,
                    effects: Mapping[str, bool] | None = None,
-                   trial_id: str | None = None) -> SimulationParts:
-    """Simulate one trial and keep its intermediate results."""
-    from physics.contact import simulate_contact
+                   trial_id: str | None = None, plan_seed: int | None = None,
+                   tare_seconds: float = 0.0) -> SimulationParts:
+    """Simulate one trial and keep its intermediate results.
+
+    ``plan_seed`` set (the ``paper`` protocol): the motion plan is the regime's shared one
+    (``physics.motion.shared_plan``), the same for every trial with that plan seed; only
+    the trial's materials and sensor noise come from ``seed``. ``tare_seconds`` zeroes
+    the wrist F/T on its first samples.
+    """
+    from physics.motion import shared_plan, with_plan_motion
 
     rngs = streams(seed)
-    p = load_regime(surface, tool, overrides=overrides, effects=effects).draw(rngs["params"])
-    plan = plan_trial(p, rngs["motion"])
-    contact = simulate_contact(plan.kin, p, rngs["contact"])
-    wrench, ft, fsr = sensor_channels(plan, contact, p, rngs)
+    base = load_regime(surface, tool, overrides=overrides, effects=effects)
+    p = base.draw(rngs["params"])
+    if plan_seed is None:
+        plan = plan_trial(p, rngs["motion"])
+    else:
+        p = with_plan_motion(p, base)
+        plan = shared_plan(base, plan_seed)
     q_ref, frames = solve_path(plan.flange_position, plan.rotation, p)
-    arm = drive_arm(q_ref=q_ref, wrench=wrench, p=p, rng=rngs["arm"],
-                    dt=1.0 / SAMPLE_RATE_HZ, frames=frames)
-    frame = assemble(plan, contact, arm, ft, fsr)
+    path, contact, arm, passes = close_the_loop(plan, p, seed, q_ref, frames)
+    wrench, ft, fsr = sensor_channels(path, contact, p, rngs)
+    ft = tare(ft, tare_seconds)
+    frame = assemble(path, contact, arm, ft, fsr)
     meta: dict[str, Any] = {
         "kind": "simulated",
         "surface": surface,
@@ -127,15 +227,19 @@ def simulate_parts(surface: str, tool: str, *, seed: int,
         "overrides": dict(sorted((overrides or {}).items())),
         "effects": dict(sorted(p.effects.items())),
         "plan": plan.info,
+        "plan_seed": plan_seed,
+        "ft_tare_seconds": float(tare_seconds),
     }
     return SimulationParts(trial=Trial(frame=frame, meta=meta), params=p, plan=plan,
-                           contact=contact, arm=arm, wrench=wrench)
+                           contact=contact, arm=arm, wrench=wrench, path=path, passes=passes)
 
 
 def simulate_trial(surface: str, tool: str, *, seed: int,
                    overrides: Mapping[str, float] | None = None,
                    effects: Mapping[str, bool] | None = None,
-                   trial_id: str | None = None) -> Trial:
+                   trial_id: str | None = None, plan_seed: int | None = None,
+                   tare_seconds: float = 0.0) -> Trial:
     """Simulate one trial of a surface × tool regime; the same seed gives the same trial."""
     return simulate_parts(surface, tool, seed=seed, overrides=overrides, effects=effects,
-                          trial_id=trial_id).trial
+                          trial_id=trial_id, plan_seed=plan_seed,
+                          tare_seconds=tare_seconds).trial

@@ -70,3 +70,63 @@ def test_trials_carry_their_regime_calibration(tmp_path: Path) -> None:
     newton, how = to_newton(np.array([0.0, 120.0, 600.0]), trial.meta)
     assert how == "calibration polynomial"
     assert newton[0] < 0.1 < newton[1] < newton[2] < 6.0  # monotone over the used range
+
+
+def _two_trials(protocol: str) -> list:
+    return regime_jobs("wood", "standard", (("train", 2),), seed=0, fmt="parquet",
+                       overrides=SHORT, protocol=protocol)
+
+
+def _plans(protocol: str) -> list:
+    from physics.simulate import simulate_parts
+
+    return [simulate_parts(j.surface, j.tool, seed=j.seed, overrides=j.overrides,
+                           plan_seed=j.plan_seed, tare_seconds=j.tare_seconds)
+            for j in _two_trials(protocol)]
+
+
+def test_paper_protocol_repeats_the_motion_plan_and_varied_does_not() -> None:
+    a, b = _plans("paper")
+    assert np.array_equal(a.plan.flange_position, b.plan.flange_position)
+    assert np.array_equal(a.plan.target_force, b.plan.target_force)
+    # ... while the materials and the sensors still vary from trial to trial
+    assert a.params["sponge.k1"] != b.params["sponge.k1"]
+    assert not np.array_equal(a.trial.frame["fsr"], b.trial.frame["fsr"])
+    c, d = _plans("varied")
+    assert c.plan.flange_position.shape != d.plan.flange_position.shape or not np.allclose(
+        c.plan.flange_position, d.plan.flange_position)
+    assert c.params["motion.target_force"] != d.params["motion.target_force"]
+
+
+def test_paper_protocol_tares_the_wrist_ft_and_varied_does_not() -> None:
+    from physics.trial import WRENCH
+
+    (paper, _), (varied, _) = _plans("paper"), _plans("varied")
+    start = paper.trial.frame.loc[:29, list(WRENCH)].to_numpy()
+    assert np.abs(start.mean(axis=0)).max() < 1e-9  # zeroed on the first 0.1 s
+    idle = paper.trial.frame.loc[:119, ["fx", "fy", "fz"]].to_numpy()  # 0.4 s at rest
+    assert np.abs(idle.mean(axis=0)).max() < 0.3  # noise quantised at 0.5 N remains
+    raw = varied.trial.frame.loc[:29, ["fx", "fy", "fz"]].to_numpy()
+    assert np.abs(raw.mean(axis=0)).max() > 0.3  # the tool's weight and the zero drift
+    assert paper.trial.meta["ft_tare_seconds"] == 0.1
+
+
+def test_protocols_come_from_the_committed_file() -> None:
+    from physics.benchmark import load_protocol, protocol_names
+
+    assert {"paper", "varied"} <= set(protocol_names())
+    paper = load_protocol("paper")
+    assert paper.plan == "shared"
+    assert paper.tare_seconds > 0
+    assert paper.plan_seed(0) == paper.plan_seed(0) != paper.plan_seed(1)
+    assert load_protocol("varied").plan_seed(0) is None
+    assert len(str(paper.record()["file_sha256"])) == 64
+    with pytest.raises(ValueError, match="unknown protocol 'paperr'"):
+        load_protocol("paperr")
+
+
+def test_benchmark_jobs_default_to_the_paper_protocol() -> None:
+    jobs = benchmark_jobs()
+    assert {j.protocol for j in jobs} == {"paper"}
+    assert len({j.plan_seed for j in jobs}) == 1
+    assert {j.plan_seed for j in benchmark_jobs(protocol="varied")} == {None}

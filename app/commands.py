@@ -9,6 +9,8 @@ import typer
 
 HOST_OPTION = typer.Option("127.0.0.1", "--host", help="Interface to listen on.")
 PORT_OPTION = typer.Option(8000, "--port", help="TCP port.")
+GRPC_PORT_OPTION = typer.Option(8001, "--grpc-port", min=0, max=65535,
+                                help="OIP gRPC port (0: no gRPC).")
 
 
 def serve(
@@ -17,18 +19,21 @@ def serve(
     migrate: bool = typer.Option(True, "--migrate/--no-migrate",
                                  help="Upgrade the database schema before serving."),
     log_level: str = typer.Option("info", "--log-level", help="uvicorn log level."),
+    grpc_port: int = GRPC_PORT_OPTION,
 ) -> None:
-    """Serve the HTTP API (settings from TIPFORCE_* environment variables)."""
+    """Serve the HTTP API and OIP gRPC (settings from TIPFORCE_* environment variables)."""
     import uvicorn
 
     from app.main import create_app
     from app.settings import Settings
 
+    _grpc_environment(host, grpc_port)
     settings = Settings()
     if migrate:
         _upgrade(settings.database_url)
     typer.echo(f"tipforce serving on http://{host}:{port} (docs at /docs, data in "
-               f"{settings.data_dir}, jobs {settings.jobs})")
+               f"{settings.data_dir}, jobs {settings.jobs})"
+               + (f", OIP gRPC on {host}:{grpc_port}" if grpc_port else ""))
     # Float32 frames barely compress: per-message deflate would only cost CPU per frame.
     uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level,
                 ws_per_message_deflate=False)
@@ -76,12 +81,22 @@ def demo(
                                   help="Wall-clock cap on backbone training."),
     serve_after: bool = typer.Option(True, "--serve/--no-serve",
                                      help="Keep serving after the setup (Ctrl-C stops)."),
+    grpc_port: int = GRPC_PORT_OPTION,
 ) -> None:
     """Simulate, train, export, register, adapt the eight shifted regimes, then serve."""
     from app.demo import DemoConfig, run_demo
 
+    _grpc_environment(host, grpc_port)
     run_demo(DemoConfig(host=host, port=port, data_dir=data_dir, train_minutes=minutes,
                         epochs=epochs, serve=serve_after))
+
+
+def _grpc_environment(host: str, grpc_port: int) -> None:
+    """Put the gRPC flags in the environment: every Settings() of this process tree sees them."""
+    import os
+
+    os.environ["TIPFORCE_GRPC_PORT"] = str(grpc_port)
+    os.environ["TIPFORCE_GRPC_HOST"] = host
 
 
 def _upgrade(url: str) -> None:

@@ -218,6 +218,8 @@ def run_demo(cfg: DemoConfig) -> None:
         console.print(f"set-up took {time.perf_counter() - start:.0f} s")
         console.rule("serving")
         console.print(f"URL      {url}   (OpenAPI docs: {url}/docs)")
+        if settings.grpc_port:
+            console.print(f"gRPC     {settings.grpc_host}:{settings.grpc_port}   (OIP)")
         if any(getattr(r, "path", "").startswith("/dashboard") for r in app.routes):
             console.print(f"board    {url}/dashboard")
         console.print(f"API key  {token}   (admin; shown once)")

@@ -16,6 +16,7 @@
     ├── RateLimitedError (here)             rate_limited            429
     └── UnavailableError (here)             unavailable             503
 
+The gRPC service maps the same codes to gRPC status codes (``GRPC_STATUS_BY_CODE``).
 Open Inference Protocol routes (``/v2``) answer ``{"error": "<message>"}``; the
 resource routes answer ``{"error": {"code", "message", "details"}}``.
 """
@@ -76,6 +77,29 @@ STATUS_BY_CODE: dict[str, int] = {
     "rate_limited": 429,
     "unavailable": 503,
 }
+
+
+#: The same codes as gRPC status names (``grpc.StatusCode[...]``), for the OIP gRPC service
+#: (``app/grpc``); kept as names so this module does not import grpc.
+GRPC_STATUS_BY_CODE: dict[str, str] = {
+    "not_found": "NOT_FOUND",
+    "conflict": "ALREADY_EXISTS",
+    "invalid_transition": "FAILED_PRECONDITION",
+    "invalid": "INVALID_ARGUMENT",
+    "invalid_upload": "INVALID_ARGUMENT",
+    "integrity": "DATA_LOSS",
+    "context_model_mismatch": "INVALID_ARGUMENT",
+    "unauthorized": "UNAUTHENTICATED",
+    "forbidden": "PERMISSION_DENIED",
+    "payload_too_large": "RESOURCE_EXHAUSTED",
+    "rate_limited": "RESOURCE_EXHAUSTED",
+    "unavailable": "UNAVAILABLE",
+}
+
+
+def grpc_status_for(code: str) -> str:
+    """Return the gRPC status name of an error code (INTERNAL for unknown codes)."""
+    return GRPC_STATUS_BY_CODE.get(code, "INTERNAL")
 
 
 class ErrorDetail(BaseModel):

@@ -47,10 +47,18 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
         if start_jobs:
             services.jobs.start()
+        grpc_server = None
+        if settings.grpc_port:  # imported only when on: grpc is not needed otherwise
+            from app.grpc.server import GrpcServer
+
+            grpc_server = GrpcServer(services, host=settings.grpc_host, port=settings.grpc_port)
+            await grpc_server.start()
         gc.freeze()  # start-up objects live for good; see app/streaming/hub.py _freeze_heap
         try:
             yield
         finally:
+            if grpc_server is not None:
+                await grpc_server.stop()
             if start_jobs:
                 services.jobs.stop()
 

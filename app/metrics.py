@@ -27,6 +27,11 @@ INFER_COMPUTE = Histogram("tipforce_inference_compute_seconds",
                           "ONNX Runtime time per inference request.", ["model"],
                           buckets=(0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.05,
                                    0.1, 1))
+GRPC_REQUESTS = Counter("tipforce_grpc_requests_total",
+                        "OIP gRPC calls by method and status code.", ["method", "code"])
+GRPC_LATENCY = Histogram("tipforce_grpc_request_seconds", "OIP gRPC call latency by method.",
+                         ["method"], buckets=(0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05,
+                                              0.1, 0.25, 0.5, 1, 2.5, 5, 10))
 JOB_EVENTS = Counter("tipforce_adaptation_jobs_total",
                      "Adaptation job state changes seen by this process, by new state.",
                      ["state"])

@@ -46,6 +46,9 @@ class Settings(BaseSettings):
     cache_ttl_s: float = Field(default=2.0, ge=0)
     onnx_threads: int = Field(default=1, ge=1, le=16)
     cors_origins: list[str] = Field(default_factory=list)
+    # OIP gRPC beside HTTP (`tipforce serve --grpc-port`, default 8001 there); 0: off.
+    grpc_port: int = Field(default=0, ge=0, le=65535)
+    grpc_host: str = "127.0.0.1"
 
     @field_validator("database_url")
     @classmethod

@@ -1,52 +1,44 @@
-"""Open Inference Protocol (KServe V2 REST): health, metadata, readiness and inference."""
+"""Open Inference Protocol (KServe V2 REST): health, metadata, readiness and inference.
+
+Inference takes JSON tensors or the binary tensor extension (Triton's and KServe's):
+an ``Inference-Header-Content-Length`` header gives the size of the JSON header, and the
+input's raw little-endian bytes follow it (``parameters.binary_data_size``). Outputs are
+answered as bytes after the JSON header when the request asks (``binary_data_output``,
+or an output's ``binary_data``). The logic shared with gRPC is in ``app.serving.oip``.
+"""
 
 from __future__ import annotations
 
 import math
-import time
+import zlib
 from typing import Any
 
-import numpy as np
 from fastapi import APIRouter, Request, Response
+from fastapi.responses import JSONResponse
 from pydantic import ValidationError
+from pydantic_core import to_json
 from starlette.concurrency import run_in_threadpool
 
 from app.deps import ReadAccess, ServicesDep
-from app.metrics import INFER, INFER_COMPUTE, INFER_FAILURES
+from app.errors import PayloadTooLargeError
 from app.schemas.oip import (
-    INPUT_ALIASES,
-    INPUT_NAME,
-    OUTPUTS,
     InferenceRequest,
     InferenceResponse,
     ModelMetadataResponse,
     OipError,
     ReadyResponse,
-    ResponseOutput,
     ServerMetadata,
-    TensorMetadata,
 )
-from app.serving.infer import ContextChoice
+from app.serving import oip as core
+from app.serving.infer import F32, InferOutcome
 from app.state import Services
-from registry import migrate
 from registry.errors import InvalidError, RegistryError
 
 router = APIRouter(prefix="/v2", tags=["inference (Open Inference Protocol)"],
                    responses={400: {"model": OipError}, 401: {"model": OipError},
                               404: {"model": OipError}, 503: {"model": OipError}})
-PLATFORM = "onnx_onnxv1"
-KNOWN_PARAMETERS = ("surface", "tool", "context_id")
-MAX_ID = 2**31 - 1  # database integer ids; larger values cannot name anything
-INLINE_VALUES = 16_384  # inputs up to this many values are inferred on the event loop
-
-
-def _server_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("tipforce")
-    except PackageNotFoundError:
-        return "0+unknown"
+HEADER_LENGTH = "Inference-Header-Content-Length"
+BINARY_TYPE = "application/octet-stream"
 
 
 @router.get("/health/live", response_model=ReadyResponse, summary="Liveness probe")
@@ -55,50 +47,27 @@ def live() -> ReadyResponse:
     return ReadyResponse(ready=True)
 
 
-def database_ready(services: Services) -> bool:
-    """Return whether the database answers and its schema is current."""
-    try:
-        return migrate.is_up_to_date(services.db.engine)
-    except Exception:  # any failure to reach the database means "not ready"
-        return False
-
-
 @router.get("/health/ready", response_model=ReadyResponse, summary="Readiness probe",
             responses={503: {"model": ReadyResponse}})
 def ready(services: ServicesDep) -> Any:
     """Answer 200 when the database is reachable and migrated, else 503."""
-    ok = database_ready(services)
-    if ok:
+    if core.database_ready(services):
         return ReadyResponse(ready=True)
-    from fastapi.responses import JSONResponse
-
     return JSONResponse({"ready": False}, status_code=503)
 
 
 @router.get("", response_model=ServerMetadata, summary="Server metadata")
 def server_metadata() -> ServerMetadata:
     """Return the server's name, version and protocol extensions."""
-    return ServerMetadata(name="tipforce", version=_server_version(),
-                          extensions=["tipforce_context_parameters"])
-
-
-def _metadata(services: Services, name: str, ref: str | None) -> ModelMetadataResponse:
-    version = services.inference.version(name, ref)
-    n = len(version.features)
-    return ModelMetadataResponse(
-        name=version.name, versions=[str(version.version)], platform=PLATFORM,
-        inputs=[TensorMetadata(name=INPUT_NAME, datatype="FP32", shape=[-1, -1, n])],
-        outputs=[TensorMetadata(name=o, datatype="FP32", shape=[-1]) for o in OUTPUTS],
-        parameters={"window_t": version.window_t, "sample_rate_hz": version.sample_rate_hz,
-                    "features": [f.name for f in version.features],
-                    "aliases": list(version.aliases), "d_z": version.d_z})
+    return ServerMetadata(name=core.SERVER_NAME, version=core.server_version(),
+                          extensions=core.EXTENSIONS)
 
 
 @router.get("/models/{name}", response_model=ModelMetadataResponse,
             summary="Model metadata (latest ready version, or name@alias)")
 def model_metadata(name: str, services: ServicesDep, _: ReadAccess) -> ModelMetadataResponse:
     """Describe the model's input and outputs."""
-    return _metadata(services, name, None)
+    return core.model_metadata(services, name, None)
 
 
 @router.get("/models/{name}/versions/{version}", response_model=ModelMetadataResponse,
@@ -106,124 +75,177 @@ def model_metadata(name: str, services: ServicesDep, _: ReadAccess) -> ModelMeta
 def version_metadata(name: str, version: str, services: ServicesDep,
                      _: ReadAccess) -> ModelMetadataResponse:
     """Describe one version's input and outputs."""
-    return _metadata(services, name, version)
+    return core.model_metadata(services, name, version)
 
 
-def _ready(services: Services, name: str, ref: str | None) -> ReadyResponse:
-    version = services.inference.version(name, ref)
-    try:
-        services.models.get(version)
-    except RegistryError:
-        return ReadyResponse(name=version.name, ready=False)
-    return ReadyResponse(name=version.name, ready=version.status == "ready")
+def _ready(services: Services, name: str, ref: str | None) -> Any:
+    model, ok = core.model_ready(services, name, ref)
+    if ok:
+        return ReadyResponse(name=model, ready=True)
+    # Clients (tritonclient's is_model_ready) read readiness from the status code.
+    return JSONResponse({"name": model, "ready": False}, status_code=503)
 
 
-@router.get("/models/{name}/ready", response_model=ReadyResponse, summary="Model readiness")
-def model_ready(name: str, services: ServicesDep, _: ReadAccess) -> ReadyResponse:
-    """Load the model if needed and say whether it can serve."""
+@router.get("/models/{name}/ready", response_model=ReadyResponse, summary="Model readiness",
+            responses={503: {"model": ReadyResponse}})
+def model_ready(name: str, services: ServicesDep, _: ReadAccess) -> Any:
+    """Load the model if needed and say whether it can serve (503 when it cannot)."""
     return _ready(services, name, None)
 
 
 @router.get("/models/{name}/versions/{version}/ready", response_model=ReadyResponse,
-            summary="Model version readiness")
-def version_ready(name: str, version: str, services: ServicesDep,
-                  _: ReadAccess) -> ReadyResponse:
-    """Load the version if needed and say whether it can serve."""
+            summary="Model version readiness", responses={503: {"model": ReadyResponse}})
+def version_ready(name: str, version: str, services: ServicesDep, _: ReadAccess) -> Any:
+    """Load the version if needed and say whether it can serve (503 when it cannot)."""
     return _ready(services, name, version)
 
 
-def _choice(parameters: dict[str, Any] | None) -> ContextChoice:
-    params = dict(parameters or {})
-    unknown = sorted(set(params) - set(KNOWN_PARAMETERS))
-    if unknown:
-        raise InvalidError(f"unknown request parameter(s) {unknown}; this server reads "
-                           f"{', '.join(KNOWN_PARAMETERS)}")
-    cid = params.get("context_id")
-    if cid is not None and (isinstance(cid, bool) or not isinstance(cid, int | str)
-                            or not str(cid).isdigit()):
-        raise InvalidError(f"context_id must be an integer id, got {cid!r}")
-    for key in ("surface", "tool"):
-        if key in params and not isinstance(params[key], str):
-            raise InvalidError(f"parameter {key!r} must be a string")
-    if cid is not None and not 1 <= int(cid) <= MAX_ID:
-        raise InvalidError(f"context_id {cid} is out of range (1 to {MAX_ID})")
-    return ContextChoice(surface=params.get("surface"), tool=params.get("tool"),
-                         context_id=int(cid) if cid is not None else None)
-
-
-def _window(body: InferenceRequest) -> np.ndarray:
+def _window(body: InferenceRequest, binary: memoryview | None) -> F32:
+    """Return the window from the JSON data or the bytes after the JSON header."""
     tensor = body.inputs[0]
-    if tensor.name not in INPUT_ALIASES:
-        raise InvalidError(f"unknown input {tensor.name!r}; the model's input is "
-                           f"{INPUT_NAME!r} with shape [B, T, 24]")
-    if len(tensor.shape) != 3 or any(d < 1 for d in tensor.shape):
-        raise InvalidError(f"input shape {tensor.shape} is not [B, T, 24] with B, T ≥ 1")
-    try:
-        flat = np.asarray(tensor.data, dtype=np.float32).reshape(-1)
-    except (ValueError, TypeError) as exc:
-        raise InvalidError("input data must be numbers (flat row-major, or nested like the "
-                           "shape)") from exc
-    expected = math.prod(tensor.shape)  # exact: a huge shape must not overflow int64
-    if flat.size != expected:
-        raise InvalidError(f"input has {flat.size} values but shape {tensor.shape} needs "
-                           f"{expected}")
-    return flat.reshape(tensor.shape)
+    size = tensor.binary_size()
+    if size is None:
+        if binary is not None and len(binary):
+            raise InvalidError(f"{len(binary)} bytes follow the JSON header but input "
+                               f"{tensor.name!r} has no parameters.binary_data_size")
+        if tensor.data is None:
+            raise InvalidError(f"input {tensor.name!r} has neither data nor "
+                               "parameters.binary_data_size")
+        return core.window_from_values(tensor.name, tensor.shape, tensor.data)
+    if tensor.data is not None:
+        raise InvalidError(f"input {tensor.name!r} has both data and binary_data_size")
+    if binary is None:
+        raise InvalidError(f"input {tensor.name!r} has binary_data_size but the request has "
+                           f"no {HEADER_LENGTH} header")
+    if len(binary) != size:
+        raise InvalidError(f"input {tensor.name!r} declares binary_data_size {size} but "
+                           f"{len(binary)} bytes follow the JSON header")
+    return core.window_from_bytes(tensor.name, tensor.shape, tensor.datatype, binary)
 
 
-def _infer(services: Services, name: str, ref: str | None,
-           body: InferenceRequest) -> InferenceResponse:
+def _flag(params: dict[str, Any] | None, key: str, where: str) -> bool | None:
+    value = (params or {}).get(key)
+    if value is not None and not isinstance(value, bool):
+        raise InvalidError(f"{where} parameter {key!r} must be true or false, got {value!r}")
+    return value
+
+
+def _binary_outputs(body: InferenceRequest, names: list[str]) -> dict[str, bool]:
+    """Return, per answered output, whether it goes as binary tensor data."""
+    default = _flag(body.parameters, "binary_data_output", "request") or False
+    own: dict[str, bool | None] = {o.name: _flag(o.parameters, "binary_data",
+                                                  f"output {o.name!r}")
+                                    for o in body.outputs or []}
+    return {n: default if own.get(n) is None else bool(own[n]) for n in names}
+
+
+def _infer(services: Services, name: str, ref: str | None, body: InferenceRequest,
+           binary: memoryview | None) -> Response:
     try:
-        x = _window(body)
-        choice = _choice(body.parameters)
-        start = time.perf_counter()
-        out = services.inference.run(name=name, ref=ref, x=x, choice=choice)
+        x = _window(body, binary)
+        choice = core.choose_context(body.parameters)
+        names = core.output_names([o.name for o in body.outputs] if body.outputs else None)
+        as_binary = _binary_outputs(body, names)
     except RegistryError as exc:
-        INFER_FAILURES.labels(name.partition("@")[0][:64], exc.code).inc()
+        core.count_failure(name, exc)
         raise
-    INFER_COMPUTE.labels(out.version.name).observe(time.perf_counter() - start)
-    INFER.labels(out.version.name, str(out.version.version)).inc(len(x))
-    wanted = [o.name for o in body.outputs] if body.outputs else list(OUTPUTS)
-    values = {"force_adc": out.force_adc, "force_n": out.force_n}
-    params: dict[str, Any] = {"context": "baseline"}
-    if out.context is not None and out.context.current is not None:
-        params = {"context": "adapted", "context_id": out.context.id,
-                  "context_revision": out.context.current.revision,
-                  "surface": out.context.surface, "tool": out.context.tool}
-    return InferenceResponse(
-        model_name=out.version.name, model_version=str(out.version.version), id=body.id,
-        parameters=params, outputs=[
-            ResponseOutput(name=n, shape=[len(x)], datatype="FP32",
-                           data=values[n].astype(float).tolist()) for n in wanted])
+    out = core.run(services, name, ref, x, choice)
+    return _answer(body, out, names, as_binary)
 
 
-async def _parse(request: Request) -> InferenceRequest:
+def _answer(body: InferenceRequest, out: InferOutcome, names: list[str],
+            as_binary: dict[str, bool]) -> Response:
+    """Encode the outcome: JSON, or a JSON header followed by the binary outputs."""
+    values = core.outcome_values(out)
+    outputs: list[dict[str, Any]] = []
+    blobs: list[bytes] = []
+    for n in names:
+        entry: dict[str, Any] = {"name": n, "shape": [len(values[n])], "datatype": "FP32"}
+        if as_binary[n]:
+            blob = values[n].astype("<f4").tobytes()
+            entry["parameters"] = {"binary_data_size": len(blob)}
+            blobs.append(blob)
+        else:
+            entry["data"] = values[n].astype(float).tolist()
+        outputs.append(entry)
+    doc = {"model_name": out.version.name, "model_version": str(out.version.version),
+           "id": body.id, "parameters": core.outcome_parameters(out), "outputs": outputs}
+    header = to_json(doc)
+    if not blobs:
+        return Response(header, media_type="application/json")
+    return Response(b"".join([header, *blobs]), media_type=BINARY_TYPE,
+                    headers={HEADER_LENGTH: str(len(header))})
+
+
+def _decoded(raw: bytes, encoding: str | None, limit: int) -> bytes:
+    """Undo a gzip or deflate Content-Encoding (tritonclient's request compression)."""
+    if encoding in (None, "", "identity"):
+        return raw
+    if encoding not in ("gzip", "deflate"):
+        raise InvalidError(f"Content-Encoding {encoding!r} is not supported (gzip, deflate)")
+    inflater = zlib.decompressobj(wbits=31 if encoding == "gzip" else 15)
+    try:
+        out = inflater.decompress(raw, limit + 1)  # bounded: a zip bomb stops at the limit
+    except zlib.error as exc:
+        raise InvalidError(f"the {encoding} request body is corrupt: {exc}") from exc
+    if len(out) > limit:
+        raise PayloadTooLargeError(f"decompressed request body exceeds the limit of {limit} "
+                                   "bytes (TIPFORCE_MAX_REQUEST_BYTES)")
+    if not inflater.eof:
+        raise InvalidError(f"the {encoding} request body is truncated")
+    return out
+
+
+def _split(raw: bytes, header: str | None) -> tuple[bytes, memoryview | None]:
+    """Split a body into its JSON header and the binary tensor data after it."""
+    if header is None:
+        return raw, None
+    if not header.strip().isdigit() or int(header) > len(raw):
+        raise InvalidError(f"{HEADER_LENGTH} must be the JSON header's size in bytes "
+                           f"(0 to the body's {len(raw)}), got {header!r}")
+    n = int(header)
+    return raw[:n], memoryview(raw)[n:]
+
+
+async def _parse(services: Services,
+                 request: Request) -> tuple[InferenceRequest, memoryview | None]:
+    raw = _decoded(await request.body(), request.headers.get("content-encoding"),
+                   services.settings.max_request_bytes)
+    text, binary = _split(raw, request.headers.get(HEADER_LENGTH))
     # One pass of pydantic-core's JSON parser: several times faster than FastAPI's
     # json.loads + validation for a window of a few thousand floats.
     try:
-        return InferenceRequest.model_validate_json(await request.body())
+        return InferenceRequest.model_validate_json(text), binary
     except ValidationError as exc:
         problems = [f"{'.'.join(str(p) for p in e['loc']) or 'body'}: {e['msg']}"
                     for e in exc.errors()[:5]]
         raise InvalidError("invalid inference request: " + "; ".join(problems)) from exc
 
 
+def _size(body: InferenceRequest) -> int:
+    shape = body.inputs[0].shape
+    return math.prod(shape) if all(isinstance(d, int) and d > 0 for d in shape) else 0
+
+
 async def _infer_async(services: Services, name: str, ref: str | None,
                        request: Request) -> Response:
-    body = await _parse(request)
-    # Small requests run on the event loop (no thread hop, a few hundred µs of ONNX
-    # Runtime); large ones go to the thread pool so they do not hold up other requests.
-    values = sum(len(t.data) for t in body.inputs)
-    if values <= INLINE_VALUES and services.inference.is_warm(name, ref,
-                                                              _choice(body.parameters)):
-        out = _infer(services, name, ref, body)
-    else:
-        out = await run_in_threadpool(_infer, services, name, ref, body)
-    return Response(out.model_dump_json(), media_type="application/json")
+    body, binary = await _parse(services, request)
+    try:
+        choice = core.choose_context(body.parameters)
+    except RegistryError as exc:
+        core.count_failure(name, exc)
+        raise
+    if core.can_run_inline(services, name, ref, _size(body), choice):
+        return _infer(services, name, ref, body, binary)
+    return await run_in_threadpool(_infer, services, name, ref, body, binary)
 
 
 #: The request body is parsed by hand (see ``_parse``); this documents it in OpenAPI.
 BODY_DOC: dict[str, Any] = {"requestBody": {"required": True, "content": {
-    "application/json": {"schema": {"$ref": "#/components/schemas/InferenceRequest"}}}}}
+    "application/json": {"schema": {"$ref": "#/components/schemas/InferenceRequest"}},
+    BINARY_TYPE: {"schema": {"type": "string", "format": "binary",
+                             "description": f"binary tensor extension: {HEADER_LENGTH} "
+                                            "bytes of JSON header, then the raw tensor"}}}}}
 
 
 @router.post("/models/{name}/infer", response_model=InferenceResponse,

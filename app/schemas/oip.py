@@ -1,5 +1,9 @@
 """Bodies of the Open Inference Protocol (KServe V2 REST), with this server's parameters.
 
+With the binary tensor extension an input carries ``parameters.binary_data_size``
+instead of ``data`` (its bytes follow the JSON header), and a binary output carries
+``parameters.binary_data_size`` instead of ``data``.
+
 Request ``parameters`` pick the context: ``surface`` + ``tool``, or ``context_id``;
 without them the baseline context (z₀) is used. The input is ``window`` [B, T, 24] FP32
 in raw units; the outputs are ``force_adc`` and ``force_n`` [B] FP32, the force at the
@@ -11,6 +15,8 @@ from __future__ import annotations
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
+
+from registry.errors import InvalidError
 
 INPUT_NAME = "window"
 INPUT_ALIASES = ("window", "x")
@@ -60,17 +66,29 @@ class ReadyResponse(Schema):
 
 
 class RequestInput(Schema):
-    """One input tensor, row-major data (flat or nested)."""
+    """One input tensor: row-major ``data`` (flat or nested), or binary tensor data."""
 
     name: str = Field(examples=[INPUT_NAME])
     shape: list[int] = Field(examples=[[1, 2, 24]])
-    datatype: Datatype = "FP32"
-    parameters: dict[str, ParamValue] | None = None
-    data: list[Any]
+    datatype: Datatype = Field(default="FP32", description="FP32 (FP64 is converted)")
+    parameters: dict[str, ParamValue] | None = Field(
+        default=None, description="`binary_data_size`: the tensor's bytes follow the JSON "
+        "header (binary tensor extension) instead of `data`")
+    data: list[Any] | None = None
+
+    def binary_size(self) -> int | None:
+        """Return ``parameters.binary_data_size``, or None for a tensor sent as JSON."""
+        size = (self.parameters or {}).get("binary_data_size")
+        if size is None:
+            return None
+        if isinstance(size, bool) or not isinstance(size, int) or size < 0:
+            raise InvalidError(f"input {self.name!r}: binary_data_size must be a byte count "
+                               f"≥ 0, got {size!r}")
+        return size
 
 
 class RequestOutput(Schema):
-    """An output the client wants (default: both)."""
+    """An output the client wants (default: both); ``parameters.binary_data`` asks for bytes."""
 
     name: Literal["force_adc", "force_n"]
     parameters: dict[str, ParamValue] | None = None
@@ -91,19 +109,21 @@ class InferenceRequest(Schema):
                               json_schema_extra={"examples": [_EXAMPLE_REQUEST]})
 
     id: str | None = Field(default=None, max_length=256)
-    parameters: dict[str, ParamValue] | None = None
+    parameters: dict[str, ParamValue] | None = Field(
+        default=None, description="`surface` + `tool`, or `context_id` (none: the baseline "
+        "context); `binary_data_output: true` answers every output as binary tensor data")
     inputs: list[RequestInput] = Field(min_length=1, max_length=1)
     outputs: list[RequestOutput] | None = None
 
 
 class ResponseOutput(Schema):
-    """One output tensor."""
+    """One output tensor: ``data``, or ``parameters.binary_data_size`` bytes after the header."""
 
     name: str
     shape: list[int]
     datatype: str
     parameters: dict[str, ParamValue] | None = None
-    data: list[float]
+    data: list[float] | None = None
 
 
 class InferenceResponse(Schema):

@@ -1,0 +1,201 @@
+"""The Open Inference Protocol's logic, shared by the REST routes and the gRPC service.
+
+Both front ends turn their wire format into the same calls here: the context choice
+from request ``parameters``, the window from a tensor (JSON values or raw little-endian
+bytes), the metrics around one inference, and metadata and readiness. Only encoding and
+the error → status mapping differ between them, so a rule changed here holds for both.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from app.metrics import INFER, INFER_COMPUTE, INFER_FAILURES
+from app.schemas.oip import (
+    INPUT_ALIASES,
+    INPUT_NAME,
+    OUTPUTS,
+    ModelMetadataResponse,
+    TensorMetadata,
+)
+from app.serving.infer import F32, ContextChoice, InferOutcome
+from app.state import Services
+from registry import migrate
+from registry.errors import InvalidError, RegistryError
+
+PLATFORM = "onnx_onnxv1"
+SERVER_NAME = "tipforce"
+EXTENSIONS = ["tipforce_context_parameters", "binary_tensor_data"]
+KNOWN_PARAMETERS = ("surface", "tool", "context_id")
+#: Request parameters of the protocol itself (binary extension), read by the front end.
+PROTOCOL_PARAMETERS = ("binary_data_output",)
+MAX_ID = 2**31 - 1  # database integer ids; larger values cannot name anything
+INLINE_VALUES = 16_384  # inputs up to this many values are inferred on the event loop
+#: Bytes per element of the datatypes a window may be sent in (converted to FP32).
+ITEM_BYTES = {"FP32": 4, "FP64": 8}
+_LITTLE_ENDIAN = {"FP32": "<f4", "FP64": "<f8"}
+
+
+def server_version() -> str:
+    """Return the installed tipforce version."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("tipforce")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
+def database_ready(services: Services) -> bool:
+    """Return whether the database answers and its schema is current."""
+    try:
+        return migrate.is_up_to_date(services.db.engine)
+    except Exception:  # any failure to reach the database means "not ready"
+        return False
+
+
+def model_metadata(services: Services, name: str, ref: str | None) -> ModelMetadataResponse:
+    """Describe the input and outputs of the version ``name`` / ``ref`` names."""
+    version = services.inference.version(name, ref)
+    n = len(version.features)
+    return ModelMetadataResponse(
+        name=version.name, versions=[str(version.version)], platform=PLATFORM,
+        inputs=[TensorMetadata(name=INPUT_NAME, datatype="FP32", shape=[-1, -1, n])],
+        outputs=[TensorMetadata(name=o, datatype="FP32", shape=[-1]) for o in OUTPUTS],
+        parameters={"window_t": version.window_t, "sample_rate_hz": version.sample_rate_hz,
+                    "features": [f.name for f in version.features],
+                    "aliases": list(version.aliases), "d_z": version.d_z})
+
+
+def model_ready(services: Services, name: str, ref: str | None) -> tuple[str, bool]:
+    """Load the version if needed; return its name and whether it can serve now."""
+    version = services.inference.version(name, ref)
+    try:
+        services.models.get(version)
+    except RegistryError:
+        return version.name, False
+    return version.name, version.status == "ready"
+
+
+def choose_context(parameters: Mapping[str, Any] | None) -> ContextChoice:
+    """Return the context a request's ``parameters`` choose, or raise InvalidError."""
+    params = {k: v for k, v in (parameters or {}).items() if k not in PROTOCOL_PARAMETERS}
+    unknown = sorted(set(params) - set(KNOWN_PARAMETERS))
+    if unknown:
+        raise InvalidError(f"unknown request parameter(s) {unknown}; this server reads "
+                           f"{', '.join(KNOWN_PARAMETERS)}")
+    cid = params.get("context_id")
+    if cid is not None and (isinstance(cid, bool) or not isinstance(cid, int | str)
+                            or not str(cid).isdigit()):
+        raise InvalidError(f"context_id must be an integer id, got {cid!r}")
+    for key in ("surface", "tool"):
+        if key in params and not isinstance(params[key], str):
+            raise InvalidError(f"parameter {key!r} must be a string")
+    if cid is not None and not 1 <= int(cid) <= MAX_ID:
+        raise InvalidError(f"context_id {cid} is out of range (1 to {MAX_ID})")
+    return ContextChoice(surface=params.get("surface"), tool=params.get("tool"),
+                         context_id=int(cid) if cid is not None else None)
+
+
+def _check_input(name: str, shape: Sequence[int]) -> int:
+    """Check the input's name and shape; return the number of values the shape holds."""
+    if name not in INPUT_ALIASES:
+        raise InvalidError(f"unknown input {name!r}; the model's input is {INPUT_NAME!r} "
+                           "with shape [B, T, 24]")
+    if len(shape) != 3 or any(d < 1 for d in shape):
+        raise InvalidError(f"input shape {list(shape)} is not [B, T, 24] with B, T ≥ 1")
+    return math.prod(shape)  # exact: a huge shape must not overflow int64
+
+
+def window_from_values(name: str, shape: Sequence[int], data: Any) -> F32:
+    """Return the window a tensor of JSON (or protobuf) numbers describes."""
+    expected = _check_input(name, shape)
+    try:
+        flat = np.asarray(data, dtype=np.float32).reshape(-1)
+    except (ValueError, TypeError) as exc:
+        raise InvalidError("input data must be numbers (flat row-major, or nested like the "
+                           "shape)") from exc
+    if flat.size != expected:
+        raise InvalidError(f"input has {flat.size} values but shape {list(shape)} needs "
+                           f"{expected}")
+    return flat.reshape(tuple(shape))
+
+
+def window_from_bytes(name: str, shape: Sequence[int], datatype: str,
+                      raw: bytes | memoryview) -> F32:
+    """Return the window raw row-major little-endian bytes hold (binary tensor data)."""
+    expected = _check_input(name, shape)
+    if datatype not in ITEM_BYTES:
+        raise InvalidError(f"input {name!r} has datatype {datatype!r}; send FP32 "
+                           "(FP64 is converted)")
+    need = expected * ITEM_BYTES[datatype]
+    if len(raw) != need:
+        raise InvalidError(f"input {name!r} with shape {list(shape)} and datatype {datatype} "
+                           f"needs {need} bytes, got {len(raw)}")
+    flat = np.frombuffer(raw, dtype=_LITTLE_ENDIAN[datatype])
+    # The bytes start wherever the JSON header ended: copy when that is not aligned.
+    copy = datatype != "FP32" or not flat.flags.aligned
+    return flat.astype(np.float32, copy=copy).reshape(tuple(shape))
+
+
+def output_names(requested: Sequence[str] | None) -> list[str]:
+    """Return the outputs to answer (default: all), refusing names the model lacks."""
+    if not requested:
+        return list(OUTPUTS)
+    unknown = [n for n in requested if n not in OUTPUTS]
+    if unknown:
+        raise InvalidError(f"unknown output(s) {unknown}; the model's outputs are "
+                           f"{', '.join(OUTPUTS)}")
+    return list(requested)
+
+
+def can_run_inline(services: Services, name: str, ref: str | None, n_values: int,
+                   choice: ContextChoice) -> bool:
+    """Return whether a request is small and warm enough to run on the event loop.
+
+    Small warm requests cost a few hundred µs of ONNX Runtime: a thread hop would cost
+    more. Large or cold ones (database, disk) go to a worker thread.
+    """
+    return n_values <= INLINE_VALUES and services.inference.is_warm(name, ref, choice)
+
+
+def run(services: Services, name: str, ref: str | None, x: F32,
+        choice: ContextChoice) -> InferOutcome:
+    """Run one inference and record it in the inference metrics (both protocols)."""
+    try:
+        start = time.perf_counter()
+        out = services.inference.run(name=name, ref=ref, x=x, choice=choice)
+    except RegistryError as exc:
+        INFER_FAILURES.labels(name.partition("@")[0][:64], exc.code).inc()
+        raise
+    INFER_COMPUTE.labels(out.version.name).observe(time.perf_counter() - start)
+    INFER.labels(out.version.name, str(out.version.version)).inc(len(x))
+    return out
+
+
+def count_failure(name: str, exc: RegistryError) -> None:
+    """Record a request refused before it reached ``run`` (bad tensor, parameters)."""
+    INFER_FAILURES.labels(name.partition("@")[0][:64], exc.code).inc()
+
+
+def outcome_parameters(out: InferOutcome) -> dict[str, str | int]:
+    """Return the response parameters that say which context answered."""
+    if out.context is None or out.context.current is None:
+        return {"context": "baseline"}
+    params: dict[str, str | int] = {"context": "adapted", "context_id": out.context.id,
+                                    "context_revision": out.context.current.revision}
+    if out.context.surface is not None:
+        params["surface"] = out.context.surface
+    if out.context.tool is not None:
+        params["tool"] = out.context.tool
+    return params
+
+
+def outcome_values(out: InferOutcome) -> dict[str, F32]:
+    """Return each output's values by name."""
+    return {"force_adc": out.force_adc, "force_n": out.force_n}

@@ -27,7 +27,9 @@ def simulate(
     trials: Annotated[int, typer.Option(
         help="Trials to write for one regime (split train for the baseline, test otherwise).")
     ] = 10,
-    seed: Annotated[int, typer.Option(help="Benchmark seed (trial seeds derive from it).")] = 0,
+    seed: Annotated[int | None, typer.Option(
+        help="Benchmark seed (trial seeds derive from it; default 0). With --replay: the "
+             "noise/texture seed (default: the trial's recorded seed).")] = None,
     fmt: Annotated[str, typer.Option("--format", help="parquet or csv.")] = "parquet",
     set_: Annotated[list[str] | None, typer.Option(
         "--set", help="Override a parameter, key=value (repeatable), e.g. sponge.k1=1500.")
@@ -38,6 +40,9 @@ def simulate(
         help="Extra in-domain training trials per shifted regime (upper bound).")] = 0,
     replay: Annotated[Path | None, typer.Option(
         help="Recorded trial whose sensor channels to predict from its joint path.")] = None,
+    patch: Annotated[Path | None, typer.Option(
+        help="With --replay: a `tipforce diagnose --nominal swab` REPORT.json whose simulator "
+             "patch (effect switches, --set values) is applied on top.")] = None,
     report: Annotated[bool, typer.Option(
         help="Write the simulator report (ranges, history, regimes) on the dataset at --out "
              "(without --out: on a small set simulated now).")
@@ -57,11 +62,14 @@ def simulate(
     try:
         overrides, switches = parse_set(set_ or []), parse_effects(effects)
         if replay is not None:
-            _replay(replay, out, overrides, switches, seed)
+            _replay(replay, out, overrides, switches, seed, patch)
+        elif patch is not None:
+            _fail("--patch REPORT.json only goes with --replay FILE")
         elif report:
-            _report(out, report_dir, seed=seed)
+            _report(out, report_dir, seed=seed or 0)
         else:
-            _generate(out, surface, tool, trials=trials, seed=seed, fmt=fmt, overrides=overrides,
+            _generate(out, surface, tool, trials=trials, seed=seed or 0, fmt=fmt,
+                      overrides=overrides,
                       effects=switches, oracle=oracle, workers=workers, protocol=protocol)
     except (ParameterError, ValueError, FileNotFoundError) as exc:
         _fail(str(exc))
@@ -96,17 +104,22 @@ def _generate(out: Path | None, surface: str | None, tool: str | None, *, trials
 
 
 def _replay(file: Path, out: Path | None, overrides: dict[str, float],
-            effects: dict[str, bool], seed: int) -> None:
+            effects: dict[str, bool], seed: int | None, patch: Path | None = None) -> None:
     from rich.console import Console
 
-    from physics.replay import replay_trial
+    from physics.replay import read_patch, replay_trial
     from physics.trial import read_trial, write_trial
 
     if out is None or out.suffix not in (".parquet", ".csv"):
         _fail("--replay FILE needs --out FILE2 ending in .parquet or .csv")
         return
+    note = ""
+    if patch is not None:
+        fix = read_patch(patch)
+        effects, overrides = fix.switches(effects), fix.parameters(overrides)
+        note = f", patched from {patch}: {fix.describe()}"
     result = replay_trial(read_trial(file), overrides=overrides, effects=effects, seed=seed)
-    Console().print(f"wrote {write_trial(result, out)} (replayed from {file})")
+    Console().print(f"wrote {write_trial(result, out)} (replayed from {file}{note})")
 
 
 def _report(out: Path | None, report_dir: Path, *, seed: int) -> None:

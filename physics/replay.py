@@ -9,18 +9,26 @@ The sim-versus-real comparison builds on this.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from physics.interfaces import TipKinematics
 from physics.motion import PHASE, MotionPlan
 from physics.params import RegimeParams, load_regime
-from physics.robot.arm import drive_arm, surface_offset, tool_model
-from physics.robot.kinematics import forward
-from physics.simulate import assemble, sensor_channels, simulator_version, streams
+from physics.robot.arm import drive_arm
+from physics.simulate import (
+    assemble,
+    joint_path,
+    sensor_channels,
+    simulator_version,
+    streams,
+    tare,
+)
 from physics.trial import JOINT_POSITIONS, JOINT_VELOCITIES, Trial, check_regime
 
 SLIDE_SPEED = 0.005  # m/s: tangential tip speed above which a contact sample is sliding
@@ -29,17 +37,26 @@ VERTICAL_SPEED = 0.001  # m/s: vertical tip speed that counts as approaching/lif
 
 def replay_params(trial: Trial, overrides: Mapping[str, float] | None,
                   effects: Mapping[str, bool] | None) -> RegimeParams:
-    """Return the regime parameters for a replay: the trial's recorded values, then overrides."""
+    """Return the regime parameters for a replay: the trial's recorded values, then overrides.
+
+    Parameters and effect switches the metadata records are taken as they are (a real
+    recording records none: the regime's defaults); names this simulator does not know
+    (an older version's) are skipped.
+    """
     surface, tool = trial.surface, trial.tool
     try:
         check_regime(surface, tool)
     except ValueError as exc:
         raise ValueError(f"cannot replay: the trial's metadata names no valid regime ({exc}); "
                          "set meta['surface'] and meta['tool']") from exc
-    known = load_regime(surface, tool).specs
-    recorded = {k: float(v) for k, v in dict(trial.meta.get("params", {})).items() if k in known}
+    base = load_regime(surface, tool)
+    recorded = {k: float(v) for k, v in dict(trial.meta.get("params", {})).items()
+                if k in base.specs}
     recorded.update(overrides or {})
-    return load_regime(surface, tool, overrides=recorded, effects=effects)
+    switches = {k: bool(v) for k, v in dict(trial.meta.get("effects", {})).items()
+                if k in base.effects}
+    switches.update(effects or {})
+    return load_regime(surface, tool, overrides=recorded, effects=switches)
 
 
 def infer_phases(kin_t: np.ndarray, position: np.ndarray, velocity: np.ndarray,
@@ -82,26 +99,37 @@ def infer_phases(kin_t: np.ndarray, position: np.ndarray, velocity: np.ndarray,
 
 def plan_from_joints(t: np.ndarray, q: np.ndarray, p: RegimeParams) -> MotionPlan:
     """Rebuild the tip kinematics and flange poses in S from a joint trajectory."""
-    dt = float(np.median(np.diff(t)))
-    flange = forward(q, tool_model(p))
-    rotation = flange[:, :3, :3].copy()
-    flange_pos = flange[:, :3, 3] - surface_offset(p)
-    axis = -rotation[:, :, 2]  # tool axis u, from tip to flange
-    tip = flange_pos - p["tool.stem_length"] * axis
-    velocity = np.gradient(tip, dt, axis=0)
-    accel = np.gradient(np.gradient(flange_pos, dt, axis=0), dt, axis=0)
-    tilt = np.arccos(np.clip(axis[:, 2], -1.0, 1.0))
-    heading = np.arctan2(axis[:, 1], axis[:, 0])
-    phase = infer_phases(t, tip, velocity, p["motion.impact_time"])
-    kin = TipKinematics(t=np.asarray(t, dtype=np.float64), position=tip, velocity=velocity,
-                        tilt=tilt, tilt_axis_angle=heading, phase=phase)
-    return MotionPlan(kin=kin, flange_position=flange_pos, rotation=rotation, accel=accel,
-                      target_force=np.zeros(t.size), info={"replayed": True})
+    plan = joint_path(t, q, p, info={"replayed": True})
+    kin = plan.kin
+    kin.phase = infer_phases(kin.t, kin.position, kin.velocity, p["motion.impact_time"])
+    return plan
+
+
+def recorded_seed(trial: Trial) -> int:
+    """Return the seed a simulated trial was written with (0 for a recording without one)."""
+    try:
+        return int(trial.meta.get("seed", 0))
+    except (TypeError, ValueError):
+        return 0
+
+
+def tare_seconds(trial: Trial) -> float:
+    """Return how long the recording's F/T was zeroed on at its start, s (0: never)."""
+    try:
+        return max(float(trial.meta.get("ft_tare_seconds", 0.0) or 0.0), 0.0)
+    except (TypeError, ValueError):
+        return 0.0
 
 
 def replay_trial(trial: Trial, *, overrides: Mapping[str, float] | None = None,
-                 effects: Mapping[str, bool] | None = None, seed: int = 0) -> Trial:
-    """Return the channels the simulator predicts for a recorded trial's joint trajectory."""
+                 effects: Mapping[str, bool] | None = None, seed: int | None = None) -> Trial:
+    """Return the channels the simulator predicts for a recorded trial's joint trajectory.
+
+    The parameters and effect switches are the trial's recorded ones (then ``overrides``
+    and ``effects``), and the random streams (texture, F/T drift and noise, FSR noise)
+    are the recorded seed's unless ``seed`` is given: a trial that ``tipforce simulate``
+    wrote comes back bit for bit (tests/physics/test_replay_faithful.py).
+    """
     from physics.contact import simulate_contact
 
     frame = trial.frame
@@ -111,10 +139,12 @@ def replay_trial(trial: Trial, *, overrides: Mapping[str, float] | None = None,
     if t.size < 3:
         raise ValueError(f"cannot replay a trial of {t.size} samples; need at least 3")
     p = replay_params(trial, overrides, effects)
-    rngs = streams(seed)
+    used_seed = recorded_seed(trial) if seed is None else int(seed)
+    rngs = streams(used_seed)
     plan = plan_from_joints(t, q, p)
     contact = simulate_contact(plan.kin, p, rngs["contact"])
     wrench, ft, fsr = sensor_channels(plan, contact, p, rngs)
+    ft = tare(ft, tare_seconds(trial))  # zeroed as the recording's F/T was
     dt = float(np.median(np.diff(t)))
     # The recorded q is the measured trajectory already: no second tracking error on top.
     arm = drive_arm(q_ref=q, wrench=wrench, p=p, rng=rngs["arm"], dt=dt, tracking=False)
@@ -124,9 +154,87 @@ def replay_trial(trial: Trial, *, overrides: Mapping[str, float] | None = None,
         **{k: v for k, v in trial.meta.items() if k not in ("params", "effects")},
         "kind": "replayed",
         "replay_of": trial.meta.get("trial_id", ""),
-        "replay_seed": int(seed),
+        "replay_seed": used_seed,
         "simulator": simulator_version(),
         "params": p.values(),
         "effects": dict(sorted(p.effects.items())),
     }
     return Trial(frame=out, meta=meta)
+
+
+PATCH_SCHEMA = "tipforce.simulator_patch/1"
+
+
+class PatchError(ValueError):
+    """A --patch file that holds no usable simulator patch; the message says what is wrong."""
+
+
+@dataclass(frozen=True)
+class SimulatorPatch:
+    """Effect switches and parameter values that add missing physics to a replay.
+
+    ``nominal_*`` are the ``--effects``/``--set`` the diagnosis replayed with; ``effects``
+    and ``values`` are what the diagnosis added. Applied in that order, then the patch
+    wins over anything given on the command line (it is the point of ``--patch``).
+    """
+
+    effects: Mapping[str, bool]
+    values: Mapping[str, float]
+    nominal_effects: Mapping[str, bool]
+    nominal_values: Mapping[str, float]
+
+    def switches(self, extra: Mapping[str, bool] | None = None) -> dict[str, bool]:
+        """Return the replay's effect switches: nominal, then ``extra``, then the patch."""
+        return {**self.nominal_effects, **(extra or {}), **self.effects}
+
+    def parameters(self, extra: Mapping[str, float] | None = None) -> dict[str, float]:
+        """Return the replay's parameter overrides: nominal, then ``extra``, then the patch."""
+        return {**self.nominal_values, **(extra or {}), **self.values}
+
+    def describe(self) -> str:
+        """Return the patch as --effects/--set text."""
+        parts = [("+" if on else "-") + name for name, on in sorted(self.effects.items())]
+        parts += [f"{k}={v:g}" for k, v in sorted(self.values.items())]
+        return ", ".join(parts) or "nothing to add"
+
+
+def _mapping(doc: Mapping[str, Any], key: str, kind: type, where: str) -> dict[str, Any]:
+    raw = doc.get(key, {})
+    if not isinstance(raw, Mapping):
+        raise PatchError(f"{where}: {key!r} must be an object, got {type(raw).__name__}")
+    out: dict[str, Any] = {}
+    for name, value in raw.items():
+        if kind is bool and not isinstance(value, bool):
+            raise PatchError(f"{where}: {key}.{name} must be true or false, got {value!r}")
+        if kind is float and (isinstance(value, bool) or not isinstance(value, int | float)):
+            raise PatchError(f"{where}: {key}.{name} must be a number, got {value!r}")
+        out[str(name)] = kind(value)
+    return out
+
+
+def parse_patch(doc: Mapping[str, Any], where: str = "patch") -> SimulatorPatch:
+    """Read a simulator patch from a REPORT.json document or a bare patch object."""
+    body = doc.get("simulator_patch", doc)
+    if not isinstance(body, Mapping) or body.get("schema") != PATCH_SCHEMA:
+        got = body.get("schema") if isinstance(body, Mapping) else type(body).__name__
+        raise PatchError(f"{where}: no simulator patch (expected 'simulator_patch' with schema "
+                         f"{PATCH_SCHEMA!r}, got {got!r}); only `tipforce diagnose --nominal "
+                         "swab` reports carry one")
+    nominal = body.get("nominal", {})
+    if not isinstance(nominal, Mapping):
+        raise PatchError(f"{where}: 'nominal' must be an object")
+    return SimulatorPatch(effects=_mapping(body, "effects", bool, where),
+                          values=_mapping(body, "set", float, where),
+                          nominal_effects=_mapping(nominal, "effects", bool, where + " nominal"),
+                          nominal_values=_mapping(nominal, "set", float, where + " nominal"))
+
+
+def read_patch(path: Path) -> SimulatorPatch:
+    """Read the simulator patch of a ``tipforce diagnose --nominal swab`` REPORT.json."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as exc:
+        raise PatchError(f"{path}: not JSON ({exc})") from exc
+    if not isinstance(doc, Mapping):
+        raise PatchError(f"{path}: expected a JSON object, got {type(doc).__name__}")
+    return parse_patch(doc, str(path))

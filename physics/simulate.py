@@ -27,7 +27,14 @@ import pandas as pd
 from physics.interfaces import ContactResult, TipKinematics
 from physics.motion import PHASE, MotionPlan, plan_trial
 from physics.params import RegimeParams, load_regime
-from physics.robot.arm import ArmResult, drive_arm, solve_path, surface_offset, tool_model
+from physics.robot.arm import (
+    ArmResult,
+    drive_prepared,
+    prepare_arm,
+    solve_path,
+    surface_offset,
+    tool_model,
+)
 from physics.robot.kinematics import forward
 from physics.trial import (
     JOINT_POSITIONS,
@@ -42,7 +49,7 @@ from physics.trial import (
 STREAMS = ("params", "motion", "contact", "arm", "wrist", "fsr")
 #: Closed-loop passes of contact chain + joint loop: stop when q moves less than this (rad),
 #: ~0.5 µm at the tip, ~1 mN through the sponge, or after MAX_PASSES.
-LOOP_TOLERANCE = 1e-7
+LOOP_TOLERANCE = 1e-6
 MAX_PASSES = 12
 
 
@@ -155,13 +162,13 @@ def close_the_loop(plan: MotionPlan, p: RegimeParams, seed: int, q_ref: np.ndarr
     from physics.contact import simulate_contact
     from physics.sensors import true_tip_wrench_at_flange
 
+    setup = prepare_arm(q_ref=q_ref, p=p, dt=1.0 / SAMPLE_RATE_HZ, frames=frames)
     path, last_q, passes = plan, None, 0
     while True:
         rngs = streams(seed)
         contact = simulate_contact(path.kin, p, rngs["contact"])
         wrench = true_tip_wrench_at_flange(path.kin, contact, path.rotation, p)
-        arm = drive_arm(q_ref=q_ref, wrench=wrench, p=p, rng=rngs["arm"],
-                        dt=1.0 / SAMPLE_RATE_HZ, frames=frames)
+        arm = drive_prepared(setup, wrench, rngs["arm"])
         passes += 1
         if not p.enabled("tracking_error"):
             return path, contact, arm, passes  # q = q_ref: the plan is where the tip went

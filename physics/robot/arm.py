@@ -52,6 +52,50 @@ def joint_inertia(q: F64, model: UR5eModel) -> F64:
     return np.asarray(np.diag(cols))
 
 
+@dataclass
+class ArmSetup:
+    """What driving the arm along q_ref needs that does not depend on the contact wrench."""
+
+    q_ref: F64
+    dq_ref: F64
+    feedforward: F64  # (N, 6) rigid-body model torque along the reference
+    jacobian: F64  # (N, 6, 6) flange Jacobian along the reference
+    inertia: F64  # (6,) effective joint inertias at the start
+    cfg: ControllerConfig
+    dt: float
+
+
+def prepare_arm(*, q_ref: F64, p: RegimeParams, dt: float, tracking: bool | None = None,
+                frames: F64 | None = None) -> ArmSetup:
+    """Compute the wrench-independent part of ``drive_arm`` once.
+
+    The simulator's closed loop (``physics.simulate.close_the_loop``) drives the arm
+    along the same reference several times with a changing wrench; the inverse dynamics
+    along the reference are most of the cost and are the same every time.
+    """
+    model = tool_model(p)
+    dq_ref = np.gradient(q_ref, dt, axis=0)
+    ddq_ref = np.gradient(dq_ref, dt, axis=0)
+    if frames is None:
+        frames = link_transforms(q_ref, model)
+    feedforward = rnea(q_ref, dq_ref, ddq_ref, model, frames=frames)
+    jac = jacobian_from_frames(frames, frames[:, 6, :3, 3])
+    cfg = ControllerConfig.from_params(p)
+    if tracking is not None:
+        cfg = ControllerConfig(**{**cfg.__dict__, "tracking_error": tracking})
+    return ArmSetup(q_ref=q_ref, dq_ref=dq_ref, feedforward=feedforward, jacobian=jac,
+                    inertia=joint_inertia(q_ref[0], model), cfg=cfg, dt=dt)
+
+
+def drive_prepared(setup: ArmSetup, wrench: F64, rng: np.random.Generator) -> ArmResult:
+    """Return measured joints and commanded torques for one wrench on a prepared arm."""
+    contact = np.einsum("nji,nj->ni", setup.jacobian, wrench)  # Jᵀ·w
+    joints = track(q_ref=setup.q_ref, dq_ref=setup.dq_ref, feedforward=setup.feedforward,
+                   contact_torque=contact, inertia=setup.inertia, cfg=setup.cfg, dt=setup.dt,
+                   rng=rng)
+    return ArmResult(joints=joints, contact=contact, feedforward=setup.feedforward)
+
+
 def drive_arm(*, q_ref: F64, wrench: F64, p: RegimeParams, rng: np.random.Generator,
               dt: float, tracking: bool | None = None,
               frames: F64 | None = None) -> ArmResult:
@@ -63,20 +107,8 @@ def drive_arm(*, q_ref: F64, wrench: F64, p: RegimeParams, rng: np.random.Genera
     ``tracking_error`` effect (replay passes False: its q is already the measured one);
     ``frames`` are q_ref's link frames when the caller has them (the IK does).
     """
-    model = tool_model(p)
-    dq_ref = np.gradient(q_ref, dt, axis=0)
-    ddq_ref = np.gradient(dq_ref, dt, axis=0)
-    if frames is None:
-        frames = link_transforms(q_ref, model)
-    feedforward = rnea(q_ref, dq_ref, ddq_ref, model, frames=frames)
-    jac = jacobian_from_frames(frames, frames[:, 6, :3, 3])
-    contact = np.einsum("nji,nj->ni", jac, wrench)  # Jᵀ·w
-    cfg = ControllerConfig.from_params(p)
-    if tracking is not None:
-        cfg = ControllerConfig(**{**cfg.__dict__, "tracking_error": tracking})
-    joints = track(q_ref=q_ref, dq_ref=dq_ref, feedforward=feedforward, contact_torque=contact,
-                   inertia=joint_inertia(q_ref[0], model), cfg=cfg, dt=dt, rng=rng)
-    return ArmResult(joints=joints, contact=contact, feedforward=feedforward)
+    setup = prepare_arm(q_ref=q_ref, p=p, dt=dt, tracking=tracking, frames=frames)
+    return drive_prepared(setup, wrench, rng)
 
 
 def solve_path(position: F64, rotation: F64, p: RegimeParams) -> tuple[F64, F64]:

@@ -19,6 +19,8 @@ COPY registry ./registry
 COPY runtime ./runtime
 COPY training ./training
 COPY physics ./physics
+COPY robotio ./robotio
+COPY client ./client
 COPY migrations ./migrations
 # The same install as CI, without the train and dev extras: no torch in this image.
 RUN pip install --upgrade pip && pip install . \

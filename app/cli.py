@@ -20,6 +20,7 @@ COMMAND_OWNERS = (
     "training.cli",  # train, reproduce, export
     "registry.cli",  # models, contexts, db
     "app.commands",  # serve, demo, worker, keys, stream
+    "robotio.cli",  # import rosbag|rtde, robot stream
 )
 
 app = typer.Typer(

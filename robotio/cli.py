@@ -1,0 +1,202 @@
+"""`tipforce import rosbag|rtde` and `tipforce robot stream`: recordings in, live robots out.
+
+Only typer is imported here; numpy, scipy, pandas, rosbags and ur_rtde load inside the
+commands, so `tipforce --help` stays fast.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+if TYPE_CHECKING:
+    from robotio.output import ImportResult
+
+import_app = typer.Typer(help="Turn robot recordings (ROS bags, UR RTDE logs) into trials.",
+                         no_args_is_help=True)
+robot_app = typer.Typer(help="Connect a live robot (UR RTDE) to a server's stream.",
+                        no_args_is_help=True)
+
+Out = Annotated[Path, typer.Option("--out", help="Dataset directory (trials + manifest).")]
+Surface = Annotated[str, typer.Option(help="Surface of the recording (wood, steel, composite).")]
+Tool = Annotated[str, typer.Option(help="Tool of the recording (standard, hard, soft).")]
+Split = Annotated[str, typer.Option(help="Manifest split of the trials (support, test, …).")]
+Fmt = Annotated[str, typer.Option("--format", help="parquet or csv (with a JSON sidecar).")]
+MinSeconds = Annotated[float, typer.Option(
+    help="Drop continuous pieces shorter than this (s).")]
+OnGap = Annotated[str, typer.Option(
+    help="split: one trial per continuous piece; fail: refuse a recording with a gap.")]
+
+
+def _fail(message: str) -> None:
+    from rich.console import Console
+
+    Console(stderr=True).print(f"[red]error:[/red] {message}", highlight=False)
+    raise typer.Exit(code=2)
+
+
+def _check(fmt: str, on_gap: str) -> None:
+    if fmt not in ("parquet", "csv"):
+        _fail(f"--format {fmt!r}: expected parquet or csv")
+    if on_gap not in ("split", "fail"):
+        _fail(f"--on-gap {on_gap!r}: expected split or fail")
+
+
+def _report(result: ImportResult) -> None:
+    from rich.console import Console
+
+    console = Console(highlight=False)
+    al = result.alignment
+    rates = ", ".join(f"{k} {v:.1f} Hz" for k, v in al.rates_hz.items())
+    console.print(f"streams: {rates} → 300 Hz")
+    for gap in al.gaps:
+        console.print(f"[yellow]gap[/yellow] {gap.describe(al.origin)}: split there")
+    for piece in al.dropped:
+        console.print(f"[yellow]dropped[/yellow] {piece}")
+    for note in result.notes:
+        console.print(f"note: {note}")
+    for path, seg in zip(result.files, al.segments, strict=True):
+        console.print(f"wrote {path} ({seg.n} samples, {seg.n / 300:.2f} s, from "
+                      f"t = {seg.t0 - al.origin:.3f} s)")
+    console.print(f"manifest {result.manifest}")
+
+
+@import_app.command("rosbag")
+def rosbag(
+    bag: Annotated[Path, typer.Argument(help="ROS 1 .bag, ROS 2 bag folder, .db3 or .mcap.")],
+    out: Out,
+    surface: Surface,
+    tool: Tool,
+    joint_states: Annotated[str, typer.Option(
+        help="sensor_msgs/JointState topic (q, dq, tau from position, velocity, effort).")
+    ] = "/joint_states",
+    wrench: Annotated[str, typer.Option(help="geometry_msgs/WrenchStamped topic.")
+                      ] = "/force_torque_sensor_broadcaster/wrench",
+    fsr: Annotated[str, typer.Option(
+        help="std_msgs number topic with the FSR in ADC counts ('' for unlabelled trials).")
+    ] = "/fsr",
+    split: Split = "support",
+    fmt: Fmt = "parquet",
+    min_seconds: MinSeconds = 1.0,
+    on_gap: OnGap = "split",
+) -> None:
+    """Import a ROS bag: joints reordered to UR order, stamps aligned, 300 Hz, anti-aliased."""
+    from physics.trial import Format
+    from robotio.errors import RobotIOError
+    from robotio.importers import import_rosbag
+
+    _check(fmt, on_gap)
+    fmt_: Format = "csv" if fmt == "csv" else "parquet"
+    try:
+        result = import_rosbag(bag, out, surface=surface, tool=tool, joint_states=joint_states,
+                               wrench=wrench, fsr=fsr or None, split=split, fmt=fmt_,
+                               min_seconds=min_seconds, split_gaps=on_gap == "split")
+    except (RobotIOError, ValueError) as exc:
+        _fail(str(exc))
+        return
+    _report(result)
+
+
+@import_app.command("rtde")
+def rtde(
+    log: Annotated[Path, typer.Argument(help="RTDE CSV log (ur_rtde startFileRecording).")],
+    out: Out,
+    surface: Surface,
+    tool: Tool,
+    fsr_column: Annotated[str, typer.Option(
+        help="Column with the FSR ('' for unlabelled trials), e.g. standard_analog_input0.")
+    ] = "fsr",
+    fsr_scale: Annotated[float, typer.Option(
+        help="ADC counts per unit of the FSR column (e.g. counts per volt).")] = 1.0,
+    wrench: Annotated[str, typer.Option(
+        help="actual_TCP_force (rotated to the TCP frame if the log has actual_TCP_pose) "
+             "or ft_raw_wrench.")] = "actual_TCP_force",
+    map_: Annotated[list[str] | None, typer.Option(
+        "--map", help="NAME=COLUMN for variant names (repeatable); for a vector, the prefix "
+                      "of its 6 columns: --map actual_q=q (q_0..q_5), --map timestamp=time.")
+    ] = None,
+    split: Split = "support",
+    fmt: Fmt = "parquet",
+    min_seconds: MinSeconds = 1.0,
+    on_gap: OnGap = "split",
+) -> None:
+    """Import a UR RTDE CSV log (500 Hz e-Series, 125 Hz CB3) as 300 Hz trials."""
+    from physics.trial import Format
+    from robotio.errors import RobotIOError
+    from robotio.importers import import_rtde
+    from robotio.rtde import parse_map
+
+    _check(fmt, on_gap)
+    fmt_: Format = "csv" if fmt == "csv" else "parquet"
+    try:
+        result = import_rtde(log, out, surface=surface, tool=tool, mapping=parse_map(map_ or []),
+                             fsr_column=fsr_column or None, fsr_scale=fsr_scale, wrench=wrench,
+                             split=split, fmt=fmt_, min_seconds=min_seconds,
+                             split_gaps=on_gap == "split")
+    except (RobotIOError, ValueError) as exc:
+        _fail(str(exc))
+        return
+    _report(result)
+
+
+@robot_app.command("stream")
+def stream(
+    url: Annotated[str, typer.Option(help="Server base URL.")] = "http://127.0.0.1:8000",
+    robot_ip: Annotated[str | None, typer.Option(
+        help="UR controller (or URSim) address: read RTDE live with ur_rtde.")] = None,
+    replay: Annotated[Path | None, typer.Option(
+        help="Instead of a robot: an RTDE CSV log replayed in real time.")] = None,
+    model: Annotated[str, typer.Option(help="Model name.")] = "tipforce-lstm",
+    version: Annotated[str | None, typer.Option(help="Version number or alias.")] = None,
+    surface: Annotated[str | None, typer.Option(help="Context surface.")] = None,
+    tool: Annotated[str | None, typer.Option(help="Context tool.")] = None,
+    log: Annotated[Path | None, typer.Option(
+        help="Write what was streamed as a trial (.parquet/.csv) and the estimates beside it "
+             "(<name>.estimates.csv).")] = None,
+    frequency: Annotated[float, typer.Option(help="RTDE rate asked of the robot (Hz).")
+                         ] = 500.0,
+    wrench: Annotated[str, typer.Option(
+        help="actual_TCP_force (base frame) or ft_raw_wrench (sensor frame).")
+    ] = "ft_raw_wrench",
+    frame: Annotated[int, typer.Option(min=1, help="300 Hz samples per frame sent.")] = 10,
+    duration: Annotated[float | None, typer.Option(help="Stop after this many seconds.")
+                        ] = None,
+    speed: Annotated[float, typer.Option(help="--replay: times real time.")] = 1.0,
+    fsr_column: Annotated[str, typer.Option(help="--replay: the log's FSR column ('' none).")
+                          ] = "fsr",
+    api_key: Annotated[str | None, typer.Option(
+        help="API key (default $TIPFORCE_API_KEY).")] = os.environ.get("TIPFORCE_API_KEY"),
+    quiet: Annotated[bool, typer.Option(help="No live display.")] = False,
+) -> None:
+    """Stream a robot's RTDE data at 300 Hz to WS /v2/models/{name}/stream; show estimates."""
+    from robotio.bridge import BridgeConfig, LogSource, RtdeSource, run_bridge
+    from robotio.errors import RobotIOError
+
+    if (robot_ip is None) == (replay is None):
+        _fail("give exactly one source: --robot-ip IP (live) or --replay LOG.csv")
+    try:
+        source = (RtdeSource(robot_ip, frequency=frequency, wrench=wrench)
+                  if robot_ip is not None else
+                  LogSource(replay, speed=speed, fsr_column=fsr_column or None)
+                  if replay is not None else None)
+        assert source is not None
+        cfg = BridgeConfig(url=url, model=model, version=version, surface=surface, tool=tool,
+                           frame=frame, duration=duration, log=log, api_key=api_key,
+                           live=not quiet)
+        summary = run_bridge(source, cfg)
+    except RobotIOError as exc:
+        _fail(str(exc))
+        return
+    except OSError as exc:
+        _fail(f"cannot reach {url}: {exc}; is `tipforce serve` running?")
+        return
+    typer.echo(summary.describe())
+
+
+def register(app: typer.Typer) -> None:
+    """Add `tipforce import …` and `tipforce robot …` to the root app."""
+    app.add_typer(import_app, name="import")
+    app.add_typer(robot_app, name="robot")

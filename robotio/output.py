@@ -1,0 +1,99 @@
+"""Write imported segments as a dataset in the trial format: trials, sidecars, manifest."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from physics.dataset import MANIFEST, MANIFEST_SCHEMA, TrialEntry, file_digest, write_manifest
+from physics.trial import (
+    COLUMNS,
+    FEATURES,
+    LABEL,
+    SAMPLE_RATE_HZ,
+    Format,
+    Trial,
+    check_regime,
+    regime_name,
+    write_trial,
+)
+from robotio.resample import Alignment, Segment
+
+
+@dataclass
+class ImportResult:
+    """What an import wrote and what it left out."""
+
+    files: list[Path]
+    manifest: Path
+    alignment: Alignment
+    notes: list[str] = field(default_factory=list)
+
+
+def segment_frame(segment: Segment, *, has_label: bool) -> pd.DataFrame:
+    """The trial-format frame of one aligned segment (t from 0 at its first sample)."""
+    n = segment.n
+    cols: dict[str, np.ndarray] = {"t": np.arange(n) / SAMPLE_RATE_HZ}
+    for c in FEATURES:
+        cols[c] = segment.data[c]
+    if has_label:
+        # The FSR is ADC counts (integers, ≥ 0); the anti-aliasing filter rings slightly
+        # around steps, so round back to counts and clip the small negative overshoot.
+        cols[LABEL] = np.clip(np.round(segment.data[LABEL]), 0.0, None)
+    return pd.DataFrame(cols, columns=[c for c in COLUMNS if c in cols])
+
+
+def _existing(root: Path) -> tuple[list[TrialEntry], dict[str, Any]]:
+    path = root / MANIFEST
+    if not path.exists():
+        return [], {}
+    doc = json.loads(path.read_text())
+    if doc.get("schema") != MANIFEST_SCHEMA:
+        raise ValueError(f"{path}: schema {doc.get('schema')!r}, expected {MANIFEST_SCHEMA!r}")
+    info = {k: v for k, v in doc.items() if k not in ("schema", "trials")}
+    return [TrialEntry(**e) for e in doc["trials"]], info
+
+
+def write_segments(alignment: Alignment, out: Path, *, surface: str, tool: str,
+                   split: str, fmt: Format, source: dict[str, Any], notes: list[str],
+                   has_label: bool) -> ImportResult:
+    """Write each segment as ``out/<surface>__<tool>/trial_NNNN.<fmt>`` and update the manifest.
+
+    Trials already in ``out`` (an earlier import) are kept; new ones are numbered after them.
+    """
+    check_regime(surface, tool)
+    entries, info = _existing(out)
+    folder = regime_name(surface, tool)
+    taken = {e.file for e in entries}
+    files: list[Path] = []
+    index = 0
+    for k, seg in enumerate(alignment.segments):
+        while f"{folder}/trial_{index:04d}.{fmt}" in taken or (
+                out / folder / f"trial_{index:04d}.{fmt}").exists():
+            index += 1
+        rel = f"{folder}/trial_{index:04d}.{fmt}"
+        taken.add(rel)
+        meta = {
+            "surface": surface, "tool": tool, "trial_id": f"trial_{index:04d}",
+            "split": split, "kind": "recorded", "source": source,
+            "segment": {"index": k, "of": len(alignment.segments),
+                        "start_s": round(seg.t0 - alignment.origin, 6),
+                        "start_stamp": seg.t0},
+            "rates_hz": {name: round(r, 3) for name, r in alignment.rates_hz.items()},
+            "notes": notes,
+        }
+        path = write_trial(Trial(segment_frame(seg, has_label=has_label), meta), out / rel, fmt)
+        files.append(path)
+        entries.append(TrialEntry(file=rel, surface=surface, tool=tool, split=split, seed=0,
+                                  sha256=file_digest(path)))
+    info.setdefault("kind", "recorded")
+    imports = list(info.get("imports", []))
+    imports.append({"source": source, "files": [str(p.relative_to(out)) for p in files]})
+    info["imports"] = imports
+    manifest = write_manifest(out, entries, info)
+    return ImportResult(files=files, manifest=manifest, alignment=alignment, notes=notes)

@@ -1,29 +1,39 @@
-"""HTTP inference latency and throughput against a direct ONNX Runtime call, same run.
+"""OIP inference latency (HTTP JSON, HTTP binary, gRPC) against direct ONNX Runtime, same run.
 
 The server runs in its own process (`tipforce serve`, SQLite, keep-alive HTTP/1.1 on
-loopback); the direct baseline calls the same window graph through
-``runtime.onnx_runtime.Runtime`` in this process. The ratio column is HTTP p50 over
-direct p50 for the same (B, T): the cost of JSON, HTTP, routing, auth and look-ups.
+loopback, OIP gRPC on its own port); the direct baseline calls the same window graph
+through ``runtime.onnx_runtime.Runtime`` in this process. Each ratio is a protocol's p50
+over direct p50 for the same (B, T): the cost of encoding, HTTP/gRPC, routing, auth and
+look-ups. Three encodings of the same request:
+
+* JSON: the tensor as JSON numbers, JSON outputs;
+* binary: the OIP binary tensor extension both ways (``Inference-Header-Content-Length``,
+  ``binary_data_size``, ``binary_data_output``), as tritonclient sends by default;
+* gRPC: ``ModelInfer`` with ``raw_input_contents`` (answers ``raw_output_contents``).
 
     python bench/http_infer.py [--requests 300] [--artifacts DIR]
 
-The request bodies are encoded once before timing (the client's JSON encoding is not
-the server's overhead). The model is a randomly initialised FiLM LSTM unless
---artifacts names an export (latency does not depend on the weights).
+The request bodies are encoded once before timing (the client's encoding is not the
+server's overhead); answers are decoded to numpy inside the timing. The model is a
+randomly initialised FiLM LSTM unless --artifacts names an export (latency does not
+depend on the weights).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import grpc
 import httpx
 import numpy as np
 
@@ -79,14 +89,14 @@ class Server:
     def __init__(self, data_dir: Path, **env: str) -> None:
         from app.background import free_port
 
-        self.port = free_port()
+        self.port, self.grpc_port = free_port(), free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         environ = {**os.environ, "TIPFORCE_DATA_DIR": str(data_dir),
                    "TIPFORCE_RATE_LIMIT_PER_S": "0", **env}
         environ.pop("TIPFORCE_DATABASE_URL", None)
         self.proc = subprocess.Popen(
             [sys.executable, "-c", "from app.cli import main; main()", "serve", "--port",
-             str(self.port),
+             str(self.port), "--grpc-port", str(self.grpc_port),
              "--log-level", "warning"], env=environ, stdout=subprocess.DEVNULL)
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -104,13 +114,34 @@ class Server:
         self.proc.wait(timeout=30)
 
 
-def body(x: np.ndarray) -> dict[str, Any]:
+HEADER = "Inference-Header-Content-Length"
+
+
+def body(x: np.ndarray, binary: bool = False) -> dict[str, Any]:
     """Return httpx arguments of an OIP request for windows x, encoded once up front."""
     from pydantic_core import to_json
 
-    doc = {"inputs": [{"name": "window", "shape": list(x.shape), "datatype": "FP32",
-                       "data": x.reshape(-1).tolist()}]}
-    return {"content": to_json(doc), "headers": {"Content-Type": "application/json"}}
+    if not binary:
+        doc = {"inputs": [{"name": "window", "shape": list(x.shape), "datatype": "FP32",
+                           "data": x.reshape(-1).tolist()}]}
+        return {"content": to_json(doc), "headers": {"Content-Type": "application/json"}}
+    raw = x.astype("<f4").tobytes()
+    header = to_json({"parameters": {"binary_data_output": True}, "inputs": [
+        {"name": "window", "shape": list(x.shape), "datatype": "FP32",
+         "parameters": {"binary_data_size": len(raw)}}]})
+    return {"content": header + raw, "headers": {"Content-Type": "application/octet-stream",
+                                                 HEADER: str(len(header))}}
+
+
+def decode(r: httpx.Response) -> np.ndarray:
+    """Return force_adc from a JSON or binary answer (part of what a client pays)."""
+    r.raise_for_status()
+    n = r.headers.get(HEADER)
+    if n is None:
+        return np.asarray(r.json()["outputs"][0]["data"], np.float32)
+    doc = json.loads(r.content[:int(n)])
+    size = doc["outputs"][0]["parameters"]["binary_data_size"]
+    return np.frombuffer(r.content[int(n):int(n) + size], "<f4")
 
 
 def percentiles(samples: list[float]) -> tuple[float, float]:
@@ -119,37 +150,56 @@ def percentiles(samples: list[float]) -> tuple[float, float]:
     return float(np.percentile(a, 50)), float(np.percentile(a, 99))
 
 
-def time_direct(artifacts: Path, x: np.ndarray, n: int) -> list[float]:
-    """Time the window graph called directly (baseline context), n calls."""
+Call = Callable[[], object]
+
+
+def direct_call(artifacts: Path, x: np.ndarray) -> Call:
+    """Return one call of the window graph directly (baseline context)."""
     from runtime.onnx_runtime import Runtime
 
     rt = Runtime(artifacts)
     ctx = rt.baseline()
-    rt.predict(x, ctx)
-    out = []
+    return lambda: rt.predict(x, ctx)
+
+
+def http_call(client: httpx.Client, x: np.ndarray, binary: bool = False) -> Call:
+    """Return one keep-alive HTTP infer call (JSON or binary tensors), answer decoded."""
+    payload = body(x, binary)
+    return lambda: decode(client.post(f"/v2/models/{MODEL}/infer", **payload))
+
+
+def grpc_call(channel: Any, x: np.ndarray) -> Call:
+    """Return one ModelInfer call (raw input and output contents), answer decoded."""
+    from tritonclient.grpc import service_pb2 as pb
+    from tritonclient.grpc import service_pb2_grpc as pb_grpc
+
+    request = pb.ModelInferRequest(model_name=MODEL, raw_input_contents=[x.tobytes()])
+    request.inputs.add(name="window", datatype="FP32", shape=list(x.shape))
+    infer = pb_grpc.GRPCInferenceServiceStub(channel).ModelInfer
+    return lambda: np.frombuffer(infer(request).raw_output_contents[0], "<f4")
+
+
+def interleaved(calls: dict[str, Call], n: int) -> dict[str, list[float]]:
+    """Time n rounds of one call of each kind, in turn, so all see the same machine load.
+
+    On a shared machine the load changes by the second; timing the kinds one after the
+    other made ratios wander (even below 1×). Rounds pair the samples instead.
+    """
+    out: dict[str, list[float]] = {k: [] for k in calls}
+    for call in calls.values():
+        call()  # warm-up: sessions, connections, caches
     for _ in range(n):
-        t0 = time.perf_counter()
-        rt.predict(x, ctx)
-        out.append(time.perf_counter() - t0)
-    return out
-
-
-def time_http(url: str, x: np.ndarray, n: int) -> list[float]:
-    """Time sequential keep-alive HTTP infer calls."""
-    payload = body(x)
-    out = []
-    with httpx.Client(base_url=url, timeout=30) as c:
-        c.post(f"/v2/models/{MODEL}/infer", **payload).raise_for_status()
-        for _ in range(n):
+        for kind, call in calls.items():
             t0 = time.perf_counter()
-            c.post(f"/v2/models/{MODEL}/infer", **payload).raise_for_status()
-            out.append(time.perf_counter() - t0)
+            call()
+            out[kind].append(time.perf_counter() - t0)
     return out
 
 
-def throughput(url: str, x: np.ndarray, seconds: float, threads: int) -> float:
+def throughput(url: str, x: np.ndarray, seconds: float, threads: int,
+               binary: bool = False) -> float:
     """Return requests per second with ``threads`` concurrent keep-alive clients."""
-    payload = body(x)
+    payload = body(x, binary)
     counts = [0] * threads
     stop = time.monotonic() + seconds
 
@@ -183,20 +233,36 @@ def main() -> None:
         prepare(root / "data", artifacts)
         server = Server(root / "data")
         try:
-            table = Table(title=f"HTTP infer vs direct ONNX Runtime ({os.cpu_count()} CPUs, "
+            table = Table(title=f"OIP infer vs direct ONNX Runtime ({os.cpu_count()} CPUs, "
                                 f"{args.requests} requests each, same run)")
-            for col in ("B", "T", "direct p50 ms", "HTTP p50 ms", "HTTP p99 ms",
-                        "overhead ratio (p50)", "req/s (2 clients)", "windows/s"):
+            for col in ("B", "T", "direct p50 ms", "encoding", "p50 ms", "p99 ms",
+                        "ratio (p50)", "req/s (2 clients)", "windows/s"):
                 table.add_column(col, justify="right")
             rng = np.random.default_rng(0)
-            for B, T in ((1, 64), (1, 150), (16, 150), (64, 150)):
-                x = rng.normal(size=(B, T, 24)).astype(np.float32)
-                d50, _ = percentiles(time_direct(artifacts, x, args.requests))
-                h50, h99 = percentiles(time_http(server.url, x, args.requests))
-                rps = throughput(server.url, x, args.seconds, threads=2)
-                table.add_row(str(B), str(T), f"{d50:.3f}", f"{h50:.3f}", f"{h99:.3f}",
-                              f"{h50 / d50:.1f}×", f"{rps:.0f}", f"{rps * B:.0f}")
-            Console().print(table)
+            limit = [("grpc.max_receive_message_length", 64 << 20),
+                     ("grpc.max_send_message_length", 64 << 20)]
+            with httpx.Client(base_url=server.url, timeout=30) as client, \
+                    grpc.insecure_channel(f"127.0.0.1:{server.grpc_port}",
+                                          options=limit) as channel:
+                for B, T in ((1, 64), (1, 150), (16, 150), (64, 150)):
+                    x = rng.normal(size=(B, T, 24)).astype(np.float32)
+                    rows = interleaved({"direct": direct_call(artifacts, x),
+                                        "JSON": http_call(client, x),
+                                        "binary": http_call(client, x, binary=True),
+                                        "gRPC": grpc_call(channel, x)}, args.requests)
+                    d50, _ = percentiles(rows.pop("direct"))
+                    for i, (encoding, samples) in enumerate(rows.items()):
+                        p50, p99 = percentiles(samples)
+                        rps = None if encoding == "gRPC" else throughput(
+                            server.url, x, args.seconds, threads=2,
+                            binary=encoding == "binary")
+                        table.add_row(str(B) if i == 0 else "", str(T) if i == 0 else "",
+                                      f"{d50:.3f}" if i == 0 else "", encoding, f"{p50:.3f}",
+                                      f"{p99:.3f}", f"{p50 / d50:.2f}×",
+                                      "" if rps is None else f"{rps:.0f}",
+                                      "" if rps is None else f"{rps * B:.0f}")
+                    table.add_section()
+            Console(width=130).print(table)
         finally:
             server.stop()
 

@@ -105,32 +105,28 @@ def calibration_coeffs(bench: Path, seed: int) -> tuple[float, ...]:
 def register(settings: Any, export_dir: Path, splits: Any, bench: Path,
              seed: int) -> tuple[str, str]:
     """Migrate the bank, register the export as the next version, alias it; return ref, key."""
-    from app.commands import _upgrade
-    from app.serving.bundle import bundle_from_dir, metadata_from_spec
-    from registry.artifacts import LocalArtifactStore
-    from registry.db import Database
-    from registry.keys.service import create_api_key
-    from registry.models.aliases import set_alias
-    from registry.models.service import register_model_version
-    from runtime.artifacts import load_spec
+    from registry.services import (
+        Bundle,
+        Database,
+        LocalArtifactStore,
+        Registry,
+        upgrade_database,
+    )
 
-    _upgrade(settings.database_url)
+    upgrade_database(settings.database_url)
     db = Database.from_url(settings.database_url)
-    store = LocalArtifactStore(settings.registry.artifacts_dir)
-    # Contexts fitted on fresh windows: the demo scores held-out trials on the window route.
-    meta = metadata_from_spec(load_spec(export_dir), data_digest=splits.digest,
-                              fsr_coeffs=calibration_coeffs(bench, seed), overrides={
-                                  "description": "tipforce demo backbone (simulated data)",
-                                  "extra": {"encoding": "window", "demo": True}})
+    registry = Registry(db, LocalArtifactStore(settings.registry.artifacts_dir))
     try:
-        with db.write() as session:
-            version = register_model_version(session=session, store=store, name=MODEL,
-                                             artifacts=bundle_from_dir(export_dir),
-                                             metadata=meta, created_by="tipforce demo")
-            set_alias(session=session, name=MODEL, alias=ALIAS, version=version.version,
-                      moved_by="tipforce demo", note="demo")
-            _, token = create_api_key(session=session, name="demo admin",
-                                      scopes=["admin"], created_by="tipforce demo")
+        # The same registration as `tipforce models register` and the upload route.
+        # Contexts fitted on fresh windows: the demo scores held-out trials on the window route.
+        version = registry.register_version(
+            name=MODEL, bundle=Bundle.from_dir(export_dir), created_by="tipforce demo",
+            alias=ALIAS, alias_note="demo", metadata={
+                "data_digest": splits.digest, "fsr_coeffs": calibration_coeffs(bench, seed),
+                "description": "tipforce demo backbone (simulated data)",
+                "extra": {"encoding": "window", "demo": True}})
+        _, token = registry.create_api_key(name="demo admin", scopes=["admin"],
+                                           created_by="tipforce demo")
     finally:
         db.dispose()
     return version.ref, token

@@ -1,4 +1,8 @@
-"""Dependencies of the routes, as ``Annotated`` aliases: services, sessions, access.
+"""Dependencies of the routes, as ``Annotated`` aliases: services, the registry, access.
+
+Routes call ``RegistryDep`` (``registry.services.Registry``), whose methods own their
+transactions. ``ReadSession``/``WriteSession`` remain only for the routes not yet moved
+onto it (adaptations, contexts, the dashboard) and go when they do.
 
 Services and access checks are ``async`` so a request does not hop to a worker thread
 for each of them: on a loaded 2-core machine every hop can wait a scheduler time slice.
@@ -18,7 +22,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.state import Services
 from registry.errors import AuthenticationError, PermissionDeniedError
-from registry.keys.service import ApiKey, Scope, verify_api_key
+from registry.services import ApiKey, Registry, Scope
 
 _bearer = HTTPBearer(auto_error=False, description="An API key: `Authorization: Bearer tfk_…`")
 
@@ -30,6 +34,15 @@ async def get_services(request: Request) -> Services:
 
 
 ServicesDep = Annotated[Services, Depends(get_services)]
+
+
+async def get_registry(request: Request) -> Registry:
+    """Return the process's registry (each method is its own unit of work)."""
+    services: Services = request.app.state.services
+    return services.registry
+
+
+RegistryDep = Annotated[Registry, Depends(get_registry)]
 
 
 def read_session(services: ServicesDep) -> Iterator[Session]:
@@ -66,8 +79,7 @@ class Principal:
 
 def _loader(services: Services, token: str) -> Callable[[], ApiKey]:
     def load() -> ApiKey:
-        with services.db.read() as session:
-            return verify_api_key(session=session, token=token)
+        return services.registry.verify_api_key(token)
 
     return load
 

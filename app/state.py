@@ -1,8 +1,15 @@
-"""The long-lived collaborators of one server process, built from the settings."""
+"""The long-lived collaborators of one server process, built from the settings.
+
+Routes reach the registry through ``Services.registry`` (``registry.services.Registry``),
+whose methods each open and commit their own transaction; the caches here subscribe to its
+commit hooks, so a committed change to models, contexts or keys drops what was cached of
+them in this process, after the commit and without the route doing anything.
+"""
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from app.jobs.executor import DeferringExecutor, InProcessExecutor, JobExecutor
@@ -10,20 +17,17 @@ from app.serving.infer import Inference
 from app.serving.models import ModelCache
 from app.serving.ttl import TTLCache
 from app.settings import Settings
-from registry.artifacts import LocalArtifactStore
-from registry.db import Database
-from registry.keys.service import ApiKey
+from registry.services import ApiKey, Database, LocalArtifactStore, Registry, Topic
 
 log = logging.getLogger(__name__)
 
 
 @dataclass
 class Services:
-    """Database, artifact store, loaded models, inference, job executor and key cache."""
+    """Registry, loaded models, inference, job executor and key cache."""
 
     settings: Settings
-    db: Database
-    store: LocalArtifactStore
+    registry: Registry
     models: ModelCache
     inference: Inference
     jobs: JobExecutor
@@ -45,5 +49,33 @@ class Services:
             jobs = InProcessExecutor(db=db, store=store, models=models,
                                      threads=settings.job_threads, poll_s=settings.job_poll_s,
                                      on_done=lambda _job: inference.invalidate())
-        return cls(settings=settings, db=db, store=store, models=models, inference=inference,
-                   jobs=jobs, keys=TTLCache(settings.cache_ttl_s))
+        registry = Registry(db, store)
+        keys: TTLCache[ApiKey] = TTLCache(settings.cache_ttl_s)
+        registry.hooks.subscribe(_invalidator(inference, keys))
+        return cls(settings=settings, registry=registry, models=models, inference=inference,
+                   jobs=jobs, keys=keys)
+
+    @property
+    def db(self) -> Database:
+        """Return the registry's database (for the job runners that hold their own sessions)."""
+        return self.registry.db
+
+    @property
+    def store(self) -> LocalArtifactStore:
+        """Return the registry's artifact store."""
+        store = self.registry.store
+        assert isinstance(store, LocalArtifactStore)
+        return store
+
+
+def _invalidator(inference: Inference, keys: TTLCache[ApiKey]
+                 ) -> Callable[[frozenset[Topic]], None]:
+    """Return the commit listener that drops this process's cached registry look-ups."""
+
+    def invalidate(changed: frozenset[Topic]) -> None:
+        if changed & {"models", "contexts"}:
+            inference.invalidate()
+        if "keys" in changed:
+            keys.clear()
+
+    return invalidate

@@ -8,35 +8,33 @@ from typing import Annotated, Any
 from fastapi import APIRouter, File, Form, UploadFile, status
 from starlette.concurrency import run_in_threadpool
 
-from app.deps import AdminAccess, ReadAccess, ReadSession, ServicesDep, WriteSession
+from app.deps import AdminAccess, ReadAccess, RegistryDep, ServicesDep
 from app.schemas.resources import AliasEventPublic, AliasMove, ModelPublic, ModelVersionPublic
-from app.serving.bundle import register_uploaded
 from app.uploads import read_uploads
 from registry.errors import InvalidError
-from registry.models.aliases import alias_history, delete_alias, rollback_alias, set_alias
-from registry.models.service import list_models, list_versions, resolve_model
+from registry.services import Bundle, ModelVersion
 
 router = APIRouter(prefix="/models", tags=["models"])
 
 
 @router.get("", response_model=list[ModelPublic], summary="List models")
-def list_all(session: ReadSession, _: ReadAccess) -> list[ModelPublic]:
+def list_all(registry: RegistryDep, _: ReadAccess) -> list[ModelPublic]:
     """Return every registered model with its latest version and aliases."""
-    return [ModelPublic.of(m) for m in list_models(session=session)]
+    return [ModelPublic.of(m) for m in registry.list_models()]
 
 
 @router.get("/{ref}", response_model=ModelVersionPublic, summary="Show a version",
             description="`ref` is `name` (latest ready), `name@3` or `name@alias`.")
-def show(ref: str, session: ReadSession, _: ReadAccess) -> ModelVersionPublic:
+def show(ref: str, registry: RegistryDep, _: ReadAccess) -> ModelVersionPublic:
     """Return one version's metadata."""
-    return ModelVersionPublic.of(resolve_model(session=session, ref=ref))
+    return ModelVersionPublic.of(registry.resolve_model(ref))
 
 
 @router.get("/{name}/versions", response_model=list[ModelVersionPublic],
             summary="List a model's versions")
-def versions(name: str, session: ReadSession, _: ReadAccess) -> list[ModelVersionPublic]:
+def versions(name: str, registry: RegistryDep, _: ReadAccess) -> list[ModelVersionPublic]:
     """Return every version of a model, oldest first."""
-    return [ModelVersionPublic.of(v) for v in list_versions(session=session, name=name)]
+    return [ModelVersionPublic.of(v) for v in registry.list_versions(name)]
 
 
 @router.post("/{name}/versions", response_model=ModelVersionPublic,
@@ -46,7 +44,7 @@ def versions(name: str, session: ReadSession, _: ReadAccess) -> list[ModelVersio
                          "with at least `data_digest`, optionally `fsr_coeffs`, `metrics`, "
                          "`description`.")
 async def register(
-    name: str, services: ServicesDep, session: WriteSession, principal: AdminAccess,
+    name: str, services: ServicesDep, principal: AdminAccess,
     files: Annotated[list[UploadFile], File(description="The exported artifact set.")],
     metadata: Annotated[str, Form(description="JSON object of version metadata.",
                                   examples=['{"data_digest": "ab12…", "description": "demo"}'])],
@@ -61,46 +59,46 @@ async def register(
         raise InvalidError(f"metadata is not JSON: {exc}") from exc
     if not isinstance(meta, dict):
         raise InvalidError("metadata must be a JSON object")
-    version = await run_in_threadpool(
-        register_uploaded, session=session, store=services.store, name=name,
-        files={u.filename: u.data for u in uploads}, metadata=meta, alias=alias,
-        created_by=principal.name)
-    services.inference.invalidate()
-    return ModelVersionPublic.of(version)
+    by_name = {u.filename: u.data for u in uploads}
+
+    def register_bundle() -> ModelVersion:
+        # Off the event loop: checking the digests and storing the files takes a while.
+        return services.registry.register_version(
+            name=name, bundle=Bundle.from_uploads(by_name), metadata=meta, alias=alias,
+            created_by=principal.name)
+
+    return ModelVersionPublic.of(await run_in_threadpool(register_bundle))
 
 
 @router.put("/{name}/aliases/{alias}", response_model=AliasEventPublic,
             summary="Point an alias at a version, or roll it back")
-def move_alias(name: str, alias: str, body: AliasMove, services: ServicesDep,
-               session: WriteSession, principal: AdminAccess) -> AliasEventPublic:
+def move_alias(name: str, alias: str, body: AliasMove, registry: RegistryDep,
+               principal: AdminAccess) -> AliasEventPublic:
     """Move an alias (every move is kept in its history)."""
     if (body.version is None) == (not body.rollback):
         raise InvalidError("give exactly one of version or rollback=true")
     if body.rollback:
-        event = rollback_alias(session=session, name=name, alias=alias,
-                               moved_by=principal.name, note=body.note)
+        event = registry.rollback_alias(name=name, alias=alias, moved_by=principal.name,
+                                        note=body.note)
     else:
         assert body.version is not None
-        event = set_alias(session=session, name=name, alias=alias, version=body.version,
-                          moved_by=principal.name, note=body.note)
-    services.inference.invalidate()
+        event = registry.set_alias(name=name, alias=alias, version=body.version,
+                                   moved_by=principal.name, note=body.note)
     return AliasEventPublic.of(event)
 
 
 @router.delete("/{name}/aliases/{alias}", response_model=AliasEventPublic,
                summary="Remove an alias")
-def remove_alias(name: str, alias: str, services: ServicesDep, session: WriteSession,
+def remove_alias(name: str, alias: str, registry: RegistryDep,
                  principal: AdminAccess) -> AliasEventPublic:
     """Delete an alias; the history keeps the removal."""
-    event = delete_alias(session=session, name=name, alias=alias, moved_by=principal.name)
-    services.inference.invalidate()
-    return AliasEventPublic.of(event)
+    return AliasEventPublic.of(registry.delete_alias(name=name, alias=alias,
+                                                     moved_by=principal.name))
 
 
 @router.get("/{name}/aliases", response_model=list[AliasEventPublic],
             summary="Alias history: which version held which alias when")
-def aliases(name: str, session: ReadSession, _: ReadAccess,
+def aliases(name: str, registry: RegistryDep, _: ReadAccess,
             alias: str | None = None) -> list[AliasEventPublic]:
     """Return every recorded move of the model's aliases, oldest first."""
-    return [AliasEventPublic.of(e) for e in alias_history(session=session, name=name,
-                                                           alias=alias)]
+    return [AliasEventPublic.of(e) for e in registry.alias_history(name, alias)]

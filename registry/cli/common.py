@@ -16,6 +16,7 @@ import typer
 if TYPE_CHECKING:
     from registry.artifacts import LocalArtifactStore
     from registry.db import Database
+    from registry.services import Registry
 
 # Alembic logs every plugin it loads at INFO; the commands print their own outcome.
 logging.getLogger("alembic").setLevel(logging.WARNING)
@@ -64,6 +65,18 @@ def bank(write: bool = False) -> Iterator[Any]:
     try:
         with db.write() if write else db.read() as session:
             yield session
+    finally:
+        db.dispose()
+
+
+@contextmanager
+def open_registry() -> Iterator[Registry]:
+    """Yield the configured registry; each of its methods commits its own transaction."""
+    from registry.services import Registry
+
+    db = open_database()
+    try:
+        yield Registry(db, open_store())
     finally:
         db.dispose()
 

@@ -7,8 +7,8 @@ import typer
 from registry.cli.common import (
     BY_OPTION,
     JSON_OPTION,
-    bank,
     handle_errors,
+    open_registry,
     print_json,
     print_table,
     when,
@@ -27,11 +27,8 @@ def create(
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Create a key and print its token once (it is stored only as a hash)."""
-    from registry.keys.service import create_api_key
-
-    with bank(write=True) as session:
-        key, token = create_api_key(session=session, name=name, scopes=scope,
-                                    created_by=who(by))
+    with open_registry() as registry:
+        key, token = registry.create_api_key(name=name, scopes=scope, created_by=who(by))
     if as_json:
         print_json({"key": key, "token": token})
     else:
@@ -43,10 +40,8 @@ def create(
 @handle_errors
 def list_(as_json: bool = JSON_OPTION) -> None:
     """List keys (never their tokens)."""
-    from registry.keys.service import list_api_keys
-
-    with bank() as session:
-        keys = list_api_keys(session=session)
+    with open_registry() as registry:
+        keys = registry.list_api_keys()
     if as_json:
         print_json(keys)
         return
@@ -60,10 +55,8 @@ def list_(as_json: bool = JSON_OPTION) -> None:
 def revoke(key_id: str = typer.Argument(..., help="The key id (from `keys list`)."),
            as_json: bool = JSON_OPTION) -> None:
     """Revoke a key; its token stops working at once."""
-    from registry.keys.service import revoke_api_key
-
-    with bank(write=True) as session:
-        key = revoke_api_key(session=session, key_id=key_id)
+    with open_registry() as registry:
+        key = registry.revoke_api_key(key_id)
     if as_json:
         print_json(key)
     else:

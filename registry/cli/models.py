@@ -4,20 +4,23 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import typer
 
 from registry.cli.common import (
     BY_OPTION,
     JSON_OPTION,
-    bank,
     handle_errors,
-    open_store,
+    open_registry,
     print_json,
     print_table,
     when,
     who,
 )
+
+if TYPE_CHECKING:
+    from registry.services import ModelVersion, Registry
 
 models_app = typer.Typer(help="Register backbone versions and move their aliases.",
                          no_args_is_help=True)
@@ -27,47 +30,107 @@ models_app = typer.Typer(help="Register backbone versions and move their aliases
 @handle_errors
 def register_cmd(
     name: str = typer.Argument(..., help="Model name, e.g. tipforce-lstm."),
-    onnx: Path = typer.Option(..., "--onnx", exists=True, dir_okay=False,
-                              help="The exported ONNX graph."),
-    meta: Path = typer.Option(..., "--meta", exists=True, dir_okay=False,
-                              help="JSON metadata (architecture, window_t, normalisation, ...)."),
-    artifact: list[str] = typer.Option([], "--artifact", help="Extra file as ROLE=PATH."),
+    export_dir: Path | None = typer.Argument(
+        None, exists=True, file_okay=False,
+        help="The folder `tipforce export --out DIR` wrote (artifacts.json, the ONNX graphs, "
+             "film_head.npz): registered exactly as the server's upload does, so it serves."),
+    meta: Path | None = typer.Option(
+        None, "--meta", exists=True, dir_okay=False,
+        help="JSON object. With EXPORT_DIR: registration fields as the upload's `metadata` "
+             "(data_digest, fsr_coeffs, description, metrics, ...). With --onnx: the full "
+             "metadata (architecture, window_t, normalisation, ...)."),
+    data_digest: str | None = typer.Option(
+        None, "--data-digest", help="sha256 of the training data (default: the exporter's)."),
+    description: str | None = typer.Option(None, "--description", help="Free text."),
+    onnx: Path | None = typer.Option(
+        None, "--onnx", exists=True, dir_okay=False,
+        help="A bare ONNX graph instead of EXPORT_DIR: stored and listed, but the server "
+             "cannot serve it (it needs the whole artifact set)."),
+    artifact: list[str] = typer.Option([], "--artifact",
+                                       help="With --onnx: extra file as ROLE=PATH."),
     alias: str | None = typer.Option(None, "--alias", help="Point this alias at the version."),
     by: str | None = BY_OPTION,
     as_json: bool = JSON_OPTION,
 ) -> None:
-    """Register a new version of a model from its ONNX file and metadata."""
+    """Register a new version of a model from an exported folder (or a bare graph)."""
+    from registry.errors import InvalidError
+
+    if (export_dir is None) == (onnx is None):
+        raise InvalidError("give the exported folder (EXPORT_DIR) or --onnx with --meta, "
+                           "not both and not neither")
+    with open_registry() as registry:
+        if export_dir is not None:
+            from registry.services import Bundle
+
+            fields = _registration_fields(meta, data_digest=data_digest,
+                                          description=description)
+            version = registry.register_version(name=name, bundle=Bundle.from_dir(export_dir),
+                                                metadata=fields, alias=alias,
+                                                created_by=who(by))
+        else:
+            assert onnx is not None
+            version = _register_bare_graph(registry, name, onnx, meta, artifact, alias,
+                                           who(by), description)
+    if as_json:
+        print_json(version)
+    else:
+        typer.echo(f"registered {version.ref} (onnx sha256 {version.artifact().sha256})"
+                   + (f", alias {alias}" if alias else ""))
+        if onnx is not None:
+            typer.secho("note: a bare graph is stored but not servable; register the folder "
+                        "`tipforce export` wrote to serve a version", fg="yellow", err=True)
+
+
+def _registration_fields(meta: Path | None, *, data_digest: str | None,
+                         description: str | None) -> dict[str, Any]:
+    """Return the upload-style registration fields from ``--meta`` and the options."""
+    from registry.errors import InvalidError
+
+    fields: dict[str, Any] = {}
+    if meta is not None:
+        try:
+            loaded = json.loads(meta.read_text())
+        except ValueError as exc:
+            raise InvalidError(f"{meta}: not JSON: {exc}", path=str(meta)) from exc
+        if not isinstance(loaded, dict):
+            raise InvalidError(f"{meta}: expected a JSON object, got {type(loaded).__name__}",
+                               path=str(meta))
+        fields.update(loaded)
+    if data_digest is not None:
+        fields["data_digest"] = data_digest
+    if description is not None:
+        fields["description"] = description
+    return fields
+
+
+def _register_bare_graph(registry: Registry, name: str, onnx: Path, meta: Path | None,
+                         artifact: list[str], alias: str | None, by: str,
+                         description: str | None) -> ModelVersion:
+    """Register one ONNX graph with hand-written metadata (kept for non-FiLM graphs)."""
     from pydantic import ValidationError
 
     from registry.cli.common import describe_validation_error
     from registry.errors import InvalidError
-    from registry.models.aliases import set_alias
-    from registry.models.entities import ModelMetadata
-    from registry.models.service import register_model_version
+    from registry.services import ModelMetadata
 
+    if meta is None:
+        raise InvalidError("--onnx needs --meta with the version's metadata (fields: see "
+                           "registry.models.entities.ModelMetadata)")
     try:
         metadata = ModelMetadata.model_validate_json(meta.read_text())
     except ValidationError as exc:
         raise InvalidError(f"{meta}: invalid metadata: {describe_validation_error(exc)} "
                            "(fields: see registry.models.entities.ModelMetadata)") from exc
+    if description is not None:
+        metadata = metadata.model_copy(update={"description": description})
     files: dict[str, bytes | Path] = {"model": onnx}
     for spec in artifact:
         role, sep, path = spec.partition("=")
         if not sep or not Path(path).is_file():
             raise InvalidError(f"--artifact {spec!r}: expected ROLE=PATH of an existing file")
         files[role] = Path(path)
-    with bank(write=True) as session:
-        version = register_model_version(session=session, store=open_store(), name=name,
-                                         artifacts=files, metadata=metadata,
-                                         created_by=who(by))
-        if alias:
-            set_alias(session=session, name=name, alias=alias, version=version.version,
-                      moved_by=who(by), note="set at registration")
-    if as_json:
-        print_json(version)
-    else:
-        typer.echo(f"registered {version.ref} (onnx sha256 {version.artifact().sha256})"
-                   + (f", alias {alias}" if alias else ""))
+    return registry.register_graph(name=name, artifacts=files, metadata=metadata,
+                                   alias=alias, created_by=by)
 
 
 @models_app.command("list")
@@ -75,11 +138,9 @@ def register_cmd(
 def list_cmd(name: str | None = typer.Argument(None, help="List this model's versions."),
              as_json: bool = JSON_OPTION) -> None:
     """List models, or the versions of one model."""
-    from registry.models.service import list_models, list_versions
-
-    with bank() as session:
+    with open_registry() as registry:
         if name is None:
-            models = list_models(session=session)
+            models = registry.list_models()
             if as_json:
                 print_json(models)
                 return
@@ -88,7 +149,7 @@ def list_cmd(name: str | None = typer.Argument(None, help="List this model's ver
                  ", ".join(f"{a}→{v}" for a, v in m.aliases.items()), when(m.created_at))
                 for m in models])
             return
-        versions = list_versions(session=session, name=name)
+        versions = registry.list_versions(name)
     if as_json:
         print_json(versions)
         return
@@ -103,10 +164,8 @@ def list_cmd(name: str | None = typer.Argument(None, help="List this model's ver
 def show_cmd(ref: str = typer.Argument(..., help="name, name@VERSION or name@ALIAS."),
              as_json: bool = JSON_OPTION) -> None:
     """Show one version's metadata and artifacts."""
-    from registry.models.service import resolve_model
-
-    with bank() as session:
-        version = resolve_model(session=session, ref=ref)
+    with open_registry() as registry:
+        version = registry.resolve_model(ref)
     if as_json:
         print_json(version)
         return
@@ -138,21 +197,19 @@ def alias_cmd(
 ) -> None:
     """Point an alias at a version, roll it back, or delete it; every move is recorded."""
     from registry.errors import InvalidError
-    from registry.models.aliases import delete_alias, rollback_alias, set_alias
 
     if sum((version is not None, rollback, delete)) != 1:
         raise InvalidError("give exactly one of VERSION, --rollback or --delete")
-    with bank(write=True) as session:
+    with open_registry() as registry:
         if rollback:
-            event = rollback_alias(session=session, name=name, alias=alias, moved_by=who(by),
-                                   note=note)
+            event = registry.rollback_alias(name=name, alias=alias, moved_by=who(by),
+                                            note=note)
         elif delete:
-            event = delete_alias(session=session, name=name, alias=alias, moved_by=who(by),
-                                 note=note)
+            event = registry.delete_alias(name=name, alias=alias, moved_by=who(by), note=note)
         else:
             assert version is not None
-            event = set_alias(session=session, name=name, alias=alias, version=version,
-                              moved_by=who(by), note=note)
+            event = registry.set_alias(name=name, alias=alias, version=version,
+                                       moved_by=who(by), note=note)
     if as_json:
         print_json(event)
     else:
@@ -166,10 +223,8 @@ def history_cmd(name: str = typer.Argument(..., help="Model name."),
                 alias: str | None = typer.Option(None, "--alias", help="Only this alias."),
                 as_json: bool = JSON_OPTION) -> None:
     """Show every move of a model's aliases: who, when, from, to."""
-    from registry.models.aliases import alias_history
-
-    with bank() as session:
-        events = alias_history(session=session, name=name, alias=alias)
+    with open_registry() as registry:
+        events = registry.alias_history(name, alias)
     if as_json:
         print_json(events)
         return
@@ -187,13 +242,12 @@ def status_cmd(name: str = typer.Argument(..., help="Model name."),
                as_json: bool = JSON_OPTION) -> None:
     """Archive a version (no longer 'latest') or make it ready again."""
     from registry.errors import InvalidError
-    from registry.models.service import set_version_status
 
     if status not in ("ready", "archived"):
         raise InvalidError(f"unknown status {status!r}; expected ready or archived")
-    with bank(write=True) as session:
-        v = set_version_status(session=session, name=name, version=version,
-                               status=status)  # type: ignore[arg-type]
+    with open_registry() as registry:
+        v = registry.set_version_status(name=name, version=version,
+                                        status=status)  # type: ignore[arg-type]
     if as_json:
         print_json(v)
     else:

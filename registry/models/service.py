@@ -73,8 +73,12 @@ def _model_row(session: Session, name: str) -> RegisteredModelRow:
 def register_model_version(
     *, session: Session, store: ArtifactStore, name: str,
     artifacts: Mapping[str, bytes | Path], metadata: ModelMetadata, created_by: str,
+    filenames: Mapping[str, str] | None = None,
 ) -> ModelVersion:
-    """Store the artifacts and record a new version numbered after the model's latest."""
+    """Store the artifacts and record a new version numbered after the model's latest.
+
+    A file's recorded name is ``filenames[role]``, else the path's name, else ``ROLE.onnx``.
+    """
     check_name(name, what="model name")
     if "model" not in artifacts:
         raise InvalidError("artifacts must include the ONNX graph under role 'model'",
@@ -85,7 +89,8 @@ def register_model_version(
         content = data.read_bytes() if isinstance(data, Path) else data
         if not content:
             raise InvalidError(f"artifact {role!r} is empty", role=role)
-        filename = data.name if isinstance(data, Path) else f"{role}.onnx"
+        filename = (filenames or {}).get(role) or (
+            data.name if isinstance(data, Path) else f"{role}.onnx")
         digest = store.put(content)
         stored.append(ModelArtifactRow(role=role, sha256=digest, size_bytes=len(content),
                                        filename=filename))

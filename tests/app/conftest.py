@@ -18,16 +18,13 @@ from sqlalchemy.pool import NullPool
 
 from app.background import running
 from app.main import create_app
-from app.serving.bundle import bundle_from_dir, metadata_from_spec
 from app.settings import Settings
 from registry import migrate
 from registry.artifacts import LocalArtifactStore
 from registry.config import sqlite_url
 from registry.db import Database, make_engine
 from registry.keys.service import create_api_key
-from registry.models.aliases import set_alias
-from registry.models.service import register_model_version
-from runtime.artifacts import load_spec
+from registry.services import Bundle, Registry
 from tests.app.builders import export_tiny_backbone
 
 PG_ENV = "TIPFORCE_TEST_POSTGRES_URL"
@@ -103,14 +100,9 @@ def database(request: pytest.FixtureRequest, tmp_path: Path,
 def register_tiny(db: Database, store: LocalArtifactStore, backbone: Path,
                   name: str = "tiny") -> None:
     """Register the tiny backbone as ``name@1`` with alias ``production``."""
-    spec = load_spec(backbone)
-    meta = metadata_from_spec(spec, data_digest=spec.source["data_digest"])
-    with db.write() as session:
-        v = register_model_version(session=session, store=store, name=name,
-                                   artifacts=bundle_from_dir(backbone), metadata=meta,
-                                   created_by="tests")
-        set_alias(session=session, name=name, alias="production", version=v.version,
-                  moved_by="tests")
+    Registry(db, store).register_version(name=name, bundle=Bundle.from_dir(backbone),
+                                         alias="production", alias_note="",
+                                         created_by="tests")
 
 
 def make_settings(tmp_path: Path, db: Database, **overrides: object) -> Settings:

@@ -69,15 +69,17 @@ def write_segments(alignment: Alignment, out: Path, *, surface: str, tool: str,
     check_regime(surface, tool)
     entries, info = _existing(out)
     folder = regime_name(surface, tool)
-    taken = {e.file for e in entries}
+    # Trial ids are unique per regime whatever the format (trial_0000.parquet and
+    # trial_0000.csv would be the same trial to the manifest's readers).
+    taken = {e.file.rsplit(".", 1)[0] for e in entries}
+    taken |= {f"{folder}/{p.stem}" for p in (out / folder).glob("trial_*.*")}
     files: list[Path] = []
     index = 0
     for k, seg in enumerate(alignment.segments):
-        while f"{folder}/trial_{index:04d}.{fmt}" in taken or (
-                out / folder / f"trial_{index:04d}.{fmt}").exists():
+        while f"{folder}/trial_{index:04d}" in taken:
             index += 1
         rel = f"{folder}/trial_{index:04d}.{fmt}"
-        taken.add(rel)
+        taken.add(rel.rsplit(".", 1)[0])
         meta = {
             "surface": surface, "tool": tool, "trial_id": f"trial_{index:04d}",
             "split": split, "kind": "recorded", "source": source,

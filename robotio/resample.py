@@ -36,6 +36,7 @@ class Series:
     t: np.ndarray  # (n,) seconds, strictly increasing
     values: np.ndarray  # (n, k)
     columns: tuple[str, ...]
+    stamp_column: str | None = None  # a log's time column (errors name it, not a topic)
 
     @property
     def rate_hz(self) -> float:
@@ -163,9 +164,11 @@ def align(streams: list[Series], *, source: str, rate_hz: float = RATE_HZ,
     gaps.sort(key=lambda g: g.start_s)
     if gaps and not split_gaps:
         g = gaps[0]
+        column = next(s.stamp_column for s in streams if s.name == g.stream)
         raise GapError(f"{g.describe(origin)} (more than {gap_factor:g} sample periods); "
                        f"import with gap splitting to keep the continuous pieces",
-                       source=source, topic=g.stream, time_s=g.start_s - origin)
+                       source=source, topic=None if column else g.stream, column=column,
+                       time_s=g.start_s - origin)
     common = _intervals(streams[0], [g for g in gaps if g.stream == streams[0].name])
     for s in streams[1:]:
         common = _intersect(common, _intervals(s, [g for g in gaps if g.stream == s.name]))

@@ -52,7 +52,8 @@ class RtdeLog:
         cols = (*JOINT_POSITIONS, *JOINT_VELOCITIES, *JOINT_TORQUES, *WRENCH)
         values = self.features if self.fsr is None else np.column_stack([self.features,
                                                                         self.fsr])
-        return Series("rtde", self.t, values, cols if self.fsr is None else (*cols, LABEL))
+        return Series("rtde", self.t, values, cols if self.fsr is None else (*cols, LABEL),
+                      stamp_column=self.source.get("timestamp_column", TIMESTAMP))
 
 
 def parse_map(items: Iterable[str]) -> dict[str, str]:
@@ -158,7 +159,7 @@ def read_rtde_log(path: Path, *, mapping: Mapping[str, str] | None = None,
                 "--fsr-column '' for unlabelled trials", source=file, column=col)
         fsr = _numeric(frame, [col], file)[:, 0] * fsr_scale
     features = np.column_stack([*blocks, w])
-    source = {"kind": "rtde", "file": file, "wrench": wrench,
+    source = {"kind": "rtde", "file": file, "wrench": wrench, "timestamp_column": ts_col,
               "fsr_column": fsr_column or None, "fsr_scale": fsr_scale,
               "rows": len(frame)}
     return RtdeLog(t=t, features=features, fsr=fsr, notes=notes, source=source)

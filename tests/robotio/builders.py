@@ -115,8 +115,8 @@ def _messages(spec: BagSpec, typestore: object, ros1: bool) -> list[tuple[str, i
         return round((T_START + t + spec.latency) * 1e9)
 
     # Map UR-order features into the bag's name order.
-    order = [UR_JOINTS.index(n.removeprefix("ur5e_")) if n.removeprefix("ur5e_") in UR_JOINTS
-             else UR_JOINTS.index(n) for n in spec.joint_names]
+    bases = [n.removeprefix("ur5e_") for n in spec.joint_names]
+    order = [UR_JOINTS.index(b) if b in UR_JOINTS else i for i, b in enumerate(bases)]
     if "joint" in spec.topics:
         t = stamps(spec.joint_rate, spec.duration, seed=1, gaps=spec.joint_gaps)
         f = spec.signals.features(t)

@@ -13,6 +13,7 @@ small warm requests run inline, others in the same thread pool the REST routes u
 from __future__ import annotations
 
 import functools
+import hashlib
 import logging
 import time
 from collections.abc import Awaitable, Callable, Mapping
@@ -27,7 +28,8 @@ from tritonclient.grpc import service_pb2 as pb
 from tritonclient.grpc import service_pb2_grpc as pb_grpc
 
 from app.deps import authorise_async
-from app.errors import grpc_status_for
+from app.errors import RateLimitedError, grpc_status_for
+from app.limits import RateLimitMiddleware
 from app.metrics import GRPC_LATENCY, GRPC_REQUESTS
 from app.schemas.oip import INPUT_NAME
 from app.serving import oip as core
@@ -52,6 +54,7 @@ def rpc(fn: Handler[Req, Resp]) -> Handler[Req, Resp]:
         start = time.perf_counter()
         code = "OK"
         try:
+            self.check_rate(context)
             return await fn(self, request, context)
         except RegistryError as exc:
             code = grpc_status_for(exc.code)
@@ -84,6 +87,20 @@ def credentials_of(metadata: Any) -> HTTPAuthorizationCredentials | None:
                                       "'Bearer tfk_…'")
         return HTTPAuthorizationCredentials(scheme="Bearer", credentials=token.strip())
     return None
+
+
+def client_of(context: grpc.aio.ServicerContext) -> str:
+    """Return the rate-limit identity of a call, derived as the REST limiter derives it."""
+    for key, value in context.invocation_metadata() or ():
+        if key.lower() == "authorization":
+            raw = value if isinstance(value, bytes) else str(value).encode()
+            return "k:" + hashlib.sha256(raw).hexdigest()[:16]
+    peer = str(context.peer() or "unknown")  # "ipv4:127.0.0.1:53412"
+    return "a:" + peer.rsplit(":", 1)[0]
+
+
+async def _no_app(scope: Any, receive: Any, send: Any) -> None:
+    raise RuntimeError("the gRPC server uses only the rate limiter's buckets")
 
 
 def parameters_of(params: Mapping[str, pb.InferParameter]) -> dict[str, Any]:
@@ -146,6 +163,20 @@ class InferenceServicer(pb_grpc.GRPCInferenceServiceServicer):  # type: ignore[m
 
     def __init__(self, services: Services) -> None:
         self.services = services
+        settings = services.settings
+        # The REST limiter's token buckets, with the same rate and burst per client (a
+        # separate instance: a key's budget is per protocol). Its ASGI side is unused.
+        self._limiter = RateLimitMiddleware(_no_app, rate_per_s=settings.rate_limit_per_s,
+                                            burst=settings.rate_limit_burst)
+
+    def check_rate(self, context: grpc.aio.ServicerContext) -> None:
+        """Raise RateLimitedError when the caller (its key, else its address) is over the rate."""
+        if self._limiter.rate <= 0:
+            return
+        wait = self._limiter._take(client_of(context))
+        if wait > 0:
+            raise RateLimitedError(f"too many requests; retry in {wait:.2f} s "
+                                   "(TIPFORCE_RATE_LIMIT_PER_S)", retry_after_s=wait)
 
     async def _authorise(self, context: grpc.aio.ServicerContext, scope: Scope) -> None:
         await authorise_async(self.services, credentials_of(context.invocation_metadata()),

@@ -46,12 +46,11 @@ def diagnose_files(paths: Sequence[str | Path], nominal: str, *, measured: str |
         raise DiagnosisError("give at least one RECORDING file")
     kind, _ = parse_nominal(nominal)
     if kind == "swab":
-        from physics.discrepancy.swab import swab_problem
+        from physics.discrepancy.swab import diagnose_swab
 
-        prob, channels = swab_problem([Path(p) for p in paths], measured=measured or "fsr",
-                                      holdout=holdout, effects=effects,
-                                      overrides=overrides or {})
-        return diagnose_problem(prob, config, extra_channels=channels)
+        return diagnose_swab([Path(p) for p in paths], measured=measured or "fsr",
+                             holdout=holdout, effects=effects, overrides=overrides or {},
+                             config=config)
     if motion is None:
         raise DiagnosisError("--nominal lumped needs --motion COLUMN (the position-like signal)")
     if measured is None:

@@ -42,6 +42,8 @@ class Diagnosis:
     whiteness_before: dict[str, float]
     whiteness_after: dict[str, float]
     scores: list[dict[str, float]] = field(default_factory=list)
+    #: swab only: the simulator patch (``physics.discrepancy.swab.simulator_patch``).
+    patch: dict[str, object] | None = None
 
 
 def _rmse(r: np.ndarray) -> float:

@@ -39,6 +39,7 @@ def to_report(d: Diagnosis) -> dict[str, Any]:
                             for f in d.findings],
         "fit": {"channel": prob.measured, "holdout_rmse_before": _num(d.holdout_before),
                 "holdout_rmse_after": _num(d.holdout_after)},
+        **({"simulator_patch": d.patch} if d.patch is not None else {}),
     }
 
 
@@ -63,4 +64,8 @@ def summary(d: Diagnosis) -> list[str]:
     lines.append(f" held-out RMSE {d.holdout_before:.4g} → {d.holdout_after:.4g} "
                  f"(×{ratio:.2f}); residual lag-1 autocorrelation "
                  f"{d.whiteness_before['acf_lag1']:.3f} → {d.whiteness_after['acf_lag1']:.3f}")
+    if d.patch is not None:
+        from physics.discrepancy.swab import patch_summary
+
+        lines.append(patch_summary(d.patch))
     return lines

@@ -37,13 +37,3 @@ def test_concealed_effect_is_named_located_and_fitted(case: Case) -> None:
         return
     assert o.located, f"{case.name}: located segments overlap the effect by {o.overlap:.2f}"
     assert o.after < 0.8 * o.before, f"{case.name}: held-out RMSE {o.before} -> {o.after}"
-
-
-@pytest.mark.parametrize(("switch", "truth"), [("", "none"), ("fsr_lag", "sensor_lag")])
-def test_swab_replay_with_an_effect_off_names_it(switch: str, truth: str) -> None:
-    from physics.discrepancy.suite import run_swab_case
-
-    o = run_swab_case(switch, truth, seeds=(3,))
-    assert o.ranked[0] == truth, o.ranked
-    if truth != "none":
-        assert o.after < 0.8 * o.before

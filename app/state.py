@@ -38,8 +38,9 @@ class Services:
         """Open everything the settings describe (the database is not touched yet)."""
         db = db or Database.from_url(settings.database_url)
         store = LocalArtifactStore(settings.registry.artifacts_dir)
+        registry = Registry(db, store)
         models = ModelCache(store, settings.model_cache_dir, threads=settings.onnx_threads)
-        inference = Inference(db, models, ttl_s=settings.cache_ttl_s,
+        inference = Inference(registry, models, ttl_s=settings.cache_ttl_s,
                               max_batch=settings.max_infer_batch,
                               max_values=settings.max_infer_values)
         jobs: JobExecutor
@@ -49,7 +50,6 @@ class Services:
             jobs = InProcessExecutor(db=db, store=store, models=models,
                                      threads=settings.job_threads, poll_s=settings.job_poll_s,
                                      on_done=lambda _job: inference.invalidate())
-        registry = Registry(db, store)
         keys: TTLCache[ApiKey] = TTLCache(settings.cache_ttl_s)
         registry.hooks.subscribe(_invalidator(inference, keys))
         return cls(settings=settings, registry=registry, models=models, inference=inference,

@@ -33,7 +33,7 @@ from typing import Any, Literal
 
 from sqlalchemy.orm import Session
 
-from registry.artifacts import ArtifactStore, LocalArtifactStore, sha256_bytes
+from registry.artifacts import ArtifactStore, LocalArtifactStore, sha256_bytes, sha256_file
 from registry.config import RegistryConfig
 from registry.contexts.entities import Context, ContextRevision, NewRevision
 from registry.contexts.flows import (
@@ -87,12 +87,22 @@ from registry.models.entities import (
     RegisteredModel,
     VersionStatus,
 )
-from registry.models.registration import Bundle, metadata_from_spec, register_version
+from registry.models.registration import (
+    DEFAULT_ENCODING,
+    HEAD_ROLE,
+    NOMINAL_FSR_COEFFS,
+    SPEC_ROLE,
+    Bundle,
+    files_by_role,
+    metadata_from_spec,
+    register_version,
+)
 from registry.models.service import (
     get_model_version,
     get_model_version_by_id,
     list_models,
     list_versions,
+    parse_model_ref,
     register_model_version,
     resolve_model,
     set_version_status,
@@ -107,20 +117,22 @@ from registry.trials.service import (
 )
 
 __all__ = [
-    "AdaptFn", "AdaptOutcome", "AdaptRequest", "AliasEvent", "ApiKey", "ArtifactStore", "Bundle",
-    "CommitHooks", "Context", "ContextExport", "ContextRevision", "Database", "Job", "JobState",
-    "LocalArtifactStore", "ModelMetadata", "ModelVersion", "NewRevision", "ReadaptItem",
-    "ReadaptResult", "RegisteredModel", "Registry", "RegistryConfig", "Scope", "SupportTrial",
-    "Topic", "VersionStatus", "add_revision", "alias_history", "cancel_job", "claim_next_job",
+    "DEFAULT_ENCODING", "HEAD_ROLE", "NOMINAL_FSR_COEFFS", "SPEC_ROLE", "AdaptFn", "AdaptOutcome",
+    "AdaptRequest", "AliasEvent", "ApiKey", "ArtifactStore", "Bundle", "CommitHooks", "Context",
+    "ContextExport", "ContextRevision", "Database", "Job", "JobState", "LocalArtifactStore",
+    "ModelMetadata", "ModelVersion", "NewRevision", "ReadaptItem", "ReadaptResult",
+    "RegisteredModel", "Registry", "RegistryConfig", "Scope", "SupportTrial", "Topic",
+    "VersionStatus", "add_revision", "alias_history", "cancel_job", "claim_next_job",
     "complete_job", "context_for_inference", "context_history", "create_api_key", "delete_alias",
-    "enqueue_job", "export_contexts", "fail_job", "find_support_trials", "finish_adaptation",
-    "get_context", "get_context_by_id", "get_job", "get_model_version", "get_model_version_by_id",
-    "get_support_trial", "heartbeat", "import_contexts", "list_api_keys", "list_contexts",
-    "list_jobs", "list_models", "list_support_trials", "list_versions", "load_support_trial",
-    "make_engine", "metadata_from_spec", "parse_export", "readapt_plan", "readapt_version",
-    "recover_stale_jobs", "register_model_version", "register_version", "resolve_model",
-    "retire_context", "revoke_api_key", "rollback_alias", "set_alias", "set_version_status",
-    "sha256_bytes", "store_support_trial", "touch_api_key", "upgrade_database", "verify_api_key",
+    "enqueue_job", "export_contexts", "fail_job", "files_by_role", "find_support_trials",
+    "finish_adaptation", "get_context", "get_context_by_id", "get_job", "get_model_version",
+    "get_model_version_by_id", "get_support_trial", "heartbeat", "import_contexts",
+    "list_api_keys", "list_contexts", "list_jobs", "list_models", "list_support_trials",
+    "list_versions", "load_support_trial", "make_engine", "metadata_from_spec", "parse_export",
+    "parse_model_ref", "readapt_plan", "readapt_version", "recover_stale_jobs",
+    "register_model_version", "register_version", "resolve_model", "retire_context",
+    "revoke_api_key", "rollback_alias", "set_alias", "set_version_status", "sha256_bytes",
+    "sha256_file", "store_support_trial", "touch_api_key", "upgrade_database", "verify_api_key",
 ]
 
 log = logging.getLogger(__name__)
@@ -402,6 +414,13 @@ class Registry:
         """Return jobs, newest first, optionally in one state."""
         with self._read() as session:
             return list_jobs(session=session, state=state, limit=limit)
+
+    def latest_decisions(self, model_version_id: int) -> dict[tuple[str, str], Job]:
+        """Return the newest succeeded or rejected job per (surface, tool) of a version."""
+        from registry.jobs.service import latest_decisions
+
+        with self._read() as session:
+            return latest_decisions(session=session, model_version_id=model_version_id)
 
     def cancel_job(self, job_id: str) -> Job:
         """Cancel a queued or running job."""

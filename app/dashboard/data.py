@@ -7,15 +7,9 @@ from datetime import datetime
 from typing import Any
 
 import numpy as np
-from sqlalchemy.orm import Session
 
 from physics.trial import SURFACES, TOOLS
-from registry.contexts.entities import Context, ContextRevision
-from registry.contexts.service import context_history, get_context_by_id, list_contexts
-from registry.jobs.service import Job, list_jobs
-from registry.models.aliases import alias_history
-from registry.models.entities import AliasEvent, ModelVersion
-from registry.models.service import get_model_version, list_models, list_versions
+from registry.services import AliasEvent, Context, ContextRevision, Job, ModelVersion, Registry
 
 
 @dataclass(frozen=True)
@@ -58,17 +52,17 @@ def _ordered(known: tuple[str, ...], found: set[str]) -> list[str]:
     return [k for k in known if k in found or not found] + sorted(found - set(known))
 
 
-def pick_version(session: Session, model: str | None, version: str | None
+def pick_version(registry: Registry, model: str | None, version: str | None
                  ) -> ModelVersion | None:
     """Return the version to show: the one asked for, else production/latest of the first model."""
-    models = list_models(session=session)
+    models = registry.list_models()
     if not models:
         return None
     name = model or models[0].name
     if version is None:
         aliases = next((m.aliases for m in models if m.name == name), {})
         version = "production" if "production" in aliases else None
-    return get_model_version(session=session, name=name, ref=version)
+    return registry.get_model_version(name, version)
 
 
 def pca_2d(z: np.ndarray) -> tuple[np.ndarray, list[float]]:
@@ -88,16 +82,16 @@ def pca_2d(z: np.ndarray) -> tuple[np.ndarray, list[float]]:
     return coords, ratio + [0.0] * (2 - len(ratio))
 
 
-def bank(session: Session, version: ModelVersion) -> Bank:
+def bank(registry: Registry, version: ModelVersion) -> Bank:
     """Return the version's context bank matrix and the PCA map of all its context vectors."""
-    contexts = list_contexts(session=session, model_version_id=version.id, include_retired=True)
+    contexts = registry.list_contexts(model_version_id=version.id, include_retired=True)
     surfaces = _ordered(SURFACES, {c.surface for c in contexts})
     tools = _ordered(TOOLS, {c.tool for c in contexts})
     by_key = {(c.surface, c.tool): c for c in contexts}
     cells = {(s, t): Cell(s, t, by_key.get((s, t))) for s in surfaces for t in tools}
     points: list[dict[str, Any]] = []
     for ctx in contexts:
-        for rev in context_history(session=session, context_id=ctx.id):
+        for rev in registry.context_history(ctx.id):
             points.append({"surface": ctx.surface, "tool": ctx.tool, "revision": rev.revision,
                            "current": rev.is_current, "context_id": ctx.id, "z": rev.z})
     if points:
@@ -111,17 +105,16 @@ def bank(session: Session, version: ModelVersion) -> Bank:
                 pca={"points": points, "variance": ratio})
 
 
-def models(session: Session) -> list[ModelRow]:
+def models(registry: Registry) -> list[ModelRow]:
     """Return every model with its versions and alias history."""
-    return [ModelRow(name=m.name, aliases=m.aliases,
-                     versions=list_versions(session=session, name=m.name),
-                     history=alias_history(session=session, name=m.name))
-            for m in list_models(session=session)]
+    return [ModelRow(name=m.name, aliases=m.aliases, versions=registry.list_versions(m.name),
+                     history=registry.alias_history(m.name))
+            for m in registry.list_models()]
 
 
-def jobs(session: Session, limit: int = 50) -> list[Job]:
+def jobs(registry: Registry, limit: int = 50) -> list[Job]:
     """Return the latest adaptation jobs, newest first."""
-    return list_jobs(session=session, limit=limit)
+    return registry.list_jobs(limit=limit)
 
 
 @dataclass(frozen=True)
@@ -137,10 +130,10 @@ class ContextPage:
                                "created": _iso(r.created_at)} for r in self.revisions]}
 
 
-def context_page(session: Session, context_id: int) -> ContextPage:
+def context_page(registry: Registry, context_id: int) -> ContextPage:
     """Return a context and its revision history."""
-    return ContextPage(context=get_context_by_id(session=session, context_id=context_id),
-                       revisions=context_history(session=session, context_id=context_id))
+    return ContextPage(context=registry.get_context_by_id(context_id),
+                       revisions=registry.context_history(context_id))
 
 
 def _iso(when: datetime) -> str:

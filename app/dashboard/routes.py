@@ -18,7 +18,7 @@ from fastapi.security import HTTPAuthorizationCredentials
 from fastapi.templating import Jinja2Templates
 
 from app.dashboard import data
-from app.deps import Credentials, Principal, ReadSession, ServicesDep, authorise_async
+from app.deps import Credentials, Principal, RegistryDep, ServicesDep, authorise_async
 from app.streaming.hub import hub_of
 from registry.errors import AuthenticationError, NotFoundError, PermissionDeniedError
 
@@ -94,26 +94,26 @@ def asset(name: str) -> FileResponse:
 
 
 @router.get("", response_class=HTMLResponse, name="dashboard")
-def index(request: Request, session: ReadSession, who: PageAccess,
+def index(request: Request, registry: RegistryDep, who: PageAccess,
           model: str | None = None, version: str | None = None) -> HTMLResponse:
     """Render the context bank matrix, the PCA map, models and jobs."""
     if who is None:
         return _sign_in(request)
-    picked = data.pick_version(session, model, version)
-    bank = data.bank(session, picked) if picked else None
+    picked = data.pick_version(registry, model, version)
+    bank = data.bank(registry, picked) if picked else None
     return templates.TemplateResponse(request, "index.html", {
-        "bank": bank, "models": data.models(session), "jobs": data.jobs(session),
+        "bank": bank, "models": data.models(registry), "jobs": data.jobs(registry),
         "version": picked, "page": "bank"})
 
 
 @router.get("/contexts/{context_id}", response_class=HTMLResponse,
             name="dashboard_context")
-def context(request: Request, context_id: int, session: ReadSession,
+def context(request: Request, context_id: int, registry: RegistryDep,
             who: PageAccess) -> HTMLResponse:
     """Render one context's revision history and z."""
     if who is None:
         return _sign_in(request)
-    page = data.context_page(session, context_id)
+    page = data.context_page(registry, context_id)
     return templates.TemplateResponse(request, "context.html",
                                       {"ctx": page.context, "page_data": page, "page": "bank"})
 

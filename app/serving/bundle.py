@@ -16,26 +16,24 @@ import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 
-from registry.artifacts import ArtifactStore
 from registry.errors import ArtifactIntegrityError
-from registry.models.entities import ModelVersion
-from registry.models.registration import (
+from registry.services import (
     DEFAULT_ENCODING,
     HEAD_ROLE,
     NOMINAL_FSR_COEFFS,
     SPEC_ROLE,
-    WINDOW_GRAPH,
+    ArtifactStore,
     Bundle,
+    ModelVersion,
     files_by_role,
     metadata_from_spec,
-    role_of_graph,
 )
 from runtime.artifacts import ArtifactError, ArtifactSet, load_spec
 
 __all__ = [
-    "DEFAULT_ENCODING", "HEAD_ROLE", "NOMINAL_FSR_COEFFS", "SPEC_ROLE", "WINDOW_GRAPH", "Bundle",
+    "DEFAULT_ENCODING", "HEAD_ROLE", "NOMINAL_FSR_COEFFS", "SPEC_ROLE", "Bundle",
     "bundle_from_dir", "bundle_from_uploads", "files_by_role", "materialise",
-    "metadata_from_spec", "role_of_graph", "verify_cached",
+    "metadata_from_spec", "verify_cached",
 ]
 
 log = logging.getLogger(__name__)

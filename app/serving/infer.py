@@ -9,12 +9,8 @@ from numpy.typing import NDArray
 
 from app.serving.models import LoadedModel, ModelCache
 from app.serving.ttl import TTLCache
-from registry.contexts.entities import Context
-from registry.contexts.service import context_for_inference
-from registry.db import Database
 from registry.errors import InvalidError, NotFoundError
-from registry.models.entities import ModelVersion
-from registry.models.service import get_model_version, parse_model_ref
+from registry.services import Context, ModelVersion, Registry, parse_model_ref
 
 F32 = NDArray[np.float32]
 MAX_VERSION = 2**31 - 1  # a larger number is no version (and would overflow the column)
@@ -55,9 +51,9 @@ class InferOutcome:
 class Inference:
     """Resolve, load and run models, with short-lived caches of registry look-ups."""
 
-    def __init__(self, db: Database, models: ModelCache, *, ttl_s: float,
+    def __init__(self, registry: Registry, models: ModelCache, *, ttl_s: float,
                  max_batch: int, max_values: int) -> None:
-        self.db, self.models = db, models
+        self.registry, self.models = registry, models
         self.max_batch, self.max_values = max_batch, max_values
         self._versions: TTLCache[ModelVersion] = TTLCache(ttl_s)
         self._contexts: TTLCache[Context] = TTLCache(ttl_s)
@@ -85,8 +81,7 @@ class Inference:
             raise NotFoundError(f"model {name!r} has no version {ref}", name=name)
 
         def load() -> ModelVersion:
-            with self.db.read() as session:
-                return get_model_version(session=session, name=name, ref=ref)
+            return self.registry.get_model_version(name, ref)
 
         return self._versions.get_or_load((name, ref), load)
 
@@ -101,10 +96,9 @@ class Inference:
             return None
 
         def load() -> Context:
-            with self.db.read() as session:
-                return context_for_inference(
-                    session=session, model_version_id=version.id, surface=choice.surface,
-                    tool=choice.tool, context_id=choice.context_id)
+            return self.registry.context_for_inference(
+                model_version_id=version.id, surface=choice.surface, tool=choice.tool,
+                context_id=choice.context_id)
 
         return self._contexts.get_or_load((version.id, choice), load)
 

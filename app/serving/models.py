@@ -16,10 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.serving.bundle import SPEC_ROLE, materialise, verify_cached
-from registry.artifacts import ArtifactStore, sha256_file
-from registry.contexts.entities import Context
 from registry.errors import ArtifactIntegrityError, InvalidError
-from registry.models.entities import ModelVersion
+from registry.services import ArtifactStore, Context, ModelVersion, sha256_file
 from runtime.artifacts import SPEC_FILE
 from runtime.onnx_runtime import ContextParams, Runtime, context_params
 

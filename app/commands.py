@@ -48,8 +48,7 @@ def worker(
     from app.jobs.queue import QUEUE, WorkerContext, apply_schema, make_app, set_context
     from app.serving.models import ModelCache
     from app.settings import Settings
-    from registry.artifacts import LocalArtifactStore
-    from registry.db import Database
+    from registry.services import Database, LocalArtifactStore
 
     settings = Settings()
     if not settings.database_url.startswith("postgresql"):
@@ -100,14 +99,9 @@ def _grpc_environment(host: str, grpc_port: int) -> None:
 
 
 def _upgrade(url: str) -> None:
-    from registry import migrate
-    from registry.db import make_engine
+    from registry.services import upgrade_database
 
-    engine = make_engine(url)
-    try:
-        migrate.upgrade(engine)
-    finally:
-        engine.dispose()
+    upgrade_database(url)
 
 
 def register(app: typer.Typer) -> None:

@@ -19,7 +19,7 @@ from app.routes import adaptations, contexts, models, oip
 from app.settings import Settings
 from app.state import Services
 from app.streaming import routes as streaming
-from registry.db import Database
+from registry.services import Database
 
 log = logging.getLogger(__name__)
 

@@ -13,7 +13,12 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from registry.config import RegistryConfig, default_data_dir, default_database_url, normalise_url
+from registry.services import (
+    RegistryConfig,
+    default_data_dir,
+    default_database_url,
+    normalise_url,
+)
 
 JobBackend = Literal["inprocess", "procrastinate"]
 

@@ -34,7 +34,12 @@ from typing import Any, Literal
 from sqlalchemy.orm import Session
 
 from registry.artifacts import ArtifactStore, LocalArtifactStore, sha256_bytes, sha256_file
-from registry.config import RegistryConfig
+from registry.config import (
+    RegistryConfig,
+    default_data_dir,
+    default_database_url,
+    normalise_url,
+)
 from registry.contexts.entities import Context, ContextRevision, NewRevision
 from registry.contexts.flows import (
     AdaptFn,
@@ -123,16 +128,17 @@ __all__ = [
     "ModelMetadata", "ModelVersion", "NewRevision", "ReadaptItem", "ReadaptResult",
     "RegisteredModel", "Registry", "RegistryConfig", "Scope", "SupportTrial", "Topic",
     "VersionStatus", "add_revision", "alias_history", "cancel_job", "claim_next_job",
-    "complete_job", "context_for_inference", "context_history", "create_api_key", "delete_alias",
-    "enqueue_job", "export_contexts", "fail_job", "files_by_role", "find_support_trials",
-    "finish_adaptation", "get_context", "get_context_by_id", "get_job", "get_model_version",
-    "get_model_version_by_id", "get_support_trial", "heartbeat", "import_contexts",
-    "list_api_keys", "list_contexts", "list_jobs", "list_models", "list_support_trials",
-    "list_versions", "load_support_trial", "make_engine", "metadata_from_spec", "parse_export",
-    "parse_model_ref", "readapt_plan", "readapt_version", "recover_stale_jobs",
-    "register_model_version", "register_version", "resolve_model", "retire_context",
-    "revoke_api_key", "rollback_alias", "set_alias", "set_version_status", "sha256_bytes",
-    "sha256_file", "store_support_trial", "touch_api_key", "upgrade_database", "verify_api_key",
+    "complete_job", "context_for_inference", "context_history", "create_api_key",
+    "default_data_dir", "default_database_url", "delete_alias", "enqueue_job", "export_contexts",
+    "fail_job", "files_by_role", "find_support_trials", "finish_adaptation", "get_context",
+    "get_context_by_id", "get_job", "get_model_version", "get_model_version_by_id",
+    "get_support_trial", "heartbeat", "import_contexts", "list_api_keys", "list_contexts",
+    "list_jobs", "list_models", "list_support_trials", "list_versions", "load_support_trial",
+    "make_engine", "metadata_from_spec", "normalise_url", "parse_export", "parse_model_ref",
+    "readapt_plan", "readapt_version", "recover_stale_jobs", "register_model_version",
+    "register_version", "resolve_model", "retire_context", "revoke_api_key", "rollback_alias",
+    "set_alias", "set_version_status", "sha256_bytes", "sha256_file", "store_support_trial",
+    "touch_api_key", "upgrade_database", "verify_api_key",
 ]
 
 log = logging.getLogger(__name__)

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from client.wire import Frame, FrameError
-from registry.contexts.entities import Context
+from registry.services import Context
 
 
 def check_frame(f: Frame, *, last_seq: int, features: Sequence[Any], max_rows: int,

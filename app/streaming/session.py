@@ -41,8 +41,8 @@ from client.wire import (
     estimates_json,
     frame_from_json,
 )
-from registry.contexts.entities import Context
 from registry.errors import AuthenticationError, PermissionDeniedError, RegistryError
+from registry.services import Context
 
 log = logging.getLogger(__name__)
 Message = OpenMsg | FrameMsg | ContextMsg | ResetMsg | CloseMsg

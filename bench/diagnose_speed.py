@@ -3,8 +3,9 @@
 Run: nice python bench/diagnose_speed.py [--trials 10]
 Wall and CPU seconds (CPU tells what a quiet machine would take when others share the
 cores). Times, in the same run: the swab nominal alone (10 replays) against the whole swab
-diagnosis, and the lumped nominal fit alone against the whole lumped diagnosis of 10
-simulated 40 s recordings. Data are simulated here (setup, not timed).
+diagnosis (nothing concealed, then the fsr lag concealed: the simulator patch search),
+and the lumped nominal fit alone against the whole lumped diagnosis of 10 simulated 40 s
+recordings. Data are simulated here (setup, not timed).
 """
 
 from __future__ import annotations
@@ -30,8 +31,27 @@ TARGET_S = 60.0
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--trials", type=int, default=10)
+    parser.add_argument("--only", choices=("swab", "lumped"), default=None,
+                        help="time one nominal kind only")
     args = parser.parse_args()
     n = args.trials
+    rows: list[tuple[str, float, float, float]] = []
+    if args.only != "lumped":
+        rows += swab_rows(n)
+    if args.only != "swab":
+        rows += lumped_rows(n)
+    table = Table(title=f"tipforce diagnose — {n} trials (target ≤ {TARGET_S:.0f} s)")
+    for col in ("case", "nominal only, s", "diagnosis, s", "ratio", "diagnosis CPU, s",
+                "≤ target (wall)"):
+        table.add_column(col)
+    for name, b, d, c in rows:
+        table.add_row(name, f"{b:.1f}", f"{d:.1f}", f"{d / b:.1f}×", f"{c:.1f}",
+                      "yes" if d <= TARGET_S else "NO")
+    Console().print(table)
+
+
+def swab_rows(n: int) -> list[tuple[str, float, float, float]]:
+    """Time the swab nominal and diagnosis on n simulated wood × standard trials."""
     rows: list[tuple[str, float, float, float]] = []
     with tempfile.TemporaryDirectory() as tmp:
         paths = []
@@ -46,7 +66,18 @@ def main() -> None:
         diagnose_files(paths, "swab")
         rows.append((f"swab, {n} trials", base, time.perf_counter() - start,
                      time.process_time() - cpu))
+        # With an effect concealed the simulator patch search replays every trial per
+        # candidate (at most MAX_PATCH_STEPS × MAX_CANDIDATES times).
+        start, cpu = time.perf_counter(), time.process_time()
+        diagnose_files(paths, "swab", effects="-fsr_lag")
+        rows.append((f"swab, {n} trials, -fsr_lag (patch search)", base,
+                     time.perf_counter() - start, time.process_time() - cpu))
+    return rows
 
+
+def lumped_rows(n: int) -> list[tuple[str, float, float, float]]:
+    """Time the lumped nominal and diagnosis on n simulated 40 s recordings."""
+    rows: list[tuple[str, float, float, float]] = []
     recs = []
     for i in range(n):
         sim = simulate(Case("drift", (("sensor_drift", "linear"),), seed=200 + i))
@@ -60,15 +91,7 @@ def main() -> None:
     diagnose_recordings(recs, "lumped:mass,damper,spring,offset", measured="force", motion="x")
     rows.append((f"lumped, {n} × 40 s at 500 Hz", base, time.perf_counter() - start,
                  time.process_time() - cpu))
-
-    table = Table(title=f"tipforce diagnose — {n} trials (target ≤ {TARGET_S:.0f} s)")
-    for col in ("case", "nominal only, s", "diagnosis, s", "ratio", "diagnosis CPU, s",
-                "≤ target (wall)"):
-        table.add_column(col)
-    for name, b, d, c in rows:
-        table.add_row(name, f"{b:.1f}", f"{d:.1f}", f"{d / b:.1f}×", f"{c:.1f}",
-                      "yes" if d <= TARGET_S else "NO")
-    Console().print(table)
+    return rows
 
 
 if __name__ == "__main__":

@@ -134,7 +134,8 @@ STRENGTH: dict[str, str] = {
 }
 MIN_PATCH_GAIN = 0.05  # a patch step must cut the training-block RMSE by 5 %
 MAX_PATCH_STEPS = 2
-MAX_CANDIDATES = 8  # replays of every recording per step
+MAX_CANDIDATES = 6  # candidates per step
+PATCH_FILES = 4  # recordings the steps are chosen on (each candidate replays all of them)
 MIN_GAIN_ERROR = 0.02  # FSR sensitivity errors below the part's ±2 % repeatability are noise
 
 
@@ -184,39 +185,43 @@ def simulator_patch(recs: list[Trial], prob: Problem, named: list[str], *,
                     effects: str | None, overrides: Mapping[str, float]) -> dict[str, object]:
     """Search the simulator's own switches and parameters for the missing physics.
 
-    Output error in the simulator itself: every candidate is a full replay of every
-    recording; steps are chosen on the training blocks (greedy, each must cut the RMSE by
-    ``MIN_PATCH_GAIN``) and the held-out blocks only report the result. The patch is what
-    ``tipforce simulate --replay FILE --patch REPORT.json`` applies.
+    Output error in the simulator itself: every candidate is a full replay (memory
+    effects need the whole history). Steps are chosen greedily on the training blocks of
+    at most ``PATCH_FILES`` recordings spread over the set (each step must cut their RMSE
+    by ``MIN_PATCH_GAIN``); the held-out blocks of every recording only report the result.
+    The patch is what ``tipforce simulate --replay FILE --patch REPORT.json`` applies.
     """
     from physics.params import parse_effects
     from physics.replay import PATCH_SCHEMA
 
     hold = prob.holdout_mask
-    train = ~hold
     y = np.concatenate([r.frame[prob.measured].to_numpy(dtype=np.float64) for r in recs])
+    picks = sorted({int(k) for k in np.linspace(0, len(recs) - 1, min(PATCH_FILES, len(recs)))})
+    subset = [recs[k] for k in picks]
+    in_subset = np.isin(prob.file_id, picks)
+    train = ~hold[in_subset]
+    y_sub = y[in_subset]
 
-    def rmse(pred: np.ndarray, mask: np.ndarray) -> float:
-        return float(np.sqrt(np.mean((y[mask] - pred[mask]) ** 2)))
+    def rmse(truth: np.ndarray, pred: np.ndarray, mask: np.ndarray) -> float:
+        return float(np.sqrt(np.mean((truth[mask] - pred[mask]) ** 2)))
 
     user = parse_effects(effects)
     chosen_eff: dict[str, bool] = {}
     chosen_set: dict[str, float] = {}
-    best = prob.base
-    best_train = rmse(best, train)
-    before_train = best_train
+    best = prob.base[in_subset]
+    best_train = before_train = rmse(y_sub, best, train)
     tried: list[dict[str, object]] = []
     for _ in range(MAX_PATCH_STEPS):
         step = None
         gain = None
         if prob.measured == LABEL:
             b_t = best[train]
-            gain = float(np.dot(y[train], b_t) / max(float(np.dot(b_t, b_t)), 1e-12))
+            gain = float(np.dot(y_sub[train], b_t) / max(float(np.dot(b_t, b_t)), 1e-12))
         for eff, values in _candidates(recs, {**user, **chosen_eff},
                                        {**overrides, **chosen_set}, named, gain):
             text = _switch_text({**user, **chosen_eff, **eff})
-            pred = _predict(recs, prob.measured, text, {**overrides, **chosen_set, **values})
-            score = rmse(pred, train)
+            pred = _predict(subset, prob.measured, text, {**overrides, **chosen_set, **values})
+            score = rmse(y_sub, pred, train)
             tried.append({"effects": _switch_text(eff), "set": values,
                           "train_rmse": round(score, 6)})
             if score < (1.0 - MIN_PATCH_GAIN) * best_train and (step is None or score < step[0]):
@@ -226,16 +231,21 @@ def simulator_patch(recs: list[Trial], prob: Problem, named: list[str], *,
         best_train, eff, values, best = step
         chosen_eff.update(eff)
         chosen_set.update(values)
+    after = prob.base
+    if chosen_eff or chosen_set:
+        after = _predict(recs, prob.measured, _switch_text({**user, **chosen_eff}),
+                         {**overrides, **chosen_set})
     return {
         "schema": PATCH_SCHEMA,
         "channel": prob.measured,
         "nominal": {"effects": user, "set": dict(overrides)},
         "effects": chosen_eff,
         "set": chosen_set,
-        "holdout_rmse_before": round(rmse(prob.base, hold), 6),
-        "holdout_rmse_after": round(rmse(best, hold), 6),
+        "holdout_rmse_before": round(rmse(y, prob.base, hold), 6),
+        "holdout_rmse_after": round(rmse(y, after, hold), 6),
         "train_rmse_before": round(before_train, 6),
         "train_rmse_after": round(best_train, 6),
+        "chosen_on": [str(recs[k].meta.get("trial_id", k)) for k in picks],
         "tried": tried,
         "command": "tipforce simulate --replay FILE --patch REPORT.json --out FILE2",
     }

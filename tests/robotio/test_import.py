@@ -177,7 +177,7 @@ def test_rtde_map_variants_and_errors(tmp_path: Path) -> None:
     assert any("BASE frame" in n for n in read_trial(result.files[0]).meta["notes"])
 
     log = write_rtde_csv(tmp_path / "nofsr.csv", fsr=None)
-    with pytest.raises(MissingColumnError, match="column 'fsr'.*--fsr-column"):
+    with pytest.raises(MissingColumnError, match=r"column 'fsr'.*--fsr-column"):
         import_rtde(log, tmp_path / "o", surface="steel", tool="soft")
 
     def swap(rows: np.ndarray) -> np.ndarray:
@@ -190,7 +190,8 @@ def test_rtde_map_variants_and_errors(tmp_path: Path) -> None:
         import_rtde(log, tmp_path / "o", surface="steel", tool="soft")
 
     log = write_rtde_csv(tmp_path / "gap.csv", duration=4.0, gaps=[(1.5, 1.6)])
-    with pytest.raises(GapError, match=r"column 'timestamp', t = 1\.49\d+ s: rtde: no sample for 0\.10\d s"):
+    with pytest.raises(GapError,
+                       match=r"column 'timestamp', t = 1\.49\d+ s: rtde: no sample for 0\.10\d s"):
         import_rtde(log, tmp_path / "o", surface="steel", tool="soft", split_gaps=False)
     result = import_rtde(log, tmp_path / "o", surface="steel", tool="soft")
     assert len(result.files) == 2

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from physics.discrepancy.contrast import contrast_sentence, experiment
 from physics.discrepancy.effects import Context, Variant
 from physics.discrepancy.evidence import evidence
 from physics.discrepancy.fitting import Fit
@@ -25,6 +26,9 @@ class Finding:
     parameters: dict[str, float]
     evidence: str
     confidence: float
+    #: Effects that explain the data within the selection margin of this one, with their
+    #: cross-validated gain and the experiment that would tell them apart.
+    alternatives: list[dict[str, float | str]] = field(default_factory=list)
 
 
 @dataclass
@@ -44,6 +48,16 @@ class Diagnosis:
     scores: list[dict[str, float]] = field(default_factory=list)
     #: swab only: the simulator patch (``physics.discrepancy.swab.simulator_patch``).
     patch: dict[str, object] | None = None
+
+    @property
+    def alternatives(self) -> list[dict[str, float | str]]:
+        """Return every finding's look-alikes, each with the effect it stands beside."""
+        return [{"instead_of": f.effect, **a} for f in self.findings for a in f.alternatives]
+
+    @property
+    def derivatives(self) -> dict[str, object]:
+        """Return how the derivatives were estimated (lumped) and why."""
+        return dict(self.prob.derivatives)
 
 
 def _rmse(r: np.ndarray) -> float:
@@ -81,12 +95,21 @@ def diagnose_problem(prob: Problem, cfg: SelectConfig | None = None,
             prior.append(compact.variant)
             current = compact.fit
             params, model = compact.parameters, compact.model
+        text = evidence(step.effect, prob, r0, nominal.prediction, params, step.gain,
+                        step.runner_up)
+        fact = contrast_sentence(work, step.effect, step.runner_up, step.fit, step.runner_fit)
+        if fact:
+            text = f"{text}; {fact}"
+        alts: list[dict[str, float | str]] = [
+            {"effect": name, "cv_gain": round(g, 4), "chosen_cv_gain": round(step.gain, 4),
+             "experiment": experiment(step.effect, name),
+             **({"separated_by": s} if (s := contrast_sentence(work, step.effect, name,
+                                                               step.fit, f)) else {})}
+            for name, g, f in step.alternatives]
         findings.append(Finding(
             effect=step.effect, model=model,
             parameters={k: float(f"{v:.6g}") for k, v in params.items()},
-            evidence=evidence(step.effect, prob, r0, nominal.prediction, params, step.gain,
-                              step.runner_up),
-            confidence=round(step.confidence, 3)))
+            evidence=text, confidence=round(step.confidence, 3), alternatives=alts))
     if not findings:
         scores = sel.scores[0] if sel.scores else {}
         best = max(scores, key=lambda k: scores[k]) if scores else ""

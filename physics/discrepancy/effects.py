@@ -140,13 +140,17 @@ def relaxation(ctx: Context) -> list[Variant]:
     dt = ctx.prob.dt
     # Branches faster than the derivative filter are a damper in disguise: start above it.
     tau_min = max(5 * dt, 0.5 * ctx.prob.window * dt)
-    # ... and end well inside the recording: a memory as long as the file is a drift.
-    taus = log_grid(tau_min, max(min(ctx.durations) / 10, 8 * tau_min), 8)
+    # ... and reach the record length: relaxation tests hold for tens of minutes, and a
+    # kernel started by a load change is told from a drift by when it starts, not by τ.
+    tau_max = max(min(ctx.durations), 8 * tau_min)
+    n_tau = int(np.clip(round(3 * np.log10(tau_max / tau_min)) + 1, 6, 12))
+    taus = log_grid(tau_min, tau_max, n_tau)
     x = ctx.prob.x
-    # Each branch less its viscous limit τ·ẋ: what is left is the memory itself, so a fast
-    # branch cannot stand in for the nominal damper (that share goes to the damper term).
+    # Each branch less its viscous limit τ·ẋ (when the nominal has a damper): what is left
+    # is the memory itself, so a fast branch cannot stand in for the nominal damper.
+    visc = 1.0 if "damper" in ctx.prob.free.names + ctx.prob.refit.names else 0.0
     cols = [ctx.prob.per_file(partial(relaxation_state, tau=float(tau), dt=dt), x)
-            - float(tau) * ctx.prob.v for tau in taus]
+            - visc * float(tau) * ctx.prob.v for tau in taus]
     names = [f"maxwell(tau={tau:.3g})" for tau in taus]
     for alpha in (0.3, 0.6):
         cols.append(ctx.prob.per_file(partial(powerlaw_state, alpha=alpha, t0=5 * dt, dt=dt), x))
@@ -205,6 +209,12 @@ def stiffness(ctx: Context) -> list[Variant]:
                      (np.full(q, -np.inf), np.full(q, np.inf)))]
 
 
+#: The longest lag or delay a force sensor and its amplifier may have, s. Sensors respond
+#: in milliseconds; a "lag" of seconds on a quasi-static test is a material memory (or a
+#: wrong model), never a sensor, so it is not offered.
+MAX_SENSOR_LAG_S = 0.5
+
+
 def lag(ctx: Context) -> list[Variant]:
     """Sensor dynamics: the whole prediction through a first-order lag or a delay."""
     dt = ctx.prob.dt
@@ -214,10 +224,14 @@ def lag(ctx: Context) -> list[Variant]:
     # window (see Problem.alt) then tries to hide.
     for k in (1, 2, 3, 4, 6, 8, 11, 16, 22, 32, 45, 64):
         tau = k * dt
+        if tau > MAX_SENSOR_LAG_S:
+            break
         out.append(Variant("sensor_lag", f"first-order lag {tau:.3g} s", empty, np.zeros(0),
                            np.zeros(0), [], transform=partial(lowpass, tau=tau, dt=dt),
                            params={"tau_s": tau}))
     for d in (1, 2, 3, 4, 6, 8, 11, 16, 22, 32, 45):
+        if d * dt > MAX_SENSOR_LAG_S:
+            break
         out.append(Variant("sensor_lag", f"delay {d * dt:.3g} s", empty, np.zeros(0),
                            np.zeros(0), [], transform=partial(delay, samples=d),
                            params={"delay_s": d * dt}))
@@ -263,6 +277,44 @@ def saturation(ctx: Context) -> list[Variant]:
     return [_variant("saturation", "hinge bank", cols, names, (lb, ub))]
 
 
+#: A clip flattens the measured signal: beyond the level its slope against the prediction
+#: is at most 1 − FLAT. A hinge that only bends the slope is a softening of the force
+#: (friction, a soft spring), which other banks name.
+FLAT = 0.7
+
+
+def _level(name: str) -> float:
+    """Return the level written in a hinge column's name, e.g. ``clip_hi(3.5)|late`` → 3.5."""
+    return float(name.split("(", 1)[1].split(")", 1)[0])
+
+
+def clip_is_flat(coef: dict[str, float], ctx: Context) -> bool:
+    """Return whether the measured signal is flat where the hinges act (a clip, not a bend).
+
+    Above the highest active upper hinge (below the lowest active lower one) the measured
+    signal of a clipped sensor no longer follows the prediction: its slope against it is
+    at most 1 − FLAT. Friction or a soft spring bends the force but it keeps rising.
+    """
+    y, yhat = ctx.prob.y, ctx.prediction
+    for side, sign in (("clip_hi", 1.0), ("clip_lo", -1.0)):
+        active = [_level(k.split(":", 1)[1]) for k, w in coef.items()
+                  if k.startswith(f"saturation:{side}") and abs(w) > 0.05]
+        if not active:
+            continue
+        level = max(active) if sign > 0 else min(active)
+        region = (yhat - level) * sign > 0
+        if np.count_nonzero(region) < 20 or np.ptp(yhat[region]) <= 0:
+            continue
+        slope = float(np.polyfit(yhat[region], y[region], 1)[0])
+        if slope > 1.0 - FLAT:
+            return False
+    return True
+
+
+#: Checks a fitted bank must pass to be offered: a symptom of a wrong model is no answer.
+PLAUSIBLE: dict[str, Callable[[dict[str, float], Context], bool]] = {"saturation": clip_is_flat}
+
+
 def gates(prob: Problem) -> dict[str, F64]:
     """Return indicator columns of parts of the data an effect may be confined to."""
     late = np.zeros(prob.n)
@@ -275,6 +327,15 @@ def gates(prob: Problem) -> dict[str, F64]:
 
 GATE_TEXT = {"late": "late (t > T/2)", "early": "early (t < T/2)", "high": "x above its median",
              "low": "x below its median"}
+
+
+def prepared(variants: list[Variant], prob: Problem) -> list[Variant]:
+    """Return variants whose columns went through the problem's prefilter (if it has one)."""
+    if prob.colfilter is None:
+        return variants
+    return [Variant(effect=v.effect, label=v.label, cols=prob.prepare(v.cols), lb=v.lb,
+                    ub=v.ub, names=v.names, transform=v.transform, params=dict(v.params),
+                    gate=v.gate) for v in variants]
 
 
 def gated(variants: list[Variant], prob: Problem) -> list[Variant]:

@@ -91,6 +91,8 @@ def cv_errors(grams: Grams, design: Design, train_blocks: I64, fold: I64) -> F64
     """Return each training block's squared error when predicted by the fold that left it out."""
     out = np.zeros(len(train_blocks))
     for k in np.unique(fold):
+        if k < 0:  # pinned blocks: always fitted, never scored (Problem.pin_event_blocks)
+            continue
         test = fold == k
         fit_blocks = train_blocks[~test]
         w = solve(grams.G[fit_blocks].sum(0), grams.g[fit_blocks].sum(0), design.lb, design.ub)

@@ -10,6 +10,7 @@ plain finite differences of a noisy position are mostly noise.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 
@@ -17,7 +18,13 @@ import numpy as np
 
 from physics.discrepancy.fitting import Design, fit_design
 from physics.discrepancy.problem import DiagnosisError, Problem, Recording, Terms, make_blocks
-from physics.discrepancy.signals import F64, SG_WINDOWS, delay, savgol_derivatives
+from physics.discrepancy.signals import (
+    F64,
+    SG_WINDOWS,
+    delay,
+    savgol_derivatives,
+    spectral_filter,
+)
 
 LUMPED_TERMS = ("mass", "damper", "spring", "offset")
 
@@ -86,6 +93,7 @@ def lumped_problem(recs: list[Recording], spec: LumpedSpec, *, holdout: float,
     block, hold, train, fold = make_blocks([len(r.y) for r in recs], holdout)
     file_id = np.concatenate([np.full(len(r.y), i) for i, r in enumerate(recs)]).astype(np.int64)
     y = np.concatenate([r.y for r in recs])
+    raw_x = np.concatenate([r.x for r in recs if r.x is not None])
     t = np.concatenate([r.t - r.t[0] for r in recs])
     known = []
     for name in inputs:
@@ -104,7 +112,7 @@ def lumped_problem(recs: list[Recording], spec: LumpedSpec, *, holdout: float,
         base = np.zeros_like(y)
         for n in refit_names:
             base = base + spec.values[n] * _term(n, x, v, a)
-        return Problem(
+        prob = Problem(
             files=[r.name for r in recs], file_id=file_id, t=t, dt=dt, y=y, base=base,
             free=Terms(free_names, _stack(free_cols, len(y))),
             refit=Terms(refit_names, _stack(refit_cols, len(y)),
@@ -112,6 +120,43 @@ def lumped_problem(recs: list[Recording], spec: LumpedSpec, *, holdout: float,
             x=x, v=v, a=a, normal=None, phase=None, block=block, holdout_blocks=hold,
             train_blocks=train, fold=fold, measured=measured, motion=motion,
             nominal_kind="lumped")
+        prob.pin_event_blocks(raw_x)
+        return prob
+
+    def build_prefiltered(cutoff: float, window: int) -> Problem:
+        """The same problem with every side of the equation through one low-pass.
+
+        The effect banks see the motion through a wider low-pass (3× the cutoff): their
+        columns are nonlinear in it and are filtered after they are formed, the way the
+        force was; the same filter on x first would drop the harmonics a nonlinearity makes.
+        """
+        prob = build(window)
+        wide = min(3.0 * cutoff, 0.45 / dt)
+        prob.x, prob.v, prob.a = (
+            np.concatenate([spectral_filter(r.x, dt, wide, k) for r in recs if r.x is not None])
+            for k in range(3))
+        sl = prob.file_slices()
+        filt = partial(spectral_filter, dt=dt, cutoff=cutoff)
+        x, v, a = (np.concatenate([spectral_filter(r.x, dt, cutoff, k) for r in recs
+                                   if r.x is not None]) for k in range(3))
+        weight = np.ones(len(y))
+        edge = int(min(np.ceil(2.0 / (cutoff * dt)), min(s.stop - s.start for s in sl) // 10))
+        for s in sl:
+            weight[s.start:s.start + edge] = 0.0
+            weight[s.stop - edge:s.stop] = 0.0
+        free_cols = [_term(n, x, v, a) for n in spec.free] + [prob.per_file(filt, k)
+                                                             for k in known]
+        refit_cols = [_term(n, x, v, a) for n in prob.refit.names]
+        base = np.zeros_like(y)
+        for n in prob.refit.names:
+            base = base + spec.values[n] * _term(n, x, v, a)
+        w = weight[:, None]
+        prob.free = Terms(prob.free.names, _stack(free_cols, len(y)) * w)
+        prob.refit = Terms(prob.refit.names, _stack(refit_cols, len(y)) * w, prob.refit.values)
+        prob.y = prob.per_file(filt, y) * weight
+        prob.base = base * weight
+        prob.colfilter, prob.weight = filt, weight
+        return prob
 
     plain: dict[int, float] = {}
     lagged: dict[int, float] = {}
@@ -125,7 +170,9 @@ def lumped_problem(recs: list[Recording], spec: LumpedSpec, *, holdout: float,
         lagged[window] = _window_score(prob, lagged=True)
     if not built:
         raise DiagnosisError("recordings too short for a derivative estimate")
-    w0 = min(plain, key=lambda w: plain[w])
+    # Ties (within 0.1 %) go to the shortest window: it smears load events least.
+    top = min(plain.values())
+    w0 = min(w for w in plain if plain[w] <= top * 1.001)
     w1 = min(lagged, key=lambda w: lagged[w])
     prob = built[w0]
     prob.window = w0
@@ -136,7 +183,10 @@ def lumped_problem(recs: list[Recording], spec: LumpedSpec, *, holdout: float,
         prob.alt.window = w1
         prob.alt.nominal_parameters = dict(prob.refit.values)
     prob.nominal_parameters = dict(prob.refit.values)
-    return prob
+    prob.derivatives = {"method": "savgol", "window_samples": w0,
+                        "cv_unexplained": round(_unexplained(prob, plain[w0]), 6)}
+    svf = _prefilter_choice(recs, prob, partial(build_prefiltered, window=w0))
+    return svf if svf is not None else prob
 
 
 def _window_score(prob: Problem, *, lagged: bool) -> float:
@@ -149,6 +199,82 @@ def _window_score(prob: Problem, *, lagged: bool) -> float:
     design = Design(A=both, target=prob.y, offset=np.zeros(prob.n), lb=np.full(p, -np.inf),
                     ub=np.full(p, np.inf), labels=[str(i) for i in range(p)])
     return fit_design(prob, design).cv_total
+
+
+def _unexplained(prob: Problem, cv_total: float) -> float:
+    """Return a cross-validated squared error as a share of the target's variance."""
+    train = np.isin(prob.block, prob.train_blocks)
+    yt = prob.y[train]
+    return cv_total / (float(np.sum((yt - yt.mean()) ** 2)) or 1.0)
+
+
+def _motion_band(recs: list[Recording], dt: float) -> float:
+    """Return the frequency below which 99 % of the (detrended) motion's power lies."""
+    out = 0.0
+    for r in recs:
+        assert r.x is not None
+        n = len(r.x)
+        power = np.abs(np.fft.rfft(r.x - np.linspace(r.x[0], r.x[-1], n))) ** 2
+        f = np.fft.rfftfreq(n, dt)
+        cum = np.cumsum(power) / (float(power.sum()) or 1.0)
+        out = max(out, float(f[min(int(np.searchsorted(cum, 0.99)), len(f) - 1)]))
+    return out
+
+
+#: Prefiltered equation error replaces the smoothed derivatives only when the parameters
+#: fitted with the latter miss the prefiltered equation by this much (share of variance)
+#: and by this factor: biased derivatives, not noise, then dominate the nominal residual.
+PREFILTER_MARGIN = 0.25
+PREFILTER_FACTOR = 2.0
+
+
+def _prefilter_choice(recs: list[Recording], sg: Problem,
+                      build: Callable[[float], Problem]) -> Problem | None:
+    """Return the prefiltered problem when the data say the smoothed derivatives are biased.
+
+    Smoothed derivatives attenuate ẍ and ẋ in band while the measured force is left as it
+    is, which for a lightly damped resonance sampled ~10× above it wipes out the very
+    nonlinearity being sought. The check is on held-in data and needs no model of the
+    effect: the nominal parameters fitted with the Savitzky–Golay derivatives are put into
+    the prefiltered equation (the same low-pass on force and on every term, derivatives
+    taken exactly in the frequency domain). If the derivatives were sound, those
+    parameters fit it about as well as its own least-squares fit does.
+    """
+    dt = sg.dt
+    nyquist = 0.5 / dt
+    lo = _motion_band(recs, dt)
+    if lo <= 0 or lo >= 0.8 * nyquist:
+        return None
+    sg_train = ~sg.holdout_mask
+    coef, *_ = np.linalg.lstsq(sg.free.matrix[sg_train], (sg.y - sg.base)[sg_train],
+                               rcond=None)
+    scores: dict[float, tuple[float, float, Problem]] = {}
+    for cutoff in np.geomspace(lo, 0.8 * nyquist, 4):
+        prob = build(float(cutoff))
+        B = prob.free.matrix
+        train = ~prob.holdout_mask
+        yt = (prob.y - prob.base)[train]
+        own, *_ = np.linalg.lstsq(B[train], yt, rcond=None)
+        den = float(np.sum((yt - yt.mean()) ** 2)) or 1.0
+        u_own = float(np.sum((yt - B[train] @ own) ** 2)) / den
+        u_sg = float(np.sum((yt - B[train] @ coef) ** 2)) / den
+        scores[float(cutoff)] = (u_own, u_sg, prob)
+    best = min(scores, key=lambda c: scores[c][0])
+    u_own, u_sg, prob = scores[best]
+    sg.derivatives["prefilter_check"] = {
+        f"{c:.4g} Hz": {"own_fit": round(a, 5), "savgol_parameters": round(b, 5)}
+        for c, (a, b, _) in scores.items()}
+    if u_sg - u_own < PREFILTER_MARGIN or u_sg < PREFILTER_FACTOR * u_own:
+        return None
+    prob.window = sg.window
+    prob.nominal_parameters = dict(prob.refit.values)
+    prob.derivatives = {
+        "method": "prefilter", "cutoff_hz": round(best, 6),
+        "why": (f"the mass/damper/spring fitted with smoothed derivatives leave "
+                f"{100 * u_sg:.0f} % of the prefiltered force unexplained, its own fit "
+                f"{100 * u_own:.0f} %: the smoothed derivatives are biased here"),
+        "savgol": {k: v for k, v in sg.derivatives.items()}}
+    return prob
 
 
 def _stack(cols: list[F64], n: int) -> F64:

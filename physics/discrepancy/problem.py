@@ -77,6 +77,20 @@ class Problem:
     orient: float = 1.0  # +1 when the measured signal is the force that drives the motion
     window: int = 0  # Savitzky–Golay window of the derivatives, samples
     alt: Problem | None = None  # the same data with derivatives for a lagged sensor
+    #: How ẋ, ẍ were estimated and why (savgol or prefilter, the cross-validated scores).
+    derivatives: dict[str, object] = field(default_factory=dict)
+    #: With a state-variable prefilter, every column an effect adds goes through it (per
+    #: file, times the edge weight) exactly as the target and the nominal columns did.
+    colfilter: Callable[[F64], F64] | None = None
+    weight: F64 | None = None  # (N,) row weight; 0 where the prefilter's edges ring
+
+    def prepare(self, cols: F64) -> F64:
+        """Return effect columns as this problem's target sees them (prefiltered if any)."""
+        if self.colfilter is None or cols.size == 0:
+            return cols
+        out = self.per_file(self.colfilter, cols)
+        return out * (self.weight[:, None] if out.ndim == 2 else self.weight) \
+            if self.weight is not None else out
 
     @property
     def n(self) -> int:
@@ -85,6 +99,36 @@ class Problem:
     @property
     def holdout_mask(self) -> NDArray[np.bool_]:
         return np.isin(self.block, self.holdout_blocks)
+
+    def pin_event_blocks(self, motion: F64, share: float = 0.2) -> list[int]:
+        """Keep blocks that hold a large share of a file's motion in every fit, never scored.
+
+        A relaxation test has one ramp: left out, the hold that remains has constant strain,
+        where stiffness, offset and every modulus are one column, so the score of the ramp
+        block measures the extrapolation, not the model. Such blocks (≥ `share` of the
+        file's total variation of the motion) are always fitted; the scored blocks are the
+        response after the events. Returns the pinned blocks.
+        """
+        pinned: list[int] = []
+        tv = np.abs(np.diff(motion, prepend=motion[:1]))
+        for sl in self.file_slices():
+            total = float(tv[sl].sum()) or 1.0
+            for b in np.unique(self.block[sl]):
+                if float(tv[sl][self.block[sl] == b].sum()) >= share * total:
+                    pinned.append(int(b))
+        if not pinned:
+            return pinned
+        keep = ~np.isin(self.holdout_blocks, pinned)
+        if not np.any(keep):
+            return []
+        moved = self.holdout_blocks[~keep]
+        self.holdout_blocks = self.holdout_blocks[keep]
+        order = np.argsort(np.concatenate([self.train_blocks, moved]))
+        train = np.concatenate([self.train_blocks, moved])[order]
+        fold = np.concatenate([self.fold, np.full(len(moved), -1)])[order]
+        fold[np.isin(train, pinned)] = -1
+        self.train_blocks, self.fold = train.astype(np.int64), fold.astype(np.int64)
+        return pinned
 
     def per_file(self, fn: Callable[[F64], F64], signal: F64) -> F64:
         """Apply an operator to each file's part of a stacked signal and restack the results."""

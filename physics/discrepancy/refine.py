@@ -12,11 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from physics.discrepancy.effects import Context, Variant
+from physics.discrepancy.effects import FLAT, MAX_SENSOR_LAG_S, Context, Variant, prepared
 from physics.discrepancy.fitting import Fit, fit_design
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.select import assemble
@@ -129,16 +130,30 @@ def _forms(effect: str, ctx: Context) -> list[tuple[str, Maker | Variant, float,
                 ["half_loop"], [0.0], [np.inf], radius_signal=r), 0.005 * yr, 0.3 * yr))
         return forms
     if effect == "viscoelastic_relaxation":
-        tmax = max(min(ctx.durations) / 8, 40 * dt)
+        tmax = max(min(ctx.durations), 40 * dt)  # kernels may reach the record length
+        # Less its viscous limit τ·ẋ only when a damper could otherwise be impersonated.
+        visc = 1.0 if "damper" in prob.free.names + prob.refit.names else 0.0
         forms = [
             ("Zener (standard linear solid)", lambda tau: _var(
                 effect, "zener",
-                [prob.per_file(lambda s: relaxation_state(s, tau, dt), x) - tau * v],
+                [prob.per_file(lambda s: relaxation_state(s, tau, dt), x) - visc * tau * v],
                 ["k1"], [pos], [neg], tau_s=tau), max(5 * dt, 0.5 * prob.window * dt), tmax),
             ("power-law kernel", lambda al: _var(
                 effect, "powerlaw", [prob.per_file(lambda s: powerlaw_state(s, al, 5 * dt, dt),
                                                    x)], ["k_pl"], [pos], [neg], alpha=al,
                 t0_s=5 * dt), 0.05, 1.5)]
+        # Prony series: one Maxwell branch per decade from the derivative filter to the
+        # record length (generalised Maxwell model), positive moduli.
+        t_lo = max(5 * dt, 0.5 * prob.window * dt)
+        prony_taus = np.geomspace(t_lo, tmax, int(np.clip(round(3 * np.log10(tmax / t_lo)) + 1,
+                                                          3, 12)))
+        forms.append(("Prony series (log-spaced tau)", Variant(
+            effect=effect, label="prony",
+            cols=np.column_stack([prob.per_file(partial(relaxation_state, tau=float(tau), dt=dt),
+                                                x) - visc * tau * v for tau in prony_taus]),
+            lb=np.full(len(prony_taus), pos), ub=np.full(len(prony_taus), neg),
+            names=[f"k(tau={tau:.3g})" for tau in prony_taus],
+            params={f"tau{i}_s": float(tau) for i, tau in enumerate(prony_taus)}), 0, 0))
         if prob.normal is not None:
             from physics.discrepancy.effects import loaded_time
 
@@ -172,8 +187,13 @@ def _forms(effect: str, ctx: Context) -> list[tuple[str, Maker | Variant, float,
         def dly(k: int) -> Variant:
             return Variant(effect, "delay", empty, np.zeros(0), np.zeros(0), [],
                            transform=lambda s: delay(s, k), params={"delay_s": k * dt})
-        return [("first-order lag", lag, 0.5 * dt, 200 * dt),
-                ("pure delay", lambda k: dly(round(k)), -1.0, 100.0)]
+        forms_lag: list[tuple[str, Maker | Variant, float, float]] = []
+        if 0.5 * dt < MAX_SENSOR_LAG_S:
+            forms_lag.append(("first-order lag", lag, 0.5 * dt, min(200 * dt, MAX_SENSOR_LAG_S)))
+        if 2 * dt <= MAX_SENSOR_LAG_S:
+            forms_lag.append(("pure delay", lambda k: dly(round(k)), -1.0,
+                              float(min(100, int(MAX_SENSOR_LAG_S / dt)))))
+        return forms_lag
     if effect == "sensor_drift":
         def trend(kind: str, T: float | None = None) -> Variant:
             cols, names = [], []
@@ -205,10 +225,10 @@ def _forms(effect: str, ctx: Context) -> list[tuple[str, Maker | Variant, float,
         span = float(hi_q - lo_q) or 1.0
         return [
             ("clip above", lambda c: _var(effect, "clip_hi", [np.maximum(yh - (lo_q + c), 0)],
-                                          ["w_hi"], [-1.0], [0.0], level=float(lo_q + c)),
+                                          ["w_hi"], [-1.0], [-FLAT], level=float(lo_q + c)),
              0.3 * span, 1.0 * span),
             ("clip below", lambda c: _var(effect, "clip_lo", [np.maximum((hi_q - c) - yh, 0)],
-                                          ["w_lo"], [0.0], [1.0], level=float(hi_q - c)),
+                                          ["w_lo"], [FLAT], [1.0], level=float(hi_q - c)),
              0.3 * span, 1.0 * span)]
     return []
 
@@ -258,7 +278,8 @@ def refine(prob: Problem, effect: str, ctx: Context, prior: list[Variant],
             def make(p: float, maker: Maker | Variant = maker, key: str = key,
                      value: float = value, mask: F64 = mask) -> Variant:
                 var = maker if isinstance(maker, Variant) else maker(p)
-                return _masked(var, key, value, mask) if key else var
+                var = _masked(var, key, value, mask) if key else var
+                return prepared([var], prob)[0]
 
             if isinstance(maker, Variant):
                 var = make(0.0)

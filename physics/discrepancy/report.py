@@ -40,6 +40,9 @@ def to_report(d: Diagnosis) -> dict[str, Any]:
         "fit": {"channel": prob.measured, "holdout_rmse_before": _num(d.holdout_before),
                 "holdout_rmse_after": _num(d.holdout_after)},
         **({"simulator_patch": d.patch} if d.patch is not None else {}),
+        "alternatives": [{k: (_num(v, 4) if isinstance(v, float) else v) for k, v in a.items()}
+                         for a in d.alternatives],
+        **({"derivatives": d.derivatives} if d.derivatives else {}),
     }
 
 
@@ -60,6 +63,17 @@ def summary(d: Diagnosis) -> list[str]:
                      f"{100 * sum(x.share for x in d.segments):.0f} % of the residual energy; "
                      f"largest {s.file} {s.t_start:.3g}–{s.t_end:.3g} s, {s.phase} "
                      f"({100 * s.share:.1f} %)")
+    for a in d.alternatives:
+        lines.append(f" alternative to {a['instead_of']}: [bold]{a['effect']}[/bold] "
+                     f"(cuts {100 * float(a['cv_gain']):.0f} % vs "
+                     f"{100 * float(a['chosen_cv_gain']):.0f} %) — to tell them apart: "
+                     f"{a['experiment']}")
+    if d.derivatives:
+        dv = d.derivatives
+        how = (f"prefilter at {dv.get('cutoff_hz')} Hz ({dv.get('why')})"
+               if dv.get("method") == "prefilter" else
+               f"Savitzky–Golay, {dv.get('window_samples')} samples")
+        lines.append(f" derivatives: {how}")
     ratio = d.holdout_after / d.holdout_before if d.holdout_before else float("nan")
     lines.append(f" held-out RMSE {d.holdout_before:.4g} → {d.holdout_after:.4g} "
                  f"(×{ratio:.2f}); residual lag-1 autocorrelation "

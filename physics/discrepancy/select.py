@@ -14,7 +14,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from physics.discrepancy.effects import BANKS, STATIC_BANKS, Context, Variant, gated
+from physics.discrepancy.effects import (
+    BANKS,
+    PLAUSIBLE,
+    STATIC_BANKS,
+    Context,
+    Variant,
+    gated,
+    prepared,
+)
 from physics.discrepancy.fitting import Base, Design, Fit, base_of, fit_augmented, fit_design
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
@@ -41,6 +49,10 @@ class Step:
     gain: float
     confidence: float
     runner_up: str = ""
+    #: Effects that explain the data within the selection margin of this one: (effect,
+    #: cross-validated gain, its fit).
+    alternatives: list[tuple[str, float, Fit]] = field(default_factory=list)
+    runner_fit: Fit | None = None
 
 
 @dataclass
@@ -99,12 +111,12 @@ def assemble(prob: Problem, chosen: list[Variant], *, refit: bool,
              physical: bool | None = None) -> Design:
     """Build the design of the nominal model plus the chosen effects.
 
-    Passive nominal terms keep their physical sign once any effect is added (``physical``
-    defaults to that); the plain nominal fit is unconstrained least squares.
+    Passive nominal terms (mass, damper, spring) keep their physical sign, in the plain
+    nominal fit too: a negative stiffness is a symptom of a missing term, never an answer.
     """
     blocks = [prob.free.matrix] + ([prob.refit.matrix] if refit else [])
     labels = list(prob.free.names) + ([f"refit:{n}" for n in prob.refit.names] if refit else [])
-    lb, ub = _nominal_bounds(prob, refit, bool(chosen) if physical is None else physical)
+    lb, ub = _nominal_bounds(prob, refit, True if physical is None else physical)
     for v in chosen:
         blocks.append(v.cols)
         labels += [f"{v.effect}:{n}" for n in v.names]
@@ -171,13 +183,16 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
             if effect in cache:
                 variants = cache[effect]
             else:
-                variants = gated(bank(ctx), prob)
+                variants = prepared(gated(bank(ctx), prob), prob)
                 creep = effect == "viscoelastic_relaxation" and prob.normal is not None
                 if effect in STATIC_BANKS and not creep:
                     cache[effect] = variants
             best: tuple[Fit, Variant] | None = None
+            check = PLAUSIBLE.get(effect)
             for var in variants:
                 fit = _fit_with(prob, base, sel.chosen, var, has_refit)
+                if check is not None and not check(fit.coef(), ctx):
+                    continue
                 if best is None or fit.cv_total < best[0].cv_total:
                     best = (fit, var)
             if effect == "sensor_lag" and prob.alt is not None and not sel.steps:
@@ -210,8 +225,12 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
         if top == "sensor_lag" and lag_on_alt and prob.alt is not None:
             prob, cache = prob.alt, {}  # later steps use the derivatives fit for a lag
         runner = next((k for k in order if k != top), "")
+        alts = [(k, gains[k], cands[k][0]) for k in order
+                if k != top and gains[k] >= cfg.min_gain and gains[top] - gains[k] < cfg.min_gain]
         sel.steps.append(Step(effect=top, variant=chosen_var, fit=fit, gain=gains[top],
-                              confidence=max(wins[top], 0.05), runner_up=runner))
+                              confidence=max(wins[top], 0.05), runner_up=runner,
+                              alternatives=alts,
+                              runner_fit=cands[runner][0] if runner else None))
         if top == "parameter_error" or has_refit:
             refit_on = has_refit
         current = fit

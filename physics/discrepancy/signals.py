@@ -93,3 +93,23 @@ def delay(x: F64, samples: int) -> F64:
 def log_grid(lo: float, hi: float, n: int) -> F64:
     """Return n log-spaced values from lo to hi."""
     return np.geomspace(lo, hi, n)
+
+
+def spectral_filter(x: F64, dt: float, cutoff: float, deriv: int = 0) -> F64:
+    """Return the k-th derivative of x through a smooth low-pass L(f) = 1/(1 + (f/fc)^8).
+
+    The state-variable-filter idea (Young; Garnier & Wang, *Identification of
+    Continuous-time Models from Sampled Data*): the same filter applied to both sides of
+    the model equation keeps it exact, while the k-th derivative of the filtered signal is
+    computed in the frequency domain without the attenuation that smoothing a derivative
+    brings in band. The signal is mirrored first, so its periodic extension is continuous
+    (hand-written: scipy has no mirrored spectral derivative). Works along axis 0.
+    """
+    n = len(x)
+    xe = np.concatenate([x, x[::-1]], axis=0)
+    spec = np.fft.rfft(xe, axis=0)
+    f = np.fft.rfftfreq(2 * n, dt)
+    gain = (1.0 / (1.0 + (f / cutoff) ** 8)) * (2j * np.pi * f) ** deriv
+    if spec.ndim == 2:
+        gain = gain[:, None]
+    return np.asarray(np.fft.irfft(spec * gain, 2 * n, axis=0)[:n], dtype=np.float64)

@@ -28,7 +28,13 @@ def test_report_schema_and_figures(tmp_path: Path) -> None:
         "--out", str(out), "--figures", str(figs)])
     assert res.exit_code == 0, res.output
     rep = json.loads(out.read_text())
-    assert list(rep) == ["schema", "nominal", "mismatch", "missing_physics", "fit"]
+    assert list(rep) == ["schema", "nominal", "mismatch", "missing_physics", "fit",
+                         "alternatives", "derivatives"]
+    assert rep["derivatives"]["method"] in ("savgol", "prefilter")
+    for alt in rep["alternatives"]:
+        assert {"instead_of", "effect", "cv_gain", "chosen_cv_gain", "experiment"} <= set(alt)
+        assert alt["effect"] in VOCABULARY
+        assert alt["experiment"]
     assert rep["schema"] == "tipforce.diagnosis/1"
     assert set(rep["nominal"]) == {"kind", "parameters"}
     assert set(rep["mismatch"]) == {"channels", "segments"}

@@ -27,7 +27,7 @@ from registry.db import Database
 from registry.models.service import resolve_model
 from runtime.artifacts import SPEC_FILE, load_spec
 from tests.app.builders import SURFACE, TOOL
-from tests.app.conftest import _keys, make_settings, register_tiny
+from tests.app.conftest import BACKENDS, _keys, make_settings, register_tiny
 from tests.app.test_oip import windows
 
 MODEL = "tiny"
@@ -194,6 +194,7 @@ def test_grpc_client_health_metadata_ready_versions_and_aliases(served: Served) 
         assert err.value.status() == "StatusCode.NOT_FOUND"
 
 
+@pytest.mark.parametrize("database", BACKENDS, indirect=True)
 def test_grpc_client_infer_with_context_matches_runtime(served: Served) -> None:
     x = windows(3).astype(np.float32)
     headers = _grpc_headers(served)

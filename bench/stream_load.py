@@ -93,6 +93,37 @@ def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
     return merged
 
 
+def kept(row: dict[str, Any], rate: float, frame: int) -> bool:
+    """Return whether a run kept the robots' rate: ≥ 99 % of the offered samples per
+    second over the measured window, and nothing dropped."""
+    offered = row["robots"] * rate
+    return row["dropped"] == 0 and row["samples_per_s"] >= 0.99 * offered
+
+
+def _row(rows: list[dict[str, Any]], label: str, robots: int) -> dict[str, Any]:
+    return next(r for r in rows if r["strategy"] == label and r["robots"] == robots)
+
+
+def profile(pid: int, stem: Path, duration: float, fmt: str, cpus: set[int] | None
+            ) -> subprocess.Popen[bytes]:
+    """Sample a server (and its worker processes) with py-spy for the load's measured window.
+
+    ``fmt`` is py-spy's format: ``flamegraph`` (an .svg) or ``raw`` (collapsed stacks in
+    a .txt that bench/stream_flame.py totals); one tracer per process, so one per run.
+    It starts after the robots' ramp and stays off the server's core when it is pinned.
+    """
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    out = stem.with_suffix(".svg" if fmt == "flamegraph" else ".txt")
+    cmd = ["py-spy", "record", "--pid", str(pid), "--subprocesses", "--native",
+           "--rate", "250", "--duration", str(int(duration)), "--format", fmt,
+           "--output", str(out)]
+    spy = subprocess.Popen(["sh", "-c", f"sleep 3 && exec {' '.join(cmd)}"],
+                           stdout=subprocess.DEVNULL)
+    if cpus:
+        os.sched_setaffinity(spy.pid, cpus)
+    return spy
+
+
 def busy_share(seconds: float = 2.0) -> float:
     """Return the share of one core a pure-Python busy loop gets now (machine contention)."""
     t0, c0 = time.perf_counter(), time.process_time()
@@ -156,8 +187,10 @@ def main() -> None:
     ap.add_argument("--generators", type=int, default=1, help="load processes")
     ap.add_argument("--window", type=int, default=64)
     ap.add_argument("--json", type=Path, default=None)
-    ap.add_argument("--ws", default="websockets-sansio",
-                    help="uvicorn WebSocket implementation of the server")
+    ap.add_argument("--ws", default="picows",
+                    help="server stacks to compare, comma-separated: sansio, websockets, "
+                         "wsproto (uvicorn's ASGI WebSocket implementations), picows (the "
+                         "app's callback path in uvicorn), granian; or a uvicorn ws class")
     ap.add_argument("--pin", action="store_true",
                     help="server on CPU 0, load generators on the other CPUs (the robots "
                          "are other machines in a deployment)")
@@ -169,6 +202,9 @@ def main() -> None:
                     help="time the engine alone first (--no-engine: only the socket load)")
     ap.add_argument("--offload", action=argparse.BooleanOptionalAction, default=True,
                     help="ONNX Runtime in a worker thread (TIPFORCE_STREAM_OFFLOAD)")
+    ap.add_argument("--profile", type=Path, default=None,
+                    help="py-spy the server during each run into DIR/<server>_<robots>")
+    ap.add_argument("--profile-format", choices=("flamegraph", "raw"), default="flamegraph")
     args = ap.parse_args()
     from rich.console import Console
     from rich.table import Table
@@ -198,45 +234,52 @@ def main() -> None:
         if args.engine_only:
             return
         setup_registry(data, backbone)
-        for strategy in args.strategies.split(","):
-            for n in counts:
-                if strategy == "naive" and n > args.naive_max:
-                    continue
-                port = free_port()
-                server = start_server(data, port, strategy, offload=args.offload, ws=args.ws,
-                                      workers=args.server_workers)
-                gen_cpus = None
-                if args.pin:
-                    os.sched_setaffinity(server.pid, {0})
-                    gen_cpus = set(range(1, os.cpu_count() or 2))
-                load0 = os.getloadavg()[0]
-                try:
-                    c0, w0 = cpu_seconds(server.pid), time.perf_counter()
-                    res = run_load(port, n, args.duration, args.rate, args.frame,
-                                   args.generators, gen_cpus)
-                    cpu_s = cpu_seconds(server.pid) - c0
-                    cpu = cpu_s / (time.perf_counter() - w0)
-                    res["server_ms"] = server_latency(port)
-                finally:
-                    server.terminate()
-                    server.wait(timeout=30)
-                label = strategy + ("" if args.offload else " (inline)") + (
-                    f" ×{args.server_workers} procs" if args.server_workers > 1 else "") + (
-                    " pinned" if args.pin else "")
-                row = {"strategy": label,
-                       "robots": n, "server_cpu": cpu,
-                       "server_cpu_s": cpu_s, "load_before": load0,
-                       # over the time the robots were actually sending (≥ --duration)
-                       "samples_per_s": res["samples"] / max(res["active_s"], args.duration),
-                       **res}
-                rows.append(row)
-                console.print(row)
+        runs = [(st, ws, n) for st in args.strategies.split(",")
+                for ws in args.ws.split(",") for n in counts]
+        for strategy, ws, n in runs:
+            if strategy == "naive" and n > args.naive_max:
+                continue
+            port = free_port()
+            server = start_server(data, port, strategy, offload=args.offload, ws=ws,
+                                  workers=args.server_workers)
+            gen_cpus = None
+            if args.pin:
+                os.sched_setaffinity(server.pid, {0})
+                gen_cpus = set(range(1, os.cpu_count() or 2))
+            load0 = os.getloadavg()[0]
+            spies = [profile(server.pid, args.profile / f"{ws}_{strategy}_{n}", args.duration,
+                             args.profile_format, gen_cpus)] if args.profile else []
+            try:
+                c0, w0 = cpu_seconds(server.pid), time.perf_counter()
+                res = run_load(port, n, args.duration, args.rate, args.frame,
+                               args.generators, gen_cpus)
+                cpu_s = cpu_seconds(server.pid) - c0
+                cpu = cpu_s / (time.perf_counter() - w0)
+                res["server_ms"] = server_latency(port)
+            finally:
+                for spy in spies:
+                    spy.wait(timeout=60)
+                server.terminate()
+                server.wait(timeout=30)
+            label = f"{ws} {strategy}" + ("" if args.offload else " (inline)") + (
+                f" ×{args.server_workers} procs" if args.server_workers > 1 else "") + (
+                " pinned" if args.pin else "")
+            row = {"strategy": label,
+                   "robots": n, "server_cpu": cpu,
+                   "server_cpu_s": cpu_s, "load_before": load0,
+                   # over the time the robots were actually sending (≥ --duration)
+                   "samples_per_s": res["samples"] / max(res["active_s"], args.duration),
+                   **res}
+            rows.append(row)
+            console.print(row)
     table = Table(title=f"stream load: {args.rate:g} Hz, {args.frame} samples/frame, "
                         f"{args.duration:g} s per run")
     for col in ("server", "robots", "samples/s", "p50 ms", "p99 ms", "server p50/p99 ms",
                 "late", "dropped", "frames/tick",
-                "server CPU", "gen CPU", "loadavg", "µs CPU/sample", "CPU/sample ratio"):
+                "server CPU", "gen CPU", "loadavg", "µs CPU/sample", "CPU/sample ratio",
+                "× engine alone", "kept rate"):
         table.add_column(col, justify="right")
+    engine_us = {e["robots"]: e["us_per_sample"] for e in eng if e["strategy"] == "batched"}
     # Ratios against the first strategy run (batched by default), same robot count.
     base = {r["robots"]: r for r in rows if r["strategy"] == rows[0]["strategy"]} if rows else {}
     for r in rows:
@@ -253,8 +296,17 @@ def main() -> None:
                       f"{r['server_ms'].get('frames_per_tick', float('nan')):.1f}",
                       f"{100 * r['server_cpu']:.0f}%",
                       f"{100 * r['gen_cpu_s'] / args.duration:.0f}%",
-                      f"{r['load_before']:.1f}", f"{per:.1f}", f"{ratio:.1f}×")
+                      f"{r['load_before']:.1f}", f"{per:.1f}", f"{ratio:.1f}×",
+                      f"{per / engine_us[r['robots']]:.1f}×" if r["robots"] in engine_us
+                      else "—", "yes" if kept(r, args.rate, args.frame) else "no")
     console.print(table)
+    for label in dict.fromkeys(r["strategy"] for r in rows):
+        held = [r["robots"] for r in rows if r["strategy"] == label
+                and kept(r, args.rate, args.frame)]
+        on_time = [n for n in held if _row(rows, label, n)["late"] == 0]
+        console.print(f"{label}: largest robot count that kept the rate: "
+                      f"{max(held) if held else 'none'}; of those with nothing late: "
+                      f"{max(on_time) if on_time else 'none'}")
     if args.json:
         args.json.write_text(json.dumps({"socket": rows, "engine": eng, "busy_share": share,
                                          "load": os.getloadavg()[0]}, indent=1))

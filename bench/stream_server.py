@@ -24,6 +24,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from stream_robots import REGIMES, gc_log
 
 MODEL = "bench"
+# Server stacks the bench compares (--ws): uvicorn's WebSocket implementations, the
+# picows protocol class of app/streaming/fastws.py inside uvicorn, and granian (Rust).
+STACKS = {
+    "sansio": "websockets-sansio",  # uvicorn + websockets' sans-I/O protocol (ASGI)
+    "websockets": "websockets",  # uvicorn + the websockets library's server protocol (ASGI)
+    "wsproto": "wsproto",  # uvicorn + wsproto (ASGI)
+    "picows": "app.streaming.fastws:StreamProtocol",  # uvicorn for HTTP, picows callbacks
+    "granian": "granian",  # granian's Rust HTTP/WebSocket server (ASGI)
+}
 
 
 # --- setup (parent process) -------------------------------------------------------------
@@ -114,6 +123,16 @@ def serve(port: int, ws: str, workers: int = 1) -> None:
 
     logging.basicConfig(level=logging.WARNING)
     gc_log()
+    ws = STACKS.get(ws, ws)
+    if ws == "granian":
+        from granian import Granian
+        from granian.constants import Interfaces, Loops
+
+        sys.path.insert(0, str(Path(__file__).parent))
+        Granian("stream_server:make_app", factory=True, address="127.0.0.1", port=port,
+                interface=Interfaces.ASGI, workers=workers, loop=Loops.uvloop,
+                websockets=True, log_enabled=False).serve()
+        return
     if workers > 1:  # each process has its own engine; robots are split by accept()
         sys.path.insert(0, str(Path(__file__).parent))
         uvicorn.run("stream_server:make_app", factory=True, workers=workers, host="127.0.0.1",

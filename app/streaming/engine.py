@@ -16,6 +16,7 @@ import asyncio
 import logging
 import time
 from collections import defaultdict
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Literal
@@ -44,12 +45,26 @@ class Result:
     interval: tuple[F32, F32] | None
 
 
+Done = Callable[[Result | BaseException], None]
+
+
 @dataclass
 class _Work:
     slot: int
     kind: Literal["step", "window"]
     x: F32  # step: (T, F); window: (W, T, F)
-    future: asyncio.Future[Result] = field(repr=False)
+    future: asyncio.Future[Result] | None = field(repr=False)
+    done: Done | None = field(default=None, repr=False)  # instead of the future
+
+    def finish(self, outcome: Result | BaseException) -> None:
+        """Hand the frame's estimates (or the tick's error) to whoever waits."""
+        if self.done is not None:
+            self.done(outcome)
+        elif self.future is not None and not self.future.done():
+            if isinstance(outcome, BaseException):
+                self.future.set_exception(outcome)
+            else:
+                self.future.set_result(outcome)
 
 
 @dataclass
@@ -104,8 +119,8 @@ class VersionEngine:
         self._history.pop(slot, None)
 
     def release(self, slot: int) -> None:
-        """Free a slot, after its in-flight frame (if any) has been computed."""
-        if slot in self._inflight:
+        """Free a slot, after its queued or in-flight frame (if any) has been computed."""
+        if slot in self._inflight or any(w.slot == slot for w in self._pending):
             self._deferred_release.add(slot)
         else:
             self._history.pop(slot, None)
@@ -116,14 +131,29 @@ class VersionEngine:
                      ) -> Result:
         """Queue one frame of a slot for the next tick and wait for its estimates."""
         loop = asyncio.get_running_loop()
+        work = _Work(slot=slot, kind=kind, x=x, future=loop.create_future())
+        self._enqueue(work)
+        assert work.future is not None
+        return await work.future
+
+    def submit_nowait(self, slot: int, x: F32, done: Done,
+                      kind: Literal["step", "window"] = "step") -> None:
+        """Queue one frame for the next tick; ``done`` gets its estimates on the loop.
+
+        The callback form of ``submit`` for the callback socket path (app/streaming/
+        fastws.py): no future and no task wake-up per frame, only one call per frame
+        when the tick ends. A slot may have one frame queued or in flight at a time.
+        """
+        self._enqueue(_Work(slot=slot, kind=kind, x=x, future=None, done=done))
+
+    def _enqueue(self, work: _Work) -> None:
         if self._task is None or self._task.done():
             self._wake = asyncio.Event()
-            self._task = loop.create_task(self._run(), name="tipforce-stream-ticks")
+            self._task = asyncio.get_running_loop().create_task(
+                self._run(), name="tipforce-stream-ticks")
         assert self._wake is not None
-        work = _Work(slot=slot, kind=kind, x=x, future=loop.create_future())
         self._pending.append(work)
         self._wake.set()
-        return await work.future
 
     async def _run(self) -> None:
         loop = asyncio.get_running_loop()
@@ -144,18 +174,21 @@ class VersionEngine:
             except Exception as exc:  # a failed call fails its frames, not the loop
                 log.exception("stream tick failed")
                 for w in batch:
-                    if not w.future.done():
-                        w.future.set_exception(exc)
+                    w.finish(exc)
             else:
+                self._inflight = set()  # the callbacks may release or resubmit their slots
                 for w, r in zip(batch, results, strict=True):
-                    if not w.future.done():
-                        w.future.set_result(r)
+                    try:
+                        w.finish(r)
+                    except Exception:  # one socket's failure is not the tick's
+                        log.exception("stream frame callback failed")
             finally:
                 self._inflight = set()
-                for slot in self._deferred_release:
+                queued = {w.slot for w in self._pending}  # their frames run next tick
+                for slot in [s for s in self._deferred_release if s not in queued]:
+                    self._deferred_release.discard(slot)
                     self._history.pop(slot, None)
                     self.pool.release(slot)
-                self._deferred_release.clear()
 
     def close(self) -> None:
         """Stop the tick loop."""

@@ -65,9 +65,14 @@ def _freeze_heap() -> None:
     A full (generation 2) collection walks the whole heap: with a model and hundreds of
     streams loaded it took 12–64 ms in the stream benchmark, every stream's frames waiting
     meanwhile. Frozen objects are never scanned again, so later collections see only the
-    streams' own objects.
+    streams' own objects. The youngest generation is collected after 10,000 net
+    allocations instead of 700: a frame's objects die by reference count within its
+    tick, and at 9,000 frames/s the default ran about a hundred young collections a
+    second (6 % of the event loop in the flame graph of docs/results/streaming.md).
     """
     gc.freeze()
+    young, middle, old = gc.get_threshold()
+    gc.set_threshold(max(young, 10_000), middle, old)
 
 
 _hub_lock = threading.Lock()

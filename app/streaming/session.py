@@ -6,11 +6,13 @@ import asyncio
 import inspect
 import json
 import logging
+import math
 import time
 import uuid
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from fastapi import WebSocket, WebSocketDisconnect
 from fastapi.security import HTTPAuthorizationCredentials
 from pydantic import ValidationError
@@ -20,12 +22,16 @@ from app.metrics import ACTIVE_STREAMS
 from app.serving.infer import ContextChoice
 from app.serving.models import LoadedModel
 from app.streaming.checks import check_frame, describe, half_width_of, label
-from app.streaming.engine import VersionEngine
+from app.streaming.engine import Result, VersionEngine
 from app.streaming.hub import StreamHub
 from app.streaming.live import LiveStream
 from app.streaming.metrics import CLOSES, FRAME_ERRORS, FRAME_SECONDS, FRAMES
 from client.wire import (
+    _FRAME_HEAD,
     CLIENT_MESSAGE,
+    FRAME_MAGIC,
+    HEADER_BYTES,
+    KIND_SAMPLES,
     CloseCode,
     CloseMsg,
     ContextMsg,
@@ -69,6 +75,7 @@ class _Open:
     window_t: int
     live: LiveStream
     frames: Any  # FRAMES' child for this stream's model version (label looked up once)
+    n_features: int = 0
     last_seq: int = -1
 
 
@@ -80,14 +87,16 @@ class StreamConnection:
         self.settings = hub.settings
         self.id = uuid.uuid4().hex[:12]
         self.s: _Open | None = None
-        self._last_message = 0.0  # loop time of the latest message (the idle watchdog reads it)
+        # time.monotonic() of the latest message (the idle watchdog reads it); not
+        # loop.time(): asyncio.get_running_loop() calls getpid() on every call.
+        self._last_message = 0.0
         self._idle = False
 
     async def serve(self) -> None:
         """Accept, open the stream, answer frames; always free the slot at the end."""
         await self.ws.accept()
         loop = asyncio.get_running_loop()
-        self._last_message = loop.time()
+        self._last_message = time.monotonic()
         watchdog = loop.create_task(self._watch(asyncio.current_task()))
         try:
             while self.s is None:
@@ -126,9 +135,8 @@ class StreamConnection:
         One sleeping task per socket instead of ``asyncio.timeout`` around every receive:
         at 9,000 frames/s re-arming a timer per frame was a measurable share of the loop.
         """
-        loop = asyncio.get_running_loop()
         while task is not None:
-            left = self._last_message + self._timeout() - loop.time()
+            left = self._last_message + self._timeout() - time.monotonic()
             if left <= 0:
                 self._idle = True
                 task.cancel()
@@ -153,9 +161,11 @@ class StreamConnection:
 
     async def _receive(self) -> Message | Frame:
         message = await self.ws.receive()
-        self._last_message = asyncio.get_running_loop().time()
+        self._last_message = time.monotonic()
         if message["type"] == "websocket.disconnect":
             raise _Disconnected
+        if message["type"] == "tipforce.failed":  # a fast-path frame's tick failed
+            raise message["error"]
         data: bytes | None = message.get("bytes")
         text: str | None = message.get("text")
         size = len(data) if data is not None else len(text or "")
@@ -243,7 +253,8 @@ class StreamConnection:
                                  rate_hz=model.version.sample_rate_hz)
         self.s = _Open(model=model, engine=engine, slot=slot, mode=msg.mode,
                        window_t=window_t, live=live,
-                       frames=FRAMES.labels(model=model.version.ref))
+                       frames=FRAMES.labels(model=model.version.ref),
+                       n_features=len(model.version.features))
         ACTIVE_STREAMS.inc()
         v = model.version
         await self.ws.send_text(json.dumps({
@@ -298,6 +309,12 @@ class StreamConnection:
                                                                   res.interval)))
         except RuntimeError as exc:  # the peer closed while its frame ran: uvicorn refuses
             raise _Disconnected from exc  # the send after its close handshake; not an error
+        self._answered(f, res, start)
+
+    def _answered(self, f: Frame, res: Result, start: float) -> None:
+        """Record an answered frame: the live board, the frame time and the counters."""
+        assert self.s is not None
+        s = self.s
         fsr = f.fsr
         if fsr is not None and s.mode == "window":
             fsr = fsr.reshape(-1, s.window_t)[:, -1]
@@ -306,6 +323,56 @@ class StreamConnection:
         self.hub.frame_seconds.append(elapsed)
         FRAME_SECONDS.observe(elapsed)
         s.frames.inc()
+
+    # --- the callback path (app/streaming/fastws.py) ------------------------------------
+    def fast_frame(self, data: bytes) -> bool:
+        """Queue a binary frame for the next tick without this coroutine; False: not taken.
+
+        Called by the picows socket while this coroutine waits for a message. Only the
+        plain case is taken: an open stateful stream, a well-formed header without the
+        FSR flag, the model's width, rows within the limit, seq after the last one, all
+        values finite. Anything else goes to the coroutine, which gives the same answer
+        or error as on the ASGI path (``decode_binary``, ``check_frame``).
+        """
+        s = self.s
+        if s is None or s.mode != "stateful" or len(data) > self.settings.max_message_bytes:
+            return False
+        start = time.perf_counter()
+        if len(data) < HEADER_BYTES:
+            return False
+        magic, kind, flags, width, seq, rows = _FRAME_HEAD.unpack_from(data)
+        if (magic != FRAME_MAGIC or kind != KIND_SAMPLES or flags or width != s.n_features
+                or not 0 < rows <= self.settings.max_rows_per_frame or seq <= s.last_seq
+                or len(data) != HEADER_BYTES + 4 * rows * width):
+            return False
+        x = np.frombuffer(data, "<f4", offset=HEADER_BYTES).reshape(rows, width)  # no copy
+        if not math.isfinite(float(np.add.reduce(x, axis=None))):  # NaN/inf somewhere
+            return False  # (or a sum overflow: the coroutine's exact check decides)
+        self._last_message = time.monotonic()
+        ws = self.ws
+        ws.fast_busy = True  # type: ignore[attr-defined]
+
+        def done(outcome: Result | BaseException) -> None:
+            if isinstance(outcome, BaseException):
+                ws._to_coroutine({"type": "tipforce.failed",  # type: ignore[attr-defined]
+                                  "error": outcome})
+                return
+            if self.s is s:  # still the same open stream
+                s.last_seq = seq
+                try:
+                    ws.send_bytes_now(encode_estimates(  # type: ignore[attr-defined]
+                        seq, outcome.adc, outcome.newton, outcome.interval))
+                except RuntimeError:  # the peer left while its frame ran
+                    return
+                s.live.record(outcome.newton, None)
+                elapsed = time.perf_counter() - start
+                self.hub.frame_seconds.append(elapsed)
+                FRAME_SECONDS.observe(elapsed)
+                s.frames.inc()
+            ws.fast_done()  # type: ignore[attr-defined]
+
+        s.engine.submit_nowait(s.slot, x, done)
+        return True
 
     # --- teardown -----------------------------------------------------------------------
     async def _close(self, code: int, reason: str, *, error: bool = False) -> None:

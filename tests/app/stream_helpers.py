@@ -10,12 +10,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pytest
 import uvicorn
 from fastapi import FastAPI
 
 from app.background import free_port
 from app.main import create_app
 from app.settings import Settings
+from app.streaming.fastws import STREAM_WS
 from app.streaming.hub import StreamHub
 from app.streaming.settings import StreamSettings
 from physics.trial import SURFACES, TOOLS
@@ -85,12 +87,19 @@ def raw_samples(runtime: Runtime, n: int, seed: int = 0) -> np.ndarray:
     return out
 
 
+# The stream's two socket paths: picows callbacks (what `tipforce serve` runs) and
+# uvicorn's ASGI WebSocket (any ASGI server); the stream tests run on both.
+STACKS = [pytest.param(STREAM_WS, id="picows"),
+          pytest.param("websockets-sansio", id="asgi")]
+
+
 @contextmanager
-def serving(app: FastAPI) -> Iterator[str]:
+def serving(app: FastAPI, ws: str = STREAM_WS) -> Iterator[str]:
     """Serve the app with WebSocket support on a free port; yield its http URL."""
     port = free_port()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port,
-                                           log_level="warning", ws="websockets-sansio"))
+                                           log_level="warning", ws=ws,
+                                           ws_per_message_deflate=False))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     deadline = time.monotonic() + 20

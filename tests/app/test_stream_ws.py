@@ -18,7 +18,7 @@ from app.streaming.settings import StreamSettings
 from client.wire import CloseCode, decode_estimates, encode_binary
 from registry.db import Database
 from runtime.onnx_runtime import context_params
-from tests.app.stream_helpers import StreamEnv, build, raw_samples, serving
+from tests.app.stream_helpers import STACKS, StreamEnv, build, raw_samples, serving
 
 PATH = "/v2/models/tiny/stream"
 
@@ -76,9 +76,9 @@ def senv(database: Database, tmp_path: Path, backbone_dir: Path) -> StreamEnv:
                  stream=StreamSettings(idle_timeout_s=1.0, open_timeout_s=1.0))
 
 
-@pytest.fixture
-def client(senv: StreamEnv) -> Iterator[Client]:
-    with serving(senv.app) as url:
+@pytest.fixture(params=STACKS)
+def client(senv: StreamEnv, request: pytest.FixtureRequest) -> Iterator[Client]:
+    with serving(senv.app, request.param) as url:
         yield Client(url)
 
 

@@ -15,18 +15,18 @@ from websockets.sync.client import ClientConnection, connect
 from app.streaming.settings import StreamSettings
 from client.wire import CloseCode, decode_estimates, encode_binary
 from registry.db import Database
-from tests.app.stream_helpers import StreamEnv, build, raw_samples, serving
+from tests.app.stream_helpers import STACKS, StreamEnv, build, raw_samples, serving
 from tests.reliability.state import rows
 
 MAX_MESSAGE = 8192
 
 
-@pytest.fixture
-def served(database: Database, tmp_path: Path, backbone_dir: Path) -> Iterator[tuple[StreamEnv,
-                                                                                     str]]:
+@pytest.fixture(params=STACKS)
+def served(database: Database, tmp_path: Path, backbone_dir: Path,
+           request: pytest.FixtureRequest) -> Iterator[tuple[StreamEnv, str]]:
     senv = build(database, tmp_path, backbone_dir,
                  stream=StreamSettings(max_message_bytes=MAX_MESSAGE))
-    with serving(senv.app) as url:
+    with serving(senv.app, request.param) as url:
         yield senv, url.replace("http", "ws") + "/v2/models/tiny/stream"
 
 

@@ -1,0 +1,297 @@
+"""The stream endpoint on picows inside uvicorn: same port, same app, callbacks per frame.
+
+uvicorn hands a WebSocket upgrade to its ``ws`` protocol class (``uvicorn.run(...,
+ws=StreamProtocol)`` or ``--ws app.streaming.fastws:StreamProtocol``): this one is a
+picows protocol (WebSocket framing, masking and the handshake in Cython), so plain HTTP
+still goes through FastAPI while ``/v2/models/{name}/stream`` sockets skip ASGI.
+
+Why: with ASGI every frame costs a queue put, two task wake-ups of the socket's
+coroutine (receive, then the engine's future), Starlette's receive/send wrappers and
+websockets' Python frame parser — about 80 % of the server's CPU per sample at 300
+robots (docs/results/streaming.md, the flame graph). Here a binary frame of an open
+stream is decoded, checked and queued for the next engine tick from picows' callback,
+and the tick's callback writes the estimates; no coroutine runs per frame.
+
+Everything else (open, auth, JSON frames, context switches, reset, close, errors, idle
+timeout, close codes, limits) is the same ``StreamConnection`` coroutine as on the ASGI
+path, fed by ``PicowsSocket`` (the subset of Starlette's WebSocket it uses). A message
+goes the coroutine's way whenever the fast path cannot take it (not open yet, a text
+message, the coroutine busy, a frame that fails a check): order is kept, and the slow
+path gives exactly the same errors. The app's services (registry, auth, metrics, the
+stream hub and its engines) are the ones of the FastAPI app uvicorn serves.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import re
+from collections import deque
+from typing import TYPE_CHECKING, Any
+
+from picows import (
+    WSAutoPingStrategy,
+    WSCloseCode,
+    WSFrame,
+    WSListener,
+    WSMsgType,
+    WSTransport,
+    WSUpgradeRequest,
+)
+from picows.picows import WSProtocol  # type: ignore[attr-defined]  # not in the stubs
+
+if TYPE_CHECKING:
+    from fastapi import FastAPI
+
+    from app.streaming.session import StreamConnection
+
+log = logging.getLogger(__name__)
+STREAM_WS = "app.streaming.fastws:StreamProtocol"  # uvicorn's ``ws`` setting for this path
+STREAM_PATH = re.compile(r"^/v2/models/([^/]+)/stream/?$")
+
+
+class PicowsSocket:
+    """The part of Starlette's ``WebSocket`` that ``StreamConnection`` uses, over picows.
+
+    Messages wait in ``inbox`` for the coroutine; ``backlog`` holds those that arrived
+    while a fast-path frame was in flight (one frame per stream is stepped at a time).
+    """
+
+    def __init__(self, transport: WSTransport, request: WSUpgradeRequest) -> None:
+        self.transport = transport
+        self.headers = request.headers
+        self.inbox: deque[dict[str, Any]] = deque()
+        self.backlog: deque[dict[str, Any]] = deque()
+        self.fast_busy = False
+        self.conn: StreamConnection | None = None
+        self._waiter: asyncio.Future[None] | None = None
+
+    # --- the coroutine's side -----------------------------------------------------------
+    async def accept(self) -> None:
+        """Nothing to do: picows answered the upgrade before the listener ran."""
+
+    async def receive(self) -> dict[str, Any]:
+        """Return the next message for the coroutine (ASGI-shaped)."""
+        while not self.inbox:
+            self._waiter = asyncio.get_running_loop().create_future()
+            try:
+                await self._waiter
+            finally:
+                self._waiter = None
+        return self.inbox.popleft()
+
+    async def send_text(self, text: str) -> None:
+        """Send a text message."""
+        self.send_now(WSMsgType.TEXT, text.encode())
+
+    async def send_bytes(self, data: bytes) -> None:
+        """Send a binary message."""
+        self.send_now(WSMsgType.BINARY, data)
+
+    async def close(self, code: int = 1000, reason: str = "") -> None:
+        """Send the close frame and drop the connection."""
+        if not self.transport.is_disconnected:
+            self.transport.send_close(WSCloseCode(code), reason.encode())
+            self.transport.disconnect()
+
+    def send_bytes_now(self, data: bytes | memoryview) -> None:
+        """Send a binary message now, from a callback (the engine's tick)."""
+        self.send_now(WSMsgType.BINARY, data)
+
+    def send_now(self, kind: WSMsgType, data: bytes | memoryview) -> None:
+        """Write a message now (loop thread); refused like Starlette's after a close."""
+        if self.transport.is_disconnected or self.transport.is_close_frame_sent:
+            raise RuntimeError("the socket is closed")
+        self.transport.send(kind, data)
+
+    # --- picows' side -------------------------------------------------------------------
+    def _coroutine_waiting(self) -> bool:
+        return self._waiter is not None and not self._waiter.done() and not self.inbox
+
+    def deliver(self, message: dict[str, Any]) -> None:
+        """Route one message: the fast path when it can take it, else the coroutine."""
+        if self.fast_busy:
+            self.backlog.append(message)
+            return
+        data = message.get("bytes")
+        if (data is not None and self.conn is not None and self._coroutine_waiting()
+                and self.conn.fast_frame(data)):
+            return
+        self._to_coroutine(message)
+
+    def deliver_bytes(self, data: bytes) -> None:
+        """Route one binary message (the hot path: no message dict unless it must wait)."""
+        if (not self.fast_busy and self.conn is not None and self._coroutine_waiting()
+                and self.conn.fast_frame(data)):
+            return
+        self.deliver({"type": "websocket.receive", "bytes": data})
+
+    def fast_done(self) -> None:
+        """The in-flight fast frame was answered: take what arrived meanwhile."""
+        self.fast_busy = False
+        while self.backlog and not self.fast_busy:
+            message = self.backlog.popleft()
+            data = message.get("bytes")
+            if (data is not None and self.conn is not None and self._coroutine_waiting()
+                    and self.conn.fast_frame(data)):
+                continue
+            self._to_coroutine(message)
+            while self.backlog:  # the rest follows it, in order
+                self._to_coroutine(self.backlog.popleft())
+
+    def _to_coroutine(self, message: dict[str, Any]) -> None:
+        self.inbox.append(message)
+        if self._waiter is not None and not self._waiter.done():
+            self._waiter.set_result(None)
+
+
+class StreamListener(WSListener):  # type: ignore[misc]
+    """One stream socket: reassembles messages and feeds its ``PicowsSocket``."""
+
+    def __init__(self, app: FastAPI, name: str, request: WSUpgradeRequest,
+                 max_message_bytes: int) -> None:
+        super().__init__()
+        self.app, self.name, self.request = app, name, request
+        self.max_message_bytes = max_message_bytes
+        self.sock: PicowsSocket | None = None
+        self.task: asyncio.Task[None] | None = None
+        self._parts: list[bytes] = []
+        self._parts_kind: WSMsgType | None = None
+        self._parts_size = 0
+        self._skip_rest = False  # the rest of an oversized fragmented message
+
+    def on_ws_connected(self, transport: WSTransport) -> None:
+        """Start the stream's coroutine (open, control messages, teardown)."""
+        from app.streaming.hub import hub_of
+        from app.streaming.session import StreamConnection
+
+        self.sock = PicowsSocket(transport, self.request)
+        conn = StreamConnection(self.sock, hub_of(self.app), self.name)  # type: ignore[arg-type]
+        self.sock.conn = conn
+        self.task = asyncio.get_running_loop().create_task(conn.serve())
+
+    def on_ws_frame(self, transport: WSTransport, frame: WSFrame) -> None:
+        """Turn frames into whole messages (fragments joined) and route them."""
+        kind = frame.msg_type
+        if kind is WSMsgType.BINARY and frame.fin and self._parts_kind is None:
+            assert self.sock is not None
+            self.sock.deliver_bytes(frame.get_payload_as_bytes())  # the hot path
+            return
+        if kind is WSMsgType.CLOSE:
+            transport.send_close(frame.get_close_code())
+            transport.disconnect()
+            return
+        if kind not in (WSMsgType.BINARY, WSMsgType.TEXT, WSMsgType.CONTINUATION):
+            return  # ping (picows answers it) and pong
+        if kind is not WSMsgType.CONTINUATION:
+            self._parts, self._parts_kind, self._parts_size = [], kind, 0
+            self._skip_rest = False
+        elif self._skip_rest:
+            self._skip_rest = not frame.fin
+            return
+        elif self._parts_kind is None:
+            self._fail(transport, "continuation frame without a first fragment")
+            return
+        if frame.fin and kind is not WSMsgType.CONTINUATION:  # one frame, one message
+            self._parts_kind = None
+            self._route(transport, kind, frame.get_payload_as_bytes())
+            return
+        self._parts.append(frame.get_payload_as_bytes())
+        self._parts_size += frame.payload_size
+        # Past the limit the size alone decides (the coroutine closes with 1009), so
+        # an endless fragmented message never grows beyond the limit and one frame.
+        if frame.fin or self._parts_size > self.max_message_bytes:
+            assert self._parts_kind is not None
+            whole, kind_ = b"".join(self._parts), self._parts_kind
+            self._parts, self._parts_kind, self._skip_rest = [], None, not frame.fin
+            self._route(transport, kind_, whole)
+
+    def _route(self, transport: WSTransport, kind: WSMsgType, payload: bytes) -> None:
+        assert self.sock is not None
+        if kind is WSMsgType.TEXT:
+            try:
+                text = payload.decode()
+            except UnicodeDecodeError:
+                transport.send_close(WSCloseCode.INVALID_TEXT, b"text message is not UTF-8")
+                transport.disconnect()
+                return
+            self.sock.deliver({"type": "websocket.receive", "text": text})
+        else:
+            self.sock.deliver({"type": "websocket.receive", "bytes": payload})
+
+    def _fail(self, transport: WSTransport, reason: str) -> None:
+        transport.send_close(WSCloseCode.PROTOCOL_ERROR, reason.encode())
+        transport.disconnect()
+
+    def on_ws_disconnected(self, transport: WSTransport) -> None:
+        """Tell the coroutine; it frees the stream's slot."""
+        if self.sock is not None:
+            self.sock.fast_busy = False
+            self.sock.backlog.clear()
+            self.sock.inbox.clear()
+            self.sock._to_coroutine({"type": "websocket.disconnect", "code": 1006})
+
+
+def _fastapi_app(app: Any) -> FastAPI:
+    """Return the FastAPI app under uvicorn's wrappers (proxy headers, message logger)."""
+    from fastapi import FastAPI
+
+    seen = 0
+    while not isinstance(app, FastAPI) and seen < 16:
+        app = getattr(app, "app", None)
+        seen += 1
+    if not isinstance(app, FastAPI):
+        raise RuntimeError("app.streaming.fastws needs uvicorn to serve the tipforce app")
+    return app
+
+
+class StreamProtocol(WSProtocol):  # type: ignore[misc]
+    """uvicorn's WebSocket protocol class: picows for the stream route, 404 elsewhere."""
+
+    def __init__(self, config: Any, server_state: Any, app_state: Any = None,
+                 on_connection_lost: Any = None) -> None:
+        from app.streaming.hub import hub_of
+
+        self._app = _fastapi_app(config.loaded_app)
+        self._server_state = server_state
+        self._max_message = hub_of(self._app).settings.max_message_bytes
+        super().__init__(
+            None, None, False, self._listener, log, True,  # disconnect on exception
+            config.ws_ping_timeout or 20.0,  # handshake timeout
+            False, 20.0, 20.0, WSAutoPingStrategy.PING_WHEN_IDLE,  # no server pings
+            True,  # answer pings
+            2 * self._max_message + 1024,  # frame size limit; the message limit is ours
+            None, 16 * 1024)
+
+    def _listener(self, request: WSUpgradeRequest) -> StreamListener | None:
+        match = STREAM_PATH.match(request.path.decode("latin-1").split("?", 1)[0])
+        if match is None:
+            return None
+        return StreamListener(self._app, match.group(1), request, self._max_message)
+
+    def connection_made(self, transport: asyncio.Transport) -> None:
+        """Register with uvicorn (so its shutdown reaches this socket), then picows."""
+        self._server_state.connections.add(self)
+        super().connection_made(transport)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        """Unregister, then picows."""
+        self._server_state.connections.discard(self)
+        super().connection_lost(exc)
+
+    def data_received(self, data: bytes) -> None:
+        """Take the upgrade request uvicorn already read (picows is a buffered protocol)."""
+        view = memoryview(data)
+        while view:
+            buf = self.get_buffer(len(view))
+            n = min(len(buf), len(view))
+            buf[:n] = view[:n]
+            self.buffer_updated(n)
+            view = view[n:]
+
+    def shutdown(self) -> None:
+        """Server shutdown: close with 1012 (service restart), as uvicorn's own does."""
+        transport = self.transport
+        if transport is not None and not transport.is_disconnected:
+            transport.send_close(WSCloseCode.SERVICE_RESTART, b"server shutting down")
+            transport.disconnect()

@@ -148,6 +148,11 @@ def test_http_client_default_binary_infer_with_context_matches_runtime(served: S
         res = c.infer(MODEL, [inp], model_version="staging", headers=served.key)
         assert res.get_response()["model_version"] == "2"
 
+        for algorithm in ("gzip", "deflate"):  # the client's request compression
+            res = c.infer(MODEL, [inp], model_version="1", headers=served.key,
+                          request_compression_algorithm=algorithm)
+            np.testing.assert_allclose(res.as_numpy("force_adc"), baseline, rtol=1e-5)
+
 
 def test_http_client_errors(served: Served) -> None:
     x = windows(2).astype(np.float32)
@@ -247,3 +252,29 @@ def test_grpc_client_errors_map_to_status_codes(served: Served) -> None:
     metrics = httpx.get(f"http://{served.http}/metrics").text
     assert 'tipforce_grpc_requests_total{code="NOT_FOUND",method="ModelInfer"}' in metrics
     assert 'tipforce_inference_failures_total{code="invalid",model="tiny"}' in metrics
+
+
+def test_grpc_typed_contents_and_raw_byte_count_errors(served: Served) -> None:
+    """Clients that send ``contents.fp32_contents`` (not raw bytes) get the same answer."""
+    import grpc
+    from tritonclient.grpc import service_pb2 as pb
+    from tritonclient.grpc import service_pb2_grpc as pb_grpc
+
+    x = windows(2).astype(np.float32)
+    metadata = tuple(_grpc_headers(served).items())
+    typed = pb.ModelInferRequest(model_name=MODEL, model_version="1")
+    tensor = typed.inputs.add(name="window", datatype="FP32", shape=list(x.shape))
+    tensor.contents.fp32_contents.extend(x.reshape(-1).tolist())
+    raw = pb.ModelInferRequest(model_name=MODEL, model_version="1",
+                               raw_input_contents=[x.tobytes()[:-4]])
+    raw.inputs.add(name="window", datatype="FP32", shape=list(x.shape))
+    with grpc.insecure_channel(served.grpc) as channel:
+        infer = pb_grpc.GRPCInferenceServiceStub(channel).ModelInfer
+        answer = infer(typed, metadata=metadata)
+        np.testing.assert_allclose(np.frombuffer(answer.raw_output_contents[0], "<f4"),
+                                   _direct(served, x, context=False), rtol=1e-5)
+        with pytest.raises(grpc.RpcError) as err:
+            infer(raw, metadata=metadata)
+        assert err.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+        need = x.size * 4
+        assert f"needs {need} bytes, got {need - 4}" in (err.value.details() or "")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import gzip
 import json
 from pathlib import Path
+from typing import Any
 
 import httpx
 import numpy as np
@@ -35,7 +36,7 @@ def binary_request(x: np.ndarray, *, datatype: str = "FP32", pad: int = 0,
     return header + raw, {HEADER: str(len(header)), "Content-Type": "application/octet-stream"}
 
 
-def split_response(r: httpx.Response) -> tuple[dict[str, object], dict[str, np.ndarray]]:
+def split_response(r: httpx.Response) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Return the JSON header and each output's values (binary or JSON)."""
     n = int(r.headers[HEADER])
     doc = json.loads(r.content[:n])
@@ -76,7 +77,7 @@ def test_binary_response_for_all_outputs_or_one(env: Env) -> None:
     assert r.status_code == 200, r.text
     assert r.headers["content-type"] == "application/octet-stream"
     doc, values = split_response(r)
-    assert [o["parameters"] for o in doc["outputs"]] == [{"binary_data_size": 16}] * 2  # type: ignore[index]
+    assert [o["parameters"] for o in doc["outputs"]] == [{"binary_data_size": 16}] * 2
     np.testing.assert_array_equal(values["force_adc"], json_answer(env, x))
 
     # JSON request, one output as binary and one as JSON, to the versioned route.
@@ -85,8 +86,8 @@ def test_binary_response_for_all_outputs_or_one(env: Env) -> None:
                          {"name": "force_adc"}]
     r = env.client.post("/v2/models/tiny/versions/1/infer", json=doc_in)
     doc, values = split_response(r)
-    assert [o["name"] for o in doc["outputs"]] == ["force_n", "force_adc"]  # type: ignore[index]
-    assert "data" in doc["outputs"][1]  # type: ignore[index]
+    assert [o["name"] for o in doc["outputs"]] == ["force_n", "force_adc"]
+    assert "data" in doc["outputs"][1]
     np.testing.assert_allclose(values["force_n"], values["force_adc"] / 120.0, rtol=1e-5)
 
 

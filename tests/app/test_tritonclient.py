@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import httpx
 import numpy as np
@@ -231,7 +232,7 @@ def test_grpc_client_errors_map_to_status_codes(served: Served) -> None:
     inp.set_data_from_numpy(x)
     bad = grpcclient.InferInput("window", [2, x.shape[1], 23], "FP32")
     bad.set_data_from_numpy(x[:, :, :23].copy())
-    cases = [
+    cases: list[tuple[dict[str, Any], str, str]] = [
         ({"model_name": MODEL, "inputs": [bad], "headers": headers}, "INVALID_ARGUMENT",
          "[B, T, 24]"),
         ({"model_name": "nope", "inputs": [inp], "headers": headers}, "NOT_FOUND", "nope"),

@@ -23,18 +23,21 @@ from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
 from physics.benchmark import trial_seed  # noqa: E402
-from physics.trial import SAMPLE_RATE_HZ, SURFACES, TOOLS, regime_name  # noqa: E402
+from physics.trial import SURFACES, TOOLS, regime_name  # noqa: E402
 
 TARGET = 100.0
 
 
 def _stages(seed: int) -> tuple[float, dict[str, float]]:
-    """Run one baseline trial stage by stage; return its length and each stage's wall time."""
-    from physics.contact import simulate_contact
+    """Run one baseline trial stage by stage; return its length and each stage's wall time.
+
+    The contact chain and the joint loop are one stage: the simulator solves them
+    together by fixed-point passes (``physics.simulate.close_the_loop``).
+    """
     from physics.motion import plan_trial
     from physics.params import load_regime
-    from physics.robot.arm import drive_arm, solve_path
-    from physics.simulate import assemble, sensor_channels, streams
+    from physics.robot.arm import solve_path
+    from physics.simulate import assemble, close_the_loop, sensor_channels, streams
 
     times: dict[str, float] = {}
     clock = time.perf_counter()
@@ -50,17 +53,15 @@ def _stages(seed: int) -> tuple[float, dict[str, float]]:
     lap("parameters")
     plan = plan_trial(p, rngs["motion"])
     lap("motion plan")
-    contact = simulate_contact(plan.kin, p, rngs["contact"])
-    lap("contact chain")
-    wrench, ft, fsr = sensor_channels(plan, contact, p, rngs)
-    lap("sensors")
     q_ref, frames = solve_path(plan.flange_position, plan.rotation, p)
     lap("inverse kinematics")
-    arm = drive_arm(q_ref=q_ref, wrench=wrench, p=p, rng=rngs["arm"], dt=1 / SAMPLE_RATE_HZ,
-                    frames=frames)
-    lap("dynamics + control")
-    assemble(plan, contact, arm, ft, fsr)
+    path, contact, arm, passes = close_the_loop(plan, p, seed, q_ref, frames)
+    lap("contact chain ⇄ dynamics + control")
+    _, ft, fsr = sensor_channels(path, contact, p, rngs)
+    lap("sensors")
+    assemble(path, contact, arm, ft, fsr)
     lap("assemble table")
+    times[f"(closed-loop passes: {passes})"] = float("nan")
     return float(plan.kin.t[-1]), times
 
 
@@ -103,6 +104,9 @@ def main() -> None:
         for k, v in times.items():
             stages[k] = stages.get(k, 0.0) + v
     for name, wall in stages.items():
+        if wall != wall:  # NaN: an annotation row (the last trial's pass count)
+            table.add_row(f"  {name}", "", "", "", "", "", "", "")
+            continue
         table.add_row(f"  {name}", str(args.trials), f"{sim:.1f}", f"{wall:.3f}",
                       f"{sim / wall:.0f}×", "", "", "")
     Console(width=150).print(table)

@@ -8,8 +8,8 @@ The contact happens where the arm actually is. With ``tracking_error`` on, the m
 joints q = q_ref + e sit ~0.3 mm off the planned path, and e is itself driven by the
 contact torque: the contact chain and the joint loop are solved together by fixed-point
 iteration (each pass runs the chain on the tip path of the previous pass's measured q;
-the arm is ~10x stiffer than the sponge, so a pass shrinks the change ~7x). The sensors
-then read the contact along the written q, which is what lets ``physics.replay`` give a
+the arm is ~10x stiffer than the sponge, so a pass shrinks the change ~7x; 3–4 passes).
+The sensors then read the contact along the written q, which lets ``physics.replay`` give a
 simulated trial back from its joints (a contact on the plan instead put ~25 ADC of
 "missing physics" into every replay).
 """
@@ -48,8 +48,11 @@ from physics.trial import (
 
 STREAMS = ("params", "motion", "contact", "arm", "wrist", "fsr")
 #: Closed-loop passes of contact chain + joint loop: stop when q moves less than this (rad),
-#: ~0.5 µm at the tip, ~1 mN through the sponge, or after MAX_PASSES.
-LOOP_TOLERANCE = 1e-6
+#: ~5 µm at the tip, or after MAX_PASSES. The sensors are computed on the final q whatever
+#: the tolerance, so it only sets how far the torques' wrench may lag the written contact
+#: (~8 mN at the tip, ~4 mN·m at the joints, under the 0.05 N·m ripple); 1e-6 costs one to
+#: two more passes (sim speed 99× → 83× real time on one core).
+LOOP_TOLERANCE = 1e-5
 MAX_PASSES = 12
 
 

@@ -7,8 +7,9 @@ Public API (everything else is internal and may change)::
 
 * ``simulate_trial(surface, tool, *, seed, overrides=None, effects=None) -> Trial`` —
   one simulated trial; the same seed gives the same bytes.
-* ``replay_trial(trial, *, overrides=None, effects=None, seed=0) -> Trial`` — the sensor
-  channels the simulator predicts for a recorded trial's joint trajectory.
+* ``replay_trial(trial, *, overrides=None, effects=None, seed=None) -> Trial`` — the sensor
+  channels the simulator predicts for a recorded trial's joint trajectory (with the
+  trial's recorded parameters, switches and seed: a simulated trial comes back exactly).
 * ``write_benchmark(out, *, seed=0, oracle=0, fmt="parquet") -> Path`` — the nine-regime
   benchmark with its ``manifest.json`` (read it with ``physics.dataset.Dataset``).
 * ``load_regime(surface, tool, *, overrides=None, effects=None) -> RegimeParams``.

@@ -119,3 +119,20 @@ def test_cli_replay_of_a_written_trial(tmp_path: Path) -> None:
     rms = channel_rms(trial, again)
     assert all(rms[c] <= 0.05 * level[c] for c in CHANNELS), _table(rms, level)
     assert again.meta["replay_seed"] == trial.meta["seed"]
+
+
+def test_replay_takes_the_recorded_switches_and_values() -> None:
+    from physics.replay import replay_trial
+    from physics.simulate import simulate_trial
+
+    trial = simulate_trial("steel", "soft", seed=7, overrides={**SHORT, "fsr.lag": 0.05},
+                           effects={"fsr_hysteresis": False, "tracking_error": False})
+    again = replay_trial(trial)
+    assert again.meta["effects"]["fsr_hysteresis"] is False
+    assert again.meta["params"]["fsr.lag"] == 0.05
+    level = noise_level(trial)
+    rms = channel_rms(trial, again)
+    assert all(rms[c] <= 0.05 * level[c] for c in CHANNELS), _table(rms, level)
+    # Switching the recorded effect back on is what a patch does: the trial moves away.
+    on = channel_rms(trial, replay_trial(trial, effects={"fsr_hysteresis": True}))
+    assert on[LABEL] > 3.0 * level[LABEL], _table(on, level)

@@ -433,6 +433,26 @@ class Registry:
         with self._write("jobs") as session:
             return cancel_job(session=session, job_id=job_id)
 
+    def claim_next_job(self, *, worker: str) -> Job | None:
+        """Move the oldest queued job to running for this worker (None when none waits)."""
+        with self._write("jobs") as session:
+            return claim_next_job(session=session, worker=worker)
+
+    def heartbeat(self, *, job_id: str, worker: str) -> Job:
+        """Record that the worker running this job is alive."""
+        with self._write("jobs") as session:
+            return heartbeat(session=session, job_id=job_id, worker=worker)
+
+    def complete_job(self, *, job_id: str, result: dict[str, Any]) -> Job:
+        """Mark a running job succeeded with its result."""
+        with self._write("jobs") as session:
+            return complete_job(session=session, job_id=job_id, result=result)
+
+    def fail_job(self, *, job_id: str, error: str, retry: bool = False) -> Job:
+        """Mark a running job failed, or queue it again when ``retry`` and attempts remain."""
+        with self._write("jobs") as session:
+            return fail_job(session=session, job_id=job_id, error=error, retry=retry)
+
     def recover_stale_jobs(self, *, stale_after: timedelta | None = None) -> list[Job]:
         """Requeue (or fail) running jobs whose worker stopped beating."""
         with self._write("jobs") as session:

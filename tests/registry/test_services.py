@@ -71,3 +71,27 @@ def test_a_failing_listener_neither_undoes_the_commit_nor_silences_the_others() 
     hooks.subscribe(lambda changed: calls.append(",".join(sorted(changed))))
     hooks.fire(["contexts", "models"])
     assert calls == ["broken", "contexts,models"]
+
+
+def test_job_and_trial_units_of_work(db: Database, store: LocalArtifactStore) -> None:
+    from registry.jobs.service import enqueue_job
+
+    registry = Registry(db, store)
+    fired: list[frozenset[Topic]] = []
+    registry.hooks.subscribe(fired.append)
+    v = registry.register_graph(name="tf", artifacts={"model": onnx_bytes()},
+                                metadata=metadata(), created_by="ann")
+    trial = registry.store_support_trial(data=b"t,q1\n0,1\n", filename="t.csv",
+                                         surface="steel", tool="soft", uploaded_by="ann")
+    assert registry.load_support_trial(trial.digest) == b"t,q1\n0,1\n"
+    assert registry.find_support_trials([trial.digest, "0" * 64]) == {trial.digest: trial}
+    with db.write() as session:
+        job = enqueue_job(session=session, model_version_id=v.id, surface="steel",
+                          tool="soft", inputs={"trials": [trial.digest]}, created_by="ann")
+    assert registry.claim_next_job(worker="w1") == registry.get_job(job.id)
+    assert registry.claim_next_job(worker="w2") is None
+    assert registry.heartbeat(job_id=job.id, worker="w1").state == "running"
+    assert registry.complete_job(job_id=job.id, result={"rmse_after": 1.0}).state == "succeeded"
+    assert [j.id for j in registry.list_jobs(state="succeeded")] == [job.id]
+    assert fired == [frozenset({"models"}), frozenset({"trials"}), frozenset({"jobs"}),
+                     frozenset({"jobs"}), frozenset({"jobs"}), frozenset({"jobs"})]

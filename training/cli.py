@@ -112,6 +112,9 @@ def register(app: typer.Typer) -> None:
         quick: bool = typer.Option(False, "--quick", help="Reduced run (< 10 min on 2 cores)."),
         budget: float | None = typer.Option(None, "--budget-minutes",
                                             help="Quick runs: training minutes per table."),
+        minutes_per_run: float | None = typer.Option(
+            None, "--minutes-per-run", help="Tables 1-3: wall-clock cap of each training run "
+            "(the same for every architecture; recorded in the table)."),
         k: int = typer.Option(5, "--k", help="Table 4: support trials per regime."),
         oracle: bool = typer.Option(True, "--oracle/--no-oracle",
                                     help="Table 4: oracle reference row (needs `oracle` trials)."),
@@ -131,6 +134,8 @@ def register(app: typer.Typer) -> None:
                                   oracle=oracle, backbone=backbone, command=command)
             console.print(f"Table IV → {md}")
             return
+        import dataclasses
+
         from training.reproduce import TABLES, ReproduceConfig, quick_config, reproduce
 
         if table not in TABLES:
@@ -139,6 +144,8 @@ def register(app: typer.Typer) -> None:
         cfg = quick_config(seeds) if quick else ReproduceConfig(seeds=seeds)
         if budget is not None:
             cfg.budget_minutes = budget
+        if minutes_per_run is not None:
+            cfg.train = dataclasses.replace(cfg.train, max_minutes=minutes_per_run)
         cfg.progress = True
         doc = reproduce(table, data, out, cfg, command=command)
         name = f"table{table}" if table.isdigit() else f"table_{table}"

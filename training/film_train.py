@@ -1,9 +1,12 @@
 """Pretrain a FiLM model on the baseline regime: backbone, projectors, head and z₀ jointly.
 
-Uses the recurrent ``stream`` formulation of training/formulations.py (segments of whole
-trials, state carried across chunks, a loss at every labelled step), the way the LSTM
-backbone is trained and the server runs. Optionally starts from a trained LSTM
-checkpoint, so FiLM pretraining costs a short fine-tune instead of a full run.
+Trained with the recipe every architecture shares (``training/trainer.py``,
+``formulation="windows"``): overlapping windows of T + K samples from random training
+trials, a loss on the last K steps, the same Adam settings, batch, schedule and early
+stopping, on an inner split of the training trials (the validation trials are only
+scored). ``formulation="tbptt"`` keeps the older recipe (segments of whole trials, state
+carried across chunks). ``max_minutes`` is a wall-clock budget checked after every batch
+(the demo trains within it). Optionally starts from a trained LSTM checkpoint.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import copy
 import logging
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -21,13 +25,15 @@ import torch
 from torch import nn
 
 from training import formulations as fm
-from training.data import Splits, TrialData
+from training.data import Splits, TrialData, Windows
 from training.film import FiLMConfig, FiLMModel
 from training.models.lstm import LSTMConfig, LSTMModel
+from training.trainer import TrainConfig, inner_split
 
 log = logging.getLogger(__name__)
 
 ARCH = "lstm_film"
+_RECIPE = TrainConfig()  # the shared recipe's settings: the FiLM backbone takes the same
 
 
 @dataclass
@@ -35,17 +41,27 @@ class FiLMTrainConfig:
     """Pretraining settings (recorded in the checkpoint)."""
 
     d_z: int = 8
-    lr: float = 2e-3
-    max_epochs: int = 30
-    patience: int = 5
-    max_minutes: float | None = None
+    formulation: str = "windows"  # the shared recipe; or "tbptt" (the older stream recipe)
+    head_norm: str = "layer"  # "layer" or "batch" (docs/results/adaptation/head_norm.md)
+    lr: float = _RECIPE.lr
+    lr_decay: float = _RECIPE.lr_decay
+    lr_patience: int = _RECIPE.lr_patience
+    max_epochs: int = _RECIPE.max_epochs
+    patience: int = _RECIPE.patience
+    max_minutes: float | None = None  # wall-clock budget of pretraining, checked every batch
     seed: int = 0
     threads: int = 1  # one core per run: two runs share the 2-core machine
+    T: int = _RECIPE.T  # burn-in of each window
+    labels_per_window: int = _RECIPE.labels_per_window
+    window_batch: int = _RECIPE.window_batch
+    windows_per_epoch: int | None = _RECIPE.windows_per_epoch
+    inner_val_fraction: float = _RECIPE.inner_val_fraction
+    grad_clip: float = _RECIPE.grad_clip
+    # tbptt only
     stream_batch: int = 16
     seg_len: int = 3000
     chunk: int = 300
     burn_in: int = 300
-    grad_clip: float = 1.0
 
 
 def val_mse(model: FiLMModel, trials: list[TrialData]) -> float:
@@ -55,38 +71,79 @@ def val_mse(model: FiLMModel, trials: list[TrialData]) -> float:
     return float(np.mean(err.astype(np.float64) ** 2))
 
 
+def _window_steps(model: FiLMModel, win: Windows, cfg: FiLMTrainConfig,
+                  rng: np.random.Generator) -> Iterator[torch.Tensor | None]:
+    """Yield the loss of each window batch of one epoch (the recipe of trainer.py)."""
+    for x, y in fm.seq_window_batches(win, batch=cfg.window_batch, labels=cfg.labels_per_window,
+                                      rng=rng, limit=cfg.windows_per_epoch):
+        out, _ = model.forward_seq(x)
+        yield fm.masked_mse(out[:, -y.shape[1]:], y)
+
+
+def _tbptt_steps(model: FiLMModel, fit: list[TrialData], cfg: FiLMTrainConfig,
+                 rng: np.random.Generator) -> Iterator[torch.Tensor | None]:
+    """Yield the loss of each TBPTT chunk of one epoch (state carried, gradients cut)."""
+    for x, y in fm.stream_batches(fit, batch=cfg.stream_batch, seg_len=cfg.seg_len,
+                                  chunk=cfg.chunk, burn_in=cfg.burn_in, rng=rng):
+        state = None
+        for xc, yc in fm.tbptt_chunks(x, y, cfg.chunk):
+            out, st = model.forward_seq(xc, state)
+            state = ((st[0][0].detach(), st[0][1].detach()),
+                     (st[1][0].detach(), st[1][1].detach()))
+            yield fm.masked_mse(out, yc)
+
+
 def pretrain_film(splits: Splits, cfg: FiLMTrainConfig, *,
                   backbone: LSTMModel | None = None) -> tuple[FiLMModel, list[dict[str, float]]]:
-    """Train backbone + FiLM + z₀ on ``splits.train`` with early stopping on ``splits.val``."""
+    """Train backbone + FiLM + z₀ on ``splits.train``; stop on its inner split (or budget).
+
+    History entries: ``val_rmse_adc`` is the early-stopping (inner-split) RMSE; the
+    validation trials in ``splits.val`` are never used here.
+    """
+    if cfg.formulation not in ("windows", "tbptt"):
+        raise ValueError(f"FiLM formulation {cfg.formulation!r}: expected windows or tbptt")
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(cfg.threads)
     rng = np.random.default_rng(cfg.seed)
+    fit, stop = inner_split(splits.train, cfg.inner_val_fraction, cfg.seed)
     bb = copy.deepcopy(backbone) if backbone is not None else LSTMModel(
-        LSTMConfig(n_features=len(splits.features)))
+        LSTMConfig(n_features=len(splits.features), head_norm=cfg.head_norm))
     model = FiLMModel(bb, FiLMConfig(d_z=cfg.d_z, d_h=bb.d_h))
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(
+        opt, factor=cfg.lr_decay, patience=cfg.lr_patience, min_lr=cfg.lr * 1e-2)
+    win = Windows(fit, cfg.T + cfg.labels_per_window) if cfg.formulation == "windows" else None
     best = (math.inf, 0, copy.deepcopy(model.state_dict()))
     history: list[dict[str, float]] = []
     start = time.perf_counter()
+    budget = math.inf if not cfg.max_minutes else 60.0 * cfg.max_minutes
     for epoch in range(1, cfg.max_epochs + 1):
         model.train()
-        batches = fm.stream_batches(splits.train, batch=cfg.stream_batch, seg_len=cfg.seg_len,
-                                    chunk=cfg.chunk, burn_in=cfg.burn_in, rng=rng)
-        tbptt_epoch(model, batches, opt, chunk=cfg.chunk, grad_clip=cfg.grad_clip)
+        steps = (_window_steps(model, win, cfg, rng) if win is not None
+                 else _tbptt_steps(model, fit, cfg, rng))
+        for loss in steps:
+            if loss is not None:
+                opt.zero_grad(set_to_none=True)
+                loss.backward()  # type: ignore[no-untyped-call]
+                nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+                opt.step()
+            if time.perf_counter() - start > budget:
+                break
         model.eval()
-        mse = val_mse(model, splits.val)
+        mse = val_mse(model, stop)
         secs = time.perf_counter() - start
         history.append({"epoch": epoch, "val_mse": mse,
                         "val_rmse_adc": math.sqrt(mse) * splits.norm.y_std, "seconds": secs})
-        log.info("FiLM pretraining epoch %d: val RMSE %.2f ADC, %.0f s", epoch,
+        log.info("FiLM pretraining epoch %d: inner-split RMSE %.2f ADC, %.0f s", epoch,
                  history[-1]["val_rmse_adc"], secs)
+        sched.step(mse)
         if mse < best[0]:
             best = (mse, epoch, copy.deepcopy(model.state_dict()))
-        if epoch - best[1] >= cfg.patience or (cfg.max_minutes and secs > 60 * cfg.max_minutes):
+        if epoch - best[1] >= cfg.patience or secs > budget:
             break
     model.load_state_dict(best[2])
     model.eval()
-    log.info("FiLM pretraining: best epoch %d, val RMSE %.2f ADC", best[1],
+    log.info("FiLM pretraining: best epoch %d, inner-split RMSE %.2f ADC", best[1],
              math.sqrt(best[0]) * splits.norm.y_std)
     return model, history
 

@@ -7,6 +7,9 @@
 * ``conv`` (causal CNN/TCN): a chunk of L outputs costs one convolution over L + R − 1
   samples (R = receptive field) instead of L separate windows.
 * ``window`` (MLP, Transformer, and the naive LSTM baseline): one forward per window.
+* ``seqwin`` (the shared recipe for sequence models, LSTM/CNN/TCN): overlapping windows
+  from random training trials like ``window``, but W = burn-in + K samples long with a
+  loss on each of the last K steps, so one forward pass yields K labels instead of one.
 
 Each ``*_batches`` generator yields (inputs, labels, loss-slice) work items; evaluation
 functions return per-trial normalised predictions at the labelled samples.
@@ -151,6 +154,34 @@ def window_batches(win: Windows, *, batch: int, stride: int, rng: np.random.Gene
     for k in range(0, len(all_rows), batch):
         x, y = win.batch(all_rows[k:k + batch])
         yield x, y[:, -1]
+
+
+def window_ends(win: Windows, *, count: int | None, rng: np.random.Generator) -> np.ndarray:
+    """Return the rows of ``count`` windows drawn at random (without replacement) from all
+    windows ending at a labelled sample of any training trial (None: all, shuffled).
+
+    Drawing over all windows at once is drawing a random trial (weighted by its length)
+    and a random position in it, the paper's "overlapping windows from random trials".
+    """
+    rows = win.ends(stride=1)
+    if count is None or count >= len(rows):
+        return rng.permutation(rows)
+    out: np.ndarray = rng.choice(rows, size=count, replace=False)
+    return out
+
+
+def seq_window_batches(win: Windows, *, batch: int, labels: int, rng: np.random.Generator,
+                       limit: int | None = None
+                       ) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
+    """Yield windows (B, W, F) and the labels of their last ``labels`` steps (B, labels).
+
+    ``win`` holds windows of W = burn-in + labels samples; the first W − labels steps of
+    each window only warm the model's state (or fill its receptive field) up.
+    """
+    rows = window_ends(win, count=limit, rng=rng)
+    for k in range(0, len(rows), batch):
+        x, y = win.batch(rows[k:k + batch])
+        yield x, y[:, -labels:]
 
 
 @torch.no_grad()

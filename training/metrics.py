@@ -1,4 +1,8 @@
-"""RMSE / MAE / R² in ADC counts and newtons, per trial and pooled; Wilcoxon between models.
+"""RMSE / nRMSE / MAE / R² in ADC and newtons, per trial and pooled; Wilcoxon between models.
+
+nRMSE is RMSE over the standard deviation of the labels it is scored on (a scale-free
+error, comparable across regimes and with the paper's ADC figures: 1 − R² = nRMSE² when
+the predictions are unbiased).
 
 Newtons go through the FSR calibration polynomial the simulator stores in each trial's
 metadata (``calibration.coeffs``: 5th order ADC→N, highest power first, as numpy.polyfit).
@@ -69,9 +73,15 @@ class TrialPrediction:
     meta: dict[str, Any] = field(default_factory=dict)
 
 
+def nrmse(y: np.ndarray, p: np.ndarray) -> float:
+    """RMSE divided by the labels' standard deviation; NaN if the labels are constant."""
+    std = float(np.std(np.asarray(y, np.float64)))
+    return rmse(y, p) / std if std > 0 else float("nan")
+
+
 def scores(y: np.ndarray, p: np.ndarray) -> dict[str, float]:
-    """Return rmse, mae and r2 of one set of labels and predictions."""
-    return {"rmse": rmse(y, p), "mae": mae(y, p), "r2": r2(y, p)}
+    """Return rmse, nrmse, mae and r2 of one set of labels and predictions."""
+    return {"rmse": rmse(y, p), "nrmse": nrmse(y, p), "mae": mae(y, p), "r2": r2(y, p)}
 
 
 def evaluate(preds: Sequence[TrialPrediction]) -> dict[str, Any]:

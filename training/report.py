@@ -29,24 +29,31 @@ def _ms(d: dict[str, Any], key: str, digits: int = 2) -> str:
     return f"{v['mean']:.{digits}f} ± {v['std']:.{digits}f}"
 
 
+def _opt(d: dict[str, Any], key: str, digits: int = 3) -> str:
+    """Like ``_ms`` for a score older runs did not record (shown as –)."""
+    return _ms(d, key, digits) if key in d else "–"
+
+
 def _table1(doc: dict[str, Any]) -> list[str]:
     rows = doc["rows"]
     lines = ["| Model | Params | History (samples) | Latency eager / ORT (ms) | RMSE (ADC) | "
-             "RMSE (N) | R² | paper: params / ms / RMSE / R² |",
-             "|---|---|---|---|---|---|---|---|"]
+             "nRMSE | RMSE (N) | R² | paper: params / ms / RMSE / R² |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for arch, r in rows.items():
         p = PAPER_T1.get(arch)
         hist = "whole trial (stream)" if r["field"] is None else str(r["field"])
         lines.append(
             f"| {r['label']} | {r['params']:,} | {hist} | {r['latency_ms']:.3f} / "
-            f"{r['latency_ort_ms']:.3f} | {_ms(r, 'rmse')} | {_ms(r, 'rmse_n', 3)} | "
+            f"{r['latency_ort_ms']:.3f} | {_ms(r, 'rmse')} | {_opt(r, 'nrmse')} | "
+            f"{_ms(r, 'rmse_n', 3)} | "
             f"{_ms(r, 'r2', 4)} | "
             + (f"{p[0]:,} / {p[1]} / {p[2]} / {p[3]} |" if p else "– |"))
         if "windows" in r:
             w = r["windows"]
             lines.append(f"| LSTM, fresh windows T={doc['stream_vs_windows']['T']} | "
                          f"{r['params']:,} | {doc['stream_vs_windows']['T']} | – | "
-                         f"{_ms(w, 'rmse')} | {_ms(w, 'rmse_n', 3)} | {_ms(w, 'r2', 4)} | – |")
+                         f"{_ms(w, 'rmse')} | {_opt(w, 'nrmse')} | {_ms(w, 'rmse_n', 3)} | "
+                         f"{_ms(w, 'r2', 4)} | – |")
     wx = doc["wilcoxon"]
     lines += ["", f"Ranking by mean RMSE: {' < '.join(doc['ranking'])}. Wilcoxon signed-rank, "
               f"{wx['best']} vs {wx['runner_up']} over {wx['n_trials']} validation trials "
@@ -69,23 +76,24 @@ def _table1(doc: dict[str, Any]) -> list[str]:
 
 
 def _table2(doc: dict[str, Any]) -> list[str]:
-    lines = ["| Data fraction | Trials | RMSE (ADC) | RMSE (N) | MAE (ADC) | R² | paper: trials / "
-             "RMSE / MAE / R² |", "|---|---|---|---|---|---|---|"]
+    lines = ["| Data fraction | Trials | RMSE (ADC) | nRMSE | RMSE (N) | MAE (ADC) | R² | paper: "
+             "trials / RMSE / MAE / R² |", "|---|---|---|---|---|---|---|---|"]
     for r in doc["rows"]:
         p = PAPER_T2.get(round(r["fraction"], 2))
         lines.append(f"| {r['fraction']:.0%} | {r['trials']} | {_ms(r, 'rmse')} | "
-                     f"{_ms(r, 'rmse_n', 3)} | {_ms(r, 'mae')} | {_ms(r, 'r2', 4)} | "
+                     f"{_opt(r, 'nrmse')} | {_ms(r, 'rmse_n', 3)} | {_ms(r, 'mae')} | "
+                     f"{_ms(r, 'r2', 4)} | "
                      + (f"{p[0]} / {p[1]} / {p[2]} / {p[3]} |" if p else "– |"))
     return [*lines, "", _newton_note(doc)]
 
 
 def _table3(doc: dict[str, Any]) -> list[str]:
-    lines = ["| Configuration | Input dim | RMSE (ADC) | RMSE (N) | Wilcoxon p vs full | "
-             "paper RMSE |", "|---|---|---|---|---|---|"]
+    lines = ["| Configuration | Input dim | RMSE (ADC) | nRMSE | RMSE (N) | Wilcoxon p vs full | "
+             "paper RMSE |", "|---|---|---|---|---|---|---|"]
     for r in doc["rows"]:
         p = r.get("p_vs_full")
         lines.append(f"| {LABELS_T3.get(r['config'], r['config'])} | {r['input_dim']} | "
-                     f"{_ms(r, 'rmse')} | {_ms(r, 'rmse_n', 3)} | "
+                     f"{_ms(r, 'rmse')} | {_opt(r, 'nrmse')} | {_ms(r, 'rmse_n', 3)} | "
                      f"{'–' if p is None else f'{p:.3g}'} | {PAPER_T3.get(r['config'], '–')} |")
     return [*lines, "", _newton_note(doc)]
 
@@ -98,12 +106,31 @@ def _newton_note(doc: dict[str, Any]) -> str:
 
 
 def _table_window(doc: dict[str, Any]) -> list[str]:
-    lines = ["| T (samples) | T (s) | RMSE (ADC), fresh windows | R² |", "|---|---|---|---|"]
+    lines = ["| T (samples) | T (s) | RMSE (ADC), fresh windows | nRMSE | R² |",
+             "|---|---|---|---|---|"]
     for r in doc["rows"]:
-        lines.append(f"| {r['T']} | {r['seconds']:.2f} | {_ms(r, 'rmse')} | {_ms(r, 'r2', 4)} |")
+        lines.append(f"| {r['T']} | {r['seconds']:.2f} | {_ms(r, 'rmse')} | {_opt(r, 'nrmse')} | "
+                     f"{_ms(r, 'r2', 4)} |")
     s = doc["stream"]
-    lines.append(f"| stream (∞) | whole trial | {_ms(s, 'rmse')} | {_ms(s, 'r2', 4)} |")
+    lines.append(f"| stream (∞) | whole trial | {_ms(s, 'rmse')} | {_opt(s, 'nrmse')} | "
+                 f"{_ms(s, 'r2', 4)} |")
     return lines
+
+
+def _provenance(doc: dict[str, Any]) -> list[str]:
+    """Name the protocol (physics/data/protocols.toml) and the recipe (trainer.py) used."""
+    proto = doc.get("dataset_info", {}).get("protocol")
+    train = doc.get("config", {}).get("train", {})
+    keys = ("formulation", "T", "labels_per_window", "lr", "window_batch", "windows_per_epoch",
+            "max_epochs", "patience", "lr_patience", "inner_val_fraction", "max_minutes")
+    recipe = ", ".join(f"{k}={train[k]}" for k in keys if k in train)
+    if isinstance(proto, dict):
+        p = (f"Protocol: `{proto.get('name')}` (`{proto.get('file')}`, sha256 "
+             f"`{str(proto.get('file_sha256'))[:12]}`): {proto.get('description')}.")
+    else:
+        p = ("Protocol: `varied` (the dataset predates `physics/data/protocols.toml`: every "
+             "trial redraws its motion plan, F/T not tared).")
+    return [p, f"Recipe: `training/trainer.py` `TrainConfig` — {recipe or 'not recorded'}."]
 
 
 TITLES = {"1": "Table I: temporal architectures (baseline wood × standard)",
@@ -122,6 +149,9 @@ def write_markdown(doc: dict[str, Any], path: Path) -> Path:
              f"Data: `{doc['data']}` (manifest digest `{doc['data_digest'][:12]}`), "
              f"{cfg['seeds']} seed(s), {'quick' if cfg['quick'] else 'full'} run, "
              f"{doc['wall_seconds'] / 60:.1f} min. Values: mean ± std over seeds, "
-             "pooled over the validation trials.", "", *BODIES[t](doc), ""]
+             "pooled over the validation trials, which training never saw (early stopping "
+             "and the learning-rate schedule use an inner split of the training trials). "
+             "nRMSE = RMSE / std of the labels scored.", "", *_provenance(doc), "",
+             *BODIES[t](doc), ""]
     path.write_text("\n".join(lines))
     return path

@@ -82,11 +82,13 @@ def run_one(splits: Splits, tcfg: TrainConfig, *, eval_stride: int, progress: bo
     return rec, preds, res
 
 
-def summarise(records: Sequence[dict[str, Any]], keys: Sequence[str] = ("rmse", "mae", "r2",
-              "rmse_n")) -> dict[str, Any]:
+def summarise(records: Sequence[dict[str, Any]], keys: Sequence[str] = ("rmse", "nrmse", "mae",
+              "r2", "rmse_n")) -> dict[str, Any]:
     """Return mean and std over seeds of the given pooled scores."""
     out: dict[str, Any] = {"n_seeds": len(records)}
     for k in keys:
+        if any(k not in r for r in records):
+            continue
         vals = np.array([r[k] for r in records], np.float64)
         out[k] = {"mean": float(vals.mean()), "std": float(vals.std(ddof=1)) if len(vals) > 1
                   else 0.0}

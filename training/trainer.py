@@ -1,8 +1,17 @@
-"""Adam + early stopping on validation loss, deterministic on CPU, rich progress.
+"""Adam + early stopping on an inner split of the training trials, deterministic on CPU.
 
-The trainer knows an architecture only through its *mode* (see ``formulations``):
-``efficient`` training uses the architecture's own mode, ``naive`` recomputes every
-window from scratch (the baseline the speed benchmark compares against).
+One recipe for every architecture (``formulation="windows"``, the default): overlapping
+windows from random training trials, the same Adam settings, batch, schedule and stopping
+rule for all five. A sequence model (LSTM, CNN, TCN) gets windows of T + K samples and a
+loss on each of the last K steps (the first T warm it up); a window model (MLP,
+Transformer) gets windows of T and the one label at the end. ``tbptt`` (alias
+``efficient``) keeps the older per-architecture formulations (TBPTT streams for the LSTM,
+whole chunks for the causal convs); ``naive`` recomputes every window from scratch with
+one label each (the baseline the speed benchmark compares against).
+
+Held out: early stopping and the learning-rate schedule watch ``inner_val_fraction`` of
+the *training* trials (drawn with the seed); ``splits.val`` is never seen during training
+(``score_heldout`` only records its RMSE per epoch, for the speed benchmark).
 """
 
 from __future__ import annotations
@@ -32,8 +41,11 @@ class TrainConfig:
 
     arch: str = "lstm"
     model: dict[str, Any] = field(default_factory=dict)  # overrides of the model config
-    T: int = 100  # window length for window models and windowed evaluation
-    formulation: str = "efficient"  # or "naive": one full forward per window
+    T: int = 100  # window length (window models), burn-in (sequence models), evaluation
+    formulation: str = "windows"  # the shared recipe; "tbptt"/"efficient" or "naive"
+    labels_per_window: int = 100  # K: labelled steps after the burn-in (sequence models)
+    inner_val_fraction: float = 0.15  # training trials held back for early stopping
+    score_heldout: bool = False  # record splits.val RMSE per epoch (never used to decide)
     lr: float = 1e-3
     weight_decay: float = 0.0
     grad_clip: float = 1.0
@@ -53,11 +65,20 @@ class TrainConfig:
     # conv mode (causal convolutions)
     conv_batch: int = 32
     conv_chunk: int = 512
-    # window mode (and naive)
-    window_batch: int = 256
-    train_stride: int = 4  # a random 1-in-k subset of windows each epoch
-    windows_per_epoch: int | None = 60_000
+    # the window recipe (all architectures), window mode and naive. Fixed for issue #14
+    # before any table was trained with it; profiled on the shared 2-core machine: the LSTM
+    # does ~200 windows of T + K = 200 per second, so an epoch of 10k windows takes ~50 s.
+    window_batch: int = 64
+    train_stride: int = 4  # window models: a random 1-in-k subset of windows each epoch
+    windows_per_epoch: int | None = 10_000
     val_stride: int = 4  # validation windows used for early stopping (window mode)
+
+    def recipe(self) -> dict[str, Any]:
+        """Return the settings every architecture shares under this config (for reports)."""
+        keys = ("formulation", "T", "labels_per_window", "lr", "weight_decay", "grad_clip",
+                "lr_decay", "lr_patience", "max_epochs", "patience", "max_minutes",
+                "window_batch", "windows_per_epoch", "inner_val_fraction", "val_stride")
+        return {k: getattr(self, k) for k in keys}
 
 
 @dataclass
@@ -66,11 +87,11 @@ class EpochLog:
 
     epoch: int
     train_loss: float
-    val_loss: float
-    val_rmse_adc: float
+    val_loss: float  # on the early-stopping trials (the inner split of the training trials)
+    val_rmse_adc: float  # the same, in ADC
     seconds: float  # wall-clock since the start of training
     samples: int  # labelled samples whose loss was back-propagated this epoch
-
+    heldout_rmse_adc: float | None = None  # splits.val, only with score_heldout
 
 @dataclass
 class TrainResult:
@@ -91,13 +112,41 @@ def set_determinism(seed: int, threads: int) -> None:
     torch.use_deterministic_algorithms(True)
 
 
+FORMULATIONS = ("windows", "tbptt", "efficient", "naive")
+
+
 def model_mode(cfg: TrainConfig) -> str:
-    """Return the formulation that ``cfg`` trains with."""
+    """Return how a model of ``cfg`` is evaluated (and deployed): stream, conv or window."""
+    if cfg.formulation not in FORMULATIONS:
+        raise ValueError(f"unknown formulation {cfg.formulation!r}; expected "
+                         f"{'|'.join(FORMULATIONS)} (efficient = tbptt)")
     if cfg.formulation == "naive":
         return "window"
-    if cfg.formulation != "efficient":
-        raise ValueError(f"unknown formulation {cfg.formulation!r}; expected efficient|naive")
     return architecture(cfg.arch).mode
+
+
+def train_mode(cfg: TrainConfig) -> str:
+    """Return how ``cfg`` trains: seqwin, window, stream or conv (see formulations)."""
+    mode = model_mode(cfg)
+    if cfg.formulation == "windows":
+        return "seqwin" if mode in ("stream", "conv") else "window"
+    return mode
+
+
+def inner_split(trials: list[TrialData], fraction: float, seed: int
+                ) -> tuple[list[TrialData], list[TrialData]]:
+    """Return (fit, stop) trials: ⌈fraction·n⌉ (≥ 1, < n) random trials held back.
+
+    With a single trial (or fraction 0) the trial is used for both, and the log says so.
+    """
+    n = len(trials)
+    k = min(n - 1, max(1, math.ceil(fraction * n))) if fraction > 0 else 0
+    if k <= 0:
+        log.warning("early stopping on the training trials themselves (%d trial(s))", n)
+        return trials, trials
+    pick = set(np.random.default_rng([seed, 0x1A5]).choice(n, size=k, replace=False).tolist())
+    return ([t for i, t in enumerate(trials) if i not in pick],
+            [t for i, t in enumerate(trials) if i in pick])
 
 
 def make_model(cfg: TrainConfig, n_features: int) -> nn.Module:
@@ -130,12 +179,20 @@ def validation_loss(model: nn.Module, trials: list[TrialData], mode: str, T: int
     return mse, math.sqrt(mse) * y_std
 
 
-def _batches(model: Any, splits: Splits, cfg: TrainConfig, mode: str,
+def _batches(model: Any, fit: list[TrialData], cfg: TrainConfig, mode: str,
              rng: np.random.Generator, cache: dict[str, Windows]
              ) -> Iterator[tuple[torch.Tensor, torch.Tensor, bool]]:
     """Yield (inputs, labels, is_stream_chunk_start) work items of one epoch."""
-    if mode == "stream":
-        for x, y in fm.stream_batches(splits.train, batch=cfg.stream_batch,
+    if mode == "seqwin":
+        # The windows (a view over the trials, concatenated once) are cached for the run.
+        if "seq" not in cache:
+            cache["seq"] = Windows(fit, cfg.T + cfg.labels_per_window)
+        for x, y in fm.seq_window_batches(cache["seq"], batch=cfg.window_batch,
+                                          labels=cfg.labels_per_window, rng=rng,
+                                          limit=cfg.windows_per_epoch):
+            yield x, y, True
+    elif mode == "stream":
+        for x, y in fm.stream_batches(fit, batch=cfg.stream_batch,
                                       seg_len=cfg.seg_len, chunk=cfg.chunk,
                                       burn_in=cfg.burn_in, rng=rng):
             for k, (xc, yc) in enumerate(fm.tbptt_chunks(x, y, cfg.chunk)):
@@ -143,25 +200,41 @@ def _batches(model: Any, splits: Splits, cfg: TrainConfig, mode: str,
     elif mode == "conv":
         field_ = int(model.receptive_field)
         if "conv" not in cache:
-            cache["conv"] = Windows(splits.train, cfg.conv_chunk + field_ - 1)
-        for x, y in fm.conv_batches(splits.train, batch=cfg.conv_batch, chunk=cfg.conv_chunk,
+            cache["conv"] = Windows(fit, cfg.conv_chunk + field_ - 1)
+        for x, y in fm.conv_batches(fit, batch=cfg.conv_batch, chunk=cfg.conv_chunk,
                                     field=field_, rng=rng, windows=cache["conv"]):
             yield x, y, True
     else:
         if "win" not in cache:
-            cache["win"] = Windows(splits.train, cfg.T)
+            cache["win"] = Windows(fit, cfg.T)
         for x, y in fm.window_batches(cache["win"], batch=cfg.window_batch,
                                       stride=cfg.train_stride, rng=rng,
                                       limit=cfg.windows_per_epoch):
             yield x, y, True
 
 
+def _forward(model: Any, x: torch.Tensor, y: torch.Tensor, mode: str, state: Any
+             ) -> tuple[torch.Tensor, Any]:
+    """Return the outputs aligned with the labels y (and the carried state in stream mode)."""
+    if mode == "stream":
+        out, state = model.forward_seq(x, state)
+        return out, tuple((h.detach(), c.detach()) for h, c in state)
+    if mode == "seqwin":
+        seq = model.forward_seq(x)
+        seq = seq[0] if isinstance(seq, tuple) else seq  # the LSTM also returns its state
+        return seq[:, -y.shape[1]:], None
+    if mode == "conv":
+        return model.forward_seq(x)[:, -y.shape[1]:], None
+    return model(x), None
+
+
 def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
           on_epoch: Callable[[EpochLog], None] | None = None) -> TrainResult:
-    """Train ``cfg.arch`` on ``splits.train`` with early stopping on ``splits.val``."""
+    """Train ``cfg.arch`` on the fit part of ``splits.train``; stop on its inner split."""
     set_determinism(cfg.seed, cfg.threads)
     rng = np.random.default_rng(cfg.seed)
-    mode = model_mode(cfg)
+    mode, tmode = model_mode(cfg), train_mode(cfg)
+    fit, stop = inner_split(splits.train, cfg.inner_val_fraction, cfg.seed)
     model: Any = make_model(cfg, len(splits.features))
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(
@@ -170,22 +243,16 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
     history: list[EpochLog] = []
     best = (math.inf, 0, copy.deepcopy(model.state_dict()))
     cache: dict[str, Windows] = {}
-    start = time.perf_counter()
+    start, excluded = time.perf_counter(), 0.0
     bar = _Bar(progress, f"{cfg.arch} seed {cfg.seed}", cfg.max_epochs)
     with bar:
         for epoch in range(1, cfg.max_epochs + 1):
             model.train()
             total, n_samples, state = 0.0, 0, None
-            for x, y, fresh in _batches(model, splits, cfg, mode, rng, cache):
-                if mode == "stream":
-                    if fresh:
-                        state = None
-                    out, state = model.forward_seq(x, state)
-                    state = tuple((h.detach(), c.detach()) for h, c in state)
-                elif mode == "conv":
-                    out = model.forward_seq(x)[:, -y.shape[1]:]
-                else:
-                    out = model(x)
+            for x, y, fresh in _batches(model, fit, cfg, tmode, rng, cache):
+                if fresh:
+                    state = None
+                out, state = _forward(model, x, y, tmode, state)
                 loss = fm.masked_mse(out, y)
                 if loss is None:
                     continue
@@ -196,12 +263,20 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
                 n = int(torch.isfinite(y).sum())
                 total += float(loss.detach()) * n
                 n_samples += n
-                if cfg.max_minutes and time.perf_counter() - start > 60 * cfg.max_minutes:
+                if cfg.max_minutes and \
+                        time.perf_counter() - start - excluded > 60 * cfg.max_minutes:
                     break
-            val_mse, val_rmse = validation_loss(model, splits.val, mode, cfg.T, val_stride,
+            val_mse, val_rmse = validation_loss(model, stop, mode, cfg.T, val_stride,
                                                 splits.norm.y_std)
-            entry = EpochLog(epoch, total / max(n_samples, 1), val_mse, val_rmse,
-                             time.perf_counter() - start, n_samples)
+            seconds = time.perf_counter() - start - excluded
+            held = None
+            if cfg.score_heldout:  # bookkeeping for benchmarks: its time is not counted
+                t0 = time.perf_counter()
+                held = validation_loss(model, splits.val, mode, cfg.T, val_stride,
+                                       splits.norm.y_std)[1]
+                excluded += time.perf_counter() - t0
+            entry = EpochLog(epoch, total / max(n_samples, 1), val_mse, val_rmse, seconds,
+                             n_samples, held)
             history.append(entry)
             if on_epoch:
                 on_epoch(entry)
@@ -214,7 +289,7 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
                 break
     model.load_state_dict(best[2])
     model.eval()
-    log.info("%s seed %d: best epoch %d, val RMSE %.2f ADC, %.0f s", cfg.arch, cfg.seed,
+    log.info("%s seed %d: best epoch %d, inner-split RMSE %.2f ADC, %.0f s", cfg.arch, cfg.seed,
              best[1], history[best[1] - 1].val_rmse_adc, history[-1].seconds)
     return TrainResult(model, cfg, history, best[1], history[-1].seconds,
                        count_parameters(model))

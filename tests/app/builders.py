@@ -30,7 +30,8 @@ def export_tiny_backbone(out: Path) -> Path:
         splits = load_splits(write_synthetic_benchmark(tmp, n_train=6, n_val=2,
                                                        n_samples=900))
     model, _ = pretrain_film(splits, FiLMTrainConfig(
-        max_epochs=4, seg_len=900, chunk=300, burn_in=100, stream_batch=6, threads=1))
+        formulation="tbptt", max_epochs=4, seg_len=900, chunk=300, burn_in=100, stream_batch=6,
+        threads=1))
     export_artifacts(model, splits.norm, out, window=WINDOW_T,
                      source={"arch": "lstm_film", "data_digest": splits.digest})
     return out

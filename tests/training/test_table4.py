@@ -24,8 +24,8 @@ def table(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path, Path]: 
     cfg = Table4Config(
         seeds=(0,), k=2, k_sweep=(1, 3), window=20, finetune_epochs=1,
         oracle_minutes=0.05, oracle_epochs=1, selection_seconds=0.2,
-        pretrain=FiLMTrainConfig(max_epochs=2, patience=2, stream_batch=2, chunk=120,
-                                 burn_in=50, threads=1))
+        pretrain=FiLMTrainConfig(formulation="tbptt", max_epochs=2, patience=2, stream_batch=2,
+                                 chunk=120, burn_in=50, threads=1))
     return run_table4(data, out, cfg), out, data
 
 

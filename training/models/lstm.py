@@ -24,6 +24,29 @@ class LSTMConfig:
     n_features: int = 24
     hidden: int = 64
     head_hidden: int = 32
+    # The head's normalisation: "layer" (the paper's head, what the server's numpy/ONNX
+    # head implements) or "batch" (running statistics at inference, so a uniform FiLM gain
+    # reaches the output instead of being normalised away; a study option, see
+    # docs/results/adaptation/head_norm.md).
+    head_norm: str = "layer"
+
+
+class TokenBatchNorm(nn.BatchNorm1d):
+    """BatchNorm over the last axis of (..., C) inputs (every step of every window a sample)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Normalise x (..., C) with batch statistics (train) or running ones (eval)."""
+        out: torch.Tensor = super().forward(x.reshape(-1, x.shape[-1])).reshape(x.shape)
+        return out
+
+
+def head_norm(kind: str, width: int) -> nn.Module:
+    """Return the head's normalisation layer, or raise ValueError naming the choices."""
+    if kind == "layer":
+        return nn.LayerNorm(width)
+    if kind == "batch":
+        return TokenBatchNorm(width)
+    raise ValueError(f"head_norm {kind!r}: expected layer or batch")
 
 
 class LSTMModel(nn.Module):
@@ -37,7 +60,7 @@ class LSTMModel(nn.Module):
         self.lstm2 = nn.LSTM(c.hidden, c.hidden, batch_first=True)
         self.readout = nn.Sequential(
             nn.Linear(2 * c.hidden, c.head_hidden),
-            nn.LayerNorm(c.head_hidden),
+            head_norm(c.head_norm, c.head_hidden),
             nn.ReLU(),
             nn.Linear(c.head_hidden, 1),
         )

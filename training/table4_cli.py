@@ -105,6 +105,7 @@ def merge_table4(parts: list[Path], out: Path, *, command: str = "",
 
 def main(argv: list[str] | None = None) -> None:
     """Parse arguments and run Table IV (stand-in until `tipforce reproduce --table 4`)."""
+    from training.film_train import FiLMTrainConfig
     ap = argparse.ArgumentParser(prog="python -m training.table4_cli", description=__doc__)
     ap.add_argument("--data", type=Path, required=True)
     ap.add_argument("--out", type=Path, required=True)
@@ -115,7 +116,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--backbone", help="FiLM or LSTM checkpoint per seed ({seed} is replaced)")
     ap.add_argument("--pretrain-only", action="store_true",
                     help="only pretrain: write OUT/film_seed{seed}.pt for each seed")
-    ap.add_argument("--max-minutes", type=float, help="pretraining wall-clock cap per seed")
+    ap.add_argument("--max-minutes", type=float,
+                    help="pretraining wall-clock budget per seed (the shared recipe otherwise)")
     ap.add_argument("--work", type=Path, help="checkpoints/artifacts folder (default OUT/work)")
     ap.add_argument("--refs-seeds", type=int, help="fine-tune/oracle rows for the first N seeds")
     ap.add_argument("--finetune-epochs", type=int, help="epochs of the fine-tuning reference")
@@ -141,6 +143,8 @@ def main(argv: list[str] | None = None) -> None:
                      overrides={k: v for k, v in (
                          ("oracle_mode", args.oracle_mode), ("oracle_epochs", args.oracle_epochs),
                          ("oracle_trials", args.oracle_trials),
+                         ("pretrain", None if args.max_minutes is None else FiLMTrainConfig(
+                             max_minutes=args.max_minutes)),
                          ("seeds", tuple(range(args.seed_offset, args.seed_offset + args.seeds))),
                      ) if v is not None})
 

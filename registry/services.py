@@ -421,13 +421,6 @@ class Registry:
         with self._read() as session:
             return list_jobs(session=session, state=state, limit=limit)
 
-    def latest_decisions(self, model_version_id: int) -> dict[tuple[str, str], Job]:
-        """Return the newest succeeded or rejected job per (surface, tool) of a version."""
-        from registry.jobs.service import latest_decisions
-
-        with self._read() as session:
-            return latest_decisions(session=session, model_version_id=model_version_id)
-
     def cancel_job(self, job_id: str) -> Job:
         """Cancel a queued or running job."""
         with self._write("jobs") as session:

@@ -281,6 +281,10 @@ def patch_summary(patch: Mapping[str, object]) -> str:
     parts += [f"--set {k}={v:g}" for k, v in sorted(dict(values).items())] \
         if isinstance(values, Mapping) else []
     what = ", ".join(parts) if parts else "nothing (no switch or parameter helped)"
-    return (f" simulator patch: {what}; replay held-out RMSE {patch.get('holdout_rmse_before')}"
-            f" → {patch.get('holdout_rmse_after')} (tipforce simulate --replay FILE --patch "
-            "REPORT.json --out FILE2)")
+    before, after = patch.get("holdout_rmse_before"), patch.get("holdout_rmse_after")
+    if isinstance(before, float | int) and isinstance(after, float | int):
+        rmse = f"{before:.4g} → {after:.4g}"
+    else:
+        rmse = f"{before} → {after}"
+    return (f" simulator patch: {what}; replay held-out RMSE {rmse} (tipforce simulate "
+            "--replay FILE --patch REPORT.json --out FILE2)")

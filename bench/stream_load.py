@@ -160,14 +160,18 @@ def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
                 eng.pool.set_context(slot, rt.baseline(), None)
             works = [_Work(slot, "step", (rng.standard_normal((frame, 24)) * 0.5)
                            .astype(np.float32), loop.create_future()) for slot in slots]
-            times = []
+            times, cpu = [], []
             for _ in range(repeats):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 eng._compute(works)
                 times.append(time.perf_counter() - t0)
-            tick = float(np.median(times))
+                cpu.append(time.process_time() - c0)
+            tick, tick_cpu = float(np.median(times)), float(np.median(cpu))
+            # CPU seconds of this process (all its threads), like the server's column:
+            # on a busy machine wall time also counts the time other jobs held the core.
             rows.append({"robots": n, "strategy": strategy, "tick_ms": 1e3 * tick,
                          "us_per_sample": 1e6 * tick / (n * frame),
+                         "cpu_us_per_sample": 1e6 * tick_cpu / (n * frame),
                          "core_share": tick * rate / frame})
     loop.close()
     return rows
@@ -221,13 +225,14 @@ def main() -> None:
         eng = engine_table(backbone, counts, args.frame, args.rate) if args.engine else []
         et = Table(title=f"engine alone: one tick = one {args.frame}-sample frame of every "
                          "robot (median, this process, no sockets)")
-        for col in ("robots", "strategy", "tick ms", "µs/sample", "core share at rate",
-                    "naive/batched"):
+        for col in ("robots", "strategy", "tick ms", "µs/sample", "CPU µs/sample",
+                    "core share at rate", "naive/batched"):
             et.add_column(col, justify="right")
         for r in eng:
             b = next(x for x in eng if x["robots"] == r["robots"] and x["strategy"] == "batched")
             et.add_row(str(r["robots"]), r["strategy"], f"{r['tick_ms']:.2f}",
-                       f"{r['us_per_sample']:.2f}", f"{100 * r['core_share']:.0f}%",
+                       f"{r['us_per_sample']:.2f}", f"{r['cpu_us_per_sample']:.2f}",
+                       f"{100 * r['core_share']:.0f}%",
                        f"{r['tick_ms'] / b['tick_ms']:.1f}×")
         if eng:
             console.print(et)
@@ -277,9 +282,10 @@ def main() -> None:
     for col in ("server", "robots", "samples/s", "p50 ms", "p99 ms", "server p50/p99 ms",
                 "late", "dropped", "frames/tick",
                 "server CPU", "gen CPU", "loadavg", "µs CPU/sample", "CPU/sample ratio",
-                "× engine alone", "kept rate"):
+                "× engine alone (CPU)", "kept rate"):
         table.add_column(col, justify="right")
-    engine_us = {e["robots"]: e["us_per_sample"] for e in eng if e["strategy"] == "batched"}
+    engine_us = {e["robots"]: e["cpu_us_per_sample"] for e in eng
+                 if e["strategy"] == "batched"}
     # Ratios against the first strategy run (batched by default), same robot count.
     base = {r["robots"]: r for r in rows if r["strategy"] == rows[0]["strategy"]} if rows else {}
     for r in rows:

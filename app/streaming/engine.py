@@ -26,6 +26,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from app.serving.models import LoadedModel
+from app.streaming.codec import estimates_messages
 from app.streaming.metrics import TICK_ROWS
 from app.streaming.pool import StatePool
 
@@ -38,11 +39,16 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class Result:
-    """Estimates of one frame: ADC, newton and the interval bounds (newton) if known."""
+    """Estimates of one frame: ADC, newton and the interval bounds (newton) if known.
+
+    ``message`` is the frame's binary estimates message, when the tick encoded all of
+    them at once (callback frames of one length; see app/streaming/codec.py).
+    """
 
     adc: F32
     newton: F32
     interval: tuple[F32, F32] | None
+    message: NDArray[np.uint8] | None = None
 
 
 Done = Callable[[Result | BaseException], None]
@@ -55,6 +61,7 @@ class _Work:
     x: F32  # step: (T, F); window: (W, T, F)
     future: asyncio.Future[Result] | None = field(repr=False)
     done: Done | None = field(default=None, repr=False)  # instead of the future
+    seq: int = -1  # of a binary frame whose answer the tick encodes (callback path)
 
     def finish(self, outcome: Result | BaseException) -> None:
         """Hand the frame's estimates (or the tick's error) to whoever waits."""
@@ -137,14 +144,15 @@ class VersionEngine:
         return await work.future
 
     def submit_nowait(self, slot: int, x: F32, done: Done,
-                      kind: Literal["step", "window"] = "step") -> None:
+                      kind: Literal["step", "window"] = "step", seq: int = -1) -> None:
         """Queue one frame for the next tick; ``done`` gets its estimates on the loop.
 
         The callback form of ``submit`` for the callback socket path (app/streaming/
         fastws.py): no future and no task wake-up per frame, only one call per frame
         when the tick ends. A slot may have one frame queued or in flight at a time.
+        With ``seq`` (≥ 0) the tick also encodes the binary answer (``Result.message``).
         """
-        self._enqueue(_Work(slot=slot, kind=kind, x=x, future=None, done=done))
+        self._enqueue(_Work(slot=slot, kind=kind, x=x, future=None, done=done, seq=seq))
 
     def _enqueue(self, work: _Work) -> None:
         if self._task is None or self._task.done():
@@ -271,6 +279,8 @@ class VersionEngine:
         parts = [a for a in adc if a is not None]
         assert len(parts) == len(batch)  # every frame belongs to exactly one group
         counts = np.fromiter((len(a) for a in parts), np.int64, len(parts))
+        if counts.min() == counts.max() and all(w.seq >= 0 for w in batch):
+            return self._finish_uniform(batch, np.stack(parts))
         flat = np.concatenate(parts)
         rows = np.repeat(np.fromiter((w.slot for w in batch), np.int64, len(batch)), counts)
         cuts = np.cumsum(counts)[:-1]
@@ -285,3 +295,30 @@ class VersionEngine:
         has = np.split(known, cuts)
         return [Result(a, n, (lo, hi) if h[0] else None)
                 for a, n, lo, hi, h in zip(parts, newton, low, high, has, strict=True)]
+
+    def _finish_uniform(self, batch: list[_Work], adc: F32) -> list[Result]:
+        """``_finish`` for B callback frames of one length: (B, n) arrays, messages encoded.
+
+        Frames with and without a conformal interval may share the tick: the interval
+        rows are encoded apart, so each message has exactly the fields of its stream.
+        """
+        slots = np.fromiter((w.slot for w in batch), np.int64, len(batch))
+        seqs = np.fromiter((w.seq for w in batch), np.uint64, len(batch))
+        newton = self.model.to_newton(adc)
+        q = self.pool.half_width[slots]
+        known = ~np.isnan(q)
+        msgs = estimates_messages(seqs, adc, newton)
+        if not known.any():
+            return [Result(adc[i], newton[i], None, msgs[i]) for i in range(len(batch))]
+        qk = q[known, None].astype(np.float32)
+        low = self.model.to_newton(adc[known] - qk)
+        high = self.model.to_newton(adc[known] + qk)
+        with_iv = estimates_messages(seqs[known], adc[known], newton[known], low, high)
+        out, k = [], 0
+        for i in range(len(batch)):
+            if known[i]:
+                out.append(Result(adc[i], newton[i], (low[k], high[k]), with_iv[k]))
+                k += 1
+            else:
+                out.append(Result(adc[i], newton[i], None, msgs[i]))
+        return out

@@ -29,6 +29,8 @@ import re
 from collections import deque
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+from numpy.typing import NDArray
 from picows import (
     WSAutoPingStrategy,
     WSCloseCode,
@@ -46,6 +48,7 @@ if TYPE_CHECKING:
     from app.streaming.session import StreamConnection
 
 log = logging.getLogger(__name__)
+_BINARY = WSMsgType.BINARY
 STREAM_WS = "app.streaming.fastws:StreamProtocol"  # uvicorn's ``ws`` setting for this path
 STREAM_PATH = re.compile(r"^/v2/models/([^/]+)/stream/?$")
 
@@ -94,9 +97,12 @@ class PicowsSocket:
             self.transport.send_close(WSCloseCode(code), reason.encode())
             self.transport.disconnect()
 
-    def send_bytes_now(self, data: bytes | memoryview) -> None:
+    def send_bytes_now(self, data: bytes | memoryview | NDArray[np.uint8]) -> None:
         """Send a binary message now, from a callback (the engine's tick)."""
-        self.send_now(WSMsgType.BINARY, data)
+        t = self.transport
+        if t.is_disconnected or t.is_close_frame_sent:
+            raise RuntimeError("the socket is closed")
+        t.send(_BINARY, data)
 
     def send_now(self, kind: WSMsgType, data: bytes | memoryview) -> None:
         """Write a message now (loop thread); refused like Starlette's after a close."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -14,7 +15,14 @@ F32 = NDArray[np.float32]
 
 @dataclass
 class LiveStream:
-    """One stream's description and a ring of its latest estimates (and FSR, newton)."""
+    """One stream's description and its latest estimates (and FSR, newton).
+
+    The recent samples are kept as the frames' own arrays in a deque, trimmed to about
+    ``capacity`` samples: appending a frame is O(1) with no copy (a frame's estimates
+    are fresh arrays of their tick), and the copy into one array happens only when the
+    dashboard asks (``since``). A ring written per frame cost ~8 small numpy calls a
+    frame, the largest Python item of the socket path after the codec.
+    """
 
     id: str
     model: str
@@ -25,43 +33,39 @@ class LiveStream:
     rate_hz: float = 300.0
     opened_at: float = field(default_factory=time.time)
     last_seen: float = field(default_factory=time.time)
-    count: int = 0  # samples seen since open; the ring holds the last `capacity`
+    count: int = 0  # samples seen since open; the newest `capacity` are kept
     frames: int = 0
     errors: int = 0
-    estimate_n: F32 = field(init=False)
-    fsr_n: F32 = field(init=False)
-
-    def __post_init__(self) -> None:
-        self.estimate_n = np.full(self.capacity, np.nan, np.float32)
-        self.fsr_n = np.full(self.capacity, np.nan, np.float32)
+    _chunks: deque[tuple[int, F32, F32 | None]] = field(default_factory=deque, repr=False)
+    _kept: int = 0  # samples in _chunks
 
     def record(self, estimate_n: F32, fsr_n: F32 | None) -> None:
-        """Append one frame's estimates (and FSR) to the ring."""
+        """Append one frame's estimates (and FSR)."""
         n = len(estimate_n)
-        if n > self.capacity:  # only the newest `capacity` samples fit
-            skip = n - self.capacity
-            self.count += skip
-            estimate_n = estimate_n[skip:]
-            fsr_n = None if fsr_n is None else fsr_n[skip:]
-            n = self.capacity
-        start = self.count % self.capacity
-        head = min(n, self.capacity - start)  # up to the end of the ring, then wrap
-        for dst, src in ((self.estimate_n, estimate_n), (self.fsr_n, fsr_n)):
-            if src is None:
-                dst[start:start + head] = np.nan
-                dst[:n - head] = np.nan
-            else:
-                dst[start:start + head] = src[:head]
-                dst[:n - head] = src[head:]
+        self._chunks.append((self.count, estimate_n, fsr_n))
         self.count += n
+        self._kept += n
+        # Drop whole chunks that hold only samples older than the newest `capacity`.
+        while self._kept - len(self._chunks[0][1]) >= self.capacity:
+            self._kept -= len(self._chunks.popleft()[1])
         self.frames += 1
         self.last_seen = time.time()
 
     def since(self, after: int) -> tuple[int, F32, F32]:
         """Return (first index, estimates, FSR) of the samples after index ``after``."""
         first = max(after, self.count - self.capacity, 0)
-        pos = np.arange(first, self.count) % self.capacity
-        return first, self.estimate_n[pos], self.fsr_n[pos]
+        est, fsr = [], []
+        for start, e, f in list(self._chunks):
+            lo = max(first - start, 0)
+            if lo >= len(e):
+                continue
+            est.append(np.asarray(e[lo:], np.float32))
+            fsr.append(np.full(len(e) - lo, np.nan, np.float32) if f is None
+                       else np.asarray(f[lo:], np.float32))
+        if not est:
+            empty = np.zeros(0, np.float32)
+            return first, empty, empty.copy()
+        return first, np.concatenate(est), np.concatenate(fsr)
 
     def summary(self) -> dict[str, object]:
         """Return the stream's description as JSON-ready values."""

@@ -359,9 +359,11 @@ class StreamConnection:
                 return
             if self.s is s:  # still the same open stream
                 s.last_seq = seq
+                msg = outcome.message
                 try:
                     ws.send_bytes_now(encode_estimates(  # type: ignore[attr-defined]
-                        seq, outcome.adc, outcome.newton, outcome.interval))
+                        seq, outcome.adc, outcome.newton, outcome.interval)
+                        if msg is None else msg)
                 except RuntimeError:  # the peer left while its frame ran
                     return
                 s.live.record(outcome.newton, None)
@@ -371,7 +373,7 @@ class StreamConnection:
                 s.frames.inc()
             ws.fast_done()  # type: ignore[attr-defined]
 
-        s.engine.submit_nowait(s.slot, x, done)
+        s.engine.submit_nowait(s.slot, x, done, seq=seq)
         return True
 
     # --- teardown -----------------------------------------------------------------------

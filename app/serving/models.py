@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.serving.bundle import SPEC_ROLE, materialise, verify_cached
-from registry.errors import ArtifactIntegrityError, InvalidError
+from registry.errors import ArtifactIntegrityError, InvalidError, NotFoundError
 from registry.services import ArtifactStore, Context, ModelVersion, sha256_file
 from runtime.artifacts import SPEC_FILE
 from runtime.onnx_runtime import ContextParams, Runtime, context_params
@@ -94,6 +94,12 @@ class ModelCache:
         return hit
 
     def _load(self, version: ModelVersion) -> Runtime:
+        if SPEC_ROLE not in {a.role for a in version.artifacts}:
+            raise NotFoundError(
+                f"{version.ref} was registered as a bare graph (artifacts: "
+                f"{', '.join(a.role for a in version.artifacts)}) and cannot be served; "
+                "register the folder `tipforce export` wrote: `tipforce models register "
+                f"{version.name} DIR`", ref=version.ref)
         root = materialise(version, self.store, self.cache_dir)
         if sha256_file(root / SPEC_FILE) != version.artifact(SPEC_ROLE).sha256:
             raise ArtifactIntegrityError(

@@ -158,3 +158,21 @@ def test_caches_are_dropped_after_commit_without_the_route(
         assert c.post(infer, json=infer_body(x)).json()["model_version"] == "2"
         assert c.delete("/models/tiny/aliases/production", headers=admin).status_code == 200
         assert c.post(infer, json=infer_body(x)).status_code == 404
+
+
+def test_a_bare_graph_from_the_cli_is_refused_with_how_to_register_it(
+        served: tuple[typer.Typer, httpx.Client, str], tmp_path: Path) -> None:
+    from tests.registry.factories import metadata, onnx_bytes
+
+    cli, client, _ = served
+    onnx, meta = tmp_path / "model.onnx", tmp_path / "meta.json"
+    onnx.write_bytes(onnx_bytes())
+    meta.write_text(metadata(window_t=64, d_z=8).model_dump_json())
+    code, out = _invoke(cli, "models", "register", "bare", "--onnx", str(onnx), "--meta",
+                        str(meta))
+    assert code == 0, out
+    assert "not servable" in out
+    assert client.get("/v2/models/bare/ready").json() == {"name": "bare", "ready": False}
+    r = client.post("/v2/models/bare/infer", json=infer_body(windows(1)))
+    assert r.status_code == 404
+    assert "tipforce models register bare DIR" in r.text

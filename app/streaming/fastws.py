@@ -102,7 +102,7 @@ class PicowsSocket:
         t = self.transport
         if t.is_disconnected or t.is_close_frame_sent:
             raise RuntimeError("the socket is closed")
-        t.send(_BINARY, data)
+        t.send(_BINARY, data)  # type: ignore[arg-type]  # any buffer; stubs say bytes-like
 
     def send_now(self, kind: WSMsgType, data: bytes | memoryview) -> None:
         """Write a message now (loop thread); refused like Starlette's after a close."""

@@ -59,26 +59,24 @@ def export_random(out: Path, window: int = 150) -> Path:
 
 def prepare(data_dir: Path, artifacts: Path) -> str:
     """Migrate a fresh bank in data_dir, register the artifacts, return an admin token."""
-    from app.serving.bundle import bundle_from_dir, metadata_from_spec
-    from registry import migrate
-    from registry.artifacts import LocalArtifactStore
     from registry.config import DB_FILENAME, sqlite_url
-    from registry.db import Database
-    from registry.keys.service import create_api_key
-    from registry.models.service import register_model_version
-    from runtime.artifacts import load_spec
+    from registry.services import (
+        Bundle,
+        Database,
+        LocalArtifactStore,
+        Registry,
+        upgrade_database,
+    )
 
-    db = Database.from_url(sqlite_url(data_dir / DB_FILENAME))
-    migrate.upgrade(db.engine)
-    spec = load_spec(artifacts)
-    meta = metadata_from_spec(spec, data_digest=str(spec.source.get("data_digest", "0" * 64)),
-                              overrides={"extra": {"encoding": "window"}})
-    with db.write() as session:
-        register_model_version(session=session, store=LocalArtifactStore(data_dir / "artifacts"),
-                               name=MODEL, artifacts=bundle_from_dir(artifacts),
-                               metadata=meta, created_by="bench")
-        _, token = create_api_key(session=session, name="bench", scopes=["admin"],
-                                  created_by="bench")
+    url = sqlite_url(data_dir / DB_FILENAME)
+    upgrade_database(url)
+    db = Database.from_url(url)
+    registry = Registry(db, LocalArtifactStore(data_dir / "artifacts"))
+    # The same registration as `tipforce models register MODEL DIR` (data_digest from the
+    # exporter's source); contexts here are fitted on fresh windows.
+    registry.register_version(name=MODEL, bundle=Bundle.from_dir(artifacts),
+                              metadata={"extra": {"encoding": "window"}}, created_by="bench")
+    _, token = registry.create_api_key(name="bench", scopes=["admin"], created_by="bench")
     db.dispose()
     return token
 

@@ -58,26 +58,27 @@ def export_backbone(out: Path, window: int) -> Path:
 
 def setup_registry(data_dir: Path, backbone: Path) -> None:
     """Migrate a SQLite registry, register the backbone and nine contexts."""
-    from app.serving.bundle import bundle_from_dir, metadata_from_spec
-    from registry import migrate
-    from registry.artifacts import LocalArtifactStore
-    from registry.config import default_database_url
-    from registry.contexts.entities import NewRevision
-    from registry.contexts.service import add_revision
-    from registry.db import Database
-    from registry.models.service import register_model_version
-    from runtime.artifacts import load_spec
+    from registry.services import (
+        Bundle,
+        Database,
+        LocalArtifactStore,
+        NewRevision,
+        Registry,
+        add_revision,
+        default_database_url,
+        upgrade_database,
+    )
 
     url = default_database_url(data_dir)
+    upgrade_database(url)
     db = Database.from_url(url)
-    migrate.upgrade(db.engine)
-    spec = load_spec(backbone)
+    bundle = Bundle.from_dir(backbone)
+    spec = bundle.spec
+    # The same registration as `tipforce models register MODEL DIR`.
+    v = Registry(db, LocalArtifactStore(data_dir / "artifacts")).register_version(
+        name=MODEL, bundle=bundle, metadata={"data_digest": "0" * 64}, created_by="bench")
     rng = np.random.default_rng(0)
     with db.write() as session:
-        v = register_model_version(
-            session=session, store=LocalArtifactStore(data_dir / "artifacts"), name=MODEL,
-            artifacts=bundle_from_dir(backbone),
-            metadata=metadata_from_spec(spec, data_digest="0" * 64), created_by="bench")
         for surface, tool in REGIMES:
             z = np.asarray(spec.z0) + 0.3 * rng.standard_normal(spec.d_z)
             add_revision(session=session, model_version_id=v.id, surface=surface, tool=tool,

@@ -1,8 +1,10 @@
 """Start-up time of the `tipforce` command line: `--help` and every command's `--help`.
 
-Each row is the median (and min) wall time of N fresh processes; the ratio column divides
-by the same run's bare interpreter start (`python -c pass`), so the table stays readable
-on a loaded machine. Target (issue #15): at most 0.5 s per row.
+Each row is the median (and min) wall time and the median CPU time (user + sys) of N fresh
+`python -c "from app.cli import main; main()" … --help` processes run from the repository
+root; the ratio column divides by the same run's bare interpreter start (`python -c pass`),
+so the table stays readable on a loaded machine (CPU time is the steadier figure there).
+Target (issue #15): at most 0.5 s per row.
 
     python bench/cli_start.py [--runs 7] [--max-depth 2]
 """
@@ -42,12 +44,14 @@ def command_paths(max_depth: int) -> list[list[str]]:
     return out
 
 
-def launcher() -> list[str]:
-    """The installed console script if it sits beside this interpreter, else python -c."""
+ROOT = Path(__file__).resolve().parents[1]
+LAUNCH = [sys.executable, "-c", "from app.cli import main; main()"]
+
+
+def console_script() -> list[str] | None:
+    """The installed `tipforce` script beside this interpreter, if there is one."""
     script = Path(sys.executable).with_name("tipforce")
-    if script.exists():
-        return [str(script)]
-    return [sys.executable, "-c", "from app.cli import main; main()"]
+    return [str(script)] if script.exists() else None
 
 
 def time_runs(argv: list[str], runs: int) -> tuple[list[float], list[float]]:
@@ -60,7 +64,8 @@ def time_runs(argv: list[str], runs: int) -> tuple[list[float], list[float]]:
     for _ in range(runs):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
+        subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True,
+                       cwd=ROOT)
         walls.append(time.perf_counter() - t0)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
@@ -82,13 +87,29 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     worst = 0.0
     for path in command_paths(args.max_depth):
-        walls, cpus = time_runs([*launcher(), *path, "--help"], args.runs)
+        walls, cpus = time_runs([*LAUNCH, *path, "--help"], args.runs)
         med = statistics.median(walls)
         worst = max(worst, med)
         label = " ".join(["tipforce", *path, "--help"])
         print(f"| `{label}` | {med * 1000:.0f} ms | {min(walls) * 1000:.0f} ms | "
               f"{statistics.median(cpus) * 1000:.0f} ms | {med / base:.1f}× | "
               f"{'yes' if med <= TARGET_S else 'NO'} |")
+    # The same run's references for the root --help: the diagnose engine imported at start
+    # as `physics/discrepancy/__init__.py` did before #15 (scipy.signal, scipy.stats,
+    # pandas); and the console script, which in an editable (`pip install -e`) checkout
+    # finds the packages through setuptools' editable finder (a regular install does not).
+    refs = [("before #15: physics.discrepancy imported eagerly", [
+        sys.executable, "-c",
+        "import physics.discrepancy.api, physics.discrepancy.report; "
+        "from app.cli import main; main()", "--help"])]
+    script = console_script()
+    if script:
+        refs.append(("`tipforce` console script (editable install)", [*script, "--help"]))
+    for label, argv in refs:
+        walls, cpus = time_runs(argv, args.runs)
+        print(f"| {label} | {statistics.median(walls) * 1000:.0f} ms | "
+              f"{min(walls) * 1000:.0f} ms | {statistics.median(cpus) * 1000:.0f} ms | "
+              f"{statistics.median(walls) / base:.1f}× | — |")
     print(f"\nslowest median {worst * 1000:.0f} ms (target {TARGET_S * 1000:.0f} ms)")
 
 

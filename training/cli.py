@@ -28,13 +28,13 @@ def _train_film(data: Path, out: Path, *, seed: int, epochs: int, minutes: float
     given = [flag for flag, set_ in unsupported.items() if set_]
     if given:
         raise typer.BadParameter(f"{', '.join(given)} not supported with --arch lstm_film "
-                                 "(it trains on whole trials with the paper's settings)",
+                                 "(it trains with the shared window recipe's settings)",
                                  param_hint="--arch")
     path = train_film(data=data, out=out, seed=seed, max_minutes=minutes, max_epochs=epochs)
     _, doc = load_film_checkpoint(path)
     best = min(doc["history"], key=lambda h: h["val_mse"])
     Console().print(f"[bold]lstm_film[/]: best epoch {best['epoch']} of {len(doc['history'])}, "
-                    f"{doc['history'][-1]['seconds']:.0f} s; validation RMSE (z₀, streamed) "
+                    f"{doc['history'][-1]['seconds']:.0f} s; inner-split RMSE (z₀, streamed) "
                     f"{best['val_rmse_adc']:.2f} ADC (simulated data) → {path}\n"
                     f"next: tipforce export --checkpoint {path} --out ARTIFACTS_DIR")
 
@@ -60,6 +60,9 @@ def register(app: typer.Typer) -> None:
                                        "position, velocity, torque, ft."),
         fraction: float = typer.Option(1.0, "--fraction", help="Share of training trials."),
         naive: bool = typer.Option(False, "--naive", help="Per-window formulation (slow)."),
+        tbptt: bool = typer.Option(False, "--tbptt",
+                                   help="The older per-architecture formulation (TBPTT streams "
+                                   "for the LSTM) instead of the shared window recipe."),
     ) -> None:
         """Train one architecture on the baseline regime and save a checkpoint."""
         from rich.console import Console
@@ -76,6 +79,7 @@ def register(app: typer.Typer) -> None:
             _train_film(data, out, seed=seed, epochs=epochs, minutes=minutes,
                         unsupported={"--T": T != 100, "--lr": lr != 1e-3, "--drop": bool(drop),
                                      "--fraction": fraction != 1.0, "--naive": naive,
+                                     "--tbptt": tbptt,
                                      "--patience": patience != 6})
             return
         try:
@@ -87,7 +91,7 @@ def register(app: typer.Typer) -> None:
                              subset_seed=seed)
         cfg = TrainConfig(arch=arch, seed=seed, T=T, max_epochs=epochs, patience=patience,
                           lr=lr, max_minutes=minutes,
-                          formulation="naive" if naive else "efficient")
+                          formulation="naive" if naive else "tbptt" if tbptt else "windows")
         res = train(splits, cfg, progress=True)
         preds = trial_predictions(res.model, splits.val, splits.norm, mode=model_mode(cfg),
                                   T=T)

@@ -49,3 +49,26 @@ def test_cli_help_imports_no_heavy_library() -> None:
             "robot stream"} <= set(doc["commands"])
     heavy_roots = sorted({m.split(".")[0] for m in doc["heavy"]})
     assert heavy_roots == [], f"--help imported {heavy_roots}: move these imports into commands"
+
+
+TORCH_FREE = """
+import importlib.abc, sys
+
+class NoTorch(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("torch", "onnx", "training"):
+            raise ModuleNotFoundError(f"No module named {name!r} (blocked)", name=name)
+        return None
+
+sys.meta_path.insert(0, NoTorch())
+import robotio.bridge, robotio.cli, robotio.importers, robotio.rosbag, robotio.rtde
+print("ok")
+"""
+
+
+def test_robotio_imports_without_torch_or_training() -> None:
+    """robotio runs in the serving image (no torch) and on a robot PC."""
+    out = subprocess.run([sys.executable, "-c", TORCH_FREE], capture_output=True, text=True,
+                         timeout=120, check=False)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.strip() == "ok"

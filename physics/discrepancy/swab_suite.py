@@ -56,6 +56,11 @@ SWAB_CASES: tuple[SwabCase, ...] = (
              truth_set={"ft.drift": 0.5, "ft.drift_tau": 20.0}),
     SwabCase("fsr.adc_per_newton 120 → 108", "parameter_error",
              nominal_set={"fsr.adc_per_newton": 108.0}),
+    SwabCase("steel×hard -fsr_lag", "sensor_lag", "-fsr_lag", surface="steel", tool="hard"),
+    SwabCase("composite×soft -sponge_relaxation", "viscoelastic_relaxation",
+             "-sponge_relaxation", surface="composite", tool="soft"),
+    SwabCase("steel×standard -sponge_hysteresis", "hysteresis", "-sponge_hysteresis",
+             surface="steel"),
 )
 
 

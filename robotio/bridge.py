@@ -157,6 +157,7 @@ class RtdeSource:
                                          source="rtde") from exc
         self.name = f"rtde {robot_ip}"
         self.rate_hz, self.has_fsr, self.batch = frequency, False, batch
+        self.missed = 0  # packages the loop did not see (a step > 1.5 periods)
         self._wrench = (self.rtde.getFtRawWrench if wrench == "ft_raw_wrench"
                         else self.rtde.getActualTCPForce)
 
@@ -173,6 +174,8 @@ class RtdeSource:
             start = self.rtde.initPeriod()
             stamp, row = self._read()
             if stamp > last:  # the receive thread has a new package
+                if np.isfinite(last) and stamp - last > 1.5 / self.rate_hz:
+                    self.missed += round((stamp - last) * self.rate_hz) - 1
                 last = stamp
                 ts.append(stamp)
                 rows.append(row)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+import types
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -15,7 +16,7 @@ from typer.testing import CliRunner
 
 from physics.trial import read_trial
 from registry.db import Database
-from robotio.bridge import BridgeConfig, OnlineResampler, RtdeSource, run_bridge
+from robotio.bridge import BridgeConfig, OnlineResampler, RawBatch, RtdeSource, run_bridge
 from robotio.cli import register
 from robotio.errors import SourceUnavailableError
 from runtime.onnx_runtime import context_params
@@ -120,6 +121,70 @@ def test_live_source_without_ur_rtde_says_how_to_get_it(monkeypatch: pytest.Monk
     monkeypatch.setitem(sys.modules, "rtde_receive", None)  # import fails as if absent
     with pytest.raises(SourceUnavailableError, match=r"pip install 'tipforce\[robot\]'"):
         RtdeSource("192.0.2.1")
+
+
+class FakeReceive:
+    """Stands in for ur_rtde's RTDEReceiveInterface (its method names): packages every 2 ms,
+    some read twice, one never."""
+
+    used = ("getTimestamp", "getActualQ", "getActualQd", "getTargetMoment", "getFtRawWrench",
+            "getActualTCPForce", "isConnected", "initPeriod", "waitPeriod", "disconnect")
+
+    def __init__(self, ip: str, frequency: float) -> None:
+        self.reads, self.k = 0, 0
+        self.f = sines().features(np.arange(0, 1, 1 / 500))
+
+    def isConnected(self) -> bool:
+        return self.reads < 560
+
+    def initPeriod(self) -> float:
+        return 0.0
+
+    def waitPeriod(self, start: float) -> None:
+        self.reads += 1
+        # Every 7th read finds the same package again; package 300 is never seen.
+        if self.reads % 7:
+            self.k += 2 if self.k == 299 else 1
+
+    def getTimestamp(self) -> float:
+        return 1000.0 + self.k / 500
+
+    def getActualQ(self) -> list[float]:
+        return list(self.f[self.k, 0:6])
+
+    def getActualQd(self) -> list[float]:
+        return list(self.f[self.k, 6:12])
+
+    def getTargetMoment(self) -> list[float]:
+        return list(self.f[self.k, 12:18])
+
+    def getFtRawWrench(self) -> list[float]:
+        return list(self.f[self.k, 18:24])
+
+    def getActualTCPForce(self) -> list[float]:
+        return [0.0] * 6
+
+    def disconnect(self) -> None:
+        pass
+
+
+def test_live_source_reads_ur_rtde_packages_once_each(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The live source's loop, with ur_rtde's interface faked (no robot here)."""
+    real = pytest.importorskip("rtde_receive")  # the wheel: the fake uses its method names
+    missing = [m for m in FakeReceive.used if not hasattr(real.RTDEReceiveInterface, m)]
+    assert not missing, missing
+    fake = types.SimpleNamespace(RTDEReceiveInterface=FakeReceive)
+    monkeypatch.setitem(sys.modules, "rtde_receive", fake)
+    source = RtdeSource("192.0.2.1", frequency=500.0)
+    batches: list[RawBatch] = []
+    with pytest.raises(SourceUnavailableError, match="connection closed"):
+        batches.extend(source.batches())
+    t = np.concatenate([b.t for b in batches])
+    x = np.vstack([b.x for b in batches])
+    assert np.all(np.diff(t) > 0)  # repeats dropped
+    assert source.missed == 1
+    k = np.round((t - 1000.0) * 500).astype(int)
+    np.testing.assert_allclose(x, sines().features(np.arange(0, 1, 1 / 500))[k])
 
 
 @pytest.mark.skipif(not os.environ.get(ROBOT_ENV),

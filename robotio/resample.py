@@ -142,8 +142,14 @@ def resample_series(series: Series, t0: float, n: int, rate_hz: float = RATE_HZ)
     t_grid = np.minimum(t_grid, series.t[-1])  # float round-off at the end
     regrid = np.column_stack([np.interp(t_grid, series.t, series.values[:, j])
                               for j in range(series.values.shape[1])])
-    # padtype="line": extend the ends along their trend, not with zeros (no edge dip).
-    out = regrid if up == down else resample_poly(regrid, up, down, axis=0, padtype="line")
+    if up == down:
+        out = regrid
+    else:
+        # The polyphase branches' DC gains differ by ~1e-4, which rippled large offsets
+        # (q ≈ ±1.57 rad, FSR ≈ 300 counts): resample around the mean, add it back exact.
+        # padtype="line": extend the ends along their trend, not with zeros (no edge dip).
+        mean = regrid.mean(axis=0)
+        out = resample_poly(regrid - mean, up, down, axis=0, padtype="line") + mean
     if len(out) < n:  # the last output sample can fall just past the re-grid
         out = np.vstack([out, np.repeat(out[-1:], n - len(out), axis=0)])
     return np.asarray(out[:n], dtype=np.float64)

@@ -93,6 +93,10 @@ def test_resampling_keeps_a_sine_and_removes_what_would_alias() -> None:
     naive = np.interp(tt, t, x[:, 1])
     assert np.abs(naive[INNER]).max() > 0.15  # what interpolation alone leaves
     assert np.abs(seg.data["b"][INNER]).max() < 0.05
+    # Offsets pass exactly (q ≈ -1.57 rad, FSR ≈ 300 counts), edges included.
+    const = align([Series("s", t, np.full((len(t), 1), -1.5707963), ("c",))],
+                  source="test").segments[0]
+    np.testing.assert_allclose(const.data["c"], -1.5707963, rtol=0, atol=1e-12)
 
 
 def test_gap_splits_into_trials_and_is_reported(tmp_path: Path) -> None:

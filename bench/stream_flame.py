@@ -18,6 +18,8 @@ from pathlib import Path
 
 # (stage, regex on a frame "function (file:line)"), innermost match wins.
 STAGES: list[tuple[str, str]] = [
+    ("socket syscalls (read, send, epoll)", r"^(read|send|write|writev|recv|epoll_pwait|"
+                                            r"epoll_wait|accept4) \(libc"),
     ("ONNX Runtime step call", r"InferenceSession\.run|onnxruntime"),
     ("engine: gather/scatter/finish (numpy)", r"_steps \(|_finish \(|gather_state|"
                                               r"scatter_state|context_rows"),
@@ -40,6 +42,8 @@ _COMPILED = [(name, re.compile(rx)) for name, rx in STAGES]
 
 def classify(frames: list[str]) -> str:
     """Return the stage of one stack (innermost known frame), or 'other'."""
+    if frames and _COMPILED[0][1].search(frames[-1]):  # the leaf is a socket syscall
+        return _COMPILED[0][0]
     for frame in reversed(frames):
         for name, rx in _COMPILED:
             if rx.search(frame):
@@ -75,7 +79,7 @@ def thread_of(frames: list[str]) -> str:
     joined = ";".join(frames)
     if "uv_run" in joined or "run_forever" in joined:
         return "event loop"
-    if "concurrent/futures/thread.py" in joined:
+    if "VersionEngine._compute" in joined:
         return "ORT worker thread"
     return "other threads"
 

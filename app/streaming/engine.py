@@ -29,6 +29,7 @@ from app.serving.models import LoadedModel
 from app.streaming.codec import estimates_messages
 from app.streaming.metrics import TICK_ROWS
 from app.streaming.pool import StatePool
+from client.wire import HEADER_BYTES
 
 F32 = NDArray[np.float32]
 Strategy = Literal["batched", "unbatched", "naive"]
@@ -52,16 +53,23 @@ class Result:
 
 
 Done = Callable[[Result | BaseException], None]
+_EMPTY: F32 = np.zeros((0, 0), np.float32)
 
 
-@dataclass
+class FrameRejected(Exception):
+    """A raw frame failed the tick's vectorised check (a NaN or inf): never stepped."""
+
+
+@dataclass(slots=True)
 class _Work:
     slot: int
     kind: Literal["step", "window"]
-    x: F32  # step: (T, F); window: (W, T, F)
+    x: F32  # step: (T, F); window: (W, T, F); a raw frame's rows once the tick decoded it
     future: asyncio.Future[Result] | None = field(repr=False)
     done: Done | None = field(default=None, repr=False)  # instead of the future
     seq: int = -1  # of a binary frame whose answer the tick encodes (callback path)
+    raw: bytes | None = field(default=None, repr=False)  # a binary frame, header first
+    rows: int = 0
 
     def finish(self, outcome: Result | BaseException) -> None:
         """Hand the frame's estimates (or the tick's error) to whoever waits."""
@@ -154,6 +162,16 @@ class VersionEngine:
         """
         self._enqueue(_Work(slot=slot, kind=kind, x=x, future=None, done=done, seq=seq))
 
+    def submit_raw(self, slot: int, data: bytes, rows: int, seq: int, done: Done) -> None:
+        """Queue a binary frame whose header was checked; the tick decodes and checks rows.
+
+        The rows of all raw frames of a tick are read with one join and one
+        ``frombuffer`` and checked for NaN/inf with one ``isfinite``; a frame that fails
+        gets ``FrameRejected`` (its owner hands it to the exact, per-frame check).
+        """
+        self._enqueue(_Work(slot=slot, kind="step", x=_EMPTY, future=None, done=done,
+                            seq=seq, raw=data, rows=rows))
+
     def _enqueue(self, work: _Work) -> None:
         if self._task is None or self._task.done():
             self._wake = asyncio.Event()
@@ -204,8 +222,14 @@ class VersionEngine:
             self._task.cancel()
 
     # --- compute (worker thread) --------------------------------------------------------
-    def _compute(self, batch: list[_Work]) -> list[Result]:
+    def _compute(self, batch: list[_Work]) -> list[Result | BaseException]:
         start = time.perf_counter()
+        rejected = self._decode_raw(batch)
+        if rejected:
+            kept = [w for i, w in enumerate(batch) if i not in rejected]
+            done = iter(self._compute(kept) if kept else [])
+            return [FrameRejected() if i in rejected else next(done)
+                    for i in range(len(batch))]
         adc: list[F32 | None] = [None] * len(batch)
         groups: dict[tuple[str, int], list[int]] = defaultdict(list)
         for i, w in enumerate(batch):
@@ -222,9 +246,29 @@ class VersionEngine:
                 adc[i] = out
         self.stats.ticks += 1
         self.stats.max_batch = max(self.stats.max_batch, len(batch))
-        results = self._finish(batch, adc)
+        results: list[Result | BaseException] = list(self._finish(batch, adc))
         self.stats.compute_s += time.perf_counter() - start
         return results
+
+    def _decode_raw(self, batch: list[_Work]) -> set[int]:
+        """Give raw frames their rows (one buffer per frame length); return the rejected."""
+        groups: dict[int, list[int]] = defaultdict(list)
+        for i, w in enumerate(batch):
+            if w.raw is not None:
+                groups[len(w.raw)].append(i)
+        rejected: set[int] = set()
+        for length, members in groups.items():
+            rows = batch[members[0]].rows
+            buf = np.frombuffer(b"".join(batch[i].raw or b"" for i in members), np.uint8)
+            x = (buf.reshape(len(members), length)[:, HEADER_BYTES:].view("<f4")
+                 .reshape(len(members), rows, self.n_features))
+            finite = np.isfinite(x).all(axis=(1, 2))
+            for j, i in enumerate(members):
+                w = batch[i]
+                w.x, w.raw = x[j], None
+                if not finite[j]:
+                    rejected.add(i)
+        return rejected
 
     def _steps(self, works: list[_Work]) -> list[F32]:
         idx = np.fromiter((w.slot for w in works), dtype=np.int64, count=len(works))

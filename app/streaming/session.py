@@ -6,13 +6,11 @@ import asyncio
 import inspect
 import json
 import logging
-import math
 import time
 import uuid
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 from fastapi import WebSocket, WebSocketDisconnect
 from fastapi.security import HTTPAuthorizationCredentials
 from pydantic import ValidationError
@@ -22,7 +20,7 @@ from app.metrics import ACTIVE_STREAMS
 from app.serving.infer import ContextChoice
 from app.serving.models import LoadedModel
 from app.streaming.checks import check_frame, describe, half_width_of, label
-from app.streaming.engine import Result, VersionEngine
+from app.streaming.engine import FrameRejected, Result, VersionEngine
 from app.streaming.hub import StreamHub
 from app.streaming.live import LiveStream
 from app.streaming.metrics import CLOSES, FRAME_ERRORS, FRAME_SECONDS, FRAMES
@@ -330,9 +328,10 @@ class StreamConnection:
 
         Called by the picows socket while this coroutine waits for a message. Only the
         plain case is taken: an open stateful stream, a well-formed header without the
-        FSR flag, the model's width, rows within the limit, seq after the last one, all
-        values finite. Anything else goes to the coroutine, which gives the same answer
-        or error as on the ASGI path (``decode_binary``, ``check_frame``).
+        FSR flag, the model's width, rows within the limit, seq after the last one; the
+        tick decodes the rows and checks them for NaN/inf for all frames at once.
+        Anything else goes to the coroutine, which gives the same answer or error as on
+        the ASGI path (``decode_binary``, ``check_frame``).
         """
         s = self.s
         if s is None or s.mode != "stateful" or len(data) > self.settings.max_message_bytes:
@@ -345,14 +344,16 @@ class StreamConnection:
                 or not 0 < rows <= self.settings.max_rows_per_frame or seq <= s.last_seq
                 or len(data) != HEADER_BYTES + 4 * rows * width):
             return False
-        x = np.frombuffer(data, "<f4", offset=HEADER_BYTES).reshape(rows, width)  # no copy
-        if not math.isfinite(float(np.add.reduce(x, axis=None))):  # NaN/inf somewhere
-            return False  # (or a sum overflow: the coroutine's exact check decides)
         self._last_message = time.monotonic()
         ws = self.ws
         ws.fast_busy = True  # type: ignore[attr-defined]
 
         def done(outcome: Result | BaseException) -> None:
+            if isinstance(outcome, FrameRejected):  # NaN/inf: the coroutine's exact check
+                ws._to_coroutine({"type": "websocket.receive",  # type: ignore[attr-defined]
+                                  "bytes": data})
+                ws.fast_done()  # type: ignore[attr-defined]
+                return
             if isinstance(outcome, BaseException):
                 ws._to_coroutine({"type": "tipforce.failed",  # type: ignore[attr-defined]
                                   "error": outcome})
@@ -373,7 +374,7 @@ class StreamConnection:
                 s.frames.inc()
             ws.fast_done()  # type: ignore[attr-defined]
 
-        s.engine.submit_nowait(s.slot, x, done, seq=seq)
+        s.engine.submit_raw(s.slot, data, rows, seq, done)
         return True
 
     # --- teardown -----------------------------------------------------------------------

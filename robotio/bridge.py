@@ -219,11 +219,14 @@ class BridgeSummary:
     rmse_adc: float | None = None
     log: Path | None = None
     context: dict[str, Any] = field(default_factory=dict)
+    missed: int = 0  # live source: robot packages the loop did not read (interpolated over)
 
     def describe(self) -> str:
         rtt = f", round trip p50 {np.median(self.rtt_ms):.1f} ms" if self.rtt_ms else ""
         rmse = f", RMSE against the FSR {self.rmse_adc:.1f} ADC" if self.rmse_adc else ""
         logged = f"; logged to {self.log}" if self.log else ""
+        if self.missed:
+            logged += f"; {self.missed} robot packages missed (interpolated over)"
         return (f"{self.source} ({self.source_rate_hz:.0f} Hz) → {self.samples} samples at "
                 f"300 Hz in {self.frames} frames over {self.seconds:.1f} s{rtt}{rmse}{logged}")
 
@@ -341,6 +344,7 @@ def run_bridge(source: RobotSource, cfg: BridgeConfig) -> BridgeSummary:
         source.close()
     summary.seconds = time.monotonic() - started
     summary.rmse_adc = recorder.rmse()
+    summary.missed = int(getattr(source, "missed", 0))
     if cfg.log is not None and summary.samples:
         meta = {"surface": cfg.surface or "", "tool": cfg.tool or "", "kind": "streamed",
                 "source": source.name, "source_rate_hz": source.rate_hz,

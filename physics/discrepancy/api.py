@@ -32,6 +32,7 @@ def diagnose_recordings(recs: Sequence[Recording], nominal: str, *, holdout: flo
                              "for --nominal swab")
     prob = lumped_problem(list(recs), spec, holdout=holdout, inputs=inputs, measured=measured,
                           motion=motion)
+    prob.spec = nominal
     return diagnose_problem(prob, config)
 
 

@@ -40,8 +40,16 @@ def diagnose(
     set_: Annotated[list[str] | None, typer.Option(
         "--set", help="swab: override a simulator parameter, key=value (repeatable).")] = None,
 ) -> None:
-    """Diagnose recordings against a nominal model and write REPORT.json."""
+    """Diagnose recordings against a nominal model and write REPORT.json.
+
+    `tipforce diagnose apply REPORT.json RECORDING --out PRED.csv` instead recomputes the
+    corrected prediction of a lumped report on a recording (no refit).
+    """
     from rich.console import Console
+
+    if recordings and str(recordings[0]) == "apply":
+        _apply(recordings[1:], out)
+        return
 
     from physics.discrepancy.api import diagnose_files
     from physics.discrepancy.problem import DiagnosisError
@@ -68,6 +76,29 @@ def diagnose(
 
         for path in write_figures(d, figures):
             console.print(f"wrote {path}")
+
+
+def _apply(args: list[Path], out: Path) -> None:
+    """Run `diagnose apply REPORT.json RECORDING --out PRED.csv`."""
+    from rich.console import Console
+
+    from physics.discrepancy.apply import apply_file
+    from physics.discrepancy.problem import DiagnosisError
+
+    if len(args) != 2:
+        _fail(f"diagnose apply takes REPORT.json RECORDING (got {len(args)} paths)")
+        return
+    try:
+        frame = apply_file(args[0], args[1], out)
+    except DiagnosisError as exc:
+        _fail(str(exc))
+        return
+    measured = str(frame.columns[1])
+    y = frame[measured].to_numpy()
+    for col in ("nominal", "corrected"):
+        rmse = float(((y - frame[col].to_numpy()) ** 2).mean() ** 0.5)
+        Console().print(f"{col}: RMSE {rmse:.4g} {measured} over {len(frame)} samples")
+    Console().print(f"wrote {out}")
 
 
 def register(app: typer.Typer) -> None:

@@ -1,7 +1,8 @@
 """Effects that look alike: which fact separated two of them, and which test would.
 
 When a runner-up explains the data within the selection margin it is reported as an
-alternative with the experiment that tells the two apart. When one effect is tied to load
+alternative with the experiment that tells the two apart (``library.experiment``: the
+effect objects know their look-alikes). When one effect is tied to load
 events (relaxation and creep start at a change of load or strain) and the other is a
 function of time alone (drift), the evidence says where the data chose between them:
 before the first load change, just after the changes, or long after them.
@@ -13,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from physics.discrepancy.fitting import Fit
+from physics.discrepancy.library import EFFECTS, experiment
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
 
@@ -76,62 +78,14 @@ def separation(prob: Problem, winner: str, loser: str, fit_w: Fit, fit_l: Fit,
     return f"{head}: {why}"
 
 
-#: How an effect's memory is anchored: to load events, or to time alone.
-MEMORY: dict[str, str] = {"viscoelastic_relaxation": "event", "sensor_drift": "time"}
-
-
 def contrast_sentence(prob: Problem, winner: str, loser: str, fit_w: Fit,
                       fit_l: Fit | None) -> str:
     """Return the separating fact when one effect is event-tied and the other time-only."""
-    kinds = (MEMORY.get(winner), MEMORY.get(loser))
-    if fit_l is None or None in kinds or kinds[0] == kinds[1]:
+    known = winner in EFFECTS and loser in EFFECTS
+    kinds = (EFFECTS[winner].memory, EFFECTS[loser].memory) if known else ("", "")
+    if fit_l is None or "" in kinds or kinds[0] == kinds[1]:
         return ""
     return separation(prob, winner, loser, fit_w, fit_l, tied_winner=kinds[0] == "event")
 
 
-#: The experiment that tells two look-alike effects apart (unordered pairs).
-EXPERIMENTS: dict[frozenset[str], str] = {
-    frozenset({"viscoelastic_relaxation", "sensor_drift"}):
-        "hold the displacement after a second load step (or unload): relaxation restarts "
-        "at each step and decays, drift does not care when the load changed and does not stop",
-    frozenset({"coulomb_friction", "hysteresis"}):
-        "cycle at small amplitude, below the suspected stick radius, at two speeds: friction "
-        "(Dahl) saturates after a micro-slip, a hysteresis loop keeps growing with amplitude",
-    frozenset({"sensor_lag", "viscoelastic_relaxation"}):
-        "step the load and hold it: a lag settles within its τ and leaves no decay during "
-        "the hold, relaxation keeps decaying; a second sensor in parallel shows no lag",
-    frozenset({"saturation", "nonlinear_stiffness"}):
-        "drive past the suspected level with a second, wider-range sensor: a clip is flat "
-        "there, a softening spring keeps rising",
-    frozenset({"saturation", "coulomb_friction"}):
-        "run the same stroke at two speeds: a clip is flat at one level, friction adds the "
-        "same step at v = 0 on top of a force that still grows with speed",
-    frozenset({"sensor_drift", "nonlinear_stiffness"}):
-        "repeat the same stroke at the start and the end of the session: drift moves it, a "
-        "stiffness curve is the same both times",
-    frozenset({"hysteresis", "viscoelastic_relaxation"}):
-        "cycle at two rates 10× apart: a rate-independent loop keeps its area, relaxation's "
-        "loop area changes with rate",
-    frozenset({"coulomb_friction", "viscoelastic_relaxation"}):
-        "hold still after a stroke: friction keeps a constant stuck force, relaxation decays",
-}
-
-#: What reveals an effect by itself, for pairs without their own entry.
-SIGNATURE: dict[str, str] = {
-    "coulomb_friction": "a slow stroke both ways (the step at v = 0 stays whatever the speed)",
-    "hysteresis": "cycles at two rates (the loop area does not change with rate)",
-    "viscoelastic_relaxation": "a step and a long hold (the force decays after each step)",
-    "nonlinear_stiffness": "a slow stroke over the full range (one curved line, both ways)",
-    "sensor_lag": "a fast step with a reference sensor (the lag shows as a delay)",
-    "sensor_drift": "a long rest with no load (the reading moves anyway)",
-    "saturation": "a stroke past the level with a wider-range sensor (flat tops)",
-    "parameter_error": "a refit on a second recording (the same corrected values)",
-}
-
-
-def experiment(a: str, b: str) -> str:
-    """Return the experiment that tells effect a from effect b."""
-    text = EXPERIMENTS.get(frozenset({a, b}))
-    if text is not None:
-        return text
-    return f"{SIGNATURE.get(a, a)} versus {SIGNATURE.get(b, b)}"
+__all__ = ["contrast_sentence", "experiment", "load_events", "separation"]

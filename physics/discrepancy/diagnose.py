@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from physics.discrepancy.contrast import contrast_sentence, experiment
-from physics.discrepancy.effects import Context, Variant
+from physics.discrepancy.effects import EFFECTS, Context, Variant
 from physics.discrepancy.evidence import evidence
 from physics.discrepancy.fitting import Fit
 from physics.discrepancy.locate import Segment, channel_rmse, segments
@@ -29,6 +29,9 @@ class Finding:
     #: Effects that explain the data within the selection margin of this one, with their
     #: cross-validated gain and the experiment that would tell them apart.
     alternatives: list[dict[str, float | str]] = field(default_factory=list)
+    #: How to rebuild the compact model and the weights of the fit it belongs to.
+    recipe: dict[str, float | str] = field(default_factory=dict)
+    weights: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -78,7 +81,8 @@ def diagnose_problem(prob: Problem, cfg: SelectConfig | None = None,
     prior: list[Variant] = []
     current = nominal
     for step in sel.steps:
-        if step.effect == "parameter_error":
+        recipe: dict[str, float | str] = {}
+        if EFFECTS[step.effect].refit:
             current = step.fit
             coef = step.fit.coef()
             params: dict[str, float] = {}
@@ -95,6 +99,7 @@ def diagnose_problem(prob: Problem, cfg: SelectConfig | None = None,
             prior.append(compact.variant)
             current = compact.fit
             params, model = compact.parameters, compact.model
+            recipe = dict(compact.variant.recipe)
         text = evidence(step.effect, prob, r0, nominal.prediction, params, step.gain,
                         step.runner_up)
         fact = contrast_sentence(work, step.effect, step.runner_up, step.fit, step.runner_fit)
@@ -109,7 +114,8 @@ def diagnose_problem(prob: Problem, cfg: SelectConfig | None = None,
         findings.append(Finding(
             effect=step.effect, model=model,
             parameters={k: float(f"{v:.6g}") for k, v in params.items()},
-            evidence=text, confidence=round(step.confidence, 3), alternatives=alts))
+            evidence=text, confidence=round(step.confidence, 3), alternatives=alts,
+            recipe=recipe, weights=current.coef()))
     if not findings:
         scores = sel.scores[0] if sel.scores else {}
         best = max(scores, key=lambda k: scores[k]) if scores else ""

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from physics.discrepancy.diagnose import Diagnosis
-from physics.discrepancy.signals import F64, savgol_derivatives
+from physics.discrepancy.library import EFFECTS
+from physics.discrepancy.signals import F64
 
 
 def _binned(x: F64, y: F64, bins: int = 40) -> tuple[F64, F64]:
@@ -17,21 +18,14 @@ def _binned(x: F64, y: F64, bins: int = 40) -> tuple[F64, F64]:
     return (np.bincount(idx, x, bins) / counts, np.bincount(idx, y, bins) / counts)
 
 
-def _evidence_axes(d: Diagnosis) -> tuple[str, F64, str]:
-    """Return the x-axis of the evidence plot for the top effect: label, values, title."""
-    prob, effect = d.prob, d.findings[0].effect
-    if effect in ("coulomb_friction",):
-        return f"velocity of {prob.motion}", prob.v, "residual against velocity: a step at v = 0"
-    if effect in ("hysteresis", "nonlinear_stiffness", "viscoelastic_relaxation"):
-        return prob.motion, prob.x, "residual against deformation (colour: sign of velocity)"
-    if effect == "sensor_lag":
-        yhat = d.selection.nominal.prediction
-        dy = np.concatenate([savgol_derivatives(yhat[s], prob.dt, 11)[1]
-                             for s in prob.file_slices()])
-        return "−d(nominal)/dt", -dy, "residual against −dF/dt: a lag is a straight line"
-    if effect == "sensor_drift":
-        return "time in file, s", prob.t, "residual against time: a trend"
-    return "nominal prediction", d.selection.nominal.prediction, "residual against prediction"
+def _evidence_axes(d: Diagnosis) -> tuple[str, F64, str, bool]:
+    """Return the evidence plot's x-axis for the top effect: label, values, title, by branch."""
+    effect = EFFECTS.get(d.findings[0].effect)
+    axes = effect.figure(d) if effect is not None else None
+    if axes is not None:
+        return axes
+    return ("nominal prediction", d.selection.nominal.prediction,
+            "residual against prediction", False)
 
 
 def write_figures(d: Diagnosis, out_dir: Path) -> list[Path]:
@@ -87,12 +81,12 @@ def write_figures(d: Diagnosis, out_dir: Path) -> list[Path]:
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
 
-    label, xv, title = _evidence_axes(d)
+    label, xv, title, by_branch = _evidence_axes(d)
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     step = max(prob.n // 8000, 1)
     ax.scatter(xv[::step], r0[::step], s=2, c=np.sign(prob.v[::step]), cmap="coolwarm",
                alpha=0.5)
-    if d.findings[0].effect in ("hysteresis", "nonlinear_stiffness", "viscoelastic_relaxation"):
+    if by_branch:
         # Loading and unloading branches apart: a loop is hysteresis, one curve is stiffness.
         for sel, colour, name in ((prob.v > 0, "C3", "mean, v > 0"),
                                   (prob.v < 0, "C0", "mean, v < 0")):

@@ -79,8 +79,12 @@ def _term(name: str, x: F64, v: F64, a: F64) -> F64:
 
 def lumped_problem(recs: list[Recording], spec: LumpedSpec, *, holdout: float,
                    inputs: tuple[str, ...] = (), measured: str = "y",
-                   motion: str = "x") -> Problem:
-    """Stack recordings into a lumped-model problem, choosing the derivative window."""
+                   motion: str = "x", force: dict[str, float | str] | None = None) -> Problem:
+    """Stack recordings into a lumped-model problem, choosing the derivative window.
+
+    ``force`` (``{"window": w}``, plus ``"cutoff_hz"`` for a prefilter) skips the choice and
+    builds the problem as a report says it was built (``tipforce diagnose apply``).
+    """
     for r in recs:
         if r.x is None:
             raise DiagnosisError(f"{r.name}: the lumped nominal needs a motion column (--motion)")
@@ -156,6 +160,16 @@ def lumped_problem(recs: list[Recording], spec: LumpedSpec, *, holdout: float,
         prob.y = prob.per_file(filt, y) * weight
         prob.base = base * weight
         prob.colfilter, prob.weight = filt, weight
+        return prob
+
+    if force is not None:
+        window = int(force["window"])
+        if "cutoff_hz" in force:
+            prob = build_prefiltered(float(force["cutoff_hz"]), window)
+        else:
+            prob = build(window)
+        prob.window = window
+        prob.nominal_parameters = dict(prob.refit.values)
         return prob
 
     plain: dict[int, float] = {}

@@ -72,6 +72,7 @@ class Problem:
     measured: str = "y"
     motion: str = "x"
     nominal_kind: str = "lumped"
+    spec: str = ""  # the --nominal string (lumped:...), so a report can be applied again
     nominal_parameters: dict[str, float] = field(default_factory=dict)
     extras: dict[str, F64] = field(default_factory=dict)
     orient: float = 1.0  # +1 when the measured signal is the force that drives the motion

@@ -43,6 +43,23 @@ def to_report(d: Diagnosis) -> dict[str, Any]:
         "alternatives": [{k: (_num(v, 4) if isinstance(v, float) else v) for k, v in a.items()}
                          for a in d.alternatives],
         **({"derivatives": d.derivatives} if d.derivatives else {}),
+        **({"model": model_section(d)} if prob.nominal_kind == "lumped" and prob.spec else {}),
+    }
+
+
+def model_section(d: Diagnosis) -> dict[str, Any]:
+    """Return what `tipforce diagnose apply` needs to recompute the corrected prediction."""
+    prob = d.prob
+    work = d.selection.prob or prob
+    built: dict[str, float | str] = {"window": work.window}
+    if work.derivatives.get("method") == "prefilter":
+        built["cutoff_hz"] = float(str(work.derivatives["cutoff_hz"]))
+    return {
+        "nominal": prob.spec, "measured": prob.measured, "motion": prob.motion,
+        "built": built, "refit": bool(prob.refit.names),
+        "nominal_weights": d.selection.nominal.coef(),
+        "steps": [{"effect": f.effect, "recipe": f.recipe, "weights": f.weights}
+                  for f in d.findings if f.effect != "none"],
     }
 
 

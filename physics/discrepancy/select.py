@@ -14,15 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from physics.discrepancy.effects import (
-    BANKS,
-    PLAUSIBLE,
-    STATIC_BANKS,
-    Context,
-    Variant,
-    gated,
-    prepared,
-)
+from physics.discrepancy.effects import EFFECTS, Context, Variant, gated, prepared
 from physics.discrepancy.fitting import Base, Design, Fit, base_of, fit_augmented, fit_design
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
@@ -88,6 +80,8 @@ def orientation(prob: Problem) -> float:
 
 
 PASSIVE = ("mass", "damper", "spring")
+#: The effect that is a refit of the nominal parameters rather than a bank.
+REFIT = next(e.name for e in EFFECTS.values() if e.refit)
 
 
 def _nominal_bounds(prob: Problem, refit: bool, physical: bool) -> tuple[list[F64], list[F64]]:
@@ -177,35 +171,34 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
         cands: dict[str, tuple[Fit, Variant | None]] = {}
         lag_on_alt = False
         base = base_of(prob, assemble(prob, sel.chosen, refit=has_refit, physical=True))
-        for effect, bank in BANKS.items():
-            if effect in done:
+        for effect, obj in EFFECTS.items():
+            if effect in done or obj.refit:
                 continue
             if effect in cache:
                 variants = cache[effect]
             else:
-                variants = prepared(gated(bank(ctx), prob), prob)
-                creep = effect == "viscoelastic_relaxation" and prob.normal is not None
-                if effect in STATIC_BANKS and not creep:
+                variants = prepared(gated(obj.bank(ctx), prob), prob)
+                if obj.is_static(prob):
                     cache[effect] = variants
             best: tuple[Fit, Variant] | None = None
-            check = PLAUSIBLE.get(effect)
             for var in variants:
                 fit = _fit_with(prob, base, sel.chosen, var, has_refit)
-                if check is not None and not check(fit.coef(), ctx):
+                if not obj.plausible(fit.coef(), ctx):
                     continue
                 if best is None or fit.cv_total < best[0].cv_total:
                     best = (fit, var)
-            if effect == "sensor_lag" and prob.alt is not None and not sel.steps:
+            if obj.scored_on_lag_window and prob.alt is not None and not sel.steps:
                 alt = prob.alt
                 alt.orient = orient
-                for var in bank(Context(prob=alt, orient=orient, prediction=current.prediction)):
+                alt_ctx = Context(prob=alt, orient=orient, prediction=current.prediction)
+                for var in obj.bank(alt_ctx):
                     fit = fit_design(alt, assemble(alt, [var], refit=has_refit))
                     if best is None or fit.cv_total < best[0].cv_total:
                         best, lag_on_alt = (fit, var), True
             if best is not None:
                 cands[effect] = best
         if has_refit and not refit_on:
-            cands["parameter_error"] = (
+            cands[REFIT] = (
                 fit_design(prob, assemble(prob, sel.chosen, refit=True)), None)
         base_cv = current.cv
         gains = {k: 1.0 - f.cv_total / max(current.cv_total, 1e-300) for k, (f, _) in cands.items()}
@@ -213,16 +206,16 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
         order = sorted(cands, key=lambda k: cands[k][0].cv_total)
         top = order[0]
         wins, support = _boot({k: f.cv for k, (f, _) in cands.items()}, base_cv, cfg, rng)
-        if top != "parameter_error" and "parameter_error" in cands:
+        if top != REFIT and REFIT in cands:
             # A missing term must explain more than refitting the nominal parameters does.
-            pe_fit = cands["parameter_error"][0]
+            pe_fit = cands[REFIT][0]
             beyond = 1.0 - cands[top][0].cv_total / max(pe_fit.cv_total, 1e-300)
-            if beyond < cfg.min_gain and gains["parameter_error"] >= cfg.min_gain:
-                top = "parameter_error"
+            if beyond < cfg.min_gain and gains[REFIT] >= cfg.min_gain:
+                top = REFIT
         if gains[top] < cfg.min_gain or support[top] < cfg.min_support:
             break
         fit, chosen_var = cands[top]
-        if top == "sensor_lag" and lag_on_alt and prob.alt is not None:
+        if lag_on_alt and EFFECTS[top].scored_on_lag_window and prob.alt is not None:
             prob, cache = prob.alt, {}  # later steps use the derivatives fit for a lag
         runner = next((k for k in order if k != top), "")
         alts = [(k, gains[k], cands[k][0]) for k in order
@@ -231,7 +224,7 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
                               confidence=max(wins[top], 0.05), runner_up=runner,
                               alternatives=alts,
                               runner_fit=cands[runner][0] if runner else None))
-        if top == "parameter_error" or has_refit:
+        if top == REFIT or has_refit:
             refit_on = has_refit
         current = fit
     sel.refit = refit_on

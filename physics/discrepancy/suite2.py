@@ -307,10 +307,10 @@ def default_cases2(seeds: tuple[int, ...] = (1,)) -> list[Case2]:
                       "sensor_lag", 2000.0, 10.0, noise, mat, seed),
                 Case2(f"step_train/none, 50 Hz 5 min, {tag}", "step_train", "motion", "none",
                       50.0, 300.0, noise, mat, seed),
-                Case2(f"multisine/cubic stiffness, 100 Hz 60 s, {tag}", "multisine", "force",
-                      "nonlinear_stiffness", 100.0, 60.0, noise, osc, seed),
-                Case2(f"multisine/none, 100 Hz 60 s, {tag}", "multisine", "force", "none",
-                      100.0, 60.0, noise, osc, seed),
+                Case2(f"multisine/cubic stiffness, 100 Hz 30 s, {tag}", "multisine", "force",
+                      "nonlinear_stiffness", 100.0, 30.0, noise, osc, seed),
+                Case2(f"multisine/none, 100 Hz 30 s, {tag}", "multisine", "force", "none",
+                      100.0, 30.0, noise, osc, seed),
                 Case2(f"growing_noise/cubic stiffness, 200 Hz 40 s, {tag}", "growing_noise",
                       "force", "nonlinear_stiffness", 200.0, 40.0, noise, osc, seed,
                       options={"f0": 20.0}),
@@ -376,7 +376,7 @@ def run_case2(case: Case2,
     start = time.perf_counter()
     d = diagnose_recordings([r], case.nominal, measured=rec.measured, motion=rec.motion)
     seconds = time.perf_counter() - start
-    alts = [a.effect for a in getattr(d, "alternatives", [])]
+    alts = [str(a["effect"]) for a in d.alternatives]
     return Outcome2(case=case, ranked=[f.effect for f in d.findings], alternatives=alts,
                     before=d.holdout_before, after=d.holdout_after, seconds=seconds,
-                    derivatives=str(getattr(d, "derivatives", "")))
+                    derivatives=str(d.derivatives.get("method", "")))

@@ -29,7 +29,10 @@ def test_report_schema_and_figures(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     rep = json.loads(out.read_text())
     assert list(rep) == ["schema", "nominal", "mismatch", "missing_physics", "fit",
-                         "alternatives", "derivatives"]
+                         "alternatives", "derivatives", "model"]
+    assert rep["model"]["nominal"] == "lumped:mass,damper,spring,offset"
+    assert [s["effect"] for s in rep["model"]["steps"]] == [
+        f["effect"] for f in rep["missing_physics"]]
     assert rep["derivatives"]["method"] in ("savgol", "prefilter")
     for alt in rep["alternatives"]:
         assert {"instead_of", "effect", "cv_gain", "chosen_cv_gain", "experiment"} <= set(alt)

@@ -13,7 +13,8 @@ def _problem(n: int = 4000) -> Problem:
     block, hold, train, fold = make_blocks([n], 0.25)
     y = rng.normal(size=n)
     z = np.zeros(n)
-    return Problem(files=["a"], file_id=np.zeros(n, dtype=np.int64), t=np.arange(n, dtype=np.float64) * 0.01,
+    t = np.arange(n, dtype=np.float64) * 0.01
+    return Problem(files=["a"], file_id=np.zeros(n, dtype=np.int64), t=t,
                    dt=0.01, y=y, base=z, free=Terms.empty(n), refit=Terms.empty(n), x=z, v=z,
                    a=z, normal=None, phase=None, block=block, holdout_blocks=hold,
                    train_blocks=train, fold=fold)

@@ -1,0 +1,97 @@
+"""Clipping of the measured signal: hinges of the prediction above or below a level."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from physics.discrepancy.library.base import Context, Effect, Form, Variant, form, g3, variant
+from physics.discrepancy.problem import Problem
+from physics.discrepancy.signals import F64
+
+if TYPE_CHECKING:
+    from physics.discrepancy.diagnose import Diagnosis
+
+#: A clip flattens the measured signal: beyond the level its slope against the prediction
+#: is at most 1 − FLAT. A hinge that only bends the slope is a softening of the force
+#: (friction, a soft spring), which other banks name.
+FLAT = 0.7
+
+
+def _level(name: str) -> float:
+    """Return the level written in a hinge column's name, e.g. ``clip_hi(3.5)|late`` → 3.5."""
+    return float(name.split("(", 1)[1].split(")", 1)[0])
+
+
+class Saturation(Effect):
+    """A clipped sensor: flat tops where the prediction keeps going."""
+
+    name = "saturation"
+    order = 6
+    signature = "a stroke past the level with a wider-range sensor (flat tops)"
+    tells_apart: ClassVar[dict[str, str]] = {
+        "coulomb_friction": "run the same stroke at two speeds: a clip is flat at one level, "
+                            "friction adds the same step at v = 0 on top of a force that "
+                            "still grows with speed",
+    }
+
+    def bank(self, ctx: Context) -> list[Variant]:
+        yhat = ctx.prediction
+        hi = np.percentile(yhat, [70, 85, 93, 97, 99.5])
+        lo = np.percentile(yhat, [0.5, 3, 7, 15, 30])
+        cols = [np.maximum(yhat - c, 0.0) for c in hi] + [np.maximum(c - yhat, 0.0) for c in lo]
+        names = [f"clip_hi({c:.3g})" for c in hi] + [f"clip_lo({c:.3g})" for c in lo]
+        lb = np.array([-1.0] * len(hi) + [0.0] * len(lo))
+        ub = np.array([0.0] * len(hi) + [1.0] * len(lo))
+        return [variant(self.name, "hinge bank", cols, names, (lb, ub))]
+
+    def plausible(self, coef: dict[str, float], ctx: Context) -> bool:
+        """Whether the measured signal is flat where the hinges act (a clip, not a bend).
+
+        Above the highest active upper hinge (below the lowest active lower one) the
+        measured signal of a clipped sensor no longer follows the prediction: its slope
+        against it is at most 1 − FLAT. Friction or a soft spring bends the force but it
+        keeps rising.
+        """
+        y, yhat = ctx.prob.y, ctx.prediction
+        for side, sign in (("clip_hi", 1.0), ("clip_lo", -1.0)):
+            active = [_level(k.split(":", 1)[1]) for k, w in coef.items()
+                      if k.startswith(f"{self.name}:{side}") and abs(w) > 0.05]
+            if not active:
+                continue
+            level = max(active) if sign > 0 else min(active)
+            region = (yhat - level) * sign > 0
+            if np.count_nonzero(region) < 20 or np.ptp(yhat[region]) <= 0:
+                continue
+            if float(np.polyfit(yhat[region], y[region], 1)[0]) > 1.0 - FLAT:
+                return False
+        return True
+
+    def forms(self, ctx: Context) -> list[Form]:
+        yh, effect = ctx.prediction, self.name
+        lo_q, hi_q = np.percentile(yh, [0.5, 99.5])
+        span = float(hi_q - lo_q) or 1.0
+        return [
+            ("clip above", lambda c: form(effect, "clip_hi", [np.maximum(yh - (lo_q + c), 0)],
+                                          ["w_hi"], [-1.0], [-FLAT], level=float(lo_q + c)),
+             0.3 * span, 1.0 * span),
+            ("clip below", lambda c: form(effect, "clip_lo", [np.maximum((hi_q - c) - yh, 0)],
+                                          ["w_lo"], [FLAT], [1.0], level=float(hi_q - c)),
+             0.3 * span, 1.0 * span)]
+
+    def evidence(self, prob: Problem, r0: F64, yhat0: F64, params: dict[str, float]) -> str:
+        y = prob.y
+        top, bot = float(np.max(y)), float(np.min(y))
+        at_top = float(np.mean(np.isclose(y, top, rtol=0, atol=1e-3 * (np.ptp(y) or 1.0))))
+        return (f"the measured signal flattens at {g3(params.get('level', top))} while the "
+                f"nominal model keeps going (to {g3(float(np.max(yhat0)))} / "
+                f"{g3(float(np.min(yhat0)))}; {100 * at_top:.1f} % of samples at the maximum "
+                f"{g3(top)}, minimum {g3(bot)}); the residual appears only beyond that level")
+
+    def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool]:
+        return ("nominal prediction", d.selection.nominal.prediction,
+                "residual against prediction", False)
+
+
+EFFECT = Saturation()

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import importlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -20,12 +23,16 @@ def serve(
                                  help="Upgrade the database schema before serving."),
     log_level: str = typer.Option("info", "--log-level", help="uvicorn log level."),
     grpc_port: int = GRPC_PORT_OPTION,
+    workers: int = typer.Option(1, "--workers", min=1, max=64,
+                                help="Server processes on the one port; each batches its "
+                                     "own streams (/metrics and the dashboard cover all)."),
 ) -> None:
     """Serve the HTTP API and OIP gRPC (settings from TIPFORCE_* environment variables)."""
     import uvicorn
 
     from app.main import create_app
     from app.settings import Settings
+    from app.streaming.fastws import STREAM_WS
 
     _grpc_environment(host, grpc_port)
     settings = Settings()
@@ -35,8 +42,64 @@ def serve(
                f"{settings.data_dir}, jobs {settings.jobs})"
                + (f", OIP gRPC on {host}:{grpc_port}" if grpc_port else ""))
     # Float32 frames barely compress: per-message deflate would only cost CPU per frame.
-    uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level,
-                ws_per_message_deflate=False)
+    # The stream route runs on picows inside uvicorn (app/streaming/fastws.py).
+    if workers == 1:
+        uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level,
+                    ws=STREAM_WS, ws_per_message_deflate=False)
+        return
+    with _multiprocess_environment():
+        uvicorn.run("app.commands:worker_app", factory=True, workers=workers, host=host,
+                    port=port, log_level=log_level, ws=STREAM_WS,
+                    ws_per_message_deflate=False)
+
+
+_JOBS_LOCK: Any = None  # the open lock file of the process that runs in-process jobs
+
+
+def worker_app() -> Any:
+    """Build the app of one `serve --workers N` process (uvicorn's factory).
+
+    Only the first process to take the data directory's jobs lock runs the in-process
+    job executor: its start-up requeues jobs left running, which another process's
+    running job must never see.
+    """
+    import fcntl
+
+    from app.main import create_app
+    from app.settings import Settings
+
+    global _JOBS_LOCK
+    settings = Settings()
+    lock = (Path(settings.data_dir) / ".serve-jobs.lock").open("a")
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        _JOBS_LOCK = lock
+    except OSError:
+        lock.close()
+    return create_app(settings, start_jobs=_JOBS_LOCK is not None)
+
+
+@contextmanager
+def _multiprocess_environment() -> Iterator[None]:
+    """Fresh shared directories for one multi-process start, removed after it.
+
+    PROMETHEUS_MULTIPROC_DIR: prometheus_client's multiprocess mode (each process writes
+    its metrics to files there; /metrics adds them up). TIPFORCE_STREAM_SHARED_DIR: the
+    processes' live boards (app/streaming/shared.py). The worker processes inherit both.
+    """
+    import os
+    import shutil
+    import tempfile
+
+    dirs = {"PROMETHEUS_MULTIPROC_DIR": tempfile.mkdtemp(prefix="tipforce-metrics-"),
+            "TIPFORCE_STREAM_SHARED_DIR": tempfile.mkdtemp(prefix="tipforce-live-")}
+    os.environ.update(dirs)
+    try:
+        yield
+    finally:
+        for name, path in dirs.items():
+            os.environ.pop(name, None)
+            shutil.rmtree(path, ignore_errors=True)
 
 
 def worker(

@@ -6,10 +6,20 @@ path, so label cardinality stays bounded whatever clients send.
 
 from __future__ import annotations
 
+import atexit
+import os
 import time
 from typing import Any
 
-from prometheus_client import CONTENT_TYPE_LATEST, Counter, Gauge, Histogram, generate_latest
+from prometheus_client import (
+    CONTENT_TYPE_LATEST,
+    CollectorRegistry,
+    Counter,
+    Gauge,
+    Histogram,
+    generate_latest,
+    multiprocess,
+)
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 REQUESTS = Counter("tipforce_http_requests_total", "HTTP requests by method, route and status.",
@@ -35,9 +45,11 @@ GRPC_LATENCY = Histogram("tipforce_grpc_request_seconds", "OIP gRPC call latency
 JOB_EVENTS = Counter("tipforce_adaptation_jobs_total",
                      "Adaptation job state changes seen by this process, by new state.",
                      ["state"])
+# multiprocess_mode: with `serve --workers N` the gauges are summed over live processes.
 JOBS_ACTIVE = Gauge("tipforce_adaptation_jobs_running",
-                    "Adaptation jobs running in this process now.")
-ACTIVE_STREAMS = Gauge("tipforce_active_streams", "Open inference streams (WebSocket).")
+                    "Adaptation jobs running in this process now.", multiprocess_mode="livesum")
+ACTIVE_STREAMS = Gauge("tipforce_active_streams", "Open inference streams (WebSocket).",
+                       multiprocess_mode="livesum")
 
 
 def job_event(state: str) -> None:
@@ -46,8 +58,16 @@ def job_event(state: str) -> None:
 
 
 def render() -> tuple[bytes, str]:
-    """Return the exposition text and its content type."""
+    """Return the exposition text and its content type (of all processes with --workers)."""
+    if os.environ.get("PROMETHEUS_MULTIPROC_DIR"):  # `tipforce serve --workers N`
+        registry = CollectorRegistry()
+        multiprocess.MultiProcessCollector(registry)  # type: ignore[no-untyped-call]
+        return generate_latest(registry), CONTENT_TYPE_LATEST
     return generate_latest(), CONTENT_TYPE_LATEST
+
+
+if os.environ.get("PROMETHEUS_MULTIPROC_DIR"):  # a process leaving drops its live gauges
+    atexit.register(lambda: multiprocess.mark_process_dead(os.getpid()))  # type: ignore[no-untyped-call]
 
 
 class MetricsMiddleware:

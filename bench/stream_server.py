@@ -134,11 +134,13 @@ def serve(port: int, ws: str, workers: int = 1) -> None:
                 interface=Interfaces.ASGI, workers=workers, loop=Loops.uvloop,
                 websockets=True, log_enabled=False).serve()
         return
-    if workers > 1:  # each process has its own engine; robots are split by accept()
-        sys.path.insert(0, str(Path(__file__).parent))
-        uvicorn.run("stream_server:make_app", factory=True, workers=workers, host="127.0.0.1",
-                    port=port, log_level="warning", ws=ws, ws_per_message_deflate=False,
-                    access_log=False)
+    if workers > 1:  # what `tipforce serve --workers N` runs: one engine per process,
+        from app.commands import _multiprocess_environment  # robots split by accept()
+
+        with _multiprocess_environment():  # shared /metrics and live board
+            uvicorn.run("app.commands:worker_app", factory=True, workers=workers,
+                        host="127.0.0.1", port=port, log_level="warning", ws=ws,
+                        ws_max_size=2**22, ws_per_message_deflate=False, access_log=False)
         return
     uvicorn.run(make_app(), host="127.0.0.1", port=port, log_level="warning",
                 ws=ws, ws_max_size=2**22, ws_per_message_deflate=False,

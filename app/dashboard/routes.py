@@ -128,22 +128,20 @@ def live(request: Request, who: PageAccess) -> HTMLResponse:
 
 @router.get("/api/streams", name="dashboard_streams")
 def streams(request: Request, _: ApiAccess) -> JSONResponse:
-    """Return the live streams of this server process and the engines' counters."""
-    hub = hub_of(request.app)
-    engines = [{"model": e.model.version.ref, "strategy": e.strategy,
-                "slots_in_use": e.pool.in_use, "ticks": e.stats.ticks,
-                "calls": e.stats.calls, "rows": e.stats.rows,
-                "compute_s": round(e.stats.compute_s, 3),
-                "max_batch": e.stats.max_batch} for e in hub.engines()]
-    return JSONResponse({"streams": [s.summary() for s in hub.live.list()],
-                         "engines": engines, "frame_latency_ms": hub.frame_latency_ms()})
+    """Return the live streams and the engines' counters (of every server process)."""
+    return JSONResponse(hub_of(request.app).overview())
 
 
 @router.get("/api/streams/{stream_id}", name="dashboard_stream")
 def stream_samples(request: Request, stream_id: str, _: ApiAccess,
                    after: int = Query(0, ge=0)) -> JSONResponse:
     """Return a stream's estimates (and FSR) in newton after sample index ``after``."""
-    s = hub_of(request.app).live.get(stream_id)
+    hub = hub_of(request.app)
+    s = hub.live.get(stream_id)
+    if s is None and hub.shared is not None:  # --workers: the stream may live elsewhere
+        remote = hub.shared.remote_samples(stream_id, after)
+        if remote is not None:
+            return JSONResponse(_remote_body(remote, after))
     if s is None:
         raise NotFoundError(f"no live stream {stream_id!r} (it closed or timed out)")
     first, est, fsr = s.since(after)
@@ -152,6 +150,16 @@ def stream_samples(request: Request, stream_id: str, _: ApiAccess,
                             "t": [round((first + i) / rate, 4) for i in range(len(est))],
                             "estimate_n": _clean(est), "fsr_n": _clean(fsr)}
     return JSONResponse(body)
+
+
+def _remote_body(body: dict[str, Any], after: int) -> dict[str, Any]:
+    """Shape another process's published samples like a local answer."""
+    if body.get("pending"):  # its owner publishes from the next half second on
+        return {"id": None, "first": after, "next": after, "t": [], "estimate_n": [],
+                "fsr_n": [], "pending": True}
+    rate = float(body.get("rate_hz", 300.0))
+    first, n = int(body["first"]), len(body["estimate_n"])
+    return {**body, "next": first + n, "t": [round((first + i) / rate, 4) for i in range(n)]}
 
 
 def _clean(values: np.ndarray) -> list[float | None]:

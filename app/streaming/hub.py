@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import gc
+import os
 import threading
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import numpy as np
 from fastapi import FastAPI
@@ -15,6 +17,7 @@ from app.state import Services
 from app.streaming.engine import VersionEngine
 from app.streaming.live import LiveBoard
 from app.streaming.settings import StreamSettings
+from app.streaming.shared import SharedBoard
 
 
 class StreamHub:
@@ -32,6 +35,36 @@ class StreamHub:
         # (the other core) reads and writes sockets.
         self._executor = ThreadPoolExecutor(1, thread_name_prefix="tf-stream")
         self._lock = threading.Lock()
+        self.shared = (SharedBoard(self.settings.shared_dir, self.live, self.counters)
+                       if self.settings.shared_dir else None)
+
+    def counters(self) -> dict[str, Any]:
+        """Return this process's engine counters and server-side frame times."""
+        engines = [{"model": e.model.version.ref, "strategy": e.strategy,
+                    "slots_in_use": e.pool.in_use, "ticks": e.stats.ticks,
+                    "calls": e.stats.calls, "rows": e.stats.rows,
+                    "compute_s": round(e.stats.compute_s, 3),
+                    "max_batch": e.stats.max_batch} for e in self.engines()]
+        return {"engines": engines, "frame_latency_ms": self.frame_latency_ms()}
+
+    def overview(self) -> dict[str, Any]:
+        """Return the live streams and counters of every server process (the dashboard's).
+
+        One process: its own. With ``--workers``: every process's published board, each
+        engine and latency entry tagged with its process id (latencies are per process).
+        """
+        if self.shared is None:
+            return {"streams": [s.summary() for s in self.live.list()], **self.counters()}
+        boards = [b for b in self.shared.boards() if b["pid"] != os.getpid()]
+        boards.append({"pid": os.getpid(), "streams": [s.summary() for s in self.live.list()],
+                       **self.counters()})
+        streams = sorted((dict(s, pid=b["pid"]) for b in boards for s in b["streams"]),
+                         key=lambda s: s["opened_at"])
+        return {"streams": streams,
+                "engines": [dict(e, pid=b["pid"]) for b in boards for e in b["engines"]],
+                "frame_latency_ms": self.frame_latency_ms(),
+                "processes": [{"pid": b["pid"], "streams": len(b["streams"]),
+                               "frame_latency_ms": b["frame_latency_ms"]} for b in boards]}
 
     def engine(self, model: LoadedModel) -> VersionEngine:
         """Return the engine of a loaded version (built on first use)."""

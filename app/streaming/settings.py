@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
@@ -27,3 +29,6 @@ class StreamSettings(BaseSettings):
     offload: bool = True
     history_samples: int = Field(default=1500, ge=10,
                                  description="Recent samples kept per stream for the dashboard.")
+    # Set by `tipforce serve --workers N` (a fresh directory per start): the processes
+    # publish their live boards there, so the dashboard shows the streams of all of them.
+    shared_dir: Path | None = None

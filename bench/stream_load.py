@@ -248,7 +248,11 @@ def main() -> None:
             server = start_server(data, port, strategy, offload=args.offload, ws=ws,
                                   workers=args.server_workers)
             gen_cpus = None
-            if args.pin:
+            # One process: pinned as it would own a core. With several, uvicorn starts
+            # the workers after this call, and they should spread over the cores anyway:
+            # not pinned (the label says so).
+            pinned = args.pin and args.server_workers == 1
+            if pinned:
                 os.sched_setaffinity(server.pid, {0})
                 gen_cpus = set(range(1, os.cpu_count() or 2))
             load0 = os.getloadavg()[0]
@@ -268,7 +272,7 @@ def main() -> None:
                 server.wait(timeout=30)
             label = f"{ws} {strategy}" + ("" if args.offload else " (inline)") + (
                 f" ×{args.server_workers} procs" if args.server_workers > 1 else "") + (
-                " pinned" if args.pin else "")
+                " pinned" if pinned else "")
             row = {"strategy": label,
                    "robots": n, "server_cpu": cpu,
                    "server_cpu_s": cpu_s, "load_before": load0,

@@ -158,9 +158,10 @@ def stream(
              "(<name>.estimates.csv).")] = None,
     frequency: Annotated[float, typer.Option(help="RTDE rate asked of the robot (Hz).")
                          ] = 500.0,
-    wrench: Annotated[str, typer.Option(
-        help="actual_TCP_force (base frame) or ft_raw_wrench (sensor frame).")
-    ] = "ft_raw_wrench",
+    wrench: Annotated[str | None, typer.Option(
+        help="ft_raw_wrench (sensor frame; live default) or actual_TCP_force (base frame; "
+             "--replay default, rotated to the TCP frame if the log has actual_TCP_pose).")
+    ] = None,
     frame: Annotated[int, typer.Option(min=1, help="300 Hz samples per frame sent.")] = 10,
     duration: Annotated[float | None, typer.Option(help="Stop after this many seconds.")
                         ] = None,
@@ -172,23 +173,29 @@ def stream(
     quiet: Annotated[bool, typer.Option(help="No live display.")] = False,
 ) -> None:
     """Stream a robot's RTDE data at 300 Hz to WS /v2/models/{name}/stream; show estimates."""
-    from robotio.bridge import BridgeConfig, LogSource, RtdeSource, run_bridge
+    from client.stream import StreamClosed, StreamError
+    from robotio.bridge import BridgeConfig, LogSource, RobotSource, RtdeSource, run_bridge
     from robotio.errors import RobotIOError
 
     if (robot_ip is None) == (replay is None):
         _fail("give exactly one source: --robot-ip IP (live) or --replay LOG.csv")
     try:
-        source = (RtdeSource(robot_ip, frequency=frequency, wrench=wrench)
-                  if robot_ip is not None else
-                  LogSource(replay, speed=speed, fsr_column=fsr_column or None)
-                  if replay is not None else None)
-        assert source is not None
+        source: RobotSource
+        if robot_ip is not None:
+            source = RtdeSource(robot_ip, frequency=frequency, wrench=wrench or "ft_raw_wrench")
+        else:
+            assert replay is not None
+            source = LogSource(replay, speed=speed, fsr_column=fsr_column or None,
+                               wrench=wrench or "actual_TCP_force")
         cfg = BridgeConfig(url=url, model=model, version=version, surface=surface, tool=tool,
                            frame=frame, duration=duration, log=log, api_key=api_key,
                            live=not quiet)
         summary = run_bridge(source, cfg)
     except RobotIOError as exc:
         _fail(str(exc))
+        return
+    except (StreamError, StreamClosed) as exc:
+        _fail(f"the server refused the stream: {exc}")
         return
     except OSError as exc:
         _fail(f"cannot reach {url}: {exc}; is `tipforce serve` running?")

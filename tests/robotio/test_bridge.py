@@ -114,6 +114,16 @@ def test_bridge_refuses_a_missing_model_clearly(served: tuple[StreamEnv, str],
     log = write_rtde_csv(tmp_path / "robot.csv", duration=1.2)
     with pytest.raises((StreamError, StreamClosed)):
         run_bridge(LogSource(log, speed=50.0), BridgeConfig(url=url, model="nope", live=False))
+    app = typer.Typer()
+    register(app)
+    r = CliRunner().invoke(app, ["robot", "stream", "--replay", str(log), "--url", url,
+                                 "--model", "nope", "--speed", "50", "--quiet"])
+    assert r.exit_code == 2, r.output
+    assert "the server refused the stream" in r.output
+    assert "nope" in r.output
+    r = CliRunner().invoke(app, ["robot", "stream", "--url", url])
+    assert r.exit_code == 2
+    assert "give exactly one source" in r.output
 
 
 def test_live_source_without_ur_rtde_says_how_to_get_it(monkeypatch: pytest.MonkeyPatch

@@ -6,7 +6,6 @@ commands, so `tipforce --help` stays fast.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -169,7 +168,8 @@ def stream(
     fsr_column: Annotated[str, typer.Option(help="--replay: the log's FSR column ('' none).")
                           ] = "fsr",
     api_key: Annotated[str | None, typer.Option(
-        help="API key (default $TIPFORCE_API_KEY).")] = os.environ.get("TIPFORCE_API_KEY"),
+        envvar="TIPFORCE_API_KEY", show_default=False,
+        help="API key (default $TIPFORCE_API_KEY; never shown here).")] = None,
     quiet: Annotated[bool, typer.Option(help="No live display.")] = False,
 ) -> None:
     """Stream a robot's RTDE data at 300 Hz to WS /v2/models/{name}/stream; show estimates."""

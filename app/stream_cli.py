@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import typer
@@ -29,8 +28,10 @@ def replay(
     loop: bool = typer.Option(False, "--loop", help="Start the trial again at its end."),
     duration: float | None = typer.Option(None, "--duration", help="Stop after this many s."),
     binary: bool = typer.Option(True, "--binary/--json", help="Frame format."),
-    api_key: str | None = typer.Option(os.environ.get("TIPFORCE_API_KEY"), "--api-key",
-                                       help="API key (default $TIPFORCE_API_KEY)."),
+    # envvar, not a default read from os.environ: a default would be printed by --help.
+    api_key: str | None = typer.Option(None, "--api-key", envvar="TIPFORCE_API_KEY",
+                                       show_default=False, show_envvar=False,
+                                       help="API key (default $TIPFORCE_API_KEY; never shown)."),
 ) -> None:
     """Replay trials at robot rate as N robots; show live estimates against the FSR."""
     import asyncio

@@ -187,12 +187,19 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
                     continue
                 if best is None or fit.cv_total < best[0].cv_total:
                     best = (fit, var)
-            if obj.scored_on_lag_window and prob.alt is not None and not sel.steps:
+            if (obj.scored_on_lag_window and prob.alt is not None and not sel.steps
+                    and obj.plausible({}, ctx)):
                 alt = prob.alt
                 alt.orient = orient
                 alt_ctx = Context(prob=alt, orient=orient, prediction=current.prediction)
+                # On the other derivative window the bar is that window's own nominal fit:
+                # a gain that only comes from the window is not a lag.
+                bar = (1.0 - cfg.min_gain) * fit_design(
+                    alt, assemble(alt, [], refit=has_refit)).cv_total
                 for var in obj.bank(alt_ctx):
                     fit = fit_design(alt, assemble(alt, [var], refit=has_refit))
+                    if fit.cv_total > bar:
+                        continue
                     if best is None or fit.cv_total < best[0].cv_total:
                         best, lag_on_alt = (fit, var), True
             if best is not None:

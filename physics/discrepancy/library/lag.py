@@ -18,6 +18,9 @@ if TYPE_CHECKING:
 #: in milliseconds; a "lag" of seconds on a quasi-static test is a material memory (or a
 #: wrong model), never a sensor, so it is not offered.
 MAX_SENSOR_LAG_S = 0.5
+#: The least correlation of the residual with −dF/dt for a lag to be offered (true lags in
+#: the suites: 0.4–0.97; null cases: |r| < 0.01).
+MIN_CORR = 0.1
 
 
 class Lag(Effect):
@@ -50,6 +53,21 @@ class Lag(Effect):
                                np.zeros(0), [], transform=partial(delay, samples=d),
                                params={"delay_s": d * dt}))
         return out
+
+    def plausible(self, coef: dict[str, float], ctx: Context) -> bool:
+        """Whether the current residual follows −dF/dt at all (corr ≥ MIN_CORR).
+
+        A lag or delay of the sensor leaves a residual ≈ −τ·dF/dt; without that, a short
+        lowpass of the prediction only averages the noise the derivative estimate put into
+        it, which cross-validation rewards a little (seen on a null sweep at 1 kHz).
+        """
+        prob = ctx.prob
+        r = prob.y - ctx.prediction
+        dy = np.concatenate([savgol_derivatives(ctx.prediction[s], prob.dt, 11)[1]
+                             for s in prob.file_slices()])
+        if np.std(dy) <= 0 or np.std(r) <= 0:
+            return False
+        return float(np.corrcoef(r, -dy)[0, 1]) >= MIN_CORR
 
     def forms(self, ctx: Context) -> list[Form]:
         prob, dt, effect = ctx.prob, ctx.prob.dt, self.name

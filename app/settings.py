@@ -38,6 +38,11 @@ class Settings(BaseSettings):
     job_threads: int = Field(default=1, ge=0, le=8)
     job_poll_s: float = Field(default=1.0, gt=0)
     job_max_attempts: int = Field(default=2, ge=1, le=10)
+    # The adaptation gate: a new revision must beat z₀ and the current one by this fraction
+    # of cross-validated RMSE to become current (runtime.adapt.adapt_context).
+    adapt_margin: float = Field(default=0.03, ge=0.0, lt=1.0)
+    # false: measure the same figures but make every fit current (the behaviour before).
+    adapt_gate: bool = True
     # Limits.
     max_request_bytes: int = Field(default=64 * 1024 * 1024, ge=1024)
     max_upload_files: int = Field(default=20, ge=1)

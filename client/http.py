@@ -60,7 +60,10 @@ __all__ = [
     "open_stream",
 ]
 
-FINAL_STATES = ("succeeded", "failed", "cancelled")
+FINAL_STATES = ("succeeded", "rejected", "failed", "cancelled")
+# A rejected job ran to the end: its validation gate kept the context as it was. Its body
+# says why (``decision``, ``reason``, ``validation``), so waiting returns it, not an error.
+DONE_STATES = ("succeeded", "rejected")
 
 
 class Client:
@@ -131,7 +134,7 @@ class Client:
         return out
 
     def submit_adaptation(self, trials: Sequence[str | Path | tuple[str, bytes]], *,
-                          model: str, surface: str, tool: str, mode: str = "z"
+                          model: str, surface: str, tool: str, mode: str = "auto"
                           ) -> dict[str, Any]:
         """Upload support trials; return the queued job (202) without waiting."""
         out: dict[str, Any] = self._json(
@@ -146,12 +149,13 @@ class Client:
 
     def wait(self, job_id: str, *, timeout_s: float = 300.0, poll_s: float = 0.2
              ) -> dict[str, Any]:
-        """Poll a job until it succeeds; raise JobFailedError or TimeoutError otherwise."""
+        """Poll a job until it succeeds or is rejected by its gate; raise JobFailedError
+        (failed, cancelled) or TimeoutError otherwise."""
         deadline = time.monotonic() + timeout_s
         while True:
             job = self.job(job_id)
             if job["state"] in FINAL_STATES:
-                if job["state"] != "succeeded":
+                if job["state"] not in DONE_STATES:
                     raise JobFailedError(job)
                 return job
             if time.monotonic() > deadline:
@@ -159,7 +163,7 @@ class Client:
             time.sleep(poll_s)
 
     def adapt(self, trials: Sequence[str | Path | tuple[str, bytes]], *, model: str,
-              surface: str, tool: str, mode: str = "z", timeout_s: float = 300.0
+              surface: str, tool: str, mode: str = "auto", timeout_s: float = 300.0
               ) -> dict[str, Any]:
         """Upload support trials and wait for the new context; return the finished job."""
         job = self.submit_adaptation(trials, model=model, surface=surface, tool=tool,
@@ -224,7 +228,7 @@ class AsyncClient:
         return out
 
     async def submit_adaptation(self, trials: Sequence[str | Path | tuple[str, bytes]], *,
-                                model: str, surface: str, tool: str, mode: str = "z"
+                                model: str, surface: str, tool: str, mode: str = "auto"
                                 ) -> dict[str, Any]:
         """Upload support trials; return the queued job."""
         out: dict[str, Any] = await self._json(
@@ -239,12 +243,13 @@ class AsyncClient:
 
     async def wait(self, job_id: str, *, timeout_s: float = 300.0, poll_s: float = 0.2
                    ) -> dict[str, Any]:
-        """Poll a job until it succeeds; raise JobFailedError or TimeoutError otherwise."""
+        """Poll a job until it succeeds or is rejected by its gate; raise JobFailedError
+        (failed, cancelled) or TimeoutError otherwise."""
         deadline = time.monotonic() + timeout_s
         while True:
             job = await self.job(job_id)
             if job["state"] in FINAL_STATES:
-                if job["state"] != "succeeded":
+                if job["state"] not in DONE_STATES:
                     raise JobFailedError(job)
                 return job
             if time.monotonic() > deadline:
@@ -252,7 +257,7 @@ class AsyncClient:
             await asyncio.sleep(poll_s)
 
     async def adapt(self, trials: Sequence[str | Path | tuple[str, bytes]], *, model: str,
-                    surface: str, tool: str, mode: str = "z", timeout_s: float = 300.0
+                    surface: str, tool: str, mode: str = "auto", timeout_s: float = 300.0
                     ) -> dict[str, Any]:
         """Upload support trials and wait for the new context."""
         job = await self.submit_adaptation(trials, model=model, surface=surface, tool=tool,

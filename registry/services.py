@@ -72,6 +72,7 @@ from registry.jobs.service import (
     fail_job,
     get_job,
     heartbeat,
+    latest_decisions,
     list_jobs,
     recover_stale_jobs,
 )
@@ -420,6 +421,11 @@ class Registry:
         """Return jobs, newest first, optionally in one state."""
         with self._read() as session:
             return list_jobs(session=session, state=state, limit=limit)
+
+    def latest_decisions(self, model_version_id: int) -> dict[tuple[str, str], Job]:
+        """Return the newest succeeded or rejected job per (surface, tool) of a version."""
+        with self._read() as session:
+            return latest_decisions(session=session, model_version_id=model_version_id)
 
     def cancel_job(self, job_id: str) -> Job:
         """Cancel a queued or running job."""

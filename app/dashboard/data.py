@@ -8,22 +8,73 @@ from typing import Any
 
 import numpy as np
 
-from physics.trial import SURFACES, TOOLS
+from physics.trial import BASELINE, SURFACES, TOOLS
 from registry.services import AliasEvent, Context, ContextRevision, Job, ModelVersion, Registry
 
 
 @dataclass(frozen=True)
+class Gate:
+    """The validation gate's figures for a cell: cross-validated RMSE [ADC] and the call."""
+
+    decision: str  # "accepted" | "rejected"
+    z0: float
+    new: float | None  # the chosen fit's leave-one-trial-out RMSE
+    mode: str
+    current: float | None  # the revision it was compared with (on trials it had not seen)
+    reason: str
+
+
+@dataclass(frozen=True)
 class Cell:
-    """One (surface, tool) cell of the context bank matrix."""
+    """One (surface, tool) cell of the context bank matrix.
+
+    ``gate`` shows the cross-validated figures behind the served revision, or, when the
+    newest job of this regime was rejected, that job's figures and why (the context, and
+    so what is served, stayed as it was). Revisions recorded without a gate (imported,
+    pretrained, older ones) show their in-sample support RMSE instead.
+    """
 
     surface: str
     tool: str
     context: Context | None
+    job: Job | None = None  # the newest succeeded or rejected job of this regime
+    baseline: bool = False
 
     @property
     def support(self) -> int:
         """Return the number of support trials of the current revision."""
         return len(self.context.current.support_digests) if self.context else 0
+
+    @property
+    def gate(self) -> Gate | None:
+        """Return the figures to show: the newest rejection, else the current revision's."""
+        rev = self.context.current if self.context else None
+        job = self.job
+        rejected_since = job is not None and job.state == "rejected" and (
+            rev is None or rev.created_at <= (job.finished_at or job.updated_at))
+        if rejected_since and job is not None and job.result:
+            return _gate("rejected", job.result.get("validation"), job.result.get("mode"),
+                         str(job.result.get("reason", "")))
+        if rev is not None and rev.validation:
+            reason = str(job.result.get("reason", "")) if job and job.result and \
+                job.id == rev.job_id else ""
+            return _gate("accepted", rev.validation, _mode_of(rev), reason)
+        return None
+
+
+def _mode_of(rev: ContextRevision) -> str:
+    return "z+readout" if rev.readout else "z"
+
+
+def _gate(decision: str, val: dict[str, Any] | None, mode: Any, reason: str) -> Gate | None:
+    if not val:
+        return None
+    m = str(mode or "z")
+    new = val.get(m)
+    current = val.get("current")
+    return Gate(decision=decision, z0=float(val["z0"]),
+                new=float(new) if new is not None else None, mode=m,
+                current=float(current) if current is not None else None, reason=reason)
 
 
 @dataclass(frozen=True)
@@ -85,10 +136,15 @@ def pca_2d(z: np.ndarray) -> tuple[np.ndarray, list[float]]:
 def bank(registry: Registry, version: ModelVersion) -> Bank:
     """Return the version's context bank matrix and the PCA map of all its context vectors."""
     contexts = registry.list_contexts(model_version_id=version.id, include_retired=True)
-    surfaces = _ordered(SURFACES, {c.surface for c in contexts})
-    tools = _ordered(TOOLS, {c.tool for c in contexts})
+    decided = registry.latest_decisions(version.id)
+    # The baseline regime always has a row and a column (its cell shows z₀), and so does
+    # every regime a job was decided for (a rejection shows where no context exists).
+    keys = {(c.surface, c.tool) for c in contexts} | set(decided) | {BASELINE}
+    surfaces = _ordered(SURFACES, {k[0] for k in keys})
+    tools = _ordered(TOOLS, {k[1] for k in keys})
     by_key = {(c.surface, c.tool): c for c in contexts}
-    cells = {(s, t): Cell(s, t, by_key.get((s, t))) for s in surfaces for t in tools}
+    cells = {(s, t): Cell(s, t, by_key.get((s, t)), job=decided.get((s, t)),
+                          baseline=(s, t) == BASELINE) for s in surfaces for t in tools}
     points: list[dict[str, Any]] = []
     for ctx in contexts:
         for rev in registry.context_history(ctx.id):

@@ -2,9 +2,10 @@
 
 ``submit_adaptation`` commits the support trials and the queued job in one transaction
 before it returns, so a 202 always names a job that survives a restart.
-``run_adaptation`` fits the context outside any transaction and then records the new
-revision and the job's success in one transaction: a crash leaves either both or
-neither, never a half-written context.
+``run_adaptation`` fits the context outside any transaction (``app.jobs.adapter``: the
+validation-gated ``runtime.adapt.adapt_context``) and then records the outcome in one
+transaction: an accepted fit's new revision together with the job's success, or a
+rejected job with its figures and no revision. A crash leaves either all or nothing.
 """
 
 from __future__ import annotations
@@ -13,34 +14,33 @@ import hashlib
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
 
-import numpy as np
-
+from app.jobs.adapter import adapt_loaded, to_record
 from app.metrics import job_event
-from app.serving.bundle import DEFAULT_ENCODING
-from app.serving.models import LoadedModel, ModelCache
+from app.serving.models import ModelCache
 from app.validation import CheckedTrial, check_trial, parse_trial
 from registry.artifacts import ArtifactStore
 from registry.base import check_key
-from registry.contexts.flows import AdaptOutcome
+from registry.contexts.entities import Context
+from registry.contexts.service import get_context
 from registry.db import Database
-from registry.errors import InvalidError, InvalidTransitionError, RegistryError
+from registry.errors import InvalidError, InvalidTransitionError, NotFoundError, RegistryError
 from registry.jobs.flows import finish_adaptation
 from registry.jobs.service import (
+    AdaptationInputs,
     Job,
+    TrialFile,
     claim_next_job,
     enqueue_job,
     fail_job,
     get_job,
     heartbeat,
-    trial_digests,
 )
 from registry.models.service import get_model_version_by_id, resolve_model
 from registry.trials.service import store_support_trial
+from runtime.adapt import DEFAULT_MARGIN, MODES, Mode
 
 log = logging.getLogger(__name__)
-Mode = Literal["z", "z+readout"]
 
 
 @dataclass(frozen=True)
@@ -53,12 +53,14 @@ class Upload:
 
 def submit_adaptation(*, db: Database, store: ArtifactStore, model: str, surface: str,
                       tool: str, mode: Mode, uploads: Sequence[Upload], created_by: str,
-                      max_rows: int, max_attempts: int) -> Job:
+                      max_rows: int, max_attempts: int,
+                      margin: float = DEFAULT_MARGIN, gate: bool = True) -> Job:
     """Validate the support trials, store them and a queued job, commit, return the job."""
     check_key(surface, what="surface")
     check_key(tool, what="tool")
-    if mode not in ("z", "z+readout"):
-        raise InvalidError(f"unknown mode {mode!r}; expected 'z' or 'z+readout'", mode=mode)
+    if mode not in MODES:
+        raise InvalidError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}",
+                           mode=mode)
     if not uploads:
         raise InvalidError("upload at least one support trial (field 'trials')")
     with db.read() as session:
@@ -85,39 +87,32 @@ def submit_adaptation(*, db: Database, store: ArtifactStore, model: str, surface
             for up, ck in checked]
         job = enqueue_job(
             session=session, model_version_id=version.id, surface=surface, tool=tool,
-            created_by=created_by, max_attempts=max_attempts, inputs={
-                "model": version.ref, "mode": mode, "k": len(trials),
-                "trials": [t.digest for t in trials],
-                "files": [{"filename": ck.filename, "rows": ck.n_rows} for _, ck in checked]})
+            created_by=created_by, max_attempts=max_attempts, inputs=AdaptationInputs(
+                model=version.ref, mode=mode, k=len(trials), margin=margin, gate=gate,
+                trials=tuple(t.digest for t in trials),
+                files=tuple(TrialFile(filename=ck.filename, rows=ck.n_rows)
+                            for _, ck in checked)))
     job_event("queued")
     log.info("job %s queued: %s %s×%s from %d trial(s)", job.id, version.ref, surface, tool,
              len(trials))
     return job
 
 
-def _rmse(y: np.ndarray, pred: np.ndarray) -> float:
-    return float(np.sqrt(np.mean((y - pred) ** 2)))
+def _current(db: Database, job: Job) -> Context | None:
+    """Return the context this job's regime is served with now, if any."""
+    with db.read() as session:
+        try:
+            return get_context(session=session, model_version_id=job.model_version_id,
+                               surface=job.surface, tool=job.tool)
+        except NotFoundError:
+            return None
 
 
-def fit(model: LoadedModel, trials: Sequence[Any], mode: Mode) -> dict[str, Any]:
-    """Fit a context on the trials; return z, readout and RMSE (ADC) before and after."""
-    from runtime.adapt import AdaptConfig, encode, fit_context
-
-    rt = model.runtime
-    # Fit on the features the backbone was trained with: "stream" (state carried over whole
-    # trials, as the stream engine runs) unless the version's metadata says "window" (fresh
-    # windows of T samples, as the window endpoint computes). metadata_from_spec records it.
-    encoding = str(model.version.extra.get("encoding", DEFAULT_ENCODING))
-    cfg = AdaptConfig(k=len(trials), mode=mode, encoding=encoding)  # type: ignore[arg-type]
-    support = encode(rt, list(trials), cfg)
-    result = fit_context(rt.head, support, cfg)
-    # "Before" is what the service gave until now for this regime: the baseline z₀.
-    before = _rmse(support.y_adc, rt.head.predict(support.features, rt.head.z0, None))
-    readout = ({"w": [float(v) for v in result.readout[0]], "b": float(result.readout[1])}
-               if result.readout is not None else None)
-    return {"z": [float(v) for v in result.z], "readout": readout, "rmse_before": before,
-            "rmse_after": float(result.support_rmse), "n_rows": result.n_rows,
-            "n_iter": result.n_iter, "fit_seconds": result.seconds}
+def _mode(inputs: AdaptationInputs) -> Mode:
+    if inputs.mode not in MODES:
+        raise InvalidError(f"job inputs: unknown mode {inputs.mode!r}; expected one of "
+                           f"{', '.join(MODES)}", mode=inputs.mode)
+    return inputs.mode  # type: ignore[return-value]  # checked just above
 
 
 def run_adaptation(*, db: Database, store: ArtifactStore, models: ModelCache, job: Job,
@@ -128,19 +123,19 @@ def run_adaptation(*, db: Database, store: ArtifactStore, models: ModelCache, jo
             version = get_model_version_by_id(session=session,
                                               model_version_id=job.model_version_id)
         loaded = models.get(version)
-        names = [f["filename"] for f in job.inputs.get("files", [])]
-        digests = trial_digests(job.inputs)
-        trials = [parse_trial(store.get(d), names[i] if i < len(names) else f"{d}.parquet")
-                  for i, d in enumerate(digests)]
+        inputs = job.adaptation
+        trials = [parse_trial(store.get(d), inputs.filename(i))
+                  for i, d in enumerate(inputs.trials)]
         with db.write() as session:
             heartbeat(session=session, job_id=job.id, worker=worker)
-        outcome = fit(loaded, trials, job.inputs.get("mode", "z"))
+        outcome = adapt_loaded(loaded, trials, mode=_mode(inputs), current=_current(db, job),
+                               digests=inputs.trials, gate=inputs.gate,
+                               margin=DEFAULT_MARGIN if inputs.margin is None
+                               else inputs.margin)
         with db.write() as session:
-            done, _ctx = finish_adaptation(
-                session=session, job_id=job.id, created_by=job.created_by,
-                outcome=AdaptOutcome(z=tuple(outcome["z"]), readout=outcome["readout"],
-                                     rmse_before=outcome["rmse_before"],
-                                     rmse_after=outcome["rmse_after"]))
+            done, _ctx = finish_adaptation(session=session, job_id=job.id,
+                                           created_by=job.created_by,
+                                           outcome=to_record(outcome))
     except InvalidTransitionError as exc:  # cancelled meanwhile: nothing was saved
         log.info("job %s was not saved: %s", job.id, exc.message)
         with db.read() as session:
@@ -156,11 +151,8 @@ def run_adaptation(*, db: Database, store: ArtifactStore, models: ModelCache, jo
                               error=f"{type(exc).__name__}: {exc}")
         job_event(failed.state)
         return failed
-    job_event("succeeded")
-    log.info("job %s succeeded: context %d revision %d, RMSE %.1f → %.1f ADC", job.id,
-             done.result["context_id"] if done.result else -1,
-             done.result["revision"] if done.result else -1, outcome["rmse_before"],
-             outcome["rmse_after"])
+    job_event(done.state)
+    log.info("job %s %s: %s", job.id, done.state, outcome.reason)
     return done
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
 from fastapi import APIRouter, File, Form, Response, UploadFile, status
 from starlette.concurrency import run_in_threadpool
@@ -12,6 +12,7 @@ from app.jobs.flows import submit_adaptation
 from app.schemas.resources import AdaptationPublic, JobState
 from app.uploads import read_uploads
 from registry.jobs.service import cancel_job, get_job, list_jobs
+from runtime.adapt import DEFAULT_MODE, Mode
 
 router = APIRouter(prefix="/adaptations", tags=["adaptations"])
 
@@ -20,7 +21,11 @@ router = APIRouter(prefix="/adaptations", tags=["adaptations"])
              summary="Adapt a context from K support trials",
              description="The trials (CSV or Parquet in the trial format, with the `fsr` "
                          "label) are validated, stored and a job is committed before the "
-                         "202 answer; follow it at the `Location` URL.")
+                         "202 answer; follow it at the `Location` URL. The job "
+                         "cross-validates on the trials (leave one out) and makes the new "
+                         "revision current only when it beats z₀ and the current revision "
+                         "by `TIPFORCE_ADAPT_MARGIN`; otherwise it ends `rejected` with "
+                         "the figures and the context stays as it was.")
 async def submit(
     response: Response, services: ServicesDep, principal: WriteAccess,
     trials: Annotated[list[UploadFile], File(description="K support trials.")],
@@ -28,7 +33,8 @@ async def submit(
     tool: Annotated[str, Form(examples=["hard"])],
     model: Annotated[str, Form(description="name, name@version or name@alias",
                                examples=["tipforce-lstm@production"])],
-    mode: Annotated[Literal["z", "z+readout"], Form()] = "z",
+    mode: Annotated[Mode, Form(description="`auto` picks z or z+readout by the same "
+                                           "cross-validation.")] = DEFAULT_MODE,
 ) -> AdaptationPublic:
     """Store the trials and a queued job; the job runs in the background."""
     s = services.settings
@@ -36,7 +42,8 @@ async def submit(
     job = await run_in_threadpool(
         submit_adaptation, db=services.db, store=services.store, model=model,
         surface=surface, tool=tool, mode=mode, uploads=uploads, created_by=principal.name,
-        max_rows=s.max_rows_per_trial, max_attempts=s.job_max_attempts)
+        max_rows=s.max_rows_per_trial, max_attempts=s.job_max_attempts,
+        margin=s.adapt_margin, gate=s.adapt_gate)
     await run_in_threadpool(services.jobs.notify, job)
     response.headers["Location"] = f"/adaptations/{job.id}"
     return AdaptationPublic.of(job)
@@ -52,7 +59,7 @@ def list_all(session: ReadSession, _: ReadAccess, state: JobState | None = None,
 
 @router.get("/{job_id}", response_model=AdaptationPublic, summary="Follow an adaptation job")
 def show(job_id: str, session: ReadSession, _: ReadAccess) -> AdaptationPublic:
-    """Return the job's state, RMSE before/after and the new context revision."""
+    """Return the job's state, the gate's figures and decision, and the new revision."""
     return AdaptationPublic.of(get_job(session=session, job_id=job_id))
 
 

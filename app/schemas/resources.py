@@ -8,7 +8,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from registry.contexts.entities import Context, ContextRevision
-from registry.jobs.service import Job
+from registry.jobs.service import AdaptationInputs, Job
 from registry.models.entities import AliasEvent, ModelVersion, RegisteredModel
 
 
@@ -108,6 +108,32 @@ class AliasEventPublic(Schema):
                    note=e.note)
 
 
+class ValidationPublic(Schema):
+    """The adaptation gate's leave-one-trial-out RMSE [ADC] on the job's support trials."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+    z0: float = Field(description="The baseline z₀ (nothing fitted, so out of sample).")
+    current: float | None = Field(description="The revision served before the job (none: "
+                                              "no context yet).")
+    z: float | None = Field(description="z only, fitted on K−1 trials, scored on the one "
+                                        "left out, pooled over the K folds.")
+    z_readout: float | None = Field(alias="z+readout",
+                                    description="z and an own readout, the same way.")
+    folds: int
+    margin: float = Field(description="How much better than z₀ and the current revision "
+                                      "(fraction of RMSE) a new revision must be.")
+    current_trials: int = Field(default=0, description="Support trials `current` is scored "
+                                "on: those it was not fitted on (all, if none).")
+    new_on_current_trials: float | None = Field(
+        default=None, description="The new fit's held-out RMSE on those same trials.")
+
+    @classmethod
+    def parse(cls, doc: dict[str, Any] | None) -> ValidationPublic | None:
+        """Build from the stored figures (None when the job or revision has none)."""
+        return cls.model_validate(doc) if doc else None
+
+
 class RevisionPublic(Schema):
     """One revision of a context vector."""
 
@@ -119,6 +145,7 @@ class RevisionPublic(Schema):
     support_digests: list[str]
     rmse_before: float | None
     rmse_after: float | None
+    validation: ValidationPublic | None = None
     job_id: str | None
     note: str
     created_at: datetime
@@ -129,7 +156,8 @@ class RevisionPublic(Schema):
         """Build from the registry entity."""
         return cls(revision=r.revision, is_current=r.is_current, source=r.source, z=list(r.z),
                    has_readout=bool(r.readout), support_digests=list(r.support_digests),
-                   rmse_before=r.rmse_before, rmse_after=r.rmse_after, job_id=r.job_id,
+                   rmse_before=r.rmse_before, rmse_after=r.rmse_after,
+                   validation=ValidationPublic.parse(r.validation), job_id=r.job_id,
                    note=r.note, created_at=r.created_at, created_by=r.created_by)
 
 
@@ -156,7 +184,7 @@ class ContextPublic(Schema):
                    created_at=c.created_at, retired_at=c.retired_at)
 
 
-JobState = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+JobState = Literal["queued", "running", "succeeded", "rejected", "failed", "cancelled"]
 
 
 class TrialPublic(Schema):
@@ -167,12 +195,11 @@ class TrialPublic(Schema):
     rows: int | None
 
 
-def _trials(inputs: dict[str, Any]) -> list[TrialPublic]:
-    digests = inputs.get("trials", [])
-    files = inputs.get("files", [])
-    return [TrialPublic(digest=d, filename=files[i]["filename"] if i < len(files) else "",
-                        rows=files[i].get("rows") if i < len(files) else None)
-            for i, d in enumerate(digests)]
+def _trials(inputs: AdaptationInputs) -> list[TrialPublic]:
+    files = inputs.files
+    return [TrialPublic(digest=d, filename=files[i].filename if i < len(files) else "",
+                        rows=files[i].rows if i < len(files) else None)
+            for i, d in enumerate(inputs.trials)]
 
 
 class AdaptationPublic(Schema):
@@ -196,6 +223,13 @@ class AdaptationPublic(Schema):
     error: str | None
     rmse_before: float | None = Field(description="Support RMSE [ADC] under the baseline z₀.")
     rmse_after: float | None = Field(description="Support RMSE [ADC] under the fitted context.")
+    decision: Literal["accepted", "rejected"] | None = Field(
+        default=None, description="The validation gate's decision (state `rejected`: the "
+                                  "context stayed as it was).")
+    reason: str | None = Field(default=None, description="Why, with the figures.")
+    fit_mode: str | None = Field(default=None, description="The fit mode used (`auto` "
+                                                           "picks z or z+readout by CV).")
+    validation: ValidationPublic | None = None
     context_id: int | None
     revision: int | None
     created_at: datetime
@@ -207,12 +241,15 @@ class AdaptationPublic(Schema):
     def of(cls, j: Job) -> AdaptationPublic:
         """Build from the registry entity."""
         res: dict[str, Any] = j.result or {}
-        return cls(id=j.id, state=j.state, model=str(j.inputs.get("model", "")),
-                   surface=j.surface, tool=j.tool, mode=str(j.inputs.get("mode", "z")),
-                   k=int(j.inputs.get("k", 0)),
-                   trials=_trials(j.inputs),
+        inputs = j.adaptation
+        return cls(id=j.id, state=j.state, model=inputs.model,
+                   surface=j.surface, tool=j.tool, mode=inputs.mode, k=inputs.k,
+                   trials=_trials(inputs),
                    attempts=j.attempts, max_attempts=j.max_attempts, error=j.error,
                    rmse_before=res.get("rmse_before"), rmse_after=res.get("rmse_after"),
+                   decision=res.get("decision", "accepted" if j.state == "succeeded" else None),
+                   reason=res.get("reason"), fit_mode=res.get("mode"),
+                   validation=ValidationPublic.parse(res.get("validation")),
                    context_id=res.get("context_id"), revision=res.get("revision"),
                    created_at=j.created_at, started_at=j.started_at,
                    finished_at=j.finished_at, created_by=j.created_by)

@@ -24,6 +24,9 @@ class ContextRevision(Entity):
     support_digests: tuple[str, ...]
     rmse_before: float | None
     rmse_after: float | None
+    # The validation gate's figures when it was adapted: leave-one-trial-out RMSE [ADC]
+    # of z₀, the revision it replaced, z-only and z + readout, the folds and the margin.
+    validation: dict[str, Any] | None = None
     job_id: str | None
     note: str
     created_at: datetime
@@ -62,5 +65,6 @@ class NewRevision(Entity):
     support_digests: tuple[str, ...] = ()
     rmse_before: float | None = None
     rmse_after: float | None = None
+    validation: dict[str, Any] | None = None
     job_id: str | None = None
     note: str = ""

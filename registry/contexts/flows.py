@@ -1,8 +1,10 @@
 """Re-adapt: rebuild every context of one version onto another from the stored trials.
 
-The adaptation algorithm lives in ``runtime.adapt``; callers pass it as ``adapt`` so the
-registry imports neither torch nor onnxruntime. Each context is adapted outside any
-transaction (it may take seconds) and recorded in its own short write transaction.
+The adaptation algorithm lives in ``runtime.adapt`` (``adapt_context``; the app wraps it as
+``app.jobs.adapter.readapt_adapter``); callers pass it as ``adapt`` so the registry imports
+neither torch nor onnxruntime. A context whose adaptation the gate rejects is not rebuilt.
+Each context is adapted outside any transaction (it may take seconds) and recorded in its
+own short write transaction.
 """
 
 from __future__ import annotations
@@ -48,12 +50,21 @@ class AdaptRequest(Entity):
 
 
 class AdaptOutcome(Entity):
-    """What ``adapt`` returns."""
+    """What an adaptation produced, as the registry records it.
+
+    ``decision`` is the validation gate's: only an accepted outcome becomes a revision.
+    ``validation`` holds the gate's cross-validated figures (see runtime.adapt.Validation);
+    ``reason`` says why in words. Adapters that do no validation leave the defaults.
+    """
 
     z: tuple[float, ...]
     readout: dict[str, Any] | None = None
     rmse_before: float | None = None
     rmse_after: float | None = None
+    decision: Literal["accepted", "rejected"] = "accepted"
+    reason: str = ""
+    mode: str | None = None  # the fit mode used (z or z+readout)
+    validation: dict[str, Any] | None = None
 
 
 AdaptFn = Callable[[AdaptRequest], AdaptOutcome]
@@ -64,7 +75,7 @@ class ReadaptResult(Entity):
 
     surface: str
     tool: str
-    status: Literal["rebuilt", "skipped", "failed"]
+    status: Literal["rebuilt", "rejected", "skipped", "failed"]
     reason: str = ""
     context: Context | None = None
 
@@ -103,6 +114,10 @@ def readapt_version(*, db: Database, store: ArtifactStore, source_version_id: in
             trials = tuple((t, store.get(t.digest)) for t in item.trials)
             outcome = adapt(AdaptRequest(version=target, surface=item.surface, tool=item.tool,
                                          trials=trials))
+            if outcome.decision == "rejected":
+                results.append(ReadaptResult(surface=item.surface, tool=item.tool,
+                                             status="rejected", reason=outcome.reason))
+                continue
             with db.write() as session:
                 ctx = add_revision(
                     session=session, model_version_id=target.id, surface=item.surface,
@@ -110,6 +125,7 @@ def readapt_version(*, db: Database, store: ArtifactStore, source_version_id: in
                         z=outcome.z, source="adapted", readout=outcome.readout,
                         support_digests=tuple(t.digest for t in item.trials),
                         rmse_before=outcome.rmse_before, rmse_after=outcome.rmse_after,
+                        validation=outcome.validation,
                         note=f"re-adapted from context {item.context_id} revision "
                              f"{item.revision}"))
         except Exception as exc:  # one bad context must not stop the others

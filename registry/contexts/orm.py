@@ -86,6 +86,7 @@ class ContextRevisionRow(Base):
     support_digests: Mapped[list[str]]
     rmse_before: Mapped[float | None]
     rmse_after: Mapped[float | None]
+    validation: Mapped[dict[str, Any] | None]
     job_id: Mapped[str | None] = mapped_column(
         String(32), ForeignKey("adaptation_jobs.id", ondelete="SET NULL"))
     note: Mapped[str] = mapped_column(Text, default="")

@@ -26,7 +26,8 @@ def revision_entity(row: ContextRevisionRow, current_revision: int) -> ContextRe
         is_current=row.revision == current_revision,
         source=row.source, z=tuple(row.z), readout=row.readout,  # type: ignore[arg-type]
         support_digests=tuple(row.support_digests), rmse_before=row.rmse_before,
-        rmse_after=row.rmse_after, job_id=row.job_id, note=row.note,
+        rmse_after=row.rmse_after, validation=row.validation, job_id=row.job_id,
+        note=row.note,
         created_at=row.created_at, created_by=row.created_by)
 
 
@@ -97,8 +98,8 @@ def add_revision(*, session: Session, model_version_id: int, surface: str, tool:
     session.add(ContextRevisionRow(
         context_id=context_id, revision=revision, source=new.source,
         z=list(new.z), readout=new.readout, support_digests=list(new.support_digests),
-        rmse_before=new.rmse_before, rmse_after=new.rmse_after, job_id=new.job_id,
-        note=new.note, created_at=now, created_by=created_by))
+        rmse_before=new.rmse_before, rmse_after=new.rmse_after, validation=new.validation,
+        job_id=new.job_id, note=new.note, created_at=now, created_by=created_by))
     session.flush()
     session.expire_all()
     log.info("context %d (%s, %s) revision %d from %s by %s", context_id, surface, tool,
@@ -198,4 +199,5 @@ def revert_context(*, session: Session, context_id: int, revision: int,
         tool=ctx.tool, created_by=reverted_by, new=NewRevision(
             z=tuple(old.z), source=old.source, readout=old.readout,  # type: ignore[arg-type]
             support_digests=tuple(old.support_digests), rmse_before=old.rmse_before,
-            rmse_after=old.rmse_after, job_id=old.job_id, note=f"reverted to revision {revision}"))
+            rmse_after=old.rmse_after, validation=old.validation, job_id=old.job_id,
+            note=f"reverted to revision {revision}"))

@@ -30,6 +30,7 @@ class ExportedRevision(Entity):
     support_digests: tuple[str, ...] = ()
     rmse_before: float | None = None
     rmse_after: float | None = None
+    validation: dict[str, Any] | None = None  # the gate's cross-validated figures, if any
     note: str = ""
     created_at: datetime
     created_by: str
@@ -79,7 +80,8 @@ def export_contexts(*, session: Session, model_version_id: int, history: bool = 
                 ExportedRevision(
                     revision=r.revision, source=r.source, z=r.z, readout=r.readout,
                     support_digests=r.support_digests, rmse_before=r.rmse_before,
-                    rmse_after=r.rmse_after, note=r.note, created_at=r.created_at,
+                    rmse_after=r.rmse_after, validation=r.validation, note=r.note,
+                    created_at=r.created_at,
                     created_by=r.created_by) for r in revisions)))
     return ContextExport(
         exported_at=utcnow(),
@@ -134,7 +136,8 @@ def import_contexts(*, session: Session, document: ContextExport, created_by: st
                 session=session, model_version_id=target.id, surface=ctx.surface, tool=ctx.tool,
                 new=NewRevision(z=rev.z, source="imported", readout=rev.readout,
                                 support_digests=rev.support_digests, rmse_before=rev.rmse_before,
-                                rmse_after=rev.rmse_after, note=note),
+                                rmse_after=rev.rmse_after, validation=rev.validation,
+                                note=note),
                 created_by=created_by)
         if result is not None:
             imported.append(result)

@@ -1,33 +1,52 @@
-"""Finish an adaptation job: its context revision and its success commit together."""
+"""Finish an adaptation job: its context revision and its success commit together.
+
+A job whose validation gate rejected the fit ends ``rejected`` with the figures and no
+revision: the context (and so what ``infer`` and streams return) stays as it was.
+"""
 
 from __future__ import annotations
+
+from typing import Any
 
 from sqlalchemy.orm import Session
 
 from registry.contexts.entities import Context, NewRevision
 from registry.contexts.flows import AdaptOutcome
 from registry.contexts.service import add_revision
-from registry.jobs.service import Job, complete_job, get_job, trial_digests
+from registry.jobs.service import Job, complete_job, get_job, reject_job
+
+
+def _result(outcome: AdaptOutcome) -> dict[str, Any]:
+    fit = {"rmse_before": outcome.rmse_before, "rmse_after": outcome.rmse_after}
+    if outcome.validation is None and outcome.decision == "accepted":
+        return fit  # an adapter without a gate: the result as it always was
+    return {**fit, "decision": outcome.decision, "reason": outcome.reason,
+            "mode": outcome.mode, "validation": outcome.validation}
 
 
 def finish_adaptation(*, session: Session, job_id: str, outcome: AdaptOutcome,
-                      created_by: str) -> tuple[Job, Context]:
-    """Record the adapted context and mark the job succeeded, in the caller's transaction.
+                      created_by: str) -> tuple[Job, Context | None]:
+    """Record the outcome in the caller's transaction; return the job and the new context.
 
-    A job that was cancelled (or finished) meanwhile raises InvalidTransitionError, and
-    since the caller's transaction rolls back, no revision is left behind.
+    Accepted: a new current revision and the job succeeded. Rejected: the job ends
+    rejected with the figures and no revision (context None). A job that was cancelled
+    (or finished) meanwhile raises InvalidTransitionError, and since the caller's
+    transaction rolls back, no revision is left behind.
     """
     job = get_job(session=session, job_id=job_id)
-    digests = trial_digests(job.inputs)
-    mode = job.inputs.get("mode", "z")
+    inputs = job.adaptation
+    if outcome.decision == "rejected":
+        return reject_job(session=session, job_id=job_id, result={
+            **_result(outcome), "context_id": None, "revision": None}), None
+    mode = outcome.mode or inputs.mode
     ctx = add_revision(
         session=session, model_version_id=job.model_version_id, surface=job.surface,
         tool=job.tool, created_by=created_by, new=NewRevision(
             z=outcome.z, source="adapted", readout=outcome.readout,
-            support_digests=tuple(digests), rmse_before=outcome.rmse_before,
-            rmse_after=outcome.rmse_after, job_id=job_id, note=f"adaptation job ({mode})"))
+            support_digests=inputs.trials, rmse_before=outcome.rmse_before,
+            rmse_after=outcome.rmse_after, validation=outcome.validation, job_id=job_id,
+            note=f"adaptation job ({mode})"))
     assert ctx.current is not None
     done = complete_job(session=session, job_id=job_id, result={
-        "context_id": ctx.id, "revision": ctx.current.revision,
-        "rmse_before": outcome.rmse_before, "rmse_after": outcome.rmse_after})
+        **_result(outcome), "context_id": ctx.id, "revision": ctx.current.revision})
     return done, ctx

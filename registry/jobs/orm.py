@@ -11,7 +11,8 @@ from sqlalchemy.orm import Mapped, mapped_column
 from registry.base import Base
 from registry.models import orm as _models_orm  # noqa: F401 (target of the foreign key)
 
-JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
+JOB_STATES = ("queued", "running", "succeeded", "rejected", "failed", "cancelled")
+FINAL_JOB_STATES = ("succeeded", "rejected", "failed", "cancelled")
 
 
 class AdaptationJobRow(Base):
@@ -25,8 +26,8 @@ class AdaptationJobRow(Base):
         CheckConstraint("max_attempts >= 1", name="max_attempts_positive"),
         CheckConstraint("state <> 'running' OR started_at IS NOT NULL", name="running_started"),
         CheckConstraint(
-            "(state IN ('succeeded', 'failed', 'cancelled')) = (finished_at IS NOT NULL)",
-            name="finished_when_final"),
+            "(state IN (" + ", ".join(f"'{s}'" for s in FINAL_JOB_STATES)
+            + ")) = (finished_at IS NOT NULL)", name="finished_when_final"),
         Index("ix_adaptation_jobs_state_created_at", "state", "created_at"),
     )
 

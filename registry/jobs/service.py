@@ -1,7 +1,9 @@
 """Services for adaptation jobs: enqueue, claim with row locks, finish, recover.
 
-States: ``queued → running → succeeded | failed | cancelled``; ``queued → cancelled``;
-``running → queued`` only when a job is retried after its worker died.
+States: ``queued → running → succeeded | rejected | failed | cancelled``;
+``queued → cancelled``; ``running → queued`` only when a job is retried after its worker
+died. ``rejected``: the job ran to the end but its validation gate kept the context as it
+was (the result says why, with the cross-validated figures).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import uuid
 from datetime import datetime, timedelta
 from typing import Any, Literal
 
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -22,15 +25,56 @@ from registry.models.orm import ModelVersionRow
 from registry.trials.orm import SupportTrialRow
 
 log = logging.getLogger(__name__)
-JobState = Literal["queued", "running", "succeeded", "failed", "cancelled"]
-FINAL_STATES: frozenset[str] = frozenset({"succeeded", "failed", "cancelled"})
+JobState = Literal["queued", "running", "succeeded", "rejected", "failed", "cancelled"]
+FINAL_STATES: frozenset[str] = frozenset({"succeeded", "rejected", "failed", "cancelled"})
 TRANSITIONS: dict[str, frozenset[str]] = {
     "queued": frozenset({"running", "cancelled"}),
-    "running": frozenset({"succeeded", "failed", "cancelled", "queued"}),
+    "running": frozenset({"succeeded", "rejected", "failed", "cancelled", "queued"}),
     "succeeded": frozenset(),
+    "rejected": frozenset(),
     "failed": frozenset(),
     "cancelled": frozenset(),
 }
+
+
+class TrialFile(BaseModel):
+    """How an uploaded support trial was named and how many rows it had."""
+
+    model_config = ConfigDict(frozen=True)
+
+    filename: str
+    rows: int | None = None
+
+
+class AdaptationInputs(BaseModel):
+    """A job's inputs, typed: what the runner, the API and the records read.
+
+    Stored as JSON in ``adaptation_jobs.inputs``; ``Job.adaptation`` parses it. ``mode`` is
+    the adapter's mode name (``runtime.adapt.Mode``, checked by the app when the job is
+    submitted; jobs stored before the gate existed default to "z"). ``margin``: the gate's
+    relative margin the job was submitted with (None: the adapter's default); ``gate``:
+    False records every fit (the figures are still measured).
+    """
+
+    model_config = ConfigDict(frozen=True, extra="ignore")
+
+    model: str = ""
+    mode: str = "z"
+    k: int = 0
+    trials: tuple[str, ...] = Field(default=(), description="support trial digests, in order")
+    files: tuple[TrialFile, ...] = ()
+    margin: float | None = None
+    gate: bool = True
+
+    @field_validator("trials", mode="before")
+    @classmethod
+    def _digests(cls, value: Any) -> Any:
+        # Entries may be digests or mappings with a "digest" (and whatever the caller keeps).
+        return trial_digests({"trials": value})
+
+    def filename(self, i: int) -> str:
+        """Return the i-th trial's uploaded file name (a digest-based name if none was kept)."""
+        return self.files[i].filename if i < len(self.files) else f"{self.trials[i]}.parquet"
 
 
 class Job(Entity):
@@ -54,10 +98,17 @@ class Job(Entity):
     heartbeat_at: datetime | None
     finished_at: datetime | None
 
+    @property
+    def adaptation(self) -> AdaptationInputs:
+        """Return the inputs, typed."""
+        return AdaptationInputs.model_validate(self.inputs)
+
 
 def trial_digests(inputs: dict[str, Any]) -> list[str]:
     """Return the support trial digests listed in a job's ``inputs["trials"]``, in order."""
     trials = inputs.get("trials", [])
+    if isinstance(trials, tuple):
+        trials = list(trials)
     if not isinstance(trials, list):
         raise InvalidError("inputs['trials'] must be a list of support trials")
     digests = []
@@ -100,12 +151,15 @@ def _locked(session: Session, job_id: str) -> AdaptationJobRow:
 
 
 def enqueue_job(*, session: Session, model_version_id: int, surface: str, tool: str,
-                inputs: dict[str, Any], created_by: str, max_attempts: int = 3) -> Job:
+                inputs: AdaptationInputs | dict[str, Any], created_by: str,
+                max_attempts: int = 3) -> Job:
     """Store a queued job and return it (commit before answering the client).
 
     ``inputs["trials"]``, when given, lists stored support trials: digests, or mappings
     with a ``digest`` key (and whatever else the caller keeps, e.g. file names).
     """
+    if isinstance(inputs, AdaptationInputs):
+        inputs = inputs.model_dump(mode="json")
     check_key(surface, what="surface")
     check_key(tool, what="tool")
     if max_attempts < 1:
@@ -148,6 +202,20 @@ def list_jobs(*, session: Session, state: JobState | None = None, limit: int = 1
     return [_entity(r) for r in rows]
 
 
+def latest_decisions(*, session: Session, model_version_id: int,
+                     limit: int = 1000) -> dict[tuple[str, str], Job]:
+    """Return the newest succeeded or rejected job per (surface, tool) of a version."""
+    rows = session.scalars(
+        select(AdaptationJobRow)
+        .where(AdaptationJobRow.model_version_id == model_version_id,
+               AdaptationJobRow.state.in_(("succeeded", "rejected")))
+        .order_by(AdaptationJobRow.finished_at.desc(), AdaptationJobRow.id).limit(limit))
+    out: dict[tuple[str, str], Job] = {}
+    for row in rows:
+        out.setdefault((row.surface, row.tool), _entity(row))
+    return out
+
+
 def claim_next_job(*, session: Session, worker: str) -> Job | None:
     """Move the oldest queued job to running for this worker, or return None if none."""
     # SKIP LOCKED (PostgreSQL) lets workers claim different jobs without waiting on each
@@ -180,6 +248,15 @@ def complete_job(*, session: Session, job_id: str, result: dict[str, Any]) -> Jo
     """Mark a running job succeeded with its result."""
     row = _locked(session, job_id)
     _transition(row, "succeeded", utcnow())
+    row.result, row.error = result, None
+    session.flush()
+    return _entity(row)
+
+
+def reject_job(*, session: Session, job_id: str, result: dict[str, Any]) -> Job:
+    """Mark a running job rejected: it ran, but its gate kept the context as it was."""
+    row = _locked(session, job_id)
+    _transition(row, "rejected", utcnow())
     row.result, row.error = result, None
     session.flush()
     return _entity(row)

@@ -142,7 +142,7 @@ def wait_for_job(client: httpx.Client, job_id: str,
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         body: dict[str, object] = client.get(f"/adaptations/{job_id}").json()
-        if body["state"] in ("succeeded", "failed", "cancelled"):
+        if body["state"] in ("succeeded", "rejected", "failed", "cancelled"):
             return body
         time.sleep(0.05)
     raise AssertionError(f"job {job_id} did not finish in {timeout_s} s")

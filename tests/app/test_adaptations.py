@@ -1,4 +1,11 @@
-"""Adaptation end to end: upload 5 support trials, wait, infer with the new context."""
+"""Adaptation end to end: upload 5 support trials, wait, infer with the new context.
+
+These tests follow the upload → job → context → inference path with the validation gate
+off (``TIPFORCE_ADAPT_GATE=false``: every fit becomes a revision): on the tiny synthetic
+backbone, whether a fit clears the gate depends on the draw of trials. The gate's own
+decisions are tested on known answers in test_gate.py and through the API in
+test_gate_api.py.
+"""
 
 from __future__ import annotations
 
@@ -42,6 +49,7 @@ def held_out_rmse(env: Env, **params: object) -> float:
 
 @pytest.mark.parametrize("database", BACKENDS, indirect=True)
 def test_upload_five_trials_wait_infer_rmse_improves(env: Env) -> None:
+    env.settings.adapt_gate = False
     before = held_out_rmse(env)
     r = upload(env, support_files(5))
     assert r.status_code == 202, r.text
@@ -64,6 +72,7 @@ def test_upload_five_trials_wait_infer_rmse_improves(env: Env) -> None:
 
 
 def test_readout_mode_and_second_revision(env: Env) -> None:
+    env.settings.adapt_gate = False
     first = wait_for_job(env.client, upload(env, support_files(3)).json()["id"])
     second = wait_for_job(env.client, upload(env, support_files(4, "csv"),
                                              mode="z+readout").json()["id"])
@@ -107,7 +116,7 @@ def test_cached_lookups_see_a_new_revision_at_once(env: Env, tmp_path) -> None: 
     from tests.app.conftest import make_settings
 
     env.app.state.services.jobs.stop()  # let the second app's thread take the jobs
-    settings = make_settings(tmp_path / "cached", env.db, cache_ttl_s=600.0)
+    settings = make_settings(tmp_path / "cached", env.db, cache_ttl_s=600.0, adapt_gate=False)
     settings.data_dir = env.settings.data_dir
     x = trial(70).features()[None, :WINDOW_T]
     body = {"parameters": {"surface": SURFACE, "tool": TOOL}, "inputs": [

@@ -43,7 +43,8 @@ def queue_job(env: Bank, n: int = 2) -> str:
     job = submit_adaptation(
         db=env.db, store=store, model="tiny@1", surface=SURFACE, tool=TOOL, mode="z",
         uploads=[Upload(f"s{i}.parquet", trial_bytes(trial(20 + i))) for i in range(n)],
-        created_by="tests", max_rows=10_000, max_attempts=2)
+        created_by="tests", max_rows=10_000, max_attempts=2,
+        gate=False)  # these tests are about recovery: the gate is tested in test_gate*.py
     return job.id
 
 
@@ -82,6 +83,7 @@ def test_a_job_out_of_attempts_is_marked_failed_never_left_running(bank: Bank) -
 
 def test_sync_and_async_clients(env: Env) -> None:
     token = env.writer["Authorization"].split()[1]
+    env.settings.adapt_gate = False  # every fit becomes a revision (see test_adaptations)
     files = [(f"c{i}.parquet", trial_bytes(trial(30 + i))) for i in range(3)]
     x = trial(60).features()[None, :WINDOW_T]
     with Client(env.url, api_key=token) as tf:
@@ -119,7 +121,8 @@ def test_procrastinate_worker_runs_jobs_the_server_announced(
         pytest.skip(f"{PG_ENV} is not set")
     assert isinstance(database, Database)
     pg_url = database.engine.url.render_as_string(hide_password=False)
-    settings = make_settings(tmp_path, database, jobs="procrastinate")
+    # Gate off: this test is about the queue (the gate is tested in test_gate*.py).
+    settings = make_settings(tmp_path, database, jobs="procrastinate", adapt_gate=False)
     store = LocalArtifactStore(settings.registry.artifacts_dir)
     register_tiny(database, store, backbone_dir)
     token = _keys(database)["write"]["Authorization"].split()[1]

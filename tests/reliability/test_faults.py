@@ -37,7 +37,10 @@ def integrity(path: Path) -> str:
 @pytest.fixture
 def proc(renv: Env, tmp_path: Path) -> Iterator[ServerProcess]:
     """A second server, in its own process, on the same bank (SQLite file) as ``renv``."""
-    server = ServerProcess(env=server_env(renv.settings), log=tmp_path / "server.log")
+    # Gate off: these tests are about crashes, and every job must end with a revision
+    # (the gate's own decisions are tested in tests/app/test_gate.py).
+    server = ServerProcess(env=server_env(renv.settings, TIPFORCE_ADAPT_GATE="false"),
+                           log=tmp_path / "server.log")
     yield server
     server.kill()
 

@@ -12,6 +12,7 @@ import pytest
 from physics.discrepancy.api import diagnose_recordings, frame_recording
 from physics.discrepancy.diagnose import Diagnosis
 from physics.discrepancy.effects import MAX_SENSOR_LAG_S
+from physics.discrepancy.select import SelectConfig
 from physics.discrepancy.suite2 import ISSUE_CASES, Case2, simulate2
 
 PASSIVE = ("mass", "damper", "spring")
@@ -62,19 +63,27 @@ def test_relaxation_evidence_says_what_separated_it_from_drift() -> None:
     assert "load change" in top.evidence
 
 
-def test_single_ramp_lists_drift_as_alternative_when_within_margin() -> None:
-    # A ramp at the very start and one hold: little separates relaxation from a drift that
-    # starts with the file, so whichever wins, the other must be offered as an alternative
-    # or be beaten by more than the margin.
+def test_look_alikes_within_the_margin_are_listed_with_the_experiment() -> None:
+    # One ramp at the very start, then a hold: drift (a function of time) explains most of
+    # it too (88 % against relaxation's 99.6 % with the default margin of 3 %). With a
+    # margin of 50 % the drift is within it and must be offered as the alternative, with
+    # its score and the experiment that separates the two.
     case = Case2("single ramp", "ramp_hold", "motion", "viscoelastic_relaxation", 1.0, 1200.0,
                  0.01, "lumped:spring,offset", 11, options={"lead": 0.0, "taumax": 0.3})
-    d = _diagnose(case)
+    rec = simulate2(case)
+    r = frame_recording(rec.frame, name=case.name, measured=rec.measured, motion=rec.motion)
+    d = diagnose_recordings([r], case.nominal, measured=rec.measured, motion=rec.motion,
+                            config=SelectConfig(min_gain=0.5, max_effects=1))
     top = d.findings[0]
-    gains = d.scores[0]
-    if "sensor_drift" in gains and gains[top.effect] - gains["sensor_drift"] < 0.03:
-        alts = [a["effect"] for a in top.alternatives]
-        assert "sensor_drift" in alts, (gains, alts)
-        assert "hold" in str(top.alternatives[alts.index("sensor_drift")]["experiment"])
+    assert top.effect == "viscoelastic_relaxation"
+    alts = {str(a["effect"]): a for a in top.alternatives}
+    assert "sensor_drift" in alts, top.alternatives
+    drift = alts["sensor_drift"]
+    assert float(drift["chosen_cv_gain"]) - float(drift["cv_gain"]) < 0.5
+    assert "relaxation restarts at each step" in str(drift["experiment"])
+    assert "load change" in str(drift.get("separated_by", "")), drift
+    default = _diagnose(case)
+    assert "sensor_drift" not in [a["effect"] for a in default.findings[0].alternatives]
 
 
 @pytest.mark.parametrize("family", ["multisine", "ramp_hold", "sweep"])

@@ -153,6 +153,29 @@ def _extras(doc: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _provenance(doc: dict[str, Any]) -> list[str]:
+    """Name the benchmark protocol and the pretraining recipe the table was made with."""
+    proto = (doc.get("dataset_info") or {}).get("protocol")
+    if isinstance(proto, dict):
+        line = (f"Protocol: `{proto.get('name')}` (`{proto.get('file')}`, sha256 "
+                f"`{str(proto.get('file_sha256'))[:12]}`): {proto.get('description')}.")
+    else:
+        line = ("Protocol: `varied` (the dataset predates `physics/data/protocols.toml`: every "
+                "trial redraws its motion plan, F/T not tared).")
+    pre = doc["config"].get("pretrain", {})
+    keys = ("formulation", "head_norm", "T", "labels_per_window", "lr", "window_batch",
+            "windows_per_epoch", "max_epochs", "patience", "inner_val_fraction", "max_minutes")
+    recipe = ", ".join(f"{k}={pre[k]}" for k in keys if k in pre)
+    runs = "; ".join(f"seed {s['seed']}: {s['pretrain'].get('epoch', '?')} epoch(s), "
+                     f"{s['pretrain'].get('seconds', float('nan')):.0f} s, inner-split RMSE "
+                     f"{s['pretrain'].get('best_val_rmse_adc', float('nan')):.1f}"
+                     for s in doc["seeds"] if isinstance(s.get("pretrain"), dict))
+    return [line, f"Backbone recipe: `training/film_train.py` `FiLMTrainConfig` — "
+            f"{recipe or 'not recorded'} (early stopping on an inner split of the training "
+            "trials; the validation and test trials are only scored).",
+            *([f"Pretraining: {runs}."] if runs else [])]
+
+
 def write_report(doc: dict[str, Any], out: Path) -> Path:
     """Write table4.md (and PNG figures) from a table4.json document."""
     cfg = doc["config"]
@@ -164,6 +187,7 @@ def write_report(doc: dict[str, Any], out: Path) -> Path:
           f"Seeds: {len(doc['seeds'])} ({', '.join(str(s['seed']) for s in doc['seeds'])}); "
           f"K = {cfg['k']} support trials; modes: {', '.join(cfg['modes'])}; RMSE in ADC "
           "(mean ± std over seeds); predictions streamed through whole trials.", "",
+          *_provenance(doc), "",
           "## Table IV", "", *_main_table(doc), "",
           "## Reference rows (not in the paper)", "", *_refs_table(doc), "",
           "## Support-size sweep (test RMSE, ADC)", "", *_sweep_table(doc), "",

@@ -167,11 +167,21 @@ def _upgrade(url: str) -> None:
     upgrade_database(url)
 
 
+def _readapt_adapter() -> object:
+    from app.jobs.adapter import cli_readapt_adapter
+
+    return cli_readapt_adapter()
+
+
 def register(app: typer.Typer) -> None:
     """Add the service's commands to the root `tipforce` app."""
     app.command("serve")(serve)
     app.command("worker")(worker)
     app.command("demo")(demo)
+    # `tipforce contexts readapt` uses the project's gated adapter (app.jobs.adapter).
+    from registry.cli.contexts import set_default_adapter
+
+    set_default_adapter(_readapt_adapter)
     # The streaming issue's commands (`tipforce stream ...`) live beside the streaming code.
     try:
         streaming_cli = importlib.import_module("app.streaming.cli")

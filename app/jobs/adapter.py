@@ -68,7 +68,7 @@ def to_record(outcome: AdaptationOutcome) -> AdaptOutcome:
 
 
 def readapt_adapter(models: ModelCache, *, mode: Mode = DEFAULT_MODE,
-                    margin: float = DEFAULT_MARGIN) -> AdaptFn:
+                    margin: float = DEFAULT_MARGIN, gate: bool = True) -> AdaptFn:
     """Return the adapter ``registry.contexts.flows.readapt_version`` calls per context.
 
     The target version is a new backbone, so no revision of it exists yet: the gate
@@ -77,7 +77,18 @@ def readapt_adapter(models: ModelCache, *, mode: Mode = DEFAULT_MODE,
     def adapt(request: AdaptRequest) -> AdaptOutcome:
         loaded = models.get(request.version)
         trials = [parse_trial(data, t.filename) for t, data in request.trials]
-        return to_record(adapt_loaded(loaded, trials, mode=mode, margin=margin,
+        return to_record(adapt_loaded(loaded, trials, mode=mode, margin=margin, gate=gate,
                                       digests=[t.digest for t, _ in request.trials]))
 
     return adapt
+
+
+def cli_readapt_adapter() -> AdaptFn:
+    """Return the gated adapter on the configured store (``tipforce contexts readapt``)."""
+    from app.settings import Settings
+    from registry.artifacts import LocalArtifactStore
+
+    settings = Settings()
+    models = ModelCache(LocalArtifactStore(settings.registry.artifacts_dir),
+                        settings.model_cache_dir, threads=settings.onnx_threads)
+    return readapt_adapter(models, margin=settings.adapt_margin, gate=settings.adapt_gate)

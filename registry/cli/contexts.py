@@ -1,8 +1,10 @@
-"""`tipforce contexts list|show|history|retire|export|import`."""
+"""`tipforce contexts list|show|history|jobs|retire|export|import|revert|readapt`."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -20,6 +22,30 @@ from registry.cli.common import (
 contexts_app = typer.Typer(help="Inspect, retire, export and import context vectors.",
                            no_args_is_help=True)
 MODEL_OPTION = typer.Option(None, "--model", "-m", help="name, name@VERSION or name@ALIAS.")
+
+
+# The project's adapter for `readapt`, installed by the app when it assembles the CLI
+# (app.commands.register): the registry itself imports neither the app nor onnxruntime.
+_default_adapter: Callable[[], Any] | None = None
+
+
+def set_default_adapter(factory: Callable[[], Any]) -> None:
+    """Install the factory of the adapter ``readapt`` uses when no ``--adapt`` is given."""
+    global _default_adapter
+    _default_adapter = factory
+
+
+def _cv(validation: dict[str, Any] | None, mode: str | None = None) -> str:
+    """Return the gate's figures in a line: CV RMSE of z₀ → the fit (and vs current)."""
+    if not validation:
+        return ""
+    m = mode or "z"
+    new = validation.get(m)
+    text = f"z₀ {validation['z0']:.1f} → {new:.1f} ({m})" if new is not None else \
+        f"z₀ {validation['z0']:.1f}"
+    if validation.get("current") is not None:
+        text += f", current {validation['current']:.1f}"
+    return text
 
 
 def _z(z: tuple[float, ...]) -> str:
@@ -44,10 +70,12 @@ def list_cmd(model: str | None = MODEL_OPTION,
         print_json(contexts)
         return
     print_table("Contexts", ["id", "model", "surface", "tool", "status", "rev", "source",
-                             "rmse before→after", "z"], [
+                             "rmse before→after", "CV RMSE (gate)", "z"], [
         (c.id, f"{c.model_name}@{c.model_version}", c.surface, c.tool, c.status,
          c.current_revision, c.current.source if c.current else "",
          f"{c.current.rmse_before}→{c.current.rmse_after}" if c.current else "",
+         _cv(c.current.validation, "z+readout" if c.current.readout else "z")
+         if c.current else "",
          _z(c.current.z) if c.current else "") for c in contexts])
 
 
@@ -70,6 +98,8 @@ def show_cmd(context_id: int = typer.Argument(..., help="Context id."),
         ("current revision", cur.revision if cur else None),
         ("source", cur.source if cur else None), ("z", _z(cur.z) if cur else None),
         ("rmse before / after", f"{cur.rmse_before} / {cur.rmse_after}" if cur else None),
+        ("cross-validated (gate)", _cv(cur.validation, "z+readout" if cur.readout else "z")
+         if cur else None),
         ("support trials", len(cur.support_digests) if cur else 0),
         ("created", f"{when(ctx.created_at)} by {ctx.created_by}"),
     ])
@@ -91,6 +121,41 @@ def history_cmd(context_id: int = typer.Argument(..., help="Context id."),
                                                      "rmse after", "trials", "when", "by"], [
         (r.revision, "*" if r.is_current else "", r.source, r.rmse_before, r.rmse_after,
          len(r.support_digests), when(r.created_at), r.created_by) for r in revisions])
+
+
+@contexts_app.command("jobs")
+@handle_errors
+def jobs_cmd(state: str | None = typer.Option(
+                 None, "--state", help="Only jobs in this state (e.g. rejected)."),
+             limit: int = typer.Option(20, "--limit", min=1, max=1000),
+             as_json: bool = JSON_OPTION) -> None:
+    """List adaptation jobs with the gate's decision, figures and why."""
+    from typing import get_args
+
+    from registry.errors import InvalidError
+    from registry.jobs.service import JobState, list_jobs
+
+    states = get_args(JobState)
+    if state is not None and state not in states:
+        raise InvalidError(f"--state {state!r}: expected one of {', '.join(states)}",
+                           state=state)
+    with bank() as session:
+        found = list_jobs(session=session, state=state, limit=limit)  # type: ignore[arg-type]
+    if as_json:
+        print_json(found)
+        return
+    rows, why = [], []
+    for j in found:
+        res = j.result or {}
+        rows.append((j.id[:8], j.state, f"{j.surface}×{j.tool}", j.adaptation.k,
+                     res.get("mode") or j.adaptation.mode,
+                     _cv(res.get("validation"), res.get("mode")), res.get("revision") or ""))
+        if res.get("reason") or j.error:
+            why.append(f"{j.id[:8]} {j.state}: {res.get('reason') or j.error}")
+    print_table("Adaptation jobs", ["job", "state", "regime", "K", "mode", "CV RMSE", "rev"],
+                rows)
+    for line in why:  # whole sentences, below the table so that nothing is cut
+        typer.echo(line)
 
 
 @contexts_app.command("retire")
@@ -187,8 +252,9 @@ def readapt_cmd(
     source: str = typer.Option(..., "--from", help="Version whose contexts to rebuild."),
     target: str = typer.Option(..., "--to", help="Version to rebuild them for."),
     adapt: str | None = typer.Option(
-        None, "--adapt", help="module:function taking an AdaptRequest, returning an "
-                              "AdaptOutcome (see registry.contexts.flows)."),
+        None, "--adapt", help="Another adapter, module:function taking an AdaptRequest and "
+                              "returning an AdaptOutcome (default: the project's gated "
+                              "adapter, runtime.adapt.adapt_context)."),
     dry_run: bool = typer.Option(False, "--dry-run", help="Only list what would be rebuilt."),
     by: str | None = BY_OPTION, as_json: bool = JSON_OPTION,
 ) -> None:
@@ -213,10 +279,15 @@ def readapt_cmd(
                         [(i.surface, i.tool, i.revision, len(i.trials), len(i.missing_digests),
                           "yes" if i.ready else "no") for i in plan])
             return
-        if adapt is None:
-            raise InvalidError("pass --adapt module:function (or --dry-run to see the plan)")
+        if adapt is not None:
+            adapter: Any = _load_adapt(adapt)
+        elif _default_adapter is not None:
+            adapter = _default_adapter()
+        else:
+            raise InvalidError("no adapter installed (run it as `tipforce contexts readapt`, "
+                               "or pass --adapt module:function; --dry-run shows the plan)")
         results = readapt_version(db=db, store=open_store(), source_version_id=src.id,
-                                  target_version_id=dst.id, adapt=_load_adapt(adapt),  # type: ignore[arg-type]
+                                  target_version_id=dst.id, adapt=adapter,
                                   created_by=who(by))
     finally:
         db.dispose()

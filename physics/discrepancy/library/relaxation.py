@@ -197,8 +197,22 @@ class Relaxation(Effect):
                 f"explains it, with positive modulus")
 
     def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool]:
-        return (d.prob.motion, d.prob.x,
-                "residual against deformation (colour: sign of velocity)", True)
+        """Residual against the time since the motion last moved: a decay after each event."""
+        prob = d.prob
+        speed = np.abs(prob.v)
+        moving = speed > 0.05 * (float(np.percentile(speed, 99.5)) or 1.0)
+        since = np.zeros(prob.n)
+        for sl in prob.file_slices():
+            t, mv = prob.t[sl], moving[sl]
+            last = float(t[0])
+            out = np.zeros(len(t))
+            for i in range(len(t)):
+                if mv[i]:
+                    last = float(t[i])
+                out[i] = t[i] - last
+            since[sl] = out
+        return ("time since the motion last moved, s", since,
+                "residual against time since the last load change: a decay after each", False)
 
 
 EFFECT = Relaxation()

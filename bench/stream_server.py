@@ -87,7 +87,7 @@ def setup_registry(data_dir: Path, backbone: Path) -> None:
 
 
 def start_server(data_dir: Path, port: int, strategy: str, *, offload: bool = True,
-                 ws: str = "websockets-sansio", workers: int = 1) -> subprocess.Popen[bytes]:
+                 ws: str = "picows", workers: int = 1) -> subprocess.Popen[bytes]:
     """Start the server process and wait until it answers."""
     import httpx
 
@@ -168,7 +168,7 @@ def main() -> None:
     """Serve (the child process ``start_server`` starts)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--port", type=int, required=True)
-    ap.add_argument("--ws", default="websockets-sansio")
+    ap.add_argument("--ws", default="picows", help=", ".join(STACKS))
     ap.add_argument("--workers", type=int, default=1)
     args = ap.parse_args()
     serve(args.port, args.ws, args.workers)

@@ -130,3 +130,18 @@ def test_benchmark_jobs_default_to_the_paper_protocol() -> None:
     assert {j.protocol for j in jobs} == {"paper"}
     assert len({j.plan_seed for j in jobs}) == 1
     assert {j.plan_seed for j in benchmark_jobs(protocol="varied")} == {None}
+
+
+def test_cli_rejects_an_unknown_protocol(tmp_path: Path) -> None:
+    import typer
+    from typer.testing import CliRunner
+
+    from physics.cli import register
+
+    app = typer.Typer()
+    register(app)
+    res = CliRunner().invoke(app, ["simulate", "--out", str(tmp_path / "d"), "--protocol",
+                                   "paperr"])
+    assert res.exit_code == 2
+    assert "unknown protocol 'paperr'" in res.output
+    assert not (tmp_path / "d").exists()

@@ -138,19 +138,22 @@ def demo(
     data_dir: Path | None = typer.Option(None, "--data-dir",
                                          help="Where to keep everything (default: "
                                               "TIPFORCE_DATA_DIR or the user data dir)."),
-    epochs: int = typer.Option(3, "--epochs", min=1, help="Backbone training epochs."),
-    minutes: float = typer.Option(3.0, "--train-minutes", min=0.1,
-                                  help="Wall-clock cap on backbone training."),
+    epochs: int = typer.Option(100, "--epochs", min=1,
+                               help="At most this many epochs (the budget usually ends it)."),
+    minutes: float = typer.Option(3.0, "--minutes", "--train-minutes", min=0.1,
+                                  help="Training budget of the backbone (wall clock)."),
     serve_after: bool = typer.Option(True, "--serve/--no-serve",
                                      help="Keep serving after the setup (Ctrl-C stops)."),
+    json_path: Path | None = typer.Option(None, "--json", dir_okay=False,
+                                          help="Also write the per-regime table as JSON."),
     grpc_port: int = GRPC_PORT_OPTION,
 ) -> None:
     """Simulate, train, export, register, adapt the eight shifted regimes, then serve."""
     from app.demo import DemoConfig, run_demo
 
     _grpc_environment(host, grpc_port)
-    run_demo(DemoConfig(host=host, port=port, data_dir=data_dir, train_minutes=minutes,
-                        epochs=epochs, serve=serve_after))
+    run_demo(DemoConfig(host=host, port=port, data_dir=data_dir, minutes=minutes,
+                        max_epochs=epochs, serve=serve_after, json_path=json_path))
 
 
 def _grpc_environment(host: str, grpc_port: int) -> None:

@@ -1,17 +1,21 @@
 """`tipforce demo`: the main job, from nothing to a serving context bank in a few minutes.
 
-Simulate a small benchmark, pretrain a FiLM LSTM on the baseline regime for a capped
-time, export it to ONNX, register it, start the server, adapt the eight shifted regimes
-*through the HTTP API* from their five support trials, score baseline against adapted
-contexts on the held-out test trials (over HTTP too), then keep serving. Every figure it
+Simulate the nine-regime benchmark (full baseline split: 56 training + 14 validation
+trials; 5 support + held-out test trials per shifted regime), pretrain the FiLM LSTM on
+the baseline regime with the shared window recipe within a time budget (``--minutes``),
+export it to ONNX, register it, start the server, adapt the eight shifted regimes
+*through the HTTP API* from their five support trials (each job's validation gate decides
+whether its context is used), score z₀ against what is then served for each regime on the
+held-out test trials (over HTTP too), print one table, then keep serving. Every figure it
 prints is measured on **simulated** data.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,26 +30,49 @@ ALIAS = "production"
 
 @dataclass
 class DemoConfig:
-    """Sizes and places of the demo (small enough for 2 cores in ≤ 5 minutes)."""
+    """Sizes and places of the demo (set-up within about 5 minutes on 2 cores)."""
 
     host: str = "127.0.0.1"
     port: int = 8000
     data_dir: Path | None = None
-    train_minutes: float = 3.0
+    minutes: float = 3.0  # the backbone's training budget (wall clock)
     serve: bool = True
     seed: int = 0
-    train_trials: int = 12
-    val_trials: int = 3
+    train_trials: int = 56  # the benchmark's full baseline split
+    val_trials: int = 14
     support_trials: int = 5
-    test_trials: int = 2
+    test_trials: int = 14
     window: int = 150  # samples (0.5 s at 300 Hz) per inference window
     eval_stride: int = 40  # one test window every this many samples
-    mode: str = "z"  # adaptation mode of the eight regimes (the paper's: z only)
-    epochs: int = 3  # a fixed count keeps the backbone reproducible (minutes only cap it)
+    mode: str = "auto"  # the gate picks z or z + readout per regime
+    max_epochs: int = 100  # the budget, not the epoch count, ends training
+    json_path: Path | None = None  # also write the table as JSON
+
+
+@dataclass(frozen=True)
+class RegimeRow:
+    """One line of the demo's table (and of its JSON)."""
+
+    surface: str
+    tool: str
+    decision: str  # "accepted" | "rejected"
+    test_rmse_z0: float  # held-out test RMSE [ADC] under the baseline z₀
+    test_rmse_adapted: float  # held-out test RMSE [ADC] of what is served after the job
+    mode: str  # the fit mode the job chose
+    cv_z0: float | None  # the gate's leave-one-trial-out RMSE [ADC] of z₀ ...
+    cv_fit: float | None  # ... and of the fit
+
+
+def benchmark_dir(cfg: DemoConfig, work: Path) -> Path:
+    """Return where this configuration's benchmark lives (one folder per size and seed)."""
+    from physics.benchmark import DEFAULT_PROTOCOL
+
+    return work / (f"benchmark-{DEFAULT_PROTOCOL}-{cfg.train_trials}-{cfg.val_trials}-"
+                   f"{cfg.support_trials}-{cfg.test_trials}-s{cfg.seed}")
 
 
 def simulate(cfg: DemoConfig, root: Path, console: Console) -> Path:
-    """Write the reduced nine-regime benchmark (reused when already there)."""
+    """Write the nine-regime benchmark (reused when already there)."""
     from physics.benchmark import benchmark_jobs, calibrations, write_jobs
     from physics.simulate import simulator_version
 
@@ -64,29 +91,31 @@ def simulate(cfg: DemoConfig, root: Path, console: Console) -> Path:
     return root
 
 
-def train_and_export(cfg: DemoConfig, bench: Path, out: Path, console: Console) -> Any:
-    """Pretrain the FiLM LSTM (time-capped) and export the ONNX artifact set."""
+def train_and_export(cfg: DemoConfig, bench: Path, out: Path, console: Console
+                     ) -> tuple[Any, float]:
+    """Pretrain the FiLM LSTM within the budget, export it; return splits, val RMSE [ADC]."""
     try:
         from training.data import load_splits
         from training.export import export_artifacts
-        from training.film_train import FiLMTrainConfig, pretrain_film
+        from training.film_train import FiLMTrainConfig, pretrain_film, val_mse
     except ModuleNotFoundError as exc:
         raise SystemExit(f"the demo trains a model and needs the train extra ({exc.name} is "
                          "missing): pip install -e '.[train]'") from exc
     splits = load_splits(bench)
     with console.status(f"training the FiLM LSTM on {len(splits.train)} baseline trials "
-                        f"({cfg.epochs} epochs, ≤ {cfg.train_minutes:g} min)…"):
+                        f"(window recipe, ≤ {cfg.minutes:g} min)…"):
         model, history = pretrain_film(splits, FiLMTrainConfig(
-            max_epochs=cfg.epochs, patience=4, max_minutes=cfg.train_minutes, seed=cfg.seed,
-            threads=2, stream_batch=8, seg_len=1500, chunk=300, burn_in=150))
+            max_epochs=cfg.max_epochs, max_minutes=cfg.minutes, seed=cfg.seed, threads=2))
+        val_rmse = float(np.sqrt(val_mse(model, splits.val)) * splits.norm.y_std)
     best = min(history, key=lambda h: h["val_mse"])
-    console.print(f"trained {len(history)} epochs; best validation RMSE "
-                  f"{best['val_rmse_adc']:.1f} ADC (epoch {int(best['epoch'])}, simulated data)")
+    console.print(f"trained {len(history)} epochs in {history[-1]['seconds']:.0f} s; "
+                  f"validation RMSE {val_rmse:.1f} ADC on {len(splits.val)} held-out trials "
+                  f"(early stopping on an inner split: {best['val_rmse_adc']:.1f}; simulated)")
     with console.status("exporting the ONNX artifact set…"):
         export_artifacts(model, splits.norm, out, window=cfg.window,
                          feature_names=list(splits.features),
                          source={"arch": "lstm_film", "data_digest": splits.digest})
-    return splits
+    return splits, val_rmse
 
 
 def calibration_coeffs(bench: Path, seed: int) -> tuple[float, ...]:
@@ -103,7 +132,7 @@ def calibration_coeffs(bench: Path, seed: int) -> tuple[float, ...]:
 
 
 def register(settings: Any, export_dir: Path, splits: Any, bench: Path,
-             seed: int) -> tuple[str, str]:
+             seed: int, metrics: dict[str, float] | None = None) -> tuple[str, str]:
     """Migrate the bank, register the export as the next version, alias it; return ref, key."""
     from registry.services import (
         Bundle,
@@ -124,6 +153,7 @@ def register(settings: Any, export_dir: Path, splits: Any, bench: Path,
             alias=ALIAS, alias_note="demo", metadata={
                 "data_digest": splits.digest, "fsr_coeffs": calibration_coeffs(bench, seed),
                 "description": "tipforce demo backbone (simulated data)",
+                "metrics": metrics or {},
                 "extra": {"encoding": "window", "demo": True}})
         _, token = registry.create_api_key(name="demo admin", scopes=["admin"],
                                            created_by="tipforce demo")
@@ -137,9 +167,31 @@ def _windows(frame_x: np.ndarray, T: int, stride: int) -> tuple[np.ndarray, np.n
     return np.stack([frame_x[e - T:e] for e in ends]), ends - 1
 
 
+def _rmse(errors: list[np.ndarray]) -> float:
+    return float(np.sqrt(np.mean(np.concatenate(errors) ** 2)))
+
+
+def score_regime(cfg: DemoConfig, bench: Path, client: Any, surface: str, tool: str,
+                 contextual: bool) -> tuple[float, float]:
+    """Return the held-out test RMSE [ADC] of z₀ and of what is served for the regime."""
+    from physics.dataset import Dataset
+
+    ds = Dataset(bench)
+    errs_base, errs_served = [], []
+    for trial in ds.load(ds.select(surface=surface, tool=tool, split="test")):
+        x, ends = _windows(trial.features(), cfg.window, cfg.eval_stride)
+        y = trial.label()[ends]
+        base = client.infer(MODEL, x, version=ALIAS).adc - y
+        errs_base.append(base)
+        # A rejected job left no context: the regime is served with z₀.
+        errs_served.append(client.infer(MODEL, x, version=ALIAS, surface=surface,
+                                        tool=tool).adc - y if contextual else base)
+    return _rmse(errs_base), _rmse(errs_served)
+
+
 def adapt_and_score(cfg: DemoConfig, bench: Path, client: Any, ref: str,
-                    console: Console) -> list[tuple[str, str, dict[str, Any], float, float]]:
-    """Adapt every shifted regime through the API; score baseline vs adapted on test trials."""
+                    console: Console) -> list[RegimeRow]:
+    """Adapt every shifted regime through the API; score z₀ vs what is served on test trials."""
     from rich.progress import Progress
 
     from physics.dataset import Dataset
@@ -148,46 +200,73 @@ def adapt_and_score(cfg: DemoConfig, bench: Path, client: Any, ref: str,
     ds = Dataset(bench)
     regimes = [(s, t) for s in SURFACES for t in TOOLS if (s, t) != BASELINE]
     rows = []
-    with Progress(console=console) as bar:
+    with Progress(console=console, transient=True) as bar:
         task = bar.add_task("adapting the eight shifted regimes", total=len(regimes))
         for surface, tool in regimes:
             support = ds.select(surface=surface, tool=tool, split="support")
             job = client.adapt([bench / e.file for e in support], model=ref, surface=surface,
                                tool=tool, mode=cfg.mode, timeout_s=300)
-            errs_base, errs_ctx = [], []
-            for trial in ds.load(ds.select(surface=surface, tool=tool, split="test")):
-                x, ends = _windows(trial.features(), cfg.window, cfg.eval_stride)
-                y = trial.label()[ends]
-                base = client.infer(MODEL, x, version=ALIAS)
-                ctx = client.infer(MODEL, x, version=ALIAS, surface=surface, tool=tool)
-                errs_base.append(base.adc - y)
-                errs_ctx.append(ctx.adc - y)
-            rmse = [float(np.sqrt(np.mean(np.concatenate(e) ** 2))) for e in (errs_base,
-                                                                              errs_ctx)]
-            rows.append((surface, tool, job, rmse[0], rmse[1]))
+            accepted = job.get("decision") == "accepted"
+            z0, served = score_regime(cfg, bench, client, surface, tool, accepted)
+            val = job.get("validation") or {}
+            mode = str(job.get("fit_mode") or cfg.mode)
+            rows.append(RegimeRow(surface=surface, tool=tool,
+                                  decision="accepted" if accepted else "rejected",
+                                  test_rmse_z0=z0, test_rmse_adapted=served, mode=mode,
+                                  cv_z0=val.get("z0"), cv_fit=val.get(mode)))
             bar.update(task, advance=1, description=f"adapted {surface}×{tool}")
     return rows
 
 
-def report(rows: list[tuple[str, str, dict[str, Any], float, float]], console: Console) -> None:
-    """Print the per-regime table (simulated data)."""
-    table = Table(title="Adapted contexts (simulated data; RMSE in ADC counts)")
-    for col in ("surface", "tool", "revision", "support before", "support after",
-                "test baseline z₀", "test adapted", "job s"):
-        table.add_column(col, justify="right" if col not in ("surface", "tool") else "left")
-    for surface, tool, job, base, ctx in rows:
-        secs = ""
-        if job.get("started_at") and job.get("finished_at"):
-            from datetime import datetime
-
-            secs = (f"{(datetime.fromisoformat(job['finished_at']) - datetime.fromisoformat(job['started_at'])).total_seconds():.1f}")  # noqa: E501
-        table.add_row(surface, tool, str(job["revision"]), f"{job['rmse_before']:.1f}",
-                      f"{job['rmse_after']:.1f}", f"{base:.1f}", f"{ctx:.1f}", secs)
-    console.print(table)
+def _gain(r: RegimeRow) -> str:
+    if r.cv_z0 is None or r.cv_fit is None or r.cv_z0 <= 0:
+        return "–"
+    return f"{100 * (1 - r.cv_fit / r.cv_z0):+.0f}%"
 
 
-def run_demo(cfg: DemoConfig) -> None:
-    """Run the whole demo; keep serving at the end when ``cfg.serve``."""
+def table(rows: list[RegimeRow]) -> Table:
+    """Return the per-regime table (fits 80 columns; simulated data)."""
+    from rich import box
+
+    out = Table(title="Adaptation per regime (simulated data; RMSE in ADC)", box=box.SIMPLE,
+                show_edge=False, pad_edge=False,
+                caption="CV gain: the gate's leave-one-trial-out RMSE of the fit vs z₀ on "
+                        "the 5 support trials. Test: held-out trials, z₀ and what is "
+                        "served after the job (z₀ again when the gate rejected the fit).")
+    for col, right in (("regime", False), ("fit", False), ("CV gain", True), ("gate", False),
+                       ("test z₀", True), ("served", True)):
+        out.add_column(col, justify="right" if right else "left", no_wrap=True)
+    for r in rows:
+        served = f"{r.test_rmse_adapted:.1f}"
+        if r.decision == "accepted":
+            good = r.test_rmse_adapted < r.test_rmse_z0
+            served = f"[green]{served}[/green]" if good else f"[red]{served}[/red]"
+        out.add_row(f"{r.surface}×{r.tool}", r.mode, _gain(r),
+                    r.decision if r.decision == "accepted" else "[yellow]rejected[/yellow]",
+                    f"{r.test_rmse_z0:.1f}", served)
+    return out
+
+
+def summary(rows: list[RegimeRow]) -> str:
+    """Return the one-line verdict the issue measures (simulated data)."""
+    better = sum(r.test_rmse_adapted < r.test_rmse_z0 for r in rows)
+    accepted = [r for r in rows if r.decision == "accepted"]
+    worse = [f"{r.surface}×{r.tool}" for r in accepted if r.test_rmse_adapted > r.test_rmse_z0]
+    return (f"served context beats z₀ on the test trials in {better} of {len(rows)} regimes; "
+            f"{len(accepted)} accepted, {len(worse)} of them worse than z₀"
+            + (f" ({', '.join(worse)})" if worse else "") + " (simulated data)")
+
+
+def write_json(rows: list[RegimeRow], path: Path) -> None:
+    """Write the table as JSON: ``[{surface, tool, decision, test_rmse_z0, ...}]``."""
+    keys = ("surface", "tool", "decision", "test_rmse_z0", "test_rmse_adapted")
+    doc = [{k: asdict(r)[k] for k in keys} for r in rows]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+
+
+def run_demo(cfg: DemoConfig) -> list[RegimeRow]:
+    """Run the whole demo; keep serving at the end when ``cfg.serve``; return the table."""
     from app.background import running, wait_forever
     from app.main import create_app
     from app.settings import Settings
@@ -201,25 +280,38 @@ def run_demo(cfg: DemoConfig) -> None:
     work = settings.data_dir / "demo"
     console.rule("tipforce demo (simulated data)")
     console.print(f"data directory {settings.data_dir}")
-    bench = simulate(cfg, work / "benchmark", console)
+    t0 = time.perf_counter()
+    bench = simulate(cfg, benchmark_dir(cfg, work), console)
+    t_sim = time.perf_counter() - t0
     export_dir = work / f"export-{int(time.time())}"
-    splits = train_and_export(cfg, bench, export_dir, console)
-    ref, token = register(settings, export_dir, splits, bench, cfg.seed)
+    t0 = time.perf_counter()
+    splits, val_rmse = train_and_export(cfg, bench, export_dir, console)
+    t_train = time.perf_counter() - t0
+    ref, token = register(settings, export_dir, splits, bench, cfg.seed,
+                          metrics={"val_rmse_adc": val_rmse})
     console.print(f"registered {ref} as {MODEL}@{ALIAS}")
     app = create_app(settings)
     with running(app, host=cfg.host, port=cfg.port) as url, \
             Client(url, api_key=token, timeout=120) as client:
+        t0 = time.perf_counter()
         rows = adapt_and_score(cfg, bench, client, f"{MODEL}@{ALIAS}", console)
-        report(rows, console)
-        console.print(f"set-up took {time.perf_counter() - start:.0f} s")
+        t_adapt = time.perf_counter() - t0
+        console.print(table(rows))
+        console.print(summary(rows))
+        if cfg.json_path is not None:
+            write_json(rows, cfg.json_path)
+            console.print(f"table written to {cfg.json_path}")
+        console.print(f"set-up took {time.perf_counter() - start:.0f} s (simulation "
+                      f"{t_sim:.0f} s, training and export {t_train:.0f} s, adaptation and "
+                      f"scoring {t_adapt:.0f} s)")
         console.rule("serving")
-        console.print(f"URL      {url}   (OpenAPI docs: {url}/docs)")
+        console.print(f"URL        {url}   (OpenAPI docs: {url}/docs)")
         if settings.grpc_port:
-            console.print(f"gRPC     {settings.grpc_host}:{settings.grpc_port}   (OIP)")
-        if any(getattr(r, "path", "").startswith("/dashboard") for r in app.routes):
-            console.print(f"board    {url}/dashboard")
-        console.print(f"API key  {token}   (admin; shown once)")
-        console.print(f"try      curl {url}/v2/models/{MODEL}")
+            console.print(f"gRPC       {settings.grpc_host}:{settings.grpc_port}   (OIP)")
+        console.print(f"dashboard  {url}/dashboard")
+        console.print(f"API key    {token}   (admin; shown once)")
+        console.print(f"try        curl {url}/v2/models/{MODEL}")
         if cfg.serve:
             console.print("Ctrl-C stops the server.")
             wait_forever()
+    return rows

@@ -23,7 +23,7 @@ from rich.console import Console
 from rich.table import Table
 
 from physics.dataset import Dataset
-from runtime.adapt import AdaptConfig, adapt, encode
+from runtime.adapt import AdaptConfig, adapt, adapt_context, encode
 from runtime.onnx_runtime import Runtime
 from training.data import load_splits, prepare
 from training.export import export_artifacts
@@ -91,6 +91,9 @@ def main() -> None:
     ours = adapt(rt, sup_trials, cfg)
     # What the service runs: the default evenly strided subsample of the support samples.
     ours_default = adapt(rt, sup_trials, AdaptConfig(k=len(sup_trials)))
+    # What a job runs since the validation gate: the same encoding once, then K + K
+    # leave-one-trial-out fits (z and z+readout) and the final fit.
+    gated = adapt_context(rt, sup_trials, mode="auto")
     held = encode(rt, test_trials, cfg)
 
     def test_rmse(z: np.ndarray) -> float:
@@ -116,11 +119,19 @@ def main() -> None:
                   f"{ours_default.seconds:.3f}", str(ours_default.n_iter),
                   f"{ours_default.support_rmse:.2f}*", f"{test_rmse(ours_default.z):.2f}",
                   f"{secs / ours_default.seconds:.1f}×")
+    gated_test = float(np.sqrt(np.mean((rt.head.predict(
+        held.features, np.asarray(gated.z), None if gated.readout is None else
+        (np.asarray(gated.readout[0]), gated.readout[1])) - held.y_adc) ** 2)))
+    table.add_row(f"gated: + leave-one-out CV, z and z+readout ({gated.decision}, "
+                  f"{gated.mode})", f"{gated.seconds:.3f}", f"{2 * len(sup_trials) + 1} fits",
+                  f"{gated.rmse_after:.2f}*", f"{gated_test:.2f}", f"{secs / gated.seconds:.1f}×")
     table.add_row("naive: full LSTM fwd+bwd + Adam (torch)", f"{secs:.3f}", str(steps),
                   f"{naive_support:.2f}", f"{test_rmse(z_naive):.2f}", "1.0×")
     console = Console(width=150)
     console.print(table)
     console.print("* support RMSE on its own subsample")
+    console.print(f"the gate costs {gated.seconds / ours_default.seconds:.1f}× the ungated "
+                  f"default adaptation ({gated.seconds:.3f} s vs {ours_default.seconds:.3f} s)")
     reached = naive_support <= ours.support_rmse * 1.001
     console.print(f"encoding {ours.encode_seconds:.3f} s + fit {ours.fit_seconds:.3f} s; "
                     f"naive reached our support RMSE: {reached}"

@@ -97,7 +97,12 @@ class VersionEngine:
     """The pool and the tick loop of one loaded model version."""
 
     def __init__(self, model: LoadedModel, *, capacity: int, strategy: Strategy = "batched",
-                 executor: ThreadPoolExecutor | None = None, offload: bool = True) -> None:
+                 executor: ThreadPoolExecutor | None = None, offload: bool = True,
+                 min_tick_interval_s: float = 0.0) -> None:
+        # Ticks start at least this far apart: each costs a thread hand-off and an ONNX
+        # Runtime call (~0.1 ms) whatever its size, so at light load one tick per frame
+        # cost ten times the engine's own CPU per sample (docs/results/streaming.md).
+        self.min_tick_interval_s = min_tick_interval_s
         if strategy not in STRATEGIES:
             raise ValueError(f"unknown stream strategy {strategy!r}; expected one of "
                              f"{', '.join(STRATEGIES)}")
@@ -184,9 +189,14 @@ class VersionEngine:
     async def _run(self) -> None:
         loop = asyncio.get_running_loop()
         assert self._wake is not None
+        last = 0.0
         while True:
             await self._wake.wait()
             self._wake.clear()
+            wait = last + self.min_tick_interval_s - loop.time()
+            if wait > 0:  # let more frames join this tick
+                await asyncio.sleep(wait)
+            last = loop.time()
             batch, self._pending = self._pending, []
             if not batch:
                 continue

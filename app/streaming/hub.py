@@ -73,7 +73,8 @@ class StreamHub:
             if eng is None:
                 eng = VersionEngine(model, capacity=self.settings.max_streams,
                                     strategy=self.settings.strategy, executor=self._executor,
-                                    offload=self.settings.offload)
+                                    offload=self.settings.offload,
+                                    min_tick_interval_s=self.settings.min_tick_interval_s)
                 self._engines[model.version.id] = eng
                 _freeze_heap()
             return eng

@@ -27,6 +27,9 @@ class StreamSettings(BaseSettings):
     # tick computes). False runs ticks on the event loop: two thread wake-ups fewer per
     # tick, which helps on an oversubscribed machine (see docs/results/streaming.md).
     offload: bool = True
+    # The shortest time between two ticks' starts: frames arriving meanwhile share the
+    # next tick (at most this much added latency; 0: a tick as soon as a frame is due).
+    min_tick_interval_s: float = Field(default=0.002, ge=0, le=0.05)
     history_samples: int = Field(default=1500, ge=10,
                                  description="Recent samples kept per stream for the dashboard.")
     # Set by `tipforce serve --workers N` (a fresh directory per start): the processes

@@ -172,7 +172,7 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
         lag_on_alt = False
         base = base_of(prob, assemble(prob, sel.chosen, refit=has_refit, physical=True))
         for effect, obj in EFFECTS.items():
-            if effect in done or obj.refit:
+            if effect in done or obj.refit or not obj.admits(ctx):
                 continue
             if effect in cache:
                 variants = cache[effect]
@@ -187,8 +187,7 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
                     continue
                 if best is None or fit.cv_total < best[0].cv_total:
                     best = (fit, var)
-            if (obj.scored_on_lag_window and prob.alt is not None and not sel.steps
-                    and obj.plausible({}, ctx)):
+            if obj.scored_on_lag_window and prob.alt is not None and not sel.steps:
                 alt = prob.alt
                 alt.orient = orient
                 alt_ctx = Context(prob=alt, orient=orient, prediction=current.prediction)

@@ -145,6 +145,10 @@ class Effect:
         """Return the compact forms, simplest first."""
         return []
 
+    def admits(self, ctx: Context) -> bool:
+        """Return whether the data show the effect's precondition (checked before its bank)."""
+        return True
+
     def plausible(self, coef: dict[str, float], ctx: Context) -> bool:
         """Return whether a fitted bank is physical (a symptom of a wrong model is no answer)."""
         return True

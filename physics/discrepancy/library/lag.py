@@ -6,6 +6,7 @@ from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.signal import savgol_filter
 
 from physics.discrepancy.library.base import Context, Effect, Form, Variant, g3
 from physics.discrepancy.problem import Problem
@@ -54,7 +55,7 @@ class Lag(Effect):
                                params={"delay_s": d * dt}))
         return out
 
-    def plausible(self, coef: dict[str, float], ctx: Context) -> bool:
+    def admits(self, ctx: Context) -> bool:
         """Whether the current residual follows −dF/dt at all (corr ≥ MIN_CORR).
 
         A lag or delay of the sensor leaves a residual ≈ −τ·dF/dt; without that, a short
@@ -63,8 +64,9 @@ class Lag(Effect):
         """
         prob = ctx.prob
         r = prob.y - ctx.prediction
-        dy = np.concatenate([savgol_derivatives(ctx.prediction[s], prob.dt, 11)[1]
-                             for s in prob.file_slices()])
+        dy = prob.per_file(lambda s: savgol_filter(s, min(11, len(s) - 1 + len(s) % 2), 3,
+                                                   deriv=1, delta=prob.dt, mode="interp"),
+                           ctx.prediction)
         if np.std(dy) <= 0 or np.std(r) <= 0:
             return False
         return float(np.corrcoef(r, -dy)[0, 1]) >= MIN_CORR

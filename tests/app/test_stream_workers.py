@@ -21,6 +21,7 @@ from tests.app.stream_helpers import build, raw_samples
 from tests.reliability.service import server_env
 
 STREAMS = 8
+MAX_STREAMS = 40
 
 
 def _metric(text: str, name: str) -> float:
@@ -52,14 +53,23 @@ def test_two_workers_share_metrics_and_the_live_board(database: Database, tmp_pa
             assert time.monotonic() < deadline, "the server did not start"
             time.sleep(0.2)
         x = raw_samples(senv.runtime, 10)
-        with ExitStack() as stack:
+        ws_url = url.replace("http", "ws") + "/v2/models/tiny/stream"
+        with ExitStack() as stack, httpx.Client(base_url=url, timeout=10) as c:
             sockets: list[ClientConnection] = []
-            for i in range(STREAMS):
-                ws = stack.enter_context(connect(url.replace("http", "ws")
-                                                 + "/v2/models/tiny/stream"))
-                ws.send(json.dumps({"type": "open", "label": f"robot-{i}"}))
-                assert json.loads(ws.recv(timeout=30))["type"] == "opened"
-                sockets.append(ws)
+
+            def pids() -> set[int]:
+                time.sleep(1.2)  # the boards are published twice a second
+                return {s["pid"] for s in c.get("/dashboard/api/streams").json()["streams"]}
+
+            # The kernel hands each connection to either process: open streams until
+            # both processes hold some (almost always within the first batch).
+            while len(sockets) < MAX_STREAMS and (len(sockets) < STREAMS or len(pids()) < 2):
+                for _ in range(4):
+                    ws = stack.enter_context(connect(ws_url))
+                    ws.send(json.dumps({"type": "open", "label": f"robot-{len(sockets)}"}))
+                    assert json.loads(ws.recv(timeout=30))["type"] == "opened"
+                    sockets.append(ws)
+            n = len(sockets)
             for k in range(1, 4):
                 for ws in sockets:
                     ws.send(encode_binary(k, x))
@@ -67,26 +77,22 @@ def test_two_workers_share_metrics_and_the_live_board(database: Database, tmp_pa
                     raw = ws.recv(timeout=30)
                     assert isinstance(raw, bytes)
                     assert decode_estimates(raw).seq == k
-            time.sleep(1.5)  # the boards are published twice a second
-            with httpx.Client(base_url=url, timeout=10) as c:
-                text = c.get("/metrics").text
-                assert _metric(text, "tipforce_active_streams") == STREAMS
-                assert _metric(text, "tipforce_stream_frames_total") == 3 * STREAMS
-                seen_pids = set()
-                for _ in range(6):  # several requests: they reach either process
-                    board = c.get("/dashboard/api/streams").json()
-                    assert len(board["streams"]) == STREAMS
-                    seen_pids |= {s["pid"] for s in board["streams"]}
-                stream_id = board["streams"][0]["id"]
+            assert len(pids()) == 2, "both processes should hold streams"
+            text = c.get("/metrics").text
+            assert _metric(text, "tipforce_active_streams") == n
+            assert _metric(text, "tipforce_stream_frames_total") == 3 * n
+            for _ in range(6):  # several requests: they reach either process
+                board = c.get("/dashboard/api/streams").json()
+                assert len(board["streams"]) == n
+            for stream in board["streams"]:  # half of them live in the other process
                 samples: list[float] = []
-                for _ in range(20):  # a stream of the other process: published on demand
-                    body = c.get(f"/dashboard/api/streams/{stream_id}").json()
-                    samples = body["estimate_n"]
+                for _ in range(20):  # published on demand: the first poll may find none
+                    samples = c.get(f"/dashboard/api/streams/{stream['id']}").json()[
+                        "estimate_n"]
                     if samples:
                         break
                     time.sleep(0.3)
-                assert len(samples) == 30
-            assert len(seen_pids) == 2, "both processes should hold streams"
+                assert len(samples) == 30, stream
     finally:
         proc.terminate()
         proc.wait(timeout=30)

@@ -274,8 +274,10 @@ def run_demo(cfg: DemoConfig) -> list[RegimeRow]:
 
     console = Console()
     start = time.perf_counter()
-    # One line per poll of a job would bury the progress bars.
-    logging.getLogger("httpx").setLevel(logging.WARNING)
+    # One line per poll of a job (or per job's decision: the table shows them) would bury
+    # the progress bars.
+    for noisy in ("httpx", "runtime.adapt", "app.jobs.flows", "registry.contexts.service"):
+        logging.getLogger(noisy).setLevel(logging.WARNING)
     settings = Settings(data_dir=cfg.data_dir) if cfg.data_dir else Settings()
     work = settings.data_dir / "demo"
     console.rule("tipforce demo (simulated data)")

@@ -39,6 +39,7 @@ FIT_MODES: tuple[FitMode, ...] = get_args(FitMode)
 MODES: tuple[Mode, ...] = get_args(Mode)
 DEFAULT_MODE: Mode = "auto"
 DEFAULT_MARGIN = 0.03  # a new revision must beat z₀ and the current one by 3 % (CV RMSE)
+CV_TOL = 1e-6  # L-BFGS-B tolerance of the cross-validation folds (see adapt_context)
 
 
 @dataclass
@@ -195,7 +196,7 @@ def fit_context(head: FilmHead, support: Support, cfg: AdaptConfig) -> AdaptResu
                       support_rmse_start=rmse0, support_rmse=float(np.sqrt(np.mean(resid ** 2))),
                       n_rows=len(yn), n_iter=int(res.nit), fit_seconds=time.perf_counter() - start,
                       encode_seconds=support.encode_seconds, residuals=resid)
-    log.info("adapted %s on %d rows: support RMSE %.2f → %.2f ADC in %d iterations, %.3f s",
+    log.debug("adapted %s on %d rows: support RMSE %.2f → %.2f ADC in %d iterations, %.3f s",
              cfg.mode, out.n_rows, rmse0, out.support_rmse, out.n_iter, out.seconds)
     return out
 
@@ -295,12 +296,15 @@ def _pooled_rmse(residuals: Sequence[F64]) -> float:
     return float(np.sqrt(np.mean(pooled ** 2)))
 
 
-def _loo_residuals(head: FilmHead, parts: Sequence[Support], cfg: AdaptConfig) -> list[F64]:
-    """Fit on all trials but one and return the held-out trial's residuals, per fold."""
-    residuals = []
+def _loo_residuals(head: FilmHead, parts: Sequence[Support], cfgs: dict[FitMode, AdaptConfig]
+                   ) -> dict[FitMode, list[F64]]:
+    """Fit on all trials but one, per fit mode; return the held-out trials' residuals."""
+    residuals: dict[FitMode, list[F64]] = {m: [] for m in FIT_MODES}
     for i, held in enumerate(parts):
-        fit = fit_context(head, combine([p for j, p in enumerate(parts) if j != i]), cfg)
-        residuals.append(held.y_adc - head.predict(held.features, fit.z, fit.readout))
+        train = combine([p for j, p in enumerate(parts) if j != i])
+        for mode in FIT_MODES:
+            fit = fit_context(head, train, cfgs[mode])
+            residuals[mode].append(held.y_adc - head.predict(held.features, fit.z, fit.readout))
     return residuals
 
 
@@ -357,8 +361,11 @@ def adapt_context(rt: Runtime, trials: Sequence[Trial], *, mode: Mode = DEFAULT_
             raise ValueError(f"support trial {i} has no labelled samples (`fsr` column)")
     head, everything = rt.head, combine(parts)
     cfgs = {m: replace(base, mode=m) for m in FIT_MODES}
-    loo = ({m: _loo_residuals(head, parts, cfgs[m]) for m in FIT_MODES} if len(parts) >= 2
-           else {})
+    # The 2·K fold fits stop at a looser tolerance: their held-out RMSE moves in the 4th
+    # digit (measured on the synthetic benchmark: 55.307 vs 55.341 ADC) for 2-3× fewer
+    # evaluations. The served fit below keeps cfg.tol.
+    fold_cfgs = {m: replace(c, tol=max(c.tol, CV_TOL)) for m, c in cfgs.items()}
+    loo = _loo_residuals(head, parts, fold_cfgs) if len(parts) >= 2 else {}
     cv = {m: _pooled_rmse(r) for m, r in loo.items()}
     chosen: FitMode
     if mode != "auto":

@@ -119,6 +119,8 @@ def test_an_accepted_adaptation_stores_its_figures(env: Env) -> None:
     assert 'data-decision="accepted"' in html
     assert f"CV z₀ {v['z0']:.1f}" in html
     assert 'data-testid="baseline-cell"' in html  # wood × standard shows z₀, not "no context"
+    page = env.client.get(f"/dashboard/contexts/{job['context_id']}").text
+    assert f"{v['z0']:.1f} → {v['z']:.1f} / {v['z+readout']:.1f}" in page
 
 
 def test_auto_picks_the_mode_by_the_same_cross_validation(env: Env) -> None:

@@ -7,7 +7,11 @@ thread). Trials are simulated (physics simulator); the backbone is a randomly
 initialised FiLM LSTM unless --artifacts names an export (the fit's cost does not
 depend on the weights much).
 
-    python bench/job_latency.py [--k 5] [--repeats 3] [--artifacts DIR]
+    python bench/job_latency.py [--k 5] [--repeats 3] [--artifacts DIR] [--no-gate]
+
+Every job runs the validation gate (leave-one-trial-out fits of z and z + readout) unless
+--no-gate (TIPFORCE_ADAPT_GATE=false: the same figures are measured, every fit is kept);
+a rejected job leaves no context, so its row has no "usable" time.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ def main() -> None:
     ap.add_argument("--k", type=int, default=5)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--artifacts", type=Path, default=None)
+    ap.add_argument("--gate", action=argparse.BooleanOptionalAction, default=True)
     args = ap.parse_args()
     regimes = [("steel", "soft"), ("composite", "hard"), ("wood", "soft"),
                ("steel", "hard")][: args.repeats]
@@ -54,11 +59,12 @@ def main() -> None:
         token = prepare(root / "data", artifacts)
         files = {r: simulated_trials(root / "trials" / f"{r[0]}_{r[1]}", args.k, *r)
                  for r in regimes}
-        server = Server(root / "data", TIPFORCE_JOB_POLL_S="0.2")
+        server = Server(root / "data", TIPFORCE_JOB_POLL_S="0.2",
+                        TIPFORCE_ADAPT_GATE=str(args.gate).lower())
         table = Table(title=f"Upload → usable context (K={args.k} simulated trials, "
-                            f"{os.cpu_count()} CPUs)")
+                            f"{os.cpu_count()} CPUs, gate {'on' if args.gate else 'off'})")
         for col in ("regime", "202 ms", "job done s", "usable s", "fit rows",
-                    "RMSE before → after (support, ADC)"):
+                    "RMSE before → after (support, ADC)", "decision"):
             table.add_column(col, justify="right")
         try:
             with Client(server.url, api_key=token, timeout=120) as tf:
@@ -70,7 +76,7 @@ def main() -> None:
                     t_accept = time.perf_counter() - t0
                     done = tf.wait(job["id"], timeout_s=300, poll_s=0.05)
                     t_done = time.perf_counter() - t0
-                    while True:
+                    while done["state"] == "succeeded":
                         try:
                             tf.infer(MODEL, x, surface=surface, tool=tool)
                             break
@@ -79,8 +85,10 @@ def main() -> None:
                     t_usable = time.perf_counter() - t0
                     rows = sum(t.get("rows") or 0 for t in done["trials"])
                     table.add_row(f"{surface}×{tool}", f"{t_accept * 1e3:.0f}",
-                                  f"{t_done:.2f}", f"{t_usable:.2f}", str(rows),
-                                  f"{done['rmse_before']:.1f} → {done['rmse_after']:.1f}")
+                                  f"{t_done:.2f}", f"{t_usable:.2f}"
+                                  if done["state"] == "succeeded" else "–", str(rows),
+                                  f"{done['rmse_before']:.1f} → {done['rmse_after']:.1f}",
+                                  str(done.get("decision")))
         finally:
             server.stop()
         Console().print(table)

@@ -2,8 +2,9 @@
 # tipforce service image: the API, the in-process job runner and `tipforce worker`, with
 # ONNX Runtime and without torch (training happens elsewhere; `pip install .` installs no
 # `train` extra). Build: docker build -t tipforce .   Run:
-#   docker run -p 8000:8000 -v tipforce-data:/data tipforce
-# then create a key:  docker exec <container> tipforce keys create --name ops --scope admin
+#   docker run -p 8000:8000 -p 8001:8001 -v tipforce-data:/data tipforce
+# (8001 is the OIP gRPC port), then create a key:
+#   docker exec <container> tipforce keys create --name ops --scope admin
 
 ARG PYTHON=python:3.11-slim-bookworm
 
@@ -41,7 +42,7 @@ ENV PATH=/opt/venv/bin:$PATH \
 USER tipforce
 WORKDIR /home/tipforce
 VOLUME ["/data"]
-EXPOSE 8000
+EXPOSE 8000 8001
 HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 \
     CMD ["python", "-c", "import sys, urllib.request; r = urllib.request.urlopen('http://127.0.0.1:8000/v2/health/ready', timeout=4); sys.exit(0 if r.status == 200 else 1)"]
 CMD ["tipforce", "serve", "--host", "0.0.0.0", "--port", "8000"]

@@ -6,9 +6,12 @@ import importlib
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
+
+if TYPE_CHECKING:
+    from registry.services import AdaptFn
 
 HOST_OPTION = typer.Option("127.0.0.1", "--host", help="Interface to listen on.")
 PORT_OPTION = typer.Option(8000, "--port", help="TCP port.")
@@ -170,7 +173,7 @@ def _upgrade(url: str) -> None:
     upgrade_database(url)
 
 
-def _readapt_adapter() -> object:
+def _readapt_adapter() -> AdaptFn:
     from app.jobs.adapter import cli_readapt_adapter
 
     return cli_readapt_adapter()
@@ -182,7 +185,7 @@ def register(app: typer.Typer) -> None:
     app.command("worker")(worker)
     app.command("demo")(demo)
     # `tipforce contexts readapt` uses the project's gated adapter (app.jobs.adapter).
-    from registry.cli.contexts import set_default_adapter
+    from registry.services import set_default_adapter
 
     set_default_adapter(_readapt_adapter)
     # The streaming issue's commands (`tipforce stream ...`) live beside the streaming code.

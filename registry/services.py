@@ -49,6 +49,7 @@ from registry.contexts.flows import (
     ReadaptResult,
     readapt_plan,
     readapt_version,
+    set_default_adapter,
 )
 from registry.contexts.service import (
     add_revision,
@@ -138,8 +139,8 @@ __all__ = [
     "make_engine", "metadata_from_spec", "normalise_url", "parse_export", "parse_model_ref",
     "readapt_plan", "readapt_version", "recover_stale_jobs", "register_model_version",
     "register_version", "resolve_model", "retire_context", "revoke_api_key", "rollback_alias",
-    "set_alias", "set_version_status", "sha256_bytes", "sha256_file", "store_support_trial",
-    "touch_api_key", "upgrade_database", "verify_api_key",
+    "set_alias", "set_default_adapter", "set_version_status", "sha256_bytes", "sha256_file",
+    "store_support_trial", "touch_api_key", "upgrade_database", "verify_api_key",
 ]
 
 log = logging.getLogger(__name__)

@@ -86,7 +86,7 @@ def readapt_adapter(models: ModelCache, *, mode: Mode = DEFAULT_MODE,
 def cli_readapt_adapter() -> AdaptFn:
     """Return the gated adapter on the configured store (``tipforce contexts readapt``)."""
     from app.settings import Settings
-    from registry.artifacts import LocalArtifactStore
+    from registry.services import LocalArtifactStore
 
     settings = Settings()
     models = ModelCache(LocalArtifactStore(settings.registry.artifacts_dir),

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -22,17 +21,6 @@ from registry.cli.common import (
 contexts_app = typer.Typer(help="Inspect, retire, export and import context vectors.",
                            no_args_is_help=True)
 MODEL_OPTION = typer.Option(None, "--model", "-m", help="name, name@VERSION or name@ALIAS.")
-
-
-# The project's adapter for `readapt`, installed by the app when it assembles the CLI
-# (app.commands.register): the registry itself imports neither the app nor onnxruntime.
-_default_adapter: Callable[[], Any] | None = None
-
-
-def set_default_adapter(factory: Callable[[], Any]) -> None:
-    """Install the factory of the adapter ``readapt`` uses when no ``--adapt`` is given."""
-    global _default_adapter
-    _default_adapter = factory
 
 
 def _cv(validation: dict[str, Any] | None, mode: str | None = None) -> str:
@@ -260,7 +248,7 @@ def readapt_cmd(
 ) -> None:
     """Rebuild every context of one version onto another from the stored support trials."""
     from registry.cli.common import open_database, open_store
-    from registry.contexts.flows import readapt_plan, readapt_version
+    from registry.contexts.flows import default_adapter, readapt_plan, readapt_version
     from registry.errors import InvalidError
     from registry.models.service import resolve_model
 
@@ -279,11 +267,9 @@ def readapt_cmd(
                         [(i.surface, i.tool, i.revision, len(i.trials), len(i.missing_digests),
                           "yes" if i.ready else "no") for i in plan])
             return
-        if adapt is not None:
-            adapter: Any = _load_adapt(adapt)
-        elif _default_adapter is not None:
-            adapter = _default_adapter()
-        else:
+        # --adapt, else the project's gated adapter the app installed (flows.default_adapter)
+        adapter: Any = _load_adapt(adapt) if adapt is not None else default_adapter()
+        if adapter is None:
             raise InvalidError("no adapter installed (run it as `tipforce contexts readapt`, "
                                "or pass --adapt module:function; --dry-run shows the plan)")
         results = readapt_version(db=db, store=open_store(), source_version_id=src.id,

@@ -22,8 +22,6 @@ PENDING: dict[str, set[str]] = {
                       "registry.trials.service", "registry.contexts.flows"},
     "jobs/queue.py": {"registry.artifacts", "registry.db", "registry.jobs.service"},
     "routes/adaptations.py": {"registry.jobs.service"},
-    "routes/contexts.py": {"registry.contexts.service", "registry.contexts.transfer",
-                           "registry.models.service"},
     "schemas/resources.py": {"registry.contexts.entities", "registry.jobs.service",
                              "registry.models.entities"},
     "grpc/server.py": {"registry.keys.service"},

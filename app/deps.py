@@ -1,8 +1,8 @@
 """Dependencies of the routes, as ``Annotated`` aliases: services, the registry, access.
 
 Routes call ``RegistryDep`` (``registry.services.Registry``), whose methods own their
-transactions. ``ReadSession``/``WriteSession`` remain only for the routes not yet moved
-onto it (adaptations, contexts, the dashboard) and go when they do.
+transactions and drop the caches after the commit (its commit hooks); no route opens a
+session of its own.
 
 Services and access checks are ``async`` so a request does not hop to a worker thread
 for each of them: on a loaded 2-core machine every hop can wait a scheduler time slice.
@@ -11,13 +11,12 @@ for each of them: on a loaded 2-core machine every hop can wait a scheduler time
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
-from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
 from app.state import Services
@@ -45,23 +44,6 @@ async def get_registry(request: Request) -> Registry:
 RegistryDep = Annotated[Registry, Depends(get_registry)]
 
 
-def read_session(services: ServicesDep) -> Iterator[Session]:
-    """Yield a read-only session."""
-    with services.db.read() as session:
-        yield session
-
-
-def write_session(services: ServicesDep) -> Iterator[Session]:
-    """Yield a session committed when the route returns (before the response is sent)."""
-    with services.db.write() as session:
-        yield session
-
-
-# scope="function": the transaction ends when the route returns, *before* the response
-# is sent, so a client never reads its own write as missing and a failed commit is
-# answered as an error (FastAPI's default "request" scope would commit after sending).
-ReadSession = Annotated[Session, Depends(read_session, scope="function")]
-WriteSession = Annotated[Session, Depends(write_session, scope="function")]
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
 
 

@@ -7,11 +7,10 @@ from typing import Annotated
 from fastapi import APIRouter, File, Form, Response, UploadFile, status
 from starlette.concurrency import run_in_threadpool
 
-from app.deps import ReadAccess, ReadSession, ServicesDep, WriteAccess, WriteSession
+from app.deps import ReadAccess, RegistryDep, ServicesDep, WriteAccess
 from app.jobs.flows import submit_adaptation
 from app.schemas.resources import AdaptationPublic, JobState
 from app.uploads import read_uploads
-from registry.jobs.service import cancel_job, get_job, list_jobs
 from runtime.adapt import DEFAULT_MODE, Mode
 
 router = APIRouter(prefix="/adaptations", tags=["adaptations"])
@@ -50,20 +49,20 @@ async def submit(
 
 
 @router.get("", response_model=list[AdaptationPublic], summary="List adaptation jobs")
-def list_all(session: ReadSession, _: ReadAccess, state: JobState | None = None,
+def list_all(registry: RegistryDep, _: ReadAccess, state: JobState | None = None,
              limit: int = 100) -> list[AdaptationPublic]:
     """Return jobs, newest first."""
-    return [AdaptationPublic.of(j) for j in list_jobs(session=session, state=state,
-                                                       limit=max(1, min(limit, 1000)))]
+    return [AdaptationPublic.of(j) for j in registry.list_jobs(state=state,
+                                                               limit=max(1, min(limit, 1000)))]
 
 
 @router.get("/{job_id}", response_model=AdaptationPublic, summary="Follow an adaptation job")
-def show(job_id: str, session: ReadSession, _: ReadAccess) -> AdaptationPublic:
+def show(job_id: str, registry: RegistryDep, _: ReadAccess) -> AdaptationPublic:
     """Return the job's state, the gate's figures and decision, and the new revision."""
-    return AdaptationPublic.of(get_job(session=session, job_id=job_id))
+    return AdaptationPublic.of(registry.get_job(job_id))
 
 
 @router.post("/{job_id}/cancel", response_model=AdaptationPublic, summary="Cancel a job")
-def cancel(job_id: str, session: WriteSession, _: WriteAccess) -> AdaptationPublic:
+def cancel(job_id: str, registry: RegistryDep, _: WriteAccess) -> AdaptationPublic:
     """Cancel a queued or running job (a running fit is not saved)."""
-    return AdaptationPublic.of(cancel_job(session=session, job_id=job_id))
+    return AdaptationPublic.of(registry.cancel_job(job_id))

@@ -64,6 +64,7 @@ from registry.contexts.transfer import ContextExport, export_contexts, import_co
 from registry.db import Database, make_engine
 from registry.jobs.flows import finish_adaptation
 from registry.jobs.service import (
+    AdaptationInputs,
     Job,
     JobState,
     cancel_job,
@@ -125,7 +126,8 @@ from registry.trials.service import (
 
 __all__ = [
     "DEFAULT_ENCODING", "HEAD_ROLE", "NOMINAL_FSR_COEFFS", "SPEC_ROLE", "AdaptFn", "AdaptOutcome",
-    "AdaptRequest", "AliasEvent", "ApiKey", "ArtifactStore", "Bundle", "CommitHooks", "Context",
+    "AdaptRequest", "AdaptationInputs", "AliasEvent", "ApiKey", "ArtifactStore", "Bundle",
+    "CommitHooks", "Context",
     "ContextExport", "ContextRevision", "Database", "Job", "JobState", "LocalArtifactStore",
     "ModelMetadata", "ModelVersion", "NewRevision", "ReadaptItem", "ReadaptResult",
     "RegisteredModel", "Registry", "RegistryConfig", "Scope", "SupportTrial", "Topic",

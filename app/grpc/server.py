@@ -36,7 +36,7 @@ from app.serving import oip as core
 from app.serving.infer import F32, InferOutcome
 from app.state import Services
 from registry.errors import AuthenticationError, InvalidError, RegistryError
-from registry.keys.service import Scope
+from registry.services import Scope
 
 log = logging.getLogger(__name__)
 Req = TypeVar("Req")

@@ -7,9 +7,15 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from registry.contexts.entities import Context, ContextRevision
-from registry.jobs.service import AdaptationInputs, Job
-from registry.models.entities import AliasEvent, ModelVersion, RegisteredModel
+from registry.services import (
+    AdaptationInputs,
+    AliasEvent,
+    Context,
+    ContextRevision,
+    Job,
+    ModelVersion,
+    RegisteredModel,
+)
 
 
 class Schema(BaseModel):

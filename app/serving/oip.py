@@ -25,7 +25,6 @@ from app.schemas.oip import (
 )
 from app.serving.infer import F32, ContextChoice, InferOutcome
 from app.state import Services
-from registry import migrate
 from registry.errors import InvalidError, RegistryError
 
 PLATFORM = "onnx_onnxv1"
@@ -54,7 +53,7 @@ def server_version() -> str:
 def database_ready(services: Services) -> bool:
     """Return whether the database answers and its schema is current."""
     try:
-        return migrate.is_up_to_date(services.db.engine)
+        return services.registry.schema_is_current()
     except Exception:  # any failure to reach the database means "not ready"
         return False
 

@@ -21,11 +21,6 @@ PENDING: dict[str, set[str]] = {
                       "registry.jobs.service", "registry.models.service",
                       "registry.trials.service", "registry.contexts.flows"},
     "jobs/queue.py": {"registry.artifacts", "registry.db", "registry.jobs.service"},
-    "schemas/resources.py": {"registry.contexts.entities", "registry.jobs.service",
-                             "registry.models.entities"},
-    "grpc/server.py": {"registry.keys.service"},
-    "serving/oip.py": {"registry.migrate"},
-    "routes/oip.py": {"registry.migrate"},
 }
 
 

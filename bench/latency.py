@@ -18,7 +18,7 @@ from rich.table import Table
 
 from training.latency import onnx_latency, stream_step_latency, torch_latency
 from training.models import ARCHITECTURES, build_model, count_parameters
-from training.report import PAPER_T1
+from training.tables.report import PAPER_T1
 
 
 def main() -> None:

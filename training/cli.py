@@ -23,7 +23,7 @@ def _train_film(data: Path, out: Path, *, seed: int, epochs: int, minutes: float
     from rich.console import Console
 
     from training.film_train import load_film_checkpoint
-    from training.table4_cli import train_film
+    from training.tables.table4_cli import train_film
 
     given = [flag for flag, set_ in unsupported.items() if set_]
     if given:
@@ -132,7 +132,7 @@ def register(app: typer.Typer) -> None:
         console = Console()
         command = "tipforce " + " ".join(shlex.quote(a) for a in sys.argv[1:])
         if table == "4":
-            from training.table4_cli import reproduce_table4
+            from training.tables.table4_cli import reproduce_table4
 
             md = reproduce_table4(data=data, out=out, seeds=seeds, quick=quick, k=k,
                                   oracle=oracle, backbone=backbone, command=command)
@@ -140,7 +140,7 @@ def register(app: typer.Typer) -> None:
             return
         import dataclasses
 
-        from training.reproduce import TABLES, ReproduceConfig, quick_config, reproduce
+        from training.tables.reproduce import TABLES, ReproduceConfig, quick_config, reproduce
 
         if table not in TABLES:
             raise typer.BadParameter(f"expected one of {', '.join(TABLES)} or 4",
@@ -165,7 +165,7 @@ def register(app: typer.Typer) -> None:
         """Export a FiLM checkpoint as the ONNX artifact set the server loads."""
         from rich.console import Console
 
-        from training.table4_cli import export_film
+        from training.tables.table4_cli import export_film
 
         if not checkpoint.exists():
             raise typer.BadParameter(f"no such file: {checkpoint}", param_hint="--checkpoint")

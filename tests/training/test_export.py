@@ -130,7 +130,7 @@ def test_film_checkpoint_exports_to_a_loadable_artifact_set(tmp_path: Path) -> N
     from types import SimpleNamespace
 
     from training.film_train import FiLMTrainConfig, save_film_checkpoint
-    from training.table4_cli import export_film
+    from training.tables.table4_cli import export_film
 
     model = random_film_model(seed=6)
     splits = SimpleNamespace(norm=random_norm(), features=[f"f{i}" for i in range(24)],

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from physics.benchmark import regime_jobs, write_jobs
-from training.label_floor import label_floor
+from training.tables.label_floor import label_floor
 
 
 def test_load_share_explains_part_of_the_label(tmp_path: Path) -> None:

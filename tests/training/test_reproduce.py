@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from training.reproduce import ReproduceConfig, reproduce
+from training.tables.reproduce import ReproduceConfig, reproduce
 from training.trainer import TrainConfig
 
 TINY = TrainConfig(max_epochs=1, patience=1, T=40, stream_batch=4, seg_len=450, chunk=150,

@@ -13,7 +13,7 @@ from runtime.context_select import auroc
 from runtime.onnx_runtime import Runtime
 from tests.training.film_fixtures import write_synthetic_dataset
 from training.film_train import FiLMTrainConfig
-from training.table4 import ForgettingError, Table4Config, _check_retained, run_table4
+from training.tables.table4 import ForgettingError, Table4Config, _check_retained, run_table4
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +76,7 @@ def test_auroc_extremes_and_ties() -> None:
 
 def test_runs_over_disjoint_seeds_merge_into_one_report(
         table: tuple[dict, Path, Path], tmp_path: Path) -> None:  # type: ignore[type-arg]
-    from training.table4_cli import merge_table4
+    from training.tables.table4_cli import merge_table4
 
     doc, out, _ = table
     other = json.loads(json.dumps(doc, default=float))

@@ -7,7 +7,7 @@ trials says how far the label is from *any* function of the instantaneous tip fo
 rest is sensor dynamics (hysteresis, creep, lag) and how the load spreads over the sponge.
 A model of robot states has to infer both from history, or leave them as error.
 
-    python -m training.label_floor --data /work/data/bench
+    python -m training.tables.label_floor --data /work/data/bench
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def label_floor(root: str | Path) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> None:
     """Print the floor as a Markdown table."""
-    ap = argparse.ArgumentParser(prog="python -m training.label_floor", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m training.tables.label_floor", description=__doc__)
     ap.add_argument("--data", type=Path, required=True)
     doc = label_floor(ap.parse_args(argv).data)
     print("| FSR counts as a 5th-order polynomial of | val RMSE ADC | rms of per-trial "

@@ -9,7 +9,7 @@ regime's support trials (head frozen, L-BFGS on cached stream features) and comp
 **support-set** RMSE: the decision uses nothing else. The held-out validation RMSE under
 z₀ and the test RMSE of the fitted z are recorded beside it for information only.
 
-    nice python -m training.head_norm_study --data DIR --out docs/results/adaptation \
+    nice python -m training.tables.head_norm_study --data DIR --out docs/results/adaptation \
         [--minutes 6] [--seed 0]
 """
 
@@ -165,7 +165,7 @@ def main(argv: list[str] | None = None) -> None:
     import shlex
     import sys
 
-    ap = argparse.ArgumentParser(prog="python -m training.head_norm_study")
+    ap = argparse.ArgumentParser(prog="python -m training.tables.head_norm_study")
     ap.add_argument("--data", type=Path, required=True)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--minutes", type=float, default=6.0, help="pretraining budget per head")
@@ -177,7 +177,7 @@ def main(argv: list[str] | None = None) -> None:
     base = FiLMTrainConfig(seed=args.seed, max_minutes=args.minutes)
     results = {norm: study_one(splits, ds, replace(base, head_norm=norm), args.stride)
                for norm in ("layer", "batch")}
-    doc = {"command": "python -m training.head_norm_study " + shlex.join(
+    doc = {"command": "python -m training.tables.head_norm_study " + shlex.join(
         argv if argv is not None else sys.argv[1:]), "data": str(args.data),
         "data_digest": ds.digest, "seed": args.seed, "stride": args.stride,
         "recipe": {k: v for k, v in asdict(base).items() if k not in ("seed", "head_norm")},

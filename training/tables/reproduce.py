@@ -101,8 +101,8 @@ def _trial_means(records: Sequence[dict[str, Any]], key: str = "per_trial_rmse")
 
 def table1(data: Path, cfg: ReproduceConfig, out: Path) -> dict[str, Any]:
     """Table I: every architecture × seeds; latency; Wilcoxon best vs runner-up."""
-    from training.figures import profile_figure, residual_histogram
     from training.latency import onnx_latency, stream_step_latency, torch_latency
+    from training.tables.figures import profile_figure, residual_histogram
 
     splits = load_splits(data)
     per_run = _per_run(cfg, len(cfg.archs) * cfg.seeds)
@@ -205,7 +205,7 @@ def table_window(data: Path, cfg: ReproduceConfig, out: Path) -> dict[str, Any]:
     last T/2 steps, so it learns with T/2…T samples of history) and scored on fresh
     windows of T; the stream-trained LSTM scored as a stream is the T = ∞ reference.
     """
-    from training.figures import curve_figure
+    from training.tables.figures import curve_figure
 
     splits = load_splits(data)
     per_run = _per_run(cfg, (len(cfg.t_sweep) + 1) * cfg.seeds)
@@ -243,7 +243,7 @@ def reproduce(table: str, data: str | Path, out: str | Path, cfg: ReproduceConfi
               command: str = "") -> dict[str, Any]:
     """Run one table, write table<N>.json and table<N>.md (and figures) under ``out``."""
     from physics.dataset import Dataset
-    from training.report import write_markdown
+    from training.tables.report import write_markdown
 
     if table not in TABLES:
         raise ValueError(f"unknown table {table!r}; expected one of {', '.join(TABLES)} or 4")

@@ -27,7 +27,6 @@ from runtime.artifacts import load_spec
 from runtime.conformal import conformal_quantile, coverage, interval_half_width
 from runtime.context_select import Selector, auroc, segment_descriptors
 from runtime.onnx_runtime import Runtime
-from training import table4_refs as refs
 from training.data import Splits, load_splits, prepare
 from training.export import export_artifacts
 from training.film import FiLMModel
@@ -38,6 +37,7 @@ from training.film_train import (
     pretrain_film,
     save_film_checkpoint,
 )
+from training.tables import table4_refs as refs
 
 log = logging.getLogger(__name__)
 BASE = regime_name(*BASELINE)
@@ -286,7 +286,7 @@ def run_table4(data: str | Path, out: str | Path, cfg: Table4Config | None = Non
     Checkpoints and artifacts of every seed go to ``work`` (default ``out/work``): keep it
     outside a committed report folder.
     """
-    from training.table4_report import write_report
+    from training.tables.table4_report import write_report
 
     cfg = cfg or Table4Config()
     out = Path(out)

@@ -2,7 +2,7 @@
 
 training/cli.py owns the `reproduce` and `export` commands; it calls
 ``reproduce_table4(...)`` for ``--table 4`` and ``export_film(...)`` for a FiLM checkpoint.
-Until then: ``python -m training.table4_cli --data DIR --out DIR [--seeds N] [--quick]``.
+Until then: ``python -m training.tables.table4_cli --data DIR --out DIR [--seeds N] [--quick]``.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from training.table4 import Table4Config
+from training.tables.table4 import Table4Config
 
 
 def table4_config(*, seeds: int = 5, quick: bool = False, k: int = 5, oracle: bool = True,
@@ -36,7 +36,7 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
                      oracle_minutes: float | None = None,
                      overrides: dict[str, Any] | None = None) -> Path:
     """Run Table IV and write table4.{json,md,png} into out; return the Markdown path."""
-    from training.table4 import run_table4
+    from training.tables.table4 import run_table4
 
     cfg = replace(table4_config(seeds=seeds, quick=quick, k=k, oracle=oracle,
                                 backbone=backbone), refs_seeds=refs_seeds)
@@ -86,7 +86,7 @@ def merge_table4(parts: list[Path], out: Path, *, command: str = "",
     """Merge table4.json files of runs over disjoint seeds into one report in out."""
     import json
 
-    from training.table4_report import write_report
+    from training.tables.table4_report import write_report
 
     docs = [json.loads((p / "table4.json").read_text()) for p in parts]
     if len({d["data_digest"] for d in docs}) != 1:
@@ -106,7 +106,7 @@ def merge_table4(parts: list[Path], out: Path, *, command: str = "",
 def main(argv: list[str] | None = None) -> None:
     """Parse arguments and run Table IV (stand-in until `tipforce reproduce --table 4`)."""
     from training.film_train import FiLMTrainConfig
-    ap = argparse.ArgumentParser(prog="python -m training.table4_cli", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m training.tables.table4_cli", description=__doc__)
     ap.add_argument("--data", type=Path, required=True)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--seeds", type=int, default=5)
@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> None:
             train_film(data=args.data, out=args.out / f"film_seed{seed}.pt", seed=seed,
                        max_minutes=args.max_minutes, backbone=bb)
         return
-    command = "python -m training.table4_cli " + shlex.join(argv if argv is not None
+    command = "python -m training.tables.table4_cli " + shlex.join(argv if argv is not None
                                                              else sys.argv[1:])
     reproduce_table4(data=args.data, out=args.out, seeds=args.seeds, quick=args.quick, k=args.k,
                      oracle=not args.no_oracle, backbone=args.backbone, command=command,

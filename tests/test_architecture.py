@@ -42,7 +42,8 @@ def _leaf_modules(graph: grimp.ImportGraph) -> list[str]:
 
 
 def test_no_module_imports_round_a_circle() -> None:
-    graph = grimp.build_graph(*PACKAGES)
+    # Imports under `if TYPE_CHECKING:` are annotations only and never run.
+    graph = grimp.build_graph(*PACKAGES, exclude_type_checking_imports=True)
     assert module_cycles(graph, _leaf_modules(graph)) == []
 
 

@@ -114,7 +114,7 @@ def worker(
     from app.jobs.queue import QUEUE, WorkerContext, apply_schema, make_app, set_context
     from app.serving.models import ModelCache
     from app.settings import Settings
-    from registry.services import Database, LocalArtifactStore
+    from registry.services import Database, LocalArtifactStore, Registry
 
     settings = Settings()
     if not settings.database_url.startswith("postgresql"):
@@ -124,7 +124,7 @@ def worker(
         raise typer.Exit(2)
     db = Database.from_url(settings.database_url)
     store = LocalArtifactStore(settings.registry.artifacts_dir)
-    set_context(WorkerContext(db=db, store=store, name=worker_name("worker"),
+    set_context(WorkerContext(registry=Registry(db, store), name=worker_name("worker"),
                               models=ModelCache(store, settings.model_cache_dir,
                                                 threads=settings.onnx_threads)))
     queue_app = make_app(settings.database_url)

@@ -47,9 +47,8 @@ class Services:
         if settings.jobs == "procrastinate":
             jobs = DeferringExecutor(settings.database_url)
         else:
-            jobs = InProcessExecutor(db=db, store=store, models=models,
-                                     threads=settings.job_threads, poll_s=settings.job_poll_s,
-                                     on_done=lambda _job: inference.invalidate())
+            jobs = InProcessExecutor(registry=registry, models=models,
+                                     threads=settings.job_threads, poll_s=settings.job_poll_s)
         keys: TTLCache[ApiKey] = TTLCache(settings.cache_ttl_s)
         registry.hooks.subscribe(_invalidator(inference, keys))
         return cls(settings=settings, registry=registry, models=models, inference=inference,
@@ -57,7 +56,7 @@ class Services:
 
     @property
     def db(self) -> Database:
-        """Return the registry's database (for the job runners that hold their own sessions)."""
+        """Return the registry's database (tests and scripts; the app goes through ``registry``)."""
         return self.registry.db
 
     @property

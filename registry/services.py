@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import timedelta
@@ -34,6 +34,7 @@ from typing import Any, Literal
 from sqlalchemy.orm import Session
 
 from registry.artifacts import ArtifactStore, LocalArtifactStore, sha256_bytes, sha256_file
+from registry.base import check_key
 from registry.config import (
     RegistryConfig,
     default_data_dir,
@@ -67,6 +68,7 @@ from registry.jobs.service import (
     AdaptationInputs,
     Job,
     JobState,
+    TrialFile,
     cancel_job,
     claim_next_job,
     complete_job,
@@ -125,16 +127,16 @@ from registry.trials.service import (
 )
 
 __all__ = [
-    "DEFAULT_ENCODING", "HEAD_ROLE", "NOMINAL_FSR_COEFFS", "SPEC_ROLE", "AdaptFn", "AdaptOutcome",
-    "AdaptRequest", "AdaptationInputs", "AliasEvent", "ApiKey", "ArtifactStore", "Bundle",
-    "CommitHooks", "Context",
-    "ContextExport", "ContextRevision", "Database", "Job", "JobState", "LocalArtifactStore",
-    "ModelMetadata", "ModelVersion", "NewRevision", "ReadaptItem", "ReadaptResult",
-    "RegisteredModel", "Registry", "RegistryConfig", "Scope", "SupportTrial", "Topic",
-    "VersionStatus", "add_revision", "alias_history", "cancel_job", "claim_next_job",
-    "complete_job", "context_for_inference", "context_history", "create_api_key",
-    "default_data_dir", "default_database_url", "delete_alias", "enqueue_job", "export_contexts",
-    "fail_job", "files_by_role", "find_support_trials", "finish_adaptation", "get_context",
+    "DEFAULT_ENCODING", "HEAD_ROLE", "NOMINAL_FSR_COEFFS", "SPEC_ROLE", "AdaptFn",
+    "AdaptOutcome", "AdaptRequest", "AdaptationInputs", "AliasEvent", "ApiKey", "ArtifactStore",
+    "Bundle", "CommitHooks", "Context", "ContextExport", "ContextRevision", "Database", "Job",
+    "JobState", "LocalArtifactStore", "ModelMetadata", "ModelVersion", "NewRevision",
+    "NewTrial", "ReadaptItem", "ReadaptResult", "RegisteredModel", "Registry", "RegistryConfig",
+    "Scope", "SupportTrial", "Topic", "TrialFile", "VersionStatus", "add_revision",
+    "alias_history", "cancel_job", "check_key", "claim_next_job", "complete_job",
+    "context_for_inference", "context_history", "create_api_key", "default_data_dir",
+    "default_database_url", "delete_alias", "enqueue_job", "export_contexts", "fail_job",
+    "files_by_role", "find_support_trials", "finish_adaptation", "get_context",
     "get_context_by_id", "get_job", "get_model_version", "get_model_version_by_id",
     "get_support_trial", "heartbeat", "import_contexts", "list_api_keys", "list_contexts",
     "list_jobs", "list_models", "list_support_trials", "list_versions", "load_support_trial",
@@ -182,6 +184,16 @@ class CommitHooks:
                 listener(changed)
             except Exception:  # the change is committed: report, never undo or re-raise
                 log.exception("commit listener %r failed for %s", listener, sorted(changed))
+
+
+@dataclass(frozen=True)
+class NewTrial:
+    """A checked support trial to store with its job (``Registry.enqueue_adaptation``)."""
+
+    data: bytes
+    filename: str
+    n_rows: int | None = None
+    meta: dict[str, Any] | None = None
 
 
 def upgrade_database(url: str) -> None:
@@ -382,6 +394,12 @@ class Registry:
             return list_contexts(session=session, model_version_id=model_version_id,
                                  include_retired=include_retired)
 
+    def get_context(self, *, model_version_id: int, surface: str, tool: str) -> Context:
+        """Return the context of one (model version, surface, tool), whatever its status."""
+        with self._read() as session:
+            return get_context(session=session, model_version_id=model_version_id,
+                               surface=surface, tool=tool)
+
     def get_context_by_id(self, context_id: int) -> Context:
         """Return a context by id."""
         with self._read() as session:
@@ -414,6 +432,35 @@ class Registry:
                                    target_ref=target_ref)
 
     # -- jobs (thin: the adaptation work owns their flows) ---------------------------------
+
+    def enqueue_adaptation(self, *, model_version_id: int, surface: str, tool: str,
+                           trials: Sequence[NewTrial], created_by: str, max_attempts: int,
+                           inputs: Callable[[Sequence[SupportTrial]], AdaptationInputs]
+                           ) -> Job:
+        """Store the support trials and their queued job in one transaction.
+
+        ``inputs`` builds the job's inputs from the stored trials' records (their digests),
+        so a crash leaves either the trials and the job, or neither.
+        """
+        with self._write("trials", "jobs") as session:
+            stored = [store_support_trial(session=session, store=self.store, data=t.data,
+                                          filename=t.filename, surface=surface, tool=tool,
+                                          uploaded_by=created_by, n_rows=t.n_rows,
+                                          meta=t.meta) for t in trials]
+            return enqueue_job(session=session, model_version_id=model_version_id,
+                               surface=surface, tool=tool, created_by=created_by,
+                               max_attempts=max_attempts, inputs=inputs(stored))
+
+    def finish_adaptation(self, *, job_id: str, outcome: AdaptOutcome,
+                          created_by: str) -> tuple[Job, Context | None]:
+        """Record a job's outcome: an accepted fit's revision and the job's end commit together.
+
+        Fires ``jobs`` and ``contexts`` after the commit, so the served context changes in
+        the caches only once it is durable (see ``registry.jobs.flows.finish_adaptation``).
+        """
+        with self._write("jobs", "contexts") as session:
+            return finish_adaptation(session=session, job_id=job_id, outcome=outcome,
+                                     created_by=created_by)
 
     def get_job(self, job_id: str) -> Job:
         """Return a job by id."""

@@ -15,8 +15,7 @@ from app.serving.bundle import DEFAULT_ENCODING
 from app.serving.models import LoadedModel, ModelCache, readout_of
 from app.validation import parse_trial
 from physics.trial import Trial
-from registry.contexts.entities import Context
-from registry.contexts.flows import AdaptFn, AdaptOutcome, AdaptRequest
+from registry.services import AdaptFn, AdaptOutcome, AdaptRequest, Context
 from runtime.adapt import (
     DEFAULT_MARGIN,
     DEFAULT_MODE,

@@ -12,15 +12,12 @@ import logging
 import os
 import socket
 import threading
-from collections.abc import Callable
 from typing import Protocol
 
 from app.jobs.flows import run_next
 from app.metrics import JOBS_ACTIVE
 from app.serving.models import ModelCache
-from registry.artifacts import ArtifactStore
-from registry.db import Database
-from registry.jobs.service import Job, recover_stale_jobs
+from registry.services import Job, Registry
 
 log = logging.getLogger(__name__)
 
@@ -46,20 +43,20 @@ class JobExecutor(Protocol):
 class InProcessExecutor:
     """A small pool of threads that claim queued jobs from the database and run them."""
 
-    def __init__(self, *, db: Database, store: ArtifactStore, models: ModelCache,
-                 threads: int, poll_s: float,
-                 on_done: Callable[[Job], None] | None = None) -> None:
-        self.db, self.store, self.models = db, store, models
-        self.threads, self.poll_s, self.on_done = threads, poll_s, on_done
+    def __init__(self, *, registry: Registry, models: ModelCache, threads: int,
+                 poll_s: float) -> None:
+        # A finished job's new context reaches the caches through the registry's commit
+        # hooks (Registry.finish_adaptation), so the executor needs no callback of its own.
+        self.registry, self.models = registry, models
+        self.threads, self.poll_s = threads, poll_s
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._workers: list[threading.Thread] = []
 
     def start(self) -> None:
         """Requeue jobs a previous process left running, then start the threads."""
-        with self.db.write() as session:
-            for job in recover_stale_jobs(session=session, stale_after=None):
-                log.warning("job %s was interrupted; now %s", job.id, job.state)
+        for job in self.registry.recover_stale_jobs(stale_after=None):
+            log.warning("job %s was interrupted; now %s", job.id, job.state)
         for i in range(self.threads):
             t = threading.Thread(target=self._loop, name=f"tipforce-job-{i}", daemon=True)
             t.start()
@@ -83,16 +80,13 @@ class InProcessExecutor:
             try:
                 JOBS_ACTIVE.inc()
                 try:
-                    job = run_next(db=self.db, store=self.store, models=self.models,
-                                   worker=name)
+                    job = run_next(registry=self.registry, models=self.models, worker=name)
                 finally:
                     JOBS_ACTIVE.dec()
             except Exception:  # the database went away: wait and try again
                 log.exception("job loop: claiming or recording a job failed; retrying")
                 job = None
             if job is not None:
-                if self.on_done is not None:
-                    self.on_done(job)
                 continue
             self._wake.wait(self.poll_s)
             self._wake.clear()

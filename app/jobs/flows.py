@@ -1,11 +1,13 @@
 """The adaptation workflow: validate and store uploads with a queued job; run a job.
 
 ``submit_adaptation`` commits the support trials and the queued job in one transaction
-before it returns, so a 202 always names a job that survives a restart.
-``run_adaptation`` fits the context outside any transaction (``app.jobs.adapter``: the
-validation-gated ``runtime.adapt.adapt_context``) and then records the outcome in one
-transaction: an accepted fit's new revision together with the job's success, or a
-rejected job with its figures and no revision. A crash leaves either all or nothing.
+(``Registry.enqueue_adaptation``) before it returns, so a 202 always names a job that
+survives a restart. ``run_adaptation`` fits the context outside any transaction
+(``app.jobs.adapter``: the validation-gated ``runtime.adapt.adapt_context``) and then
+records the outcome in one transaction (``Registry.finish_adaptation``): an accepted fit's
+new revision together with the job's success, or a rejected job with its figures and no
+revision. A crash leaves either all or nothing; the registry's commit hooks drop the
+cached contexts after that commit.
 """
 
 from __future__ import annotations
@@ -19,25 +21,17 @@ from app.jobs.adapter import adapt_loaded, to_record
 from app.metrics import job_event
 from app.serving.models import ModelCache
 from app.validation import CheckedTrial, check_trial, parse_trial
-from registry.artifacts import ArtifactStore
-from registry.base import check_key
-from registry.contexts.entities import Context
-from registry.contexts.service import get_context
-from registry.db import Database
 from registry.errors import InvalidError, InvalidTransitionError, NotFoundError, RegistryError
-from registry.jobs.flows import finish_adaptation
-from registry.jobs.service import (
+from registry.services import (
     AdaptationInputs,
+    Context,
     Job,
+    NewTrial,
+    Registry,
+    SupportTrial,
     TrialFile,
-    claim_next_job,
-    enqueue_job,
-    fail_job,
-    get_job,
-    heartbeat,
+    check_key,
 )
-from registry.models.service import get_model_version_by_id, resolve_model
-from registry.trials.service import store_support_trial
 from runtime.adapt import DEFAULT_MARGIN, MODES, Mode
 
 log = logging.getLogger(__name__)
@@ -51,7 +45,7 @@ class Upload:
     data: bytes
 
 
-def submit_adaptation(*, db: Database, store: ArtifactStore, model: str, surface: str,
+def submit_adaptation(*, registry: Registry, model: str, surface: str,
                       tool: str, mode: Mode, uploads: Sequence[Upload], created_by: str,
                       max_rows: int, max_attempts: int,
                       margin: float = DEFAULT_MARGIN, gate: bool = True) -> Job:
@@ -63,8 +57,7 @@ def submit_adaptation(*, db: Database, store: ArtifactStore, model: str, surface
                            mode=mode)
     if not uploads:
         raise InvalidError("upload at least one support trial (field 'trials')")
-    with db.read() as session:
-        version = resolve_model(session=session, ref=model)
+    version = registry.resolve_model(model)
     checked: list[tuple[Upload, CheckedTrial]] = []
     seen: dict[str, str] = {}
     for up in uploads:
@@ -78,34 +71,33 @@ def submit_adaptation(*, db: Database, store: ArtifactStore, model: str, surface
                                file=ck.filename)
         seen[digest] = ck.filename
         checked.append((up, ck))
-    with db.write() as session:
-        trials = [store_support_trial(
-            session=session, store=store, data=up.data, filename=ck.filename, surface=surface,
-            tool=tool, uploaded_by=created_by, n_rows=ck.n_rows,
+
+    def inputs(trials: Sequence[SupportTrial]) -> AdaptationInputs:
+        return AdaptationInputs(
+            model=version.ref, mode=mode, k=len(trials), margin=margin, gate=gate,
+            trials=tuple(t.digest for t in trials),
+            files=tuple(TrialFile(filename=ck.filename, rows=ck.n_rows) for _, ck in checked))
+
+    job = registry.enqueue_adaptation(
+        model_version_id=version.id, surface=surface, tool=tool, created_by=created_by,
+        max_attempts=max_attempts, inputs=inputs, trials=[NewTrial(
+            data=up.data, filename=ck.filename, n_rows=ck.n_rows,
             meta={"labelled": ck.n_labelled, "sample_rate_hz": ck.sample_rate_hz,
                   **{k: v for k, v in ck.trial.meta.items() if isinstance(v, str | int | float)}})
-            for up, ck in checked]
-        job = enqueue_job(
-            session=session, model_version_id=version.id, surface=surface, tool=tool,
-            created_by=created_by, max_attempts=max_attempts, inputs=AdaptationInputs(
-                model=version.ref, mode=mode, k=len(trials), margin=margin, gate=gate,
-                trials=tuple(t.digest for t in trials),
-                files=tuple(TrialFile(filename=ck.filename, rows=ck.n_rows)
-                            for _, ck in checked)))
+            for up, ck in checked])
     job_event("queued")
     log.info("job %s queued: %s %s×%s from %d trial(s)", job.id, version.ref, surface, tool,
-             len(trials))
+             len(checked))
     return job
 
 
-def _current(db: Database, job: Job) -> Context | None:
+def _current(registry: Registry, job: Job) -> Context | None:
     """Return the context this job's regime is served with now, if any."""
-    with db.read() as session:
-        try:
-            return get_context(session=session, model_version_id=job.model_version_id,
-                               surface=job.surface, tool=job.tool)
-        except NotFoundError:
-            return None
+    try:
+        return registry.get_context(model_version_id=job.model_version_id,
+                                    surface=job.surface, tool=job.tool)
+    except NotFoundError:
+        return None
 
 
 def _mode(inputs: AdaptationInputs) -> Mode:
@@ -115,40 +107,33 @@ def _mode(inputs: AdaptationInputs) -> Mode:
     return inputs.mode  # type: ignore[return-value]  # checked just above
 
 
-def run_adaptation(*, db: Database, store: ArtifactStore, models: ModelCache, job: Job,
-                   worker: str) -> Job:
+def run_adaptation(*, registry: Registry, models: ModelCache, job: Job, worker: str) -> Job:
     """Run a claimed (running) job to the end; return it succeeded or failed."""
     try:
-        with db.read() as session:
-            version = get_model_version_by_id(session=session,
-                                              model_version_id=job.model_version_id)
+        version = registry.get_model_version_by_id(job.model_version_id)
         loaded = models.get(version)
         inputs = job.adaptation
-        trials = [parse_trial(store.get(d), inputs.filename(i))
+        trials = [parse_trial(registry.store.get(d), inputs.filename(i))
                   for i, d in enumerate(inputs.trials)]
-        with db.write() as session:
-            heartbeat(session=session, job_id=job.id, worker=worker)
-        outcome = adapt_loaded(loaded, trials, mode=_mode(inputs), current=_current(db, job),
-                               digests=inputs.trials, gate=inputs.gate,
+        registry.heartbeat(job_id=job.id, worker=worker)
+        outcome = adapt_loaded(loaded, trials, mode=_mode(inputs),
+                               current=_current(registry, job), digests=inputs.trials,
+                               gate=inputs.gate,
                                margin=DEFAULT_MARGIN if inputs.margin is None
                                else inputs.margin)
-        with db.write() as session:
-            done, _ctx = finish_adaptation(session=session, job_id=job.id,
-                                           created_by=job.created_by,
-                                           outcome=to_record(outcome))
+        done, _ctx = registry.finish_adaptation(job_id=job.id, created_by=job.created_by,
+                                                outcome=to_record(outcome))
     except InvalidTransitionError as exc:  # cancelled meanwhile: nothing was saved
         log.info("job %s was not saved: %s", job.id, exc.message)
-        with db.read() as session:
-            return get_job(session=session, job_id=job.id)
+        return registry.get_job(job.id)
     except Exception as exc:
         # Bad input fails for good; anything else (a lost database, a killed worker's
         # leftovers) is retried while attempts remain.
         retry = not isinstance(exc, RegistryError | ValueError)
         log.warning("job %s attempt %d failed: %s: %s", job.id, job.attempts,
                     type(exc).__name__, exc)
-        with db.write() as session:
-            failed = fail_job(session=session, job_id=job.id, retry=retry,
-                              error=f"{type(exc).__name__}: {exc}")
+        failed = registry.fail_job(job_id=job.id, retry=retry,
+                                   error=f"{type(exc).__name__}: {exc}")
         job_event(failed.state)
         return failed
     job_event(done.state)
@@ -156,12 +141,10 @@ def run_adaptation(*, db: Database, store: ArtifactStore, models: ModelCache, jo
     return done
 
 
-def run_next(*, db: Database, store: ArtifactStore, models: ModelCache,
-             worker: str) -> Job | None:
+def run_next(*, registry: Registry, models: ModelCache, worker: str) -> Job | None:
     """Claim the oldest queued job and run it; return it, or None if the queue is empty."""
-    with db.write() as session:
-        job = claim_next_job(session=session, worker=worker)
+    job = registry.claim_next_job(worker=worker)
     if job is None:
         return None
     job_event("running")
-    return run_adaptation(db=db, store=store, models=models, job=job, worker=worker)
+    return run_adaptation(registry=registry, models=models, job=job, worker=worker)

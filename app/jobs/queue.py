@@ -15,8 +15,7 @@ from typing import Any
 
 import procrastinate
 
-from registry.artifacts import ArtifactStore
-from registry.db import Database
+from registry.services import Registry
 
 log = logging.getLogger(__name__)
 QUEUE = "adaptations"
@@ -29,8 +28,7 @@ STALE_AFTER = timedelta(minutes=5)
 class WorkerContext:
     """What the task needs; set once by `tipforce worker` before it starts."""
 
-    db: Database
-    store: ArtifactStore
+    registry: Registry
     models: Any  # app.serving.models.ModelCache
     name: str
 
@@ -79,14 +77,12 @@ def set_context(ctx: WorkerContext) -> None:
 def run_task(job_id: str) -> None:
     """Body of the task: recover stale jobs, then run the oldest queued one."""
     from app.jobs.flows import run_next
-    from registry.jobs.service import recover_stale_jobs
 
     if _context is None:
         raise RuntimeError("worker context not set; start workers with `tipforce worker`")
     ctx = _context
-    with ctx.db.write() as session:
-        recover_stale_jobs(session=session, stale_after=STALE_AFTER)
-    job = run_next(db=ctx.db, store=ctx.store, models=ctx.models, worker=ctx.name)
+    ctx.registry.recover_stale_jobs(stale_after=STALE_AFTER)
+    job = run_next(registry=ctx.registry, models=ctx.models, worker=ctx.name)
     log.info("task for job %s ran %s", job_id, job.id if job else "nothing (queue empty)")
 
 
@@ -97,8 +93,8 @@ def run_sweep(limit: int = 100) -> int:
     if _context is None:
         raise RuntimeError("worker context not set; start workers with `tipforce worker`")
     ran = 0
-    while ran < limit and run_next(db=_context.db, store=_context.store,
-                                   models=_context.models, worker=_context.name) is not None:
+    while ran < limit and run_next(registry=_context.registry, models=_context.models,
+                                   worker=_context.name) is not None:
         ran += 1
     return ran
 

@@ -39,7 +39,7 @@ async def submit(
     s = services.settings
     uploads = await read_uploads(trials, s)
     job = await run_in_threadpool(
-        submit_adaptation, db=services.db, store=services.store, model=model,
+        submit_adaptation, registry=services.registry, model=model,
         surface=surface, tool=tool, mode=mode, uploads=uploads, created_by=principal.name,
         max_rows=s.max_rows_per_trial, max_attempts=s.job_max_attempts,
         margin=s.adapt_margin, gate=s.adapt_gate)

@@ -19,6 +19,7 @@ from client.http import ApiError, AsyncClient, Client
 from registry.artifacts import LocalArtifactStore
 from registry.db import Database
 from registry.jobs.service import claim_next_job, get_job, recover_stale_jobs
+from registry.services import Registry
 from tests.app.builders import SURFACE, TOOL, WINDOW_T, trial, trial_bytes
 from tests.app.conftest import PG_ENV, Env, make_settings, register_tiny, wait_for_job
 
@@ -41,7 +42,7 @@ def bank(database: Database, tmp_path: Path, backbone_dir: Path) -> Bank:
 def queue_job(env: Bank, n: int = 2) -> str:
     store = LocalArtifactStore(env.settings.registry.artifacts_dir)
     job = submit_adaptation(
-        db=env.db, store=store, model="tiny@1", surface=SURFACE, tool=TOOL, mode="z",
+        registry=Registry(env.db, store), model="tiny@1", surface=SURFACE, tool=TOOL, mode="z",
         uploads=[Upload(f"s{i}.parquet", trial_bytes(trial(20 + i))) for i in range(n)],
         created_by="tests", max_rows=10_000, max_attempts=2,
         gate=False)  # these tests are about recovery: the gate is tested in test_gate*.py
@@ -138,7 +139,7 @@ def test_procrastinate_worker_runs_jobs_the_server_announced(
                                     for i in range(2)], model="tiny@1", surface=SURFACE,
                                    tool=TOOL)
         assert tf.job(job["id"])["state"] == "queued"  # no thread in the server runs it
-        set_context(WorkerContext(db=database, store=store, name=worker_name("test"),
+        set_context(WorkerContext(registry=Registry(database, store), name=worker_name("test"),
                                   models=ModelCache(store, settings.model_cache_dir)))
         make_app(pg_url, **pool).run_worker(queues=[QUEUE], wait=False,
                                                  install_signal_handlers=False)
@@ -160,7 +161,7 @@ def test_the_worker_sweep_runs_jobs_whose_announcement_was_lost(bank: Bank) -> N
 
     job_id = queue_job(bank)  # stored, but no procrastinate task was deferred
     store = LocalArtifactStore(bank.settings.registry.artifacts_dir)
-    set_context(WorkerContext(db=bank.db, store=store, name=worker_name("sweep"),
+    set_context(WorkerContext(registry=Registry(bank.db, store), name=worker_name("sweep"),
                               models=ModelCache(store, bank.settings.model_cache_dir)))
     assert run_sweep() == 1
     with bank.db.read() as session:

@@ -1,9 +1,9 @@
 """The app talks to the registry through its service API: ``registry.services`` (and errors).
 
 ``registry.services.Registry`` owns the transactions; its module re-exports the entities,
-constants and configuration the app needs. The files listed in ``PENDING`` still reach
-registry modules directly while other work rewrites them (validation-gated adaptation:
-jobs, adaptation and context routes, response schemas; gRPC); the list may only shrink.
+constants and configuration the app needs. ``PENDING`` lists app files allowed to reach
+registry modules directly while they are being moved; it is empty now and may only shrink,
+so a new direct import fails here.
 """
 
 from __future__ import annotations
@@ -13,15 +13,7 @@ from pathlib import Path
 
 APP = Path(__file__).resolve().parents[2] / "app"
 API = {"registry.services", "registry.errors"}
-PENDING: dict[str, set[str]] = {
-    "jobs/adapter.py": {"registry.contexts.entities", "registry.contexts.flows"},
-    "jobs/executor.py": {"registry.artifacts", "registry.db", "registry.jobs.service"},
-    "jobs/flows.py": {"registry.artifacts", "registry.base", "registry.contexts.entities",
-                      "registry.contexts.service", "registry.db", "registry.jobs.flows",
-                      "registry.jobs.service", "registry.models.service",
-                      "registry.trials.service", "registry.contexts.flows"},
-    "jobs/queue.py": {"registry.artifacts", "registry.db", "registry.jobs.service"},
-}
+PENDING: dict[str, set[str]] = {}
 
 
 def registry_imports(path: Path) -> set[str]:

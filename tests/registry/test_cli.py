@@ -24,6 +24,11 @@ def cli(db: Database, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> typer.
         url += f"?options=-csearch_path%3D{schema}"
     monkeypatch.setenv("TIPFORCE_DATABASE_URL", url)
     monkeypatch.setenv("TIPFORCE_DATA_DIR", str(tmp_path / "data"))
+    # The registry's CLI alone: no adapter left installed by a test that built the root CLI
+    # (app.commands.register installs the app's), so `readapt` without --adapt is refused.
+    from registry.contexts import flows
+
+    monkeypatch.setattr(flows, "_default_adapter", None)
     app = typer.Typer()
 
     @app.callback()

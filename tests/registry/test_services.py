@@ -95,3 +95,68 @@ def test_job_and_trial_units_of_work(db: Database, store: LocalArtifactStore) ->
     assert [j.id for j in registry.list_jobs(state="succeeded")] == [job.id]
     assert fired == [frozenset({"models"}), frozenset({"trials"}), frozenset({"jobs"}),
                      frozenset({"jobs"}), frozenset({"jobs"}), frozenset({"jobs"})]
+
+
+def test_an_adaptation_is_queued_and_finished_as_units_of_work(
+        db: Database, store: LocalArtifactStore) -> None:
+    from collections.abc import Sequence
+
+    from registry.services import (
+        AdaptationInputs,
+        AdaptOutcome,
+        NewTrial,
+        SupportTrial,
+        get_context,
+    )
+
+    registry = Registry(db, store)
+    v = registry.register_graph(name="tf", artifacts={"model": onnx_bytes()},
+                                metadata=metadata(), created_by="ann")
+    fired: list[frozenset[Topic]] = []
+    registry.hooks.subscribe(fired.append)
+    trials = [NewTrial(data=f"t,q1\n0,{i}\n".encode(), filename=f"t{i}.csv", n_rows=1)
+              for i in range(2)]
+
+    def refused(_stored: Sequence[SupportTrial]) -> AdaptationInputs:
+        raise InvalidError("inputs refused after the trials were written")
+
+    # The job is refused after its trials were stored: neither the trials nor a job remain.
+    with pytest.raises(InvalidError):
+        registry.enqueue_adaptation(model_version_id=v.id, surface="steel", tool="soft",
+                                    trials=trials, created_by="ann", max_attempts=2,
+                                    inputs=refused)
+    assert registry.list_support_trials() == []
+    assert registry.list_jobs() == []
+    assert fired == []
+
+    job = registry.enqueue_adaptation(
+        model_version_id=v.id, surface="steel", tool="soft", trials=trials, created_by="ann",
+        max_attempts=2, inputs=lambda stored: AdaptationInputs(
+            model=v.ref, k=len(stored), trials=tuple(t.digest for t in stored)))
+    stored = registry.list_support_trials()
+    assert sorted(job.adaptation.trials) == sorted(t.digest for t in stored)
+    assert len(stored) == 2
+    assert job.state == "queued"
+    assert fired == [frozenset({"trials", "jobs"})]
+
+    seen: list[int | None] = []
+
+    def listener(changed: frozenset[Topic]) -> None:
+        # Another session already sees the new revision: the hook fires after COMMIT.
+        if "contexts" in changed:
+            with db.read() as session:
+                ctx = get_context(session=session, model_version_id=v.id, surface="steel",
+                                  tool="soft")
+                seen.append(ctx.current.revision if ctx.current else None)
+
+    registry.hooks.subscribe(listener)
+    assert registry.claim_next_job(worker="w1") is not None
+    done, ctx = registry.finish_adaptation(
+        job_id=job.id, created_by="ann",
+        outcome=AdaptOutcome(z=(0.5,) * v.d_z, rmse_before=2.0, rmse_after=1.0))
+    assert done.state == "succeeded"
+    assert ctx is not None
+    assert ctx.current is not None
+    assert seen == [ctx.current.revision]
+    assert fired[-1] == frozenset({"jobs", "contexts"})
+    assert registry.get_context(model_version_id=v.id, surface="steel", tool="soft") == ctx

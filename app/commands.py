@@ -185,7 +185,8 @@ def register(app: typer.Typer) -> None:
     app.command("worker")(worker)
     app.command("demo")(demo)
     # `tipforce contexts readapt` uses the project's gated adapter (app.jobs.adapter).
-    from registry.services import set_default_adapter
+    # registry.plugins, not registry.services: --help must not import SQLAlchemy.
+    from registry.plugins import set_default_adapter
 
     set_default_adapter(_readapt_adapter)
     # The streaming issue's commands (`tipforce stream ...`) live beside the streaming code.

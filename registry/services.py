@@ -50,7 +50,6 @@ from registry.contexts.flows import (
     ReadaptResult,
     readapt_plan,
     readapt_version,
-    set_default_adapter,
 )
 from registry.contexts.service import (
     add_revision,
@@ -117,6 +116,7 @@ from registry.models.service import (
     resolve_model,
     set_version_status,
 )
+from registry.plugins import set_default_adapter
 from registry.trials.service import (
     SupportTrial,
     find_support_trials,

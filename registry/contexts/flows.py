@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
+from registry import plugins
 from registry.artifacts import ArtifactStore
 from registry.contexts.entities import Context, NewRevision
 from registry.contexts.service import add_revision, list_contexts
@@ -69,21 +70,11 @@ class AdaptOutcome(Entity):
 
 AdaptFn = Callable[[AdaptRequest], AdaptOutcome]
 
-# The adapter `tipforce contexts readapt` uses when no ``--adapt`` is given: installed by
-# the app when it assembles the CLI (app.commands.register), since the registry itself
-# imports neither the app nor onnxruntime. A factory, so the models load only when used.
-_default_adapter: Callable[[], AdaptFn] | None = None
-
-
-def set_default_adapter(factory: Callable[[], AdaptFn] | None) -> None:
-    """Install (or, with None, remove) the factory of the default re-adapt adapter."""
-    global _default_adapter
-    _default_adapter = factory
-
-
 def default_adapter() -> AdaptFn | None:
-    """Return a fresh default re-adapt adapter, or None when the app installed none."""
-    return None if _default_adapter is None else _default_adapter()
+    """Return a fresh default re-adapt adapter, or None when the app installed none
+    (``registry.plugins``)."""
+    factory = plugins.default_adapter_factory()
+    return None if factory is None else cast(AdaptFn, factory())
 
 
 class ReadaptResult(Entity):

@@ -12,7 +12,7 @@ import ast
 from pathlib import Path
 
 APP = Path(__file__).resolve().parents[2] / "app"
-API = {"registry.services", "registry.errors"}
+API = {"registry.services", "registry.errors", "registry.plugins"}
 PENDING: dict[str, set[str]] = {}
 
 

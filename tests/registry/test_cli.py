@@ -26,9 +26,9 @@ def cli(db: Database, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> typer.
     monkeypatch.setenv("TIPFORCE_DATA_DIR", str(tmp_path / "data"))
     # The registry's CLI alone: no adapter left installed by a test that built the root CLI
     # (app.commands.register installs the app's), so `readapt` without --adapt is refused.
-    from registry.contexts import flows
+    from registry import plugins
 
-    monkeypatch.setattr(flows, "_default_adapter", None)
+    monkeypatch.setattr(plugins, "_default_adapter", None)
     app = typer.Typer()
 
     @app.callback()

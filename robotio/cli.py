@@ -7,11 +7,13 @@ commands, so `tipforce --help` stays fast.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from robotio.output import ImportResult
 
 import_app = typer.Typer(help="Turn robot recordings (ROS bags, UR RTDE logs) into trials.",
@@ -42,6 +44,21 @@ def _check(fmt: str, on_gap: str) -> None:
         _fail(f"--format {fmt!r}: expected parquet or csv")
     if on_gap not in ("split", "fail"):
         _fail(f"--on-gap {on_gap!r}: expected split or fail")
+
+
+def _run_import(importer: Callable[..., ImportResult], source: Path, out: Path, *, fmt: str,
+                on_gap: str, **options: Any) -> None:
+    """Check the shared options, run one importer, and report or fail with a clear error."""
+    from robotio.errors import RobotIOError
+
+    _check(fmt, on_gap)
+    try:
+        result = importer(source, out, fmt="csv" if fmt == "csv" else "parquet",
+                          split_gaps=on_gap == "split", **options)
+    except (RobotIOError, ValueError) as exc:
+        _fail(str(exc))
+        return
+    _report(result)
 
 
 def _report(result: ImportResult) -> None:
@@ -83,20 +100,11 @@ def rosbag(
     on_gap: OnGap = "split",
 ) -> None:
     """Import a ROS bag: joints reordered to UR order, stamps aligned, 300 Hz, anti-aliased."""
-    from physics.trial import Format
-    from robotio.errors import RobotIOError
     from robotio.importers import import_rosbag
 
-    _check(fmt, on_gap)
-    fmt_: Format = "csv" if fmt == "csv" else "parquet"
-    try:
-        result = import_rosbag(bag, out, surface=surface, tool=tool, joint_states=joint_states,
-                               wrench=wrench, fsr=fsr or None, split=split, fmt=fmt_,
-                               min_seconds=min_seconds, split_gaps=on_gap == "split")
-    except (RobotIOError, ValueError) as exc:
-        _fail(str(exc))
-        return
-    _report(result)
+    _run_import(import_rosbag, bag, out, fmt=fmt, on_gap=on_gap, surface=surface, tool=tool,
+                joint_states=joint_states, wrench=wrench, fsr=fsr or None, split=split,
+                min_seconds=min_seconds)
 
 
 @import_app.command("rtde")
@@ -123,22 +131,18 @@ def rtde(
     on_gap: OnGap = "split",
 ) -> None:
     """Import a UR RTDE CSV log (500 Hz e-Series, 125 Hz CB3) as 300 Hz trials."""
-    from physics.trial import Format
     from robotio.errors import RobotIOError
     from robotio.importers import import_rtde
     from robotio.rtde import parse_map
 
-    _check(fmt, on_gap)
-    fmt_: Format = "csv" if fmt == "csv" else "parquet"
     try:
-        result = import_rtde(log, out, surface=surface, tool=tool, mapping=parse_map(map_ or []),
-                             fsr_column=fsr_column or None, fsr_scale=fsr_scale, wrench=wrench,
-                             split=split, fmt=fmt_, min_seconds=min_seconds,
-                             split_gaps=on_gap == "split")
+        mapping = parse_map(map_ or [])
     except (RobotIOError, ValueError) as exc:
         _fail(str(exc))
         return
-    _report(result)
+    _run_import(import_rtde, log, out, fmt=fmt, on_gap=on_gap, surface=surface, tool=tool,
+                mapping=mapping, fsr_column=fsr_column or None, fsr_scale=fsr_scale,
+                wrench=wrench, split=split, min_seconds=min_seconds)
 
 
 @robot_app.command("stream")

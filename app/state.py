@@ -54,17 +54,6 @@ class Services:
         return cls(settings=settings, registry=registry, models=models, inference=inference,
                    jobs=jobs, keys=keys)
 
-    @property
-    def db(self) -> Database:
-        """Return the registry's database (tests and scripts; the app goes through ``registry``)."""
-        return self.registry.db
-
-    @property
-    def store(self) -> LocalArtifactStore:
-        """Return the registry's artifact store."""
-        store = self.registry.store
-        assert isinstance(store, LocalArtifactStore)
-        return store
 
 
 def _invalidator(inference: Inference, keys: TTLCache[ApiKey]

@@ -105,7 +105,8 @@ def train_and_export(cfg: DemoConfig, bench: Path, out: Path, console: Console
     with console.status(f"training the FiLM LSTM on {len(splits.train)} baseline trials "
                         f"(window recipe, ≤ {cfg.minutes:g} min)…"):
         model, history = pretrain_film(splits, FiLMTrainConfig(
-            max_epochs=cfg.max_epochs, max_minutes=cfg.minutes, seed=cfg.seed, threads=2))
+            max_epochs=cfg.max_epochs, max_minutes=cfg.minutes, seed=cfg.seed, threads=2,
+            budget_clock="wall"))
         val_rmse = float(np.sqrt(val_mse(model, splits.val)) * splits.norm.y_std)
     best = min(history, key=lambda h: h["val_mse"])
     console.print(f"trained {len(history)} epochs in {history[-1]['seconds']:.0f} s; "

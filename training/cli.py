@@ -117,8 +117,11 @@ def register(app: typer.Typer) -> None:
         budget: float | None = typer.Option(None, "--budget-minutes",
                                             help="Quick runs: training minutes per table."),
         minutes_per_run: float | None = typer.Option(
-            None, "--minutes-per-run", help="Tables 1-3: wall-clock cap of each training run "
-            "(the same for every architecture; recorded in the table)."),
+            None, "--minutes-per-run", help="Tables 1-3: cap of each training run "
+            "in CPU minutes per thread (= wall minutes on an idle core; the same for every "
+            "architecture; recorded in the table)."),
+        jobs: int = typer.Option(1, "--jobs", min=1, help="Tables 1-3: training runs at once "
+                                 "(one process and one thread each; 2 on a 2-core machine)."),
         k: int = typer.Option(5, "--k", help="Table 4: support trials per regime."),
         oracle: bool = typer.Option(True, "--oracle/--no-oracle",
                                     help="Table 4: oracle reference row (needs `oracle` trials)."),
@@ -151,6 +154,7 @@ def register(app: typer.Typer) -> None:
         if minutes_per_run is not None:
             cfg.train = dataclasses.replace(cfg.train, max_minutes=minutes_per_run)
         cfg.progress = True
+        cfg.jobs = jobs
         doc = reproduce(table, data, out, cfg, command=command)
         name = f"table{table}" if table.isdigit() else f"table_{table}"
         console.print(f"Table {table} ({doc['wall_seconds'] / 60:.1f} min) → "

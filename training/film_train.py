@@ -5,8 +5,9 @@ Trained with the recipe every architecture shares (``training/trainer.py``,
 trials, a loss on the last K steps, the same Adam settings, batch, schedule and early
 stopping, on an inner split of the training trials (the validation trials are only
 scored). ``formulation="tbptt"`` keeps the older recipe (segments of whole trials, state
-carried across chunks). ``max_minutes`` is a wall-clock budget checked after every batch
-(the demo trains within it). Optionally starts from a trained LSTM checkpoint.
+carried across chunks). ``max_minutes`` is a budget checked after every batch, on the clock
+``budget_clock`` names (``training/budget.py``; the demo uses wall-clock time).
+Optionally starts from a trained LSTM checkpoint.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import torch
 from torch import nn
 
 from training import formulations as fm
+from training.budget import Budget
 from training.data import Splits, TrialData, Windows
 from training.film import FiLMConfig, FiLMModel
 from training.models.lstm import LSTMConfig, LSTMModel
@@ -48,7 +50,8 @@ class FiLMTrainConfig:
     lr_patience: int = _RECIPE.lr_patience
     max_epochs: int = _RECIPE.max_epochs
     patience: int = _RECIPE.patience
-    max_minutes: float | None = None  # wall-clock budget of pretraining, checked every batch
+    max_minutes: float | None = None  # budget of pretraining, checked every batch
+    budget_clock: str = "cpu"  # "cpu" (process CPU time / threads) or "wall" (the demo)
     seed: int = 0
     threads: int = 1  # one core per run: two runs share the 2-core machine
     T: int = _RECIPE.T  # burn-in of each window
@@ -116,7 +119,7 @@ def pretrain_film(splits: Splits, cfg: FiLMTrainConfig, *,
     best = (math.inf, 0, copy.deepcopy(model.state_dict()))
     history: list[dict[str, float]] = []
     start = time.perf_counter()
-    budget = math.inf if not cfg.max_minutes else 60.0 * cfg.max_minutes
+    budget = Budget(cfg.max_minutes, clock=cfg.budget_clock, threads=cfg.threads)
     for epoch in range(1, cfg.max_epochs + 1):
         model.train()
         steps = (_window_steps(model, win, cfg, rng) if win is not None
@@ -127,7 +130,7 @@ def pretrain_film(splits: Splits, cfg: FiLMTrainConfig, *,
                 loss.backward()  # type: ignore[no-untyped-call]
                 nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
                 opt.step()
-            if time.perf_counter() - start > budget:
+            if budget.exceeded:
                 break
         model.eval()
         mse = val_mse(model, stop)
@@ -139,7 +142,7 @@ def pretrain_film(splits: Splits, cfg: FiLMTrainConfig, *,
         sched.step(mse)
         if mse < best[0]:
             best = (mse, epoch, copy.deepcopy(model.state_dict()))
-        if epoch - best[1] >= cfg.patience or secs > budget:
+        if epoch - best[1] >= cfg.patience or budget.exceeded:
             break
     model.load_state_dict(best[2])
     model.eval()

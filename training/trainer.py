@@ -29,6 +29,7 @@ import torch
 from torch import nn
 
 from training import formulations as fm
+from training.budget import Budget
 from training.data import Splits, TrialData, Windows
 from training.models import architecture, build_model, count_parameters
 
@@ -53,7 +54,8 @@ class TrainConfig:
     lr_patience: int = 2
     max_epochs: int = 40
     patience: int = 6
-    max_minutes: float | None = None  # wall-clock cap on training
+    max_minutes: float | None = None  # cap on training, counted on budget_clock
+    budget_clock: str = "cpu"  # "cpu": process CPU time / threads; "wall" (training/budget.py)
     seed: int = 0
     # One thread: on a shared 2-core machine a second OpenMP thread mostly spin-waits.
     threads: int = 1
@@ -76,7 +78,7 @@ class TrainConfig:
     def recipe(self) -> dict[str, Any]:
         """Return the settings every architecture shares under this config (for reports)."""
         keys = ("formulation", "T", "labels_per_window", "lr", "weight_decay", "grad_clip",
-                "lr_decay", "lr_patience", "max_epochs", "patience", "max_minutes",
+                "lr_decay", "lr_patience", "max_epochs", "patience", "max_minutes", "budget_clock",
                 "window_batch", "windows_per_epoch", "inner_val_fraction", "val_stride")
         return {k: getattr(self, k) for k in keys}
 
@@ -244,6 +246,7 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
     best = (math.inf, 0, copy.deepcopy(model.state_dict()))
     cache: dict[str, Windows] = {}
     start, excluded = time.perf_counter(), 0.0
+    budget = Budget(cfg.max_minutes, clock=cfg.budget_clock, threads=cfg.threads)
     bar = _Bar(progress, f"{cfg.arch} seed {cfg.seed}", cfg.max_epochs)
     with bar:
         for epoch in range(1, cfg.max_epochs + 1):
@@ -263,8 +266,7 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
                 n = int(torch.isfinite(y).sum())
                 total += float(loss.detach()) * n
                 n_samples += n
-                if cfg.max_minutes and \
-                        time.perf_counter() - start - excluded > 60 * cfg.max_minutes:
+                if budget.exceeded:
                     break
             val_mse, val_rmse = validation_loss(model, stop, mode, cfg.T, val_stride,
                                                 splits.norm.y_std)
@@ -272,8 +274,9 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
             held = None
             if cfg.score_heldout:  # bookkeeping for benchmarks: its time is not counted
                 t0 = time.perf_counter()
-                held = validation_loss(model, splits.val, mode, cfg.T, val_stride,
-                                       splits.norm.y_std)[1]
+                with budget.excluded():
+                    held = validation_loss(model, splits.val, mode, cfg.T, val_stride,
+                                           splits.norm.y_std)[1]
                 excluded += time.perf_counter() - t0
             entry = EpochLog(epoch, total / max(n_samples, 1), val_mse, val_rmse, seconds,
                              n_samples, held)
@@ -284,7 +287,7 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
             sched.step(val_mse)
             if val_mse < best[0]:
                 best = (val_mse, epoch, copy.deepcopy(model.state_dict()))
-            timed_out = bool(cfg.max_minutes) and entry.seconds > 60 * (cfg.max_minutes or 0)
+            timed_out = budget.exceeded
             if epoch - best[1] >= cfg.patience or timed_out:
                 break
     model.load_state_dict(best[2])

@@ -51,3 +51,16 @@ def test_tables_2_3_and_window_sweep(tiny_bench: Path, tmp_path: Path) -> None:
 def test_unknown_table_is_refused(tiny_bench: Path, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="expected one of 1, 2, 3, window"):
         reproduce("5", tiny_bench, tmp_path, tiny())
+
+
+def test_parallel_runs_give_the_same_records_as_serial(tiny_bench: Path) -> None:
+    from training.tables.reproduce import Task, run_tasks
+
+    tasks = [Task(TrainConfig(**{**TINY.__dict__, "arch": "lstm", "seed": s})) for s in (0, 1)]
+    serial = run_tasks(tiny_bench, tasks, tiny())
+    parallel = run_tasks(tiny_bench, tasks, tiny(jobs=2))
+    assert [d.rec["seed"] for d in parallel] == [0, 1]  # the order given, not finish order
+    for a, b in zip(serial, parallel, strict=True):
+        assert a.rec["rmse"] == b.rec["rmse"]
+        assert a.rec["per_trial_rmse"] == b.rec["per_trial_rmse"]
+    assert serial[0].rec["rmse"] != serial[1].rec["rmse"]

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from training.data import ABLATIONS, Splits, load_splits
+from training.data import ABLATIONS, Splits, load_splits, select_features
 from training.evaluate import trial_predictions
 from training.metrics import TrialPrediction, evaluate, wilcoxon_p
 from training.models import ARCHITECTURES, architecture
@@ -44,6 +44,7 @@ class ReproduceConfig:
     eval_stride: int = 1  # window models' validation windows (1 = every labelled sample)
     latency_reps: int = 200
     progress: bool = False
+    jobs: int = 1  # training runs at once (one process each, one torch thread each)
 
 
 def quick_config(seeds: int, **kw: Any) -> ReproduceConfig:
@@ -82,6 +83,69 @@ def run_one(splits: Splits, tcfg: TrainConfig, *, eval_stride: int, progress: bo
     return rec, preds, res
 
 
+@dataclass(frozen=True)
+class Task:
+    """One training run of a table: how to load its splits, and its config."""
+
+    tcfg: TrainConfig
+    split: tuple[tuple[str, Any], ...] = ()  # keyword arguments of load_splits
+    windows_too: bool = False
+
+
+@dataclass
+class Done:
+    """A finished Task: its record, validation predictions, model and training-set size."""
+
+    rec: dict[str, Any]
+    preds: list[TrialPrediction]
+    model: Any
+    n_train: int
+
+
+_SPLITS: dict[tuple[str, tuple[tuple[str, Any], ...]], Splits] = {}
+
+
+def _execute(data: Path, task: Task, eval_stride: int, progress: bool) -> Done:
+    key = (str(data), task.split)
+    if key not in _SPLITS:  # a worker process loads each split once
+        _SPLITS[key] = load_splits(data, **dict(task.split))
+    splits = _SPLITS[key]
+    rec, preds, res = run_one(splits, task.tcfg, eval_stride=eval_stride, progress=progress,
+                              windows_too=task.windows_too)
+    return Done(rec, preds, res.model, len(splits.train))
+
+
+def run_tasks(data: Path, tasks: Sequence[Task], cfg: ReproduceConfig) -> list[Done]:
+    """Run a table's training runs, ``cfg.jobs`` at a time; results in the order given.
+
+    Each run sets its own seed and thread count, so a run's result does not depend on
+    which process ran it. With jobs > 1 the runs go to spawned processes (forking a
+    process that already runs torch threads can deadlock) and a bar counts finished runs.
+    """
+    if cfg.jobs <= 1:
+        return [_execute(data, t, cfg.eval_stride, cfg.progress) for t in tasks]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from rich.progress import Progress
+
+    out: list[Done | None] = [None] * len(tasks)
+    with ProcessPoolExecutor(max_workers=cfg.jobs,
+                             mp_context=multiprocessing.get_context("spawn")) as pool, \
+            Progress(disable=not cfg.progress) as bar:
+        todo = bar.add_task(f"{len(tasks)} training runs, {cfg.jobs} at a time", total=len(tasks))
+        futures = {pool.submit(_execute, data, t, cfg.eval_stride, False): i
+                   for i, t in enumerate(tasks)}
+        for fut in as_completed(futures):
+            i = futures[fut]
+            done = out[i] = fut.result()
+            r = done.rec
+            bar.console.print(f"{r['arch']} seed {r['seed']}: {r['rmse']:.2f} ADC, "
+                              f"{r['epochs']} epochs, {r['train_seconds']:.0f} s")
+            bar.advance(todo)
+    return [d for d in out if d is not None]
+
+
 def summarise(records: Sequence[dict[str, Any]], keys: Sequence[str] = ("rmse", "nrmse", "mae",
               "r2", "rmse_n")) -> dict[str, Any]:
     """Return mean and std over seeds of the given pooled scores."""
@@ -108,17 +172,14 @@ def table1(data: Path, cfg: ReproduceConfig, out: Path) -> dict[str, Any]:
     per_run = _per_run(cfg, len(cfg.archs) * cfg.seeds)
     rows: dict[str, Any] = {}
     figure_preds: dict[str, list[TrialPrediction]] = {}
+    tasks = [Task(dataclasses.replace(per_run, arch=arch, seed=seed), windows_too=True)
+             for arch in cfg.archs for seed in range(cfg.seeds)]
+    done = iter(run_tasks(data, tasks, cfg))
     for arch in cfg.archs:
-        records: list[dict[str, Any]] = []
-        model: Any = None
-        for seed in range(cfg.seeds):
-            tcfg = dataclasses.replace(per_run, arch=arch, seed=seed)
-            rec, preds, res = run_one(splits, tcfg, eval_stride=cfg.eval_stride,
-                                      progress=cfg.progress, windows_too=True)
-            records.append(rec)
-            if seed == 0:
-                figure_preds[architecture(arch).label] = preds
-                model = res.model
+        runs = [next(done) for _ in range(cfg.seeds)]
+        records = [d.rec for d in runs]
+        figure_preds[architecture(arch).label] = runs[0].preds
+        model = runs[0].model
         n_feat = len(splits.features)
         eager = torch_latency(model, per_run.T, n_feat, reps=cfg.latency_reps)
         ort_lat, ort_err = onnx_latency(model, per_run.T, n_feat, reps=cfg.latency_reps)
@@ -163,15 +224,16 @@ def table2(data: Path, cfg: ReproduceConfig, out: Path) -> dict[str, Any]:
     """Table II: the LSTM trained on 10–100 % of the training trials."""
     per_run = _per_run(cfg, len(cfg.fractions) * cfg.seeds)
     rows = []
+    tasks = [Task(dataclasses.replace(per_run, arch="lstm", seed=seed),
+                  split=(("train_fraction", frac), ("subset_seed", seed)))
+             for frac in cfg.fractions for seed in range(cfg.seeds)]
+    done = iter(run_tasks(data, tasks, cfg))
     for frac in cfg.fractions:
         records = []
-        for seed in range(cfg.seeds):
-            splits = load_splits(data, train_fraction=frac, subset_seed=seed)
-            tcfg = dataclasses.replace(per_run, arch="lstm", seed=seed)
-            rec, _, _ = run_one(splits, tcfg, eval_stride=cfg.eval_stride,
-                                progress=cfg.progress)
-            rec["n_train"] = len(splits.train)
-            records.append(rec)
+        for _ in range(cfg.seeds):
+            d = next(done)
+            d.rec["n_train"] = d.n_train
+            records.append(d.rec)
         rows.append({"fraction": frac, "trials": records[0]["n_train"], **summarise(records),
                      "runs": records})
     return {"rows": rows}
@@ -181,15 +243,14 @@ def table3(data: Path, cfg: ReproduceConfig, out: Path) -> dict[str, Any]:
     """Table III: the LSTM with each input modality removed."""
     per_run = _per_run(cfg, len(cfg.ablations) * cfg.seeds)
     rows = []
+    tasks = [Task(dataclasses.replace(per_run, arch="lstm", seed=seed),
+                  split=(("drop", ABLATIONS[name]),))
+             for name in cfg.ablations for seed in range(cfg.seeds)]
+    done = iter(run_tasks(data, tasks, cfg))
     for name in cfg.ablations:
-        splits = load_splits(data, drop=ABLATIONS[name])
-        records = []
-        for seed in range(cfg.seeds):
-            tcfg = dataclasses.replace(per_run, arch="lstm", seed=seed)
-            rec, _, _ = run_one(splits, tcfg, eval_stride=cfg.eval_stride,
-                                progress=cfg.progress)
-            records.append(rec)
-        rows.append({"config": name, "input_dim": len(splits.features), **summarise(records),
+        records = [next(done).rec for _ in range(cfg.seeds)]
+        input_dim = len(select_features(ABLATIONS[name]))
+        rows.append({"config": name, "input_dim": input_dim, **summarise(records),
                      "per_trial_rmse_mean": _trial_means(records), "runs": records})
     full = next((r for r in rows if r["config"] == "full"), None)
     for r in rows:

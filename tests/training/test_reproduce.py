@@ -64,3 +64,20 @@ def test_parallel_runs_give_the_same_records_as_serial(tiny_bench: Path) -> None
         assert a.rec["rmse"] == b.rec["rmse"]
         assert a.rec["per_trial_rmse"] == b.rec["per_trial_rmse"]
     assert serial[0].rec["rmse"] != serial[1].rec["rmse"]
+
+
+def test_served_backbone_is_compared_with_table1_on_the_same_trials(tiny_bench: Path,
+                                                                    tmp_path: Path) -> None:
+    from training.tables.served_backbone import markdown, run
+
+    t1 = reproduce("1", tiny_bench, tmp_path, tiny(archs=("lstm",)))
+    doc = run(tiny_bench, tmp_path / "table1.json", seeds=2, jobs=1, minutes=0.05)
+    film = doc["film"]
+    assert film["n_seeds"] == 2
+    assert len(film["per_trial_rmse_mean"]) == len(t1["rows"]["lstm"]["per_trial_rmse_mean"])
+    assert film["rmse"]["mean"] > 0
+    assert 0 < doc["p"] <= 1
+    assert doc["lstm"]["rmse"] == t1["rows"]["lstm"]["rmse"]
+    md = markdown(doc, "x")
+    assert "Simulated data" in md
+    assert ("**yes**" in md or "**no**" in md)

@@ -1,0 +1,130 @@
+"""The served backbone against Table I: the FiLM LSTM under z₀, trained like Table I's LSTM.
+
+The server hosts the FiLM model (``training/film_train.py``), not the plain LSTM of
+Table I. This trains it with the same recipe, the same per-run cap and the same seeds
+on the same data, scores it streamed under z₀ on the same validation trials (pooled,
+like Table I), and compares it with the LSTM row of a Table I run (``table1.json``),
+per trial with a Wilcoxon signed-rank test.
+
+    python -m training.tables.served_backbone --data DIR --table1 DIR/table1.json \
+        --seeds 5 --jobs 2 --minutes-per-run 5 --out docs/results/training/paper
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from training.metrics import wilcoxon_p
+from training.tables.reproduce import summarise
+
+
+def _one(data: str, seed: int, minutes: float | None) -> dict[str, Any]:
+    """Train and score one seed (runs in a worker process)."""
+    from training import formulations as fm
+    from training.data import load_splits
+    from training.film_train import FiLMTrainConfig, pretrain_film
+
+    splits = load_splits(data)
+    cfg = FiLMTrainConfig(seed=seed, max_minutes=minutes)
+    t0 = time.perf_counter()
+    model, history = pretrain_film(splits, cfg)
+    seconds = time.perf_counter() - t0
+    preds = fm.predict_stream(model, splits.val)
+    std = splits.norm.y_std
+    errs = [(p.y_norm - tr.y[p.t]).astype(np.float64) * std
+            for p, tr in zip(preds, splits.val, strict=True)]
+    pooled = np.concatenate(errs)
+    labels = np.concatenate([tr.y[p.t].astype(np.float64) * std + splits.norm.y_mean
+                             for p, tr in zip(preds, splits.val, strict=True)])
+    rmse = float(np.sqrt(np.mean(pooled ** 2)))
+    return {"seed": seed, "rmse": rmse, "nrmse": rmse / float(np.std(labels)),
+            "per_trial_rmse": [float(np.sqrt(np.mean(e ** 2))) for e in errs],
+            "epochs": len(history), "best_epoch": int(np.argmin([h["val_mse"] for h in history]))
+            + 1, "train_seconds": seconds, "config": {k: v for k, v in vars(cfg).items()}}
+
+
+def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None
+        ) -> dict[str, Any]:
+    """Train the seeds (``jobs`` at a time) and compare with Table I's LSTM row."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    t1 = json.loads(table1.read_text())
+    lstm = t1["rows"]["lstm"]
+    with ProcessPoolExecutor(max_workers=jobs,
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        runs = list(pool.map(_one, [str(data)] * seeds, range(seeds), [minutes] * seeds))
+    per_trial = list(np.mean([r["per_trial_rmse"] for r in runs], axis=0))
+    return {"data": str(data), "table1": str(table1), "data_digest": t1.get("data_digest"),
+            "film": {**summarise(runs, ("rmse", "nrmse")), "runs": runs,
+                     "per_trial_rmse_mean": per_trial},
+            "lstm": {"rmse": lstm["rmse"], "nrmse": lstm.get("nrmse"),
+                     "n_seeds": lstm["n_seeds"]},
+            "p": wilcoxon_p(per_trial, lstm["per_trial_rmse_mean"]),
+            "recipe_cap_minutes": minutes}
+
+
+def markdown(doc: dict[str, Any], command: str) -> str:
+    """Return the report."""
+    f, m = doc["film"], doc["lstm"]
+    ok = f["rmse"]["mean"] <= m["rmse"]["mean"]
+    return "\n".join([
+        "# The served backbone against Table I's LSTM",
+        "",
+        "> **Simulated data.** Measured on the tipforce simulator's benchmark.",
+        "",
+        f"Command: `{command}`",
+        "",
+        f"Data: `{doc['data']}` (digest `{str(doc['data_digest'])[:12]}`); Table I: "
+        f"`{doc['table1']}`. The FiLM LSTM (the model `tipforce serve` hosts) is trained "
+        "with Table I's recipe and per-run cap "
+        f"({doc['recipe_cap_minutes']} CPU minutes per thread), scored streamed under z₀ "
+        "on the same validation trials, pooled.",
+        "",
+        "| model | seeds | RMSE (ADC) | nRMSE |",
+        "|---|---|---|---|",
+        f"| LSTM (Table I) | {m['n_seeds']} | {m['rmse']['mean']:.2f} ± {m['rmse']['std']:.2f} "
+        f"| {m['nrmse']['mean']:.3f} |" if m.get("nrmse") else
+        f"| LSTM (Table I) | {m['n_seeds']} | {m['rmse']['mean']:.2f} ± {m['rmse']['std']:.2f} "
+        "| – |",
+        f"| FiLM LSTM, z₀ (served) | {f['n_seeds']} | {f['rmse']['mean']:.2f} ± "
+        f"{f['rmse']['std']:.2f} | {f['nrmse']['mean']:.3f} |",
+        "",
+        f"Per validation trial (RMSE averaged over seeds), Wilcoxon signed-rank p = "
+        f"{doc['p']:.3g}. Served backbone at most the Table I LSTM's RMSE: "
+        f"**{'yes' if ok else 'no'}**.",
+        "",
+        "Epochs reached (FiLM): " + ", ".join(f"seed {r['seed']}: {r['epochs']}"
+                                            for r in f["runs"]) + ".",
+        ""])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data", type=Path, required=True)
+    ap.add_argument("--table1", type=Path, required=True)
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--minutes-per-run", type=float, default=None)
+    ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args()
+    command = "python -m training.tables.served_backbone " + " ".join(
+        shlex.quote(a) for a in sys.argv[1:])
+    doc = run(args.data, args.table1, args.seeds, args.jobs, args.minutes_per_run)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "served_backbone.json").write_text(json.dumps(doc, indent=1) + "\n")
+    md = markdown(doc, command)
+    (args.out / "served_backbone.md").write_text(md)
+    print(md)
+
+
+if __name__ == "__main__":
+    main()

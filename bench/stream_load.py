@@ -53,20 +53,81 @@ from app.background import free_port  # noqa: E402
 
 def cpu_seconds(pid: int) -> float:
     """Return user + system CPU seconds of a process and its live descendants."""
-    stats: dict[int, tuple[int, float]] = {}
+    return sum(cpu_times(pid))
+
+
+def cpu_times(pid: int) -> tuple[float, float]:
+    """Return (user, system) CPU seconds of a process and its live descendants."""
+    stats: dict[int, tuple[int, float, float]] = {}
     for d in Path("/proc").iterdir():
         if d.name.isdigit():
             try:
                 f = (d / "stat").read_text().rsplit(")", 1)[1].split()
             except OSError:
                 continue
-            stats[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK"))
-    total, todo = 0.0, [pid]
+            tck = os.sysconf("SC_CLK_TCK")
+            stats[int(d.name)] = (int(f[1]), int(f[11]) / tck, int(f[12]) / tck)
+    user, system, todo = 0.0, 0.0, [pid]
     while todo:
         p = todo.pop()
-        total += stats.get(p, (0, 0.0))[1]
-        todo.extend(c for c, (ppid, _) in stats.items() if ppid == p)
-    return total
+        _, u, s = stats.get(p, (0, 0.0, 0.0))
+        user, system = user + u, system + s
+        todo.extend(c for c, (ppid, _, _) in stats.items() if ppid == p)
+    return user, system
+
+
+class CpuSampler:
+    """Sample a process tree's CPU time every ``period`` s (wall clock), in a thread.
+
+    The server's CPU per sample is taken over the measured window only (every robot
+    open, frames due): the whole run also holds the robots' connects and opens, the
+    ramp and the closes, which are per-stream costs, not per-sample ones.
+    """
+
+    def __init__(self, pid: int, period: float = 0.05) -> None:
+        import threading
+
+        self.pid, self.period = pid, period
+        self.points: list[tuple[float, float]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _tree(self) -> list[Path]:
+        kids = {self.pid}
+        for d in Path("/proc").iterdir():
+            if d.name.isdigit():
+                try:
+                    ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                except OSError:
+                    continue
+                if ppid == self.pid:
+                    kids.add(int(d.name))
+        return [Path(f"/proc/{p}/stat") for p in kids]
+
+    def _run(self) -> None:
+        tck, files, n = os.sysconf("SC_CLK_TCK"), self._tree(), 0
+        while not self._stop.wait(self.period):
+            n += 1
+            if n % 20 == 0:  # worker processes may start late
+                files = self._tree()
+            total = 0.0
+            for f in files:
+                try:
+                    fields = f.read_text().rsplit(")", 1)[1].split()
+                except OSError:
+                    continue
+                total += (int(fields[11]) + int(fields[12])) / tck
+            self.points.append((time.time(), total))
+
+    def between(self, t0: float, t1: float) -> float:
+        """Return the CPU seconds spent between two wall-clock instants (interpolated)."""
+        self._stop.set()
+        self._thread.join()
+        ts, cs = np.array([p[0] for p in self.points]), np.array([p[1] for p in self.points])
+        if len(ts) < 2 or t0 < ts[0] or t1 > ts[-1]:
+            return float("nan")
+        return float(np.interp(t1, ts, cs) - np.interp(t0, ts, cs))
 
 
 def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
@@ -87,6 +148,8 @@ def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
         "sent", "answered", "samples", "dropped", "late", "errors", "open_failed",
         "expected", "gen_cpu_s")}
     merged["active_s"] = max(r["active_s"] for r in results)
+    merged["window"] = [max(r["window"][0] for r in results),
+                        min(r["window"][1] for r in results)]
     # Percentiles of merged processes: the worst generator's (conservative).
     for k in ("p50_ms", "p99_ms", "max_ms"):
         merged[k] = max(r[k] for r in results)
@@ -135,18 +198,27 @@ def busy_share(seconds: float = 2.0) -> float:
 # --- engine alone (no sockets) -----------------------------------------------------------
 def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
                  repeats: int = 15) -> list[dict[str, Any]]:
-    """Time one tick of N frames in the engine itself, batched vs naive, in this process."""
+    """Time one tick of N frames in the engine itself, batched vs naive, in this process.
+
+    ``batched`` runs the server's own path for binary frames (``_compute_raw``: decode
+    the messages, check for NaN/inf, step, convert with the version's FSR polynomial,
+    encode the answers); ``naive`` recomputes a window per sample. No sockets.
+    """
     import asyncio as aio
 
     from app.streaming.engine import VersionEngine, _Work
+    from client.wire import encode_binary
+    from registry.models.registration import NOMINAL_FSR_COEFFS
     from runtime.onnx_runtime import Runtime
 
-    class _Model:  # the part of a LoadedModel the engine uses
+    coeffs = np.asarray(NOMINAL_FSR_COEFFS, np.float64)  # what the bench registers
+
+    class _Model:  # the part of a LoadedModel the engine uses (LoadedModel.to_newton)
         def __init__(self, rt: Runtime) -> None:
             self.runtime = rt
 
         def to_newton(self, adc: np.ndarray) -> np.ndarray:
-            return (adc / 120.0).astype(np.float32)
+            return np.polyval(coeffs, adc.astype(np.float64)).astype(np.float32)
 
     rt = Runtime(backbone)
     loop = aio.new_event_loop()
@@ -158,12 +230,17 @@ def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
             slots = [eng.allocate() for _ in range(n)]
             for slot in slots:
                 eng.pool.set_context(slot, rt.baseline(), None)
-            works = [_Work(slot, "step", (rng.standard_normal((frame, 24)) * 0.5)
-                           .astype(np.float32), loop.create_future()) for slot in slots]
+            xs = [(rng.standard_normal((frame, 24)) * 0.5).astype(np.float32) for _ in slots]
+            pairs = list(zip(slots, xs, strict=True))
+            works = [_Work(slot, "step", x, loop.create_future()) for slot, x in pairs]
+            raw = [(slot, encode_binary(1, x), 1, None, 0.0) for slot, x in pairs]
             times, cpu = [], []
             for _ in range(repeats):
                 t0, c0 = time.perf_counter(), time.process_time()
-                eng._compute(works)
+                if strategy == "batched":
+                    eng._compute_raw(raw)  # type: ignore[arg-type]  # no owner is called
+                else:
+                    eng._compute(works)
                 times.append(time.perf_counter() - t0)
                 cpu.append(time.process_time() - c0)
             tick, tick_cpu = float(np.median(times)), float(np.median(cpu))
@@ -204,8 +281,9 @@ def main() -> None:
                     help="only time the engine's ticks in this process (no sockets)")
     ap.add_argument("--engine", action=argparse.BooleanOptionalAction, default=True,
                     help="time the engine alone first (--no-engine: only the socket load)")
-    ap.add_argument("--offload", action=argparse.BooleanOptionalAction, default=True,
-                    help="ONNX Runtime in a worker thread (TIPFORCE_STREAM_OFFLOAD)")
+    ap.add_argument("--offload", action=argparse.BooleanOptionalAction, default=None,
+                    help="ONNX Runtime in a worker thread (TIPFORCE_STREAM_OFFLOAD); "
+                    "default: the server's (offload unless it runs on one core)")
     ap.add_argument("--profile", type=Path, default=None,
                     help="py-spy the server during each run into DIR/<server>_<robots>")
     ap.add_argument("--profile-format", choices=("flamegraph", "raw"), default="flamegraph")
@@ -259,10 +337,19 @@ def main() -> None:
             spies = [profile(server.pid, args.profile / f"{ws}_{strategy}_{n}", args.duration,
                              args.profile_format, gen_cpus)] if args.profile else []
             try:
-                c0, w0 = cpu_seconds(server.pid), time.perf_counter()
+                (u0, s0), w0 = cpu_times(server.pid), time.perf_counter()
+                sampler = CpuSampler(server.pid)
                 res = run_load(port, n, args.duration, args.rate, args.frame,
                                args.generators, gen_cpus)
-                cpu_s = cpu_seconds(server.pid) - c0
+                u1, s1 = cpu_times(server.pid)
+                cpu_s = (u1 - u0) + (s1 - s0)
+                # the kernel's part (socket syscalls: on loopback a send also runs the
+                # receiving side's TCP stack), which no server code change can remove
+                res["server_sys_share"] = (s1 - s0) / cpu_s if cpu_s else float("nan")
+                lo, hi = res["window"]
+                # samples due in the window: every robot's frames (answered ones counted)
+                res["steady_cpu_s"] = sampler.between(lo, hi)
+                res["steady_samples"] = res["samples"] * (hi - lo) / args.duration
                 cpu = cpu_s / (time.perf_counter() - w0)
                 res["server_ms"] = server_latency(port)
             finally:
@@ -270,7 +357,8 @@ def main() -> None:
                     spy.wait(timeout=60)
                 server.terminate()
                 server.wait(timeout=30)
-            label = f"{ws} {strategy}" + ("" if args.offload else " (inline)") + (
+            label = f"{ws} {strategy}" + {None: "", True: " (offload)", False: " (inline)"}[
+                args.offload] + (
                 f" ×{args.server_workers} procs" if args.server_workers > 1 else "") + (
                 " pinned" if pinned else "")
             row = {"strategy": label,
@@ -280,35 +368,34 @@ def main() -> None:
                    "samples_per_s": res["samples"] / max(res["active_s"], args.duration),
                    **res}
             rows.append(row)
-            console.print(row)
     table = Table(title=f"stream load: {args.rate:g} Hz, {args.frame} samples/frame, "
                         f"{args.duration:g} s per run")
     for col in ("server", "robots", "samples/s", "p50 ms", "p99 ms", "server p50/p99 ms",
-                "late", "dropped", "frames/tick",
-                "server CPU", "gen CPU", "loadavg", "µs CPU/sample", "CPU/sample ratio",
-                "× engine alone (CPU)", "kept rate"):
+                "late", "dropped", "frames/tick", "server CPU", "kernel share", "gen CPU",
+                "loadavg", "µs CPU/sample steady (whole run)",
+                "× engine alone steady (whole run)", "kept rate"):
         table.add_column(col, justify="right")
     engine_us = {e["robots"]: e["cpu_us_per_sample"] for e in eng
                  if e["strategy"] == "batched"}
-    # Ratios against the first strategy run (batched by default), same robot count.
-    base = {r["robots"]: r for r in rows if r["strategy"] == rows[0]["strategy"]} if rows else {}
+    nan = float("nan")
     for r in rows:
         # CPU per *answered* sample: meaningless when (almost) nothing was answered.
-        per = 1e6 * r["server_cpu_s"] / r["samples"] if r["samples"] else float("nan")
-        ref = base.get(r["robots"])
-        ratio = (per / (1e6 * ref["server_cpu_s"] / max(ref["samples"], 1))
-                 if ref and r is not ref else 1.0)
+        per = 1e6 * r["server_cpu_s"] / r["samples"] if r["samples"] else nan
+        steady = (1e6 * r["steady_cpu_s"] / r["steady_samples"] if r.get("steady_samples")
+                  else nan)
+        eng_us = engine_us.get(r["robots"])
         table.add_row(r["strategy"], str(r["robots"]), f"{r['samples_per_s']:,.0f}",
                       f"{r['p50_ms']:.2f}", f"{r['p99_ms']:.2f}",
-                      f"{r['server_ms'].get('p50', float('nan')):.2f} / "
-                      f"{r['server_ms'].get('p99', float('nan')):.2f}",
+                      f"{r['server_ms'].get('p50', nan):.2f} / "
+                      f"{r['server_ms'].get('p99', nan):.2f}",
                       f"{r['late']}/{r['expected']}", str(r["dropped"]),
-                      f"{r['server_ms'].get('frames_per_tick', float('nan')):.1f}",
+                      f"{r['server_ms'].get('frames_per_tick', nan):.1f}",
                       f"{100 * r['server_cpu']:.0f}%",
+                      f"{100 * r.get('server_sys_share', nan):.0f}%",
                       f"{100 * r['gen_cpu_s'] / args.duration:.0f}%",
-                      f"{r['load_before']:.1f}", f"{per:.1f}", f"{ratio:.1f}×",
-                      f"{per / engine_us[r['robots']]:.1f}×" if r["robots"] in engine_us
-                      else "—", "yes" if kept(r, args.rate, args.frame) else "no")
+                      f"{r['load_before']:.1f}", f"{steady:.2f} ({per:.2f})",
+                      f"{steady / eng_us:.2f}× ({per / eng_us:.2f}×)" if eng_us else "—",
+                      "yes" if kept(r, args.rate, args.frame) else "no")
     console.print(table)
     for label in dict.fromkeys(r["strategy"] for r in rows):
         held = [r["robots"] for r in rows if r["strategy"] == label

@@ -184,6 +184,8 @@ async def load_main(url: str, robots: int, duration: float, rate: float, frame: 
                             "open_failed"), 0)
     # Robots connect during a 2 s ramp; the measured window starts after it.
     start_at = time.perf_counter() + 2.0 + robots / 500
+    # the same instant on the wall clock, which the bench shares with this process
+    window_start = time.time() + (start_at - time.perf_counter())
     cpu0, t0 = time.process_time(), time.perf_counter()
     await asyncio.gather(*(robot(i, url, rows, duration=duration, rate=rate, frame=frame,
                                  start_at=start_at, out=out, counts=counts)
@@ -199,7 +201,9 @@ async def load_main(url: str, robots: int, duration: float, rate: float, frame: 
             "gen_cpu_s": time.process_time() - cpu0, "gen_wall_s": time.perf_counter() - t0,
             # From the first due frame to the last reply: longer than --duration when the
             # server fell behind (each robot still sends every frame due in the window).
-            "active_s": time.perf_counter() - start_at}
+            "active_s": time.perf_counter() - start_at,
+            # the measured window (every robot open, frames due), on the wall clock
+            "window": [window_start, window_start + duration]}
 
 
 def main() -> None:

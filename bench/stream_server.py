@@ -86,15 +86,16 @@ def setup_registry(data_dir: Path, backbone: Path) -> None:
     db.dispose()
 
 
-def start_server(data_dir: Path, port: int, strategy: str, *, offload: bool = True,
+def start_server(data_dir: Path, port: int, strategy: str, *, offload: bool | None = None,
                  ws: str = "picows", workers: int = 1) -> subprocess.Popen[bytes]:
     """Start the server process and wait until it answers."""
     import httpx
 
     env = {**os.environ, "TIPFORCE_DATA_DIR": str(data_dir),
            "TIPFORCE_STREAM_STRATEGY": strategy, "TIPFORCE_RATE_LIMIT_PER_S": "0",
-           "TIPFORCE_STREAM_IDLE_TIMEOUT_S": "30",
-           "TIPFORCE_STREAM_OFFLOAD": "true" if offload else "false"}
+           "TIPFORCE_STREAM_IDLE_TIMEOUT_S": "30"}
+    if offload is not None:  # else the server's default: offload when it has several cores
+        env["TIPFORCE_STREAM_OFFLOAD"] = "true" if offload else "false"
     proc = subprocess.Popen([sys.executable, __file__, "--port", str(port),
                              "--ws", ws, "--workers", str(workers)], env=env)
     deadline = time.monotonic() + 60

@@ -19,7 +19,7 @@ from collections import defaultdict
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -40,24 +40,44 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class Result:
-    """Estimates of one frame: ADC, newton and the interval bounds (newton) if known.
-
-    ``message`` is the frame's binary estimates message, when the tick encoded all of
-    them at once (callback frames of one length; see app/streaming/codec.py).
-    """
+    """Estimates of one frame: ADC, newton and the interval bounds (newton) if known."""
 
     adc: F32
     newton: F32
     interval: tuple[F32, F32] | None
-    message: NDArray[np.uint8] | None = None
-
-
-Done = Callable[[Result | BaseException], None]
-_EMPTY: F32 = np.zeros((0, 0), np.float32)
 
 
 class FrameRejected(Exception):
     """A raw frame failed the tick's vectorised check (a NaN or inf): never stepped."""
+
+
+class FastOwner(Protocol):
+    """Who queued a raw binary frame (the callback socket path): told once per frame."""
+
+    def fast_answer(self, seq: int, message: NDArray[np.uint8], newton: F32,
+                    wall: float) -> bool:
+        """Write the frame's estimates message; return whether it was sent."""
+
+    def fast_rejected(self, data: bytes) -> None:
+        """The frame has a NaN or inf: hand it to the exact per-frame check."""
+
+    def fast_failed(self, exc: BaseException) -> None:
+        """The tick failed."""
+
+
+# A raw frame waiting for its tick: slot, the message (header first), seq, owner, and
+# perf_counter() when it was queued. A tuple, not an object: one is made per frame.
+Raw = tuple[int, bytes, int, FastOwner, float]
+Answered = Callable[[NDArray[np.float64]], None]  # server seconds of a tick's answered frames
+
+
+@dataclass
+class _RawOut:
+    """A tick's answers to its raw frames, by frame: message and newton, or an error."""
+
+    messages: list[NDArray[np.uint8] | None]
+    newton: list[F32 | None]
+    errors: dict[int, BaseException]
 
 
 @dataclass(slots=True)
@@ -66,16 +86,10 @@ class _Work:
     kind: Literal["step", "window"]
     x: F32  # step: (T, F); window: (W, T, F); a raw frame's rows once the tick decoded it
     future: asyncio.Future[Result] | None = field(repr=False)
-    done: Done | None = field(default=None, repr=False)  # instead of the future
-    seq: int = -1  # of a binary frame whose answer the tick encodes (callback path)
-    raw: bytes | None = field(default=None, repr=False)  # a binary frame, header first
-    rows: int = 0
 
     def finish(self, outcome: Result | BaseException) -> None:
         """Hand the frame's estimates (or the tick's error) to whoever waits."""
-        if self.done is not None:
-            self.done(outcome)
-        elif self.future is not None and not self.future.done():
+        if self.future is not None and not self.future.done():
             if isinstance(outcome, BaseException):
                 self.future.set_exception(outcome)
             else:
@@ -119,6 +133,10 @@ class VersionEngine:
         self._step_outputs = ["force", *self._state_out]
         self._executor = executor or ThreadPoolExecutor(1, thread_name_prefix="tf-stream")
         self._pending: list[_Work] = []
+        self._raw: list[Raw] = []
+        # Told the server seconds of each tick's answered raw frames (the hub's metrics),
+        # once per tick instead of once per frame.
+        self.on_answered: Answered | None = None
         self._wake: asyncio.Event | None = None
         self._task: asyncio.Task[None] | None = None
         self._inflight: set[int] = set()
@@ -140,7 +158,8 @@ class VersionEngine:
 
     def release(self, slot: int) -> None:
         """Free a slot, after its queued or in-flight frame (if any) has been computed."""
-        if slot in self._inflight or any(w.slot == slot for w in self._pending):
+        if (slot in self._inflight or any(w.slot == slot for w in self._pending)
+                or any(r[0] == slot for r in self._raw)):
             self._deferred_release.add(slot)
         else:
             self._history.pop(slot, None)
@@ -156,34 +175,28 @@ class VersionEngine:
         assert work.future is not None
         return await work.future
 
-    def submit_nowait(self, slot: int, x: F32, done: Done,
-                      kind: Literal["step", "window"] = "step", seq: int = -1) -> None:
-        """Queue one frame for the next tick; ``done`` gets its estimates on the loop.
-
-        The callback form of ``submit`` for the callback socket path (app/streaming/
-        fastws.py): no future and no task wake-up per frame, only one call per frame
-        when the tick ends. A slot may have one frame queued or in flight at a time.
-        With ``seq`` (≥ 0) the tick also encodes the binary answer (``Result.message``).
-        """
-        self._enqueue(_Work(slot=slot, kind=kind, x=x, future=None, done=done, seq=seq))
-
-    def submit_raw(self, slot: int, data: bytes, rows: int, seq: int, done: Done) -> None:
+    def submit_raw(self, slot: int, data: bytes, seq: int, owner: FastOwner) -> None:
         """Queue a binary frame whose header was checked; the tick decodes and checks rows.
 
-        The rows of all raw frames of a tick are read with one join and one
-        ``frombuffer`` and checked for NaN/inf with one ``isfinite``; a frame that fails
-        gets ``FrameRejected`` (its owner hands it to the exact, per-frame check).
+        The hot path of the callback socket (app/streaming/fastws.py): one tuple per
+        frame, and after the tick one ``owner.fast_answer`` call with the frame's
+        encoded estimates. The rows of all raw frames of a tick are read with one join
+        and one ``frombuffer``, checked for NaN/inf with one ``isfinite`` and stepped
+        without a copy per frame; a frame that fails goes to ``owner.fast_rejected``.
         """
-        self._enqueue(_Work(slot=slot, kind="step", x=_EMPTY, future=None, done=done,
-                            seq=seq, raw=data, rows=rows))
+        self._raw.append((slot, data, seq, owner, time.perf_counter()))
+        self._kick()
 
     def _enqueue(self, work: _Work) -> None:
+        self._pending.append(work)
+        self._kick()
+
+    def _kick(self) -> None:
         if self._task is None or self._task.done():
             self._wake = asyncio.Event()
             self._task = asyncio.get_running_loop().create_task(
                 self._run(), name="tipforce-stream-ticks")
         assert self._wake is not None
-        self._pending.append(work)
         self._wake.set()
 
     async def _run(self) -> None:
@@ -198,33 +211,60 @@ class VersionEngine:
                 await asyncio.sleep(wait)
             last = loop.time()
             batch, self._pending = self._pending, []
-            if not batch:
+            raw, self._raw = self._raw, []
+            if not batch and not raw:
                 continue
-            TICK_ROWS.observe(len(batch))
+            TICK_ROWS.observe(len(batch) + len(raw))
             self._inflight = {w.slot for w in batch}
+            self._inflight.update(r[0] for r in raw)
             try:
                 if self.offload:
-                    results = await loop.run_in_executor(self._executor, self._compute, batch)
+                    results, raw_out = await loop.run_in_executor(
+                        self._executor, self._tick, batch, raw)
                 else:  # on the loop: no thread wake-ups, but no socket I/O meanwhile
-                    results = self._compute(batch)
+                    results, raw_out = self._tick(batch, raw)
             except Exception as exc:  # a failed call fails its frames, not the loop
                 log.exception("stream tick failed")
                 for w in batch:
                     w.finish(exc)
+                for r in raw:
+                    r[3].fast_failed(exc)
             else:
                 self._inflight = set()  # the callbacks may release or resubmit their slots
-                for w, r in zip(batch, results, strict=True):
+                for w, res in zip(batch, results, strict=True):
                     try:
-                        w.finish(r)
+                        w.finish(res)
                     except Exception:  # one socket's failure is not the tick's
                         log.exception("stream frame callback failed")
+                if raw_out is not None:
+                    self._answer_raw(raw, raw_out)
             finally:
                 self._inflight = set()
                 queued = {w.slot for w in self._pending}  # their frames run next tick
+                queued.update(r[0] for r in self._raw)
                 for slot in [s for s in self._deferred_release if s not in queued]:
                     self._deferred_release.discard(slot)
                     self._history.pop(slot, None)
                     self.pool.release(slot)
+
+    def _answer_raw(self, raw: list[Raw], out: _RawOut) -> None:
+        """Hand each raw frame its answer (loop thread); report the answered ones' times."""
+        wall, t0s = time.time(), []
+        msgs, newton, errors = out.messages, out.newton, out.errors
+        for i, (_, data, seq, owner, t0) in enumerate(raw):
+            try:
+                msg = msgs[i]
+                if msg is not None:
+                    if owner.fast_answer(seq, msg, newton[i], wall):  # type: ignore[arg-type]
+                        t0s.append(t0)
+                elif isinstance(errors[i], FrameRejected):
+                    owner.fast_rejected(data)
+                else:
+                    owner.fast_failed(errors[i])
+            except Exception:  # one socket's failure is not the tick's
+                log.exception("stream frame callback failed")
+        if t0s and self.on_answered is not None:
+            self.on_answered(time.perf_counter() - np.array(t0s))
 
     def close(self) -> None:
         """Stop the tick loop."""
@@ -232,14 +272,20 @@ class VersionEngine:
             self._task.cancel()
 
     # --- compute (worker thread) --------------------------------------------------------
+    def _tick(self, batch: list[_Work], raw: list[Raw]
+              ) -> tuple[list[Result | BaseException], _RawOut | None]:
+        results = self._compute(batch) if batch else []
+        raw_out = None
+        if raw:
+            start = time.perf_counter()
+            raw_out = self._compute_raw(raw)
+            self.stats.ticks += not batch  # _compute counted it otherwise
+            self.stats.max_batch = max(self.stats.max_batch, len(batch) + len(raw))
+            self.stats.compute_s += time.perf_counter() - start
+        return results, raw_out
+
     def _compute(self, batch: list[_Work]) -> list[Result | BaseException]:
         start = time.perf_counter()
-        rejected = self._decode_raw(batch)
-        if rejected:
-            kept = [w for i, w in enumerate(batch) if i not in rejected]
-            done = iter(self._compute(kept) if kept else [])
-            return [FrameRejected() if i in rejected else next(done)
-                    for i in range(len(batch))]
         adc: list[F32 | None] = [None] * len(batch)
         groups: dict[tuple[str, int], list[int]] = defaultdict(list)
         for i, w in enumerate(batch):
@@ -260,29 +306,41 @@ class VersionEngine:
         self.stats.compute_s += time.perf_counter() - start
         return results
 
-    def _decode_raw(self, batch: list[_Work]) -> set[int]:
-        """Give raw frames their rows (one buffer per frame length); return the rejected."""
+    def _compute_raw(self, raw: list[Raw]) -> _RawOut:
+        """Step the raw frames of a tick: decode, check, step and encode, per frame length."""
+        out = _RawOut([None] * len(raw), [None] * len(raw), {})
         groups: dict[int, list[int]] = defaultdict(list)
-        for i, w in enumerate(batch):
-            if w.raw is not None:
-                groups[len(w.raw)].append(i)
-        rejected: set[int] = set()
+        for i, r in enumerate(raw):
+            groups[len(r[1])].append(i)
         for length, members in groups.items():
-            rows = batch[members[0]].rows
-            buf = np.frombuffer(b"".join(batch[i].raw or b"" for i in members), np.uint8)
-            x = (buf.reshape(len(members), length)[:, HEADER_BYTES:].view("<f4")
-                 .reshape(len(members), rows, self.n_features))
+            rows = (length - HEADER_BYTES) // (4 * self.n_features)
+            joined = b"".join([raw[i][1] for i in members]) if len(members) < len(raw) \
+                else b"".join([r[1] for r in raw])
+            buf = np.frombuffer(joined, np.uint8).reshape(len(members), length)
+            x = buf[:, HEADER_BYTES:].view("<f4").reshape(len(members), rows, self.n_features)
             finite = np.isfinite(x).all(axis=(1, 2))
-            for j, i in enumerate(members):
-                w = batch[i]
-                w.x, w.raw = x[j], None
-                if not finite[j]:
-                    rejected.add(i)
-        return rejected
+            if not finite.all():
+                for bad in np.flatnonzero(~finite):
+                    out.errors[members[bad]] = FrameRejected()
+                members = [m for m, ok in zip(members, finite, strict=True) if ok]
+                x = x[finite]
+                if not members:
+                    continue
+            slots = np.fromiter((raw[i][0] for i in members), np.int64, len(members))
+            seqs = np.fromiter((raw[i][2] for i in members), np.uint64, len(members))
+            adc = self._step_rows(slots, x)
+            newton, msgs = self._encode(slots, seqs, adc)
+            for j, m in enumerate(members):
+                out.messages[m], out.newton[m] = msgs[j], newton[j]
+        return out
 
     def _steps(self, works: list[_Work]) -> list[F32]:
         idx = np.fromiter((w.slot for w in works), dtype=np.int64, count=len(works))
         x = np.stack([w.x for w in works]) if len(works) > 1 else works[0].x[None]  # (B,T,F)
+        return list(self._step_rows(idx, x))
+
+    def _step_rows(self, idx: NDArray[np.int64], x: F32) -> F32:
+        """Step B slots by their (B, T, F) rows; return the (B, T) forces (ADC)."""
         b, t = x.shape[:2]
         state = self.pool.gather_state(idx)
         ctx = self.pool.context_rows(idx)
@@ -299,7 +357,7 @@ class VersionEngine:
             self._count(b * feeds["x"].shape[1])
         self.pool.scatter_state(idx, state)
         force: F32 = forces[0] if len(forces) == 1 else np.concatenate(forces, axis=1)
-        return list(force)
+        return force
 
     def _windows(self, works: list[_Work]) -> list[F32]:
         counts = [len(w.x) for w in works]
@@ -333,8 +391,6 @@ class VersionEngine:
         parts = [a for a in adc if a is not None]
         assert len(parts) == len(batch)  # every frame belongs to exactly one group
         counts = np.fromiter((len(a) for a in parts), np.int64, len(parts))
-        if counts.min() == counts.max() and all(w.seq >= 0 for w in batch):
-            return self._finish_uniform(batch, np.stack(parts))
         flat = np.concatenate(parts)
         rows = np.repeat(np.fromiter((w.slot for w in batch), np.int64, len(batch)), counts)
         cuts = np.cumsum(counts)[:-1]
@@ -350,29 +406,21 @@ class VersionEngine:
         return [Result(a, n, (lo, hi) if h[0] else None)
                 for a, n, lo, hi, h in zip(parts, newton, low, high, has, strict=True)]
 
-    def _finish_uniform(self, batch: list[_Work], adc: F32) -> list[Result]:
-        """``_finish`` for B callback frames of one length: (B, n) arrays, messages encoded.
+    def _encode(self, slots: NDArray[np.int64], seqs: NDArray[np.uint64], adc: F32
+                ) -> tuple[F32, list[NDArray[np.uint8]]]:
+        """Return the (B, n) newton values and the B binary estimates messages.
 
         Frames with and without a conformal interval may share the tick: the interval
         rows are encoded apart, so each message has exactly the fields of its stream.
         """
-        slots = np.fromiter((w.slot for w in batch), np.int64, len(batch))
-        seqs = np.fromiter((w.seq for w in batch), np.uint64, len(batch))
         newton = self.model.to_newton(adc)
         q = self.pool.half_width[slots]
         known = ~np.isnan(q)
         msgs = estimates_messages(seqs, adc, newton)
         if not known.any():
-            return [Result(adc[i], newton[i], None, msgs[i]) for i in range(len(batch))]
+            return newton, list(msgs)
         qk = q[known, None].astype(np.float32)
         low = self.model.to_newton(adc[known] - qk)
         high = self.model.to_newton(adc[known] + qk)
-        with_iv = estimates_messages(seqs[known], adc[known], newton[known], low, high)
-        out, k = [], 0
-        for i in range(len(batch)):
-            if known[i]:
-                out.append(Result(adc[i], newton[i], (low[k], high[k]), with_iv[k]))
-                k += 1
-            else:
-                out.append(Result(adc[i], newton[i], None, msgs[i]))
-        return out
+        with_iv = iter(estimates_messages(seqs[known], adc[known], newton[known], low, high))
+        return newton, [next(with_iv) if k else m for k, m in zip(known, msgs, strict=True)]

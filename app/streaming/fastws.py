@@ -97,12 +97,13 @@ class PicowsSocket:
             self.transport.send_close(WSCloseCode(code), reason.encode())
             self.transport.disconnect()
 
-    def send_bytes_now(self, data: bytes | memoryview | NDArray[np.uint8]) -> None:
-        """Send a binary message now, from a callback (the engine's tick)."""
+    def send_binary_fast(self, data: bytes | memoryview | NDArray[np.uint8]) -> bool:
+        """Send a binary message now, from the engine's tick; False if the socket closed."""
         t = self.transport
         if t.is_disconnected or t.is_close_frame_sent:
-            raise RuntimeError("the socket is closed")
+            return False
         t.send(_BINARY, data)  # type: ignore[arg-type]  # any buffer; stubs say bytes-like
+        return True
 
     def send_now(self, kind: WSMsgType, data: bytes | memoryview) -> None:
         """Write a message now (loop thread); refused like Starlette's after a close."""
@@ -179,9 +180,17 @@ class StreamListener(WSListener):  # type: ignore[misc]
     def on_ws_frame(self, transport: WSTransport, frame: WSFrame) -> None:
         """Turn frames into whole messages (fragments joined) and route them."""
         kind = frame.msg_type
-        if kind is WSMsgType.BINARY and frame.fin and self._parts_kind is None:
-            assert self.sock is not None
-            self.sock.deliver_bytes(frame.get_payload_as_bytes())  # the hot path
+        if kind is _BINARY and frame.fin and self._parts_kind is None:
+            sock = self.sock
+            assert sock is not None
+            data = frame.get_payload_as_bytes()
+            # the hot path: an open stream's frame straight to the next tick
+            if not (sock.fast_busy or sock.inbox or sock.conn is None
+                    or sock._waiter is None or sock._waiter.done()):
+                if not sock.conn.fast_frame(data):  # not the plain case: the coroutine's
+                    sock._to_coroutine({"type": "websocket.receive", "bytes": data})
+                return
+            sock.deliver_bytes(data)
             return
         if kind is WSMsgType.CLOSE:
             transport.send_close(frame.get_close_code())

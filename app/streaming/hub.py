@@ -7,16 +7,19 @@ import os
 import threading
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 from typing import Any
 
 import numpy as np
 from fastapi import FastAPI
+from numpy.typing import NDArray
 
 from app.serving.models import LoadedModel
 from app.state import Services
 from app.streaming.engine import VersionEngine
 from app.streaming.live import LiveBoard
-from app.streaming.settings import StreamSettings
+from app.streaming.metrics import FRAME_SECONDS, FRAMES, observe_many
+from app.streaming.settings import StreamSettings, offload_ticks
 from app.streaming.shared import SharedBoard
 
 
@@ -73,11 +76,18 @@ class StreamHub:
             if eng is None:
                 eng = VersionEngine(model, capacity=self.settings.max_streams,
                                     strategy=self.settings.strategy, executor=self._executor,
-                                    offload=self.settings.offload,
+                                    offload=offload_ticks(self.settings.offload),
                                     min_tick_interval_s=self.settings.min_tick_interval_s)
+                eng.on_answered = partial(self._answered, FRAMES.labels(model=model.version.ref))
                 self._engines[model.version.id] = eng
                 _freeze_heap()
             return eng
+
+    def _answered(self, frames: Any, seconds: NDArray[np.float64]) -> None:
+        """Record the fast frames of one tick: server time per frame and the counter."""
+        self.frame_seconds.extend(seconds.tolist())
+        observe_many(FRAME_SECONDS, seconds)
+        frames.inc(len(seconds))
 
     def frame_latency_ms(self) -> dict[str, float]:
         """Return p50/p99/max (ms) and count of the recorded server-side frame times."""

@@ -20,7 +20,7 @@ from app.metrics import ACTIVE_STREAMS
 from app.serving.infer import ContextChoice
 from app.serving.models import LoadedModel
 from app.streaming.checks import check_frame, describe, half_width_of, label
-from app.streaming.engine import FrameRejected, Result, VersionEngine
+from app.streaming.engine import Result, VersionEngine
 from app.streaming.hub import StreamHub
 from app.streaming.live import LiveStream
 from app.streaming.metrics import CLOSES, FRAME_ERRORS, FRAME_SECONDS, FRAMES
@@ -89,6 +89,7 @@ class StreamConnection:
         # loop.time(): asyncio.get_running_loop() calls getpid() on every call.
         self._last_message = 0.0
         self._idle = False
+        self._fast_s: _Open | None = None  # the open stream of the fast frame in flight
 
     async def serve(self) -> None:
         """Accept, open the stream, answer frames; always free the slot at the end."""
@@ -336,7 +337,6 @@ class StreamConnection:
         s = self.s
         if s is None or s.mode != "stateful" or len(data) > self.settings.max_message_bytes:
             return False
-        start = time.perf_counter()
         if len(data) < HEADER_BYTES:
             return False
         magic, kind, flags, width, seq, rows = _FRAME_HEAD.unpack_from(data)
@@ -345,37 +345,39 @@ class StreamConnection:
                 or len(data) != HEADER_BYTES + 4 * rows * width):
             return False
         self._last_message = time.monotonic()
-        ws = self.ws
-        ws.fast_busy = True  # type: ignore[attr-defined]
-
-        def done(outcome: Result | BaseException) -> None:
-            if isinstance(outcome, FrameRejected):  # NaN/inf: the coroutine's exact check
-                ws._to_coroutine({"type": "websocket.receive",  # type: ignore[attr-defined]
-                                  "bytes": data})
-                ws.fast_done()  # type: ignore[attr-defined]
-                return
-            if isinstance(outcome, BaseException):
-                ws._to_coroutine({"type": "tipforce.failed",  # type: ignore[attr-defined]
-                                  "error": outcome})
-                return
-            if self.s is s:  # still the same open stream
-                s.last_seq = seq
-                msg = outcome.message
-                try:
-                    ws.send_bytes_now(encode_estimates(  # type: ignore[attr-defined]
-                        seq, outcome.adc, outcome.newton, outcome.interval)
-                        if msg is None else msg)
-                except RuntimeError:  # the peer left while its frame ran
-                    return
-                s.live.record(outcome.newton, None)
-                elapsed = time.perf_counter() - start
-                self.hub.frame_seconds.append(elapsed)
-                FRAME_SECONDS.observe(elapsed)
-                s.frames.inc()
-            ws.fast_done()  # type: ignore[attr-defined]
-
-        s.engine.submit_raw(s.slot, data, rows, seq, done)
+        self.ws.fast_busy = True  # type: ignore[attr-defined]
+        self._fast_s = s
+        s.engine.submit_raw(s.slot, data, seq, self)
         return True
+
+    def fast_answer(self, seq: int, message: Any, newton: Any, wall: float) -> bool:
+        """Write a fast frame's estimates (the engine's tick, once per frame)."""
+        ws: Any = self.ws
+        s = self.s
+        if s is self._fast_s and s is not None:  # still the same open stream
+            s.last_seq = seq
+            if not ws.send_binary_fast(message):
+                return False  # the peer left while its frame ran
+            s.live.record(newton, None, wall)
+            sent = True
+        else:
+            sent = False
+        if ws.backlog:
+            ws.fast_done()
+        else:
+            ws.fast_busy = False
+        return sent
+
+    def fast_rejected(self, data: bytes) -> None:
+        """A NaN or inf in a fast frame: the coroutine's exact check answers it."""
+        ws: Any = self.ws
+        ws._to_coroutine({"type": "websocket.receive", "bytes": data})
+        ws.fast_done()
+
+    def fast_failed(self, exc: BaseException) -> None:
+        """The tick of a fast frame failed: the coroutine closes the stream (1011)."""
+        ws: Any = self.ws
+        ws._to_coroutine({"type": "tipforce.failed", "error": exc})
 
     # --- teardown -----------------------------------------------------------------------
     async def _close(self, code: int, reason: str, *, error: bool = False) -> None:

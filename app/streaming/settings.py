@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from pydantic import Field
@@ -25,13 +26,24 @@ class StreamSettings(BaseSettings):
     strategy: Strategy = "batched"
     # ONNX Runtime in a worker thread (it releases the GIL, so sockets are served while a
     # tick computes). False runs ticks on the event loop: two thread wake-ups fewer per
-    # tick, which helps on an oversubscribed machine (see docs/results/streaming.md).
-    offload: bool = True
+    # tick. Unset (the default): offload only when this process may run on more than one
+    # core; on one (a pinned process) the thread cannot run beside the loop, and the
+    # hand-offs are pure cost (docs/results/streaming.md).
+    offload: bool | None = None
     # The shortest time between two ticks' starts: frames arriving meanwhile share the
     # next tick (at most this much added latency; 0: a tick as soon as a frame is due).
-    min_tick_interval_s: float = Field(default=0.002, ge=0, le=0.05)
+    # 5 ms: at 300 robots ~45 frames share a tick, where ONNX Runtime's cost per sample
+    # has flattened out (docs/results/streaming.md), well inside a 33 ms frame period.
+    min_tick_interval_s: float = Field(default=0.005, ge=0, le=0.05)
     history_samples: int = Field(default=1500, ge=10,
                                  description="Recent samples kept per stream for the dashboard.")
     # Set by `tipforce serve --workers N` (a fresh directory per start): the processes
     # publish their live boards there, so the dashboard shows the streams of all of them.
     shared_dir: Path | None = None
+
+
+def offload_ticks(setting: bool | None) -> bool:
+    """Resolve ``offload``: the setting, or whether this process may use several cores."""
+    if setting is not None:
+        return setting
+    return len(os.sched_getaffinity(0)) > 1

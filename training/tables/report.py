@@ -122,7 +122,8 @@ def _provenance(doc: dict[str, Any]) -> list[str]:
     proto = doc.get("dataset_info", {}).get("protocol")
     train = doc.get("config", {}).get("train", {})
     keys = ("formulation", "T", "labels_per_window", "lr", "window_batch", "windows_per_epoch",
-            "max_epochs", "patience", "lr_patience", "inner_val_fraction", "max_minutes")
+            "max_epochs", "patience", "lr_patience", "inner_val_fraction", "max_minutes",
+            "budget_clock")
     recipe = ", ".join(f"{k}={train[k]}" for k in keys if k in train)
     if isinstance(proto, dict):
         p = (f"Protocol: `{proto.get('name')}` (`{proto.get('file')}`, sha256 "

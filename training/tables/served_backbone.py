@@ -26,8 +26,12 @@ from training.metrics import wilcoxon_p
 from training.tables.reproduce import summarise
 
 
-def _one(data: str, seed: int, minutes: float | None) -> dict[str, Any]:
-    """Train and score one seed (runs in a worker process)."""
+def _one(data: str, seed: int, minutes: float | None, warm: bool = False) -> dict[str, Any]:
+    """Train and score one seed (runs in a worker process).
+
+    ``warm``: first train Table I's LSTM (same recipe, cap and seed), then the FiLM model
+    from it (the LSTM is its backbone; z₀ = 0 starts near identity), each with the cap.
+    """
     from training import formulations as fm
     from training.data import load_splits
     from training.film_train import FiLMTrainConfig, pretrain_film
@@ -35,7 +39,15 @@ def _one(data: str, seed: int, minutes: float | None) -> dict[str, Any]:
     splits = load_splits(data)
     cfg = FiLMTrainConfig(seed=seed, max_minutes=minutes)
     t0 = time.perf_counter()
-    model, history = pretrain_film(splits, cfg)
+    backbone, lstm_rmse = None, None
+    if warm:
+        from training.tables.reproduce import run_one
+        from training.trainer import TrainConfig
+
+        rec, _, res = run_one(splits, TrainConfig(arch="lstm", seed=seed, max_minutes=minutes),
+                              eval_stride=1)
+        backbone, lstm_rmse = res.model, rec["rmse"]
+    model, history = pretrain_film(splits, cfg, backbone=backbone)
     seconds = time.perf_counter() - t0
     preds = fm.predict_stream(model, splits.val)
     std = splits.norm.y_std
@@ -48,11 +60,12 @@ def _one(data: str, seed: int, minutes: float | None) -> dict[str, Any]:
     return {"seed": seed, "rmse": rmse, "nrmse": rmse / float(np.std(labels)),
             "per_trial_rmse": [float(np.sqrt(np.mean(e ** 2))) for e in errs],
             "epochs": len(history), "best_epoch": int(np.argmin([h["val_mse"] for h in history]))
-            + 1, "train_seconds": seconds, "config": {k: v for k, v in vars(cfg).items()}}
+            + 1, "train_seconds": seconds, "config": {k: v for k, v in vars(cfg).items()},
+            "warm_start": warm, "lstm_rmse_same_seed": lstm_rmse}
 
 
-def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None
-        ) -> dict[str, Any]:
+def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None,
+        warm: bool = False) -> dict[str, Any]:
     """Train the seeds (``jobs`` at a time) and compare with Table I's LSTM row."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
@@ -61,7 +74,8 @@ def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None
     lstm = t1["rows"]["lstm"]
     with ProcessPoolExecutor(max_workers=jobs,
                              mp_context=multiprocessing.get_context("spawn")) as pool:
-        runs = list(pool.map(_one, [str(data)] * seeds, range(seeds), [minutes] * seeds))
+        runs = list(pool.map(_one, [str(data)] * seeds, range(seeds), [minutes] * seeds,
+                             [warm] * seeds))
     per_trial = list(np.mean([r["per_trial_rmse"] for r in runs], axis=0))
     return {"data": str(data), "table1": str(table1), "data_digest": t1.get("data_digest"),
             "film": {**summarise(runs, ("rmse", "nrmse")), "runs": runs,
@@ -69,7 +83,7 @@ def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None
             "lstm": {"rmse": lstm["rmse"], "nrmse": lstm.get("nrmse"),
                      "n_seeds": lstm["n_seeds"]},
             "p": wilcoxon_p(per_trial, lstm["per_trial_rmse_mean"]),
-            "recipe_cap_minutes": minutes}
+            "recipe_cap_minutes": minutes, "warm_start": warm}
 
 
 def markdown(doc: dict[str, Any], command: str) -> str:
@@ -87,7 +101,10 @@ def markdown(doc: dict[str, Any], command: str) -> str:
         f"`{doc['table1']}`. The FiLM LSTM (the model `tipforce serve` hosts) is trained "
         "with Table I's recipe and per-run cap "
         f"({doc['recipe_cap_minutes']} CPU minutes per thread), scored streamed under z₀ "
-        "on the same validation trials, pooled.",
+        "on the same validation trials, pooled."
+        + (" **Warm start:** each seed first trains Table I's LSTM (same recipe, cap and "
+           "seed), then the FiLM model from it with the cap again (twice the compute of "
+           "a Table I run)." if doc.get("warm_start") else ""),
         "",
         "| model | seeds | RMSE (ADC) | nRMSE |",
         "|---|---|---|---|",
@@ -104,6 +121,9 @@ def markdown(doc: dict[str, Any], command: str) -> str:
         "",
         "Epochs reached (FiLM): " + ", ".join(f"seed {r['seed']}: {r['epochs']}"
                                             for r in f["runs"]) + ".",
+        *([("Same seed, the LSTM it started from → FiLM: " + ", ".join(
+            f"seed {r['seed']}: {r['lstm_rmse_same_seed']:.2f} → {r['rmse']:.2f}"
+            for r in f["runs"]) + " ADC.")] if doc.get("warm_start") else []),
         ""])
 
 
@@ -114,11 +134,14 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--minutes-per-run", type=float, default=None)
+    ap.add_argument("--warm-start", action="store_true",
+                    help="train Table I's LSTM first and the FiLM model from it")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     command = "python -m training.tables.served_backbone " + " ".join(
         shlex.quote(a) for a in sys.argv[1:])
-    doc = run(args.data, args.table1, args.seeds, args.jobs, args.minutes_per_run)
+    doc = run(args.data, args.table1, args.seeds, args.jobs, args.minutes_per_run,
+              args.warm_start)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "served_backbone.json").write_text(json.dumps(doc, indent=1) + "\n")
     md = markdown(doc, command)

@@ -314,8 +314,7 @@ class VersionEngine:
             groups[len(r[1])].append(i)
         for length, members in groups.items():
             rows = (length - HEADER_BYTES) // (4 * self.n_features)
-            joined = b"".join([raw[i][1] for i in members]) if len(members) < len(raw) \
-                else b"".join([r[1] for r in raw])
+            joined = b"".join([raw[i][1] for i in members])
             buf = np.frombuffer(joined, np.uint8).reshape(len(members), length)
             x = buf[:, HEADER_BYTES:].view("<f4").reshape(len(members), rows, self.n_features)
             finite = np.isfinite(x).all(axis=(1, 2))

@@ -117,21 +117,25 @@ def _table_window(doc: dict[str, Any]) -> list[str]:
     return lines
 
 
+def protocol_line(doc: dict[str, Any]) -> str:
+    """Name the benchmark protocol a table's dataset was made with (protocols.toml)."""
+    proto = (doc.get("dataset_info") or {}).get("protocol")
+    if isinstance(proto, dict):
+        return (f"Protocol: `{proto.get('name')}` (`{proto.get('file')}`, sha256 "
+                f"`{str(proto.get('file_sha256'))[:12]}`): {proto.get('description')}.")
+    return ("Protocol: `varied` (the dataset predates `physics/data/protocols.toml`: every "
+            "trial redraws its motion plan, F/T not tared).")
+
+
 def _provenance(doc: dict[str, Any]) -> list[str]:
     """Name the protocol (physics/data/protocols.toml) and the recipe (trainer.py) used."""
-    proto = doc.get("dataset_info", {}).get("protocol")
     train = doc.get("config", {}).get("train", {})
     keys = ("formulation", "T", "labels_per_window", "lr", "window_batch", "windows_per_epoch",
             "max_epochs", "patience", "lr_patience", "inner_val_fraction", "max_minutes",
             "budget_clock")
     recipe = ", ".join(f"{k}={train[k]}" for k in keys if k in train)
-    if isinstance(proto, dict):
-        p = (f"Protocol: `{proto.get('name')}` (`{proto.get('file')}`, sha256 "
-             f"`{str(proto.get('file_sha256'))[:12]}`): {proto.get('description')}.")
-    else:
-        p = ("Protocol: `varied` (the dataset predates `physics/data/protocols.toml`: every "
-             "trial redraws its motion plan, F/T not tared).")
-    return [p, f"Recipe: `training/trainer.py` `TrainConfig` — {recipe or 'not recorded'}."]
+    return [protocol_line(doc),
+            f"Recipe: `training/trainer.py` `TrainConfig` — {recipe or 'not recorded'}."]
 
 
 TITLES = {"1": "Table I: temporal architectures (baseline wood × standard)",

@@ -60,7 +60,7 @@ def _one(data: str, seed: int, minutes: float | None, warm: bool = False) -> dic
     return {"seed": seed, "rmse": rmse, "nrmse": rmse / float(np.std(labels)),
             "per_trial_rmse": [float(np.sqrt(np.mean(e ** 2))) for e in errs],
             "epochs": len(history), "best_epoch": int(np.argmin([h["val_mse"] for h in history]))
-            + 1, "train_seconds": seconds, "config": {k: v for k, v in vars(cfg).items()},
+            + 1, "train_seconds": seconds, "config": dict(vars(cfg)),
             "warm_start": warm, "lstm_rmse_same_seed": lstm_rmse}
 
 
@@ -90,6 +90,7 @@ def markdown(doc: dict[str, Any], command: str) -> str:
     """Return the report."""
     f, m = doc["film"], doc["lstm"]
     ok = f["rmse"]["mean"] <= m["rmse"]["mean"]
+    lstm_nrmse = f"{m['nrmse']['mean']:.3f}" if m.get("nrmse") else "–"
     return "\n".join([
         "# The served backbone against Table I's LSTM",
         "",
@@ -109,9 +110,7 @@ def markdown(doc: dict[str, Any], command: str) -> str:
         "| model | seeds | RMSE (ADC) | nRMSE |",
         "|---|---|---|---|",
         f"| LSTM (Table I) | {m['n_seeds']} | {m['rmse']['mean']:.2f} ± {m['rmse']['std']:.2f} "
-        f"| {m['nrmse']['mean']:.3f} |" if m.get("nrmse") else
-        f"| LSTM (Table I) | {m['n_seeds']} | {m['rmse']['mean']:.2f} ± {m['rmse']['std']:.2f} "
-        "| – |",
+        f"| {lstm_nrmse} |",
         f"| FiLM LSTM, z₀ (served) | {f['n_seeds']} | {f['rmse']['mean']:.2f} ± "
         f"{f['rmse']['std']:.2f} | {f['nrmse']['mean']:.3f} |",
         "",

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from physics.trial import regime_name
+from training.tables.report import protocol_line
 
 #: Paper Table IV: zero-shot RMSE, few-shot RMSE, R² (few-shot), improvement %.
 PAPER: dict[str, tuple[float, float | None, float, float | None]] = {
@@ -155,13 +156,7 @@ def _extras(doc: dict[str, Any]) -> list[str]:
 
 def _provenance(doc: dict[str, Any]) -> list[str]:
     """Name the benchmark protocol and the pretraining recipe the table was made with."""
-    proto = (doc.get("dataset_info") or {}).get("protocol")
-    if isinstance(proto, dict):
-        line = (f"Protocol: `{proto.get('name')}` (`{proto.get('file')}`, sha256 "
-                f"`{str(proto.get('file_sha256'))[:12]}`): {proto.get('description')}.")
-    else:
-        line = ("Protocol: `varied` (the dataset predates `physics/data/protocols.toml`: every "
-                "trial redraws its motion plan, F/T not tared).")
+    line = protocol_line(doc)
     pre = doc["config"].get("pretrain", {})
     keys = ("formulation", "head_norm", "T", "labels_per_window", "lr", "window_batch",
             "windows_per_epoch", "max_epochs", "patience", "inner_val_fraction", "max_minutes")

@@ -82,6 +82,10 @@ def test_served_backbone_is_compared_with_table1_on_the_same_trials(tiny_bench: 
     assert warm["warm_start"]
     assert warm["film"]["runs"][0]["lstm_rmse_same_seed"] > 0
     assert "Warm start" in markdown(warm, "x")
+    split = run(tiny_bench, tmp_path / "table1.json", seeds=1, jobs=1, minutes=0.05, warm=True,
+                lstm_minutes=0.02)
+    assert split["film"]["runs"][0]["lstm_minutes"] == 0.02
+    assert "0.02 CPU minutes" in markdown(split, "x")
     md = markdown(doc, "x")
     assert "Simulated data" in md
     assert ("**yes**" in md or "**no**" in md)

@@ -26,11 +26,14 @@ from training.metrics import wilcoxon_p
 from training.tables.reproduce import summarise
 
 
-def _one(data: str, seed: int, minutes: float | None, warm: bool = False) -> dict[str, Any]:
+def _one(data: str, seed: int, minutes: float | None, warm: bool = False,
+         lstm_minutes: float | None = None) -> dict[str, Any]:
     """Train and score one seed (runs in a worker process).
 
     ``warm``: first train Table I's LSTM (same recipe, cap and seed), then the FiLM model
-    from it (the LSTM is its backbone; z₀ = 0 starts near identity), each with the cap.
+    from it (the LSTM is its backbone; z₀ = 0 starts near identity), each with the cap;
+    ``lstm_minutes`` caps the LSTM stage instead (equal compute: the two caps add up to
+    Table I's).
     """
     from training import formulations as fm
     from training.data import load_splits
@@ -44,7 +47,8 @@ def _one(data: str, seed: int, minutes: float | None, warm: bool = False) -> dic
         from training.tables.reproduce import run_one
         from training.trainer import TrainConfig
 
-        rec, _, res = run_one(splits, TrainConfig(arch="lstm", seed=seed, max_minutes=minutes),
+        rec, _, res = run_one(splits, TrainConfig(arch="lstm", seed=seed, max_minutes=(
+            minutes if lstm_minutes is None else lstm_minutes)),
                               eval_stride=1)
         backbone, lstm_rmse = res.model, rec["rmse"]
     model, history = pretrain_film(splits, cfg, backbone=backbone)
@@ -61,11 +65,12 @@ def _one(data: str, seed: int, minutes: float | None, warm: bool = False) -> dic
             "per_trial_rmse": [float(np.sqrt(np.mean(e ** 2))) for e in errs],
             "epochs": len(history), "best_epoch": int(np.argmin([h["val_mse"] for h in history]))
             + 1, "train_seconds": seconds, "config": dict(vars(cfg)),
-            "warm_start": warm, "lstm_rmse_same_seed": lstm_rmse}
+            "warm_start": warm, "lstm_minutes": lstm_minutes if warm else None,
+            "lstm_rmse_same_seed": lstm_rmse}
 
 
 def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None,
-        warm: bool = False) -> dict[str, Any]:
+        warm: bool = False, lstm_minutes: float | None = None) -> dict[str, Any]:
     """Train the seeds (``jobs`` at a time) and compare with Table I's LSTM row."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
@@ -75,7 +80,7 @@ def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None,
     with ProcessPoolExecutor(max_workers=jobs,
                              mp_context=multiprocessing.get_context("spawn")) as pool:
         runs = list(pool.map(_one, [str(data)] * seeds, range(seeds), [minutes] * seeds,
-                             [warm] * seeds))
+                             [warm] * seeds, [lstm_minutes] * seeds))
     per_trial = list(np.mean([r["per_trial_rmse"] for r in runs], axis=0))
     return {"data": str(data), "table1": str(table1), "data_digest": t1.get("data_digest"),
             "film": {**summarise(runs, ("rmse", "nrmse")), "runs": runs,
@@ -83,7 +88,21 @@ def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None,
             "lstm": {"rmse": lstm["rmse"], "nrmse": lstm.get("nrmse"),
                      "n_seeds": lstm["n_seeds"]},
             "p": wilcoxon_p(per_trial, lstm["per_trial_rmse_mean"]),
-            "recipe_cap_minutes": minutes, "warm_start": warm}
+            "recipe_cap_minutes": minutes, "warm_start": warm,
+            "lstm_minutes": lstm_minutes if warm else None}
+
+
+def _warm_line(doc: dict[str, Any]) -> str:
+    if not doc.get("warm_start"):
+        return ""
+    cap, lstm = doc["recipe_cap_minutes"], doc.get("lstm_minutes")
+    if lstm is None:
+        return (" **Warm start:** each seed first trains Table I's LSTM (same recipe, cap "
+                "and seed), then the FiLM model from it with the cap again (twice the "
+                "compute of a Table I run).")
+    return (f" **Warm start:** each seed first trains Table I's LSTM (same recipe and "
+            f"seed) for {lstm:g} CPU minutes, then the FiLM model from it for {cap:g} "
+            f"({lstm + cap:g} in all; a Table I run has one cap).")
 
 
 def markdown(doc: dict[str, Any], command: str) -> str:
@@ -103,9 +122,7 @@ def markdown(doc: dict[str, Any], command: str) -> str:
         "with Table I's recipe and per-run cap "
         f"({doc['recipe_cap_minutes']} CPU minutes per thread), scored streamed under z₀ "
         "on the same validation trials, pooled."
-        + (" **Warm start:** each seed first trains Table I's LSTM (same recipe, cap and "
-           "seed), then the FiLM model from it with the cap again (twice the compute of "
-           "a Table I run)." if doc.get("warm_start") else ""),
+        + _warm_line(doc),
         "",
         "| model | seeds | RMSE (ADC) | nRMSE |",
         "|---|---|---|---|",
@@ -135,12 +152,14 @@ def main() -> None:
     ap.add_argument("--minutes-per-run", type=float, default=None)
     ap.add_argument("--warm-start", action="store_true",
                     help="train Table I's LSTM first and the FiLM model from it")
+    ap.add_argument("--lstm-minutes", type=float, default=None,
+                    help="with --warm-start: the LSTM stage's cap (default: the run's cap)")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     command = "python -m training.tables.served_backbone " + " ".join(
         shlex.quote(a) for a in sys.argv[1:])
     doc = run(args.data, args.table1, args.seeds, args.jobs, args.minutes_per_run,
-              args.warm_start)
+              args.warm_start, args.lstm_minutes)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "served_backbone.json").write_text(json.dumps(doc, indent=1) + "\n")
     md = markdown(doc, command)

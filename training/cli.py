@@ -117,11 +117,12 @@ def register(app: typer.Typer) -> None:
         budget: float | None = typer.Option(None, "--budget-minutes",
                                             help="Quick runs: training minutes per table."),
         minutes_per_run: float | None = typer.Option(
-            None, "--minutes-per-run", help="Tables 1-3: cap of each training run "
+            None, "--minutes-per-run", help="Cap of each training run (Table 4: of "
+            "each seed's pretraining) "
             "in CPU minutes per thread (= wall minutes on an idle core; the same for every "
             "architecture; recorded in the table)."),
-        jobs: int = typer.Option(1, "--jobs", min=1, help="Tables 1-3: training runs at once "
-                                 "(one process and one thread each; 2 on a 2-core machine)."),
+        jobs: int = typer.Option(1, "--jobs", min=1, help="Training runs (Table 4: seeds) at "
+                                 "once (one process and one thread each; 2 on a 2-core machine)."),
         k: int = typer.Option(5, "--k", help="Table 4: support trials per regime."),
         oracle: bool = typer.Option(True, "--oracle/--no-oracle",
                                     help="Table 4: oracle reference row (needs `oracle` trials)."),
@@ -138,7 +139,8 @@ def register(app: typer.Typer) -> None:
             from training.tables.table4_cli import reproduce_table4
 
             md = reproduce_table4(data=data, out=out, seeds=seeds, quick=quick, k=k,
-                                  oracle=oracle, backbone=backbone, command=command)
+                                  oracle=oracle, backbone=backbone, command=command,
+                                  jobs=jobs, pretrain_minutes=minutes_per_run)
             console.print(f"Table IV → {md}")
             return
         import dataclasses

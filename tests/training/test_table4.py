@@ -89,3 +89,19 @@ def test_runs_over_disjoint_seeds_merge_into_one_report(
     assert "Seeds: 2 (0, 7)" in md.read_text()
     with pytest.raises(ValueError, match="share a seed"):
         merge_table4([out, out], tmp_path / "m2")
+
+
+def test_seeds_in_parallel_processes_match_serial_ones(
+        table: tuple[dict, Path, Path], tmp_path: Path) -> None:  # type: ignore[type-arg]
+    doc, _, data = table
+    cfg = Table4Config(**{**doc["config"], "pretrain": FiLMTrainConfig(**doc["config"]["pretrain"]),
+                          "seeds": (0, 1), "jobs": 2, "finetune_epochs": 0, "oracle": False,
+                          **{k: tuple(v) for k, v in doc["config"].items()
+                             if k in ("k_sweep", "modes")}})
+    par = run_table4(data, tmp_path, cfg)
+    assert [s["seed"] for s in par["seeds"]] == [0, 1]  # by seed, not by finish order
+    serial, again = doc["seeds"][0], par["seeds"][0]
+    assert again["pretrain"]["best_val_rmse_adc"] == pytest.approx(
+        serial["pretrain"]["best_val_rmse_adc"], rel=1e-6)
+    assert again["baseline"]["rmse"] == pytest.approx(serial["baseline"]["rmse"], rel=1e-6)
+    assert par["seeds"][1]["baseline"]["rmse"] != again["baseline"]["rmse"]

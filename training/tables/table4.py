@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -73,6 +74,7 @@ class Table4Config:
     # A checkpoint per seed ("{seed}" is replaced): a FiLM checkpoint (film_train.py) is
     # used as is; an `lstm` checkpoint (training/checkpoint.py) starts FiLM pretraining.
     backbone: str | None = None
+    jobs: int = 1  # seeds at once (one process each; pretraining uses its own thread count)
 
 
 def _score(y: np.ndarray, pred: np.ndarray) -> dict[str, float]:
@@ -278,6 +280,38 @@ def _selection(bank: dict[str, np.ndarray], queries: dict[str, list[np.ndarray]]
             "n_segments": len(seg_hits), "n_trials": len(trial_hits), "ood_auroc": ood}
 
 
+def _seed_job(data: str, seed: int, cfg: Table4Config, work: Path) -> dict[str, Any]:
+    """One seed's measurements, from the data folder (a worker process's entry point)."""
+    log.info("Table IV: seed %d", seed)
+    return evaluate_seed(Dataset(data), load_splits(data), seed, cfg, work)
+
+
+def _seeds(data: str, cfg: Table4Config, work: Path) -> Iterator[dict[str, Any]]:
+    """Yield every seed's result as it finishes, ``cfg.jobs`` seeds at a time."""
+    if cfg.jobs <= 1 or len(cfg.seeds) <= 1:
+        for seed in cfg.seeds:
+            yield _seed_job(data, seed, cfg, work)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # spawn, not fork: torch and ONNX Runtime threads do not survive a fork
+    with ProcessPoolExecutor(max_workers=min(cfg.jobs, len(cfg.seeds)),
+                             mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_worker_logging, initargs=(log.getEffectiveLevel(),)
+                             ) as pool:
+        futures = [pool.submit(_seed_job, data, seed, cfg, work) for seed in cfg.seeds]
+        for fut in as_completed(futures):
+            result = fut.result()
+            log.info("Table IV: seed %s done", result["seed"])
+            yield result
+
+
+def _worker_logging(level: int) -> None:
+    """A spawned worker logs its progress (pretraining epochs) like the parent."""
+    logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(message)s")
+
+
 def run_table4(data: str | Path, out: str | Path, cfg: Table4Config | None = None, *,
                command: str = "", notes: list[str] | None = None,
                work: str | Path | None = None) -> dict[str, Any]:
@@ -292,13 +326,11 @@ def run_table4(data: str | Path, out: str | Path, cfg: Table4Config | None = Non
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ds = Dataset(data)
-    splits = load_splits(data)
-    per_seed = []
-    for seed in cfg.seeds:
-        log.info("Table IV: seed %d", seed)
-        per_seed.append(evaluate_seed(ds, splits, seed, cfg,
-                                      Path(work) if work else out / "work"))
-        (out / "table4.json").write_text(json.dumps(
+    work_dir = Path(work) if work else out / "work"
+    per_seed: list[dict[str, Any]] = []
+    for result in _seeds(str(data), cfg, work_dir):
+        per_seed = sorted([*per_seed, result], key=lambda r: int(r["seed"]))
+        (out / "table4.json").write_text(json.dumps(  # partial: what a stopped run keeps
             {"config": asdict(cfg), "data_digest": ds.digest, "seeds": per_seed},
             indent=1, default=float) + "\n")
     doc = {"config": asdict(cfg), "data_digest": ds.digest, "data": str(data),

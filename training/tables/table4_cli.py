@@ -33,7 +33,8 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
                      oracle: bool = True, backbone: str | None = None,
                      command: str = "", work: Path | None = None,
                      refs_seeds: int | None = None, finetune_epochs: int | None = None,
-                     oracle_minutes: float | None = None,
+                     oracle_minutes: float | None = None, jobs: int = 1,
+                     pretrain_minutes: float | None = None,
                      overrides: dict[str, Any] | None = None) -> Path:
     """Run Table IV and write table4.{json,md,png} into out; return the Markdown path."""
     from training.tables.table4 import run_table4
@@ -44,7 +45,9 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
         cfg = replace(cfg, finetune_epochs=finetune_epochs)
     if oracle_minutes is not None:
         cfg = replace(cfg, oracle_minutes=oracle_minutes)
-    cfg = replace(cfg, **(overrides or {}))
+    if pretrain_minutes is not None:  # the CPU-time cap of each seed's pretraining
+        cfg = replace(cfg, pretrain=replace(cfg.pretrain, max_minutes=pretrain_minutes))
+    cfg = replace(cfg, jobs=jobs, **(overrides or {}))
     notes = ["Reduced run (`--quick`): shorter pretraining, fine-tuning and oracle "
              "training."] if quick else []
     run_table4(data, out, cfg, command=command, notes=notes, work=work)
@@ -105,7 +108,6 @@ def merge_table4(parts: list[Path], out: Path, *, command: str = "",
 
 def main(argv: list[str] | None = None) -> None:
     """Parse arguments and run Table IV (stand-in until `tipforce reproduce --table 4`)."""
-    from training.film_train import FiLMTrainConfig
     ap = argparse.ArgumentParser(prog="python -m training.tables.table4_cli", description=__doc__)
     ap.add_argument("--data", type=Path, required=True)
     ap.add_argument("--out", type=Path, required=True)
@@ -125,6 +127,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--oracle-mode", choices=("scratch", "finetune"), default="scratch")
     ap.add_argument("--oracle-epochs", type=int)
     ap.add_argument("--oracle-trials", type=int, help="use at most N oracle trials")
+    ap.add_argument("--jobs", type=int, default=1, help="seeds at once (one process each)")
     ap.add_argument("--seed-offset", type=int, default=0, help="first seed (seeds N..N+S-1)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
@@ -140,11 +143,10 @@ def main(argv: list[str] | None = None) -> None:
                      oracle=not args.no_oracle, backbone=args.backbone, command=command,
                      work=args.work, refs_seeds=args.refs_seeds,
                      finetune_epochs=args.finetune_epochs, oracle_minutes=args.oracle_minutes,
+                     jobs=args.jobs, pretrain_minutes=args.max_minutes,
                      overrides={k: v for k, v in (
                          ("oracle_mode", args.oracle_mode), ("oracle_epochs", args.oracle_epochs),
                          ("oracle_trials", args.oracle_trials),
-                         ("pretrain", None if args.max_minutes is None else FiLMTrainConfig(
-                             max_minutes=args.max_minutes)),
                          ("seeds", tuple(range(args.seed_offset, args.seed_offset + args.seeds))),
                      ) if v is not None})
 

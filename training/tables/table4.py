@@ -26,7 +26,6 @@ from physics.trial import BASELINE, Trial, regime_name
 from runtime.adapt import AdaptConfig, Support, combine, encode_each, fit_context, trial_arrays
 from runtime.artifacts import load_spec
 from runtime.conformal import conformal_quantile, coverage, interval_half_width
-from runtime.context_select import Selector, auroc, segment_descriptors
 from runtime.onnx_runtime import Runtime
 from training.data import Splits, load_splits, prepare
 from training.export import export_artifacts
@@ -39,6 +38,7 @@ from training.film_train import (
     save_film_checkpoint,
 )
 from training.tables import table4_refs as refs
+from training.tables.table4_selection import desc, desc_each, selection
 
 log = logging.getLogger(__name__)
 BASE = regime_name(*BASELINE)
@@ -123,9 +123,9 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
                 np.concatenate(before[half:]), q0) if len(val_parts) > 1 else float("nan")},
         "regimes": {}}
     val_td = prepare(val, [f"val_{i}" for i in range(len(val))], splits.features, splits.norm)
-    bank_desc = {BASE: _desc(rt, ds.load(ds.select(surface=BASELINE[0], tool=BASELINE[1],
+    bank_desc = {BASE: desc(rt, ds.load(ds.select(surface=BASELINE[0], tool=BASELINE[1],
                                                    split="train")), cfg)}
-    query_desc = {BASE: _desc_each(rt, val, cfg)}
+    query_desc = {BASE: desc_each(rt, val, cfg)}
     rng = np.random.default_rng(seed)
     with_refs = cfg.refs_seeds is None or seed in cfg.seeds[: cfg.refs_seeds]
     for regime in [r for r in ds.regimes() if r != BASE]:
@@ -161,10 +161,10 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
         if with_refs and cfg.oracle and len(oracle) >= 2:
             row["oracle"] = _oracle(model, oracle[: cfg.oracle_trials], test, splits, cfg, seed)
         out["regimes"][regime] = row
-        bank_desc[regime] = _desc(rt, support, cfg)
-        query_desc[regime] = _desc_each(rt, test, cfg)
+        bank_desc[regime] = desc(rt, support, cfg)
+        query_desc[regime] = desc_each(rt, test, cfg)
     out["retained"] = _check_retained(rt, art, val, before, acfg)
-    out["selection"] = _selection(bank_desc, query_desc)
+    out["selection"] = selection(bank_desc, query_desc)
     return out
 
 
@@ -244,40 +244,6 @@ def _check_retained(rt: Runtime, art: Path, val: list[Trial], before: list[np.nd
     y = np.concatenate([trial_arrays(t, rt.spec.feature_names)[1] for t in val])
     y = y[np.isfinite(y)]
     return _score(y, np.concatenate(after)) | {"bit_identical": same}
-
-
-def _desc(rt: Runtime, trials: list[Trial], cfg: Table4Config) -> np.ndarray:
-    return np.concatenate(_desc_each(rt, trials, cfg))
-
-
-def _desc_each(rt: Runtime, trials: list[Trial], cfg: Table4Config) -> list[np.ndarray]:
-    xs = [trial_arrays(t, rt.spec.feature_names)[0] for t in trials]
-    return segment_descriptors(rt, xs, seconds=cfg.selection_seconds, kind=cfg.selection_kind)
-
-
-def _selection(bank: dict[str, np.ndarray], queries: dict[str, list[np.ndarray]]
-               ) -> dict[str, Any]:
-    """Selection accuracy (per 2 s segment and per trial) and OOD AUROC per held-out regime."""
-    names = sorted(bank)
-    sel = Selector.fit(bank)
-    seg_hits, trial_hits = [], []
-    for name in names:
-        for d in queries[name]:
-            if len(d):
-                seg_hits += [s == name for s in sel.select(d)]
-                trial_hits.append(sel.rank(d)[0] == name)
-    ood: dict[str, float] = {}
-    for held in names:
-        if len(names) < 3:
-            break
-        sub = Selector.fit({n: bank[n] for n in names if n != held})
-        pos = np.concatenate([sub.ood_score(d) for d in queries[held] if len(d)])
-        neg = np.concatenate([sub.ood_score(d) for n in names if n != held
-                              for d in queries[n] if len(d)])
-        ood[held] = auroc(pos, neg)
-    return {"segment_accuracy": float(np.mean(seg_hits)) if seg_hits else float("nan"),
-            "trial_accuracy": float(np.mean(trial_hits)) if trial_hits else float("nan"),
-            "n_segments": len(seg_hits), "n_trials": len(trial_hits), "ood_auroc": ood}
 
 
 def _seed_job(data: str, seed: int, cfg: Table4Config, work: Path) -> dict[str, Any]:

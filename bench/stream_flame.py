@@ -31,7 +31,7 @@ STAGES: list[tuple[str, str]] = [
     ("uvicorn ws protocol", r"uvicorn/protocols/websockets"),
     ("starlette/fastapi websocket", r"starlette/websockets|fastapi/"),
     ("session coroutine", r"streaming/session\.py"),
-    ("engine submit/tick loop", r"streaming/engine\.py"),
+    ("engine submit/tick loop", r"streaming/(engine|kernels|frames)\.py"),
     ("fast stream path", r"streaming/(fast|wsfast|picows)"),
     ("picows", r"picows"),
     ("granian", r"granian"),

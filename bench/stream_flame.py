@@ -30,7 +30,7 @@ STAGES: list[tuple[str, str]] = [
     ("websockets frame parse/serialise", r"websockets/(frames|protocol|server|streams)"),
     ("uvicorn ws protocol", r"uvicorn/protocols/websockets"),
     ("starlette/fastapi websocket", r"starlette/websockets|fastapi/"),
-    ("session coroutine", r"streaming/session\.py"),
+    ("session coroutine", r"streaming/(session|opening|callbacks)\.py"),
     ("engine submit/tick loop", r"streaming/(engine|kernels|frames)\.py"),
     ("fast stream path", r"streaming/(fast|wsfast|picows)"),
     ("picows", r"picows"),

@@ -1,39 +1,33 @@
-"""One WebSocket stream: open, frames, context switches, reset, close and the idle timeout."""
+"""One WebSocket stream: open, frames, context switches, reset, close and the idle timeout.
+
+The connection's coroutine is here; opening and context switches are in ``opening``,
+the picows callback path in ``callbacks``.
+"""
 
 from __future__ import annotations
 
 import asyncio
-import inspect
 import json
 import logging
 import time
 import uuid
-from dataclasses import dataclass
 from typing import Any
 
 from fastapi import WebSocket, WebSocketDisconnect
-from fastapi.security import HTTPAuthorizationCredentials
 from pydantic import ValidationError
 
-from app.deps import authorise
 from app.metrics import ACTIVE_STREAMS
-from app.serving.infer import ContextChoice
-from app.serving.models import LoadedModel
-from app.streaming.checks import check_frame, describe, half_width_of, label
-from app.streaming.engine import Result, VersionEngine
+from app.streaming.callbacks import FastCallbacks
+from app.streaming.checks import check_frame
+from app.streaming.engine import Result
 from app.streaming.hub import StreamHub
-from app.streaming.live import LiveStream
-from app.streaming.metrics import CLOSES, FRAME_ERRORS, FRAME_SECONDS, FRAMES
+from app.streaming.metrics import CLOSES, FRAME_ERRORS, FRAME_SECONDS
+from app.streaming.opening import StreamOpening, _Open
 from client.wire import (
-    _FRAME_HEAD,
     CLIENT_MESSAGE,
-    FRAME_MAGIC,
-    HEADER_BYTES,
-    KIND_SAMPLES,
     CloseCode,
     CloseMsg,
     ContextMsg,
-    ContextRef,
     Frame,
     FrameError,
     FrameMsg,
@@ -45,8 +39,6 @@ from client.wire import (
     estimates_json,
     frame_from_json,
 )
-from registry.errors import AuthenticationError, PermissionDeniedError, RegistryError
-from registry.services import Context
 
 log = logging.getLogger(__name__)
 Message = OpenMsg | FrameMsg | ContextMsg | ResetMsg | CloseMsg
@@ -62,22 +54,7 @@ class _Closed(Exception):
     pass
 
 
-@dataclass
-class _Open:
-    """What an opened stream holds."""
-
-    model: LoadedModel
-    engine: VersionEngine
-    slot: int
-    mode: str
-    window_t: int
-    live: LiveStream
-    frames: Any  # FRAMES' child for this stream's model version (label looked up once)
-    n_features: int = 0
-    last_seq: int = -1
-
-
-class StreamConnection:
+class StreamConnection(StreamOpening, FastCallbacks):
     """Serve one socket until it closes."""
 
     def __init__(self, ws: WebSocket, hub: StreamHub, name: str) -> None:
@@ -212,73 +189,6 @@ class StreamConnection:
             raise ProtocolViolation("the stream is already open; send frames, context, "
                                     "reset or close")
 
-    # --- open and context ---------------------------------------------------------------
-    async def _authorise(self, api_key: str | None) -> None:
-        header = self.ws.headers.get("authorization", "")
-        token = header[7:].strip() if header.lower().startswith("bearer ") else api_key
-        creds = HTTPAuthorizationCredentials(scheme="Bearer", credentials=token) if token else None
-        try:
-            checked = authorise(self.hub.services, creds, "read")
-            if inspect.isawaitable(checked):  # the dependency is async in app/deps.py
-                await checked
-        except (AuthenticationError, PermissionDeniedError) as exc:
-            raise ProtocolViolation(exc.message, CloseCode.POLICY) from None
-
-    def _resolve(self, msg: OpenMsg) -> tuple[LoadedModel, Context | None]:
-        inference = self.hub.services.inference
-        try:
-            model = inference.loaded(self.name, msg.version)
-            return model, self._context(model, msg)
-        except RegistryError as exc:
-            raise FrameError(exc.code, exc.message) from None
-
-    def _context(self, model: LoadedModel, ref: ContextRef) -> Context | None:
-        choice = ContextChoice(surface=ref.surface, tool=ref.tool, context_id=ref.context_id)
-        return self.hub.services.inference.context(model.version, choice)
-
-    async def _open(self, msg: OpenMsg) -> None:
-        await self._authorise(msg.api_key)
-        model, ctx = await asyncio.to_thread(self._resolve, msg)
-        params = model.baseline() if ctx is None else model.context(ctx)
-        engine = self.hub.engine(model)
-        window_t = msg.window_t or engine.window_t
-        try:
-            slot = engine.allocate()
-        except Exception as exc:
-            raise FrameError("unavailable", f"{exc}; retry later") from None
-        engine.pool.set_context(slot, params, half_width_of(ctx))
-        live = self.hub.live.add(id=self.id, model=model.version.ref, context=label(ctx),
-                                 mode=msg.mode, label=msg.label,
-                                 rate_hz=model.version.sample_rate_hz)
-        self.s = _Open(model=model, engine=engine, slot=slot, mode=msg.mode,
-                       window_t=window_t, live=live,
-                       frames=FRAMES.labels(model=model.version.ref),
-                       n_features=len(model.version.features))
-        ACTIVE_STREAMS.inc()
-        v = model.version
-        await self.ws.send_text(json.dumps({
-            "type": "opened", "stream_id": self.id, "model": v.ref, "version": v.version,
-            "context": describe(ctx), "mode": msg.mode, "window_t": window_t,
-            "n_features": engine.n_features, "features": [f.name for f in v.features],
-            "sample_rate_hz": v.sample_rate_hz, "idle_timeout_s": self.settings.idle_timeout_s,
-            "fsr_coeffs": list(v.fsr_calibration.coeffs),
-            "interval": half_width_of(ctx) is not None,
-            "max_rows_per_frame": self.settings.max_rows_per_frame}))
-
-    async def _switch(self, msg: ContextMsg) -> None:
-        assert self.s is not None
-        s = self.s
-        try:
-            ctx = await asyncio.to_thread(self._context, s.model, msg)
-        except RegistryError as exc:
-            raise FrameError(exc.code, f"{exc.message}; the stream keeps its context "
-                                       f"{s.live.context}") from None
-        params = s.model.baseline() if ctx is None else s.model.context(ctx)
-        # FiLM acts after the LSTM, so h/c stay valid under the new context.
-        s.engine.pool.set_context(s.slot, params, half_width_of(ctx))
-        s.live.context = label(ctx)
-        await self.ws.send_text(json.dumps({"type": "context", "context": describe(ctx),
-                                            "interval": half_width_of(ctx) is not None}))
 
     # --- frames -------------------------------------------------------------------------
     def _check(self, f: Frame) -> None:
@@ -323,61 +233,6 @@ class StreamConnection:
         FRAME_SECONDS.observe(elapsed)
         s.frames.inc()
 
-    # --- the callback path (app/streaming/fastws.py) ------------------------------------
-    def fast_frame(self, data: bytes) -> bool:
-        """Queue a binary frame for the next tick without this coroutine; False: not taken.
-
-        Called by the picows socket while this coroutine waits for a message. Only the
-        plain case is taken: an open stateful stream, a well-formed header without the
-        FSR flag, the model's width, rows within the limit, seq after the last one; the
-        tick decodes the rows and checks them for NaN/inf for all frames at once.
-        Anything else goes to the coroutine, which gives the same answer or error as on
-        the ASGI path (``decode_binary``, ``check_frame``).
-        """
-        s = self.s
-        if s is None or s.mode != "stateful" or len(data) > self.settings.max_message_bytes:
-            return False
-        if len(data) < HEADER_BYTES:
-            return False
-        magic, kind, flags, width, seq, rows = _FRAME_HEAD.unpack_from(data)
-        if (magic != FRAME_MAGIC or kind != KIND_SAMPLES or flags or width != s.n_features
-                or not 0 < rows <= self.settings.max_rows_per_frame or seq <= s.last_seq
-                or len(data) != HEADER_BYTES + 4 * rows * width):
-            return False
-        self._last_message = time.monotonic()
-        self.ws.fast_busy = True  # type: ignore[attr-defined]
-        self._fast_s = s
-        s.engine.submit_raw(s.slot, data, seq, self)
-        return True
-
-    def fast_answer(self, seq: int, message: Any, newton: Any, wall: float) -> bool:
-        """Write a fast frame's estimates (the engine's tick, once per frame)."""
-        ws: Any = self.ws
-        s = self.s
-        if s is self._fast_s and s is not None:  # still the same open stream
-            s.last_seq = seq
-            if not ws.send_binary_fast(message):
-                return False  # the peer left while its frame ran
-            s.live.record(newton, None, wall)
-            sent = True
-        else:
-            sent = False
-        if ws.backlog:
-            ws.fast_done()
-        else:
-            ws.fast_busy = False
-        return sent
-
-    def fast_rejected(self, data: bytes) -> None:
-        """A NaN or inf in a fast frame: the coroutine's exact check answers it."""
-        ws: Any = self.ws
-        ws._to_coroutine({"type": "websocket.receive", "bytes": data})
-        ws.fast_done()
-
-    def fast_failed(self, exc: BaseException) -> None:
-        """The tick of a fast frame failed: the coroutine closes the stream (1011)."""
-        ws: Any = self.ws
-        ws._to_coroutine({"type": "tipforce.failed", "error": exc})
 
     # --- teardown -----------------------------------------------------------------------
     async def _close(self, code: int, reason: str, *, error: bool = False) -> None:

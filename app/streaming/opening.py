@@ -1,0 +1,127 @@
+"""Opening a stream and switching its context: authorise, resolve, allocate, announce.
+
+``_Open`` is what an opened stream holds (model, engine slot, mode, live-board entry).
+``StreamOpening`` is the part of ``StreamConnection`` (app/streaming/session.py) that
+checks the socket's API key, resolves the model version and context off the loop,
+takes an engine slot and answers ``opened``; a ``context`` message swaps the slot's
+context in place.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import inspect
+import json
+from dataclasses import dataclass
+from typing import Any
+
+from fastapi import WebSocket
+from fastapi.security import HTTPAuthorizationCredentials
+
+from app.deps import authorise
+from app.metrics import ACTIVE_STREAMS
+from app.serving.infer import ContextChoice
+from app.serving.models import LoadedModel
+from app.streaming.checks import describe, half_width_of, label
+from app.streaming.engine import VersionEngine
+from app.streaming.hub import StreamHub
+from app.streaming.live import LiveStream
+from app.streaming.metrics import FRAMES
+from app.streaming.settings import StreamSettings
+from client.wire import CloseCode, ContextMsg, ContextRef, FrameError, OpenMsg, ProtocolViolation
+from registry.errors import AuthenticationError, PermissionDeniedError, RegistryError
+from registry.services import Context
+
+
+@dataclass
+class _Open:
+    """What an opened stream holds."""
+
+    model: LoadedModel
+    engine: VersionEngine
+    slot: int
+    mode: str
+    window_t: int
+    live: LiveStream
+    frames: Any  # FRAMES' child for this stream's model version (label looked up once)
+    n_features: int = 0
+    last_seq: int = -1
+
+
+
+class StreamOpening:
+    """Open a stream and switch its context, for ``StreamConnection``."""
+
+    ws: WebSocket
+    hub: StreamHub
+    settings: StreamSettings
+    name: str
+    id: str
+    s: _Open | None
+
+    async def _authorise(self, api_key: str | None) -> None:
+        header = self.ws.headers.get("authorization", "")
+        token = header[7:].strip() if header.lower().startswith("bearer ") else api_key
+        creds = HTTPAuthorizationCredentials(scheme="Bearer", credentials=token) if token else None
+        try:
+            checked = authorise(self.hub.services, creds, "read")
+            if inspect.isawaitable(checked):  # the dependency is async in app/deps.py
+                await checked
+        except (AuthenticationError, PermissionDeniedError) as exc:
+            raise ProtocolViolation(exc.message, CloseCode.POLICY) from None
+
+    def _resolve(self, msg: OpenMsg) -> tuple[LoadedModel, Context | None]:
+        inference = self.hub.services.inference
+        try:
+            model = inference.loaded(self.name, msg.version)
+            return model, self._context(model, msg)
+        except RegistryError as exc:
+            raise FrameError(exc.code, exc.message) from None
+
+    def _context(self, model: LoadedModel, ref: ContextRef) -> Context | None:
+        choice = ContextChoice(surface=ref.surface, tool=ref.tool, context_id=ref.context_id)
+        return self.hub.services.inference.context(model.version, choice)
+
+    async def _open(self, msg: OpenMsg) -> None:
+        await self._authorise(msg.api_key)
+        model, ctx = await asyncio.to_thread(self._resolve, msg)
+        params = model.baseline() if ctx is None else model.context(ctx)
+        engine = self.hub.engine(model)
+        window_t = msg.window_t or engine.window_t
+        try:
+            slot = engine.allocate()
+        except Exception as exc:
+            raise FrameError("unavailable", f"{exc}; retry later") from None
+        engine.pool.set_context(slot, params, half_width_of(ctx))
+        live = self.hub.live.add(id=self.id, model=model.version.ref, context=label(ctx),
+                                 mode=msg.mode, label=msg.label,
+                                 rate_hz=model.version.sample_rate_hz)
+        self.s = _Open(model=model, engine=engine, slot=slot, mode=msg.mode,
+                       window_t=window_t, live=live,
+                       frames=FRAMES.labels(model=model.version.ref),
+                       n_features=len(model.version.features))
+        ACTIVE_STREAMS.inc()
+        v = model.version
+        await self.ws.send_text(json.dumps({
+            "type": "opened", "stream_id": self.id, "model": v.ref, "version": v.version,
+            "context": describe(ctx), "mode": msg.mode, "window_t": window_t,
+            "n_features": engine.n_features, "features": [f.name for f in v.features],
+            "sample_rate_hz": v.sample_rate_hz, "idle_timeout_s": self.settings.idle_timeout_s,
+            "fsr_coeffs": list(v.fsr_calibration.coeffs),
+            "interval": half_width_of(ctx) is not None,
+            "max_rows_per_frame": self.settings.max_rows_per_frame}))
+
+    async def _switch(self, msg: ContextMsg) -> None:
+        assert self.s is not None
+        s = self.s
+        try:
+            ctx = await asyncio.to_thread(self._context, s.model, msg)
+        except RegistryError as exc:
+            raise FrameError(exc.code, f"{exc.message}; the stream keeps its context "
+                                       f"{s.live.context}") from None
+        params = s.model.baseline() if ctx is None else s.model.context(ctx)
+        # FiLM acts after the LSTM, so h/c stay valid under the new context.
+        s.engine.pool.set_context(s.slot, params, half_width_of(ctx))
+        s.live.context = label(ctx)
+        await self.ws.send_text(json.dumps({"type": "context", "context": describe(ctx),
+                                            "interval": half_width_of(ctx) is not None}))

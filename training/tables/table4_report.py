@@ -159,7 +159,8 @@ def _provenance(doc: dict[str, Any]) -> list[str]:
     line = protocol_line(doc)
     pre = doc["config"].get("pretrain", {})
     keys = ("formulation", "head_norm", "T", "labels_per_window", "lr", "window_batch",
-            "windows_per_epoch", "max_epochs", "patience", "inner_val_fraction", "max_minutes")
+            "windows_per_epoch", "max_epochs", "patience", "inner_val_fraction", "max_minutes",
+            "budget_clock")
     recipe = ", ".join(f"{k}={pre[k]}" for k in keys if k in pre)
     runs = "; ".join(f"seed {s['seed']}: {s['pretrain'].get('epoch', '?')} epoch(s), "
                      f"{s['pretrain'].get('seconds', float('nan')):.0f} s, inner-split RMSE "

@@ -14,11 +14,12 @@ and the tick's callback writes the estimates; no coroutine runs per frame.
 
 Everything else (open, auth, JSON frames, context switches, reset, close, errors, idle
 timeout, close codes, limits) is the same ``StreamConnection`` coroutine as on the ASGI
-path, fed by ``PicowsSocket`` (the subset of Starlette's WebSocket it uses). A message
-goes the coroutine's way whenever the fast path cannot take it (not open yet, a text
-message, the coroutine busy, a frame that fails a check): order is kept, and the slow
-path gives exactly the same errors. The app's services (registry, auth, metrics, the
-stream hub and its engines) are the ones of the FastAPI app uvicorn serves.
+path, fed by ``PicowsSocket`` (app/streaming/picows_socket.py: the subset of Starlette's
+WebSocket it uses). A message goes the coroutine's way whenever the fast path cannot
+take it (not open yet, a text message, the coroutine busy, a frame that fails a check):
+order is kept, and the slow path gives exactly the same errors. The app's services
+(registry, auth, metrics, the stream hub and its engines) are the ones of the FastAPI app
+uvicorn serves.
 """
 
 from __future__ import annotations
@@ -26,11 +27,8 @@ from __future__ import annotations
 import asyncio
 import logging
 import re
-from collections import deque
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-from numpy.typing import NDArray
 from picows import (
     WSAutoPingStrategy,
     WSCloseCode,
@@ -42,114 +40,17 @@ from picows import (
 )
 from picows.picows import WSProtocol  # type: ignore[attr-defined]  # not in the stubs
 
+from app.streaming.picows_socket import PicowsSocket
+
 if TYPE_CHECKING:
     from fastapi import FastAPI
 
-    from app.streaming.session import StreamConnection
+__all__ = ["STREAM_PATH", "STREAM_WS", "PicowsSocket", "StreamListener", "StreamProtocol"]
 
 log = logging.getLogger(__name__)
 _BINARY = WSMsgType.BINARY
 STREAM_WS = "app.streaming.fastws:StreamProtocol"  # uvicorn's ``ws`` setting for this path
 STREAM_PATH = re.compile(r"^/v2/models/([^/]+)/stream/?$")
-
-
-class PicowsSocket:
-    """The part of Starlette's ``WebSocket`` that ``StreamConnection`` uses, over picows.
-
-    Messages wait in ``inbox`` for the coroutine; ``backlog`` holds those that arrived
-    while a fast-path frame was in flight (one frame per stream is stepped at a time).
-    """
-
-    def __init__(self, transport: WSTransport, request: WSUpgradeRequest) -> None:
-        self.transport = transport
-        self.headers = request.headers
-        self.inbox: deque[dict[str, Any]] = deque()
-        self.backlog: deque[dict[str, Any]] = deque()
-        self.fast_busy = False
-        self.conn: StreamConnection | None = None
-        self._waiter: asyncio.Future[None] | None = None
-
-    # --- the coroutine's side -----------------------------------------------------------
-    async def accept(self) -> None:
-        """Nothing to do: picows answered the upgrade before the listener ran."""
-
-    async def receive(self) -> dict[str, Any]:
-        """Return the next message for the coroutine (ASGI-shaped)."""
-        while not self.inbox:
-            self._waiter = asyncio.get_running_loop().create_future()
-            try:
-                await self._waiter
-            finally:
-                self._waiter = None
-        return self.inbox.popleft()
-
-    async def send_text(self, text: str) -> None:
-        """Send a text message."""
-        self.send_now(WSMsgType.TEXT, text.encode())
-
-    async def send_bytes(self, data: bytes) -> None:
-        """Send a binary message."""
-        self.send_now(WSMsgType.BINARY, data)
-
-    async def close(self, code: int = 1000, reason: str = "") -> None:
-        """Send the close frame and drop the connection."""
-        if not self.transport.is_disconnected:
-            self.transport.send_close(WSCloseCode(code), reason.encode())
-            self.transport.disconnect()
-
-    def send_binary_fast(self, data: bytes | memoryview | NDArray[np.uint8]) -> bool:
-        """Send a binary message now, from the engine's tick; False if the socket closed."""
-        t = self.transport
-        if t.is_disconnected or t.is_close_frame_sent:
-            return False
-        t.send(_BINARY, data)  # type: ignore[arg-type]  # any buffer; stubs say bytes-like
-        return True
-
-    def send_now(self, kind: WSMsgType, data: bytes | memoryview) -> None:
-        """Write a message now (loop thread); refused like Starlette's after a close."""
-        if self.transport.is_disconnected or self.transport.is_close_frame_sent:
-            raise RuntimeError("the socket is closed")
-        self.transport.send(kind, data)
-
-    # --- picows' side -------------------------------------------------------------------
-    def _coroutine_waiting(self) -> bool:
-        return self._waiter is not None and not self._waiter.done() and not self.inbox
-
-    def deliver(self, message: dict[str, Any]) -> None:
-        """Route one message: the fast path when it can take it, else the coroutine."""
-        if self.fast_busy:
-            self.backlog.append(message)
-            return
-        data = message.get("bytes")
-        if (data is not None and self.conn is not None and self._coroutine_waiting()
-                and self.conn.fast_frame(data)):
-            return
-        self._to_coroutine(message)
-
-    def deliver_bytes(self, data: bytes) -> None:
-        """Route one binary message (the hot path: no message dict unless it must wait)."""
-        if (not self.fast_busy and self.conn is not None and self._coroutine_waiting()
-                and self.conn.fast_frame(data)):
-            return
-        self.deliver({"type": "websocket.receive", "bytes": data})
-
-    def fast_done(self) -> None:
-        """The in-flight fast frame was answered: take what arrived meanwhile."""
-        self.fast_busy = False
-        while self.backlog and not self.fast_busy:
-            message = self.backlog.popleft()
-            data = message.get("bytes")
-            if (data is not None and self.conn is not None and self._coroutine_waiting()
-                    and self.conn.fast_frame(data)):
-                continue
-            self._to_coroutine(message)
-            while self.backlog:  # the rest follows it, in order
-                self._to_coroutine(self.backlog.popleft())
-
-    def _to_coroutine(self, message: dict[str, Any]) -> None:
-        self.inbox.append(message)
-        if self._waiter is not None and not self._waiter.done():
-            self._waiter.set_result(None)
 
 
 class StreamListener(WSListener):  # type: ignore[misc]

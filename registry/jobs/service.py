@@ -3,143 +3,40 @@
 States: ``queued → running → succeeded | rejected | failed | cancelled``;
 ``queued → cancelled``; ``running → queued`` only when a job is retried after its worker
 died. ``rejected``: the job ran to the end but its validation gate kept the context as it
-was (the result says why, with the cross-validated figures).
+was (the result says why, with the cross-validated figures). The entities are in
+``registry.jobs.entities``, the states and their transitions in ``registry.jobs.states``.
 """
 
 from __future__ import annotations
 
 import logging
 import uuid
-from datetime import datetime, timedelta
-from typing import Any, Literal
+from datetime import timedelta
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from registry.base import check_key, utcnow
 from registry.errors import InvalidError, InvalidTransitionError, NotFoundError
+from registry.jobs.entities import AdaptationInputs, Job, TrialFile, trial_digests
 from registry.jobs.orm import AdaptationJobRow
-from registry.models.entities import Entity
+from registry.jobs.states import FINAL_STATES, TRANSITIONS, JobState, _transition
 from registry.models.orm import ModelVersionRow
 from registry.trials.orm import SupportTrialRow
 
+__all__ = [
+    "FINAL_STATES", "TRANSITIONS", "AdaptationInputs", "Job", "JobState", "TrialFile",
+    "cancel_job", "claim_next_job", "complete_job", "enqueue_job", "fail_job", "get_job",
+    "heartbeat", "latest_decisions", "list_jobs", "recover_stale_jobs", "reject_job",
+    "trial_digests",
+]
+
 log = logging.getLogger(__name__)
-JobState = Literal["queued", "running", "succeeded", "rejected", "failed", "cancelled"]
-FINAL_STATES: frozenset[str] = frozenset({"succeeded", "rejected", "failed", "cancelled"})
-TRANSITIONS: dict[str, frozenset[str]] = {
-    "queued": frozenset({"running", "cancelled"}),
-    "running": frozenset({"succeeded", "rejected", "failed", "cancelled", "queued"}),
-    "succeeded": frozenset(),
-    "rejected": frozenset(),
-    "failed": frozenset(),
-    "cancelled": frozenset(),
-}
-
-
-class TrialFile(BaseModel):
-    """How an uploaded support trial was named and how many rows it had."""
-
-    model_config = ConfigDict(frozen=True)
-
-    filename: str
-    rows: int | None = None
-
-
-class AdaptationInputs(BaseModel):
-    """A job's inputs, typed: what the runner, the API and the records read.
-
-    Stored as JSON in ``adaptation_jobs.inputs``; ``Job.adaptation`` parses it. ``mode`` is
-    the adapter's mode name (``runtime.adapt.Mode``, checked by the app when the job is
-    submitted; jobs stored before the gate existed default to "z"). ``margin``: the gate's
-    relative margin the job was submitted with (None: the adapter's default); ``gate``:
-    False records every fit (the figures are still measured).
-    """
-
-    model_config = ConfigDict(frozen=True, extra="ignore")
-
-    model: str = ""
-    mode: str = "z"
-    k: int = 0
-    trials: tuple[str, ...] = Field(default=(), description="support trial digests, in order")
-    files: tuple[TrialFile, ...] = ()
-    margin: float | None = None
-    gate: bool = True
-
-    @field_validator("trials", mode="before")
-    @classmethod
-    def _digests(cls, value: Any) -> Any:
-        # Entries may be digests or mappings with a "digest" (and whatever the caller keeps).
-        return trial_digests({"trials": value})
-
-    def filename(self, i: int) -> str:
-        """Return the i-th trial's uploaded file name (a digest-based name if none was kept)."""
-        return self.files[i].filename if i < len(self.files) else f"{self.trials[i]}.parquet"
-
-
-class Job(Entity):
-    """An adaptation job as stored."""
-
-    id: str
-    state: JobState
-    model_version_id: int
-    surface: str
-    tool: str
-    inputs: dict[str, Any]
-    result: dict[str, Any] | None
-    error: str | None
-    attempts: int
-    max_attempts: int
-    worker: str | None
-    created_at: datetime
-    created_by: str
-    updated_at: datetime
-    started_at: datetime | None
-    heartbeat_at: datetime | None
-    finished_at: datetime | None
-
-    @property
-    def adaptation(self) -> AdaptationInputs:
-        """Return the inputs, typed."""
-        return AdaptationInputs.model_validate(self.inputs)
-
-
-def trial_digests(inputs: dict[str, Any]) -> list[str]:
-    """Return the support trial digests listed in a job's ``inputs["trials"]``, in order."""
-    trials = inputs.get("trials", [])
-    if isinstance(trials, tuple):
-        trials = list(trials)
-    if not isinstance(trials, list):
-        raise InvalidError("inputs['trials'] must be a list of support trials")
-    digests = []
-    for item in trials:
-        digest = item.get("digest") if isinstance(item, dict) else item
-        if not isinstance(digest, str):
-            raise InvalidError(
-                "each entry of inputs['trials'] must be a digest or a mapping with 'digest'",
-                entry=repr(item)[:80])
-        digests.append(digest)
-    return digests
 
 
 def _entity(row: AdaptationJobRow) -> Job:
     return Job.model_validate({c: getattr(row, c) for c in Job.model_fields})
-
-
-def _transition(row: AdaptationJobRow, to: JobState, now: datetime) -> None:
-    if to not in TRANSITIONS[row.state]:
-        allowed = ", ".join(sorted(TRANSITIONS[row.state])) or "none (it is final)"
-        raise InvalidTransitionError(
-            f"job {row.id} is {row.state}; it cannot become {to} (allowed: {allowed})",
-            job_id=row.id, state=row.state, to=to)
-    row.state, row.updated_at = to, now
-    if to in FINAL_STATES:
-        row.finished_at = now
-    elif to == "running":
-        row.started_at = row.heartbeat_at = now
-        row.attempts += 1
-    elif to == "queued":
-        row.worker = row.heartbeat_at = None
 
 
 def _locked(session: Session, job_id: str) -> AdaptationJobRow:

@@ -1,7 +1,7 @@
 """Adaptation speed: cached-feature L-BFGS (ours) vs the naive Adam loop, same run.
 
 Ours: encode the K support trials once with the ONNX encoder, then fit z with L-BFGS
-and the analytic numpy gradient (runtime/adapt.py) — no torch. Naive: PyTorch, z as the
+and the analytic numpy gradient (runtime/adapt/) — no torch. Naive: PyTorch, z as the
 only trainable tensor, but every step runs the full forward and backward through the
 LSTM over all support trials, with Adam; it stops once its support loss is at least as
 low as ours (equal or better RMSE), or at --max-steps.

@@ -5,188 +5,25 @@ A :class:`RobotSource` yields raw batches at the robot's own rate (500 Hz on e-S
 the bridge sends them in frames over the existing WebSocket protocol (``client.stream``,
 unchanged) and shows the estimates live. Two sources: :class:`RtdeSource` (a UR controller
 or URSim through ``ur_rtde``) and :class:`LogSource` (an RTDE CSV log replayed in real time).
+The sources live in ``robotio.sources``, the resampler in ``robotio.online_resample``; this
+module runs the bridge and records what it sent.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from physics.trial import FEATURES, LABEL, SAMPLE_RATE_HZ
-from robotio.errors import RobotIOError, SourceUnavailableError
+from robotio.online_resample import ONLINE_TAPS, OnlineResampler
+from robotio.sources import LogSource, RawBatch, RobotSource, RtdeSource
 
-#: Anti-aliasing FIR length at 500 Hz: 21 taps delay the stream by 10 samples = 20 ms.
-ONLINE_TAPS = 21
-
-
-@dataclass(frozen=True)
-class RawBatch:
-    """Consecutive robot samples: stamps (s, robot clock), the 24 features, the FSR if any."""
-
-    t: np.ndarray  # (n,)
-    x: np.ndarray  # (n, 24)
-    fsr: np.ndarray | None = None  # (n,)
-
-
-class RobotSource(Protocol):
-    """Where robot samples come from, at the robot's rate."""
-
-    name: str
-    rate_hz: float
-    has_fsr: bool
-
-    def batches(self) -> Iterator[RawBatch]:
-        """Yield batches as the robot produces them (blocking between them)."""
-        ...
-
-    def close(self) -> None:
-        """Release the connection or file."""
-        ...
-
-
-class OnlineResampler:
-    """Causal resampling of a live stream onto a 300 Hz grid, batch by batch.
-
-    The offline importer uses the zero-phase ``resample_poly``, which needs the whole
-    recording; live, each sample is needed as soon as it arrives. So: a short linear-phase
-    FIR low-pass (``scipy.signal.firwin``, cutoff 120 Hz, below the 150 Hz Nyquist of the
-    output) with its state carried between batches (``lfilter`` with ``zi``), its constant
-    group delay taken off the stamps, then linear interpolation onto ``t0 + k / 300``.
-    At or below 300 Hz input (CB3 at 125 Hz) no filter is needed; only interpolation.
-    """
-
-    def __init__(self, in_rate_hz: float, width: int, out_rate_hz: float = SAMPLE_RATE_HZ,
-                 taps: int = ONLINE_TAPS) -> None:
-        from scipy.signal import firwin
-
-        self.out_rate = out_rate_hz
-        self.b: np.ndarray | None = None
-        self.delay_s = 0.0
-        if in_rate_hz > 1.01 * out_rate_hz:
-            self.b = firwin(taps, 0.8 * out_rate_hz / 2, fs=in_rate_hz)
-            self.delay_s = (taps - 1) / 2 / in_rate_hz
-        self.width = width
-        self.zi: np.ndarray | None = None
-        self.t0: float | None = None
-        self.prev: tuple[float, np.ndarray] | None = None
-        self.next_k = 0
-
-    def push(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Add raw samples; return the new 300 Hz stamps and rows (possibly none)."""
-        from scipy.signal import lfilter, lfilter_zi
-
-        if len(t) == 0:
-            return np.empty(0), np.empty((0, self.width))
-        if self.b is not None:
-            if self.zi is None:  # start in steady state on the first sample: no transient
-                self.zi = lfilter_zi(self.b, np.ones(1))[:, None] * x[:1]
-            y, self.zi = lfilter(self.b, np.ones(1), x, axis=0, zi=self.zi)
-        else:
-            y = x
-        td = t - self.delay_s
-        if self.prev is None:
-            self.t0 = float(td[0])
-            tt, yy = td, y
-        else:
-            tt = np.concatenate([[self.prev[0]], td])
-            yy = np.vstack([self.prev[1][None], y])
-        self.prev = (float(td[-1]), y[-1].copy())
-        assert self.t0 is not None
-        k_end = int(np.floor((tt[-1] - self.t0) * self.out_rate + 1e-9))
-        ks = np.arange(self.next_k, k_end + 1)
-        self.next_k = k_end + 1
-        tg = self.t0 + ks / self.out_rate
-        rows = np.column_stack([np.interp(tg, tt, yy[:, j]) for j in range(self.width)])
-        return tg, rows.reshape(len(tg), self.width)
-
-
-class LogSource:
-    """An RTDE CSV log replayed at its own pace (``speed`` times real time)."""
-
-    def __init__(self, path: Path, *, speed: float = 1.0, fsr_column: str | None = "fsr",
-                 wrench: str = "actual_TCP_force", batch_s: float = 0.01) -> None:
-        from robotio.rtde import read_rtde_log
-
-        if speed <= 0:
-            raise RobotIOError(f"--speed {speed}: must be positive")
-        self.log = read_rtde_log(path, fsr_column=fsr_column, wrench=wrench)
-        self.name = f"log {path.name}"
-        steps = np.diff(self.log.t)
-        self.rate_hz = float(1.0 / np.median(steps)) if len(steps) else 500.0
-        self.has_fsr = self.log.fsr is not None
-        self.speed, self.batch_s = speed, batch_s
-
-    def batches(self) -> Iterator[RawBatch]:
-        t, x, fsr = self.log.t, self.log.features, self.log.fsr
-        start_wall, i = time.monotonic(), 0
-        while i < len(t):
-            j = int(np.searchsorted(t, t[i] + self.batch_s, side="right"))
-            due = start_wall + (t[j - 1] - t[0]) / self.speed  # when the last sample exists
-            wait = due - time.monotonic()
-            if wait > 0:
-                time.sleep(wait)
-            yield RawBatch(t[i:j], x[i:j], None if fsr is None else fsr[i:j])
-            i = j
-
-    def close(self) -> None:
-        pass
-
-
-class RtdeSource:
-    """A UR controller (or URSim) read live with ur_rtde's RTDEReceiveInterface."""
-
-    def __init__(self, robot_ip: str, *, frequency: float = 500.0,
-                 wrench: str = "ft_raw_wrench", batch: int = 5) -> None:
-        try:
-            import rtde_receive
-        except ImportError as exc:
-            raise SourceUnavailableError(
-                "the live RTDE source needs ur_rtde: pip install 'tipforce[robot]' (or "
-                "`pip install ur-rtde`); without it, replay a log with --replay") from exc
-        if wrench not in ("ft_raw_wrench", "actual_TCP_force"):
-            raise RobotIOError(f"--wrench {wrench!r}: expected ft_raw_wrench or actual_TCP_force")
-        try:
-            self.rtde = rtde_receive.RTDEReceiveInterface(robot_ip, frequency)
-        except RuntimeError as exc:
-            raise SourceUnavailableError(f"cannot connect to RTDE at {robot_ip} ({exc})",
-                                         source="rtde") from exc
-        self.name = f"rtde {robot_ip}"
-        self.rate_hz, self.has_fsr, self.batch = frequency, False, batch
-        self.missed = 0  # packages the loop did not see (a step > 1.5 periods)
-        self._wrench = (self.rtde.getFtRawWrench if wrench == "ft_raw_wrench"
-                        else self.rtde.getActualTCPForce)
-
-    def _read(self) -> tuple[float, list[float]]:
-        r = self.rtde
-        return float(r.getTimestamp()), [*r.getActualQ(), *r.getActualQd(),
-                                         *r.getTargetMoment(), *self._wrench()]
-
-    def batches(self) -> Iterator[RawBatch]:
-        last = -np.inf
-        ts: list[float] = []
-        rows: list[list[float]] = []
-        while self.rtde.isConnected():
-            start = self.rtde.initPeriod()
-            stamp, row = self._read()
-            if stamp > last:  # the receive thread has a new package
-                if np.isfinite(last) and stamp - last > 1.5 / self.rate_hz:
-                    self.missed += round((stamp - last) * self.rate_hz) - 1
-                last = stamp
-                ts.append(stamp)
-                rows.append(row)
-            if len(ts) >= self.batch:
-                yield RawBatch(np.asarray(ts), np.asarray(rows))
-                ts, rows = [], []
-            self.rtde.waitPeriod(start)
-        raise SourceUnavailableError("the RTDE connection closed", source=self.name)
-
-    def close(self) -> None:
-        self.rtde.disconnect()
+__all__ = ["ONLINE_TAPS", "BridgeConfig", "BridgeSummary", "LogSource", "OnlineResampler",
+           "RawBatch", "RobotSource", "RtdeSource", "run_bridge"]
 
 
 @dataclass

@@ -33,13 +33,19 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 ROBOTS = Path(__file__).with_name("stream_robots.py")  # the load generator's process
 
+from stream_cpu import (  # noqa: E402 - watching the server: CPU, py-spy, contention
+    CpuSampler,
+    busy_share,
+    cpu_seconds,  # noqa: F401 - soak_stream.py reads it as stream_load.cpu_seconds
+    cpu_times,
+    profile,
+)
+from stream_engine import engine_table  # noqa: E402 - the engine alone, no sockets
 from stream_server import (  # noqa: E402 - the server's side of the benchmark
     MODEL,
     export_backbone,
@@ -49,85 +55,6 @@ from stream_server import (  # noqa: E402 - the server's side of the benchmark
 )
 
 from app.background import free_port  # noqa: E402
-
-
-def cpu_seconds(pid: int) -> float:
-    """Return user + system CPU seconds of a process and its live descendants."""
-    return sum(cpu_times(pid))
-
-
-def cpu_times(pid: int) -> tuple[float, float]:
-    """Return (user, system) CPU seconds of a process and its live descendants."""
-    stats: dict[int, tuple[int, float, float]] = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                f = (d / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            tck = os.sysconf("SC_CLK_TCK")
-            stats[int(d.name)] = (int(f[1]), int(f[11]) / tck, int(f[12]) / tck)
-    user, system, todo = 0.0, 0.0, [pid]
-    while todo:
-        p = todo.pop()
-        _, u, s = stats.get(p, (0, 0.0, 0.0))
-        user, system = user + u, system + s
-        todo.extend(c for c, (ppid, _, _) in stats.items() if ppid == p)
-    return user, system
-
-
-class CpuSampler:
-    """Sample a process tree's CPU time every ``period`` s (wall clock), in a thread.
-
-    The server's CPU per sample is taken over the measured window only (every robot
-    open, frames due): the whole run also holds the robots' connects and opens, the
-    ramp and the closes, which are per-stream costs, not per-sample ones.
-    """
-
-    def __init__(self, pid: int, period: float = 0.05) -> None:
-        import threading
-
-        self.pid, self.period = pid, period
-        self.points: list[tuple[float, float]] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _tree(self) -> list[Path]:
-        kids = {self.pid}
-        for d in Path("/proc").iterdir():
-            if d.name.isdigit():
-                try:
-                    ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-                except OSError:
-                    continue
-                if ppid == self.pid:
-                    kids.add(int(d.name))
-        return [Path(f"/proc/{p}/stat") for p in kids]
-
-    def _run(self) -> None:
-        tck, files, n = os.sysconf("SC_CLK_TCK"), self._tree(), 0
-        while not self._stop.wait(self.period):
-            n += 1
-            if n % 20 == 0:  # worker processes may start late
-                files = self._tree()
-            total = 0.0
-            for f in files:
-                try:
-                    fields = f.read_text().rsplit(")", 1)[1].split()
-                except OSError:
-                    continue
-                total += (int(fields[11]) + int(fields[12])) / tck
-            self.points.append((time.time(), total))
-
-    def between(self, t0: float, t1: float) -> float:
-        """Return the CPU seconds spent between two wall-clock instants (interpolated)."""
-        self._stop.set()
-        self._thread.join()
-        ts, cs = np.array([p[0] for p in self.points]), np.array([p[1] for p in self.points])
-        if len(ts) < 2 or t0 < ts[0] or t1 > ts[-1]:
-            return float("nan")
-        return float(np.interp(t1, ts, cs) - np.interp(t0, ts, cs))
 
 
 def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
@@ -166,92 +93,6 @@ def kept(row: dict[str, Any], rate: float, frame: int) -> bool:
 def _row(rows: list[dict[str, Any]], label: str, robots: int) -> dict[str, Any]:
     return next(r for r in rows if r["strategy"] == label and r["robots"] == robots)
 
-
-def profile(pid: int, stem: Path, duration: float, fmt: str, cpus: set[int] | None
-            ) -> subprocess.Popen[bytes]:
-    """Sample a server (and its worker processes) with py-spy for the load's measured window.
-
-    ``fmt`` is py-spy's format: ``flamegraph`` (an .svg) or ``raw`` (collapsed stacks in
-    a .txt that bench/stream_flame.py totals); one tracer per process, so one per run.
-    It starts after the robots' ramp and stays off the server's core when it is pinned.
-    """
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    out = stem.with_suffix(".svg" if fmt == "flamegraph" else ".txt")
-    cmd = ["py-spy", "record", "--pid", str(pid), "--subprocesses", "--native",
-           "--rate", "250", "--duration", str(int(duration)), "--format", fmt,
-           "--output", str(out)]
-    spy = subprocess.Popen(["sh", "-c", f"sleep 3 && exec {' '.join(cmd)}"],
-                           stdout=subprocess.DEVNULL)
-    if cpus:
-        os.sched_setaffinity(spy.pid, cpus)
-    return spy
-
-
-def busy_share(seconds: float = 2.0) -> float:
-    """Return the share of one core a pure-Python busy loop gets now (machine contention)."""
-    t0, c0 = time.perf_counter(), time.process_time()
-    while time.perf_counter() - t0 < seconds:
-        pass
-    return (time.process_time() - c0) / (time.perf_counter() - t0)
-
-
-# --- engine alone (no sockets) -----------------------------------------------------------
-def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
-                 repeats: int = 15) -> list[dict[str, Any]]:
-    """Time one tick of N frames in the engine itself, batched vs naive, in this process.
-
-    ``batched`` runs the server's own path for binary frames (``_compute_raw``: decode
-    the messages, check for NaN/inf, step, convert with the version's FSR polynomial,
-    encode the answers); ``naive`` recomputes a window per sample. No sockets.
-    """
-    import asyncio as aio
-
-    from app.streaming.engine import VersionEngine, _Work
-    from client.wire import encode_binary
-    from registry.models.registration import NOMINAL_FSR_COEFFS
-    from runtime.onnx_runtime import Runtime
-
-    coeffs = np.asarray(NOMINAL_FSR_COEFFS, np.float64)  # what the bench registers
-
-    class _Model:  # the part of a LoadedModel the engine uses (LoadedModel.to_newton)
-        def __init__(self, rt: Runtime) -> None:
-            self.runtime = rt
-
-        def to_newton(self, adc: np.ndarray) -> np.ndarray:
-            return np.polyval(coeffs, adc.astype(np.float64)).astype(np.float32)
-
-    rt = Runtime(backbone)
-    loop = aio.new_event_loop()
-    rng = np.random.default_rng(0)
-    rows = []
-    for n in robots:
-        for strategy in ("batched", "naive"):
-            eng = VersionEngine(_Model(rt), capacity=n, strategy=strategy)  # type: ignore[arg-type]
-            slots = [eng.allocate() for _ in range(n)]
-            for slot in slots:
-                eng.pool.set_context(slot, rt.baseline(), None)
-            xs = [(rng.standard_normal((frame, 24)) * 0.5).astype(np.float32) for _ in slots]
-            pairs = list(zip(slots, xs, strict=True))
-            works = [_Work(slot, "step", x, loop.create_future()) for slot, x in pairs]
-            raw = [(slot, encode_binary(1, x), 1, None, 0.0) for slot, x in pairs]
-            times, cpu = [], []
-            for _ in range(repeats):
-                t0, c0 = time.perf_counter(), time.process_time()
-                if strategy == "batched":
-                    eng._compute_raw(raw)  # type: ignore[arg-type]  # no owner is called
-                else:
-                    eng._compute(works)
-                times.append(time.perf_counter() - t0)
-                cpu.append(time.process_time() - c0)
-            tick, tick_cpu = float(np.median(times)), float(np.median(cpu))
-            # CPU seconds of this process (all its threads), like the server's column:
-            # on a busy machine wall time also counts the time other jobs held the core.
-            rows.append({"robots": n, "strategy": strategy, "tick_ms": 1e3 * tick,
-                         "us_per_sample": 1e6 * tick / (n * frame),
-                         "cpu_us_per_sample": 1e6 * tick_cpu / (n * frame),
-                         "core_share": tick * rate / frame})
-    loop.close()
-    return rows
 
 
 # --- driver ------------------------------------------------------------------------------

@@ -1,0 +1,123 @@
+"""Watching the stream server during bench/stream_load.py: CPU time, py-spy, contention.
+
+CPU seconds of the server's process tree are read from /proc (once, or sampled in a
+thread so the measured window can be cut out of the run); ``profile`` attaches py-spy
+for the measured window; ``busy_share`` says how much of a core this machine gives a
+busy loop now (other jobs on a shared machine).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def cpu_seconds(pid: int) -> float:
+    """Return user + system CPU seconds of a process and its live descendants."""
+    return sum(cpu_times(pid))
+
+
+def cpu_times(pid: int) -> tuple[float, float]:
+    """Return (user, system) CPU seconds of a process and its live descendants."""
+    stats: dict[int, tuple[int, float, float]] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            tck = os.sysconf("SC_CLK_TCK")
+            stats[int(d.name)] = (int(f[1]), int(f[11]) / tck, int(f[12]) / tck)
+    user, system, todo = 0.0, 0.0, [pid]
+    while todo:
+        p = todo.pop()
+        _, u, s = stats.get(p, (0, 0.0, 0.0))
+        user, system = user + u, system + s
+        todo.extend(c for c, (ppid, _, _) in stats.items() if ppid == p)
+    return user, system
+
+
+class CpuSampler:
+    """Sample a process tree's CPU time every ``period`` s (wall clock), in a thread.
+
+    The server's CPU per sample is taken over the measured window only (every robot
+    open, frames due): the whole run also holds the robots' connects and opens, the
+    ramp and the closes, which are per-stream costs, not per-sample ones.
+    """
+
+    def __init__(self, pid: int, period: float = 0.05) -> None:
+        import threading
+
+        self.pid, self.period = pid, period
+        self.points: list[tuple[float, float]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _tree(self) -> list[Path]:
+        kids = {self.pid}
+        for d in Path("/proc").iterdir():
+            if d.name.isdigit():
+                try:
+                    ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                except OSError:
+                    continue
+                if ppid == self.pid:
+                    kids.add(int(d.name))
+        return [Path(f"/proc/{p}/stat") for p in kids]
+
+    def _run(self) -> None:
+        tck, files, n = os.sysconf("SC_CLK_TCK"), self._tree(), 0
+        while not self._stop.wait(self.period):
+            n += 1
+            if n % 20 == 0:  # worker processes may start late
+                files = self._tree()
+            total = 0.0
+            for f in files:
+                try:
+                    fields = f.read_text().rsplit(")", 1)[1].split()
+                except OSError:
+                    continue
+                total += (int(fields[11]) + int(fields[12])) / tck
+            self.points.append((time.time(), total))
+
+    def between(self, t0: float, t1: float) -> float:
+        """Return the CPU seconds spent between two wall-clock instants (interpolated)."""
+        self._stop.set()
+        self._thread.join()
+        ts, cs = np.array([p[0] for p in self.points]), np.array([p[1] for p in self.points])
+        if len(ts) < 2 or t0 < ts[0] or t1 > ts[-1]:
+            return float("nan")
+        return float(np.interp(t1, ts, cs) - np.interp(t0, ts, cs))
+
+
+def profile(pid: int, stem: Path, duration: float, fmt: str, cpus: set[int] | None
+            ) -> subprocess.Popen[bytes]:
+    """Sample a server (and its worker processes) with py-spy for the load's measured window.
+
+    ``fmt`` is py-spy's format: ``flamegraph`` (an .svg) or ``raw`` (collapsed stacks in
+    a .txt that bench/stream_flame.py totals); one tracer per process, so one per run.
+    It starts after the robots' ramp and stays off the server's core when it is pinned.
+    """
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    out = stem.with_suffix(".svg" if fmt == "flamegraph" else ".txt")
+    cmd = ["py-spy", "record", "--pid", str(pid), "--subprocesses", "--native",
+           "--rate", "250", "--duration", str(int(duration)), "--format", fmt,
+           "--output", str(out)]
+    spy = subprocess.Popen(["sh", "-c", f"sleep 3 && exec {' '.join(cmd)}"],
+                           stdout=subprocess.DEVNULL)
+    if cpus:
+        os.sched_setaffinity(spy.pid, cpus)
+    return spy
+
+
+def busy_share(seconds: float = 2.0) -> float:
+    """Return the share of one core a pure-Python busy loop gets now (machine contention)."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    while time.perf_counter() - t0 < seconds:
+        pass
+    return (time.process_time() - c0) / (time.perf_counter() - t0)

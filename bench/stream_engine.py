@@ -1,0 +1,71 @@
+"""The stream engine alone, no sockets: one tick of N frames, batched vs naive, timed.
+
+Part of bench/stream_load.py (its ``--engine`` table, or ``--engine-only``): the server's
+own path for binary frames against recomputing a window per sample, in this process.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
+                 repeats: int = 15) -> list[dict[str, Any]]:
+    """Time one tick of N frames in the engine itself, batched vs naive, in this process.
+
+    ``batched`` runs the server's own path for binary frames (``_compute_raw``: decode
+    the messages, check for NaN/inf, step, convert with the version's FSR polynomial,
+    encode the answers); ``naive`` recomputes a window per sample. No sockets.
+    """
+    import asyncio as aio
+
+    from app.streaming.engine import VersionEngine, _Work
+    from client.wire import encode_binary
+    from registry.models.registration import NOMINAL_FSR_COEFFS
+    from runtime.onnx_runtime import Runtime
+
+    coeffs = np.asarray(NOMINAL_FSR_COEFFS, np.float64)  # what the bench registers
+
+    class _Model:  # the part of a LoadedModel the engine uses (LoadedModel.to_newton)
+        def __init__(self, rt: Runtime) -> None:
+            self.runtime = rt
+
+        def to_newton(self, adc: np.ndarray) -> np.ndarray:
+            return np.polyval(coeffs, adc.astype(np.float64)).astype(np.float32)
+
+    rt = Runtime(backbone)
+    loop = aio.new_event_loop()
+    rng = np.random.default_rng(0)
+    rows = []
+    for n in robots:
+        for strategy in ("batched", "naive"):
+            eng = VersionEngine(_Model(rt), capacity=n, strategy=strategy)  # type: ignore[arg-type]
+            slots = [eng.allocate() for _ in range(n)]
+            for slot in slots:
+                eng.pool.set_context(slot, rt.baseline(), None)
+            xs = [(rng.standard_normal((frame, 24)) * 0.5).astype(np.float32) for _ in slots]
+            pairs = list(zip(slots, xs, strict=True))
+            works = [_Work(slot, "step", x, loop.create_future()) for slot, x in pairs]
+            raw = [(slot, encode_binary(1, x), 1, None, 0.0) for slot, x in pairs]
+            times, cpu = [], []
+            for _ in range(repeats):
+                t0, c0 = time.perf_counter(), time.process_time()
+                if strategy == "batched":
+                    eng._compute_raw(raw)  # type: ignore[arg-type]  # no owner is called
+                else:
+                    eng._compute(works)
+                times.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
+            tick, tick_cpu = float(np.median(times)), float(np.median(cpu))
+            # CPU seconds of this process (all its threads), like the server's column:
+            # on a busy machine wall time also counts the time other jobs held the core.
+            rows.append({"robots": n, "strategy": strategy, "tick_ms": 1e3 * tick,
+                         "us_per_sample": 1e6 * tick / (n * frame),
+                         "cpu_us_per_sample": 1e6 * tick_cpu / (n * frame),
+                         "core_share": tick * rate / frame})
+    loop.close()
+    return rows

@@ -40,12 +40,19 @@ def test_table4_writes_every_row(table: tuple[dict, Path, Path]) -> None:  # typ
     assert set(row["sweep"]["z"]) == {"1", "3"}
     assert {"rmse", "wood_rmse"} <= set(row["finetune"])
     assert "rmse" in row["oracle"]
+    gated = row["gated"]
+    assert gated["decision"] in ("accepted", "rejected")
+    assert gated["zero_shot_rmse"] == pytest.approx(row["zero_shot"]["rmse"])
+    if gated["decision"] == "rejected":  # a rejected job serves z0
+        assert gated["rmse"] == gated["zero_shot_rmse"]
     assert 0.0 <= row["few_shot"]["z"]["coverage"] <= 1.0
     assert set(seed["selection"]["ood_auroc"]) == {"wood__standard", "steel__hard",
                                                    "composite__soft"}
     assert json.loads((out / "table4.json").read_text())["seeds"][0]["seed"] == 0
     md = (out / "table4.md").read_text()
     assert "SIMULATED" in md
+    assert "the validation gate" in md
+    assert "served worse than zero-shot in" in md
     assert "26.9" in md
     assert (out / "table4.png").exists()
     assert (out / "table4_sweep.png").exists()
@@ -105,3 +112,20 @@ def test_seeds_in_parallel_processes_match_serial_ones(
         serial["pretrain"]["best_val_rmse_adc"], rel=1e-6)
     assert again["baseline"]["rmse"] == pytest.approx(serial["baseline"]["rmse"], rel=1e-6)
     assert par["seeds"][1]["baseline"]["rmse"] != again["baseline"]["rmse"]
+
+
+def test_a_finished_run_gets_its_gated_rows_from_its_artifacts(
+        table: tuple[dict, Path, Path], tmp_path: Path) -> None:  # type: ignore[type-arg]
+    from training.tables.table4_gate import add_gated_rows
+
+    doc, out, data = table
+    stripped = json.loads(json.dumps(doc, default=float))
+    for row in stripped["seeds"][0]["regimes"].values():
+        row.pop("gated", None)
+    (tmp_path / "table4.json").write_text(json.dumps(stripped))
+    again = add_gated_rows(data, tmp_path, [out / "work"])
+    for name, row in again["seeds"][0]["regimes"].items():
+        before = doc["seeds"][0]["regimes"][name]["gated"]
+        assert row["gated"]["rmse"] == pytest.approx(before["rmse"])
+    with pytest.raises(FileNotFoundError, match="artifacts_seed0"):
+        add_gated_rows(data, tmp_path, [tmp_path])

@@ -38,6 +38,7 @@ from training.film_train import (
     save_film_checkpoint,
 )
 from training.tables import table4_refs as refs
+from training.tables.table4_gate import gated_row
 from training.tables.table4_selection import desc, desc_each, selection
 
 log = logging.getLogger(__name__)
@@ -155,6 +156,7 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
             row["sweep"][mode] = {
                 str(kk): _fit(rt, pool[:kk], mode, cfg, test_sup)[0]["rmse"]
                 for kk in cfg.k_sweep if kk <= len(pool)}
+        row["gated"] = gated_row(rt, [support[i] for i in order[:k]], test, cfg.max_rows)
         if with_refs and cfg.finetune_epochs:
             row["finetune"] = _finetune(model, [support[i] for i in order[:k]], test, val_td,
                                         splits, cfg, seed)

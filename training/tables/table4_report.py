@@ -154,6 +154,32 @@ def _extras(doc: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _gated_table(doc: dict[str, Any]) -> list[str]:
+    """What a validation-gated job serves (runtime.adapt.adapt_context, mode auto)."""
+    seeds = doc["seeds"]
+    if not any("gated" in r for s in seeds for r in s["regimes"].values()):
+        return ["(not measured in this run: `python -m training.tables.table4_gate` adds it)"]
+    lines = ["| regime | zero-shot | served after the gate | accepted (z / z+readout) "
+             "| rejected | served worse than zero-shot |", "|---|---|---|---|---|---|"]
+    worse_all = total = 0
+    for name in [n for n in ORDER if any(n in s["regimes"] for s in seeds)]:
+        rows = [s["regimes"][name]["gated"] for s in seeds
+                if "gated" in s["regimes"].get(name, {})]
+        if not rows:
+            continue
+        acc = [r for r in rows if r["decision"] == "accepted"]
+        worse = sum(r["rmse"] > r["zero_shot_rmse"] for r in rows)
+        worse_all, total = worse_all + worse, total + len(rows)
+        lines.append(
+            f"| {name.replace('__', ' × ')} | {ms([r['zero_shot_rmse'] for r in rows])} | "
+            f"{ms([r['rmse'] for r in rows])} | {len(acc)} "
+            f"({sum(r['mode'] == 'z' for r in acc)} / {sum(r['mode'] != 'z' for r in acc)}) | "
+            f"{len(rows) - len(acc)} | {worse} |")
+    return [*lines, "", f"Gated adaptation (leave-one-trial-out on the support trials, mode "
+            f"`auto`, the service's default margin): served worse than zero-shot in "
+            f"{worse_all} of {total} seed × regime pairs. A rejected job serves z₀."]
+
+
 def _provenance(doc: dict[str, Any]) -> list[str]:
     """Name the benchmark protocol and the pretraining recipe the table was made with."""
     line = protocol_line(doc)
@@ -185,6 +211,7 @@ def write_report(doc: dict[str, Any], out: Path) -> Path:
           "(mean ± std over seeds); predictions streamed through whole trials.", "",
           *_provenance(doc), "",
           "## Table IV", "", *_main_table(doc), "",
+          "## What the service would serve: the validation gate", "", *_gated_table(doc), "",
           "## Reference rows (not in the paper)", "", *_refs_table(doc), "",
           "## Support-size sweep (test RMSE, ADC)", "", *_sweep_table(doc), "",
           "## Beyond the paper", "", *_extras(doc), "", *doc.get("notes", []), ""]

@@ -156,7 +156,7 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
             row["sweep"][mode] = {
                 str(kk): _fit(rt, pool[:kk], mode, cfg, test_sup)[0]["rmse"]
                 for kk in cfg.k_sweep if kk <= len(pool)}
-        row["gated"] = gated_row(rt, [support[i] for i in order[:k]], test, cfg.max_rows)
+        row["gated"] = gated_row(rt, [support[i] for i in order[:k]], test_sup, cfg.max_rows)
         if with_refs and cfg.finetune_epochs:
             row["finetune"] = _finetune(model, [support[i] for i in order[:k]], test, val_td,
                                         splits, cfg, seed)

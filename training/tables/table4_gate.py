@@ -22,18 +22,20 @@ import numpy as np
 
 from physics.dataset import Dataset
 from physics.trial import BASELINE, Trial, regime_name
-from runtime.adapt import AdaptConfig, adapt_context, combine, encode_each
+from runtime.adapt import AdaptConfig, Support, adapt_context, combine, encode_each
 from runtime.onnx_runtime import Runtime
 
 log = logging.getLogger(__name__)
 
 
-def gated_row(rt: Runtime, support: list[Trial], test: list[Trial], max_rows: int
+def gated_row(rt: Runtime, support: list[Trial], test_sup: Support, max_rows: int
               ) -> dict[str, Any]:
-    """Run the service's gated adaptation on the support trials; score what it serves."""
+    """Run the service's gated adaptation on the support trials; score what it serves.
+
+    ``test_sup``: the regime's test trials, encoded once (``combine(encode_each(...))``).
+    """
     out = adapt_context(rt, support, mode="auto", cfg=AdaptConfig(max_rows=max_rows))
     head = rt.head
-    test_sup = combine(encode_each(rt, test, AdaptConfig(k=len(support), max_rows=max_rows)))
     z0 = head.predict(test_sup.features, head.z0)
     served = (head.predict(test_sup.features, np.asarray(out.z),
                            None if out.readout is None else
@@ -72,8 +74,9 @@ def add_gated_rows(data: Path, table: Path, work: list[Path] | None = None) -> d
             if row is None or not support or not test:
                 continue
             order = rng.permutation(len(support))
-            row["gated"] = gated_row(rt, [support[i] for i in order[: int(row["k"])]], test,
-                                     int(doc["config"]["max_rows"]))
+            k, max_rows = int(row["k"]), int(doc["config"]["max_rows"])
+            test_sup = combine(encode_each(rt, test, AdaptConfig(k=k, max_rows=max_rows)))
+            row["gated"] = gated_row(rt, [support[i] for i in order[:k]], test_sup, max_rows)
             log.info("seed %s %s: %s (%s), %.1f → %.1f ADC", seed["seed"], regime,
                      row["gated"]["decision"], row["gated"]["mode"],
                      row["gated"]["zero_shot_rmse"], row["gated"]["rmse"])

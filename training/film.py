@@ -82,7 +82,8 @@ class FiLMModel(nn.Module):
         self.cfg = cfg or FiLMConfig()
         self.backbone = backbone
         self.film = FiLM(self.cfg)
-        # z₀: the baseline regime's context, learned jointly with θ during pretraining.
+        # z₀: the baseline regime's context, learned jointly with θ during joint
+        # pretraining (the paper's); 0 with identity modulation when grafted.
         self.z0 = nn.Parameter(torch.zeros(self.cfg.d_z))
 
     def _bb(self) -> Backbone:
@@ -124,6 +125,25 @@ class FiLMModel(nn.Module):
     def config_dict(self) -> dict[str, Any]:
         """Return the FiLM config as a plain dict for checkpoints."""
         return asdict(self.cfg)
+
+
+def graft_film(backbone: nn.Module, cfg: FiLMConfig | None = None, *,
+               seed: int = 0) -> FiLMModel:
+    """Wrap a copy of a trained backbone with FiLM that is the identity at z₀ = 0.
+
+    The projectors keep their random (full-rank) weights; only their last biases are
+    shifted so that γ(0) = 1 and β(0) = 0 up to float rounding. Under z₀ the grafted model
+    predicts what the backbone predicts, so serving it costs no accuracy; a new regime's
+    z then moves γ and β away from the identity along the projectors' random directions.
+    (Pretraining on one regime cannot teach the projectors more: they only ever see z₀.)
+    """
+    model = film_from_backbone(backbone, cfg, seed=seed)
+    with torch.no_grad():
+        model.z0.zero_()
+        gamma, beta = model.film(model.z0)
+        model.film.gamma.fc2.bias.sub_(gamma - 1.0)
+        model.film.beta.fc2.bias.sub_(beta)
+    return model
 
 
 def film_from_backbone(backbone: nn.Module, cfg: FiLMConfig | None = None, *,

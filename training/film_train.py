@@ -1,4 +1,17 @@
-"""Pretrain a FiLM model on the baseline regime: backbone, projectors, head and z₀ jointly.
+"""Pretrain a FiLM model on the baseline regime: graft FiLM on Table I's LSTM, or train jointly.
+
+Two stages (``FiLMTrainConfig.stage``):
+
+- ``graft`` (the default, what the server hosts): train Table I's LSTM with its recipe,
+  cap and seed, then wrap it in FiLM that is the identity at z₀ = 0 (``graft_film``).
+  Under z₀ the served model predicts what that LSTM predicts, so serving the FiLM model
+  costs nothing against Table I. The projectors keep random full-rank weights.
+- ``joint`` (the paper's Sec. III: "for the baseline surface, the context vector is
+  learned jointly with θ during pretraining"): backbone, projectors, head and z₀ trained
+  together. With one context the projectors and z₀ only re-parametrise the head (an
+  element-wise affine map before its first linear layer), and under the same CPU cap
+  they cost accuracy: 10.0 against 9.3 ADC on Table IV's baseline row, 10.1 against
+  9.1 in docs/results/training/paper/served_backbone*.md.
 
 Trained with the recipe every architecture shares (``training/trainer.py``,
 ``formulation="windows"``): overlapping windows of T + K samples from random training
@@ -28,7 +41,7 @@ from torch import nn
 from training import formulations as fm
 from training.budget import Budget
 from training.data import Splits, TrialData, Windows
-from training.film import FiLMConfig, FiLMModel
+from training.film import FiLMConfig, FiLMModel, graft_film
 from training.models.lstm import LSTMConfig, LSTMModel
 from training.trainer import TrainConfig, inner_split
 
@@ -43,6 +56,11 @@ class FiLMTrainConfig:
     """Pretraining settings (recorded in the checkpoint)."""
 
     d_z: int = 8
+    # "graft": train Table I's LSTM by the shared recipe (same cap and seed), then graft
+    # FiLM that is the identity at z₀ (training/film.py ``graft_film``): the served model
+    # then predicts exactly what that LSTM predicts under z₀. "joint": backbone,
+    # projectors, head and z₀ trained together (the paper's pretraining).
+    stage: str = "graft"
     formulation: str = "windows"  # the shared recipe; or "tbptt" (the older stream recipe)
     head_norm: str = "layer"  # "layer" or "batch" (docs/results/adaptation/head_norm.md)
     lr: float = _RECIPE.lr
@@ -105,6 +123,10 @@ def pretrain_film(splits: Splits, cfg: FiLMTrainConfig, *,
     """
     if cfg.formulation not in ("windows", "tbptt"):
         raise ValueError(f"FiLM formulation {cfg.formulation!r}: expected windows or tbptt")
+    if cfg.stage == "graft":
+        return _grafted(splits, cfg, backbone)
+    if cfg.stage != "joint":
+        raise ValueError(f"FiLM stage {cfg.stage!r}: expected joint or graft")
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(cfg.threads)
     rng = np.random.default_rng(cfg.seed)
@@ -148,6 +170,43 @@ def pretrain_film(splits: Splits, cfg: FiLMTrainConfig, *,
     model.eval()
     log.info("FiLM pretraining: best epoch %d, inner-split RMSE %.2f ADC", best[1],
              math.sqrt(best[0]) * splits.norm.y_std)
+    return model, history
+
+
+def lstm_recipe(cfg: FiLMTrainConfig) -> TrainConfig:
+    """Return Table I's LSTM config with this pretraining's seed, cap, clock and settings."""
+    return TrainConfig(
+        arch="lstm", model={"head_norm": cfg.head_norm}, formulation=cfg.formulation,
+        labels_per_window=cfg.labels_per_window, inner_val_fraction=cfg.inner_val_fraction,
+        lr=cfg.lr, grad_clip=cfg.grad_clip, lr_decay=cfg.lr_decay,
+        lr_patience=cfg.lr_patience, max_epochs=cfg.max_epochs, patience=cfg.patience,
+        max_minutes=cfg.max_minutes, budget_clock=cfg.budget_clock, seed=cfg.seed,
+        threads=cfg.threads, T=cfg.T, window_batch=cfg.window_batch,
+        windows_per_epoch=cfg.windows_per_epoch, stream_batch=cfg.stream_batch,
+        seg_len=cfg.seg_len, chunk=cfg.chunk, burn_in=cfg.burn_in)
+
+
+def _grafted(splits: Splits, cfg: FiLMTrainConfig, backbone: LSTMModel | None
+             ) -> tuple[FiLMModel, list[dict[str, float]]]:
+    """Stage ``graft``: the given LSTM, or one trained by Table I's recipe, with identity FiLM."""
+    history: list[dict[str, float]] = []
+    if backbone is None:
+        from training.trainer import train
+
+        res = train(splits, lstm_recipe(cfg))
+        backbone = res.model  # type: ignore[assignment]
+        history = [{"epoch": e.epoch, "val_mse": e.val_loss, "val_rmse_adc": e.val_rmse_adc,
+                    "seconds": e.seconds} for e in res.history]
+    assert backbone is not None
+    model = graft_film(backbone, FiLMConfig(d_z=cfg.d_z, d_h=backbone.d_h), seed=cfg.seed)
+    model.eval()
+    if not history:  # a given backbone: score it on the inner split for the record
+        _, stop = inner_split(splits.train, cfg.inner_val_fraction, cfg.seed)
+        mse = val_mse(model, stop)
+        history = [{"epoch": 0, "val_mse": mse,
+                    "val_rmse_adc": math.sqrt(mse) * splits.norm.y_std, "seconds": 0.0}]
+    log.info("FiLM grafted on the LSTM (identity at z₀): inner-split RMSE %.2f ADC",
+             min(h["val_rmse_adc"] for h in history))
     return model, history
 
 

@@ -41,3 +41,50 @@ def test_batchnorm_head_is_a_choice(tiny_bench: Path) -> None:
     assert isinstance(model.backbone.readout[1], TokenBatchNorm)
     with pytest.raises(ValueError, match="head_norm 'group'"):
         pretrain_film(splits, FiLMTrainConfig(**SMALL, head_norm="group"))
+
+
+def test_graft_stage_serves_exactly_table_one_lstm_of_the_same_seed(tiny_bench: Path) -> None:
+    import numpy as np
+    import torch
+
+    from training import formulations as fm
+    from training.film_train import lstm_recipe
+    from training.trainer import TrainConfig, train
+
+    # the recipe is Table I's LSTM row's: every setting but the model's name matches
+    assert lstm_recipe(FiLMTrainConfig()) == TrainConfig(arch="lstm",
+                                                        model={"head_norm": "layer"})
+    splits = load_splits(tiny_bench)
+    cfg = FiLMTrainConfig(**SMALL, seed=3, stage="graft")
+    film, hist = pretrain_film(splits, cfg)
+    lstm = train(splits, lstm_recipe(cfg)).model
+    assert [h["epoch"] for h in hist] == [1, 2]  # the LSTM's epochs are the history
+    served = fm.predict_stream(film, splits.val)
+    plain = fm.predict_stream(lstm, splits.val)
+    for a, b in zip(served, plain, strict=True):
+        np.testing.assert_allclose(a.y_norm, b.y_norm, atol=1e-5)
+    # z moves the output away from the LSTM's: the projectors are not degenerate
+    feats, _ = film.features(torch.as_tensor(splits.val[0].x[None, :200]))
+    with torch.no_grad():
+        base = film.head_with(feats)
+        moved = film.head_with(feats, torch.full((cfg.d_z,), 0.5))
+        assert float((moved - base).abs().max()) > 1e-3
+        gamma, beta = film.film(film.z0)
+    assert float((gamma - 1).abs().max()) < 1e-6
+    assert float(beta.abs().max()) < 1e-6
+    with pytest.raises(ValueError, match="stage 'both'"):
+        pretrain_film(splits, FiLMTrainConfig(**SMALL, stage="both"))
+
+
+def test_graft_of_a_given_backbone_trains_nothing(tiny_bench: Path) -> None:
+    from training.film_train import lstm_recipe
+    from training.trainer import train
+
+    splits = load_splits(tiny_bench)
+    cfg = FiLMTrainConfig(**{**SMALL, "max_epochs": 1}, stage="graft")
+    lstm = train(splits, lstm_recipe(cfg)).model
+    before = {k: v.clone() for k, v in lstm.state_dict().items()}
+    film, hist = pretrain_film(splits, cfg, backbone=lstm)
+    assert [h["epoch"] for h in hist] == [0]  # scored on the inner split, not trained
+    for k, v in film.backbone.state_dict().items():
+        assert (v == before[k]).all(), k

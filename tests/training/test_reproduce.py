@@ -71,21 +71,46 @@ def test_served_backbone_is_compared_with_table1_on_the_same_trials(tiny_bench: 
     from training.tables.served_backbone import markdown, run
 
     t1 = reproduce("1", tiny_bench, tmp_path, tiny(archs=("lstm",)))
-    doc = run(tiny_bench, tmp_path / "table1.json", seeds=2, jobs=1, minutes=0.05)
+    doc = run(tiny_bench, tmp_path / "table1.json", seeds=2, jobs=1, minutes=0.05,
+              stage="joint")
     film = doc["film"]
     assert film["n_seeds"] == 2
     assert len(film["per_trial_rmse_mean"]) == len(t1["rows"]["lstm"]["per_trial_rmse_mean"])
     assert film["rmse"]["mean"] > 0
     assert 0 < doc["p"] <= 1
     assert doc["lstm"]["rmse"] == t1["rows"]["lstm"]["rmse"]
-    warm = run(tiny_bench, tmp_path / "table1.json", seeds=1, jobs=1, minutes=0.05, warm=True)
+    warm = run(tiny_bench, tmp_path / "table1.json", seeds=1, jobs=1, minutes=0.05, warm=True,
+               stage="joint")
     assert warm["warm_start"]
     assert warm["film"]["runs"][0]["lstm_rmse_same_seed"] > 0
     assert "Warm start" in markdown(warm, "x")
     split = run(tiny_bench, tmp_path / "table1.json", seeds=1, jobs=1, minutes=0.05, warm=True,
-                lstm_minutes=0.02)
+                lstm_minutes=0.02, stage="joint")
     assert split["film"]["runs"][0]["lstm_minutes"] == 0.02
     assert "0.02 CPU minutes" in markdown(split, "x")
     md = markdown(doc, "x")
     assert "Simulated data" in md
     assert ("**yes**" in md or "**no**" in md)
+    graft = run(tiny_bench, tmp_path / "table1.json", seeds=1, jobs=1, minutes=0.05,
+                stage="graft")
+    # the served model under z₀ is its LSTM; a jointly trained one's z₀ is not the identity
+    assert graft["film"]["runs"][0]["max_abs_vs_backbone_adc"] < 1e-3
+    assert doc["film"]["runs"][0]["max_abs_vs_backbone_adc"] > 1e-3
+    assert "**Graft:**" in markdown(graft, "x")
+
+
+def test_served_backbone_scores_saved_checkpoints(tiny_bench: Path, tmp_path: Path) -> None:
+    from training.data import load_splits
+    from training.film_train import FiLMTrainConfig, pretrain_film, save_film_checkpoint
+    from training.tables.served_backbone import run
+
+    reproduce("1", tiny_bench, tmp_path, tiny(archs=("lstm",)))
+    splits = load_splits(tiny_bench)
+    cfg = FiLMTrainConfig(T=30, labels_per_window=20, windows_per_epoch=128, max_epochs=1,
+                          stage="graft")
+    model, hist = pretrain_film(splits, cfg)
+    save_film_checkpoint(tmp_path / "film_seed0.pt", model, splits, cfg, {"history": hist})
+    doc = run(tiny_bench, tmp_path / "table1.json", seeds=1, jobs=1, minutes=None,
+              checkpoints=str(tmp_path / "film_seed{seed}.pt"))
+    assert doc["stage"] == "graft"  # read from the checkpoint's recipe
+    assert doc["film"]["runs"][0]["epochs"] == 1

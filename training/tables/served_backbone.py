@@ -27,33 +27,44 @@ from training.tables.reproduce import summarise
 
 
 def _one(data: str, seed: int, minutes: float | None, warm: bool = False,
-         lstm_minutes: float | None = None) -> dict[str, Any]:
-    """Train and score one seed (runs in a worker process).
+         lstm_minutes: float | None = None, stage: str = "graft",
+         checkpoint: str | None = None) -> dict[str, Any]:
+    """Train (or load) and score one seed (runs in a worker process).
 
     ``warm``: first train Table I's LSTM (same recipe, cap and seed), then the FiLM model
     from it (the LSTM is its backbone; z₀ = 0 starts near identity), each with the cap;
     ``lstm_minutes`` caps the LSTM stage instead (equal compute: the two caps add up to
-    Table I's).
+    Table I's). ``stage="graft"``: Table I's LSTM with identity FiLM grafted on (one cap).
+    ``checkpoint``: score this FiLM checkpoint (e.g. a Table IV run's) instead of training.
     """
     from training import formulations as fm
     from training.data import load_splits
-    from training.film_train import FiLMTrainConfig, pretrain_film
+    from training.film_train import FiLMTrainConfig, load_film_checkpoint, pretrain_film
 
     splits = load_splits(data)
-    cfg = FiLMTrainConfig(seed=seed, max_minutes=minutes)
+    # a warm start is the joint stage run from a trained LSTM (a graft would add nothing)
+    cfg = FiLMTrainConfig(seed=seed, max_minutes=minutes, stage="joint" if warm else stage)
     t0 = time.perf_counter()
     backbone, lstm_rmse = None, None
-    if warm:
-        from training.tables.reproduce import run_one
-        from training.trainer import TrainConfig
+    if checkpoint:
+        model, ck = load_film_checkpoint(checkpoint)
+        if ck["data_digest"] != splits.digest:
+            raise ValueError(f"{checkpoint} was trained on other data than {data}")
+        history, train_cfg = ck.get("history") or [], ck.get("train_config", {})
+    else:
+        if warm:
+            from training.tables.reproduce import run_one
+            from training.trainer import TrainConfig
 
-        rec, _, res = run_one(splits, TrainConfig(arch="lstm", seed=seed, max_minutes=(
-            minutes if lstm_minutes is None else lstm_minutes)),
-                              eval_stride=1)
-        backbone, lstm_rmse = res.model, rec["rmse"]
-    model, history = pretrain_film(splits, cfg, backbone=backbone)
+            rec, _, res = run_one(splits, TrainConfig(arch="lstm", seed=seed, max_minutes=(
+                minutes if lstm_minutes is None else lstm_minutes)), eval_stride=1)
+            backbone, lstm_rmse = res.model, rec["rmse"]
+        model, history = pretrain_film(splits, cfg, backbone=backbone)
+        train_cfg = dict(vars(cfg))
     seconds = time.perf_counter() - t0
     preds = fm.predict_stream(model, splits.val)
+    # the backbone alone (its own head, no FiLM): how far z₀'s modulation is from identity
+    plain = fm.predict_stream(model.backbone, splits.val)
     std = splits.norm.y_std
     errs = [(p.y_norm - tr.y[p.t]).astype(np.float64) * std
             for p, tr in zip(preds, splits.val, strict=True)]
@@ -61,27 +72,39 @@ def _one(data: str, seed: int, minutes: float | None, warm: bool = False,
     labels = np.concatenate([tr.y[p.t].astype(np.float64) * std + splits.norm.y_mean
                              for p, tr in zip(preds, splits.val, strict=True)])
     rmse = float(np.sqrt(np.mean(pooled ** 2)))
+    gap = max(float(np.max(np.abs(p.y_norm.astype(np.float64) - q.y_norm))) * std
+              for p, q in zip(preds, plain, strict=True))
+    best = (int(np.argmin([h["val_mse"] for h in history])) + 1) if history else 0
     return {"seed": seed, "rmse": rmse, "nrmse": rmse / float(np.std(labels)),
             "per_trial_rmse": [float(np.sqrt(np.mean(e ** 2))) for e in errs],
-            "epochs": len(history), "best_epoch": int(np.argmin([h["val_mse"] for h in history]))
-            + 1, "train_seconds": seconds, "config": dict(vars(cfg)),
+            "epochs": len(history), "best_epoch": best, "train_seconds": seconds,
+            "config": train_cfg, "checkpoint": checkpoint,
             "warm_start": warm, "lstm_minutes": lstm_minutes if warm else None,
-            "lstm_rmse_same_seed": lstm_rmse}
+            "lstm_rmse_same_seed": lstm_rmse, "max_abs_vs_backbone_adc": gap}
 
 
 def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None,
-        warm: bool = False, lstm_minutes: float | None = None) -> dict[str, Any]:
-    """Train the seeds (``jobs`` at a time) and compare with Table I's LSTM row."""
+        warm: bool = False, lstm_minutes: float | None = None, stage: str = "graft",
+        checkpoints: str | None = None) -> dict[str, Any]:
+    """Train the seeds (``jobs`` at a time) and compare with Table I's LSTM row.
+
+    ``checkpoints``: a FiLM checkpoint path per seed ("{seed}" is replaced) to score
+    instead of training.
+    """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     t1 = json.loads(table1.read_text())
     lstm = t1["rows"]["lstm"]
+    paths = [checkpoints.format(seed=s) if checkpoints else None for s in range(seeds)]
     with ProcessPoolExecutor(max_workers=jobs,
                              mp_context=multiprocessing.get_context("spawn")) as pool:
         runs = list(pool.map(_one, [str(data)] * seeds, range(seeds), [minutes] * seeds,
-                             [warm] * seeds, [lstm_minutes] * seeds))
+                             [warm] * seeds, [lstm_minutes] * seeds, [stage] * seeds, paths))
     per_trial = list(np.mean([r["per_trial_rmse"] for r in runs], axis=0))
+    stage = str(runs[0]["config"].get("stage", "joint"))
+    if checkpoints:
+        minutes = runs[0]["config"].get("max_minutes")
     return {"data": str(data), "table1": str(table1), "data_digest": t1.get("data_digest"),
             "film": {**summarise(runs, ("rmse", "nrmse")), "runs": runs,
                      "per_trial_rmse_mean": per_trial},
@@ -89,10 +112,17 @@ def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None,
                      "n_seeds": lstm["n_seeds"]},
             "p": wilcoxon_p(per_trial, lstm["per_trial_rmse_mean"]),
             "recipe_cap_minutes": minutes, "warm_start": warm,
-            "lstm_minutes": lstm_minutes if warm else None}
+            "lstm_minutes": lstm_minutes if warm else None, "stage": stage,
+            "checkpoints": checkpoints}
 
 
 def _warm_line(doc: dict[str, Any]) -> str:
+    if doc.get("stage") == "graft":
+        return (" **Graft:** each seed trains Table I's LSTM (same recipe, cap and seed) "
+                "and grafts FiLM that is the identity at z₀ on it (`training/film.py` "
+                "`graft_film`): one cap, Table I's compute."
+                + (f" Scored from the checkpoints `{doc['checkpoints']}`."
+                   if doc.get("checkpoints") else ""))
     if not doc.get("warm_start"):
         return ""
     cap, lstm = doc["recipe_cap_minutes"], doc.get("lstm_minutes")
@@ -137,6 +167,11 @@ def markdown(doc: dict[str, Any], command: str) -> str:
         "",
         "Epochs reached (FiLM): " + ", ".join(f"seed {r['seed']}: {r['epochs']}"
                                             for r in f["runs"]) + ".",
+        "",
+        "Largest difference between the served model under z₀ and its own backbone with "
+        "its head alone (no FiLM), over every validation sample: " + ", ".join(
+            f"seed {r['seed']}: {r['max_abs_vs_backbone_adc']:.2g}" for r in f["runs"])
+        + " ADC.",
         *([("Same seed, the LSTM it started from → FiLM: " + ", ".join(
             f"seed {r['seed']}: {r['lstm_rmse_same_seed']:.2f} → {r['rmse']:.2f}"
             for r in f["runs"]) + " ADC.")] if doc.get("warm_start") else []),
@@ -151,15 +186,19 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--minutes-per-run", type=float, default=None)
     ap.add_argument("--warm-start", action="store_true",
-                    help="train Table I's LSTM first and the FiLM model from it")
+                    help="train Table I's LSTM first and the FiLM model from it (joint stage)")
     ap.add_argument("--lstm-minutes", type=float, default=None,
                     help="with --warm-start: the LSTM stage's cap (default: the run's cap)")
+    ap.add_argument("--stage", choices=("joint", "graft"), default="graft",
+                    help="FiLM pretraining stage (training/film_train.py)")
+    ap.add_argument("--checkpoints",
+                    help="score these FiLM checkpoints ({seed} is replaced) instead of training")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     command = "python -m training.tables.served_backbone " + " ".join(
         shlex.quote(a) for a in sys.argv[1:])
     doc = run(args.data, args.table1, args.seeds, args.jobs, args.minutes_per_run,
-              args.warm_start, args.lstm_minutes)
+              args.warm_start, args.lstm_minutes, args.stage, args.checkpoints)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "served_backbone.json").write_text(json.dumps(doc, indent=1) + "\n")
     md = markdown(doc, command)

@@ -1,8 +1,9 @@
 """Table IV: zero-shot vs few-shot context adaptation over the nine regimes, and more.
 
-Per seed: pretrain the FiLM model on the baseline regime (z₀ jointly), export the ONNX
-artifact set, then — from the artifacts only, like the service — adapt one context per
-shifted regime from K support trials and score it on the regime's test trials. The
+Per seed: pretrain the FiLM model on the baseline regime (``FiLMTrainConfig.stage``),
+export the ONNX artifact set, then — from the artifacts only, like the service — adapt
+one context per shifted regime from K support trials and score it on the regime's test
+trials. The
 baseline's predictions are re-computed after all adaptations and must be bit-identical
 (asserted). Reference rows: whole-network fine-tuning on the same K trials (forgetting)
 and an in-domain oracle; a support-size sweep; label-free context selection with an

@@ -34,7 +34,7 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
                      command: str = "", work: Path | None = None,
                      refs_seeds: int | None = None, finetune_epochs: int | None = None,
                      oracle_minutes: float | None = None, jobs: int = 1,
-                     pretrain_minutes: float | None = None,
+                     pretrain_minutes: float | None = None, stage: str | None = None,
                      overrides: dict[str, Any] | None = None) -> Path:
     """Run Table IV and write table4.{json,md,png} into out; return the Markdown path."""
     from training.tables.table4 import run_table4
@@ -47,6 +47,8 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
         cfg = replace(cfg, oracle_minutes=oracle_minutes)
     if pretrain_minutes is not None:  # the CPU-time cap of each seed's pretraining
         cfg = replace(cfg, pretrain=replace(cfg.pretrain, max_minutes=pretrain_minutes))
+    if stage is not None:  # "joint" or "graft" (training/film_train.py FiLMTrainConfig.stage)
+        cfg = replace(cfg, pretrain=replace(cfg.pretrain, stage=stage))
     cfg = replace(cfg, jobs=jobs, **(overrides or {}))
     notes = ["Reduced run (`--quick`): shorter pretraining, fine-tuning and oracle "
              "training."] if quick else []
@@ -128,6 +130,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--oracle-epochs", type=int)
     ap.add_argument("--oracle-trials", type=int, help="use at most N oracle trials")
     ap.add_argument("--jobs", type=int, default=1, help="seeds at once (one process each)")
+    ap.add_argument("--stage", choices=("joint", "graft"),
+                    help="backbone pretraining: joint FiLM training, or Table I's LSTM with "
+                    "identity FiLM grafted on (default: FiLMTrainConfig's)")
     ap.add_argument("--seed-offset", type=int, default=0, help="first seed (seeds N..N+S-1)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
@@ -143,7 +148,7 @@ def main(argv: list[str] | None = None) -> None:
                      oracle=not args.no_oracle, backbone=args.backbone, command=command,
                      work=args.work, refs_seeds=args.refs_seeds,
                      finetune_epochs=args.finetune_epochs, oracle_minutes=args.oracle_minutes,
-                     jobs=args.jobs, pretrain_minutes=args.max_minutes,
+                     jobs=args.jobs, pretrain_minutes=args.max_minutes, stage=args.stage,
                      overrides={k: v for k, v in (
                          ("oracle_mode", args.oracle_mode), ("oracle_epochs", args.oracle_epochs),
                          ("oracle_trials", args.oracle_trials),

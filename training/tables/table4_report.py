@@ -184,7 +184,7 @@ def _provenance(doc: dict[str, Any]) -> list[str]:
     """Name the benchmark protocol and the pretraining recipe the table was made with."""
     line = protocol_line(doc)
     pre = doc["config"].get("pretrain", {})
-    keys = ("formulation", "head_norm", "T", "labels_per_window", "lr", "window_batch",
+    keys = ("stage", "formulation", "head_norm", "T", "labels_per_window", "lr", "window_batch",
             "windows_per_epoch", "max_epochs", "patience", "inner_val_fraction", "max_minutes",
             "budget_clock")
     recipe = ", ".join(f"{k}={pre[k]}" for k in keys if k in pre)

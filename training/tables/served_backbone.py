@@ -109,8 +109,12 @@ def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None,
             "film": {**summarise(runs, ("rmse", "nrmse")), "runs": runs,
                      "per_trial_rmse_mean": per_trial},
             "lstm": {"rmse": lstm["rmse"], "nrmse": lstm.get("nrmse"),
-                     "n_seeds": lstm["n_seeds"]},
+                     "n_seeds": lstm["n_seeds"],
+                     "runs": [{k: r.get(k) for k in ("seed", "rmse", "epochs", "best_epoch")}
+                              for r in lstm.get("runs", [])]},
             "p": wilcoxon_p(per_trial, lstm["per_trial_rmse_mean"]),
+            "max_trial_diff_adc": float(np.max(np.abs(
+                np.subtract(per_trial, lstm["per_trial_rmse_mean"])))),
             "recipe_cap_minutes": minutes, "warm_start": warm,
             "lstm_minutes": lstm_minutes if warm else None, "stage": stage,
             "checkpoints": checkpoints}
@@ -135,10 +139,37 @@ def _warm_line(doc: dict[str, Any]) -> str:
             f"({lstm + cap:g} in all; a Table I run has one cap).")
 
 
+#: Per-trial agreement (ADC) below which the two rows are the same models, and a signed-rank
+#: test would only rank float rounding.
+SAME_MODELS_ADC = 0.01
+
+
+def _per_trial_line(doc: dict[str, Any]) -> str:
+    diff = doc.get("max_trial_diff_adc")
+    if diff is not None and diff < SAME_MODELS_ADC:
+        return (f"Per validation trial the two rows agree to within {diff:.1g} ADC: the "
+                "same models (no test on rounding differences).")
+    return (f"Per validation trial (RMSE averaged over seeds), Wilcoxon signed-rank p = "
+            f"{doc['p']:.3g}.")
+
+
+def _per_seed(doc: dict[str, Any]) -> list[str]:
+    """Seed by seed: Table I's LSTM run against the served model (when Table I has runs)."""
+    t1 = {r["seed"]: r for r in doc["lstm"].get("runs", [])}
+    rows = [(r, t1[r["seed"]]) for r in doc["film"]["runs"] if r["seed"] in t1]
+    if not rows:
+        return []
+    return ["", "| seed | Table I LSTM: RMSE (epochs, best) | served: RMSE (epochs, best) |",
+            "|---|---|---|",
+            *(f"| {r['seed']} | {t['rmse']:.2f} ({t['epochs']}, {t['best_epoch']}) | "
+              f"{r['rmse']:.2f} ({r['epochs']}, {r['best_epoch']}) |" for r, t in rows)]
+
+
 def markdown(doc: dict[str, Any], command: str) -> str:
     """Return the report."""
     f, m = doc["film"], doc["lstm"]
-    ok = f["rmse"]["mean"] <= m["rmse"]["mean"]
+    same = doc.get("max_trial_diff_adc", float("inf")) < SAME_MODELS_ADC
+    ok = f["rmse"]["mean"] <= m["rmse"]["mean"] or same
     lstm_nrmse = f"{m['nrmse']['mean']:.3f}" if m.get("nrmse") else "–"
     return "\n".join([
         "# The served backbone against Table I's LSTM",
@@ -161,12 +192,12 @@ def markdown(doc: dict[str, Any], command: str) -> str:
         f"| FiLM LSTM, z₀ (served) | {f['n_seeds']} | {f['rmse']['mean']:.2f} ± "
         f"{f['rmse']['std']:.2f} | {f['nrmse']['mean']:.3f} |",
         "",
-        f"Per validation trial (RMSE averaged over seeds), Wilcoxon signed-rank p = "
-        f"{doc['p']:.3g}. Served backbone at most the Table I LSTM's RMSE: "
+        _per_trial_line(doc) + " Served backbone at most the Table I LSTM's RMSE: "
         f"**{'yes' if ok else 'no'}**.",
         "",
         "Epochs reached (FiLM): " + ", ".join(f"seed {r['seed']}: {r['epochs']}"
                                             for r in f["runs"]) + ".",
+        *_per_seed(doc),
         "",
         "Largest difference between the served model under z₀ and its own backbone with "
         "its head alone (no FiLM), over every validation sample: " + ", ".join(

@@ -1,13 +1,14 @@
 """`tipforce demo`: the main job, from nothing to a serving context bank in a few minutes.
 
 Simulate the nine-regime benchmark (full baseline split: 56 training + 14 validation
-trials; 5 support + held-out test trials per shifted regime), pretrain the FiLM LSTM on
-the baseline regime with the shared window recipe within a time budget (``--minutes``),
-export it to ONNX, register it, start the server, adapt the eight shifted regimes
-*through the HTTP API* from their five support trials (each job's validation gate decides
-whether its context is used), score z₀ against what is then served for each regime on the
-held-out test trials (over HTTP too), print one table, then keep serving. Every figure it
-prints is measured on **simulated** data.
+trials; 5 support + held-out test trials per shifted regime), train the LSTM on the
+baseline regime with the shared window recipe within a time budget (``--minutes``) and
+graft FiLM on it as the identity at z₀ (``FiLMTrainConfig.stage``), export it to ONNX,
+register it, start the server, adapt the eight shifted regimes *through the HTTP API*
+from their five support trials (each job's validation gate decides whether its context is
+used), score z₀ against what is then served for each regime on the held-out test trials
+(over HTTP too), print one table, then keep serving. Every figure it prints is measured
+on **simulated** data.
 
 The report (the table, the verdict and its JSON) is in ``app.demo_report``.
 """
@@ -86,7 +87,7 @@ def simulate(cfg: DemoConfig, root: Path, console: Console) -> Path:
 
 def train_and_export(cfg: DemoConfig, bench: Path, out: Path, console: Console
                      ) -> tuple[Any, float]:
-    """Pretrain the FiLM LSTM within the budget, export it; return splits, val RMSE [ADC]."""
+    """Train the FiLM LSTM within the budget, export it; return splits, val RMSE [ADC]."""
     try:
         from training.data import load_splits
         from training.export import export_artifacts

@@ -10,7 +10,7 @@ Two stages (``FiLMTrainConfig.stage``):
   learned jointly with θ during pretraining"): backbone, projectors, head and z₀ trained
   together. With one context the projectors and z₀ only re-parametrise the head (an
   element-wise affine map before its first linear layer), and under the same CPU cap
-  they cost accuracy: 10.0 against 9.3 ADC on Table IV's baseline row, 10.1 against
+  they cost accuracy: 10.0 against 9.5 ADC on Table IV's baseline row, 10.1 against
   9.1 in docs/results/training/paper/served_backbone*.md.
 
 Trained with the recipe every architecture shares (``training/trainer.py``,

@@ -5,8 +5,11 @@ from __future__ import annotations
 import shlex
 import sys
 from pathlib import Path
+from typing import TypeVar
 
 import typer
+
+_Cfg = TypeVar("_Cfg")
 
 NO_DATA = ("no benchmark at {path}: make one with `tipforce simulate --out {path}` "
            "(it writes manifest.json and one folder per regime)")
@@ -37,6 +40,17 @@ def _train_film(data: Path, out: Path, *, seed: int, epochs: int, minutes: float
                     f"{doc['history'][-1]['seconds']:.0f} s; inner-split RMSE (z₀, streamed) "
                     f"{best['val_rmse_adc']:.2f} ADC (simulated data) → {path}\n"
                     f"next: tipforce export --checkpoint {path} --out ARTIFACTS_DIR")
+
+
+def run_budget(train: _Cfg, minutes: float | None, epochs: int | None) -> _Cfg:
+    """Return the TrainConfig (or FiLMTrainConfig) with the per-run budget the user gave."""
+    import dataclasses
+
+    if minutes is not None:
+        train = dataclasses.replace(train, max_minutes=minutes)  # type: ignore[type-var]
+    if epochs is not None:
+        train = dataclasses.replace(train, max_epochs=epochs)  # type: ignore[type-var]
+    return train
 
 
 def register(app: typer.Typer) -> None:
@@ -121,6 +135,11 @@ def register(app: typer.Typer) -> None:
             "each seed's pretraining) "
             "in CPU minutes per thread (= wall minutes on an idle core; the same for every "
             "architecture; recorded in the table)."),
+        epochs_per_run: int | None = typer.Option(
+            None, "--epochs-per-run", min=1, help="Epochs (10,000 windows each) of each "
+            "training run (Table 4: of pretraining). Without --minutes-per-run this budget "
+            "is the same on every machine; a CPU-time cap is not (docs/results/training/"
+            "README.md: one epoch took 24 s, then 37 s, on one machine an hour apart)."),
         jobs: int = typer.Option(1, "--jobs", min=1, help="Training runs (Table 4: seeds) at "
                                  "once (one process and one thread each; 2 on a 2-core machine)."),
         k: int = typer.Option(5, "--k", help="Table 4: support trials per regime."),
@@ -140,10 +159,10 @@ def register(app: typer.Typer) -> None:
 
             md = reproduce_table4(data=data, out=out, seeds=seeds, quick=quick, k=k,
                                   oracle=oracle, backbone=backbone, command=command,
-                                  jobs=jobs, pretrain_minutes=minutes_per_run)
+                                  jobs=jobs, pretrain_minutes=minutes_per_run,
+                                  pretrain_epochs=epochs_per_run)
             console.print(f"Table IV → {md}")
             return
-        import dataclasses
 
         from training.tables.reproduce import TABLES, ReproduceConfig, quick_config, reproduce
 
@@ -153,8 +172,7 @@ def register(app: typer.Typer) -> None:
         cfg = quick_config(seeds) if quick else ReproduceConfig(seeds=seeds)
         if budget is not None:
             cfg.budget_minutes = budget
-        if minutes_per_run is not None:
-            cfg.train = dataclasses.replace(cfg.train, max_minutes=minutes_per_run)
+        cfg.train = run_budget(cfg.train, minutes_per_run, epochs_per_run)
         cfg.progress = True
         cfg.jobs = jobs
         doc = reproduce(table, data, out, cfg, command=command)

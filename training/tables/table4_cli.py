@@ -35,6 +35,7 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
                      refs_seeds: int | None = None, finetune_epochs: int | None = None,
                      oracle_minutes: float | None = None, jobs: int = 1,
                      pretrain_minutes: float | None = None, stage: str | None = None,
+                     pretrain_epochs: int | None = None,
                      overrides: dict[str, Any] | None = None) -> Path:
     """Run Table IV and write table4.{json,md,png} into out; return the Markdown path."""
     from training.tables.table4 import run_table4
@@ -47,6 +48,8 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
         cfg = replace(cfg, oracle_minutes=oracle_minutes)
     if pretrain_minutes is not None:  # the CPU-time cap of each seed's pretraining
         cfg = replace(cfg, pretrain=replace(cfg.pretrain, max_minutes=pretrain_minutes))
+    if pretrain_epochs is not None:  # a budget that does not depend on the machine's speed
+        cfg = replace(cfg, pretrain=replace(cfg.pretrain, max_epochs=pretrain_epochs))
     if stage is not None:  # "joint" or "graft" (training/film_train.py FiLMTrainConfig.stage)
         cfg = replace(cfg, pretrain=replace(cfg.pretrain, stage=stage))
     cfg = replace(cfg, jobs=jobs, **(overrides or {}))

@@ -32,6 +32,7 @@ from training import formulations as fm
 from training.budget import Budget
 from training.data import Splits, TrialData, Windows
 from training.models import architecture, build_model, count_parameters
+from training.progress import EpochBar
 
 log = logging.getLogger(__name__)
 
@@ -247,7 +248,7 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
     cache: dict[str, Windows] = {}
     start, excluded = time.perf_counter(), 0.0
     budget = Budget(cfg.max_minutes, clock=cfg.budget_clock, threads=cfg.threads)
-    bar = _Bar(progress, f"{cfg.arch} seed {cfg.seed}", cfg.max_epochs)
+    bar = EpochBar(progress, f"{cfg.arch} seed {cfg.seed}", cfg.max_epochs)
     with bar:
         for epoch in range(1, cfg.max_epochs + 1):
             model.train()
@@ -296,31 +297,3 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
              best[1], history[best[1] - 1].val_rmse_adc, history[-1].seconds)
     return TrainResult(model, cfg, history, best[1], history[-1].seconds,
                        count_parameters(model))
-
-
-class _Bar:
-    """A rich progress bar that is a no-op when disabled (tests, quiet runs)."""
-
-    def __init__(self, enabled: bool, label: str, total: int) -> None:
-        self.enabled, self.label, self.total = enabled, label, total
-        self._progress: Any = None
-
-    def __enter__(self) -> _Bar:
-        if self.enabled:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-            self._progress = Progress(TextColumn("{task.description}"), BarColumn(),
-                                      TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
-                                      transient=True)
-            self._progress.__enter__()
-            self._task = self._progress.add_task(self.label, total=self.total, info="")
-        return self
-
-    def advance(self, info: str) -> None:
-        """Advance one epoch and show ``info``."""
-        if self._progress is not None:
-            self._progress.update(self._task, advance=1, info=info)
-
-    def __exit__(self, *exc: object) -> None:
-        if self._progress is not None:
-            self._progress.__exit__(*exc)

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from training.metrics import wilcoxon_p
-from training.tables.reproduce import summarise
+from training.tables.runs import summarise
 
 
 def _one(data: str, seed: int, minutes: float | None, warm: bool = False,
@@ -53,10 +53,12 @@ def _one(data: str, seed: int, minutes: float | None, warm: bool = False,
         history, train_cfg = ck.get("history") or [], ck.get("train_config", {})
     else:
         if warm:
-            from training.tables.reproduce import run_one
-            from training.trainer import TrainConfig
+            from dataclasses import replace
 
-            rec, _, res = run_one(splits, TrainConfig(arch="lstm", seed=seed, max_minutes=(
+            from training.film_train import lstm_recipe
+            from training.tables.runs import run_one
+
+            rec, _, res = run_one(splits, replace(lstm_recipe(cfg), max_minutes=(
                 minutes if lstm_minutes is None else lstm_minutes)), eval_stride=1)
             backbone, lstm_rmse = res.model, rec["rmse"]
         model, history = pretrain_film(splits, cfg, backbone=backbone)

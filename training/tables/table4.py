@@ -1,13 +1,12 @@
 """Table IV: zero-shot vs few-shot context adaptation over the nine regimes, and more.
 
 Per seed: pretrain the FiLM model on the baseline regime (``FiLMTrainConfig.stage``),
-export the ONNX artifact set, then — from the artifacts only, like the service — adapt
-one context per shifted regime from K support trials and score it on the regime's test
-trials. The
+export the ONNX artifact set, then, from the artifacts only like the service, adapt one
+context per shifted regime from K support trials and score it on its test trials. The
 baseline's predictions are re-computed after all adaptations and must be bit-identical
 (asserted). Reference rows: whole-network fine-tuning on the same K trials (forgetting)
-and an in-domain oracle; a support-size sweep; label-free context selection with an
-OOD flag; per-context conformal intervals with their measured coverage.
+and an in-domain oracle; a support-size sweep; label-free context selection with an OOD
+flag; per-context conformal intervals with their measured coverage.
 """
 
 from __future__ import annotations
@@ -74,7 +73,7 @@ class Table4Config:
     selection_kind: str = "raw"  # descriptor of runtime/context_select.py
     alpha: float = 0.1
     # A checkpoint per seed ("{seed}" is replaced): a FiLM checkpoint (film_train.py) is
-    # used as is; an `lstm` checkpoint (training/checkpoint.py) starts FiLM pretraining.
+    # used as is; an `lstm` one (training/checkpoint.py) is grafted or trained on (stage).
     backbone: str | None = None
     jobs: int = 1  # seeds at once (one process each; pretraining uses its own thread count)
 

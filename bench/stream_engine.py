@@ -6,6 +6,7 @@ own path for binary frames against recomputing a window per sample, in this proc
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -25,17 +26,7 @@ def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
 
     from app.streaming.engine import VersionEngine, _Work
     from client.wire import encode_binary
-    from registry.models.registration import NOMINAL_FSR_COEFFS
     from runtime.onnx_runtime import Runtime
-
-    coeffs = np.asarray(NOMINAL_FSR_COEFFS, np.float64)  # what the bench registers
-
-    class _Model:  # the part of a LoadedModel the engine uses (LoadedModel.to_newton)
-        def __init__(self, rt: Runtime) -> None:
-            self.runtime = rt
-
-        def to_newton(self, adc: np.ndarray) -> np.ndarray:
-            return np.polyval(coeffs, adc.astype(np.float64)).astype(np.float32)
 
     rt = Runtime(backbone)
     loop = aio.new_event_loop()
@@ -43,7 +34,7 @@ def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
     rows = []
     for n in robots:
         for strategy in ("batched", "naive"):
-            eng = VersionEngine(_Model(rt), capacity=n, strategy=strategy)  # type: ignore[arg-type]
+            eng = VersionEngine(_FsrModel(rt), capacity=n, strategy=strategy)  # type: ignore[arg-type]
             slots = [eng.allocate() for _ in range(n)]
             for slot in slots:
                 eng.pool.set_context(slot, rt.baseline(), None)
@@ -69,3 +60,60 @@ def engine_table(backbone: Path, robots: list[int], frame: int, rate: float,
                          "core_share": tick * rate / frame})
     loop.close()
     return rows
+
+
+def engine_cpu_us(backbone: Path, robots: int, frame: int, *, seconds: float = 1.0,
+                  cpus: set[int] | None = None) -> float:
+    """The engine alone, batched: median CPU µs per sample of one tick of all robots.
+
+    ``engine_table``'s batched row, timed for ``seconds`` (not a fixed 15 ticks) and on
+    ``cpus`` (the server's core when the bench pins it). stream_load.py takes it right
+    before and right after each socket run: on this kind of machine the same tick's cost
+    drifted by up to 1.5× within minutes, so an engine figure taken once at the start
+    made the ratio a measure of the drift.
+    """
+    keep = os.sched_getaffinity(0)
+    if cpus:
+        os.sched_setaffinity(0, cpus)
+    try:
+        eng, raw = _batched_engine(backbone, robots, frame)
+        for _ in range(3):  # warm-up
+            eng._compute_raw(raw)
+        cpu: list[float] = []
+        end = time.perf_counter() + seconds
+        while time.perf_counter() < end or len(cpu) < 15:
+            c0 = time.process_time()
+            eng._compute_raw(raw)
+            cpu.append(time.process_time() - c0)
+        return 1e6 * float(np.median(cpu)) / (robots * frame)
+    finally:
+        os.sched_setaffinity(0, keep)
+
+
+def _batched_engine(backbone: Path, robots: int, frame: int) -> tuple[Any, list[Any]]:
+    """A batched engine with one open slot per robot, and one raw frame per slot."""
+    from app.streaming.engine import VersionEngine
+    from client.wire import encode_binary
+    from runtime.onnx_runtime import Runtime
+
+    rt = Runtime(backbone)
+    eng = VersionEngine(_FsrModel(rt), capacity=robots)  # type: ignore[arg-type]
+    rng = np.random.default_rng(0)
+    raw = []
+    for _ in range(robots):
+        slot = eng.allocate()
+        eng.pool.set_context(slot, rt.baseline(), None)
+        x = (rng.standard_normal((frame, 24)) * 0.5).astype(np.float32)
+        raw.append((slot, encode_binary(1, x), 1, None, 0.0))
+    return eng, raw
+
+
+class _FsrModel:  # the part of a LoadedModel the engine uses (LoadedModel.to_newton)
+    def __init__(self, rt: Any) -> None:
+        from registry.models.registration import NOMINAL_FSR_COEFFS
+
+        self.runtime = rt
+        self.coeffs = np.asarray(NOMINAL_FSR_COEFFS, np.float64)  # what the bench registers
+
+    def to_newton(self, adc: np.ndarray) -> np.ndarray:
+        return np.polyval(self.coeffs, adc.astype(np.float64)).astype(np.float32)

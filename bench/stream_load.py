@@ -1,8 +1,8 @@
 """Loopback load on ``WS /v2/models/{name}/stream``: N robots at 300 Hz, 10 samples a frame.
 
 The server runs in one process (uvicorn, one event loop plus the ONNX Runtime worker
-thread) and the robots in another (asyncio + websockets, binary frames), so the load
-generator never shares the server's interpreter. Each robot sends a frame every
+thread) and the robots in others (bench/stream_robots.py: picows callbacks, binary
+frames), so the load generator never shares the server's interpreter. Each robot sends a frame every
 33.3 ms on its own schedule (random phase), waits for the estimates, and records
 
 * latency: frame sent → estimates received (p50, p99 over all frames);
@@ -12,6 +12,8 @@ generator never shares the server's interpreter. Each robot sends a frame every
 * dropped: frames never answered within 1 s, or lost with a closed socket.
 
 Server CPU is read from /proc (user + system time of the server process over the run).
+"× engine alone" divides it by the engine's own CPU per sample (one tick of all robots,
+no sockets), timed for 1 s on the server's core right before and right after the run.
 Each strategy gets a fresh server: ``batched`` (the engine), ``naive`` (recompute a full
 window per sample, one call per frame) and optionally ``unbatched`` (state, one call per
 frame). Inputs are synthetic raw samples around the model's normalisation; the backbone
@@ -45,7 +47,7 @@ from stream_cpu import (  # noqa: E402 - watching the server: CPU, py-spy, conte
     cpu_times,
     profile,
 )
-from stream_engine import engine_table  # noqa: E402 - the engine alone, no sockets
+from stream_engine import engine_cpu_us, engine_table  # noqa: E402 - the engine alone
 from stream_server import (  # noqa: E402 - the server's side of the benchmark
     MODEL,
     export_backbone,
@@ -175,6 +177,10 @@ def main() -> None:
                 os.sched_setaffinity(server.pid, {0})
                 gen_cpus = set(range(1, os.cpu_count() or 2))
             load0 = os.getloadavg()[0]
+            # the engine alone on the server's core, right before (and after) this run
+            core = {0} if pinned else None
+            engine_before = (engine_cpu_us(backbone, n, args.frame, cpus=core)
+                             if args.engine and strategy == "batched" else None)
             spies = [profile(server.pid, args.profile / f"{ws}_{strategy}_{n}", args.duration,
                              args.profile_format, gen_cpus)] if args.profile else []
             try:
@@ -198,6 +204,9 @@ def main() -> None:
                     spy.wait(timeout=60)
                 server.terminate()
                 server.wait(timeout=30)
+            if engine_before is not None:
+                res["engine_us"] = [engine_before,
+                                    engine_cpu_us(backbone, n, args.frame, cpus=core)]
             label = f"{ws} {strategy}" + {None: "", True: " (offload)", False: " (inline)"}[
                 args.offload] + (
                 f" ×{args.server_workers} procs" if args.server_workers > 1 else "") + (
@@ -214,7 +223,8 @@ def main() -> None:
     for col in ("server", "robots", "samples/s", "p50 ms", "p99 ms", "server p50/p99 ms",
                 "late", "dropped", "frames/tick", "server CPU", "kernel share", "gen CPU",
                 "loadavg", "µs CPU/sample steady (whole run)",
-                "× engine alone steady (whole run)", "kept rate"):
+                "engine alone µs before / after", "× engine alone steady (whole run)",
+                "kept rate"):
         table.add_column(col, justify="right")
     engine_us = {e["robots"]: e["cpu_us_per_sample"] for e in eng
                  if e["strategy"] == "batched"}
@@ -224,7 +234,10 @@ def main() -> None:
         per = 1e6 * r["server_cpu_s"] / r["samples"] if r["samples"] else nan
         steady = (1e6 * r["steady_cpu_s"] / r["steady_samples"] if r.get("steady_samples")
                   else nan)
-        eng_us = engine_us.get(r["robots"])
+        # the mean of the engine alone right before and after this run (same core), else
+        # the engine table's figure from the start of the bench
+        around = r.get("engine_us")
+        eng_us = sum(around) / 2 if around else engine_us.get(r["robots"])
         table.add_row(r["strategy"], str(r["robots"]), f"{r['samples_per_s']:,.0f}",
                       f"{r['p50_ms']:.2f}", f"{r['p99_ms']:.2f}",
                       f"{r['server_ms'].get('p50', nan):.2f} / "
@@ -235,6 +248,7 @@ def main() -> None:
                       f"{100 * r.get('server_sys_share', nan):.0f}%",
                       f"{100 * r['gen_cpu_s'] / args.duration:.0f}%",
                       f"{r['load_before']:.1f}", f"{steady:.2f} ({per:.2f})",
+                      f"{around[0]:.2f} / {around[1]:.2f}" if around else "—",
                       f"{steady / eng_us:.2f}× ({per / eng_us:.2f}×)" if eng_us else "—",
                       "yes" if kept(r, args.rate, args.frame) else "no")
     console.print(table)

@@ -174,8 +174,169 @@ async def robot(i: int, url: str, rows: np.ndarray, *, duration: float, rate: fl
         ws.close()
 
 
+# --- the same robot on picows callbacks (the default) ---------------------------------------
+# At 300 robots the asyncio-streams robots above needed a whole core on a slow machine of
+# this kind (a task, a wait_for timeout and two readexactly per frame), so their own
+# queueing showed up as the server's latency. These are callbacks, as the server's path
+# is: picows frames and masks in Cython, a send is scheduled with call_at, and one timer
+# per process checks the 1 s reply timeout instead of one per frame.
+def _picows_robot_class() -> type:
+    from picows import WSListener, WSMsgType
+
+    from client.wire import _EST_HEAD, ESTIMATE_MAGIC, KIND_ESTIMATES
+
+    class PicowsRobot(WSListener):  # type: ignore[misc]
+        """One robot: open, then a frame every period; the latency of each reply."""
+
+        def __init__(self, i: int, bodies: list[bytes], period: float, start_at: float,
+                     end_at: float, out: list[float], counts: dict[str, int],
+                     done: asyncio.Future[None]) -> None:
+            super().__init__()
+            self.i, self.bodies, self.period = i, bodies, period
+            self.end_at, self.out, self.counts, self.done = end_at, out, counts, done
+            self.t0 = start_at + random.random() * period
+            self.k, self.transport, self.sent_at = 0, None, 0.0
+            self.waiting = False  # a frame is out, its reply not yet in
+            self.opened = False
+            self.loop = asyncio.get_running_loop()
+
+        def on_ws_connected(self, transport: Any) -> None:
+            self.transport = transport
+            surface, tool = REGIMES[self.i % len(REGIMES)]
+            transport.send(WSMsgType.TEXT, json.dumps(
+                {"type": "open", "surface": surface, "tool": tool,
+                 "label": f"robot-{self.i}"}).encode())
+
+        def _due(self) -> float:
+            return self.t0 + self.k * self.period
+
+        def schedule(self) -> None:
+            due = self._due()
+            if due > self.end_at:
+                self.finish()
+                return
+            delay = due - time.perf_counter()
+            if delay > 0:
+                self.loop.call_later(delay, self.send_frame)
+            else:
+                self.send_frame()
+
+        def send_frame(self) -> None:
+            if self.done.done() or self.transport is None:
+                return
+            self.sent_at = time.perf_counter()
+            self.waiting = True
+            k = self.k
+            self.transport.send(WSMsgType.BINARY,
+                                self._head(k + 1) + self.bodies[k % len(self.bodies)])
+            self.counts["sent"] += 1
+
+        def on_ws_frame(self, transport: Any, frame: Any) -> None:
+            kind = frame.msg_type
+            if not self.opened:
+                if kind is WSMsgType.TEXT and json.loads(frame.get_payload_as_bytes()).get(
+                        "type") == "opened":
+                    self.opened = True
+                    self.schedule()
+                else:
+                    self.counts["open_failed"] += 1
+                    self.finish()
+                return
+            if kind is not WSMsgType.BINARY or not self.waiting:
+                if kind is WSMsgType.CLOSE:
+                    self.finish()
+                return
+            got = time.perf_counter()
+            self.waiting = False
+            reply = frame.get_payload_as_bytes()
+            magic, est_kind, _, _, seq, n = _EST_HEAD.unpack_from(reply)
+            if (magic == ESTIMATE_MAGIC and est_kind == KIND_ESTIMATES and seq == self.k + 1
+                    and n == self.frame):
+                due = self._due()
+                self.counts["answered"] += 1
+                self.counts["samples"] += n
+                self.out.append(got - self.sent_at)
+                if got - due > self.period or self.sent_at - due > self.period:
+                    self.counts["late"] += 1
+            self.k += 1
+            self.schedule()
+
+        def timed_out(self, now: float) -> bool:
+            return self.waiting and now - self.sent_at > 1.0
+
+        def finish(self) -> None:
+            if not self.done.done():
+                self.done.set_result(None)
+            if self.transport is not None and not self.transport.is_disconnected:
+                self.transport.send_close(1000)
+                self.transport.disconnect()
+
+        def on_ws_disconnected(self, transport: Any) -> None:
+            if not self.done.done():
+                self.counts["errors"] += 1
+                self.done.set_result(None)
+
+    return PicowsRobot
+
+
+async def picows_robots(url: str, robots: int, rows: np.ndarray, *, duration: float,
+                        rate: float, frame: int, start_at: float, out: list[float],
+                        counts: dict[str, int]) -> None:
+    """Run the robots on picows callbacks until every one is done."""
+    from picows import ws_connect
+
+    from client.wire import encode_binary
+
+    cls = _picows_robot_class()
+    head_len = len(encode_binary(0, rows[:frame])) - 4 * frame * rows.shape[1]
+    n = len(rows)
+    # the body of frame k is rows[(k * frame) % (n - frame)], as the asyncio robot's
+    cycle = (n - frame) // np.gcd(frame, n - frame)
+    bodies = [rows[(k * frame) % (n - frame):][:frame].astype("<f4").tobytes()
+              for k in range(cycle)]
+    template = encode_binary(0, rows[:frame])[:head_len]
+
+    def head(seq: int) -> bytes:  # the 20-byte header with this seq (offset 8, uint64)
+        return template[:8] + seq.to_bytes(8, "little") + template[16:]
+
+    cls._head = staticmethod(head)
+    cls.frame = frame
+    loop = asyncio.get_running_loop()
+    period = frame / rate
+    listeners = []
+
+    def factory(i: int, done: asyncio.Future[None]) -> Any:  # picows calls it with no args
+        return lambda: cls(i, bodies, period, start_at, start_at + duration, out, counts,
+                           done)
+
+    for i in range(robots):
+        done: asyncio.Future[None] = loop.create_future()
+        try:
+            _, lis = await ws_connect(factory(i, done), url)
+        except (OSError, ConnectionError, Exception):
+            counts["open_failed"] += 1
+            continue
+        listeners.append(lis)
+
+    async def watchdog() -> None:  # the 1 s reply timeout of every robot, 10 times a second
+        while True:
+            await asyncio.sleep(0.1)
+            now = time.perf_counter()
+            for lis in listeners:
+                if lis.timed_out(now):
+                    lis.finish()
+
+    dog = loop.create_task(watchdog())
+    try:
+        await asyncio.gather(*(lis.done for lis in listeners))
+    finally:
+        dog.cancel()
+        for lis in listeners:
+            lis.finish()
+
+
 async def load_main(url: str, robots: int, duration: float, rate: float, frame: int,
-                    seed: int) -> dict[str, Any]:
+                    seed: int, client: str = "picows") -> dict[str, Any]:
     """Run the robots and return counts and latency percentiles."""
     rng = np.random.default_rng(seed)
     rows = (rng.standard_normal((3000, 24)) * 0.5).astype(np.float32)
@@ -187,9 +348,13 @@ async def load_main(url: str, robots: int, duration: float, rate: float, frame: 
     # the same instant on the wall clock, which the bench shares with this process
     window_start = time.time() + (start_at - time.perf_counter())
     cpu0, t0 = time.process_time(), time.perf_counter()
-    await asyncio.gather(*(robot(i, url, rows, duration=duration, rate=rate, frame=frame,
-                                 start_at=start_at, out=out, counts=counts)
-                           for i in range(robots)))
+    if client == "picows":
+        await picows_robots(url, robots, rows, duration=duration, rate=rate, frame=frame,
+                            start_at=start_at, out=out["latency"], counts=counts)
+    else:
+        await asyncio.gather(*(robot(i, url, rows, duration=duration, rate=rate, frame=frame,
+                                     start_at=start_at, out=out, counts=counts)
+                               for i in range(robots)))
     lat = np.asarray(out["latency"]) * 1e3
     expected = robots * int(duration * rate / frame)
     # Every frame that was due but never answered (timeouts, closed sockets) is dropped.
@@ -215,12 +380,14 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=300.0)
     ap.add_argument("--frame", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--client", choices=("picows", "asyncio"), default="picows",
+                    help="robots on picows callbacks, or on asyncio streams (MiniWS)")
     args = ap.parse_args()
     gc_log()
     import uvloop  # the server's loop too (uvicorn picks it): keep the load generator light
 
     print(json.dumps(uvloop.run(load_main(args.url, args.robots, args.duration, args.rate,
-                                          args.frame, args.seed))))
+                                          args.frame, args.seed, args.client))))
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ from typing import Literal
 import numpy as np
 
 from app.serving.models import LoadedModel
+from app.streaming._fastlane import answer_frames
 from app.streaming.frames import (
     F32,
     STRATEGIES,
@@ -75,6 +76,12 @@ class VersionEngine(TickKernels):
         self._step_outputs = ["force", *self._state_out]
         self._executor = executor or ThreadPoolExecutor(1, thread_name_prefix="tf-stream")
         self._pending: list[_Work] = []
+        # Binary frames whose header was checked, queued by the compiled socket path
+        # (app/streaming/_fastlane.pyx ``_take``: one tuple per frame; ``_kick`` when the
+        # queue becomes non-empty). The tick reads their rows with one join and one
+        # ``frombuffer``, checks them for NaN/inf with one ``isfinite``, steps them without
+        # a copy per frame and answers each through its owner's ``fast_answer`` (or
+        # ``fast_rejected`` for a NaN/inf, ``fast_failed`` if the tick failed).
         self._raw: list[Raw] = []
         # Told the server seconds of each tick's answered raw frames (the hub's metrics),
         # once per tick instead of once per frame.
@@ -116,18 +123,6 @@ class VersionEngine(TickKernels):
         self._enqueue(work)
         assert work.future is not None
         return await work.future
-
-    def submit_raw(self, slot: int, data: bytes, seq: int, owner: FastOwner) -> None:
-        """Queue a binary frame whose header was checked; the tick decodes and checks rows.
-
-        The hot path of the callback socket (app/streaming/fastws.py): one tuple per
-        frame, and after the tick one ``owner.fast_answer`` call with the frame's
-        encoded estimates. The rows of all raw frames of a tick are read with one join
-        and one ``frombuffer``, checked for NaN/inf with one ``isfinite`` and stepped
-        without a copy per frame; a frame that fails goes to ``owner.fast_rejected``.
-        """
-        self._raw.append((slot, data, seq, owner, time.perf_counter()))
-        self._kick()
 
     def _enqueue(self, work: _Work) -> None:
         self._pending.append(work)
@@ -190,21 +185,14 @@ class VersionEngine(TickKernels):
                     self.pool.release(slot)
 
     def _answer_raw(self, raw: list[Raw], out: _RawOut) -> None:
-        """Hand each raw frame its answer (loop thread); report the answered ones' times."""
-        wall, t0s = time.time(), []
-        msgs, newton, errors = out.messages, out.newton, out.errors
-        for i, (_, data, seq, owner, t0) in enumerate(raw):
-            try:
-                msg = msgs[i]
-                if msg is not None:
-                    if owner.fast_answer(seq, msg, newton[i], wall):  # type: ignore[arg-type]
-                        t0s.append(t0)
-                elif isinstance(errors[i], FrameRejected):
-                    owner.fast_rejected(data)
-                else:
-                    owner.fast_failed(errors[i])
-            except Exception:  # one socket's failure is not the tick's
-                log.exception("stream frame callback failed")
+        """Hand each raw frame its answer (loop thread); report the answered ones' times.
+
+        Compiled (``answer_frames``, app/streaming/_fastlane.pyx): per frame, the owner's
+        ``fast_answer`` with its message, ``fast_rejected`` for a NaN/inf, else
+        ``fast_failed``; one socket's failure is logged, not the tick's.
+        """
+        t0s = answer_frames(raw, out.messages, out.newton, out.errors, time.time(),
+                            FrameRejected, log)
         if t0s and self.on_answered is not None:
             self.on_answered(time.perf_counter() - np.array(t0s))
 

@@ -33,13 +33,13 @@ from picows import (
     WSAutoPingStrategy,
     WSCloseCode,
     WSFrame,
-    WSListener,
     WSMsgType,
     WSTransport,
     WSUpgradeRequest,
 )
 from picows.picows import WSProtocol  # type: ignore[attr-defined]  # not in the stubs
 
+from app.streaming._fastlane import FastListener
 from app.streaming.picows_socket import PicowsSocket
 
 if TYPE_CHECKING:
@@ -53,7 +53,7 @@ STREAM_WS = "app.streaming.fastws:StreamProtocol"  # uvicorn's ``ws`` setting fo
 STREAM_PATH = re.compile(r"^/v2/models/([^/]+)/stream/?$")
 
 
-class StreamListener(WSListener):  # type: ignore[misc]
+class StreamListener(FastListener):  # type: ignore[misc]
     """One stream socket: reassembles messages and feeds its ``PicowsSocket``."""
 
     def __init__(self, app: FastAPI, name: str, request: WSUpgradeRequest,
@@ -61,7 +61,7 @@ class StreamListener(WSListener):  # type: ignore[misc]
         super().__init__()
         self.app, self.name, self.request = app, name, request
         self.max_message_bytes = max_message_bytes
-        self.sock: PicowsSocket | None = None
+        self.sock: PicowsSocket | None = None  # FastListener's field
         self.task: asyncio.Task[None] | None = None
         self._parts: list[bytes] = []
         self._parts_kind: WSMsgType | None = None
@@ -78,21 +78,14 @@ class StreamListener(WSListener):  # type: ignore[misc]
         self.sock.conn = conn
         self.task = asyncio.get_running_loop().create_task(conn.serve())
 
-    def on_ws_frame(self, transport: WSTransport, frame: WSFrame) -> None:
-        """Turn frames into whole messages (fragments joined) and route them."""
+    def on_other_frame(self, transport: WSTransport, frame: WSFrame) -> None:
+        """Turn frames into whole messages (fragments joined) and route them.
+
+        The plain binary frame of an open stream never gets here: ``FastListener``
+        (compiled, app/streaming/_fastlane.pyx) takes it to the next tick, or hands it
+        to the socket's coroutine.
+        """
         kind = frame.msg_type
-        if kind is _BINARY and frame.fin and self._parts_kind is None:
-            sock = self.sock
-            assert sock is not None
-            data = frame.get_payload_as_bytes()
-            # the hot path: an open stream's frame straight to the next tick
-            if not (sock.fast_busy or sock.inbox or sock.conn is None
-                    or sock._waiter is None or sock._waiter.done()):
-                if not sock.conn.fast_frame(data):  # not the plain case: the coroutine's
-                    sock._to_coroutine({"type": "websocket.receive", "bytes": data})
-                return
-            sock.deliver_bytes(data)
-            return
         if kind is WSMsgType.CLOSE:
             transport.send_close(frame.get_close_code())
             transport.disconnect()

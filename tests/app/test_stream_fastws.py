@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -93,14 +94,14 @@ def test_the_fast_path_answers_most_frames_without_the_coroutine(
     from app.streaming.session import StreamConnection
 
     taken = {"fast": 0}
-    original = StreamConnection.fast_frame
+    original = StreamConnection.fast_answer  # the tick's answer to a frame it took
 
-    def counting(self: StreamConnection, data: bytes) -> bool:
-        ok = original(self, data)
+    def counting(self: StreamConnection, *args: Any) -> bool:
+        ok: bool = original(self, *args)
         taken["fast"] += ok
         return ok
 
-    monkeypatch.setattr(StreamConnection, "fast_frame", counting)
+    monkeypatch.setattr(StreamConnection, "fast_answer", counting)
     x = raw_samples(senv.runtime, 10)
     with serving(senv.app, STREAM_WS) as base, connect(base.replace("http", "ws") + PATH) as ws:
         ws.send(json.dumps({"type": "open"}))

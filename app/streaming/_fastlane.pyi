@@ -1,0 +1,19 @@
+"""Types of the compiled frame path (app/streaming/_fastlane.pyx)."""
+
+from logging import Logger
+from typing import Any
+
+from picows import WSFrame, WSListener, WSTransport
+
+def now() -> float: ...
+
+class FastListener(WSListener):
+    sock: Any
+    def on_ws_frame(self, transport: WSTransport, frame: WSFrame) -> None: ...
+    def on_other_frame(self, transport: WSTransport, frame: WSFrame) -> None: ...
+
+def fast_frame(conn: Any, data: bytes) -> bool: ...
+def fast_answer(conn: Any, seq: int, message: Any, newton: Any, wall: float) -> bool: ...
+def answer_frames(raw: list[Any], messages: list[Any], newton: list[Any],
+                  errors: dict[int, BaseException], wall: float,
+                  rejected_type: type[BaseException], log: Logger) -> list[float]: ...

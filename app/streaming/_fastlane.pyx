@@ -1,0 +1,185 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
+"""The per-frame work of the stream socket, compiled: take a binary frame, write its answer.
+
+Why by hand and in Cython: at 300 robots the server handles 9,000 frames a second, and
+after the model the largest item of its CPU was the Python that runs once per frame in
+picows' callback (route the frame, check its header, queue it for the tick) and once per
+answer in the tick (write the estimates, note the stream's sequence number, keep the
+samples for the dashboard): ~25 µs a frame on a slow machine of this kind, against ~45
+µs for the model's step (docs/results/streaming.md). No library does this part: it is our
+protocol's header and our engine's queue. picows ships its Cython declarations
+(``picows.pxd``), so the callback is a C call on picows' own frame and transport.
+
+The logic is exactly that of the Python it replaces, on the same Python objects (no
+state is mirrored in C fields, so nothing can drift out of sync):
+
+* ``FastListener.on_ws_frame`` is ``StreamListener``'s hot branch (app/streaming/fastws.py)
+  fused with ``FastCallbacks.fast_frame`` (app/streaming/callbacks.py) and
+  ``VersionEngine.submit_raw``. Every other frame goes to ``on_other_frame`` (Python).
+* ``answer_frames`` is ``VersionEngine._answer_raw``'s loop and ``fast_answer`` is
+  ``FastCallbacks.fast_answer``.
+
+``tests/app/test_stream_fastlane.py`` checks each against the Python path.
+"""
+
+from cpython.bytes cimport PyBytes_FromStringAndSize
+from libc.stdint cimport uint8_t, uint32_t, uint64_t
+from libc.string cimport memcmp
+from picows.picows cimport WSFrame, WSListener, WSMsgType, WSTransport
+
+from client.wire import FRAME_MAGIC, HEADER_BYTES, KIND_SAMPLES
+
+
+cdef extern from "<time.h>" nogil:
+    ctypedef long time_t
+    cdef struct timespec:
+        time_t tv_sec
+        long tv_nsec
+    int clock_gettime(int clk, timespec* tp)
+    int CLOCK_MONOTONIC
+
+
+cdef const char* _MAGIC = b"TFS1"
+cdef Py_ssize_t _HEAD = 20
+cdef uint8_t _KIND = 1
+assert FRAME_MAGIC == b"TFS1" and HEADER_BYTES == _HEAD and KIND_SAMPLES == _KIND
+cdef str _STATEFUL = "stateful"
+
+
+cdef inline double _now() noexcept:
+    # time.monotonic() and time.perf_counter() on Linux: both read CLOCK_MONOTONIC
+    cdef timespec ts
+    clock_gettime(CLOCK_MONOTONIC, &ts)
+    return <double>ts.tv_sec + <double>ts.tv_nsec * 1e-9
+
+
+def now() -> float:
+    """CLOCK_MONOTONIC, the clock of time.monotonic() and time.perf_counter() on Linux."""
+    return _now()
+
+
+cdef inline uint32_t _u32(const uint8_t* p) noexcept:
+    return <uint32_t>p[0] | (<uint32_t>p[1] << 8) | (<uint32_t>p[2] << 16) | (<uint32_t>p[3] << 24)
+
+
+cdef inline uint64_t _u64(const uint8_t* p) noexcept:
+    return <uint64_t>_u32(p) | (<uint64_t>_u32(p + 4) << 32)
+
+
+cdef bint _take(object conn, object sock, const uint8_t* p, Py_ssize_t n, object data
+                ) except -1:
+    """Queue a binary message (n bytes at p) for the next tick, or return False.
+
+    ``data``: the message as bytes, or None to copy it from p (picows' read buffer).
+    """
+    s = conn.s
+    if s is None or s.mode != _STATEFUL:
+        return False
+    settings = conn.settings
+    if n > <Py_ssize_t>settings.max_message_bytes or n < _HEAD:
+        return False
+    if memcmp(p, _MAGIC, 4) != 0 or p[4] != _KIND or p[5] != 0:
+        return False
+    cdef uint32_t width = <uint32_t>p[6] | (<uint32_t>p[7] << 8)
+    cdef uint32_t rows = _u32(p + 16)
+    if (width != <uint32_t>s.n_features or rows == 0
+            or rows > <uint32_t>settings.max_rows_per_frame
+            or <uint64_t>n != <uint64_t>_HEAD + 4 * <uint64_t>rows * width):
+        return False
+    seq = _u64(p + 8)  # a Python int: seq and last_seq are unbounded there (uint64 here)
+    if seq <= s.last_seq:
+        return False
+    if data is None:
+        data = PyBytes_FromStringAndSize(<const char*>p, n)
+    cdef double t = _now()
+    conn._last_message = t
+    sock.fast_busy = True
+    conn._fast_s = s
+    engine = s.engine
+    cdef list queue = engine._raw
+    queue.append((s.slot, data, seq, conn, t))
+    if len(queue) == 1:  # the first frame since the tick took the queue: wake it
+        engine._kick()
+    return True
+
+
+cdef class FastListener(WSListener):
+    """picows' listener of a stream socket: its plain binary frames never reach Python.
+
+    The subclass (``StreamListener``) sets ``sock`` and implements ``on_other_frame``;
+    ``_parts_kind`` is not None while it reassembles a fragmented message.
+    """
+
+    cdef public object sock
+
+    cpdef on_ws_frame(self, WSTransport transport, WSFrame frame):
+        if frame.msg_type == WSMsgType.BINARY and frame.fin and self._parts_kind is None:
+            sock = self.sock
+            waiter = sock._waiter
+            if not (sock.fast_busy or sock.inbox or sock.conn is None
+                    or waiter is None or waiter.done()):
+                if not _take(sock.conn, sock, <const uint8_t*>frame.payload_ptr,
+                             frame.payload_size, None):  # not the plain case: the coroutine's
+                    sock._to_coroutine({"type": "websocket.receive",
+                                        "bytes": frame.get_payload_as_bytes()})
+                return
+            sock.deliver_bytes(frame.get_payload_as_bytes())
+            return
+        self.on_other_frame(transport, frame)
+
+
+def fast_frame(conn, bytes data) -> bool:
+    """``FastCallbacks.fast_frame``: queue a binary message for the next tick; False: not taken.
+
+    Called while the connection's coroutine waits for a message. Only the plain case is
+    taken: an open stateful stream, a well-formed header without the FSR flag, the
+    model's width, rows within the limit, seq after the last one; the tick decodes the
+    rows and checks them for NaN/inf for all frames at once. Anything else goes to the
+    coroutine, which gives the same answer or error as on the ASGI path
+    (``decode_binary``, ``check_frame``).
+    """
+    return _take(conn, conn.ws, <const uint8_t*><const char*>data, len(data), data)
+
+
+def fast_answer(conn, seq, message, newton, double wall) -> bool:
+    """``FastCallbacks.fast_answer``: write a fast frame's estimates (once per frame)."""
+    ws = conn.ws
+    s = conn.s
+    cdef WSTransport t
+    if s is conn._fast_s and s is not None:  # still the same open stream
+        s.last_seq = seq
+        t = ws.transport
+        if t.is_disconnected or t.is_close_frame_sent:
+            return False  # the peer left while its frame ran
+        t.send(WSMsgType.BINARY, message)
+        s.live.record(newton, None, wall)
+        sent = True
+    else:
+        sent = False
+    if ws.backlog:
+        ws.fast_done()
+    else:
+        ws.fast_busy = False
+    return sent
+
+
+def answer_frames(list raw, list messages, list newton, dict errors, double wall,
+                  rejected_type, log) -> list:
+    """``VersionEngine._answer_raw``'s loop: answer each raw frame; the answered t0s."""
+    cdef list t0s = []
+    cdef Py_ssize_t i
+    for i in range(len(raw)):
+        r = raw[i]
+        owner = r[3]
+        try:
+            msg = messages[i]
+            if msg is not None:
+                if owner.fast_answer(r[2], msg, newton[i], wall):
+                    t0s.append(r[4])
+            elif isinstance(errors[i], rejected_type):
+                owner.fast_rejected(r[1])
+            else:
+                owner.fast_failed(errors[i])
+        except Exception:  # one socket's failure is not the tick's
+            log.exception("stream frame callback failed")
+    return t0s

@@ -123,7 +123,8 @@ def main() -> None:
     ap.add_argument("--engine-only", action="store_true",
                     help="only time the engine's ticks in this process (no sockets)")
     ap.add_argument("--engine", action=argparse.BooleanOptionalAction, default=True,
-                    help="time the engine alone first (--no-engine: only the socket load)")
+                    help="the engine table first (batched and naive); the engine alone is timed "
+                         "around each batched socket run either way")
     ap.add_argument("--offload", action=argparse.BooleanOptionalAction, default=None,
                     help="ONNX Runtime in a worker thread (TIPFORCE_STREAM_OFFLOAD); "
                     "default: the server's (offload unless it runs on one core)")
@@ -180,7 +181,7 @@ def main() -> None:
             # the engine alone on the server's core, right before (and after) this run
             core = {0} if pinned else None
             engine_before = (engine_cpu_us(backbone, n, args.frame, cpus=core)
-                             if args.engine and strategy == "batched" else None)
+                             if strategy == "batched" else None)
             spies = [profile(server.pid, args.profile / f"{ws}_{strategy}_{n}", args.duration,
                              args.profile_format, gen_cpus)] if args.profile else []
             try:

@@ -16,8 +16,10 @@ state is mirrored in C fields, so nothing can drift out of sync):
 * ``FastListener.on_ws_frame`` is ``StreamListener``'s hot branch (app/streaming/fastws.py)
   fused with ``FastCallbacks.fast_frame`` (app/streaming/callbacks.py) and
   ``VersionEngine.submit_raw``. Every other frame goes to ``on_other_frame`` (Python).
-* ``answer_frames`` is ``VersionEngine._answer_raw``'s loop and ``fast_answer`` is
-  ``FastCallbacks.fast_answer``.
+* ``answer_frames`` is ``VersionEngine._answer_raw``'s loop, ``fast_answer`` is
+  ``FastCallbacks.fast_answer`` and ``live_record`` is ``LiveStream.record``.
+* ``group_raw`` and ``scatter_answers`` are the per-frame loops of
+  ``VersionEngine._compute_raw``.
 
 ``tests/app/test_stream_fastlane.py`` checks each against the Python path.
 """
@@ -26,6 +28,8 @@ from cpython.bytes cimport PyBytes_FromStringAndSize
 from libc.stdint cimport uint8_t, uint32_t, uint64_t
 from libc.string cimport memcmp
 from picows.picows cimport WSFrame, WSListener, WSMsgType, WSTransport
+
+from time import time as _time
 
 from client.wire import FRAME_MAGIC, HEADER_BYTES, KIND_SAMPLES
 
@@ -152,7 +156,7 @@ def fast_answer(conn, seq, message, newton, double wall) -> bool:
         if t.is_disconnected or t.is_close_frame_sent:
             return False  # the peer left while its frame ran
         t.send(WSMsgType.BINARY, message)
-        s.live.record(newton, None, wall)
+        live_record(s.live, newton, None, wall)
         sent = True
     else:
         sent = False
@@ -183,3 +187,67 @@ def answer_frames(list raw, list messages, list newton, dict errors, double wall
         except Exception:  # one socket's failure is not the tick's
             log.exception("stream frame callback failed")
     return t0s
+
+
+def group_raw(list raw):
+    """Group a tick's raw frames by message length (all one length in practice).
+
+    For ``VersionEngine._compute_raw``: per length, the frames' indices in ``raw``, their
+    messages joined in that order, and their slots (int64) and seqs (uint64) as arrays.
+    """
+    import numpy as np
+
+    cdef dict groups = {}
+    cdef Py_ssize_t i, j, m
+    for i in range(len(raw)):
+        key = len(<bytes>(<tuple>raw[i])[1])
+        members = groups.get(key)
+        if members is None:
+            groups[key] = [i]
+        else:
+            (<list>members).append(i)
+    out = []
+    cdef long long[::1] slots
+    cdef unsigned long long[::1] seqs
+    for key, members in groups.items():
+        m = len(members)
+        slots_a = np.empty(m, np.int64)
+        seqs_a = np.empty(m, np.uint64)
+        slots, seqs = slots_a, seqs_a
+        parts = []
+        for j in range(m):
+            r = <tuple>raw[<Py_ssize_t>(<list>members)[j]]
+            parts.append(r[1])
+            slots[j] = r[0]
+            seqs[j] = r[2]
+        out.append((key, members, b"".join(parts), slots_a, seqs_a))
+    return out
+
+
+def scatter_answers(list messages, list newton, list members, msgs, newton_rows) -> None:
+    """Put frame j's message and newton row at ``members[j]`` (``_compute_raw``'s output)."""
+    cdef Py_ssize_t j
+    for j in range(len(members)):
+        m = members[j]
+        messages[m] = msgs[j]
+        newton[m] = newton_rows[j]
+
+
+def live_record(live, estimate_n, fsr_n, now=None) -> None:
+    """``LiveStream.record``: append one frame's estimates (and FSR); ``now``: time.time().
+
+    The recent samples are the frames' own arrays in a deque, trimmed to about
+    ``capacity`` samples: O(1) per frame, no copy (app/streaming/live.py).
+    """
+    cdef Py_ssize_t n = len(estimate_n)
+    chunks = live._chunks
+    chunks.append((live.count, estimate_n, fsr_n))
+    live.count += n
+    cdef Py_ssize_t kept = live._kept + n
+    cdef Py_ssize_t capacity = live.capacity
+    # Drop whole chunks that hold only samples older than the newest `capacity`.
+    while kept - len((<tuple>chunks[0])[1]) >= capacity:
+        kept -= len((<tuple>chunks.popleft())[1])
+    live._kept = kept
+    live.frames += 1
+    live.last_seen = _time() if now is None else now

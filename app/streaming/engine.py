@@ -25,7 +25,7 @@ from typing import Literal
 import numpy as np
 
 from app.serving.models import LoadedModel
-from app.streaming._fastlane import answer_frames
+from app.streaming._fastlane import answer_frames, group_raw, scatter_answers
 from app.streaming.frames import (
     F32,
     STRATEGIES,
@@ -152,8 +152,7 @@ class VersionEngine(TickKernels):
             if not batch and not raw:
                 continue
             TICK_ROWS.observe(len(batch) + len(raw))
-            self._inflight = {w.slot for w in batch}
-            self._inflight.update(r[0] for r in raw)
+            self._inflight = {w.slot for w in batch} | {r[0] for r in raw}
             try:
                 if self.offload:
                     results, raw_out = await loop.run_in_executor(
@@ -177,8 +176,8 @@ class VersionEngine(TickKernels):
                     self._answer_raw(raw, raw_out)
             finally:
                 self._inflight = set()
-                queued = {w.slot for w in self._pending}  # their frames run next tick
-                queued.update(r[0] for r in self._raw)
+                queued = ({w.slot for w in self._pending} | {r[0] for r in self._raw}
+                          if self._deferred_release else set())  # their frames run next tick
                 for slot in [s for s in self._deferred_release if s not in queued]:
                     self._deferred_release.discard(slot)
                     self._history.pop(slot, None)
@@ -239,12 +238,8 @@ class VersionEngine(TickKernels):
     def _compute_raw(self, raw: list[Raw]) -> _RawOut:
         """Step the raw frames of a tick: decode, check, step and encode, per frame length."""
         out = _RawOut([None] * len(raw), [None] * len(raw), {})
-        groups: dict[int, list[int]] = defaultdict(list)
-        for i, r in enumerate(raw):
-            groups[len(r[1])].append(i)
-        for length, members in groups.items():
+        for length, members, joined, slots, seqs in group_raw(raw):
             rows = (length - HEADER_BYTES) // (4 * self.n_features)
-            joined = b"".join([raw[i][1] for i in members])
             buf = np.frombuffer(joined, np.uint8).reshape(len(members), length)
             x = buf[:, HEADER_BYTES:].view("<f4").reshape(len(members), rows, self.n_features)
             finite = np.isfinite(x).all(axis=(1, 2))
@@ -252,13 +247,10 @@ class VersionEngine(TickKernels):
                 for bad in np.flatnonzero(~finite):
                     out.errors[members[bad]] = FrameRejected()
                 members = [m for m, ok in zip(members, finite, strict=True) if ok]
-                x = x[finite]
+                x, slots, seqs = x[finite], slots[finite], seqs[finite]
                 if not members:
                     continue
-            slots = np.fromiter((raw[i][0] for i in members), np.int64, len(members))
-            seqs = np.fromiter((raw[i][2] for i in members), np.uint64, len(members))
             adc = self._step_rows(slots, x)
             newton, msgs = self._encode(slots, seqs, adc)
-            for j, m in enumerate(members):
-                out.messages[m], out.newton[m] = msgs[j], newton[j]
+            scatter_answers(out.messages, out.newton, members, msgs, newton)
         return out

@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from app.streaming._fastlane import live_record
+
 F32 = NDArray[np.float32]
 
 
@@ -39,17 +41,9 @@ class LiveStream:
     _chunks: deque[tuple[int, F32, F32 | None]] = field(default_factory=deque, repr=False)
     _kept: int = 0  # samples in _chunks
 
-    def record(self, estimate_n: F32, fsr_n: F32 | None, now: float | None = None) -> None:
-        """Append one frame's estimates (and FSR); ``now``: time.time(), if the caller has it."""
-        n = len(estimate_n)
-        self._chunks.append((self.count, estimate_n, fsr_n))
-        self.count += n
-        self._kept += n
-        # Drop whole chunks that hold only samples older than the newest `capacity`.
-        while self._kept - len(self._chunks[0][1]) >= self.capacity:
-            self._kept -= len(self._chunks.popleft()[1])
-        self.frames += 1
-        self.last_seen = time.time() if now is None else now
+    # Append one frame's estimates (and FSR); ``now``: time.time(), if the caller has it.
+    # Compiled (app/streaming/_fastlane.pyx): it runs once per frame of every stream.
+    record = live_record
 
     def since(self, after: int) -> tuple[int, F32, F32]:
         """Return (first index, estimates, FSR) of the samples after index ``after``."""

@@ -9,8 +9,9 @@ Why: with ASGI every frame costs a queue put, two task wake-ups of the socket's
 coroutine (receive, then the engine's future), Starlette's receive/send wrappers and
 websockets' Python frame parser — about 80 % of the server's CPU per sample at 300
 robots (docs/results/streaming.md, the flame graph). Here a binary frame of an open
-stream is decoded, checked and queued for the next engine tick from picows' callback,
-and the tick's callback writes the estimates; no coroutine runs per frame.
+stream is checked and queued for the next engine tick from picows' callback, and the
+tick writes the estimates; no coroutine and no Python runs per frame: both are compiled
+(``FastListener`` and ``fast_answer`` in app/streaming/_fastlane.pyx).
 
 Everything else (open, auth, JSON frames, context switches, reset, close, errors, idle
 timeout, close codes, limits) is the same ``StreamConnection`` coroutine as on the ASGI

@@ -60,14 +60,15 @@ from app.background import free_port  # noqa: E402
 
 
 def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
-             generators: int, cpus: set[int] | None = None) -> dict[str, Any]:
+             generators: int, cpus: set[int] | None = None, client: str = "picows"
+             ) -> dict[str, Any]:
     """Run the load in separate generator processes; merge their results."""
     url = f"ws://127.0.0.1:{port}/v2/models/{MODEL}/stream"
     shares = [robots // generators + (1 if g < robots % generators else 0)
               for g in range(generators)]
     procs = [subprocess.Popen([sys.executable, str(ROBOTS), "--url", url, "--robots",
                                str(n), "--duration", str(duration), "--rate", str(rate),
-                               "--frame", str(frame), "--seed", str(g)],
+                               "--frame", str(frame), "--seed", str(g), "--client", client],
                               stdout=subprocess.PIPE) for g, n in enumerate(shares) if n]
     if cpus:
         for p in procs:
@@ -109,6 +110,9 @@ def main() -> None:
     ap.add_argument("--naive-max", type=int, default=300,
                     help="skip the naive server above this many robots (it saturates)")
     ap.add_argument("--generators", type=int, default=1, help="load processes")
+    ap.add_argument("--client", choices=("picows", "asyncio"), default="picows",
+                    help="the robots' WebSocket client: picows callbacks, or asyncio streams "
+                         "(the earlier robots; they need about 1.5× the CPU)")
     ap.add_argument("--window", type=int, default=64)
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--ws", default="picows",
@@ -188,7 +192,7 @@ def main() -> None:
                 (u0, s0), w0 = cpu_times(server.pid), time.perf_counter()
                 sampler = CpuSampler(server.pid)
                 res = run_load(port, n, args.duration, args.rate, args.frame,
-                               args.generators, gen_cpus)
+                               args.generators, gen_cpus, args.client)
                 u1, s1 = cpu_times(server.pid)
                 cpu_s = (u1 - u0) + (s1 - s0)
                 # the kernel's part (socket syscalls: on loopback a send also runs the

@@ -180,6 +180,27 @@ async def robot(i: int, url: str, rows: np.ndarray, *, duration: float, rate: fl
 # queueing showed up as the server's latency. These are callbacks, as the server's path
 # is: picows frames and masks in Cython, a send is scheduled with call_at, and one timer
 # per process checks the 1 s reply timeout instead of one per frame.
+class Frames:
+    """The binary frames a robot sends: frame k carries rows[(k·frame) mod (n − frame)],
+    as the asyncio robot's do, with seq k + 1 (encoded once per distinct body)."""
+
+    def __init__(self, rows: np.ndarray, frame: int) -> None:
+        from client.wire import HEADER_BYTES, encode_binary
+
+        n = len(rows)
+        cycle = (n - frame) // int(np.gcd(frame, n - frame))
+        self.frame = frame
+        self.bodies = [rows[(k * frame) % (n - frame):][:frame].astype("<f4").tobytes()
+                       for k in range(cycle)]
+        self.head = encode_binary(0, rows[:frame])[:HEADER_BYTES]
+
+    def message(self, k: int) -> bytes:
+        """Frame k's message: the header with seq k + 1 (offset 8, uint64), then its rows."""
+        head = self.head
+        return (head[:8] + (k + 1).to_bytes(8, "little") + head[16:]
+                + self.bodies[k % len(self.bodies)])
+
+
 def _picows_robot_class() -> type:
     from picows import WSListener, WSMsgType
 
@@ -188,11 +209,11 @@ def _picows_robot_class() -> type:
     class PicowsRobot(WSListener):  # type: ignore[misc]
         """One robot: open, then a frame every period; the latency of each reply."""
 
-        def __init__(self, i: int, bodies: list[bytes], period: float, start_at: float,
+        def __init__(self, i: int, frames: Frames, period: float, start_at: float,
                      end_at: float, out: list[float], counts: dict[str, int],
                      done: asyncio.Future[None]) -> None:
             super().__init__()
-            self.i, self.bodies, self.period = i, bodies, period
+            self.i, self.frames, self.period = i, frames, period
             self.end_at, self.out, self.counts, self.done = end_at, out, counts, done
             self.t0 = start_at + random.random() * period
             self.k, self.transport, self.sent_at = 0, None, 0.0
@@ -226,9 +247,7 @@ def _picows_robot_class() -> type:
                 return
             self.sent_at = time.perf_counter()
             self.waiting = True
-            k = self.k
-            self.transport.send(WSMsgType.BINARY,
-                                self._head(k + 1) + self.bodies[k % len(self.bodies)])
+            self.transport.send(WSMsgType.BINARY, self.frames.message(self.k))
             self.counts["sent"] += 1
 
         def on_ws_frame(self, transport: Any, frame: Any) -> None:
@@ -251,7 +270,7 @@ def _picows_robot_class() -> type:
             reply = frame.get_payload_as_bytes()
             magic, est_kind, _, _, seq, n = _EST_HEAD.unpack_from(reply)
             if (magic == ESTIMATE_MAGIC and est_kind == KIND_ESTIMATES and seq == self.k + 1
-                    and n == self.frame):
+                    and n == self.frames.frame):
                 due = self._due()
                 self.counts["answered"] += 1
                 self.counts["samples"] += n
@@ -285,35 +304,21 @@ async def picows_robots(url: str, robots: int, rows: np.ndarray, *, duration: fl
     """Run the robots on picows callbacks until every one is done."""
     from picows import ws_connect
 
-    from client.wire import encode_binary
-
     cls = _picows_robot_class()
-    head_len = len(encode_binary(0, rows[:frame])) - 4 * frame * rows.shape[1]
-    n = len(rows)
-    # the body of frame k is rows[(k * frame) % (n - frame)], as the asyncio robot's
-    cycle = (n - frame) // np.gcd(frame, n - frame)
-    bodies = [rows[(k * frame) % (n - frame):][:frame].astype("<f4").tobytes()
-              for k in range(cycle)]
-    template = encode_binary(0, rows[:frame])[:head_len]
-
-    def head(seq: int) -> bytes:  # the 20-byte header with this seq (offset 8, uint64)
-        return template[:8] + seq.to_bytes(8, "little") + template[16:]
-
-    cls._head = staticmethod(head)
-    cls.frame = frame
+    frames = Frames(rows, frame)
     loop = asyncio.get_running_loop()
     period = frame / rate
     listeners = []
 
     def factory(i: int, done: asyncio.Future[None]) -> Any:  # picows calls it with no args
-        return lambda: cls(i, bodies, period, start_at, start_at + duration, out, counts,
+        return lambda: cls(i, frames, period, start_at, start_at + duration, out, counts,
                            done)
 
     for i in range(robots):
         done: asyncio.Future[None] = loop.create_future()
         try:
             _, lis = await ws_connect(factory(i, done), url)
-        except (OSError, ConnectionError, Exception):
+        except Exception:  # refused, or the upgrade failed (picows' own errors)
             counts["open_failed"] += 1
             continue
         listeners.append(lis)

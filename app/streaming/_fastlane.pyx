@@ -10,18 +10,24 @@ samples for the dashboard): ~25 µs a frame on a slow machine of this kind, agai
 protocol's header and our engine's queue. picows ships its Cython declarations
 (``picows.pxd``), so the callback is a C call on picows' own frame and transport.
 
-The logic is exactly that of the Python it replaces, on the same Python objects (no
-state is mirrored in C fields, so nothing can drift out of sync):
+These functions work on the app's Python objects (the connection, its ``PicowsSocket``, the
+open stream, the engine's queue); no state is mirrored in C fields, so nothing can drift
+out of sync with the coroutine's path:
 
-* ``FastListener.on_ws_frame`` is ``StreamListener``'s hot branch (app/streaming/fastws.py)
-  fused with ``FastCallbacks.fast_frame`` (app/streaming/callbacks.py) and
-  ``VersionEngine.submit_raw``. Every other frame goes to ``on_other_frame`` (Python).
-* ``answer_frames`` is ``VersionEngine._answer_raw``'s loop, ``fast_answer`` is
-  ``FastCallbacks.fast_answer`` and ``live_record`` is ``LiveStream.record``.
-* ``group_raw`` and ``scatter_answers`` are the per-frame loops of
+* ``FastListener.on_ws_frame``: picows' callback. The plain binary frame of an open
+  stream goes to the engine's queue (``_take``: check the header, copy the message, queue
+  ``(slot, bytes, seq, owner, t0)``, wake the tick if the queue was empty); every other
+  frame goes to ``on_other_frame`` (Python, app/streaming/fastws.py).
+* ``fast_frame`` (``FastCallbacks.fast_frame``): the same for a message the socket held
+  back while its previous frame was in flight.
+* ``answer_frames``: the tick's answers (``VersionEngine._answer_raw``), through
+  ``fast_answer`` (``FastCallbacks.fast_answer``) and ``live_record``
+  (``LiveStream.record``).
+* ``group_raw`` and ``scatter_answers``: the per-frame loops of
   ``VersionEngine._compute_raw``.
 
-``tests/app/test_stream_fastlane.py`` checks each against the Python path.
+``tests/app/test_stream_fastlane.py`` checks them against the protocol's rules, and
+tests/app/test_stream_fastws.py the whole path over real sockets.
 """
 
 from cpython.bytes cimport PyBytes_FromStringAndSize

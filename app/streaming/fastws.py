@@ -49,7 +49,6 @@ if TYPE_CHECKING:
 __all__ = ["STREAM_PATH", "STREAM_WS", "PicowsSocket", "StreamListener", "StreamProtocol"]
 
 log = logging.getLogger(__name__)
-_BINARY = WSMsgType.BINARY
 STREAM_WS = "app.streaming.fastws:StreamProtocol"  # uvicorn's ``ws`` setting for this path
 STREAM_PATH = re.compile(r"^/v2/models/([^/]+)/stream/?$")
 

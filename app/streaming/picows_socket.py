@@ -13,15 +13,10 @@ import asyncio
 from collections import deque
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-from numpy.typing import NDArray
 from picows import WSCloseCode, WSMsgType, WSTransport, WSUpgradeRequest
 
 if TYPE_CHECKING:
     from app.streaming.session import StreamConnection
-
-_BINARY = WSMsgType.BINARY
-
 
 class PicowsSocket:
     """The part of Starlette's ``WebSocket`` that ``StreamConnection`` uses, over picows.
@@ -66,14 +61,6 @@ class PicowsSocket:
         if not self.transport.is_disconnected:
             self.transport.send_close(WSCloseCode(code), reason.encode())
             self.transport.disconnect()
-
-    def send_binary_fast(self, data: bytes | memoryview | NDArray[np.uint8]) -> bool:
-        """Send a binary message now, from the engine's tick; False if the socket closed."""
-        t = self.transport
-        if t.is_disconnected or t.is_close_frame_sent:
-            return False
-        t.send(_BINARY, data)  # type: ignore[arg-type]  # any buffer; stubs say bytes-like
-        return True
 
     def send_now(self, kind: WSMsgType, data: bytes | memoryview) -> None:
         """Write a message now (loop thread); refused like Starlette's after a close."""

@@ -18,7 +18,6 @@ import asyncio
 import json
 import os
 import random
-import struct
 import sys
 import time
 from pathlib import Path
@@ -27,6 +26,10 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from picows import WSListener, WSMsgType, ws_connect
+
+from client.wire import _EST_HEAD, ESTIMATE_MAGIC, HEADER_BYTES, KIND_ESTIMATES, encode_binary
 
 REGIMES = [(s, t) for s in ("wood", "steel", "composite") for t in ("standard", "hard", "soft")]
 
@@ -51,131 +54,9 @@ def gc_log() -> None:
     gc.callbacks.append(log)
 
 
-# --- load generator (child process) -----------------------------------------------------
-# A minimal RFC 6455 client on asyncio streams: the robots stand in for machines on a
-# network, so the generator should cost as little CPU as possible on this shared box
-# (the websockets client spent ~3× more per frame here). Server frames are unmasked and
-# small, so they never arrive fragmented.
-class MiniWS:
-    """Just enough WebSocket for the load generator: handshake, masked sends, reads."""
-
-    def __init__(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        self.reader, self.writer = reader, writer
-        self.mask = os.urandom(4)
-        self._mask_arr = np.frombuffer(self.mask * 1024, np.uint8)
-
-    @classmethod
-    async def connect(cls, url: str) -> MiniWS:
-        """Open a socket and upgrade it."""
-        import base64
-        from urllib.parse import urlsplit
-
-        u = urlsplit(url)
-        reader, writer = await asyncio.open_connection(u.hostname, u.port)
-        key = base64.b64encode(os.urandom(16)).decode()
-        writer.write((f"GET {u.path} HTTP/1.1\r\nHost: {u.hostname}:{u.port}\r\n"
-                      "Upgrade: websocket\r\nConnection: Upgrade\r\n"
-                      f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
-                      ).encode())
-        head = await reader.readuntil(b"\r\n\r\n")
-        if b" 101 " not in head.split(b"\r\n", 1)[0]:
-            raise ConnectionError(f"upgrade refused: {head[:80]!r}")
-        return cls(reader, writer)
-
-    def send(self, payload: bytes, opcode: int = 2) -> None:
-        """Queue one masked frame (opcode 1 text, 2 binary)."""
-        n = len(payload)
-        if n < 126:
-            head = struct.pack("!BB", 0x80 | opcode, 0x80 | n)
-        elif n < 65536:
-            head = struct.pack("!BBH", 0x80 | opcode, 0x80 | 126, n)
-        else:
-            head = struct.pack("!BBQ", 0x80 | opcode, 0x80 | 127, n)
-        if n > self._mask_arr.size:
-            self._mask_arr = np.frombuffer(self.mask * (n // 4 + 1), np.uint8)
-        body = np.frombuffer(payload, np.uint8) ^ self._mask_arr[:n]
-        self.writer.write(head + self.mask + body.tobytes())
-
-    async def recv(self) -> tuple[int, bytes]:
-        """Return (opcode, payload) of the next data or close frame.
-
-        Pings are answered with a pong and pongs skipped here, so a server's keep-alive
-        (uvicorn pings every 20 s) never reads as a robot's reply.
-        """
-        while True:
-            b0, b1 = await self.reader.readexactly(2)
-            n = b1 & 0x7F
-            if n == 126:
-                (n,) = struct.unpack("!H", await self.reader.readexactly(2))
-            elif n == 127:
-                (n,) = struct.unpack("!Q", await self.reader.readexactly(8))
-            opcode, payload = b0 & 0x0F, await self.reader.readexactly(n)
-            if opcode == 9:
-                self.send(payload, opcode=10)
-            elif opcode != 10:
-                return opcode, payload
-
-    def close(self) -> None:
-        """Send a close frame and drop the socket."""
-        self.send(struct.pack("!H", 1000), opcode=8)
-        self.writer.close()
-
-
-async def robot(i: int, url: str, rows: np.ndarray, *, duration: float, rate: float,
-                frame: int, start_at: float, out: dict[str, list[float]],
-                counts: dict[str, int]) -> None:
-    """One robot: open a stream, send a frame every frame/rate seconds, record latencies."""
-    from client.wire import decode_estimates, encode_binary
-
-    surface, tool = REGIMES[i % len(REGIMES)]
-    period = frame / rate
-    try:
-        ws = await MiniWS.connect(url)
-    except (OSError, ConnectionError):
-        counts["open_failed"] += 1
-        return
-    try:
-        ws.send(json.dumps({"type": "open", "surface": surface, "tool": tool,
-                            "label": f"robot-{i}"}).encode(), opcode=1)
-        _, opened = await ws.recv()
-        if json.loads(opened).get("type") != "opened":
-            counts["open_failed"] += 1
-            return
-        t0 = start_at + random.random() * period
-        k, n = 0, len(rows)
-        while True:
-            due = t0 + k * period
-            if due > start_at + duration:
-                break
-            now = time.perf_counter()
-            if due > now:
-                await asyncio.sleep(due - now)
-            sent = time.perf_counter()
-            lo = (k * frame) % (n - frame)
-            ws.send(encode_binary(k + 1, rows[lo:lo + frame]))
-            counts["sent"] += 1
-            try:
-                opcode, reply = await asyncio.wait_for(ws.recv(), timeout=1.0)
-            except TimeoutError:
-                break
-            got = time.perf_counter()
-            if opcode == 2:
-                est = decode_estimates(reply)
-                if est.seq == k + 1 and len(est.adc) == frame:
-                    counts["answered"] += 1
-                    counts["samples"] += frame
-                    out["latency"].append(got - sent)
-                    if got - due > period or sent - due > period:
-                        counts["late"] += 1
-            k += 1
-    except (OSError, asyncio.IncompleteReadError):  # the socket died: the rest is dropped
-        counts["errors"] += 1
-    finally:
-        ws.close()
-
-
-# --- the same robot on picows callbacks (the default) ---------------------------------------
-# At 300 robots the asyncio-streams robots above needed a whole core on a slow machine of
+# --- the robots, on picows callbacks --------------------------------------------------------
+# At 300 robots the asyncio-streams robots (bench/stream_robots_asyncio.py, --client asyncio)
+# needed a whole core on a slow machine of
 # this kind (a task, a wait_for timeout and two readexactly per frame), so their own
 # queueing showed up as the server's latency. These are callbacks, as the server's path
 # is: picows frames and masks in Cython, a send is scheduled with call_at, and one timer
@@ -185,8 +66,6 @@ class Frames:
     as the asyncio robot's do, with seq k + 1 (encoded once per distinct body)."""
 
     def __init__(self, rows: np.ndarray, frame: int) -> None:
-        from client.wire import HEADER_BYTES, encode_binary
-
         n = len(rows)
         cycle = (n - frame) // int(np.gcd(frame, n - frame))
         self.frame = frame
@@ -201,118 +80,108 @@ class Frames:
                 + self.bodies[k % len(self.bodies)])
 
 
-def _picows_robot_class() -> type:
-    from picows import WSListener, WSMsgType
+class PicowsRobot(WSListener):  # type: ignore[misc]
+    """One robot: open, then a frame every period; the latency of each reply."""
 
-    from client.wire import _EST_HEAD, ESTIMATE_MAGIC, KIND_ESTIMATES
+    def __init__(self, i: int, frames: Frames, period: float, start_at: float,
+                 end_at: float, out: list[float], counts: dict[str, int],
+                 done: asyncio.Future[None]) -> None:
+        super().__init__()
+        self.i, self.frames, self.period = i, frames, period
+        self.end_at, self.out, self.counts, self.done = end_at, out, counts, done
+        self.t0 = start_at + random.random() * period
+        self.k, self.transport, self.sent_at = 0, None, 0.0
+        self.waiting = False  # a frame is out, its reply not yet in
+        self.opened = False
+        self.loop = asyncio.get_running_loop()
 
-    class PicowsRobot(WSListener):  # type: ignore[misc]
-        """One robot: open, then a frame every period; the latency of each reply."""
+    def on_ws_connected(self, transport: Any) -> None:
+        self.transport = transport
+        surface, tool = REGIMES[self.i % len(REGIMES)]
+        transport.send(WSMsgType.TEXT, json.dumps(
+            {"type": "open", "surface": surface, "tool": tool,
+             "label": f"robot-{self.i}"}).encode())
 
-        def __init__(self, i: int, frames: Frames, period: float, start_at: float,
-                     end_at: float, out: list[float], counts: dict[str, int],
-                     done: asyncio.Future[None]) -> None:
-            super().__init__()
-            self.i, self.frames, self.period = i, frames, period
-            self.end_at, self.out, self.counts, self.done = end_at, out, counts, done
-            self.t0 = start_at + random.random() * period
-            self.k, self.transport, self.sent_at = 0, None, 0.0
-            self.waiting = False  # a frame is out, its reply not yet in
-            self.opened = False
-            self.loop = asyncio.get_running_loop()
+    def _due(self) -> float:
+        return self.t0 + self.k * self.period
 
-        def on_ws_connected(self, transport: Any) -> None:
-            self.transport = transport
-            surface, tool = REGIMES[self.i % len(REGIMES)]
-            transport.send(WSMsgType.TEXT, json.dumps(
-                {"type": "open", "surface": surface, "tool": tool,
-                 "label": f"robot-{self.i}"}).encode())
+    def schedule(self) -> None:
+        due = self._due()
+        if due > self.end_at:
+            self.finish()
+            return
+        delay = due - time.perf_counter()
+        if delay > 0:
+            self.loop.call_later(delay, self.send_frame)
+        else:
+            self.send_frame()
 
-        def _due(self) -> float:
-            return self.t0 + self.k * self.period
+    def send_frame(self) -> None:
+        if self.done.done() or self.transport is None:
+            return
+        self.sent_at = time.perf_counter()
+        self.waiting = True
+        self.transport.send(WSMsgType.BINARY, self.frames.message(self.k))
+        self.counts["sent"] += 1
 
-        def schedule(self) -> None:
-            due = self._due()
-            if due > self.end_at:
-                self.finish()
-                return
-            delay = due - time.perf_counter()
-            if delay > 0:
-                self.loop.call_later(delay, self.send_frame)
+    def on_ws_frame(self, transport: Any, frame: Any) -> None:
+        kind = frame.msg_type
+        if not self.opened:
+            if kind is WSMsgType.TEXT and json.loads(frame.get_payload_as_bytes()).get(
+                    "type") == "opened":
+                self.opened = True
+                self.schedule()
             else:
-                self.send_frame()
+                self.counts["open_failed"] += 1
+                self.finish()
+            return
+        if kind is not WSMsgType.BINARY or not self.waiting:
+            if kind is WSMsgType.CLOSE:
+                self.finish()
+            return
+        got = time.perf_counter()
+        self.waiting = False
+        reply = frame.get_payload_as_bytes()
+        magic, est_kind, _, _, seq, n = _EST_HEAD.unpack_from(reply)
+        if (magic == ESTIMATE_MAGIC and est_kind == KIND_ESTIMATES and seq == self.k + 1
+                and n == self.frames.frame):
+            due = self._due()
+            self.counts["answered"] += 1
+            self.counts["samples"] += n
+            self.out.append(got - self.sent_at)
+            if got - due > self.period or self.sent_at - due > self.period:
+                self.counts["late"] += 1
+        self.k += 1
+        self.schedule()
 
-        def send_frame(self) -> None:
-            if self.done.done() or self.transport is None:
-                return
-            self.sent_at = time.perf_counter()
-            self.waiting = True
-            self.transport.send(WSMsgType.BINARY, self.frames.message(self.k))
-            self.counts["sent"] += 1
+    def timed_out(self, now: float) -> bool:
+        return self.waiting and now - self.sent_at > 1.0
 
-        def on_ws_frame(self, transport: Any, frame: Any) -> None:
-            kind = frame.msg_type
-            if not self.opened:
-                if kind is WSMsgType.TEXT and json.loads(frame.get_payload_as_bytes()).get(
-                        "type") == "opened":
-                    self.opened = True
-                    self.schedule()
-                else:
-                    self.counts["open_failed"] += 1
-                    self.finish()
-                return
-            if kind is not WSMsgType.BINARY or not self.waiting:
-                if kind is WSMsgType.CLOSE:
-                    self.finish()
-                return
-            got = time.perf_counter()
-            self.waiting = False
-            reply = frame.get_payload_as_bytes()
-            magic, est_kind, _, _, seq, n = _EST_HEAD.unpack_from(reply)
-            if (magic == ESTIMATE_MAGIC and est_kind == KIND_ESTIMATES and seq == self.k + 1
-                    and n == self.frames.frame):
-                due = self._due()
-                self.counts["answered"] += 1
-                self.counts["samples"] += n
-                self.out.append(got - self.sent_at)
-                if got - due > self.period or self.sent_at - due > self.period:
-                    self.counts["late"] += 1
-            self.k += 1
-            self.schedule()
+    def finish(self) -> None:
+        if not self.done.done():
+            self.done.set_result(None)
+        if self.transport is not None and not self.transport.is_disconnected:
+            self.transport.send_close(1000)
+            self.transport.disconnect()
 
-        def timed_out(self, now: float) -> bool:
-            return self.waiting and now - self.sent_at > 1.0
-
-        def finish(self) -> None:
-            if not self.done.done():
-                self.done.set_result(None)
-            if self.transport is not None and not self.transport.is_disconnected:
-                self.transport.send_close(1000)
-                self.transport.disconnect()
-
-        def on_ws_disconnected(self, transport: Any) -> None:
-            if not self.done.done():
-                self.counts["errors"] += 1
-                self.done.set_result(None)
-
-    return PicowsRobot
+    def on_ws_disconnected(self, transport: Any) -> None:
+        if not self.done.done():
+            self.counts["errors"] += 1
+            self.done.set_result(None)
 
 
 async def picows_robots(url: str, robots: int, rows: np.ndarray, *, duration: float,
                         rate: float, frame: int, start_at: float, out: list[float],
                         counts: dict[str, int]) -> None:
     """Run the robots on picows callbacks until every one is done."""
-    from picows import ws_connect
-
-    cls = _picows_robot_class()
     frames = Frames(rows, frame)
     loop = asyncio.get_running_loop()
     period = frame / rate
     listeners = []
 
     def factory(i: int, done: asyncio.Future[None]) -> Any:  # picows calls it with no args
-        return lambda: cls(i, frames, period, start_at, start_at + duration, out, counts,
-                           done)
+        return lambda: PicowsRobot(i, frames, period, start_at, start_at + duration, out,
+                                   counts, done)
 
     for i in range(robots):
         done: asyncio.Future[None] = loop.create_future()
@@ -357,6 +226,8 @@ async def load_main(url: str, robots: int, duration: float, rate: float, frame: 
         await picows_robots(url, robots, rows, duration=duration, rate=rate, frame=frame,
                             start_at=start_at, out=out["latency"], counts=counts)
     else:
+        from stream_robots_asyncio import robot
+
         await asyncio.gather(*(robot(i, url, rows, duration=duration, rate=rate, frame=frame,
                                      start_at=start_at, out=out, counts=counts)
                                for i in range(robots)))

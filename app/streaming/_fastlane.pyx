@@ -21,8 +21,8 @@ out of sync with the coroutine's path:
 * ``fast_frame`` (``FastCallbacks.fast_frame``): the same for a message the socket held
   back while its previous frame was in flight.
 * ``answer_frames``: the tick's answers (``VersionEngine._answer_raw``), through
-  ``fast_answer`` (``FastCallbacks.fast_answer``) and ``live_record``
-  (``LiveStream.record``).
+  ``fast_answer`` (``FastCallbacks.fast_answer``). The tick itself wrote the estimates
+  to the dashboard's rows (``LiveRows.record_many``, app/streaming/live.py).
 * ``group_raw`` and ``scatter_answers``: the per-frame loops of
   ``VersionEngine._compute_raw``.
 
@@ -34,8 +34,6 @@ from cpython.bytes cimport PyBytes_FromStringAndSize
 from libc.stdint cimport uint8_t, uint32_t, uint64_t
 from libc.string cimport memcmp
 from picows.picows cimport WSFrame, WSListener, WSMsgType, WSTransport
-
-from time import time as _time
 
 from client.wire import FRAME_MAGIC, HEADER_BYTES, KIND_SAMPLES
 
@@ -151,7 +149,7 @@ def fast_frame(conn, bytes data) -> bool:
     return _take(conn, conn.ws, <const uint8_t*><const char*>data, len(data), data)
 
 
-def fast_answer(conn, seq, message, newton, double wall) -> bool:
+def fast_answer(conn, seq, message) -> bool:
     """``FastCallbacks.fast_answer``: write a fast frame's estimates (once per frame)."""
     ws = conn.ws
     s = conn.s
@@ -162,7 +160,6 @@ def fast_answer(conn, seq, message, newton, double wall) -> bool:
         if t.is_disconnected or t.is_close_frame_sent:
             return False  # the peer left while its frame ran
         t.send(WSMsgType.BINARY, message)
-        live_record(s.live, newton, None, wall)
         sent = True
     else:
         sent = False
@@ -173,8 +170,7 @@ def fast_answer(conn, seq, message, newton, double wall) -> bool:
     return sent
 
 
-def answer_frames(list raw, list messages, list newton, dict errors, double wall,
-                  rejected_type, log) -> list:
+def answer_frames(list raw, list messages, dict errors, rejected_type, log) -> list:
     """``VersionEngine._answer_raw``'s loop: answer each raw frame; the answered t0s."""
     cdef list t0s = []
     cdef Py_ssize_t i
@@ -184,7 +180,7 @@ def answer_frames(list raw, list messages, list newton, dict errors, double wall
         try:
             msg = messages[i]
             if msg is not None:
-                if owner.fast_answer(r[2], msg, newton[i], wall):
+                if owner.fast_answer(r[2], msg):
                     t0s.append(r[4])
             elif isinstance(errors[i], rejected_type):
                 owner.fast_rejected(r[1])
@@ -230,30 +226,8 @@ def group_raw(list raw):
     return out
 
 
-def scatter_answers(list messages, list newton, list members, msgs, newton_rows) -> None:
-    """Put frame j's message and newton row at ``members[j]`` (``_compute_raw``'s output)."""
+def scatter_answers(list messages, list members, msgs) -> None:
+    """Put frame j's message at ``members[j]`` (``_compute_raw``'s output)."""
     cdef Py_ssize_t j
     for j in range(len(members)):
-        m = members[j]
-        messages[m] = msgs[j]
-        newton[m] = newton_rows[j]
-
-
-def live_record(live, estimate_n, fsr_n, now=None) -> None:
-    """``LiveStream.record``: append one frame's estimates (and FSR); ``now``: time.time().
-
-    The recent samples are the frames' own arrays in a deque, trimmed to about
-    ``capacity`` samples: O(1) per frame, no copy (app/streaming/live.py).
-    """
-    cdef Py_ssize_t n = len(estimate_n)
-    chunks = live._chunks
-    chunks.append((live.count, estimate_n, fsr_n))
-    live.count += n
-    cdef Py_ssize_t kept = live._kept + n
-    cdef Py_ssize_t capacity = live.capacity
-    # Drop whole chunks that hold only samples older than the newest `capacity`.
-    while kept - len((<tuple>chunks[0])[1]) >= capacity:
-        kept -= len((<tuple>chunks.popleft())[1])
-    live._kept = kept
-    live.frames += 1
-    live.last_seen = _time() if now is None else now
+        messages[<Py_ssize_t>members[j]] = msgs[j]

@@ -40,6 +40,7 @@ from app.streaming.frames import (
     _Work,
 )
 from app.streaming.kernels import MAX_ROWS_PER_CALL, TickKernels
+from app.streaming.live import LiveRows
 from app.streaming.metrics import TICK_ROWS
 from app.streaming.pool import StatePool
 from client.wire import HEADER_BYTES
@@ -55,7 +56,7 @@ class VersionEngine(TickKernels):
 
     def __init__(self, model: LoadedModel, *, capacity: int, strategy: Strategy = "batched",
                  executor: ThreadPoolExecutor | None = None, offload: bool = True,
-                 min_tick_interval_s: float = 0.0) -> None:
+                 min_tick_interval_s: float = 0.0, history: int = 1500) -> None:
         # Ticks start at least this far apart: each costs a thread hand-off and an ONNX
         # Runtime call (~0.1 ms) whatever its size, so at light load one tick per frame
         # cost ten times the engine's own CPU per sample (docs/results/streaming.md).
@@ -71,6 +72,9 @@ class VersionEngine(TickKernels):
         self._state_out = [p.output for p in spec.state_pairs]
         self.pool = StatePool(capacity, state_names=self._state_in, hidden=spec.hidden,
                               d_h=spec.d_h, d_readout=spec.d_readout)
+        # The dashboard's recent samples of each slot (``history`` of them): the tick
+        # writes its raw frames' estimates there in one go.
+        self.live_rows = LiveRows(capacity, history)
         self._step = rt.session("step")
         self._window = rt.session("window")
         self._step_outputs = ["force", *self._state_out]
@@ -98,6 +102,7 @@ class VersionEngine(TickKernels):
         """Return a fresh slot (zero state)."""
         slot = self.pool.allocate()
         self._history.pop(slot, None)
+        self.live_rows.clear(slot)
         return slot
 
     def reset(self, slot: int) -> None:
@@ -187,11 +192,11 @@ class VersionEngine(TickKernels):
         """Hand each raw frame its answer (loop thread); report the answered ones' times.
 
         Compiled (``answer_frames``, app/streaming/_fastlane.pyx): per frame, the owner's
-        ``fast_answer`` with its message, ``fast_rejected`` for a NaN/inf, else
-        ``fast_failed``; one socket's failure is logged, not the tick's.
+        ``fast_answer`` with its message (the tick wrote the estimates to ``live_rows``),
+        ``fast_rejected`` for a NaN/inf, else ``fast_failed``; one socket's failure is
+        logged, not the tick's.
         """
-        t0s = answer_frames(raw, out.messages, out.newton, out.errors, time.time(),
-                            FrameRejected, log)
+        t0s = answer_frames(raw, out.messages, out.errors, FrameRejected, log)
         if t0s and self.on_answered is not None:
             self.on_answered(time.perf_counter() - np.array(t0s))
 
@@ -237,7 +242,8 @@ class VersionEngine(TickKernels):
 
     def _compute_raw(self, raw: list[Raw]) -> _RawOut:
         """Step the raw frames of a tick: decode, check, step and encode, per frame length."""
-        out = _RawOut([None] * len(raw), [None] * len(raw), {})
+        out = _RawOut([None] * len(raw), {})
+        wall = time.time()
         for length, members, joined, slots, seqs in group_raw(raw):
             rows = (length - HEADER_BYTES) // (4 * self.n_features)
             buf = np.frombuffer(joined, np.uint8).reshape(len(members), length)
@@ -252,5 +258,6 @@ class VersionEngine(TickKernels):
                     continue
             adc = self._step_rows(slots, x)
             newton, msgs = self._encode(slots, seqs, adc)
-            scatter_answers(out.messages, out.newton, members, msgs, newton)
+            self.live_rows.record_many(slots, newton, None, wall)
+            scatter_answers(out.messages, members, msgs)
         return out

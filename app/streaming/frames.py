@@ -36,8 +36,7 @@ class FrameRejected(Exception):
 class FastOwner(Protocol):
     """Who queued a raw binary frame (the callback socket path): told once per frame."""
 
-    def fast_answer(self, seq: int, message: NDArray[np.uint8], newton: F32,
-                    wall: float) -> bool:
+    def fast_answer(self, seq: int, message: NDArray[np.uint8]) -> bool:
         """Write the frame's estimates message; return whether it was sent."""
 
     def fast_rejected(self, data: bytes) -> None:
@@ -55,10 +54,9 @@ Answered = Callable[[NDArray[np.float64]], None]  # server seconds of a tick's a
 
 @dataclass
 class _RawOut:
-    """A tick's answers to its raw frames, by frame: message and newton, or an error."""
+    """A tick's answers to its raw frames, by frame: the estimates message, or an error."""
 
     messages: list[NDArray[np.uint8] | None]
-    newton: list[F32 | None]
     errors: dict[int, BaseException]
 
 

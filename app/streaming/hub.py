@@ -77,7 +77,8 @@ class StreamHub:
                 eng = VersionEngine(model, capacity=self.settings.max_streams,
                                     strategy=self.settings.strategy, executor=self._executor,
                                     offload=offload_ticks(self.settings.offload),
-                                    min_tick_interval_s=self.settings.min_tick_interval_s)
+                                    min_tick_interval_s=self.settings.min_tick_interval_s,
+                                    history=self.settings.history_samples)
                 eng.on_answered = partial(self._answered, FRAMES.labels(model=model.version.ref))
                 self._engines[model.version.id] = eng
                 _freeze_heap()

@@ -4,62 +4,104 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import deque
-from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from app.streaming._fastlane import live_record
-
 F32 = NDArray[np.float32]
 
 
-@dataclass
-class LiveStream:
-    """One stream's description and its latest estimates (and FSR, newton).
+class LiveRows:
+    """The recent estimates (and FSR) of every slot of an engine, one ring row per slot.
 
-    The recent samples are kept as the frames' own arrays in a deque, trimmed to about
-    ``capacity`` samples: appending a frame is O(1) with no copy (a frame's estimates
-    are fresh arrays of their tick), and the copy into one array happens only when the
-    dashboard asks (``since``). A ring written per frame cost ~8 small numpy calls a
-    frame, the largest Python item of the socket path after the codec.
+    An engine's tick writes the rows of all its frames at once (``record_many``: a few
+    numpy calls a tick); a frame answered by the connection's coroutine writes its own
+    (``record``). A Python object per frame (the deque of each stream's arrays that this
+    replaces) touched a stream's cold objects on every frame: ~3 µs a frame at 300 robots,
+    5 % of the server's CPU (docs/results/streaming.md). Unwritten ring rows cost no
+    memory (zero pages); a row is cleared when its slot is handed out.
     """
 
-    id: str
-    model: str
-    context: str
-    mode: str
-    label: str
-    capacity: int
-    rate_hz: float = 300.0
-    opened_at: float = field(default_factory=time.time)
-    last_seen: float = field(default_factory=time.time)
-    count: int = 0  # samples seen since open; the newest `capacity` are kept
-    frames: int = 0
-    errors: int = 0
-    _chunks: deque[tuple[int, F32, F32 | None]] = field(default_factory=deque, repr=False)
-    _kept: int = 0  # samples in _chunks
+    def __init__(self, slots: int, history: int) -> None:
+        self.history = history
+        self.est = np.zeros((slots, history), np.float32)
+        self.fsr = np.zeros((slots, history), np.float32)
+        self.count = np.zeros(slots, np.int64)  # samples seen since the slot was handed out
+        self.frames = np.zeros(slots, np.int64)
+        self.last_seen = np.zeros(slots, np.float64)  # time.time()
 
-    # Append one frame's estimates (and FSR); ``now``: time.time(), if the caller has it.
-    # Compiled (app/streaming/_fastlane.pyx): it runs once per frame of every stream.
-    record = live_record
+    def clear(self, slot: int) -> None:
+        """Start a slot's row afresh (a new stream)."""
+        self.count[slot] = self.frames[slot] = 0
+        self.last_seen[slot] = time.time()
+
+    def record(self, slot: int, est: F32, fsr: F32 | None, now: float | None = None) -> None:
+        """Append one frame's estimates (and FSR, newton) to a slot's row."""
+        self.record_many(np.array([slot]), np.asarray(est, np.float32)[None],
+                         None if fsr is None else np.asarray(fsr, np.float32)[None], now)
+
+    def record_many(self, slots: NDArray[np.int64], est: F32, fsr: F32 | None = None,
+                    now: float | None = None) -> None:
+        """Append each slot's frame: ``est`` (and ``fsr``) are (B, n); the slots distinct."""
+        h, n = self.history, est.shape[1]
+        seen = self.count[slots]
+        if n > h:  # only the newest `history` samples of a long frame are kept
+            est, fsr, seen = est[:, -h:], None if fsr is None else fsr[:, -h:], seen + n - h
+        pos = (seen[:, None] + np.arange(est.shape[1])) % h
+        rows = slots[:, None]
+        self.est[rows, pos] = est
+        self.fsr[rows, pos] = np.nan if fsr is None else fsr
+        self.count[slots] += n
+        self.frames[slots] += 1
+        self.last_seen[slots] = time.time() if now is None else now
+
+    def since(self, slot: int, after: int) -> tuple[int, F32, F32]:
+        """Return (first index, estimates, FSR) of a slot's samples after index ``after``."""
+        count = int(self.count[slot])
+        first = max(after, count - self.history, 0)
+        pos = np.arange(first, count) % self.history
+        return first, self.est[slot, pos], self.fsr[slot, pos]
+
+
+class LiveStream:
+    """One stream's description and its latest estimates (and FSR), in newton.
+
+    The samples are its slot's row of the engine's ``LiveRows`` (the tick writes them);
+    ``rows=None`` gives the stream a row of its own.
+    """
+
+    def __init__(self, *, id: str, model: str, context: str, mode: str, label: str,
+                 capacity: int, rate_hz: float = 300.0, rows: LiveRows | None = None,
+                 slot: int = 0) -> None:
+        self.id, self.model, self.context, self.mode, self.label = id, model, context, mode, label
+        self.capacity, self.rate_hz = capacity, rate_hz
+        self.rows = rows if rows is not None else LiveRows(1, capacity)
+        self.slot = slot
+        self.opened_at = time.time()
+        self.errors = 0
+
+    @property
+    def count(self) -> int:
+        """Samples seen since open; the newest ``capacity`` are kept."""
+        return int(self.rows.count[self.slot])
+
+    @property
+    def frames(self) -> int:
+        """Frames answered since open."""
+        return int(self.rows.frames[self.slot])
+
+    @property
+    def last_seen(self) -> float:
+        """time.time() of the latest answered frame (or of the open)."""
+        return float(self.rows.last_seen[self.slot])
+
+    def record(self, estimate_n: F32, fsr_n: F32 | None, now: float | None = None) -> None:
+        """Append one frame's estimates (and FSR) answered outside a tick's bulk write."""
+        self.rows.record(self.slot, estimate_n, fsr_n, now)
 
     def since(self, after: int) -> tuple[int, F32, F32]:
         """Return (first index, estimates, FSR) of the samples after index ``after``."""
-        first = max(after, self.count - self.capacity, 0)
-        est, fsr = [], []
-        for start, e, f in list(self._chunks):
-            lo = max(first - start, 0)
-            if lo >= len(e):
-                continue
-            est.append(np.asarray(e[lo:], np.float32))
-            fsr.append(np.full(len(e) - lo, np.nan, np.float32) if f is None
-                       else np.asarray(f[lo:], np.float32))
-        if not est:
-            empty = np.zeros(0, np.float32)
-            return first, empty, empty.copy()
-        return first, np.concatenate(est), np.concatenate(fsr)
+        return self.rows.since(self.slot, after)
 
     def summary(self) -> dict[str, object]:
         """Return the stream's description as JSON-ready values."""
@@ -79,10 +121,12 @@ class LiveBoard:
         self._lock = threading.Lock()
 
     def add(self, *, id: str, model: str, context: str, mode: str, label: str,
-            rate_hz: float = 300.0) -> LiveStream:
-        """Register an opened stream."""
+            rate_hz: float = 300.0, rows: LiveRows | None = None, slot: int = 0
+            ) -> LiveStream:
+        """Register an opened stream (its samples: ``slot``'s row of ``rows``)."""
         s = LiveStream(id=id, model=model, context=context, mode=mode, label=label,
-                       capacity=self.capacity, rate_hz=rate_hz)
+                       capacity=self.capacity if rows is None else rows.history,
+                       rate_hz=rate_hz, rows=rows, slot=slot)
         with self._lock:
             self._streams[id] = s
         return s

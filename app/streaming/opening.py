@@ -95,7 +95,8 @@ class StreamOpening:
         engine.pool.set_context(slot, params, half_width_of(ctx))
         live = self.hub.live.add(id=self.id, model=model.version.ref, context=label(ctx),
                                  mode=msg.mode, label=msg.label,
-                                 rate_hz=model.version.sample_rate_hz)
+                                 rate_hz=model.version.sample_rate_hz,
+                                 rows=engine.live_rows, slot=slot)
         self.s = _Open(model=model, engine=engine, slot=slot, mode=msg.mode,
                        window_t=window_t, live=live,
                        frames=FRAMES.labels(model=model.version.ref),

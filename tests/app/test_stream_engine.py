@@ -120,3 +120,31 @@ def test_unknown_strategy_names_the_valid_ones(backbone_dir: Path) -> None:
     with pytest.raises(ValueError, match="batched, unbatched, naive"):
         VersionEngine(_Model(Runtime(backbone_dir)), capacity=1,  # type: ignore[arg-type]
                       strategy="fast")  # type: ignore[arg-type]
+
+
+def test_raw_frames_estimates_reach_the_dashboard_rows(backbone_dir: Path) -> None:
+    """The tick writes its raw frames' newton estimates to ``live_rows``, the answers' own."""
+    from client.wire import decode_estimates, encode_binary
+
+    rt = Runtime(backbone_dir)
+    engine = VersionEngine(_Model(rt), capacity=4, history=25)  # type: ignore[arg-type]
+    slots = [engine.allocate() for _ in range(3)]
+    for slot in slots:
+        engine.pool.set_context(slot, rt.baseline(), None)
+    sent: dict[int, list[np.ndarray]] = {s: [] for s in slots}
+    for seq in range(1, 4):
+        raw = [(s, encode_binary(seq, raw_samples(rt, 10, seed=10 * seq + s)), seq, None, 0.0)
+               for s in slots]
+        out = engine._compute_raw(raw)  # type: ignore[arg-type]  # no owner is called
+        for (slot, *_), msg in zip(raw, out.messages, strict=True):
+            assert msg is not None
+            sent[slot].append(decode_estimates(msg.tobytes()).newton)
+    for slot in slots:
+        first, est, fsr = engine.live_rows.since(slot, 0)
+        assert first == 5  # 30 samples seen, the newest 25 kept
+        np.testing.assert_array_equal(est, np.concatenate(sent[slot])[5:])
+        assert np.isnan(fsr).all()
+        assert engine.live_rows.frames[slot] == 3
+    engine.release(slots[0])
+    assert engine.allocate() == slots[0]
+    assert engine.live_rows.since(slots[0], 0)[1].size == 0

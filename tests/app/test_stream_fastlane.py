@@ -204,10 +204,10 @@ class _Owner:
         self.calls: list[Any] = []
         self.sent, self.fail = sent, fail
 
-    def fast_answer(self, seq: int, msg: Any, newton: Any, wall: float) -> bool:
+    def fast_answer(self, seq: int, msg: Any) -> bool:
         if self.fail:
             raise RuntimeError("socket broke")
-        self.calls.append(("answer", seq, msg, newton, wall))
+        self.calls.append(("answer", seq, msg))
         return self.sent
 
     def fast_rejected(self, data: bytes) -> None:
@@ -222,14 +222,13 @@ def test_answer_frames_hands_each_frame_its_answer(caplog: pytest.LogCaptureFixt
     raw = [(i, b"frame%d" % i, 10 + i, o, 100.0 + i) for i, o in enumerate(owners)]
     failed = ValueError("tick")
     messages = ["m0", "m1", None, None, "m4"]
-    newton = ["n0", "n1", None, None, "n4"]
     errors: dict[int, BaseException] = {2: FrameRejected(), 3: failed}
     with caplog.at_level(logging.ERROR):
-        t0s = _fastlane.answer_frames(raw, messages, newton, errors, 5.0, FrameRejected,
+        t0s = _fastlane.answer_frames(raw, messages, errors, FrameRejected,
                                       logging.getLogger("test"))
     assert t0s == [100.0]  # answered and sent: frame 0 only
-    assert owners[0].calls == [("answer", 10, "m0", "n0", 5.0)]
-    assert owners[1].calls == [("answer", 11, "m1", "n1", 5.0)]
+    assert owners[0].calls == [("answer", 10, "m0")]
+    assert owners[1].calls == [("answer", 11, "m1")]
     assert owners[2].calls == [("rejected", b"frame2")]
     assert owners[3].calls == [("failed", failed)]
     assert "stream frame callback failed" in caplog.text  # frame 4's, logged, not raised
@@ -249,7 +248,5 @@ def test_group_raw_groups_by_length_in_order_with_slots_and_seqs() -> None:
     assert seqs.tolist() == [1, 2**63 + 5]
     assert groups[len(b)][0] == [1]
     messages: list[Any] = [None] * 3
-    newton: list[Any] = [None] * 3
-    _fastlane.scatter_answers(messages, newton, [2, 0], ["m2", "m0"], ["n2", "n0"])
+    _fastlane.scatter_answers(messages, [2, 0], ["m2", "m0"])
     assert messages == ["m0", None, "m2"]
-    assert newton == ["n0", None, "n2"]

@@ -74,14 +74,60 @@ cdef inline uint64_t _u64(const uint8_t* p) noexcept:
     return <uint64_t>_u32(p) | (<uint64_t>_u32(p + 4) << 32)
 
 
-cdef bint _take(object conn, object sock, const uint8_t* p, Py_ssize_t n, object data
+cdef class FastStream:
+    """An opened stream (``opening._Open``): its model, engine slot, mode, live-board entry.
+
+    A C struct, not a Python object with a dict: ``_take`` and ``fast_answer`` read
+    several of its fields on every frame, and at 300 robots each stream's object is cold
+    in the cache by its next frame, so every dict lookup was a cache miss
+    (docs/results/streaming.md). Python code reads and writes the same fields as
+    attributes; they live here only.
+    """
+
+    cdef public object model, engine, live, frames, mode, last_seq
+    cdef public Py_ssize_t slot, window_t, n_features
+
+    def __init__(self, *, model, engine, Py_ssize_t slot, mode, Py_ssize_t window_t, live,
+                 frames, Py_ssize_t n_features=0, last_seq=-1):
+        self.model, self.engine, self.slot, self.mode = model, engine, slot, mode
+        self.window_t, self.live, self.frames = window_t, live, frames
+        self.n_features, self.last_seq = n_features, last_seq
+
+
+cdef class FastSocket:
+    """The fields of a stream socket (``PicowsSocket``) that picows' callback reads per frame.
+
+    ``inbox``: messages waiting for the coroutine; ``backlog``: those that came while a
+    fast frame was in flight; ``fast_busy``: one is; ``_waiter``: the coroutine's future
+    while it waits for a message. Stored here only (see ``FastStream``).
+    """
+
+    cdef public object transport, inbox, backlog, conn, _waiter
+    cdef public bint fast_busy
+
+
+cdef class FastConn:
+    """The fields of a stream connection (``StreamConnection``) the frame path reads.
+
+    ``ws``: its socket; ``s``: the open stream or None; ``_fast_s``: the open stream of
+    the fast frame in flight; ``_last_message``: monotonic time of the latest message
+    (the idle watchdog reads it). Stored here only (see ``FastStream``).
+    """
+
+    cdef public object ws, s, _fast_s, settings
+    cdef public double _last_message
+
+
+cdef bint _take(FastConn conn, FastSocket sock, const uint8_t* p, Py_ssize_t n, object data
                 ) except -1:
     """Queue a binary message (n bytes at p) for the next tick, or return False.
 
     ``data``: the message as bytes, or None to copy it from p (picows' read buffer).
     """
-    s = conn.s
-    if s is None or s.mode != _STATEFUL:
+    if conn.s is None:
+        return False
+    cdef FastStream s = <FastStream?>conn.s
+    if s.mode != _STATEFUL:
         return False
     settings = conn.settings
     if n > <Py_ssize_t>settings.max_message_bytes or n < _HEAD:
@@ -118,15 +164,17 @@ cdef class FastListener(WSListener):
     ``_parts_kind`` is not None while it reassembles a fragmented message.
     """
 
-    cdef public object sock
+    cdef public FastSocket sock
+    cdef public object _parts_kind
 
     cpdef on_ws_frame(self, WSTransport transport, WSFrame frame):
+        cdef FastSocket sock
         if frame.msg_type == WSMsgType.BINARY and frame.fin and self._parts_kind is None:
             sock = self.sock
             waiter = sock._waiter
             if not (sock.fast_busy or sock.inbox or sock.conn is None
                     or waiter is None or waiter.done()):
-                if not _take(sock.conn, sock, <const uint8_t*>frame.payload_ptr,
+                if not _take(<FastConn?>sock.conn, sock, <const uint8_t*>frame.payload_ptr,
                              frame.payload_size, None):  # not the plain case: the coroutine's
                     sock._to_coroutine({"type": "websocket.receive",
                                         "bytes": frame.get_payload_as_bytes()})
@@ -136,7 +184,7 @@ cdef class FastListener(WSListener):
         self.on_other_frame(transport, frame)
 
 
-def fast_frame(conn, bytes data) -> bool:
+def fast_frame(FastConn conn, bytes data) -> bool:
     """``FastCallbacks.fast_frame``: queue a binary message for the next tick; False: not taken.
 
     Called while the connection's coroutine waits for a message. Only the plain case is
@@ -146,15 +194,16 @@ def fast_frame(conn, bytes data) -> bool:
     coroutine, which gives the same answer or error as on the ASGI path
     (``decode_binary``, ``check_frame``).
     """
-    return _take(conn, conn.ws, <const uint8_t*><const char*>data, len(data), data)
+    return _take(conn, <FastSocket?>conn.ws, <const uint8_t*><const char*>data, len(data), data)
 
 
-def fast_answer(conn, seq, message) -> bool:
+def fast_answer(FastConn conn, seq, message) -> bool:
     """``FastCallbacks.fast_answer``: write a fast frame's estimates (once per frame)."""
-    ws = conn.ws
-    s = conn.s
+    cdef FastSocket ws = <FastSocket?>conn.ws
+    cdef FastStream s
     cdef WSTransport t
-    if s is conn._fast_s and s is not None:  # still the same open stream
+    if conn.s is conn._fast_s and conn.s is not None:  # still the same open stream
+        s = <FastStream?>conn.s
         s.last_seq = seq
         t = ws.transport
         if t.is_disconnected or t.is_close_frame_sent:

@@ -18,13 +18,16 @@ from app.streaming.opening import _Open
 from app.streaming.settings import StreamSettings
 
 
-class FastCallbacks:
-    """Take binary frames from picows' callback and answer them from the tick."""
+class FastCallbacks(_fastlane.FastConn):
+    """Take binary frames from picows' callback and answer them from the tick.
+
+    Its fields (``ws``, ``settings``, ``s``, ``_fast_s``, ``_last_message``) are
+    ``FastConn``'s, compiled: the frame path reads them on every frame.
+    """
 
     ws: WebSocket
     settings: StreamSettings
     s: _Open | None
-    _last_message: float
     _fast_s: _Open | None
 
     # Queue a binary frame for the next tick without the coroutine (False: not taken),

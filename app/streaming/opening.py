@@ -12,8 +12,6 @@ from __future__ import annotations
 import asyncio
 import inspect
 import json
-from dataclasses import dataclass
-from typing import Any
 
 from fastapi import WebSocket
 from fastapi.security import HTTPAuthorizationCredentials
@@ -22,31 +20,19 @@ from app.deps import authorise
 from app.metrics import ACTIVE_STREAMS
 from app.serving.infer import ContextChoice
 from app.serving.models import LoadedModel
+from app.streaming._fastlane import FastStream
 from app.streaming.checks import describe, half_width_of, label
-from app.streaming.engine import VersionEngine
 from app.streaming.hub import StreamHub
-from app.streaming.live import LiveStream
 from app.streaming.metrics import FRAMES
 from app.streaming.settings import StreamSettings
 from client.wire import CloseCode, ContextMsg, ContextRef, FrameError, OpenMsg, ProtocolViolation
 from registry.errors import AuthenticationError, PermissionDeniedError, RegistryError
 from registry.services import Context
 
-
-@dataclass
-class _Open:
-    """What an opened stream holds."""
-
-    model: LoadedModel
-    engine: VersionEngine
-    slot: int
-    mode: str
-    window_t: int
-    live: LiveStream
-    frames: Any  # FRAMES' child for this stream's model version (label looked up once)
-    n_features: int = 0
-    last_seq: int = -1
-
+# What an opened stream holds: model, engine, slot, mode, window_t, live (its LiveStream),
+# frames (FRAMES' child for its model version), n_features and last_seq. Compiled
+# (app/streaming/_fastlane.pyx): the frame path reads its fields on every frame.
+_Open = FastStream
 
 
 class StreamOpening:

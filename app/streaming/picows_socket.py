@@ -15,14 +15,18 @@ from typing import TYPE_CHECKING, Any
 
 from picows import WSCloseCode, WSMsgType, WSTransport, WSUpgradeRequest
 
+from app.streaming._fastlane import FastSocket
+
 if TYPE_CHECKING:
     from app.streaming.session import StreamConnection
 
-class PicowsSocket:
+class PicowsSocket(FastSocket):
     """The part of Starlette's ``WebSocket`` that ``StreamConnection`` uses, over picows.
 
     Messages wait in ``inbox`` for the coroutine; ``backlog`` holds those that arrived
     while a fast-path frame was in flight (one frame per stream is stepped at a time).
+    Those fields, ``fast_busy``, ``conn`` and ``_waiter`` are ``FastSocket``'s, compiled:
+    picows' callback reads them on every frame.
     """
 
     def __init__(self, transport: WSTransport, request: WSUpgradeRequest) -> None:

@@ -38,14 +38,28 @@ class _Engine:
         self.kicks += 1
 
 
+class _Sock(_fastlane.FastSocket):  # type: ignore[misc]
+    """A socket with the fields picows' callback reads, and the two calls it makes."""
+
+    def __init__(self, waiter: Any = None) -> None:
+        self.fast_busy, self.inbox, self.backlog, self._waiter = False, deque(), deque(), waiter
+        self.conn: Any = None
+        self.delivered: list[bytes] = []
+
+    def _to_coroutine(self, message: dict[str, Any]) -> None:
+        self.inbox.append(message)
+
+    def deliver_bytes(self, data: bytes) -> None:
+        self.delivered.append(data)
+
+
 def _conn(mode: str = "stateful", last_seq: int = 4) -> Any:
-    engine = _Engine()
-    s = SimpleNamespace(mode=mode, n_features=WIDTH, last_seq=last_seq, slot=7, engine=engine)
-    sock = SimpleNamespace(fast_busy=False, inbox=deque(), _waiter=None)
-    conn = SimpleNamespace(s=s, ws=sock, _last_message=0.0, _fast_s=None,
-                           settings=SimpleNamespace(max_message_bytes=MAX_BYTES,
-                                                    max_rows_per_frame=MAX_ROWS))
-    sock.conn = conn
+    s = _fastlane.FastStream(model=None, engine=_Engine(), slot=7, mode=mode, window_t=64,
+                             live=None, frames=None, n_features=WIDTH, last_seq=last_seq)
+    conn = _fastlane.FastConn()
+    conn.s, conn.ws, conn._last_message, conn._fast_s = s, _Sock(), 0.0, None
+    conn.settings = SimpleNamespace(max_message_bytes=MAX_BYTES, max_rows_per_frame=MAX_ROWS)
+    conn.ws.conn = conn
     return conn
 
 
@@ -138,6 +152,29 @@ def test_the_tick_is_woken_once_per_queue_not_per_frame() -> None:
     assert engine.kicks == 2
 
 
+def test_objects_of_other_types_are_refused_not_read_as_c_structs() -> None:
+    conn = _conn()
+    with pytest.raises(TypeError):
+        _fastlane.fast_frame(SimpleNamespace(**{k: getattr(conn, k) for k in (
+            "s", "ws", "settings", "_fast_s", "_last_message")}), _frame())
+    conn.s = SimpleNamespace(mode="stateful")  # not a FastStream
+    with pytest.raises(TypeError):
+        _fastlane.fast_frame(conn, _frame())
+
+
+def test_python_code_sees_the_compiled_fields() -> None:
+    conn = _conn(last_seq=-1)
+    s = conn.s
+    assert _fastlane.fast_frame(conn, _frame(seq=2**64 - 1))
+    assert conn._fast_s is s
+    assert conn.ws.fast_busy
+    assert conn._last_message > 0
+    s.last_seq = 2**64 - 1  # an unbounded Python int, as the coroutine's path sets it
+    conn.ws.fast_busy = False
+    assert not _fastlane.fast_frame(conn, _frame(seq=2**64 - 1))
+    assert (s.slot, s.n_features, s.mode, s.window_t) == (7, WIDTH, "stateful", 64)
+
+
 def test_now_is_the_clock_of_monotonic_and_perf_counter() -> None:
     a, b, c = time.monotonic(), _fastlane.now(), time.perf_counter()
     assert abs(b - a) < 0.01
@@ -155,19 +192,10 @@ class _Listener(_fastlane.FastListener):  # type: ignore[misc]
         self.other.append((frame.msg_type, frame.get_payload_as_bytes()))
 
 
-class _Sock(SimpleNamespace):
-    def _to_coroutine(self, message: dict[str, Any]) -> None:
-        self.inbox.append(message)
-
-    def deliver_bytes(self, data: bytes) -> None:
-        self.delivered.append(data)
-
-
 def _listener(waiting: bool = True) -> tuple[_Listener, Any]:
     conn = _conn()
-    waiter = SimpleNamespace(done=lambda: not waiting)
-    sock = _Sock(fast_busy=False, inbox=deque(), _waiter=waiter, conn=conn, delivered=[])
-    conn.ws = sock
+    sock = _Sock(SimpleNamespace(done=lambda: not waiting))
+    sock.conn, conn.ws = conn, sock
     return _Listener(sock), conn
 
 

@@ -19,6 +19,8 @@ from app.routes import adaptations, contexts, models, oip
 from app.settings import Settings
 from app.state import Services
 from app.streaming import routes as streaming
+from app.streaming.cpu_latency import cpu_latency
+from app.streaming.settings import StreamSettings
 from registry.services import Database
 
 log = logging.getLogger(__name__)
@@ -45,6 +47,12 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        with cpu_latency(StreamSettings().cpu_latency_us):
+            async with _serving():
+                yield
+
+    @asynccontextmanager
+    async def _serving() -> AsyncIterator[None]:
         if start_jobs:
             services.jobs.start()
         grpc_server = None

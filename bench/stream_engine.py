@@ -90,6 +90,34 @@ def engine_cpu_us(backbone: Path, robots: int, frame: int, *, seconds: float = 1
         os.sched_setaffinity(0, keep)
 
 
+def engine_paced_cpu_us(backbone: Path, frames: int, frame: int, interval: float, *,
+                        seconds: float = 2.0, cpus: set[int] | None = None) -> float:
+    """The engine alone as the server ran it: ticks of ``frames`` frames, ``interval`` apart.
+
+    CPU µs per sample over ``seconds``, the core idle between ticks as the server's is
+    between its ticks. ``engine_cpu_us`` runs its ticks back to back instead; on this kind
+    of machine a tick right after the core had idled for a few ms cost up to 1.6× as much
+    (docs/results/streaming.md), so the two bracket what the model costs inside the server.
+    """
+    keep = os.sched_getaffinity(0)
+    if cpus:
+        os.sched_setaffinity(0, cpus)
+    try:
+        eng, raw = _batched_engine(backbone, max(1, frames), frame)
+        for _ in range(3):  # warm-up
+            eng._compute_raw(raw)
+        ticks, c0 = 0, time.process_time()
+        start = due = time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            eng._compute_raw(raw)
+            ticks += 1
+            due += interval
+            time.sleep(max(0.0, due - time.perf_counter()))
+        return 1e6 * (time.process_time() - c0) / (ticks * len(raw) * frame)
+    finally:
+        os.sched_setaffinity(0, keep)
+
+
 def _batched_engine(backbone: Path, robots: int, frame: int) -> tuple[Any, list[Any]]:
     """A batched engine with one open slot per robot, and one raw frame per slot."""
     from app.streaming.engine import VersionEngine

@@ -47,7 +47,7 @@ from stream_cpu import (  # noqa: E402 - watching the server: CPU, py-spy, conte
     cpu_times,
     profile,
 )
-from stream_engine import engine_cpu_us, engine_table  # noqa: E402 - the engine alone
+from stream_engine import engine_cpu_us, engine_paced_cpu_us, engine_table  # noqa: E402
 from stream_server import (  # noqa: E402 - the server's side of the benchmark
     MODEL,
     export_backbone,
@@ -57,6 +57,7 @@ from stream_server import (  # noqa: E402 - the server's side of the benchmark
 )
 
 from app.background import free_port  # noqa: E402
+from app.streaming.cpu_latency import cpu_latency  # noqa: E402
 
 
 def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
@@ -132,10 +133,26 @@ def main() -> None:
     ap.add_argument("--offload", action=argparse.BooleanOptionalAction, default=None,
                     help="ONNX Runtime in a worker thread (TIPFORCE_STREAM_OFFLOAD); "
                     "default: the server's (offload unless it runs on one core)")
+    ap.add_argument("--cpu-latency-us", type=int, default=None,
+                    help="hold a PM QoS CPU latency request for the whole bench and set the "
+                         "server's TIPFORCE_STREAM_CPU_LATENCY_US (0: idle cores poll)")
+    ap.add_argument("--tick-floor-s", type=float,
+                    default=float(os.environ.get("TIPFORCE_STREAM_MIN_TICK_INTERVAL_S", 0.005)),
+                    help="the server's TIPFORCE_STREAM_MIN_TICK_INTERVAL_S (and the paced "
+                         "engine's tick interval)")
     ap.add_argument("--profile", type=Path, default=None,
                     help="py-spy the server during each run into DIR/<server>_<robots>")
     ap.add_argument("--profile-format", choices=("flamegraph", "raw"), default="flamegraph")
     args = ap.parse_args()
+    os.environ["TIPFORCE_STREAM_MIN_TICK_INTERVAL_S"] = str(args.tick_floor_s)  # the server's
+    if args.cpu_latency_us is not None:  # the server holds it too (its own setting)
+        os.environ["TIPFORCE_STREAM_CPU_LATENCY_US"] = str(args.cpu_latency_us)
+    with cpu_latency(args.cpu_latency_us):  # and the engine-alone timings run under it
+        _bench(args)
+
+
+def _bench(args: argparse.Namespace) -> None:
+    """Run the engine table and the socket runs of ``main``'s arguments."""
     from rich.console import Console
     from rich.table import Table
 
@@ -212,6 +229,10 @@ def main() -> None:
             if engine_before is not None:
                 res["engine_us"] = [engine_before,
                                     engine_cpu_us(backbone, n, args.frame, cpus=core)]
+                # and paced as the server ran it: its frames per tick, one tick per floor
+                per_tick = round(res["server_ms"].get("frames_per_tick", n))
+                res["engine_paced_us"] = engine_paced_cpu_us(
+                    backbone, per_tick, args.frame, args.tick_floor_s, cpus=core)
             label = f"{ws} {strategy}" + {None: "", True: " (offload)", False: " (inline)"}[
                 args.offload] + (
                 f" ×{args.server_workers} procs" if args.server_workers > 1 else "") + (
@@ -229,7 +250,7 @@ def main() -> None:
                 "late", "dropped", "frames/tick", "server CPU", "kernel share", "gen CPU",
                 "loadavg", "µs CPU/sample steady (whole run)",
                 "engine alone µs before / after", "× engine alone steady (whole run)",
-                "kept rate"):
+                "engine paced µs (× it)", "kept rate"):
         table.add_column(col, justify="right")
     engine_us = {e["robots"]: e["cpu_us_per_sample"] for e in eng
                  if e["strategy"] == "batched"}
@@ -255,6 +276,8 @@ def main() -> None:
                       f"{r['load_before']:.1f}", f"{steady:.2f} ({per:.2f})",
                       f"{around[0]:.2f} / {around[1]:.2f}" if around else "—",
                       f"{steady / eng_us:.2f}× ({per / eng_us:.2f}×)" if eng_us else "—",
+                      f"{r['engine_paced_us']:.2f} ({steady / r['engine_paced_us']:.2f}×)"
+                      if r.get("engine_paced_us") else "—",
                       "yes" if kept(r, args.rate, args.frame) else "no")
     console.print(table)
     for label in dict.fromkeys(r["strategy"] for r in rows):

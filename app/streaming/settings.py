@@ -35,6 +35,10 @@ class StreamSettings(BaseSettings):
     # 5 ms: at 300 robots ~45 frames share a tick, where ONNX Runtime's cost per sample
     # has flattened out (docs/results/streaming.md), well inside a 33 ms frame period.
     min_tick_interval_s: float = Field(default=0.005, ge=0, le=0.05)
+    # A PM QoS CPU wake-up latency (µs) held while the server runs: 0 keeps idle cores
+    # polling instead of halting, so a tick after an idle gap runs at full speed (19 % less
+    # server CPU per sample at 300 robots here; app/streaming/cpu_latency.py). Unset: none.
+    cpu_latency_us: int | None = Field(default=None, ge=0)
     history_samples: int = Field(default=1500, ge=10,
                                  description="Recent samples kept per stream for the dashboard.")
     # Set by `tipforce serve --workers N` (a fresh directory per start): the processes

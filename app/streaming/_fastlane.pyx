@@ -10,9 +10,13 @@ samples for the dashboard): ~25 µs a frame on a slow machine of this kind, agai
 protocol's header and our engine's queue. picows ships its Cython declarations
 (``picows.pxd``), so the callback is a C call on picows' own frame and transport.
 
-These functions work on the app's Python objects (the connection, its ``PicowsSocket``, the
-open stream, the engine's queue); no state is mirrored in C fields, so nothing can drift
-out of sync with the coroutine's path:
+The fields these functions read per frame are C struct members of the app's own objects:
+``FastStream`` (the open stream), ``FastSocket`` (the base of ``PicowsSocket``) and
+``FastConn`` (the base of ``StreamConnection``'s callbacks). Each field lives only there,
+and Python code reads and writes it as an attribute, so nothing is mirrored and nothing
+can drift out of sync with the coroutine's path. A struct field is read at a fixed
+offset; a Python attribute was a dict lookup on an object gone cold in the cache since
+the stream's previous frame.
 
 * ``FastListener.on_ws_frame``: picows' callback. The plain binary frame of an open
   stream goes to the engine's queue (``_take``: check the header, copy the message, queue

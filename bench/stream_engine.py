@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -72,13 +74,8 @@ def engine_cpu_us(backbone: Path, robots: int, frame: int, *, seconds: float = 1
     drifted by up to 1.5× within minutes, so an engine figure taken once at the start
     made the ratio a measure of the drift.
     """
-    keep = os.sched_getaffinity(0)
-    if cpus:
-        os.sched_setaffinity(0, cpus)
-    try:
-        eng, raw = _batched_engine(backbone, robots, frame)
-        for _ in range(3):  # warm-up
-            eng._compute_raw(raw)
+    with _on_cpus(cpus):
+        eng, raw = _warm_engine(backbone, robots, frame)
         cpu: list[float] = []
         end = time.perf_counter() + seconds
         while time.perf_counter() < end or len(cpu) < 15:
@@ -86,8 +83,6 @@ def engine_cpu_us(backbone: Path, robots: int, frame: int, *, seconds: float = 1
             eng._compute_raw(raw)
             cpu.append(time.process_time() - c0)
         return 1e6 * float(np.median(cpu)) / (robots * frame)
-    finally:
-        os.sched_setaffinity(0, keep)
 
 
 def engine_paced_cpu_us(backbone: Path, frames: int, frame: int, interval: float, *,
@@ -99,13 +94,8 @@ def engine_paced_cpu_us(backbone: Path, frames: int, frame: int, interval: float
     of machine a tick right after the core had idled for a few ms cost up to 1.6× as much
     (docs/results/streaming.md), so the two bracket what the model costs inside the server.
     """
-    keep = os.sched_getaffinity(0)
-    if cpus:
-        os.sched_setaffinity(0, cpus)
-    try:
-        eng, raw = _batched_engine(backbone, max(1, frames), frame)
-        for _ in range(3):  # warm-up
-            eng._compute_raw(raw)
+    with _on_cpus(cpus):
+        eng, raw = _warm_engine(backbone, max(1, frames), frame)
         ticks, c0 = 0, time.process_time()
         start = due = time.perf_counter()
         while time.perf_counter() - start < seconds:
@@ -114,8 +104,26 @@ def engine_paced_cpu_us(backbone: Path, frames: int, frame: int, interval: float
             due += interval
             time.sleep(max(0.0, due - time.perf_counter()))
         return 1e6 * (time.process_time() - c0) / (ticks * len(raw) * frame)
+
+
+@contextmanager
+def _on_cpus(cpus: set[int] | None) -> Iterator[None]:
+    """Run the block on ``cpus`` (None: where this process already runs)."""
+    keep = os.sched_getaffinity(0)
+    if cpus:
+        os.sched_setaffinity(0, cpus)
+    try:
+        yield
     finally:
         os.sched_setaffinity(0, keep)
+
+
+def _warm_engine(backbone: Path, robots: int, frame: int) -> tuple[Any, list[Any]]:
+    """``_batched_engine``, after three warm-up ticks."""
+    eng, raw = _batched_engine(backbone, robots, frame)
+    for _ in range(3):
+        eng._compute_raw(raw)
+    return eng, raw
 
 
 def _batched_engine(backbone: Path, robots: int, frame: int) -> tuple[Any, list[Any]]:

@@ -67,18 +67,23 @@ class LiveStream:
     """One stream's description and its latest estimates (and FSR), in newton.
 
     The samples are its slot's row of the engine's ``LiveRows`` (the tick writes them);
-    ``rows=None`` gives the stream a row of its own.
+    ``rows=None`` gives the stream a row of its own, of ``capacity`` samples.
     """
 
     def __init__(self, *, id: str, model: str, context: str, mode: str, label: str,
                  capacity: int, rate_hz: float = 300.0, rows: LiveRows | None = None,
                  slot: int = 0) -> None:
         self.id, self.model, self.context, self.mode, self.label = id, model, context, mode, label
-        self.capacity, self.rate_hz = capacity, rate_hz
+        self.rate_hz = rate_hz
         self.rows = rows if rows is not None else LiveRows(1, capacity)
         self.slot = slot
         self.opened_at = time.time()
         self.errors = 0
+
+    @property
+    def capacity(self) -> int:
+        """Samples kept (the newest ones)."""
+        return self.rows.history
 
     @property
     def count(self) -> int:
@@ -125,8 +130,7 @@ class LiveBoard:
             ) -> LiveStream:
         """Register an opened stream (its samples: ``slot``'s row of ``rows``)."""
         s = LiveStream(id=id, model=model, context=context, mode=mode, label=label,
-                       capacity=self.capacity if rows is None else rows.history,
-                       rate_hz=rate_hz, rows=rows, slot=slot)
+                       capacity=self.capacity, rate_hz=rate_hz, rows=rows, slot=slot)
         with self._lock:
             self._streams[id] = s
         return s

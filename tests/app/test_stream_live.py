@@ -41,15 +41,18 @@ def test_board_lists_and_forgets_streams() -> None:
 def test_a_ticks_bulk_write_equals_writing_each_frame_alone() -> None:
     rng = np.random.default_rng(0)
     bulk, alone = LiveRows(6, 25), LiveRows(6, 25)
+    sent: list[list[float]] = [[] for _ in range(6)]  # every sample, by slot
     for n in (10, 10, 3, 40, 10):  # 40 > history: only the newest 25 are kept
         slots = rng.choice(6, size=4, replace=False)
         est = rng.standard_normal((4, n)).astype(np.float32)
         bulk.record_many(slots, est, None, now=7.0)
         for slot, row in zip(slots, est, strict=True):
             alone.record(int(slot), row, None, now=7.0)
+            sent[slot].extend(row.tolist())
     for slot in range(6):
         a, b = bulk.since(slot, 0), alone.since(slot, 0)
-        assert a[0] == b[0]
+        assert a[0] == b[0] == max(0, len(sent[slot]) - 25)
+        np.testing.assert_array_equal(a[1], np.float32(sent[slot][-25:]))
         np.testing.assert_array_equal(a[1], b[1])
         assert np.isnan(a[2]).all()
     np.testing.assert_array_equal(bulk.count, alone.count)

@@ -158,10 +158,11 @@ def evaluate_seed(ds: Dataset, splits: Splits, seed: int, cfg: Table4Config,
                 for kk in cfg.k_sweep if kk <= len(pool)}
         row["gated"] = gated_row(rt, [support[i] for i in order[:k]], test_sup, cfg.max_rows)
         if with_refs and cfg.finetune_epochs:
-            row["finetune"] = _finetune(model, [support[i] for i in order[:k]], test, val_td,
-                                        splits, cfg, seed)
+            row["finetune"] = refs.finetune_row(model, [support[i] for i in order[:k]], test,
+                                                val_td, splits, cfg, seed)
         if with_refs and cfg.oracle and len(oracle) >= 2:
-            row["oracle"] = _oracle(model, oracle[: cfg.oracle_trials], test, splits, cfg, seed)
+            row["oracle"] = refs.oracle_row(model, oracle[: cfg.oracle_trials], test, splits,
+                                            cfg, seed)
         out["regimes"][regime] = row
         bank_desc[regime] = desc(rt, support, cfg)
         query_desc[regime] = desc_each(rt, test, cfg)
@@ -200,37 +201,6 @@ def _backbone(path: str | None, splits: Splits) -> Any:
         log.warning("backbone %s was trained on other data (digest %s, ours %s)",
                     path, ck.data_digest[:12], splits.digest[:12])
     return ck.model
-
-
-def _finetune(model: Any, support: list[Trial], test: list[Trial], val_td: Any,
-              splits: Splits, cfg: Table4Config, seed: int) -> dict[str, float]:
-    sup_td = prepare(support, [f"s{i}" for i in range(len(support))], splits.features,
-                     splits.norm)
-    test_td = prepare(test, [f"t{i}" for i in range(len(test))], splits.features, splits.norm)
-    tuned = refs.finetune_full(model, sup_td, epochs=cfg.finetune_epochs, seed=seed,
-                               chunk=cfg.pretrain.chunk, burn_in=cfg.pretrain.burn_in)
-    own, wood = refs.stream_score(tuned, test_td, splits.norm), refs.stream_score(
-        tuned, val_td, splits.norm)
-    return {"rmse": own.rmse, "r2": own.r2, "wood_rmse": wood.rmse, "wood_r2": wood.r2}
-
-
-def _oracle(model: Any, oracle: list[Trial], test: list[Trial], splits: Splits,
-            cfg: Table4Config, seed: int) -> dict[str, Any]:
-    if cfg.oracle_mode == "finetune":
-        td = prepare(oracle, [f"o{i}" for i in range(len(oracle))], splits.features, splits.norm)
-        test_td = prepare(test, [f"t{i}" for i in range(len(test))], splits.features,
-                          splits.norm)
-        tuned = refs.finetune_full(model, td, epochs=cfg.oracle_epochs, seed=seed,
-                                   chunk=cfg.pretrain.chunk, burn_in=cfg.pretrain.burn_in)
-        return asdict(refs.stream_score(tuned, test_td, splits.norm)) | {
-            "mode": "finetune", "n_trials": len(oracle)}
-    if cfg.oracle_mode != "scratch":
-        raise ValueError(f"unknown oracle_mode {cfg.oracle_mode!r}; expected scratch|finetune")
-    n_val = max(1, len(oracle) // 5)
-    return asdict(refs.oracle_score(
-        oracle[:-n_val], oracle[-n_val:], test, splits.features, seed=seed,
-        max_minutes=cfg.oracle_minutes, max_epochs=cfg.oracle_epochs)) | {
-        "mode": "scratch", "n_trials": len(oracle)}
 
 
 def _check_retained(rt: Runtime, art: Path, val: list[Trial], before: list[np.ndarray],

@@ -14,7 +14,8 @@ import copy
 import hashlib
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -25,6 +26,9 @@ from training import formulations as fm
 from training.data import Normalisation, Splits, TrialData, prepare, raw_arrays
 from training.film import FiLMModel
 from training.film_train import tbptt_epoch
+
+if TYPE_CHECKING:  # table4 imports this module
+    from training.tables.table4 import Table4Config
 
 
 @dataclass
@@ -96,3 +100,36 @@ def oracle_score(train: Sequence[Trial], val: Sequence[Trial], test: Sequence[Tr
     result = train_model(splits, cfg)
     test_data = prepare(test, [f"test_{i}" for i in range(len(test))], features, splits.norm)
     return stream_score(result.model, test_data, splits.norm)
+
+
+def finetune_row(model: Any, support: list[Trial], test: list[Trial], val_td: Any,
+                 splits: Splits, cfg: Table4Config, seed: int) -> dict[str, float]:
+    """Whole-network fine-tuning on the support trials: its own and the baseline's score."""
+    sup_td = prepare(support, [f"s{i}" for i in range(len(support))], splits.features,
+                     splits.norm)
+    test_td = prepare(test, [f"t{i}" for i in range(len(test))], splits.features, splits.norm)
+    tuned = finetune_full(model, sup_td, epochs=cfg.finetune_epochs, seed=seed,
+                          chunk=cfg.pretrain.chunk, burn_in=cfg.pretrain.burn_in)
+    own, wood = stream_score(tuned, test_td, splits.norm), stream_score(
+        tuned, val_td, splits.norm)
+    return {"rmse": own.rmse, "r2": own.r2, "wood_rmse": wood.rmse, "wood_r2": wood.r2}
+
+
+def oracle_row(model: Any, oracle: list[Trial], test: list[Trial], splits: Splits,
+               cfg: Table4Config, seed: int) -> dict[str, Any]:
+    """The in-domain oracle: trained on the regime's own trials (scratch or fine-tuned)."""
+    if cfg.oracle_mode == "finetune":
+        td = prepare(oracle, [f"o{i}" for i in range(len(oracle))], splits.features, splits.norm)
+        test_td = prepare(test, [f"t{i}" for i in range(len(test))], splits.features,
+                          splits.norm)
+        tuned = finetune_full(model, td, epochs=cfg.oracle_epochs, seed=seed,
+                              chunk=cfg.pretrain.chunk, burn_in=cfg.pretrain.burn_in)
+        return asdict(stream_score(tuned, test_td, splits.norm)) | {
+            "mode": "finetune", "n_trials": len(oracle)}
+    if cfg.oracle_mode != "scratch":
+        raise ValueError(f"unknown oracle_mode {cfg.oracle_mode!r}; expected scratch|finetune")
+    n_val = max(1, len(oracle) // 5)
+    return asdict(oracle_score(
+        oracle[:-n_val], oracle[-n_val:], test, splits.features, seed=seed,
+        max_minutes=cfg.oracle_minutes, max_epochs=cfg.oracle_epochs)) | {
+        "mode": "scratch", "n_trials": len(oracle)}

@@ -11,8 +11,8 @@ ARG PYTHON=python:3.11-slim-bookworm
 # --- build: install the package and its runtime dependencies into a virtualenv ---------
 FROM ${PYTHON} AS build
 ENV PIP_NO_CACHE_DIR=1 PIP_DISABLE_PIP_VERSION_CHECK=1
-# A C compiler for the one compiled module (app/streaming/_fastlane.pyx, built by setup.py
-# with Cython); only this stage has it, the runtime stage copies the built virtualenv.
+# A C compiler for the compiled modules (app/streaming/_fastlane.pyx and _tick.pyx, built by
+# setup.py with Cython); only this stage has it, the runtime stage copies the built virtualenv.
 RUN apt-get update && apt-get install -y --no-install-recommends gcc libc6-dev \
     && rm -rf /var/lib/apt/lists/*
 RUN python -m venv /opt/venv
@@ -29,7 +29,7 @@ COPY client ./client
 COPY migrations ./migrations
 # The same install as CI, without the train and dev extras: no torch in this image.
 RUN pip install --upgrade pip && pip install . \
-    && python -c "import onnxruntime, app.main, app.streaming._fastlane" \
+    && python -c "import onnxruntime, app.main, app.streaming._fastlane, app.streaming._tick" \
     && ! python -c "import torch" 2>/dev/null
 
 # --- runtime: the virtualenv only, a non-root user, a data volume ----------------------

@@ -1,4 +1,8 @@
-"""Build the one compiled module, app/streaming/_fastlane.pyx (the stream socket's frame path).
+"""Build the compiled modules of the stream path (app/streaming/_fastlane.pyx, _tick.pyx).
+
+``_fastlane``: the stream socket's frame path; ``_tick``: a tick's per-row work.
+``-ffp-contract=off``: ``_tick`` evaluates the FSR calibration polynomial exactly as numpy
+does, so no fused multiply-add may change a rounding.
 
 Everything else is in pyproject.toml. Cython and picows (whose ``picows.pxd`` the module
 cimports) come from the build requirements there; picows is pinned to the same release in
@@ -9,5 +13,7 @@ from Cython.Build import cythonize
 from setuptools import Extension, setup
 
 setup(ext_modules=cythonize(
-    [Extension("app.streaming._fastlane", ["app/streaming/_fastlane.pyx"])],
+    [Extension("app.streaming._fastlane", ["app/streaming/_fastlane.pyx"]),
+     Extension("app.streaming._tick", ["app/streaming/_tick.pyx"],
+               extra_compile_args=["-ffp-contract=off"])],
     compiler_directives={"language_level": "3"}))

@@ -149,7 +149,7 @@ class _FsrModel:  # the part of a LoadedModel the engine uses (LoadedModel.to_ne
         from registry.models.registration import NOMINAL_FSR_COEFFS
 
         self.runtime = rt
-        self.coeffs = np.asarray(NOMINAL_FSR_COEFFS, np.float64)  # what the bench registers
+        self.fsr_coeffs = np.asarray(NOMINAL_FSR_COEFFS, np.float64)  # what the bench registers
 
     def to_newton(self, adc: np.ndarray) -> np.ndarray:
-        return np.polyval(self.coeffs, adc.astype(np.float64)).astype(np.float32)
+        return np.polyval(self.fsr_coeffs, adc.astype(np.float64)).astype(np.float32)

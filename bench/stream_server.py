@@ -154,6 +154,11 @@ def server_latency(port: int) -> dict[str, float]:
 
     body = httpx.get(f"http://127.0.0.1:{port}/dashboard/api/streams", timeout=10).json()
     latency: dict[str, float] = body["frame_latency_ms"]
+    # the tick thread's CPU per stepped sample: in ORT's step calls, and in the whole tick
+    rows = sum(e["rows"] for e in body["engines"])
+    if rows:
+        latency["model_us"] = 1e6 * sum(e.get("model_cpu_s", 0) for e in body["engines"]) / rows
+        latency["tick_us"] = 1e6 * sum(e.get("tick_cpu_s", 0) for e in body["engines"]) / rows
     # Frames stepped together per tick (one server process's /metrics; with several
     # processes, whichever answered).
     text = httpx.get(f"http://127.0.0.1:{port}/metrics", timeout=10).text

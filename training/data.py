@@ -71,7 +71,8 @@ class Normalisation:
 
     def y(self, adc: np.ndarray) -> np.ndarray:
         """Map ADC labels to normalised float32."""
-        return ((adc - self.y_mean) / self.y_std).astype(np.float32)
+        out: np.ndarray = ((adc - self.y_mean) / self.y_std).astype(np.float32)
+        return out
 
     def adc(self, y_norm: np.ndarray) -> np.ndarray:
         """Map normalised outputs back to ADC counts."""
@@ -220,7 +221,8 @@ class Windows:
 
     def index(self, trial: int, t: np.ndarray) -> np.ndarray:
         """Return row indices of the windows ending at samples ``t`` of trial ``trial``."""
-        return self.offsets[trial] + np.asarray(t)
+        rows: np.ndarray = self.offsets[trial] + np.asarray(t)
+        return rows
 
     def ends(self, stride: int = 1, labelled_only: bool = True) -> np.ndarray:
         """Return row indices of windows ending at every ``stride``-th (labelled) sample."""

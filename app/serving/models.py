@@ -64,10 +64,14 @@ class LoadedModel:
         """Return force (ADC) at the last sample of each raw window (B, T, 24) → (B,)."""
         return self.runtime.predict(x, params)
 
+    @property
+    def fsr_coeffs(self) -> NDArray[np.float64]:
+        """The version's FSR calibration polynomial, ADC → newton, highest power first."""
+        return np.asarray(self.version.fsr_calibration.coeffs, dtype=np.float64)
+
     def to_newton(self, adc: F32) -> F32:
         """Map ADC counts to newton with the version's FSR calibration polynomial."""
-        coeffs = np.asarray(self.version.fsr_calibration.coeffs, dtype=np.float64)
-        return np.polyval(coeffs, adc.astype(np.float64)).astype(np.float32)
+        return np.polyval(self.fsr_coeffs, adc.astype(np.float64)).astype(np.float32)
 
 
 class ModelCache:

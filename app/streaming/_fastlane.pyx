@@ -24,18 +24,22 @@ the stream's previous frame.
   frame goes to ``on_other_frame`` (Python, app/streaming/fastws.py).
 * ``fast_frame`` (``FastCallbacks.fast_frame``): the same for a message the socket held
   back while its previous frame was in flight.
-* ``answer_frames``: the tick's answers (``VersionEngine._answer_raw``), through
-  ``fast_answer`` (``FastCallbacks.fast_answer``). The tick itself wrote the estimates
-  to the dashboard's rows (``LiveRows.record_many``, app/streaming/live.py).
-* ``group_raw`` and ``scatter_answers``: the per-frame loops of
-  ``VersionEngine._compute_raw``.
+* ``answer_frames``: the tick's answers (``VersionEngine._answer_raw``). Each message is
+  sent from the tick's one buffer of them (app/streaming/_tick.pyx ``answer_rows``):
+  picows writes the WebSocket header into the free bytes in front of it and sends it
+  where it is, so no Python object is made per answer. ``fast_answer``
+  (``FastCallbacks.fast_answer``) does the same for one message from Python. The tick
+  itself wrote the estimates to the dashboard's rows (``LiveRows.record_many``).
+* ``group_raw``: the per-frame loop of ``VersionEngine._compute_raw``.
 
 ``tests/app/test_stream_fastlane.py`` checks them against the protocol's rules, and
 tests/app/test_stream_fastws.py the whole path over real sockets.
 """
 
+from cpython.buffer cimport PyBUF_READ
 from cpython.bytes cimport PyBytes_FromStringAndSize
-from libc.stdint cimport uint8_t, uint32_t, uint64_t
+from cpython.memoryview cimport PyMemoryView_FromMemory
+from libc.stdint cimport int64_t, uint8_t, uint32_t, uint64_t
 from libc.string cimport memcmp
 from picows.picows cimport WSFrame, WSListener, WSMsgType, WSTransport
 
@@ -203,19 +207,31 @@ def fast_frame(FastConn conn, bytes data) -> bool:
 
 def fast_answer(FastConn conn, seq, message) -> bool:
     """``FastCallbacks.fast_answer``: write a fast frame's estimates (once per frame)."""
+    cdef const uint8_t[::1] view = message
+    return _answer(conn, seq, <char*>&view[0], view.shape[0], False)
+
+
+cdef bint _answer(FastConn conn, seq, char* p, Py_ssize_t n, bint in_place) except -1:
+    """Send the n-byte estimates message at p on the connection's socket, if still open.
+
+    ``in_place``: p has 14 free bytes in front (``kernels.HEADROOM``), and picows writes
+    the frame header there and sends the message where it is; else it copies it.
+    """
     cdef FastSocket ws = <FastSocket?>conn.ws
     cdef FastStream s
     cdef WSTransport t
+    cdef bint sent = False
     if conn.s is conn._fast_s and conn.s is not None:  # still the same open stream
         s = <FastStream?>conn.s
         s.last_seq = seq
         t = ws.transport
         if t.is_disconnected or t.is_close_frame_sent:
             return False  # the peer left while its frame ran
-        t.send(WSMsgType.BINARY, message)
+        if in_place:
+            t.send_reuse_external_buffer(WSMsgType.BINARY, p, n)
+        else:
+            t.send(WSMsgType.BINARY, PyMemoryView_FromMemory(p, n, PyBUF_READ))
         sent = True
-    else:
-        sent = False
     if ws.backlog:
         ws.fast_done()
     else:
@@ -223,17 +239,39 @@ def fast_answer(FastConn conn, seq, message) -> bool:
     return sent
 
 
-def answer_frames(list raw, list messages, dict errors, rejected_type, log) -> list:
-    """``VersionEngine._answer_raw``'s loop: answer each raw frame; the answered t0s."""
+def answer_frames(list raw, list messages, const int64_t[:, ::1] where, dict errors,
+                  rejected_type, log) -> list:
+    """``VersionEngine._answer_raw``'s loop: answer each raw frame; the answered t0s.
+
+    Frame i's message is in ``messages[where[i, 0]]`` (a buffer and its spans,
+    ``_tick.answer_rows``); group −1: ``errors[i]``. An owner whose ``fast_answer`` is
+    this module's gets the message sent in place, with no Python object per frame; any
+    other owner's ``fast_answer`` gets a memoryview of it.
+    """
     cdef list t0s = []
-    cdef Py_ssize_t i
+    cdef Py_ssize_t i, g, row, cur = -1
+    cdef uint8_t[::1] buf
+    cdef const int64_t[:, ::1] spans
+    cdef int64_t a, b
+    if where.shape[0] != len(raw) or where.shape[1] != 2:
+        raise ValueError(f"answer_frames: where is {where.shape[0]}×{where.shape[1]}, "
+                         f"expected {len(raw)}×2")
     for i in range(len(raw)):
-        r = raw[i]
+        r = <tuple>raw[i]
         owner = r[3]
         try:
-            msg = messages[i]
-            if msg is not None:
-                if owner.fast_answer(r[2], msg):
+            g = where[i, 0]
+            if g >= 0:
+                if g != cur:
+                    part = <tuple>messages[g]
+                    buf, spans, cur = part[0], part[1], g
+                row = where[i, 1]
+                a, b = spans[row, 0], spans[row, 1]
+                if isinstance(owner, FastConn) and type(owner).fast_answer is fast_answer:
+                    sent = _answer(<FastConn>owner, r[2], <char*>&buf[a], b - a, a >= 14)
+                else:
+                    sent = owner.fast_answer(r[2], memoryview(part[0])[a:b])
+                if sent:
                     t0s.append(r[4])
             elif isinstance(errors[i], rejected_type):
                 owner.fast_rejected(r[1])
@@ -277,10 +315,3 @@ def group_raw(list raw):
             seqs[j] = r[2]
         out.append((key, members, b"".join(parts), slots_a, seqs_a))
     return out
-
-
-def scatter_answers(list messages, list members, msgs) -> None:
-    """Put frame j's message at ``members[j]`` (``_compute_raw``'s output)."""
-    cdef Py_ssize_t j
-    for j in range(len(members)):
-        messages[<Py_ssize_t>members[j]] = msgs[j]

@@ -25,7 +25,7 @@ from typing import Literal
 import numpy as np
 
 from app.serving.models import LoadedModel
-from app.streaming._fastlane import answer_frames, group_raw, scatter_answers
+from app.streaming._fastlane import answer_frames, group_raw
 from app.streaming.frames import (
     F32,
     STRATEGIES,
@@ -68,6 +68,7 @@ class VersionEngine(TickKernels):
         rt = model.runtime
         spec = rt.spec
         self.n_features, self.window_t = spec.n_features, spec.window
+        self.fsr_coeffs = np.ascontiguousarray(model.fsr_coeffs, np.float64)
         self._state_in = [p.input for p in spec.state_pairs]
         self._state_out = [p.output for p in spec.state_pairs]
         self.pool = StatePool(capacity, state_names=self._state_in, hidden=spec.hidden,
@@ -196,7 +197,7 @@ class VersionEngine(TickKernels):
         ``fast_rejected`` for a NaN/inf, else ``fast_failed``; one socket's failure is
         logged, not the tick's.
         """
-        t0s = answer_frames(raw, out.messages, out.errors, FrameRejected, log)
+        t0s = answer_frames(raw, out.messages, out.where, out.errors, FrameRejected, log)
         if t0s and self.on_answered is not None:
             self.on_answered(time.perf_counter() - np.array(t0s))
 
@@ -211,8 +212,9 @@ class VersionEngine(TickKernels):
         results = self._compute(batch) if batch else []
         raw_out = None
         if raw:
-            start = time.perf_counter()
+            start, c0 = time.perf_counter(), time.thread_time()
             raw_out = self._compute_raw(raw)
+            self.stats.tick_cpu_s += time.thread_time() - c0
             self.stats.ticks += not batch  # _compute counted it otherwise
             self.stats.max_batch = max(self.stats.max_batch, len(batch) + len(raw))
             self.stats.compute_s += time.perf_counter() - start
@@ -242,7 +244,7 @@ class VersionEngine(TickKernels):
 
     def _compute_raw(self, raw: list[Raw]) -> _RawOut:
         """Step the raw frames of a tick: decode, check, step and encode, per frame length."""
-        out = _RawOut([None] * len(raw), {})
+        out = _RawOut([], np.full((len(raw), 2), -1, np.int64), {})
         wall = time.time()
         for length, members, joined, slots, seqs in group_raw(raw):
             rows = (length - HEADER_BYTES) // (4 * self.n_features)
@@ -257,7 +259,9 @@ class VersionEngine(TickKernels):
                 if not members:
                     continue
             adc = self._step_rows(slots, x)
-            newton, msgs = self._encode(slots, seqs, adc)
+            newton, msgs, spans = self._encode(slots, seqs, adc)
             self.live_rows.record_many(slots, newton, None, wall)
-            scatter_answers(out.messages, members, msgs)
+            out.where[members, 0] = len(out.messages)
+            out.where[members, 1] = np.arange(len(members))
+            out.messages.append((msgs, spans))
         return out

@@ -36,7 +36,7 @@ class FrameRejected(Exception):
 class FastOwner(Protocol):
     """Who queued a raw binary frame (the callback socket path): told once per frame."""
 
-    def fast_answer(self, seq: int, message: NDArray[np.uint8]) -> bool:
+    def fast_answer(self, seq: int, message: memoryview) -> bool:
         """Write the frame's estimates message; return whether it was sent."""
 
     def fast_rejected(self, data: bytes) -> None:
@@ -54,9 +54,16 @@ Answered = Callable[[NDArray[np.float64]], None]  # server seconds of a tick's a
 
 @dataclass
 class _RawOut:
-    """A tick's answers to its raw frames, by frame: the estimates message, or an error."""
+    """A tick's answers to its raw frames.
 
-    messages: list[NDArray[np.uint8] | None]
+    ``messages``: per group of frames stepped together, one buffer of their estimates
+    messages and their (start, end) spans in it (``_tick.answer_rows``). ``where[i]`` =
+    (group, row): raw frame i's message is ``buffer[spans[row, 0]:spans[row, 1]]`` of
+    that group; group −1: no message, its error is ``errors[i]``.
+    """
+
+    messages: list[tuple[NDArray[np.uint8], NDArray[np.int64]]]
+    where: NDArray[np.int64]
     errors: dict[int, BaseException]
 
 
@@ -85,3 +92,8 @@ class EngineStats:
     rows: int = 0
     compute_s: float = 0.0
     max_batch: int = 0
+    # CPU time of the tick's thread: in ONNX Runtime's step calls (the model's own cost
+    # inside the server), and in the whole of the stateful ticks' compute (decode, gather,
+    # model, encode); the benchmark sets them against the server's CPU per sample.
+    model_cpu_s: float = 0.0
+    tick_cpu_s: float = 0.0

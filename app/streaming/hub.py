@@ -47,6 +47,8 @@ class StreamHub:
                     "slots_in_use": e.pool.in_use, "ticks": e.stats.ticks,
                     "calls": e.stats.calls, "rows": e.stats.rows,
                     "compute_s": round(e.stats.compute_s, 3),
+                    "model_cpu_s": round(e.stats.model_cpu_s, 4),
+                    "tick_cpu_s": round(e.stats.tick_cpu_s, 4),
                     "max_batch": e.stats.max_batch} for e in self.engines()]
         return {"engines": engines, "frame_latency_ms": self.frame_latency_ms()}
 

@@ -9,6 +9,7 @@ mixes these in and owns the state they read.
 
 from __future__ import annotations
 
+import time
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -16,7 +17,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from app.serving.models import LoadedModel
-from app.streaming.codec import estimates_messages
+from app.streaming._tick import answer_rows
 from app.streaming.frames import F32, EngineStats, Result, _Work
 from app.streaming.pool import StatePool
 
@@ -24,6 +25,9 @@ if TYPE_CHECKING:
     import onnxruntime as ort
 
 MAX_ROWS_PER_CALL = 2048  # B×T of one step call
+# Free bytes in front of each estimates message: picows writes the WebSocket frame header
+# (≤ 14 bytes) there and sends the message where it is (app/streaming/_fastlane.pyx).
+HEADROOM = 16
 
 
 class TickKernels:
@@ -33,6 +37,7 @@ class TickKernels:
     pool: StatePool
     stats: EngineStats
     window_t: int
+    fsr_coeffs: NDArray[np.float64]  # the model's FSR calibration (LoadedModel.fsr_coeffs)
     _step: ort.InferenceSession  # the sessions of the model's step and window graphs
     _window: ort.InferenceSession
     _step_outputs: list[str]
@@ -55,7 +60,9 @@ class TickKernels:
         forces = []
         for lo in range(0, t, chunk):
             feeds = {"x": np.ascontiguousarray(x[:, lo:lo + chunk], np.float32), **state, **ctx}
+            c0 = time.thread_time()
             outs = self._step.run(self._step_outputs, feeds)
+            self.stats.model_cpu_s += time.thread_time() - c0
             # artifacts.json pairs each output with its input explicitly (never by name order).
             state = dict(zip(self._state_in, outs[1:], strict=True))
             forces.append(outs[0])
@@ -112,20 +119,18 @@ class TickKernels:
                 for a, n, lo, hi, h in zip(parts, newton, low, high, has, strict=True)]
 
     def _encode(self, slots: NDArray[np.int64], seqs: NDArray[np.uint64], adc: F32
-                ) -> tuple[F32, list[NDArray[np.uint8]]]:
+                ) -> tuple[F32, NDArray[np.uint8], NDArray[np.int64]]:
         """Return the (B, n) newton values and the B binary estimates messages.
 
-        Frames with and without a conformal interval may share the tick: the interval
-        rows are encoded apart, so each message has exactly the fields of its stream.
+        The messages are one buffer, frame j's at ``spans[j, 0]:spans[j, 1]`` after
+        ``HEADROOM`` bytes where the socket writes its frame header; a frame
+        whose slot has a conformal half-width gets the interval fields, the others not,
+        so each message has exactly the fields of its stream (``_tick.answer_rows``,
+        compiled: the calibration polynomial and the layout of client.wire).
         """
-        newton = self.model.to_newton(adc)
-        q = self.pool.half_width[slots]
-        known = ~np.isnan(q)
-        msgs = estimates_messages(seqs, adc, newton)
-        if not known.any():
-            return newton, list(msgs)
-        qk = q[known, None].astype(np.float32)
-        low = self.model.to_newton(adc[known] - qk)
-        high = self.model.to_newton(adc[known] + qk)
-        with_iv = iter(estimates_messages(seqs[known], adc[known], newton[known], low, high))
-        return newton, [next(with_iv) if k else m for k, m in zip(known, msgs, strict=True)]
+        adc = np.ascontiguousarray(adc, np.float32)
+        newton = np.empty_like(adc)
+        buf, spans = answer_rows(adc, np.ascontiguousarray(slots, np.int64),
+                                 np.ascontiguousarray(seqs, np.uint64), self.fsr_coeffs,
+                                 self.pool.half_width, newton, HEADROOM)
+        return newton, buf, spans

@@ -8,6 +8,8 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
+from app.streaming._tick import record_rows
+
 F32 = NDArray[np.float32]
 
 
@@ -42,18 +44,15 @@ class LiveRows:
 
     def record_many(self, slots: NDArray[np.int64], est: F32, fsr: F32 | None = None,
                     now: float | None = None) -> None:
-        """Append each slot's frame: ``est`` (and ``fsr``) are (B, n); the slots distinct."""
-        h, n = self.history, est.shape[1]
-        seen = self.count[slots]
-        if n > h:  # only the newest `history` samples of a long frame are kept
-            est, fsr, seen = est[:, -h:], None if fsr is None else fsr[:, -h:], seen + n - h
-        pos = (seen[:, None] + np.arange(est.shape[1])) % h
-        rows = slots[:, None]
-        self.est[rows, pos] = est
-        self.fsr[rows, pos] = np.nan if fsr is None else fsr
-        self.count[slots] += n
-        self.frames[slots] += 1
-        self.last_seen[slots] = time.time() if now is None else now
+        """Append each slot's frame: ``est`` (and ``fsr``) are (B, n); the slots distinct.
+
+        Only the newest ``history`` samples of a longer frame are kept. Compiled
+        (``_tick.record_rows``): the numpy calls it replaces cost ~35 µs a tick.
+        """
+        record_rows(self.est, self.fsr, self.count, self.frames, self.last_seen,
+                    np.ascontiguousarray(slots, np.int64), np.ascontiguousarray(est, np.float32),
+                    None if fsr is None else np.ascontiguousarray(fsr, np.float32),
+                    time.time() if now is None else now)
 
     def since(self, slot: int, after: int) -> tuple[int, F32, F32]:
         """Return (first index, estimates, FSR) of a slot's samples after index ``after``."""

@@ -1,8 +1,9 @@
 """A preallocated pool of stream slots: recurrent state and per-row context inputs.
 
 Every live stateful stream owns one row of each array. A tick gathers the rows of the
-streams it steps (fancy indexing copies them into contiguous batch arrays), runs one
-ONNX Runtime call and scatters the new state back. Nothing is allocated per stream at
+streams it steps (copied into contiguous batch arrays by ``take_rows``, compiled in
+app/streaming/_tick.pyx: numpy's fancy indexing cost a few µs a call), runs one ONNX
+Runtime call and scatters the new state back (``put_rows``). Nothing is allocated per stream at
 run time, and freeing a slot only returns its index.
 """
 
@@ -13,6 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from app.streaming._tick import put_rows, take_rows
 from runtime.onnx_runtime import ContextParams
 
 F32 = NDArray[np.float32]
@@ -70,14 +72,25 @@ class StatePool:
 
     def context_rows(self, idx: I64) -> dict[str, F32]:
         """Gather the context inputs of the given slots."""
-        return {"gamma": self.gamma[idx], "beta": self.beta[idx],
-                "readout_w": self.readout_w[idx], "readout_b": self.readout_b[idx]}
+        idx = np.ascontiguousarray(idx, np.int64)
+        return {"gamma": _take(self.gamma, idx), "beta": _take(self.beta, idx),
+                "readout_w": _take(self.readout_w, idx),
+                "readout_b": _take(self.readout_b[:, None], idx)[:, 0]}
 
     def gather_state(self, idx: I64) -> dict[str, F32]:
         """Gather the recurrent state of the given slots."""
-        return {n: arr[idx] for n, arr in self.state.items()}
+        idx = np.ascontiguousarray(idx, np.int64)
+        return {n: _take(arr, idx) for n, arr in self.state.items()}
 
     def scatter_state(self, idx: I64, new: dict[str, F32]) -> None:
         """Write the new recurrent state of the given slots back."""
+        idx = np.ascontiguousarray(idx, np.int64)
         for n, arr in self.state.items():
-            arr[idx] = new[n]
+            put_rows(arr, idx, np.ascontiguousarray(new[n], np.float32))
+
+
+def _take(src: F32, idx: I64) -> F32:
+    """``src[idx]`` for a (rows, width) float32 array."""
+    out = np.empty((len(idx), src.shape[1]), np.float32)
+    take_rows(src, idx, out)
+    return out

@@ -19,9 +19,10 @@ class _Model:
     """The part of a LoadedModel the engine uses."""
 
     runtime: Runtime
+    fsr_coeffs = np.array([1 / 120.0, 0.0])  # 1 N = 120 ADC
 
     def to_newton(self, adc: np.ndarray) -> np.ndarray:
-        return (adc / 120.0).astype(np.float32)
+        return np.polyval(self.fsr_coeffs, adc.astype(np.float64)).astype(np.float32)
 
 
 def _contexts(rt: Runtime, n: int) -> list[ContextParams]:
@@ -136,9 +137,11 @@ def test_raw_frames_estimates_reach_the_dashboard_rows(backbone_dir: Path) -> No
         raw = [(s, encode_binary(seq, raw_samples(rt, 10, seed=10 * seq + s)), seq, None, 0.0)
                for s in slots]
         out = engine._compute_raw(raw)  # type: ignore[arg-type]  # no owner is called
-        for (slot, *_), msg in zip(raw, out.messages, strict=True):
-            assert msg is not None
-            sent[slot].append(decode_estimates(msg.tobytes()).newton)
+        (buf, spans), = out.messages  # one group: every frame has 10 rows
+        for (slot, *_), (group, row) in zip(raw, out.where, strict=True):
+            assert group == 0
+            msg = buf[spans[row, 0]:spans[row, 1]].tobytes()
+            sent[slot].append(decode_estimates(msg).newton)
     for slot in slots:
         first, est, fsr = engine.live_rows.since(slot, 0)
         assert first == 5  # 30 samples seen, the newest 25 kept

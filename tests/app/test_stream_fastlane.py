@@ -249,14 +249,16 @@ def test_answer_frames_hands_each_frame_its_answer(caplog: pytest.LogCaptureFixt
     owners = [_Owner(), _Owner(sent=False), _Owner(), _Owner(), _Owner(fail=True)]
     raw = [(i, b"frame%d" % i, 10 + i, o, 100.0 + i) for i, o in enumerate(owners)]
     failed = ValueError("tick")
-    messages = ["m0", "m1", None, None, "m4"]
+    buf = np.frombuffer(b"..m0..m1m4", np.uint8).copy()
+    messages = [(buf, np.array([[2, 4], [8, 10]])), (buf, np.array([[6, 8]]))]
+    where = np.array([[0, 0], [1, 0], [-1, 0], [-1, 0], [0, 1]])
     errors: dict[int, BaseException] = {2: FrameRejected(), 3: failed}
     with caplog.at_level(logging.ERROR):
-        t0s = _fastlane.answer_frames(raw, messages, errors, FrameRejected,
+        t0s = _fastlane.answer_frames(raw, messages, where, errors, FrameRejected,
                                       logging.getLogger("test"))
     assert t0s == [100.0]  # answered and sent: frame 0 only
-    assert owners[0].calls == [("answer", 10, "m0")]
-    assert owners[1].calls == [("answer", 11, "m1")]
+    assert [(c[0], c[1], bytes(c[2])) for c in owners[0].calls] == [("answer", 10, b"m0")]
+    assert [(c[0], c[1], bytes(c[2])) for c in owners[1].calls] == [("answer", 11, b"m1")]
     assert owners[2].calls == [("rejected", b"frame2")]
     assert owners[3].calls == [("failed", failed)]
     assert "stream frame callback failed" in caplog.text  # frame 4's, logged, not raised
@@ -275,6 +277,3 @@ def test_group_raw_groups_by_length_in_order_with_slots_and_seqs() -> None:
     assert seqs.dtype == np.uint64
     assert seqs.tolist() == [1, 2**63 + 5]
     assert groups[len(b)][0] == [1]
-    messages: list[Any] = [None] * 3
-    _fastlane.scatter_answers(messages, [2, 0], ["m2", "m0"])
-    assert messages == ["m0", None, "m2"]

@@ -14,6 +14,10 @@ frames), so the load generator never shares the server's interpreter. Each robot
 Server CPU is read from /proc (user + system time of the server process over the run).
 "× engine alone" divides it by the engine's own CPU per sample (one tick of all robots,
 no sockets), timed for 1 s on the server's core right before and right after the run.
+"in server: model / tick" is the server's own count (thread CPU time) of its ONNX Runtime
+step calls and of its whole stateful ticks, per stepped sample: the model's cost inside
+the server, to set against the engine alone; the rest of the server's CPU is the sockets,
+the event loop and the frame path.
 Each strategy gets a fresh server: ``batched`` (the engine), ``naive`` (recompute a full
 window per sample, one call per frame) and optionally ``unbatched`` (state, one call per
 frame). Inputs are synthetic raw samples around the model's normalisation; the backbone
@@ -140,6 +144,10 @@ def main() -> None:
                     default=float(os.environ.get("TIPFORCE_STREAM_MIN_TICK_INTERVAL_S", 0.005)),
                     help="the server's TIPFORCE_STREAM_MIN_TICK_INTERVAL_S (and the paced "
                          "engine's tick interval)")
+    ap.add_argument("--idle-spinner", action="store_true",
+                    help="a SCHED_IDLE busy loop on CPU 0 for the whole bench (another "
+                         "process): the core never halts, as with the kernel's idle=poll; "
+                         "a diagnostic of the VM's idle penalty, not a setting of the server")
     ap.add_argument("--profile", type=Path, default=None,
                     help="py-spy the server during each run into DIR/<server>_<robots>")
     ap.add_argument("--profile-format", choices=("flamegraph", "raw"), default="flamegraph")
@@ -147,8 +155,24 @@ def main() -> None:
     os.environ["TIPFORCE_STREAM_MIN_TICK_INTERVAL_S"] = str(args.tick_floor_s)  # the server's
     if args.cpu_latency_us is not None:  # the server holds it too (its own setting)
         os.environ["TIPFORCE_STREAM_CPU_LATENCY_US"] = str(args.cpu_latency_us)
-    with cpu_latency(args.cpu_latency_us):  # and the engine-alone timings run under it
-        _bench(args)
+    spinner = subprocess.Popen([sys.executable, "-c", _SPINNER]) if args.idle_spinner else None
+    try:
+        with cpu_latency(args.cpu_latency_us):  # and the engine-alone timings run under it
+            _bench(args)
+    finally:
+        if spinner is not None:
+            spinner.kill()
+
+
+# The lowest scheduling class: it runs only when CPU 0 would otherwise idle, and any other
+# task preempts it at once; its CPU time is not the server's (nor the engine's).
+_SPINNER = """
+import os
+os.sched_setaffinity(0, {0})
+os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+while True:
+    pass
+"""
 
 
 def _bench(args: argparse.Namespace) -> None:
@@ -234,7 +258,7 @@ def _bench(args: argparse.Namespace) -> None:
                 res["engine_paced_us"] = engine_paced_cpu_us(
                     backbone, per_tick, args.frame, args.tick_floor_s, cpus=core)
             label = f"{ws} {strategy}" + {None: "", True: " (offload)", False: " (inline)"}[
-                args.offload] + (
+                args.offload] + (" +idle spinner" if args.idle_spinner else "") + (
                 f" ×{args.server_workers} procs" if args.server_workers > 1 else "") + (
                 " pinned" if pinned else "")
             row = {"strategy": label,
@@ -250,7 +274,7 @@ def _bench(args: argparse.Namespace) -> None:
                 "late", "dropped", "frames/tick", "server CPU", "kernel share", "gen CPU",
                 "loadavg", "µs CPU/sample steady (whole run)",
                 "engine alone µs before / after", "× engine alone steady (whole run)",
-                "engine paced µs (× it)", "kept rate"):
+                "engine paced µs (× it)", "in server: model / tick µs", "kept rate"):
         table.add_column(col, justify="right")
     engine_us = {e["robots"]: e["cpu_us_per_sample"] for e in eng
                  if e["strategy"] == "batched"}
@@ -278,6 +302,8 @@ def _bench(args: argparse.Namespace) -> None:
                       f"{steady / eng_us:.2f}× ({per / eng_us:.2f}×)" if eng_us else "—",
                       f"{r['engine_paced_us']:.2f} ({steady / r['engine_paced_us']:.2f}×)"
                       if r.get("engine_paced_us") else "—",
+                      f"{r['server_ms']['model_us']:.2f} / {r['server_ms']['tick_us']:.2f}"
+                      if "model_us" in r["server_ms"] else "—",
                       "yes" if kept(r, args.rate, args.frame) else "no")
     console.print(table)
     for label in dict.fromkeys(r["strategy"] for r in rows):

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import logging
 import os
+import struct
 from pathlib import Path
 
 import httpx
@@ -11,7 +13,7 @@ import pytest
 from app.background import running
 from app.main import create_app
 from app.settings import Settings
-from app.streaming.cpu_latency import DEVICE, CpuLatencyError, cpu_latency, current
+from app.streaming.cpu_latency import DEVICE, CpuLatencyError, cpu_latency, current, idle_driver
 
 needs_device = pytest.mark.skipif(not os.access(DEVICE, os.W_OK),
                                   reason=f"{DEVICE} is not writable here")
@@ -43,3 +45,22 @@ def test_the_server_holds_the_request_while_it_runs(tmp_path: Path,
         assert httpx.get(f"{url}/v2/health/live").is_success
         assert current() == min(before, 3)
     assert current() == before
+
+
+def test_without_a_cpuidle_driver_the_request_is_held_and_said_to_do_nothing(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """Only a cpuidle driver reads the request: without one, a warning says so."""
+    device = tmp_path / "cpu_dma_latency"
+    device.write_bytes(b"")
+    driver = tmp_path / "current_driver"
+    driver.write_text("none\n")
+    assert idle_driver(driver) == "none"
+    with caplog.at_level(logging.WARNING), cpu_latency(0, device, driver):
+        pass
+    assert "has no effect here: no cpuidle driver" in caplog.text
+    assert device.read_bytes() == struct.pack("i", 0)
+    caplog.clear()
+    driver.write_text("intel_idle\n")
+    with caplog.at_level(logging.WARNING), cpu_latency(0, device, driver):
+        pass
+    assert "no effect" not in caplog.text

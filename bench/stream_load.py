@@ -144,6 +144,9 @@ def main() -> None:
                     default=float(os.environ.get("TIPFORCE_STREAM_MIN_TICK_INTERVAL_S", 0.005)),
                     help="the server's TIPFORCE_STREAM_MIN_TICK_INTERVAL_S (and the paced "
                          "engine's tick interval)")
+    ap.add_argument("--coalesce-reads", action="store_true",
+                    help="the server's TIPFORCE_STREAM_COALESCE_READS: read the sockets in "
+                         "one burst per tick under load (HTTP waits up to a tick)")
     ap.add_argument("--idle-spinner", action="store_true",
                     help="a SCHED_IDLE busy loop on CPU 0 for the whole bench (another "
                          "process): the core never halts, as with the kernel's idle=poll; "
@@ -153,6 +156,8 @@ def main() -> None:
     ap.add_argument("--profile-format", choices=("flamegraph", "raw"), default="flamegraph")
     args = ap.parse_args()
     os.environ["TIPFORCE_STREAM_MIN_TICK_INTERVAL_S"] = str(args.tick_floor_s)  # the server's
+    if args.coalesce_reads:
+        os.environ["TIPFORCE_STREAM_COALESCE_READS"] = "true"
     if args.cpu_latency_us is not None:  # the server holds it too (its own setting)
         os.environ["TIPFORCE_STREAM_CPU_LATENCY_US"] = str(args.cpu_latency_us)
     spinner = subprocess.Popen([sys.executable, "-c", _SPINNER]) if args.idle_spinner else None
@@ -259,6 +264,7 @@ def _bench(args: argparse.Namespace) -> None:
                     backbone, per_tick, args.frame, args.tick_floor_s, cpus=core)
             label = f"{ws} {strategy}" + {None: "", True: " (offload)", False: " (inline)"}[
                 args.offload] + (" +idle spinner" if args.idle_spinner else "") + (
+                " +coalesced reads" if args.coalesce_reads else "") + (
                 f" ×{args.server_workers} procs" if args.server_workers > 1 else "") + (
                 " pinned" if pinned else "")
             row = {"strategy": label,

@@ -26,6 +26,7 @@ import numpy as np
 
 from app.serving.models import LoadedModel
 from app.streaming._fastlane import answer_frames, group_raw
+from app.streaming.coalesce import ReadCoalescer
 from app.streaming.frames import (
     F32,
     STRATEGIES,
@@ -56,11 +57,15 @@ class VersionEngine(TickKernels):
 
     def __init__(self, model: LoadedModel, *, capacity: int, strategy: Strategy = "batched",
                  executor: ThreadPoolExecutor | None = None, offload: bool = True,
-                 min_tick_interval_s: float = 0.0, history: int = 1500) -> None:
+                 min_tick_interval_s: float = 0.0, history: int = 1500,
+                 coalescer: ReadCoalescer | None = None) -> None:
         # Ticks start at least this far apart: each costs a thread hand-off and an ONNX
         # Runtime call (~0.1 ms) whatever its size, so at light load one tick per frame
         # cost ten times the engine's own CPU per sample (docs/results/streaming.md).
         self.min_tick_interval_s = min_tick_interval_s
+        # Opt-in: after a loaded tick, the loop sleeps until shortly before the next one,
+        # so it reads the frames of that tick in one burst (app/streaming/coalesce.py).
+        self.coalescer = coalescer
         if strategy not in STRATEGIES:
             raise ValueError(f"unknown stream strategy {strategy!r}; expected one of "
                              f"{', '.join(STRATEGIES)}")
@@ -188,6 +193,9 @@ class VersionEngine(TickKernels):
                     self._deferred_release.discard(slot)
                     self._history.pop(slot, None)
                     self.pool.release(slot)
+            if self.coalescer is not None:
+                self.coalescer.after_tick(id(self), len(batch) + len(raw),
+                                          last + self.min_tick_interval_s, loop.time())
 
     def _answer_raw(self, raw: list[Raw], out: _RawOut) -> None:
         """Hand each raw frame its answer (loop thread); report the answered ones' times.
@@ -203,6 +211,8 @@ class VersionEngine(TickKernels):
 
     def close(self) -> None:
         """Stop the tick loop."""
+        if self.coalescer is not None:
+            self.coalescer.forget(id(self))
         if self._task is not None:
             self._task.cancel()
 

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from app.serving.models import LoadedModel
 from app.state import Services
+from app.streaming.coalesce import ReadCoalescer
 from app.streaming.engine import VersionEngine
 from app.streaming.live import LiveBoard
 from app.streaming.metrics import FRAME_SECONDS, FRAMES, observe_many
@@ -37,6 +38,7 @@ class StreamHub:
         # One worker: ticks of all versions run one after another while the event loop
         # (the other core) reads and writes sockets.
         self._executor = ThreadPoolExecutor(1, thread_name_prefix="tf-stream")
+        self._coalescer = ReadCoalescer() if self.settings.coalesce_reads else None
         self._lock = threading.Lock()
         self.shared = (SharedBoard(self.settings.shared_dir, self.live, self.counters)
                        if self.settings.shared_dir else None)
@@ -80,7 +82,8 @@ class StreamHub:
                                     strategy=self.settings.strategy, executor=self._executor,
                                     offload=offload_ticks(self.settings.offload),
                                     min_tick_interval_s=self.settings.min_tick_interval_s,
-                                    history=self.settings.history_samples)
+                                    history=self.settings.history_samples,
+                                    coalescer=self._coalescer)
                 eng.on_answered = partial(self._answered, FRAMES.labels(model=model.version.ref))
                 self._engines[model.version.id] = eng
                 _freeze_heap()

@@ -35,9 +35,14 @@ class StreamSettings(BaseSettings):
     # 5 ms: at 300 robots ~45 frames share a tick, where ONNX Runtime's cost per sample
     # has flattened out (docs/results/streaming.md), well inside a 33 ms frame period.
     min_tick_interval_s: float = Field(default=0.005, ge=0, le=0.05)
+    # Opt-in: under stream load the event loop reads its sockets in one burst per tick
+    # instead of waking per frame (~5 % less server CPU per sample against the model
+    # here), at the price of HTTP requests and control messages waiting up to one tick
+    # interval (app/streaming/coalesce.py).
+    coalesce_reads: bool = False
     # A PM QoS CPU wake-up latency (µs) held while the server runs: 0 keeps idle cores
-    # polling instead of halting, so a tick after an idle gap runs at full speed (19 % less
-    # server CPU per sample at 300 robots here; app/streaming/cpu_latency.py). Unset: none.
+    # polling instead of halting, where a cpuidle driver honours it (not on the VMs this
+    # project is measured on: app/streaming/cpu_latency.py). Unset: none.
     cpu_latency_us: int | None = Field(default=None, ge=0)
     history_samples: int = Field(default=1500, ge=10,
                                  description="Recent samples kept per stream for the dashboard.")

@@ -102,9 +102,10 @@ def merge_table4(parts: list[Path], out: Path, *, command: str = "",
     seeds = sorted((s for d in docs for s in d["seeds"]), key=lambda s: int(s["seed"]))
     if len({s["seed"] for s in seeds}) != len(seeds):
         raise ValueError("the runs share a seed; merge runs over disjoint seeds")
-    doc: dict[str, Any] = dict(docs[0]) | {"seeds": seeds, "command": command or docs[0].get("command", ""),
-                           "notes": list(notes or []) + [n for d in docs for n in d["notes"]],
-                           "merged_from": [str(p) for p in parts]}
+    doc: dict[str, Any] = dict(docs[0]) | {
+        "seeds": seeds, "command": command or docs[0].get("command", ""),
+        "notes": list(notes or []) + [n for d in docs for n in d["notes"]],
+        "merged_from": [str(p) for p in parts]}
     doc["config"] = dict(doc["config"]) | {"seeds": [s["seed"] for s in seeds]}
     out.mkdir(parents=True, exist_ok=True)
     (out / "table4.json").write_text(json.dumps(doc, indent=1, default=float) + "\n")

@@ -47,28 +47,31 @@ cdef inline void _check_rows(Py_ssize_t nrows, const int64_t[::1] idx, str name)
 
 def take_rows(const float[:, ::1] src, const int64_t[::1] idx, float[:, ::1] out) -> None:
     """``out[:] = src[idx]`` (float32 rows)."""
-    if out.shape[0] != idx.shape[0] or out.shape[1] != src.shape[1]:
-        raise ValueError(f"take_rows: out is {out.shape[0]}×{out.shape[1]}, expected "
-                         f"{idx.shape[0]}×{src.shape[1]}")
-    _check_rows(src.shape[0], idx, "take_rows")
-    cdef Py_ssize_t j, w = src.shape[1]
-    if w == 0:
-        return
-    for j in range(idx.shape[0]):
-        memcpy(&out[j, 0], &src[idx[j], 0], w * sizeof(float))
+    _copy_rows(out, src, idx, True, "take_rows")
 
 
 def put_rows(float[:, ::1] dst, const int64_t[::1] idx, const float[:, ::1] src) -> None:
     """``dst[idx] = src`` (float32 rows; a repeated index: the last row wins, as numpy)."""
-    if src.shape[0] != idx.shape[0] or src.shape[1] != dst.shape[1]:
-        raise ValueError(f"put_rows: src is {src.shape[0]}×{src.shape[1]}, expected "
-                         f"{idx.shape[0]}×{dst.shape[1]}")
-    _check_rows(dst.shape[0], idx, "put_rows")
-    cdef Py_ssize_t j, w = dst.shape[1]
+    _copy_rows(dst, src, idx, False, "put_rows")
+
+
+cdef void _copy_rows(float[:, ::1] dst, const float[:, ::1] src, const int64_t[::1] idx,
+                     bint gather, str name) except *:
+    """gather: ``dst[j] = src[idx[j]]``; else ``dst[idx[j]] = src[j]``."""
+    cdef Py_ssize_t j, w = src.shape[1]
+    cdef Py_ssize_t packed = dst.shape[0] if gather else src.shape[0]  # the batch side
+    if packed != idx.shape[0] or dst.shape[1] != w:
+        raise ValueError(f"{name}: {'out' if gather else 'src'} is {packed}×"
+                         f"{dst.shape[1] if gather else w}, expected {idx.shape[0]}×"
+                         f"{w if gather else dst.shape[1]}")
+    _check_rows(src.shape[0] if gather else dst.shape[0], idx, name)
     if w == 0:
         return
     for j in range(idx.shape[0]):
-        memcpy(&dst[idx[j], 0], &src[j, 0], w * sizeof(float))
+        if gather:
+            memcpy(&dst[j, 0], &src[idx[j], 0], w * sizeof(float))
+        else:
+            memcpy(&dst[idx[j], 0], &src[j, 0], w * sizeof(float))
 
 
 cdef inline float _newton(const double[::1] c, float adc) noexcept nogil:

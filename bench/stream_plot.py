@@ -53,6 +53,9 @@ def main() -> None:
                                     fontsize=7, xytext=(4, -10), textcoords="offset points")
         eng = sorted((e["robots"], e["cpu_us_per_sample"]) for e in doc["engine"]
                      if e["strategy"] == "batched")
+        if not eng:  # --no-engine runs: the engine alone timed around each run instead
+            eng = sorted({r["robots"]: sum(r["engine_us"]) / 2 for r in doc["socket"]
+                          if r.get("engine_us")}.items())
         if eng and not engine_drawn:
             xs, ys = zip(*eng, strict=True)
             ax_cpu.plot(xs, ys, "k--", label="engine alone")

@@ -30,7 +30,8 @@ the stream's previous frame.
   where it is, so no Python object is made per answer. ``fast_answer``
   (``FastCallbacks.fast_answer``) does the same for one message from Python. The tick
   itself wrote the estimates to the dashboard's rows (``LiveRows.record_many``).
-* ``group_raw``: the per-frame loop of ``VersionEngine._compute_raw``.
+* ``group_raw``: the per-frame loop of ``VersionEngine._compute_raw``: each frame's rows
+  copied once into the tick's input array.
 
 ``tests/app/test_stream_fastlane.py`` checks them against the protocol's rules, and
 tests/app/test_stream_fastws.py the whole path over real sockets.
@@ -40,7 +41,7 @@ from cpython.buffer cimport PyBUF_READ
 from cpython.bytes cimport PyBytes_FromStringAndSize
 from cpython.memoryview cimport PyMemoryView_FromMemory
 from libc.stdint cimport int64_t, uint8_t, uint32_t, uint64_t
-from libc.string cimport memcmp
+from libc.string cimport memcmp, memcpy
 from picows.picows cimport WSFrame, WSListener, WSMsgType, WSTransport
 
 from client.wire import FRAME_MAGIC, HEADER_BYTES, KIND_SAMPLES
@@ -285,13 +286,17 @@ def answer_frames(list raw, list messages, const int64_t[:, ::1] where, dict err
 def group_raw(list raw):
     """Group a tick's raw frames by message length (all one length in practice).
 
-    For ``VersionEngine._compute_raw``: per length, the frames' indices in ``raw``, their
-    messages joined in that order, and their slots (int64) and seqs (uint64) as arrays.
+    For ``VersionEngine._compute_raw``: per length, the frames' indices in ``raw`` (int64), their rows as one contiguous (m, rows, width)
+    float32 array (each frame's payload copied once, straight from its message: no
+    joined copy, no strided view to copy again for ONNX Runtime), and their slots
+    (int64) and seqs (uint64). ``_take`` checked every header (width, rows, length).
     """
     import numpy as np
 
     cdef dict groups = {}
-    cdef Py_ssize_t i, j, m
+    cdef Py_ssize_t i, j, m, rows, payload
+    cdef uint32_t width
+    cdef const uint8_t* p
     for i in range(len(raw)):
         key = len(<bytes>(<tuple>raw[i])[1])
         members = groups.get(key)
@@ -300,18 +305,28 @@ def group_raw(list raw):
         else:
             (<list>members).append(i)
     out = []
-    cdef long long[::1] slots
+    cdef long long[::1] slots, index
     cdef unsigned long long[::1] seqs
+    cdef uint8_t[::1] dst
     for key, members in groups.items():
         m = len(members)
+        p = <const uint8_t*><const char*>(<bytes>(<tuple>raw[<Py_ssize_t>(<list>members)[0]])[1])
+        width = <uint32_t>p[6] | (<uint32_t>p[7] << 8)
+        payload = <Py_ssize_t>key - _HEAD
+        rows = payload // (4 * width) if width else 0
+        x_a = np.empty((m, rows, width), np.float32)
+        index_a = np.empty(m, np.int64)
         slots_a = np.empty(m, np.int64)
         seqs_a = np.empty(m, np.uint64)
-        slots, seqs = slots_a, seqs_a
-        parts = []
+        index, slots, seqs = index_a, slots_a, seqs_a
+        dst = x_a.reshape(-1).view(np.uint8)
         for j in range(m):
-            r = <tuple>raw[<Py_ssize_t>(<list>members)[j]]
-            parts.append(r[1])
+            index[j] = <Py_ssize_t>(<list>members)[j]
+            r = <tuple>raw[index[j]]
+            p = <const uint8_t*><const char*>(<bytes>r[1])
+            if payload:
+                memcpy(&dst[j * payload], p + _HEAD, payload)
             slots[j] = r[0]
             seqs[j] = r[2]
-        out.append((key, members, b"".join(parts), slots_a, seqs_a))
+        out.append((index_a, x_a, slots_a, seqs_a))
     return out

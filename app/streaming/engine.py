@@ -44,7 +44,6 @@ from app.streaming.kernels import MAX_ROWS_PER_CALL, TickKernels
 from app.streaming.live import LiveRows
 from app.streaming.metrics import TICK_ROWS
 from app.streaming.pool import StatePool
-from client.wire import HEADER_BYTES
 
 __all__ = ["F32", "MAX_ROWS_PER_CALL", "STRATEGIES", "Answered", "EngineStats", "FastOwner",
            "FrameRejected", "Raw", "Result", "Strategy", "VersionEngine", "_RawOut", "_Work"]
@@ -256,17 +255,13 @@ class VersionEngine(TickKernels):
         """Step the raw frames of a tick: decode, check, step and encode, per frame length."""
         out = _RawOut([], np.full((len(raw), 2), -1, np.int64), {})
         wall = time.time()
-        for length, members, joined, slots, seqs in group_raw(raw):
-            rows = (length - HEADER_BYTES) // (4 * self.n_features)
-            buf = np.frombuffer(joined, np.uint8).reshape(len(members), length)
-            x = buf[:, HEADER_BYTES:].view("<f4").reshape(len(members), rows, self.n_features)
+        for members, x, slots, seqs in group_raw(raw):
             finite = np.isfinite(x).all(axis=(1, 2))
             if not finite.all():
                 for bad in np.flatnonzero(~finite):
-                    out.errors[members[bad]] = FrameRejected()
-                members = [m for m, ok in zip(members, finite, strict=True) if ok]
-                x, slots, seqs = x[finite], slots[finite], seqs[finite]
-                if not members:
+                    out.errors[int(members[bad])] = FrameRejected()
+                members, x, slots, seqs = members[finite], x[finite], slots[finite], seqs[finite]
+                if not len(members):
                     continue
             adc = self._step_rows(slots, x)
             newton, msgs, spans = self._encode(slots, seqs, adc)

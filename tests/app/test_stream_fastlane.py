@@ -24,7 +24,7 @@ from picows.picows import _make_test_ws_frame  # type: ignore[attr-defined]
 
 from app.streaming import _fastlane
 from app.streaming.frames import FrameRejected
-from client.wire import _FRAME_HEAD, FRAME_MAGIC, KIND_SAMPLES, encode_binary
+from client.wire import _FRAME_HEAD, FRAME_MAGIC, KIND_SAMPLES, decode_binary, encode_binary
 
 WIDTH, MAX_ROWS, MAX_BYTES = 24, 50, 64 * 1024
 
@@ -265,15 +265,22 @@ def test_answer_frames_hands_each_frame_its_answer(caplog: pytest.LogCaptureFixt
 
 
 def test_group_raw_groups_by_length_in_order_with_slots_and_seqs() -> None:
-    a, b, c = _frame(seq=1, rows=2), _frame(seq=2, rows=3), _frame(seq=2**63 + 5, rows=2)
+    rng = np.random.default_rng(0)
+    a, b, c = (encode_binary(seq, rng.standard_normal((rows, WIDTH)).astype(np.float32))
+               for seq, rows in ((1, 2), (2, 3), (2**63 + 5, 2)))
     raw = [(3, a, 1, None, 0.0), (1, b, 2, None, 0.0), (9, c, 2**63 + 5, None, 0.0)]
-    groups = {g[0]: g[1:] for g in _fastlane.group_raw(raw)}
-    assert sorted(groups) == [len(a), len(b)]
-    members, joined, slots, seqs = groups[len(a)]
-    assert members == [0, 2]
-    assert joined == a + c
+    groups = {x.shape[1]: (members, x, slots, seqs)
+              for members, x, slots, seqs in _fastlane.group_raw(raw)}
+    assert sorted(groups) == [2, 3]  # rows per frame
+    members, x, slots, seqs = groups[2]
+    assert members.tolist() == [0, 2]
+    assert x.dtype == np.float32
+    assert x.flags.c_contiguous
+    np.testing.assert_array_equal(x, np.stack([decode_binary(a).rows,
+                                               decode_binary(c).rows]))
     assert slots.dtype == np.int64
     assert slots.tolist() == [3, 9]
     assert seqs.dtype == np.uint64
     assert seqs.tolist() == [1, 2**63 + 5]
-    assert groups[len(b)][0] == [1]
+    assert groups[3][0].tolist() == [1]
+    np.testing.assert_array_equal(groups[3][1][0], decode_binary(b).rows)

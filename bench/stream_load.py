@@ -17,7 +17,9 @@ no sockets), timed for 1 s on the server's core right before and right after the
 "in server: model / tick" is the server's own count (thread CPU time) of its ONNX Runtime
 step calls and of its whole stateful ticks, per stepped sample: the model's cost inside
 the server, to set against the engine alone; the rest of the server's CPU is the sockets,
-the event loop and the frame path.
+the event loop and the frame path. "(× model)" divides the server's CPU per sample by it:
+unlike "× engine alone", both sides come from the same process in the same seconds, so it
+does not move with the host's speed.
 Each strategy gets a fresh server: ``batched`` (the engine), ``naive`` (recompute a full
 window per sample, one call per frame) and optionally ``unbatched`` (state, one call per
 frame). Inputs are synthetic raw samples around the model's normalisation; the backbone
@@ -280,7 +282,7 @@ def _bench(args: argparse.Namespace) -> None:
                 "late", "dropped", "frames/tick", "server CPU", "kernel share", "gen CPU",
                 "loadavg", "µs CPU/sample steady (whole run)",
                 "engine alone µs before / after", "× engine alone steady (whole run)",
-                "engine paced µs (× it)", "in server: model / tick µs", "kept rate"):
+                "engine paced µs (× it)", "in server: model / tick µs (× model)", "kept rate"):
         table.add_column(col, justify="right")
     engine_us = {e["robots"]: e["cpu_us_per_sample"] for e in eng
                  if e["strategy"] == "batched"}
@@ -308,8 +310,9 @@ def _bench(args: argparse.Namespace) -> None:
                       f"{steady / eng_us:.2f}× ({per / eng_us:.2f}×)" if eng_us else "—",
                       f"{r['engine_paced_us']:.2f} ({steady / r['engine_paced_us']:.2f}×)"
                       if r.get("engine_paced_us") else "—",
-                      f"{r['server_ms']['model_us']:.2f} / {r['server_ms']['tick_us']:.2f}"
-                      if "model_us" in r["server_ms"] else "—",
+                      f"{r['server_ms']['model_us']:.2f} / {r['server_ms']['tick_us']:.2f} "
+                      f"({steady / r['server_ms']['model_us']:.2f}×)"
+                      if r["server_ms"].get("model_us") else "—",
                       "yes" if kept(r, args.rate, args.frame) else "no")
     console.print(table)
     for label in dict.fromkeys(r["strategy"] for r in rows):

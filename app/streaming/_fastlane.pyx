@@ -215,8 +215,9 @@ def fast_answer(FastConn conn, seq, message) -> bool:
 cdef bint _answer(FastConn conn, seq, char* p, Py_ssize_t n, bint in_place) except -1:
     """Send the n-byte estimates message at p on the connection's socket, if still open.
 
-    ``in_place``: p has 14 free bytes in front (``kernels.HEADROOM``), and picows writes
-    the frame header there and sends the message where it is; else it copies it.
+    ``in_place``: p has at least 14 unused bytes in front (``kernels.HEADROOM``), and
+    picows writes the frame header there and sends the message where it is; else it
+    copies it.
     """
     cdef FastSocket ws = <FastSocket?>conn.ws
     cdef FastStream s
@@ -253,7 +254,7 @@ def answer_frames(list raw, list messages, const int64_t[:, ::1] where, dict err
     cdef Py_ssize_t i, g, row, cur = -1
     cdef uint8_t[::1] buf
     cdef const int64_t[:, ::1] spans
-    cdef int64_t a, b
+    cdef int64_t a, b, free
     if where.shape[0] != len(raw) or where.shape[1] != 2:
         raise ValueError(f"answer_frames: where is {where.shape[0]}×{where.shape[1]}, "
                          f"expected {len(raw)}×2")
@@ -268,8 +269,9 @@ def answer_frames(list raw, list messages, const int64_t[:, ::1] where, dict err
                     buf, spans, cur = part[0], part[1], g
                 row = where[i, 1]
                 a, b = spans[row, 0], spans[row, 1]
+                free = a - (spans[row - 1, 1] if row > 0 else 0)  # unused bytes before it
                 if isinstance(owner, FastConn) and type(owner).fast_answer is fast_answer:
-                    sent = _answer(<FastConn>owner, r[2], <char*>&buf[a], b - a, a >= 14)
+                    sent = _answer(<FastConn>owner, r[2], <char*>&buf[a], b - a, free >= 14)
                 else:
                     sent = owner.fast_answer(r[2], memoryview(part[0])[a:b])
                 if sent:
@@ -286,10 +288,11 @@ def answer_frames(list raw, list messages, const int64_t[:, ::1] where, dict err
 def group_raw(list raw):
     """Group a tick's raw frames by message length (all one length in practice).
 
-    For ``VersionEngine._compute_raw``: per length, the frames' indices in ``raw`` (int64), their rows as one contiguous (m, rows, width)
-    float32 array (each frame's payload copied once, straight from its message: no
-    joined copy, no strided view to copy again for ONNX Runtime), and their slots
-    (int64) and seqs (uint64). ``_take`` checked every header (width, rows, length).
+    For ``VersionEngine._compute_raw``: per length, the frames' indices in ``raw``
+    (int64), their rows as one contiguous (m, rows, width) float32 array (each frame's
+    payload copied once, straight from its message: no joined copy, no strided view to
+    copy again for ONNX Runtime), and their slots (int64) and seqs (uint64). ``_take``
+    checked every header (width, rows, length).
     """
     import numpy as np
 

@@ -3,14 +3,18 @@
 CPU seconds of the server's process tree are read from /proc (once, or sampled in a
 thread so the measured window can be cut out of the run); ``profile`` attaches py-spy
 for the measured window; ``busy_share`` says how much of a core this machine gives a
-busy loop now (other jobs on a shared machine).
+busy loop now (other jobs on a shared machine); ``idle_spinner`` keeps CPU 0 from
+halting, as a diagnostic.
 """
 
 from __future__ import annotations
 
 import os
 import subprocess
+import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -121,3 +125,30 @@ def busy_share(seconds: float = 2.0) -> float:
     while time.perf_counter() - t0 < seconds:
         pass
     return (time.process_time() - c0) / (time.perf_counter() - t0)
+
+
+# The lowest scheduling class: it runs only when CPU 0 would otherwise idle, and any other
+# task preempts it at once; its CPU time is not the server's (nor the engine's).
+_SPINNER = """
+import os
+os.sched_setaffinity(0, {0})
+os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+while True:
+    pass
+"""
+
+
+@contextmanager
+def idle_spinner(enabled: bool) -> Iterator[None]:
+    """A SCHED_IDLE busy loop on CPU 0 in its own process while the block runs (if enabled).
+
+    The core never halts, as with the kernel's ``idle=poll``: a diagnostic of the VM's idle
+    penalty (docs/results/streaming.md), not a setting of the server.
+    """
+    spinner = subprocess.Popen([sys.executable, "-c", _SPINNER]) if enabled else None
+    try:
+        yield
+    finally:
+        if spinner is not None:
+            spinner.kill()
+            spinner.wait()

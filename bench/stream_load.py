@@ -51,9 +51,11 @@ from stream_cpu import (  # noqa: E402 - watching the server: CPU, py-spy, conte
     busy_share,
     cpu_seconds,  # noqa: F401 - soak_stream.py reads it as stream_load.cpu_seconds
     cpu_times,
+    idle_spinner,
     profile,
 )
 from stream_engine import engine_cpu_us, engine_paced_cpu_us, engine_table  # noqa: E402
+from stream_report import engine_alone_table, held_lines, load_table  # noqa: E402
 from stream_server import (  # noqa: E402 - the server's side of the benchmark
     MODEL,
     export_backbone,
@@ -93,19 +95,6 @@ def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
     return merged
 
 
-def kept(row: dict[str, Any], rate: float, frame: int) -> bool:
-    """Return whether a run kept the robots' rate: ≥ 99 % of the offered samples per
-    second over the measured window, and nothing dropped."""
-    offered = row["robots"] * rate
-    return row["dropped"] == 0 and row["samples_per_s"] >= 0.99 * offered
-
-
-def _row(rows: list[dict[str, Any]], label: str, robots: int) -> dict[str, Any]:
-    return next(r for r in rows if r["strategy"] == label and r["robots"] == robots)
-
-
-
-# --- driver ------------------------------------------------------------------------------
 def main() -> None:
     """Run every strategy × robot count and print the table."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -162,30 +151,13 @@ def main() -> None:
         os.environ["TIPFORCE_STREAM_COALESCE_READS"] = "true"
     if args.cpu_latency_us is not None:  # the server holds it too (its own setting)
         os.environ["TIPFORCE_STREAM_CPU_LATENCY_US"] = str(args.cpu_latency_us)
-    spinner = subprocess.Popen([sys.executable, "-c", _SPINNER]) if args.idle_spinner else None
-    try:
-        with cpu_latency(args.cpu_latency_us):  # and the engine-alone timings run under it
-            _bench(args)
-    finally:
-        if spinner is not None:
-            spinner.kill()
-
-
-# The lowest scheduling class: it runs only when CPU 0 would otherwise idle, and any other
-# task preempts it at once; its CPU time is not the server's (nor the engine's).
-_SPINNER = """
-import os
-os.sched_setaffinity(0, {0})
-os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-while True:
-    pass
-"""
+    with idle_spinner(args.idle_spinner), cpu_latency(args.cpu_latency_us):
+        _bench(args)  # the engine-alone timings run under both too
 
 
 def _bench(args: argparse.Namespace) -> None:
     """Run the engine table and the socket runs of ``main``'s arguments."""
     from rich.console import Console
-    from rich.table import Table
 
     console = Console(width=170)
     share = busy_share()
@@ -197,19 +169,8 @@ def _bench(args: argparse.Namespace) -> None:
         backbone = export_backbone(Path(tmp) / "backbone", args.window)
         counts = [int(v) for v in args.robots.split(",")]
         eng = engine_table(backbone, counts, args.frame, args.rate) if args.engine else []
-        et = Table(title=f"engine alone: one tick = one {args.frame}-sample frame of every "
-                         "robot (median, this process, no sockets)")
-        for col in ("robots", "strategy", "tick ms", "µs/sample", "CPU µs/sample",
-                    "core share at rate", "naive/batched"):
-            et.add_column(col, justify="right")
-        for r in eng:
-            b = next(x for x in eng if x["robots"] == r["robots"] and x["strategy"] == "batched")
-            et.add_row(str(r["robots"]), r["strategy"], f"{r['tick_ms']:.2f}",
-                       f"{r['us_per_sample']:.2f}", f"{r['cpu_us_per_sample']:.2f}",
-                       f"{100 * r['core_share']:.0f}%",
-                       f"{r['tick_ms'] / b['tick_ms']:.1f}×")
         if eng:
-            console.print(et)
+            console.print(engine_alone_table(eng, args.frame))
         if args.engine_only:
             return
         setup_registry(data, backbone)
@@ -276,52 +237,9 @@ def _bench(args: argparse.Namespace) -> None:
                    "samples_per_s": res["samples"] / max(res["active_s"], args.duration),
                    **res}
             rows.append(row)
-    table = Table(title=f"stream load: {args.rate:g} Hz, {args.frame} samples/frame, "
-                        f"{args.duration:g} s per run")
-    for col in ("server", "robots", "samples/s", "p50 ms", "p99 ms", "server p50/p99 ms",
-                "late", "dropped", "frames/tick", "server CPU", "kernel share", "gen CPU",
-                "loadavg", "µs CPU/sample steady (whole run)",
-                "engine alone µs before / after", "× engine alone steady (whole run)",
-                "engine paced µs (× it)", "in server: model / tick µs (× model)", "kept rate"):
-        table.add_column(col, justify="right")
-    engine_us = {e["robots"]: e["cpu_us_per_sample"] for e in eng
-                 if e["strategy"] == "batched"}
-    nan = float("nan")
-    for r in rows:
-        # CPU per *answered* sample: meaningless when (almost) nothing was answered.
-        per = 1e6 * r["server_cpu_s"] / r["samples"] if r["samples"] else nan
-        steady = (1e6 * r["steady_cpu_s"] / r["steady_samples"] if r.get("steady_samples")
-                  else nan)
-        # the mean of the engine alone right before and after this run (same core), else
-        # the engine table's figure from the start of the bench
-        around = r.get("engine_us")
-        eng_us = sum(around) / 2 if around else engine_us.get(r["robots"])
-        table.add_row(r["strategy"], str(r["robots"]), f"{r['samples_per_s']:,.0f}",
-                      f"{r['p50_ms']:.2f}", f"{r['p99_ms']:.2f}",
-                      f"{r['server_ms'].get('p50', nan):.2f} / "
-                      f"{r['server_ms'].get('p99', nan):.2f}",
-                      f"{r['late']}/{r['expected']}", str(r["dropped"]),
-                      f"{r['server_ms'].get('frames_per_tick', nan):.1f}",
-                      f"{100 * r['server_cpu']:.0f}%",
-                      f"{100 * r.get('server_sys_share', nan):.0f}%",
-                      f"{100 * r['gen_cpu_s'] / args.duration:.0f}%",
-                      f"{r['load_before']:.1f}", f"{steady:.2f} ({per:.2f})",
-                      f"{around[0]:.2f} / {around[1]:.2f}" if around else "—",
-                      f"{steady / eng_us:.2f}× ({per / eng_us:.2f}×)" if eng_us else "—",
-                      f"{r['engine_paced_us']:.2f} ({steady / r['engine_paced_us']:.2f}×)"
-                      if r.get("engine_paced_us") else "—",
-                      f"{r['server_ms']['model_us']:.2f} / {r['server_ms']['tick_us']:.2f} "
-                      f"({steady / r['server_ms']['model_us']:.2f}×)"
-                      if r["server_ms"].get("model_us") else "—",
-                      "yes" if kept(r, args.rate, args.frame) else "no")
-    console.print(table)
-    for label in dict.fromkeys(r["strategy"] for r in rows):
-        held = [r["robots"] for r in rows if r["strategy"] == label
-                and kept(r, args.rate, args.frame)]
-        on_time = [n for n in held if _row(rows, label, n)["late"] == 0]
-        console.print(f"{label}: largest robot count that kept the rate: "
-                      f"{max(held) if held else 'none'}; of those with nothing late: "
-                      f"{max(on_time) if on_time else 'none'}")
+    console.print(load_table(rows, eng, args.rate, args.frame, args.duration))
+    for line in held_lines(rows, args.rate, args.frame):
+        console.print(line)
     if args.json:
         args.json.write_text(json.dumps({"socket": rows, "engine": eng, "busy_share": share,
                                          "load": os.getloadavg()[0]}, indent=1))

@@ -19,6 +19,7 @@ from app.routes import adaptations, contexts, models, oip
 from app.settings import Settings
 from app.state import Services
 from app.streaming import routes as streaming
+from app.streaming.coalesce import MarkTraffic
 from app.streaming.cpu_latency import cpu_latency
 from app.streaming.settings import StreamSettings
 from registry.services import Database
@@ -97,6 +98,7 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
                        burst=settings.rate_limit_burst)
     app.add_middleware(BodyLimitMiddleware, limit=settings.max_request_bytes)
     app.add_middleware(MetricsMiddleware)
+    app.add_middleware(MarkTraffic)  # HTTP keeps stream read coalescing off while it runs
     return app
 
 

@@ -4,7 +4,8 @@ CPU seconds of the server's process tree are read from /proc (once, or sampled i
 thread so the measured window can be cut out of the run); ``profile`` attaches py-spy
 for the measured window; ``busy_share`` says how much of a core this machine gives a
 busy loop now (other jobs on a shared machine); ``idle_spinner`` keeps CPU 0 from
-halting, as a diagnostic.
+halting, as a diagnostic; ``robot_rx_on`` moves the robots' loopback TCP receive onto
+their own cores.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Set
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -152,3 +153,38 @@ def idle_spinner(enabled: bool) -> Iterator[None]:
         if spinner is not None:
             spinner.kill()
             spinner.wait()
+
+
+# Loopback's receive queues: RPS (receive packet steering) masks, hex CPU bitmaps.
+_LO_RPS = Path("/sys/class/net/lo/queues")
+
+
+@contextmanager
+def robot_rx_on(cpus: Set[int] | None) -> Iterator[None]:
+    """Steer loopback's receive processing to ``cpus`` while the block runs (None: no-op).
+
+    On loopback, a send runs the receiving socket's whole TCP input (and the receiver's
+    wake-up) inside the sender's system call: each answer the server sends also does the
+    robot's receive, on the server's core (perf: 7.6-8.4 % of the server's CPU at 300
+    robots). A deployment's robots receive on their own machines. RPS on ``lo`` queues
+    that work to the robots' cores instead, as the kernel's own steering would for a NIC;
+    the masks are restored afterwards. Needs root (the sysfs files), says so otherwise.
+    """
+    if cpus is None:
+        yield
+        return
+    files = sorted(_LO_RPS.glob("rx-*/rps_cpus"))
+    if not files:
+        raise SystemExit(f"--steer-robot-rx: no {_LO_RPS}/rx-*/rps_cpus (kernel without RPS)")
+    before = {f: f.read_text().strip() for f in files}
+    mask = f"{sum(1 << c for c in cpus):x}"
+    try:
+        for f in files:
+            f.write_text(mask)
+    except PermissionError as e:
+        raise SystemExit(f"--steer-robot-rx needs root to write {e.filename}") from e
+    try:
+        yield
+    finally:
+        for f, old in before.items():
+            f.write_text(old)

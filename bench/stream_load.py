@@ -32,6 +32,7 @@ not depend on the weights.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import subprocess
@@ -53,11 +54,13 @@ from stream_cpu import (  # noqa: E402 - watching the server: CPU, py-spy, conte
     cpu_times,
     idle_spinner,
     profile,
+    robot_rx_on,
 )
 from stream_engine import engine_cpu_us, engine_paced_cpu_us, engine_table  # noqa: E402
 from stream_report import engine_alone_table, held_lines, load_table  # noqa: E402
 from stream_server import (  # noqa: E402 - the server's side of the benchmark
     MODEL,
+    HttpProbe,
     export_backbone,
     server_latency,
     setup_registry,
@@ -66,6 +69,9 @@ from stream_server import (  # noqa: E402 - the server's side of the benchmark
 
 from app.background import free_port  # noqa: E402
 from app.streaming.cpu_latency import cpu_latency  # noqa: E402
+from app.streaming.settings import StreamSettings  # noqa: E402
+
+DEFAULT_FLOOR_S = StreamSettings.model_fields["min_tick_interval_s"].default
 
 
 def run_load(port: int, robots: int, duration: float, rate: float, frame: int,
@@ -132,23 +138,33 @@ def main() -> None:
                     help="hold a PM QoS CPU latency request for the whole bench and set the "
                          "server's TIPFORCE_STREAM_CPU_LATENCY_US (0: idle cores poll)")
     ap.add_argument("--tick-floor-s", type=float,
-                    default=float(os.environ.get("TIPFORCE_STREAM_MIN_TICK_INTERVAL_S", 0.005)),
+                    default=float(os.environ.get("TIPFORCE_STREAM_MIN_TICK_INTERVAL_S",
+                                                 DEFAULT_FLOOR_S)),
                     help="the server's TIPFORCE_STREAM_MIN_TICK_INTERVAL_S (and the paced "
                          "engine's tick interval)")
-    ap.add_argument("--coalesce-reads", action="store_true",
+    ap.add_argument("--coalesce-reads", action=argparse.BooleanOptionalAction, default=None,
                     help="the server's TIPFORCE_STREAM_COALESCE_READS: read the sockets in "
-                         "one burst per tick under load (HTTP waits up to a tick)")
+                         "one burst per tick under load; default: the server's (on)")
+    ap.add_argument("--http-probe-hz", type=float, default=0.0,
+                    help="GET /v2/health/live this often during each run and report its "
+                         "latency (what a dashboard sees under stream load)")
     ap.add_argument("--idle-spinner", action="store_true",
                     help="a SCHED_IDLE busy loop on CPU 0 for the whole bench (another "
                          "process): the core never halts, as with the kernel's idle=poll; "
                          "a diagnostic of the VM's idle penalty, not a setting of the server")
+    ap.add_argument("--steer-robot-rx", action="store_true",
+                    help="with --pin: run the robots' loopback TCP receive on their cores "
+                         "(RPS on lo for the run, root), as when they are other machines; "
+                         "otherwise each answer's send also runs it on the server's core")
     ap.add_argument("--profile", type=Path, default=None,
                     help="py-spy the server during each run into DIR/<server>_<robots>")
     ap.add_argument("--profile-format", choices=("flamegraph", "raw"), default="flamegraph")
     args = ap.parse_args()
+    if args.steer_robot_rx and not (args.pin and args.server_workers == 1):
+        ap.error("--steer-robot-rx needs --pin and one server process (the robots' cores)")
     os.environ["TIPFORCE_STREAM_MIN_TICK_INTERVAL_S"] = str(args.tick_floor_s)  # the server's
-    if args.coalesce_reads:
-        os.environ["TIPFORCE_STREAM_COALESCE_READS"] = "true"
+    if args.coalesce_reads is not None:
+        os.environ["TIPFORCE_STREAM_COALESCE_READS"] = str(args.coalesce_reads).lower()
     if args.cpu_latency_us is not None:  # the server holds it too (its own setting)
         os.environ["TIPFORCE_STREAM_CPU_LATENCY_US"] = str(args.cpu_latency_us)
     with idle_spinner(args.idle_spinner), cpu_latency(args.cpu_latency_us):
@@ -182,7 +198,7 @@ def _bench(args: argparse.Namespace) -> None:
             port = free_port()
             server = start_server(data, port, strategy, offload=args.offload, ws=ws,
                                   workers=args.server_workers)
-            gen_cpus = None
+            gen_cpus: set[int] | None = None
             # One process: pinned as it would own a core. With several, uvicorn starts
             # the workers after this call, and they should spread over the cores anyway:
             # not pinned (the label says so).
@@ -200,8 +216,13 @@ def _bench(args: argparse.Namespace) -> None:
             try:
                 (u0, s0), w0 = cpu_times(server.pid), time.perf_counter()
                 sampler = CpuSampler(server.pid)
-                res = run_load(port, n, args.duration, args.rate, args.frame,
-                               args.generators, gen_cpus, args.client)
+                probe = HttpProbe(port, args.http_probe_hz) if args.http_probe_hz else None
+                with robot_rx_on(gen_cpus if args.steer_robot_rx else None), \
+                        probe or contextlib.nullcontext():
+                    res = run_load(port, n, args.duration, args.rate, args.frame,
+                                   args.generators, gen_cpus, args.client)
+                if probe is not None:
+                    res["http_probe_ms"] = probe.summary()
                 u1, s1 = cpu_times(server.pid)
                 cpu_s = (u1 - u0) + (s1 - s0)
                 # the kernel's part (socket syscalls: on loopback a send also runs the
@@ -227,7 +248,10 @@ def _bench(args: argparse.Namespace) -> None:
                     backbone, per_tick, args.frame, args.tick_floor_s, cpus=core)
             label = f"{ws} {strategy}" + {None: "", True: " (offload)", False: " (inline)"}[
                 args.offload] + (" +idle spinner" if args.idle_spinner else "") + (
-                " +coalesced reads" if args.coalesce_reads else "") + (
+                {None: "", True: " +coalesced reads", False: " (reads per frame)"}[
+                    args.coalesce_reads]) + (
+                f" floor {1000 * args.tick_floor_s:g} ms" if args.tick_floor_s != DEFAULT_FLOOR_S
+                else "") + (" +robot rx steered" if args.steer_robot_rx else "") + (
                 f" ×{args.server_workers} procs" if args.server_workers > 1 else "") + (
                 " pinned" if pinned else "")
             row = {"strategy": label,
@@ -240,6 +264,10 @@ def _bench(args: argparse.Namespace) -> None:
     console.print(load_table(rows, eng, args.rate, args.frame, args.duration))
     for line in held_lines(rows, args.rate, args.frame):
         console.print(line)
+    for r in rows:
+        if (h := r.get("http_probe_ms")) and h["n"]:
+            console.print(f"{r['strategy']} {r['robots']}: HTTP probe ({h['n']} GETs) p50 "
+                          f"{h['p50']:.2f} / p99 {h['p99']:.2f} / max {h['max']:.2f} ms")
     if args.json:
         args.json.write_text(json.dumps({"socket": rows, "engine": eng, "busy_share": share,
                                          "load": os.getloadavg()[0]}, indent=1))

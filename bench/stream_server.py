@@ -13,6 +13,7 @@ import argparse
 import os
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -168,6 +169,44 @@ def server_latency(port: int) -> dict[str, float]:
     if ticks:
         latency["frames_per_tick"] = float(found["tipforce_stream_tick_frames_sum"]) / ticks
     return latency
+
+
+class HttpProbe:
+    """GET /v2/health/live every 1/hz s on one keep-alive connection while the block runs.
+
+    What a dashboard or a health check sees of the server under stream load: with
+    coalesced reads, a request that finds the loop asleep waits up to one tick.
+    """
+
+    def __init__(self, port: int, hz: float) -> None:
+        self.url, self.period = f"http://127.0.0.1:{port}/v2/health/live", 1.0 / hz
+        self.ms: list[float] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self) -> HttpProbe:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(timeout=10)
+
+    def _run(self) -> None:
+        import httpx
+
+        with httpx.Client(timeout=5) as client:
+            while not self._stop.wait(self.period):
+                t0 = time.perf_counter()
+                client.get(self.url).raise_for_status()
+                self.ms.append(1e3 * (time.perf_counter() - t0))
+
+    def summary(self) -> dict[str, float]:
+        """p50 / p99 / max ms and the count of the probe's requests."""
+        if not self.ms:
+            return {"n": 0}
+        p50, p99 = np.percentile(self.ms, [50, 99])
+        return {"n": len(self.ms), "p50": float(p50), "p99": float(p99), "max": max(self.ms)}
 
 
 def main() -> None:

@@ -35,6 +35,7 @@ from app.schemas.oip import INPUT_NAME
 from app.serving import oip as core
 from app.serving.infer import F32, InferOutcome
 from app.state import Services
+from app.streaming.coalesce import TRAFFIC
 from registry.errors import AuthenticationError, InvalidError, RegistryError
 from registry.services import Scope
 
@@ -54,8 +55,9 @@ def rpc(fn: Handler[Req, Resp]) -> Handler[Req, Resp]:
         start = time.perf_counter()
         code = "OK"
         try:
-            self.check_rate(context)
-            return await fn(self, request, context)
+            with TRAFFIC.serving():  # no stream read coalescing while a call runs
+                self.check_rate(context)
+                return await fn(self, request, context)
         except RegistryError as exc:
             code = grpc_status_for(exc.code)
             if code == "INTERNAL":

@@ -149,14 +149,17 @@ class VersionEngine(TickKernels):
     async def _run(self) -> None:
         loop = asyncio.get_running_loop()
         assert self._wake is not None
+        # Not loop.time(): uvloop's is cached per loop iteration, and stale after the
+        # coalescer's blocking sleep (a second wait of a whole tick floor).
+        clock = time.monotonic
         last = 0.0
         while True:
             await self._wake.wait()
             self._wake.clear()
-            wait = last + self.min_tick_interval_s - loop.time()
+            wait = last + self.min_tick_interval_s - clock()
             if wait > 0:  # let more frames join this tick
                 await asyncio.sleep(wait)
-            last = loop.time()
+            last = clock()
             batch, self._pending = self._pending, []
             raw, self._raw = self._raw, []
             if not batch and not raw:
@@ -193,8 +196,11 @@ class VersionEngine(TickKernels):
                     self._history.pop(slot, None)
                     self.pool.release(slot)
             if self.coalescer is not None:
-                self.coalescer.after_tick(id(self), len(batch) + len(raw),
-                                          last + self.min_tick_interval_s, loop.time())
+                wake = self.coalescer.wake_at(id(self), len(batch) + len(raw),
+                                              last + self.min_tick_interval_s, clock())
+                if wake is not None:
+                    await asyncio.sleep(0)  # requests read before the tick start (and count)
+                    self.coalescer.sleep_until(wake, clock())
 
     def _answer_raw(self, raw: list[Raw], out: _RawOut) -> None:
         """Hand each raw frame its answer (loop thread); report the answered ones' times.

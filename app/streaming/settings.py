@@ -32,14 +32,16 @@ class StreamSettings(BaseSettings):
     offload: bool | None = None
     # The shortest time between two ticks' starts: frames arriving meanwhile share the
     # next tick (at most this much added latency; 0: a tick as soon as a frame is due).
-    # 5 ms: at 300 robots ~45 frames share a tick, where ONNX Runtime's cost per sample
-    # has flattened out (docs/results/streaming.md), well inside a 33 ms frame period.
-    min_tick_interval_s: float = Field(default=0.005, ge=0, le=0.05)
-    # Opt-in: under stream load the event loop reads its sockets in one burst per tick
-    # instead of waking per frame (~5 % less server CPU per sample against the model
-    # here), at the price of HTTP requests and control messages waiting up to one tick
-    # interval (app/streaming/coalesce.py).
-    coalesce_reads: bool = False
+    # 8 ms: at 300 robots ~70 frames share a tick. Against 5 ms it took 4-8 % off the
+    # server's CPU per sample in alternating runs, for p99 7.4 → 10.5 ms at 300 robots and
+    # 5.9 → 8.9 ms at 10, well inside a 33 ms frame period (docs/results/streaming.md,
+    # seventh session).
+    min_tick_interval_s: float = Field(default=0.008, ge=0, le=0.05)
+    # Under stream load (ticks of ≥ 8 frames) the event loop reads its sockets in one
+    # burst per tick instead of waking per frame: 3-7 % less server CPU per sample. Never
+    # while an HTTP request or gRPC call is in flight or ended < 0.25 s ago; a request that
+    # finds the loop asleep waits up to one tick (app/streaming/coalesce.py). false: off.
+    coalesce_reads: bool = True
     # A PM QoS CPU wake-up latency (µs) held while the server runs: 0 keeps idle cores
     # polling instead of halting, where a cpuidle driver honours it (not on the VMs this
     # project is measured on: app/streaming/cpu_latency.py). Unset: none.

@@ -15,7 +15,7 @@ The price: while the loop sleeps nothing else on it runs. So it never sleeps whi
 process serves anything else (``OtherTraffic``: an HTTP request or gRPC call in flight,
 or one that ended less than ``quiet_s`` ago, 0.25 s); only the first request after a quiet
 spell can wait, up to one tick interval. At 300 robots with the 8 ms floor, a GET every
-0.5 s took p50 6.0 / p99 11.7 ms, against 2.1 / 5.9 reading per frame. Control messages
+0.5 s took p50 7.0 / p99 12.1 ms, against 2.1 / 5.2 reading per frame. Control messages
 on the stream sockets (open, context, close) wait up to one tick too, as frames do.
 Below ``min_frames`` frames a tick there is little to gain, and the loop never sleeps.
 ``TIPFORCE_STREAM_COALESCE_READS=false`` turns it off.

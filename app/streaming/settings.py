@@ -32,9 +32,9 @@ class StreamSettings(BaseSettings):
     offload: bool | None = None
     # The shortest time between two ticks' starts: frames arriving meanwhile share the
     # next tick (at most this much added latency; 0: a tick as soon as a frame is due).
-    # 8 ms: at 300 robots ~70 frames share a tick. Against 5 ms it took 4-8 % off the
+    # 8 ms: at 300 robots ~70 frames share a tick. Against 5 ms it took 4-9 % off the
     # server's CPU per sample in alternating runs, for p99 7.4 → 10.5 ms at 300 robots and
-    # 5.9 → 8.9 ms at 10, well inside a 33 ms frame period (docs/results/streaming.md,
+    # 5.8 → 9.0 ms at 10, well inside a 33 ms frame period (docs/results/streaming.md,
     # seventh session).
     min_tick_interval_s: float = Field(default=0.008, ge=0, le=0.05)
     # Under stream load (ticks of ≥ 8 frames) the event loop reads its sockets in one

@@ -23,6 +23,7 @@ Below ``min_frames`` frames a tick there is little to gain, and the loop never s
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -39,16 +40,21 @@ class OtherTraffic:
 
     def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self.clock, self.in_flight, self.last_end = clock, 0, float("-inf")
+        # One loop per process in a deployment; tests run several apps in threads of one
+        # process, whose counts must not be lost (a lost -1 would end coalescing for good).
+        self._lock = threading.Lock()
 
     @contextmanager
     def serving(self) -> Iterator[None]:
         """Count one request in while the block runs (its ``await`` included)."""
-        self.in_flight += 1
+        with self._lock:
+            self.in_flight += 1
         try:
             yield
         finally:
-            self.in_flight -= 1
-            self.last_end = self.clock()
+            with self._lock:
+                self.in_flight -= 1
+                self.last_end = self.clock()
 
     def recent(self, quiet_s: float) -> bool:
         """Whether a request is in flight or ended less than ``quiet_s`` ago."""
@@ -81,14 +87,14 @@ class ReadCoalescer:
         # margin_s: wake this long before the tick is due, to read the sockets first.
         self.margin_s, self.min_frames, self._sleep = margin_s, min_frames, sleep
         self.quiet_s, self.traffic = quiet_s, traffic
-        self._due: dict[int, float] = {}  # engine id → loop time its next tick is due
+        self._due: dict[int, float] = {}  # engine id → when its next tick is due
 
     def wake_at(self, engine: int, frames: int, next_due: float, now: float) -> float | None:
-        """An engine ticked ``frames`` frames: the loop time to sleep until, or None.
+        """An engine ticked ``frames`` frames: when to sleep until, or None (too few frames).
 
-        ``now`` and ``next_due`` are the engine's clock (``time.monotonic``): shortly before the
-        earliest due tick of the loaded engines. Engines whose due time has passed (idle
-        ones) are forgotten, so they never cut a sleep short. None below ``min_frames``.
+        All times are the engine's clock (``time.monotonic``). The answer is shortly before
+        the earliest due tick of the loaded engines. Engines whose due time has passed
+        (idle ones) are forgotten, so they never cut a sleep short.
         """
         if frames < self.min_frames:
             self._due.pop(engine, None)

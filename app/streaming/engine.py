@@ -62,8 +62,8 @@ class VersionEngine(TickKernels):
         # Runtime call (~0.1 ms) whatever its size, so at light load one tick per frame
         # cost ten times the engine's own CPU per sample (docs/results/streaming.md).
         self.min_tick_interval_s = min_tick_interval_s
-        # Opt-in: after a loaded tick, the loop sleeps until shortly before the next one,
-        # so it reads the frames of that tick in one burst (app/streaming/coalesce.py).
+        # After a loaded tick, the loop sleeps until shortly before the next one, so it
+        # reads the frames of that tick in one burst (app/streaming/coalesce.py).
         self.coalescer = coalescer
         if strategy not in STRATEGIES:
             raise ValueError(f"unknown stream strategy {strategy!r}; expected one of "
@@ -149,8 +149,8 @@ class VersionEngine(TickKernels):
     async def _run(self) -> None:
         loop = asyncio.get_running_loop()
         assert self._wake is not None
-        # Not loop.time(): uvloop's is cached per loop iteration, and stale after the
-        # coalescer's blocking sleep (a second wait of a whole tick floor).
+        # Not loop.time(): uvloop's counts whole milliseconds (libuv's uv_now), which
+        # rounded the coalescer's 0.5 ms margin before a due tick away.
         clock = time.monotonic
         last = 0.0
         while True:
@@ -200,7 +200,12 @@ class VersionEngine(TickKernels):
                                               last + self.min_tick_interval_s, clock())
                 if wake is not None:
                     await asyncio.sleep(0)  # requests read before the tick start (and count)
-                    self.coalescer.sleep_until(wake, clock())
+                    if self.coalescer.sleep_until(wake, clock()) > 0:
+                        # Let the loop read what arrived meanwhile before the next tick
+                        # starts. Without it, a tick due at once (the margin rounded away
+                        # or overslept) ran without those frames: they waited one more
+                        # tick (p99 17 instead of 10 ms at 300 robots).
+                        await asyncio.sleep(0)
 
     def _answer_raw(self, raw: list[Raw], out: _RawOut) -> None:
         """Hand each raw frame its answer (loop thread); report the answered ones' times.

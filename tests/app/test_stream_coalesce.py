@@ -11,6 +11,7 @@ import httpx
 import numpy as np
 import pytest
 import tritonclient.grpc as grpcclient
+from starlette.types import Message, Receive, Scope, Send
 from websockets.sync.client import connect
 
 from app.background import free_port, running
@@ -89,6 +90,7 @@ def test_a_request_started_after_the_tick_still_cancels_its_sleep() -> None:
     traffic = OtherTraffic(clock)
     co, slept = _coalescer(traffic=traffic)
     wake = co.wake_at(1, 45, next_due=10.005, now=10.0)
+    assert wake is not None
     assert wake == pytest.approx(10.004)
     with traffic.serving():
         assert co.sleep_until(wake, 10.0) == 0.0
@@ -106,21 +108,27 @@ def test_every_http_request_counts_as_traffic_and_websockets_do_not() -> None:
     traffic = OtherTraffic(clock)
     seen: list[int] = []
 
-    async def inner(scope: dict[str, object], receive: object, send: object) -> None:
+    async def inner(scope: Scope, receive: Receive, send: Send) -> None:
         seen.append(traffic.in_flight)
         clock.t += 1.0
         if scope["path"] == "/fail":
             raise RuntimeError("the route failed")
 
+    async def receive() -> Message:
+        return {"type": "http.disconnect"}
+
+    async def send(message: Message) -> None:
+        pass
+
     app = MarkTraffic(inner, traffic)
-    asyncio.run(app({"type": "websocket", "path": "/stream"}, None, None))
+    asyncio.run(app({"type": "websocket", "path": "/stream"}, receive, send))
     assert seen == [0]
     assert traffic.last_end == float("-inf")
-    asyncio.run(app({"type": "http", "path": "/v2/health/live"}, None, None))
+    asyncio.run(app({"type": "http", "path": "/v2/health/live"}, receive, send))
     assert seen == [0, 1]
     assert traffic.last_end == 102.0
     with pytest.raises(RuntimeError):  # a failed request still ends its count
-        asyncio.run(app({"type": "http", "path": "/fail"}, None, None))
+        asyncio.run(app({"type": "http", "path": "/fail"}, receive, send))
     assert traffic.in_flight == 0
     assert traffic.last_end == 103.0
 
@@ -163,7 +171,12 @@ def test_a_coalescing_server_answers_as_stepping_alone(database: Database, tmp_p
     coalescer.quiet_s = 0.0  # the readiness poll's HTTP requests just ended
     slept: list[float] = []
     real_sleep = coalescer._sleep
-    coalescer._sleep = lambda s: (slept.append(s), real_sleep(s))
+
+    def sleep(seconds: float) -> None:
+        slept.append(seconds)
+        real_sleep(seconds)
+
+    coalescer._sleep = sleep
     frames = [raw_samples(senv.runtime, 10, seed=i) for i in range(8)]
     rt = senv.runtime
     ctx = context_params(rt.head, senv.zs[("steel", "hard")])
@@ -177,7 +190,9 @@ def test_a_coalescing_server_answers_as_stepping_alone(database: Database, tmp_p
         assert json.loads(ws.recv(timeout=10))["type"] == "opened"
         for seq, x in enumerate(frames, 1):
             ws.send(encode_binary(seq, x))
-            got = decode_estimates(ws.recv(timeout=10))
+            answer = ws.recv(timeout=10)
+            assert isinstance(answer, bytes)
+            got = decode_estimates(answer)
             assert got.seq == seq
             np.testing.assert_allclose(got.adc, want[seq - 1], atol=2e-3)
         assert httpx.get(f"{base}/v2/health/live", timeout=10).is_success

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from app.streaming.engine import VersionEngine
+from app.streaming.frames import _Work
 from runtime.onnx_runtime import ContextParams, Runtime, context_params
 from tests.app.stream_helpers import raw_samples
 
@@ -151,3 +153,59 @@ def test_raw_frames_estimates_reach_the_dashboard_rows(backbone_dir: Path) -> No
     engine.release(slots[0])
     assert engine.allocate() == slots[0]
     assert engine.live_rows.since(slots[0], 0)[1].size == 0
+
+
+
+
+def test_frames_that_arrive_while_the_loop_sleeps_join_the_next_tick(
+        backbone_dir: Path) -> None:
+    """The coalescer sleeps after a loaded tick; what arrives meanwhile must be read
+    before the next tick starts, even when that tick is due the moment the sleep ends
+    (here: no margin) and a frame is already waiting. It used to run at once without
+    them, and they waited one more tick (p99 17 instead of 10 ms in the bench).
+
+    Frames arrive as a socket's read callback queues them: robot A's second frame during
+    tick 1, robot B's first during the sleep after it."""
+    import uvloop
+
+    from app.streaming.coalesce import OtherTraffic, ReadCoalescer
+
+    rt = Runtime(backbone_dir)
+    x = raw_samples(rt, 10, seed=0)
+    works: list[_Work] = []
+    sizes: list[int] = []
+
+    def arrive(slot: int) -> None:
+        works.append(_Work(slot, "step", x, asyncio.get_running_loop().create_future()))
+        engine._enqueue(works[-1])
+
+    def sleep(rest: float) -> None:
+        if len(sizes) == 1:
+            asyncio.get_running_loop().call_soon(arrive, 1)
+        time.sleep(rest)
+
+    coalescer = ReadCoalescer(margin_s=0.0, min_frames=1, quiet_s=0.0,
+                              traffic=OtherTraffic(), sleep=sleep)
+    engine = VersionEngine(_Model(rt), capacity=2, offload=False,  # type: ignore[arg-type]
+                           min_tick_interval_s=0.05, coalescer=coalescer)
+    compute = engine._compute
+
+    def tick(batch: list[_Work]) -> list[object]:
+        sizes.append(len(batch))
+        if len(sizes) == 1:
+            asyncio.get_running_loop().call_soon(arrive, 0)
+        return list(compute(batch))
+
+    engine._compute = tick  # type: ignore[method-assign,assignment]
+
+    async def main() -> None:
+        for slot in (engine.allocate(), engine.allocate()):
+            engine.pool.set_context(slot, rt.baseline(), None)
+        arrive(0)
+        while len(works) < 3 or not all(w.future is not None and w.future.done()
+                                        for w in works):
+            await asyncio.sleep(0.01)
+        engine.close()
+
+    uvloop.run(main())
+    assert sizes[:2] == [1, 2], f"frames per tick: {sizes}"  # B joined A's second frame

@@ -88,6 +88,9 @@ class ReadCoalescer:
         self.margin_s, self.min_frames, self._sleep = margin_s, min_frames, sleep
         self.quiet_s, self.traffic = quiet_s, traffic
         self._due: dict[int, float] = {}  # engine id → when its next tick is due
+        # For the dashboard's counters: sleeps taken, their seconds, and sleeps left out
+        # because other traffic was recent.
+        self.sleeps, self.slept_s, self.kept_awake = 0, 0.0, 0
 
     def wake_at(self, engine: int, frames: int, next_due: float, now: float) -> float | None:
         """An engine ticked ``frames`` frames: when to sleep until, or None (too few frames).
@@ -110,10 +113,20 @@ class ReadCoalescer:
         request read just before the tick has started (and counts) by then.
         """
         rest = wake - now
-        if rest <= 0 or self.traffic.recent(self.quiet_s):
+        if rest <= 0:
+            return 0.0
+        if self.traffic.recent(self.quiet_s):
+            self.kept_awake += 1
             return 0.0
         self._sleep(rest)
+        self.sleeps += 1
+        self.slept_s += rest
         return rest
+
+    def counters(self) -> dict[str, float]:
+        """Sleeps taken, seconds slept, and sleeps left out for other traffic."""
+        return {"sleeps": self.sleeps, "slept_s": round(self.slept_s, 3),
+                "kept_awake": self.kept_awake}
 
     def after_tick(self, engine: int, frames: int, next_due: float, now: float) -> float:
         """``wake_at`` and ``sleep_until`` at once (seconds slept)."""

@@ -52,7 +52,9 @@ class StreamHub:
                     "model_cpu_s": round(e.stats.model_cpu_s, 4),
                     "tick_cpu_s": round(e.stats.tick_cpu_s, 4),
                     "max_batch": e.stats.max_batch} for e in self.engines()]
-        return {"engines": engines, "frame_latency_ms": self.frame_latency_ms()}
+        coalesced = self._coalescer.counters() if self._coalescer is not None else None
+        return {"engines": engines, "frame_latency_ms": self.frame_latency_ms(),
+                "coalesced_reads": coalesced}
 
     def overview(self) -> dict[str, Any]:
         """Return the live streams and counters of every server process (the dashboard's).
@@ -71,7 +73,9 @@ class StreamHub:
                 "engines": [dict(e, pid=b["pid"]) for b in boards for e in b["engines"]],
                 "frame_latency_ms": self.frame_latency_ms(),
                 "processes": [{"pid": b["pid"], "streams": len(b["streams"]),
-                               "frame_latency_ms": b["frame_latency_ms"]} for b in boards]}
+                               "frame_latency_ms": b["frame_latency_ms"],
+                               "coalesced_reads": b.get("coalesced_reads")}
+                              for b in boards]}
 
     def engine(self, model: LoadedModel) -> VersionEngine:
         """Return the engine of a loaded version (built on first use)."""

@@ -94,6 +94,7 @@ def test_a_request_started_after_the_tick_still_cancels_its_sleep() -> None:
     assert wake == pytest.approx(10.004)
     with traffic.serving():
         assert co.sleep_until(wake, 10.0) == 0.0
+    assert co.counters() == {"sleeps": 0, "slept_s": 0.0, "kept_awake": 1}
     clock.t += 1.0  # quiet again
     assert co.sleep_until(10.001, 10.002) == 0.0  # the wake time already passed
     assert co.sleep_until(wake, 10.0) == pytest.approx(0.004)
@@ -196,5 +197,8 @@ def test_a_coalescing_server_answers_as_stepping_alone(database: Database, tmp_p
             assert got.seq == seq
             np.testing.assert_allclose(got.adc, want[seq - 1], atol=2e-3)
         assert httpx.get(f"{base}/v2/health/live", timeout=10).is_success
+        counted = httpx.get(f"{base}/dashboard/api/streams", timeout=10).json()
     assert slept
+    assert counted["coalesced_reads"]["sleeps"] == len(slept)  # the dashboard counts them
+    assert counted["coalesced_reads"]["slept_s"] == pytest.approx(sum(slept), abs=2e-3)
     assert all(0 < s <= settings.min_tick_interval_s for s in slept)

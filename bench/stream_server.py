@@ -155,6 +155,8 @@ def server_latency(port: int) -> dict[str, float]:
 
     body = httpx.get(f"http://127.0.0.1:{port}/dashboard/api/streams", timeout=10).json()
     latency: dict[str, float] = body["frame_latency_ms"]
+    if co := body.get("coalesced_reads"):  # the loop's sleeps between ticks (this process)
+        latency["coalesced_sleeps"], latency["kept_awake"] = co["sleeps"], co["kept_awake"]
     # the tick thread's CPU per stepped sample: in ORT's step calls, and in the whole tick
     rows = sum(e["rows"] for e in body["engines"])
     if rows:

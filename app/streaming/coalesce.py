@@ -128,11 +128,6 @@ class ReadCoalescer:
         return {"sleeps": self.sleeps, "slept_s": round(self.slept_s, 3),
                 "kept_awake": self.kept_awake}
 
-    def after_tick(self, engine: int, frames: int, next_due: float, now: float) -> float:
-        """``wake_at`` and ``sleep_until`` at once (seconds slept)."""
-        wake = self.wake_at(engine, frames, next_due, now)
-        return 0.0 if wake is None else self.sleep_until(wake, now)
-
     def forget(self, engine: int) -> None:
         """The engine stopped: its ticks no longer bound the sleep."""
         self._due.pop(engine, None)

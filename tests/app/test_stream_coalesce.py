@@ -40,29 +40,36 @@ def _coalescer(min_frames: int = 8, traffic: OtherTraffic | None = None
                          traffic=traffic or OtherTraffic(_Clock())), slept
 
 
+def _after_tick(co: ReadCoalescer, engine: int, frames: int, next_due: float,
+                now: float) -> float:
+    """The engine's two calls after a tick, with no yield between (seconds slept)."""
+    wake = co.wake_at(engine, frames, next_due, now)
+    return 0.0 if wake is None else co.sleep_until(wake, now)
+
+
 def test_a_loaded_tick_sleeps_until_just_before_the_next_one() -> None:
     co, slept = _coalescer()
-    assert co.after_tick(1, 45, next_due=10.005, now=10.0) == pytest.approx(0.004)
+    assert _after_tick(co, 1, 45, next_due=10.005, now=10.0) == pytest.approx(0.004)
     assert slept == [pytest.approx(0.004)]
 
 
 def test_a_light_tick_never_sleeps_and_drops_its_engine() -> None:
     co, slept = _coalescer()
-    co.after_tick(1, 45, next_due=10.005, now=10.0)
-    assert co.after_tick(1, 7, next_due=10.010, now=10.005) == 0.0
-    assert co.after_tick(2, 20, next_due=10.020, now=10.015) == pytest.approx(0.004)
+    _after_tick(co, 1, 45, next_due=10.005, now=10.0)
+    assert _after_tick(co, 1, 7, next_due=10.010, now=10.005) == 0.0
+    assert _after_tick(co, 2, 20, next_due=10.020, now=10.015) == pytest.approx(0.004)
     assert slept == [pytest.approx(0.004), pytest.approx(0.004)]  # engine 1 no longer binds
 
 
 def test_the_earliest_engine_bounds_the_sleep_and_idle_ones_are_forgotten() -> None:
     co, slept = _coalescer()
-    co.after_tick(1, 30, next_due=10.003, now=9.998)
+    _after_tick(co, 1, 30, next_due=10.003, now=9.998)
     # engine 2 ticks while engine 1's next tick is due sooner than its own
-    assert co.after_tick(2, 30, next_due=10.006, now=10.001) == pytest.approx(0.001)
+    assert _after_tick(co, 2, 30, next_due=10.006, now=10.001) == pytest.approx(0.001)
     # engine 1 went idle (its due time passed without a tick): it no longer cuts sleeps
-    assert co.after_tick(2, 30, next_due=10.011, now=10.006) == pytest.approx(0.004)
+    assert _after_tick(co, 2, 30, next_due=10.011, now=10.006) == pytest.approx(0.004)
     co.forget(2)
-    assert co.after_tick(3, 30, next_due=10.013, now=10.008) == pytest.approx(0.004)
+    assert _after_tick(co, 3, 30, next_due=10.013, now=10.008) == pytest.approx(0.004)
     assert len(slept) == 4
 
 
@@ -73,13 +80,13 @@ def test_other_traffic_keeps_the_loop_awake_until_it_has_been_quiet() -> None:
     co.quiet_s = 0.25
     with traffic.serving():  # a request in flight: no sleep however long it runs
         clock.t = 200.0
-        assert co.after_tick(1, 45, next_due=10.005, now=10.0) == 0.0
+        assert _after_tick(co, 1, 45, next_due=10.005, now=10.0) == 0.0
     clock.t = 200.2  # ended 0.2 s ago: still too recent
-    assert co.after_tick(1, 45, next_due=10.010, now=10.005) == 0.0
+    assert _after_tick(co, 1, 45, next_due=10.010, now=10.005) == 0.0
     assert traffic.in_flight == 0
     assert not slept
     clock.t = 200.3  # quiet for 0.3 s: the loaded loop sleeps again
-    assert co.after_tick(1, 45, next_due=10.015, now=10.010) == pytest.approx(0.004)
+    assert _after_tick(co, 1, 45, next_due=10.015, now=10.010) == pytest.approx(0.004)
     assert slept == [pytest.approx(0.004)]
 
 

@@ -165,7 +165,7 @@ def robot_rx_on(cpus: Set[int] | None) -> Iterator[None]:
 
     On loopback, a send runs the receiving socket's whole TCP input (and the receiver's
     wake-up) inside the sender's system call: each answer the server sends also does the
-    robot's receive, on the server's core (perf: 7.6-8.4 % of the server's CPU at 300
+    robot's receive, on the server's core (perf: 7.6-9.6 % of the server's CPU at 300
     robots). A deployment's robots receive on their own machines. RPS on ``lo`` queues
     that work to the robots' cores instead, as the kernel's own steering would for a NIC;
     the masks are restored afterwards. Needs root (the sysfs files), says so otherwise.

@@ -246,15 +246,7 @@ def _bench(args: argparse.Namespace) -> None:
                 per_tick = round(res["server_ms"].get("frames_per_tick", n))
                 res["engine_paced_us"] = engine_paced_cpu_us(
                     backbone, per_tick, args.frame, args.tick_floor_s, cpus=core)
-            label = f"{ws} {strategy}" + {None: "", True: " (offload)", False: " (inline)"}[
-                args.offload] + (" +idle spinner" if args.idle_spinner else "") + (
-                {None: "", True: " +coalesced reads", False: " (reads per frame)"}[
-                    args.coalesce_reads]) + (
-                f" floor {1000 * args.tick_floor_s:g} ms" if args.tick_floor_s != DEFAULT_FLOOR_S
-                else "") + (" +robot rx steered" if args.steer_robot_rx else "") + (
-                f" ×{args.server_workers} procs" if args.server_workers > 1 else "") + (
-                " pinned" if pinned else "")
-            row = {"strategy": label,
+            row = {"strategy": _label(args, ws, strategy, pinned),
                    "robots": n, "server_cpu": cpu,
                    "server_cpu_s": cpu_s, "load_before": load0,
                    # over the time the robots were actually sending (≥ --duration)
@@ -271,6 +263,21 @@ def _bench(args: argparse.Namespace) -> None:
     if args.json:
         args.json.write_text(json.dumps({"socket": rows, "engine": eng, "busy_share": share,
                                          "load": os.getloadavg()[0]}, indent=1))
+
+
+def _label(args: argparse.Namespace, ws: str, strategy: str, pinned: bool) -> str:
+    """A run's name in the tables: the stack, the strategy and every non-default setting."""
+    parts = [f"{ws} {strategy}",
+             {None: "", True: "(offload)", False: "(inline)"}[args.offload],
+             "+idle spinner" if args.idle_spinner else "",
+             {None: "", True: "+coalesced reads", False: "(reads per frame)"}[
+                 args.coalesce_reads],
+             f"floor {1000 * args.tick_floor_s:g} ms"
+             if args.tick_floor_s != DEFAULT_FLOOR_S else "",
+             "+robot rx steered" if args.steer_robot_rx else "",
+             f"×{args.server_workers} procs" if args.server_workers > 1 else "",
+             "pinned" if pinned else ""]
+    return " ".join(p for p in parts if p)
 
 
 if __name__ == "__main__":

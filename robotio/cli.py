@@ -16,27 +16,18 @@ if TYPE_CHECKING:
 
     from robotio.output import ImportResult
 
-import_app = typer.Typer(help="Turn robot recordings (ROS bags, UR RTDE logs) into trials.",
-                         no_args_is_help=True)
-robot_app = typer.Typer(help="Connect a live robot (UR RTDE) to a server's stream.",
-                        no_args_is_help=True)
-
-Out = Annotated[Path, typer.Option("--out", help="Dataset directory (trials + manifest).")]
-Surface = Annotated[str, typer.Option(help="Surface of the recording (wood, steel, composite).")]
-Tool = Annotated[str, typer.Option(help="Tool of the recording (standard, hard, soft).")]
-Split = Annotated[str, typer.Option(help="Manifest split of the trials (support, test, …).")]
-Fmt = Annotated[str, typer.Option("--format", help="parquet or csv (with a JSON sidecar).")]
-MinSeconds = Annotated[float, typer.Option(
-    help="Drop continuous pieces shorter than this (s).")]
-OnGap = Annotated[str, typer.Option(
-    help="split: one trial per continuous piece; fail: refuse a recording with a gap.")]
-
-
-def _fail(message: str) -> None:
-    from rich.console import Console
-
-    Console(stderr=True).print(f"[red]error:[/red] {message}", highlight=False)
-    raise typer.Exit(code=2)
+from robotio.cli_options import (
+    Fmt,
+    MinSeconds,
+    OnGap,
+    Out,
+    Split,
+    Surface,
+    Tool,
+    _fail,
+    import_app,
+    robot_app,
+)
 
 
 def _check(fmt: str, on_gap: str) -> None:
@@ -209,5 +200,7 @@ def stream(
 
 def register(app: typer.Typer) -> None:
     """Add `tipforce import …` and `tipforce robot …` to the root app."""
+    from robotio import cli_schema  # noqa: F401  (adds `import mis-tool` to import_app)
+
     app.add_typer(import_app, name="import")
     app.add_typer(robot_app, name="robot")

@@ -10,7 +10,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from physics.dataset import MANIFEST, MANIFEST_SCHEMA, TrialEntry, file_digest, write_manifest
+from physics.dataset import (
+    MANIFEST,
+    MANIFEST_SCHEMA,
+    TrialEntry,
+    entry_for,
+    file_digest,
+    write_manifest,
+)
 from physics.trial import (
     COLUMNS,
     FEATURES,
@@ -23,6 +30,8 @@ from physics.trial import (
     write_trial,
 )
 from robotio.resample import Alignment, Segment
+from signals.schema import SignalSchema
+from signals.trial import SCHEMA_META
 
 
 @dataclass
@@ -56,7 +65,7 @@ def _existing(root: Path) -> tuple[list[TrialEntry], dict[str, Any]]:
     if doc.get("schema") != MANIFEST_SCHEMA:
         raise ValueError(f"{path}: schema {doc.get('schema')!r}, expected {MANIFEST_SCHEMA!r}")
     info = {k: v for k, v in doc.items() if k not in ("schema", "trials")}
-    return [TrialEntry(**e) for e in doc["trials"]], info
+    return [TrialEntry.from_dict(e) for e in doc["trials"]], info
 
 
 def write_segments(alignment: Alignment, out: Path, *, surface: str, tool: str,
@@ -99,3 +108,40 @@ def write_segments(alignment: Alignment, out: Path, *, surface: str, tool: str,
     info["imports"] = imports
     manifest = write_manifest(out, entries, info)
     return ImportResult(files=files, manifest=manifest, alignment=alignment, notes=notes)
+
+
+def write_trials(out: Path, trials: list[tuple[str, Trial]], *, schema: SignalSchema,
+                 fmt: Format, source: dict[str, Any]) -> tuple[list[Path], Path]:
+    """Write trials of any schema as ``out/<regime>/<name>.<fmt>`` and update the manifest.
+
+    ``trials`` pairs each trial with its file stem; its metadata must hold ``context`` and
+    ``split``. A trial already listed under the same file is replaced (a re-import is
+    idempotent); the others are kept. The manifest's schema must match.
+    """
+    entries, info = _existing(out)
+    declared = info.pop(SCHEMA_META, None)
+    if declared is not None:
+        diff = schema.differences(SignalSchema.from_dict(declared))
+        if diff:
+            raise ValueError(f"{out / MANIFEST} holds trials of another schema ("
+                             + "; ".join(diff) + "); import into a new --out folder")
+    elif entries:
+        raise ValueError(f"{out / MANIFEST} holds swab trials; import into a new --out folder")
+    written: list[Path] = []
+    by_file = {e.file: e for e in entries}
+    for stem, trial in trials:
+        ctx = schema.context(trial.meta["context"], what=f"trial {stem}")
+        rel = f"{schema.regime_name(ctx)}/{stem}.{fmt}"
+        trial.meta["signal_schema"] = schema.to_dict()
+        trial.meta["context"] = ctx
+        path = write_trial(trial, out / rel, fmt)
+        written.append(path)
+        by_file[rel] = entry_for(file=rel, context=ctx, split=str(trial.meta["split"]),
+                                 seed=int(trial.meta.get("seed", 0)), sha256=file_digest(path),
+                                 schema=schema)
+    info.setdefault("kind", "recorded")
+    imports = list(info.get("imports", []))
+    imports.append({"source": source, "files": [str(p.relative_to(out)) for p in written]})
+    info["imports"] = imports
+    manifest = write_manifest(out, list(by_file.values()), info, schema=schema)
+    return written, manifest

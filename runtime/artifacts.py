@@ -14,6 +14,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from signals.schema import SignalSchema
+from signals.swab import SWAB
+
 SCHEMA = "tipforce.artifacts/1"
 SPEC_FILE = "artifacts.json"
 HEAD_FILE = "film_head.npz"
@@ -142,6 +145,15 @@ class ArtifactSet:
     opset: int = 17
     source: dict[str, Any] = field(default_factory=dict)
     schema: str = SCHEMA
+    # The signal schema the model was trained on (signals.SignalSchema.to_dict()); None in
+    # artifact sets exported before schemas existed: those are swab models.
+    signal_schema: dict[str, Any] | None = None
+    base_context: dict[str, str] = field(default_factory=dict)  # the regime z₀ stands for
+
+    @property
+    def signals(self) -> SignalSchema:
+        """Return the model's signal schema (the swab's for older artifact sets)."""
+        return SWAB if self.signal_schema is None else SignalSchema.from_dict(self.signal_schema)
 
     def to_json(self) -> str:
         """Serialise to JSON text."""

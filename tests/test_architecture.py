@@ -15,7 +15,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("app", "client", "registry", "robotio", "runtime", "training", "physics")
+PACKAGES = ("app", "client", "registry", "robotio", "runtime", "training", "physics", "signals")
 
 
 def module_cycles(graph: grimp.ImportGraph, modules: list[str]) -> list[list[str]]:

@@ -20,8 +20,28 @@ def _check_data(data: Path) -> None:
         raise typer.BadParameter(NO_DATA.format(path=data), param_hint="--data")
 
 
+def _parse_context(items: list[str]) -> dict[str, str] | None:
+    out: dict[str, str] = {}
+    for item in items:
+        for part in item.split(","):
+            name, sep, value = part.partition("=")
+            if not sep or not name or not value:
+                raise typer.BadParameter(f"{part!r}: expected LABEL=VALUE", param_hint="--context")
+            out[name.strip()] = value.strip()
+    return out or None
+
+
+def _data_note(data: Path) -> tuple[str, str]:
+    """Return the label's unit and what kind of data the dataset holds (for messages)."""
+    from physics.dataset import Dataset
+
+    ds = Dataset(data)
+    kind = "real recordings" if ds.doc.get("kind") == "recorded" else "simulated data"
+    return ds.schema.label.unit, kind
+
+
 def _train_film(data: Path, out: Path, *, seed: int, epochs: int, minutes: float | None,
-                unsupported: dict[str, bool]) -> None:
+                unsupported: dict[str, bool], context: dict[str, str] | None = None) -> None:
     """Pretrain the FiLM LSTM (backbone, projectors, head and z₀) and save its checkpoint."""
     from rich.console import Console
 
@@ -33,12 +53,17 @@ def _train_film(data: Path, out: Path, *, seed: int, epochs: int, minutes: float
         raise typer.BadParameter(f"{', '.join(given)} not supported with --arch lstm_film "
                                  "(it trains with the shared window recipe's settings)",
                                  param_hint="--arch")
-    path = train_film(data=data, out=out, seed=seed, max_minutes=minutes, max_epochs=epochs)
+    try:
+        path = train_film(data=data, out=out, seed=seed, max_minutes=minutes, max_epochs=epochs,
+                          context=context)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--data/--context") from exc
     _, doc = load_film_checkpoint(path)
     best = min(doc["history"], key=lambda h: h["val_mse"])
+    unit, kind = _data_note(data)
     Console().print(f"[bold]lstm_film[/]: best epoch {best['epoch']} of {len(doc['history'])}, "
                     f"{doc['history'][-1]['seconds']:.0f} s; inner-split RMSE (z₀, streamed) "
-                    f"{best['val_rmse_adc']:.2f} ADC (simulated data) → {path}\n"
+                    f"{best['val_rmse_adc']:.2f} {unit} ({kind}) → {path}\n"
                     f"next: tipforce export --checkpoint {path} --out ARTIFACTS_DIR")
 
 
@@ -70,8 +95,12 @@ def register(app: typer.Typer) -> None:
         lr: float = typer.Option(1e-3, "--lr"),
         minutes: float | None = typer.Option(None, "--minutes", help="Wall-clock cap."),
         drop: list[str] = typer.Option([], "--drop",
-                                       help="Feature group to remove (repeatable): "
-                                       "position, velocity, torque, ft."),
+                                       help="Channel group (or channel) to remove, repeatable; "
+                                       "swab groups: position, velocity, torque, ft."),
+        context: list[str] = typer.Option([], "--context",
+                                          help="LABEL=VALUE of the regime to train on "
+                                          "(default: the swab baseline, or the dataset's one "
+                                          "regime with train trials)."),
         fraction: float = typer.Option(1.0, "--fraction", help="Share of training trials."),
         naive: bool = typer.Option(False, "--naive", help="Per-window formulation (slow)."),
         tbptt: bool = typer.Option(False, "--tbptt",
@@ -89,8 +118,9 @@ def register(app: typer.Typer) -> None:
         from training.trainer import TrainConfig, model_mode, train
 
         _check_data(data)
+        regime = _parse_context(context)
         if arch == "lstm_film":
-            _train_film(data, out, seed=seed, epochs=epochs, minutes=minutes,
+            _train_film(data, out, seed=seed, epochs=epochs, minutes=minutes, context=regime,
                         unsupported={"--T": T != 100, "--lr": lr != 1e-3, "--drop": bool(drop),
                                      "--fraction": fraction != 1.0, "--naive": naive,
                                      "--tbptt": tbptt,
@@ -101,8 +131,11 @@ def register(app: typer.Typer) -> None:
         except ValueError as exc:
             raise typer.BadParameter(str(exc), param_hint="--arch") from exc
         console = Console()
-        splits = load_splits(data, drop=tuple(drop), train_fraction=fraction,
-                             subset_seed=seed)
+        try:
+            splits = load_splits(data, drop=tuple(drop), train_fraction=fraction,
+                                 subset_seed=seed, regime=regime)
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc), param_hint="--data/--drop/--context") from exc
         cfg = TrainConfig(arch=arch, seed=seed, T=T, max_epochs=epochs, patience=patience,
                           lr=lr, max_minutes=minutes,
                           formulation="naive" if naive else "tbptt" if tbptt else "windows")
@@ -116,10 +149,12 @@ def register(app: typer.Typer) -> None:
                         normalisation=splits.norm, features=splits.features, T=T,
                         data_digest=splits.digest, train_config=asdict(cfg),
                         metrics={k: float(v) for k, v in ev.items()},
-                        history=[asdict(h) for h in res.history])
+                        history=[asdict(h) for h in res.history],
+                        signal_schema=splits.schema.to_dict(), context=splits.context)
+        unit, kind = _data_note(data)
         console.print(f"[bold]{arch}[/]: {res.n_params:,} parameters, best epoch "
                       f"{res.best_epoch}, {res.seconds:.0f} s; validation RMSE "
-                      f"{ev['rmse']:.2f} ADC, R² {ev['r2']:.4f} (simulated data) → {out}")
+                      f"{ev['rmse']:.2f} {unit}, R² {ev['r2']:.4f} ({kind}) → {out}")
 
     @app.command("reproduce")
     def reproduce_cmd(

@@ -9,7 +9,7 @@ training trials only and travel with the model.
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,7 +18,9 @@ import numpy as np
 import torch
 
 from physics.dataset import Dataset, TrialEntry
-from physics.trial import BASELINE, FEATURE_GROUPS, FEATURES, Trial
+from physics.trial import BASELINE, Trial
+from signals.schema import SignalSchema
+from signals.swab import SWAB
 
 log = logging.getLogger(__name__)
 
@@ -31,15 +33,21 @@ ABLATIONS: dict[str, tuple[str, ...]] = {
 }
 
 
-def select_features(drop: Sequence[str] = ()) -> list[str]:
-    """Return the model inputs left after removing the named groups of FEATURE_GROUPS."""
-    unknown = [g for g in drop if g not in FEATURE_GROUPS]
+def select_features(drop: Sequence[str] = (), schema: SignalSchema = SWAB) -> list[str]:
+    """Return the schema's inputs left after removing the named channel groups (or channels)."""
+    groups = schema.groups()
+    names = schema.feature_names
+    unknown = [g for g in drop if g not in groups and g not in names]
     if unknown:
         raise ValueError(
-            f"unknown feature group(s) {unknown}; expected any of {', '.join(FEATURE_GROUPS)}"
+            f"unknown feature group(s) {unknown}; expected any of {', '.join(groups)} "
+            f"(groups of schema {schema.name!r}) or a channel name"
         )
-    removed = {c for g in drop for c in FEATURE_GROUPS[g]}
-    return [c for c in FEATURES if c not in removed]
+    removed = {c for g in drop for c in groups.get(g, (g,))}
+    left = [c for c in names if c not in removed]
+    if not left:
+        raise ValueError(f"removing {list(drop)} leaves no input channel")
+    return left
 
 
 @dataclass
@@ -137,6 +145,8 @@ class Splits:
     norm: Normalisation
     features: list[str]
     digest: str  # manifest digest + the exact training files: identifies what was seen
+    schema: SignalSchema = SWAB
+    context: dict[str, str] = field(default_factory=dict)  # the regime trained on
 
 
 def check_disjoint(*groups: Sequence[TrialEntry]) -> None:
@@ -165,33 +175,58 @@ def subset_entries(entries: Sequence[TrialEntry], fraction: float, seed: int
     return [entries[i] for i in sorted(pick)]
 
 
+def base_context(ds: Dataset, regime: tuple[str, str] | Mapping[str, str] | None = None
+                 ) -> dict[str, str]:
+    """Return the regime to train on: given, else the swab baseline, else the only one with
+    ``train`` trials."""
+    if isinstance(regime, Mapping):
+        return ds.schema.context(regime, what="--context")
+    if regime is not None:
+        return {"surface": regime[0], "tool": regime[1]}
+    if ds.schema == SWAB:
+        return {"surface": BASELINE[0], "tool": BASELINE[1]}
+    found = {e.regime: e.labels for e in ds.entries if e.split == "train"}
+    if len(found) != 1:
+        raise ValueError(
+            f"{ds.root}: {len(found)} regimes have train trials ({', '.join(sorted(found))}); "
+            "name the one to train on (--context LABEL=VALUE)")
+    return ds.schema.context(next(iter(found.values())))
+
+
 def load_splits(root: str | Path, *, drop: Sequence[str] = (), train_fraction: float = 1.0,
-                subset_seed: int = 0, regime: tuple[str, str] = BASELINE) -> Splits:
-    """Load a regime's train/val trials, fit normalisation on train, return both splits."""
+                subset_seed: int = 0,
+                regime: tuple[str, str] | Mapping[str, str] | None = None) -> Splits:
+    """Load a regime's train/val trials, fit normalisation on train, return both splits.
+
+    ``regime``: (surface, tool) of a swab benchmark, or the context labels of any dataset;
+    by default the swab baseline, or the one regime of a dataset that has train trials.
+    """
     import hashlib
 
     ds = Dataset(root)
-    surface, tool = regime
-    train_e = ds.select(surface=surface, tool=tool, split="train")
-    val_e = ds.select(surface=surface, tool=tool, split="val")
+    context = base_context(ds, regime)
+    name = " × ".join(context.values())
+    train_e = ds.select(context=context, split="train")
+    val_e = ds.select(context=context, split="val")
     if not train_e or not val_e:
         raise ValueError(
-            f"{root}: no train/val trials for {surface}×{tool}; found splits "
-            f"{sorted({e.split for e in ds.select(surface=surface, tool=tool)})}"
+            f"{root}: no train/val trials for {name}; found splits "
+            f"{sorted({e.split for e in ds.select(context=context)})}"
         )
     check_disjoint(train_e, val_e)
     train_e = subset_entries(train_e, train_fraction, subset_seed)
-    features = select_features(drop)
+    features = select_features(drop, ds.schema)
     train_raw, val_raw = ds.load(train_e), ds.load(val_e)
     arrays = [raw_arrays(t, features) for t in train_raw]
     norm = Normalisation.fit([a[0] for a in arrays], [a[1] for a in arrays])
     blob = "|".join([ds.digest, *(e.sha256 for e in train_e)]).encode()
-    log.info("loaded %d train / %d val trials (%s×%s, %d features)",
-             len(train_e), len(val_e), surface, tool, len(features))
+    log.info("loaded %d train / %d val trials (%s, %d features)",
+             len(train_e), len(val_e), name, len(features))
     return Splits(
         train=prepare(train_raw, [e.file for e in train_e], features, norm),
         val=prepare(val_raw, [e.file for e in val_e], features, norm),
         norm=norm, features=features, digest=hashlib.sha256(blob).hexdigest(),
+        schema=ds.schema, context=context,
     )
 
 

@@ -7,9 +7,11 @@ graph is checked against PyTorch at several (B, T) by tests/training/test_export
 
 from __future__ import annotations
 
+import json
 import logging
 import warnings
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -28,6 +30,8 @@ from runtime.artifacts import (
     state_pairs,
 )
 from runtime.head_np import FilmHead
+from signals.schema import SignalSchema
+from signals.swab import SWAB
 from training import onnx_graphs as g
 from training.film import FiLMModel
 
@@ -103,11 +107,40 @@ def _export_one(module: g._Base, spec: GraphSpec, path: Path) -> None:
             dynamic_axes={k: v for k, v in dyn.items() if v}, do_constant_folding=True)
 
 
+def _label_graph(path: Path, schema: SignalSchema, feature_names: list[str]) -> None:
+    """Name the input channels in the graph's metadata, so any ONNX tool can read them."""
+    import onnx
+
+    proto = onnx.load(str(path))
+    for key, value in (("tipforce.signal_schema", schema.name),
+                       ("tipforce.channels", json.dumps(feature_names)),
+                       ("tipforce.label", json.dumps(schema.label.to_dict()))):
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = key, value
+    onnx.save(proto, str(path))
+
+
 def export_artifacts(model: FiLMModel, norm: NormalisationLike, out_dir: str | Path, *,
                      window: int, feature_names: tuple[str, ...] | list[str] = (),
                      state_names: StateNames | None = None,
-                     source: dict[str, Any] | None = None) -> ArtifactSet:
-    """Write every graph, ``film_head.npz`` and ``artifacts.json`` into out_dir."""
+                     source: dict[str, Any] | None = None,
+                     schema: SignalSchema | None = None,
+                     base_context: dict[str, str] | None = None) -> ArtifactSet:
+    """Write every graph, ``film_head.npz`` and ``artifacts.json`` into out_dir.
+
+    ``schema`` (default: the swab's) is written into ``artifacts.json`` and each graph's
+    metadata; ``feature_names`` must be its inputs (or the subset the model was trained on).
+    """
+    names_in = list(feature_names) or list((schema or SWAB).feature_names)
+    if schema is None:  # an artifact set of the swab era: its features are what it names
+        schema = SWAB
+    else:
+        unknown = [n for n in names_in if n not in schema.feature_names]
+        if unknown:
+            raise ValueError(f"feature(s) {unknown} are not channels of schema "
+                             f"{schema.name!r}")
+        if names_in != list(schema.feature_names):  # an ablation: the model's own inputs
+            schema = replace(schema, channels=tuple(schema.channel(n) for n in names_in))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = state_names or StateNames()
@@ -122,6 +155,7 @@ def export_artifacts(model: FiLMModel, norm: NormalisationLike, out_dir: str | P
                                  float(norm.y_mean), float(norm.y_std))
         path = out / spec.file
         _export_one(module, spec, path)
+        _label_graph(path, schema, names_in)
         spec.sha256 = sha256_file(path)
         log.info("exported %s (%d bytes)", path, path.stat().st_size)
     head = film_head_from_model(model, norm)
@@ -134,6 +168,8 @@ def export_artifacts(model: FiLMModel, norm: NormalisationLike, out_dir: str | P
         normalisation={"x_mean": x_mean.tolist(),
                        "x_std": np.asarray(norm.x_std, dtype=np.float32).tolist(),
                        "y_mean": float(norm.y_mean), "y_std": float(norm.y_std)},
-        head_sha256=sha256_file(out / HEAD_FILE), opset=OPSET, source=dict(source or {}))
+        head_sha256=sha256_file(out / HEAD_FILE), opset=OPSET, source=dict(source or {}),
+        signal_schema=None if schema == SWAB else schema.to_dict(),
+        base_context=dict(base_context or {}))
     (out / SPEC_FILE).write_text(art.to_json())
     return art

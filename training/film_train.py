@@ -223,8 +223,16 @@ def save_film_checkpoint(path: str | Path, model: FiLMModel, splits: Splits,
                 "config": {"lstm": asdict(bb.config), "film": model.config_dict()},
                 "train_config": asdict(cfg), "normalisation": splits.norm.to_dict(),
                 "features": list(splits.features), "data_digest": splits.digest,
-                **(extra or {})}, path)
+                **_schema_entries(splits), **(extra or {})}, path)
     return path
+
+
+def _schema_entries(splits: Splits) -> dict[str, Any]:
+    """Return the checkpoint's schema and regime entries (none for duck-typed splits)."""
+    schema = getattr(splits, "schema", None)
+    if schema is None:
+        return {}
+    return {"signal_schema": schema.to_dict(), "context": dict(getattr(splits, "context", {}))}
 
 
 def load_film_checkpoint(path: str | Path) -> tuple[FiLMModel, dict[str, Any]]:

@@ -52,8 +52,8 @@ def fit_context(head: FilmHead, support: Support, cfg: AdaptConfig) -> AdaptResu
     if cfg.mode not in FIT_MODES:
         raise ValueError(f"unknown adaptation mode {cfg.mode!r}; expected one of {FIT_MODES}")
     if len(support.y_norm) == 0:
-        raise ValueError("no labelled support samples: adaptation needs trials with an FSR "
-                         "label (`fsr` column)")
+        raise ValueError("no labelled support samples: adaptation needs trials with the "
+                         "model's label column")
     start = time.perf_counter()
     d_z, w0, c0 = head.d_z, head.readout_w, head.readout_b
     z_init = np.zeros(d_z) if cfg.init == "zero" else np.array(head.z0)

@@ -29,7 +29,7 @@ from runtime.adapt.modes import (
     FitMode,
     Mode,
 )
-from runtime.adapt.support import Support, combine, encode_each
+from runtime.adapt.support import Support, combine, encode_each, labelled_count
 from runtime.head_np import F64, FilmHead
 from runtime.onnx_runtime import Runtime
 
@@ -171,12 +171,13 @@ def adapt_context(rt: Runtime, trials: Sequence[Trial], *, mode: Mode = DEFAULT_
         raise ValueError(f"got {len(digests)} digests for {len(trials)} trials")
     start = time.perf_counter()
     base = replace(cfg or AdaptConfig(), k=len(trials), encoding=encoding)
-    total = sum(int(t.frame["fsr"].notna().sum()) if t.has_label else 0 for t in trials)
+    label = rt.spec.signals.label.name
+    total = labelled_count(trials, label)
     stride = max(1, math.ceil(total / base.max_rows)) if base.max_rows else 1
     parts = encode_each(rt, trials, base, stride=stride)
     for i, part in enumerate(parts):
         if len(part.y_adc) == 0:
-            raise ValueError(f"support trial {i} has no labelled samples (`fsr` column)")
+            raise ValueError(f"support trial {i} has no labelled samples (`{label}` column)")
     head, everything = rt.head, combine(parts)
     cfgs = {m: replace(base, mode=m) for m in FIT_MODES}
     # The 2·K fold fits stop at a looser tolerance: their held-out RMSE moves in the 4th

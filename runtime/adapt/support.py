@@ -31,13 +31,18 @@ class Support:
     encode_seconds: float = 0.0
 
 
-def trial_arrays(trial: Trial, feature_names: Sequence[str] = FEATURES
+def trial_arrays(trial: Trial, feature_names: Sequence[str] = FEATURES, label: str = "fsr"
                  ) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
-    """Return a trial's raw inputs (N, F) float32 and FSR label (N,) (NaN if unlabelled)."""
+    """Return a trial's raw inputs (N, F) float32 and its label (N,) (NaN if unlabelled)."""
     x = trial.frame.loc[:, list(feature_names)].to_numpy(dtype=np.float32)
-    y = (trial.frame["fsr"].to_numpy(dtype=np.float64) if trial.has_label
+    y = (trial.frame[label].to_numpy(dtype=np.float64) if label in trial.frame.columns
          else np.full(len(x), np.nan))
     return x, y
+
+
+def labelled_count(trials: Sequence[Trial], label: str) -> int:
+    """Return the number of labelled samples over the trials."""
+    return sum(int(t.frame[label].notna().sum()) for t in trials if label in t.frame.columns)
 
 
 def stream_features(rt: Runtime, xs: Sequence[NDArray[np.float32]]) -> list[NDArray[np.float32]]:
@@ -65,7 +70,8 @@ def encode_each(rt: Runtime, trials: Sequence[Trial], cfg: AdaptConfig, *, strid
                 ) -> list[Support]:
     """Encode every stride-th labelled sample of each trial (features are context-free)."""
     start = time.perf_counter()
-    arrays = [trial_arrays(t, rt.spec.feature_names or FEATURES) for t in trials]
+    label = rt.spec.signals.label.name
+    arrays = [trial_arrays(t, rt.spec.feature_names or FEATURES, label) for t in trials]
     ends = [np.flatnonzero(np.isfinite(y))[::stride] for _, y in arrays]
     if cfg.encoding == "stream":
         feats = [f[e] for f, e in zip(stream_features(rt, [x for x, _ in arrays]), ends,
@@ -96,6 +102,6 @@ def combine(parts: Sequence[Support], max_rows: int = 0) -> Support:
 
 def encode(rt: Runtime, trials: Sequence[Trial], cfg: AdaptConfig) -> Support:
     """Encode trials once and pool their labelled samples (≤ cfg.max_rows, strided)."""
-    total = sum(int(t.frame["fsr"].notna().sum()) if t.has_label else 0 for t in trials)
+    total = labelled_count(trials, rt.spec.signals.label.name)
     stride = max(1, math.ceil(total / cfg.max_rows)) if cfg.max_rows else 1
     return combine(encode_each(rt, trials, cfg, stride=stride))

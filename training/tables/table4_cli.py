@@ -60,14 +60,17 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
 
 
 def train_film(*, data: Path, out: Path, seed: int = 0, max_minutes: float | None = None,
-               max_epochs: int = 30, backbone: Path | None = None) -> Path:
+               max_epochs: int = 30, backbone: Path | None = None,
+               context: dict[str, str] | None = None,
+               overrides: dict[str, Any] | None = None) -> Path:
     """Pretrain a FiLM model (backbone + projectors + head + z₀) and save its checkpoint."""
     from training.checkpoint import load_checkpoint
     from training.data import load_splits
     from training.film_train import FiLMTrainConfig, pretrain_film, save_film_checkpoint
 
-    splits = load_splits(data)
-    cfg = FiLMTrainConfig(seed=seed, max_minutes=max_minutes, max_epochs=max_epochs)
+    splits = load_splits(data, regime=context)
+    cfg = FiLMTrainConfig(seed=seed, max_minutes=max_minutes, max_epochs=max_epochs,
+                          **(overrides or {}))
     bb = load_checkpoint(backbone).model if backbone else None
     model, hist = pretrain_film(splits, cfg, backbone=bb)  # type: ignore[arg-type]
     return save_film_checkpoint(out, model, splits, cfg, {"history": hist})
@@ -75,13 +78,16 @@ def train_film(*, data: Path, out: Path, seed: int = 0, max_minutes: float | Non
 
 def export_film(checkpoint: Path, out: Path, *, window: int = 100) -> Path:
     """Export a FiLM checkpoint (training/film_train.py format) as the ONNX artifact set."""
+    from signals.schema import SignalSchema
     from training.data import Normalisation
     from training.export import export_artifacts
     from training.film_train import load_film_checkpoint
 
     model, doc = load_film_checkpoint(checkpoint)
+    schema = SignalSchema.from_dict(doc["signal_schema"]) if "signal_schema" in doc else None
     export_artifacts(model, Normalisation.from_dict(doc["normalisation"]), out, window=window,
-                     feature_names=doc["features"],
+                     feature_names=doc["features"], schema=schema,
+                     base_context=doc.get("context") or None,
                      source={"checkpoint": str(checkpoint), "data_digest": doc["data_digest"],
                              "code_version": doc.get("code_version", ""),
                              # pretrained in the stream formulation: fit contexts on streams

@@ -1,0 +1,247 @@
+"""The trial format: one row per sample, metadata beside the samples, columns by schema.
+
+Other tools and users depend on this layout, so it is kept exactly:
+
+* columns in order ``t``, the schema's input channels, the label; for the built-in swab
+  schema ``t, q1..q6, dq1..dq6, tau1..tau6, fx, fy, fz, mx, my, mz, fsr``; the label may
+  be absent or empty at deployment;
+* extra ground-truth columns start with ``gt_`` and are never model inputs;
+* metadata (context labels, trial id, seed, source, parameters) lives in the Parquet
+  key-value metadata under the key ``tipforce``, or for CSV in a sidecar ``<name>.json``.
+  A trial of another schema than the swab's carries it in ``meta["signal_schema"]`` and its
+  regime in ``meta["context"]``; a trial without them is a swab trial (``surface``/``tool``).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from signals.schema import GT_PREFIX, SchemaError, SignalSchema
+from signals.swab import SWAB
+
+METADATA_KEY = b"tipforce"
+SCHEMA_META = "signal_schema"
+CONTEXT_META = "context"
+
+Format = Literal["parquet", "csv"]
+
+
+class TrialFormatError(ValueError):
+    """A trial file does not follow the trial format; the message says where and how."""
+
+    def __init__(self, message: str, *, file: str | None = None, column: str | None = None,
+                 row: int | None = None) -> None:
+        where = ", ".join(
+            part for part in (
+                f"file {file!r}" if file else "",
+                f"column {column!r}" if column else "",
+                f"row {row}" if row is not None else "",
+            ) if part
+        )
+        super().__init__(f"{where}: {message}" if where else message)
+        self.file, self.column, self.row = file, column, row
+
+
+def schema_of(meta: Mapping[str, Any]) -> SignalSchema:
+    """Return the schema a trial's metadata declares (the swab schema when none)."""
+    doc = meta.get(SCHEMA_META)
+    if doc is None:
+        return SWAB
+    return SignalSchema.from_dict(doc)
+
+
+def context_of(meta: Mapping[str, Any], schema: SignalSchema | None = None) -> dict[str, str]:
+    """Return a trial's context labels: ``meta["context"]``, or surface and tool (swab).
+
+    Labels the metadata lacks are left out; ``schema.context`` checks completeness.
+    """
+    schema = schema or schema_of(meta)
+    ctx = meta.get(CONTEXT_META)
+    if isinstance(ctx, Mapping):
+        return {str(k): str(v) for k, v in ctx.items()}
+    return {k: str(meta[k]) for k in schema.context_labels if meta.get(k) not in (None, "")}
+
+
+@dataclass
+class Trial:
+    """One recorded or simulated trial: the samples and their metadata."""
+
+    frame: pd.DataFrame
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def schema(self) -> SignalSchema:
+        """Return the trial's signal schema (from its metadata; swab when it declares none)."""
+        return schema_of(self.meta)
+
+    @property
+    def context(self) -> dict[str, str]:
+        """Return the context labels of the trial's regime (possibly incomplete)."""
+        return context_of(self.meta)
+
+    @property
+    def surface(self) -> str:
+        return str(self.meta.get("surface", ""))
+
+    @property
+    def tool(self) -> str:
+        return str(self.meta.get("tool", ""))
+
+    @property
+    def label_name(self) -> str:
+        """Return the name of the label column."""
+        return self.schema.label.name
+
+    @property
+    def has_label(self) -> bool:
+        name = self.label_name
+        return name in self.frame.columns and bool(self.frame[name].notna().any())
+
+    def features(self) -> np.ndarray:
+        """Return the schema's model inputs as a float32 array of shape (N, F)."""
+        return self.frame.loc[:, list(self.schema.feature_names)].to_numpy(dtype=np.float32)
+
+    def label(self) -> np.ndarray:
+        """Return the label in the schema's unit, shape (N,)."""
+        name = self.label_name
+        if name not in self.frame.columns:
+            raise TrialFormatError(f"trial has no label ({name!r})", column=name)
+        return self.frame[name].to_numpy(dtype=np.float32)
+
+    def ground_truth(self) -> pd.DataFrame:
+        """Return the ``gt_`` columns (never model inputs)."""
+        return self.frame.loc[:, [c for c in self.frame.columns if c.startswith(GT_PREFIX)]]
+
+
+def sidecar_path(path: Path) -> Path:
+    """Return the JSON sidecar path that carries a CSV trial's metadata."""
+    return path.with_suffix(".json")
+
+
+def _ordered(frame: pd.DataFrame, schema: SignalSchema) -> pd.DataFrame:
+    fixed = [c for c in schema.columns if c in frame.columns]
+    extra = [c for c in frame.columns if c not in schema.columns]
+    return frame.loc[:, fixed + extra]
+
+
+def write_trial(trial: Trial, path: str | Path, fmt: Format | None = None) -> Path:
+    """Write a trial as Parquet (metadata inside) or CSV (metadata in a sidecar)."""
+    path = Path(path)
+    fmt = fmt or ("csv" if path.suffix == ".csv" else "parquet")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    frame = _ordered(trial.frame, trial.schema)
+    meta_json = json.dumps(trial.meta, sort_keys=True, default=_json_default)
+    if fmt == "parquet":
+        table = pa.Table.from_pandas(frame, preserve_index=False)
+        table = table.replace_schema_metadata({METADATA_KEY: meta_json.encode()})
+        # Fixed writer settings so the same trial gives the same bytes.
+        pq.write_table(table, path, compression="zstd", write_statistics=False)
+    elif fmt == "csv":
+        frame.to_csv(path, index=False, float_format="%.9g", lineterminator="\n")
+        sidecar_path(path).write_text(meta_json + "\n")
+    else:
+        raise ValueError(f"unknown format {fmt!r}; expected 'parquet' or 'csv'")
+    return path
+
+
+def read_trial(path: str | Path, *, schema: SignalSchema | None = None) -> Trial:
+    """Read a Parquet or CSV trial file (with its metadata) and check its columns.
+
+    The columns are checked against the schema the file declares; ``schema`` (a model's)
+    must then be the same, or TrialFormatError names the differences. A file that
+    declares no schema is read with ``schema`` (default: the swab's).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise TrialFormatError("no such file", file=str(path))
+    if path.suffix == ".parquet":
+        table = pq.read_table(path)
+        raw = (table.schema.metadata or {}).get(METADATA_KEY)
+        meta = json.loads(raw) if raw else {}
+        frame = table.to_pandas()
+    elif path.suffix == ".csv":
+        try:
+            frame = pd.read_csv(path)
+        except UnicodeDecodeError as exc:
+            raise TrialFormatError(f"not UTF-8 text ({exc.reason})", file=path.name) from exc
+        except pd.errors.EmptyDataError as exc:
+            raise TrialFormatError("file is empty", file=path.name) from exc
+        side = sidecar_path(path)
+        meta = json.loads(side.read_text()) if side.exists() else {}
+    else:
+        raise TrialFormatError(
+            f"unsupported extension {path.suffix!r}; expected .parquet or .csv", file=path.name
+        )
+    declared = _declared_schema(meta, path.name)
+    if schema is not None and declared is not None:
+        check_same_schema(schema, declared, name=path.name)
+    if schema is not None and declared is None and schema != SWAB:
+        meta[SCHEMA_META] = schema.to_dict()
+    check_columns(frame, schema=declared or schema or SWAB, name=path.name)
+    return Trial(frame=frame, meta=meta)
+
+
+def _declared_schema(meta: Mapping[str, Any], name: str) -> SignalSchema | None:
+    if SCHEMA_META not in meta:
+        return None
+    try:
+        return SignalSchema.from_dict(meta[SCHEMA_META])
+    except SchemaError as exc:
+        raise TrialFormatError(f"its signal schema is malformed: {exc}", file=name) from exc
+
+
+def check_same_schema(expected: SignalSchema, got: SignalSchema, *, name: str | None = None
+                      ) -> None:
+    """Raise TrialFormatError listing how a trial's schema differs from the expected one."""
+    diff = expected.differences(got)
+    if diff:
+        raise TrialFormatError(f"signal schema {got.name!r} does not match {expected.name!r}: "
+                               + "; ".join(diff), file=name)
+
+
+def check_columns(frame: pd.DataFrame, *, name: str | None = None,
+                  require_label: bool = False, schema: SignalSchema = SWAB) -> None:
+    """Raise TrialFormatError unless the leading columns are exactly the schema's."""
+    cols = list(frame.columns)
+    label = schema.label.name
+    expected = list(schema.columns[:-1])
+    got = cols[: len(expected)]
+    if got != expected:
+        missing = [c for c in expected if c not in cols]
+        if missing:
+            raise TrialFormatError(
+                f"missing column(s) {missing}; expected leading columns {expected}", file=name,
+                column=missing[0])
+        first_bad = next(i for i, (a, b) in enumerate(zip(got, expected, strict=False)) if a != b)
+        raise TrialFormatError(
+            f"column {first_bad + 1} is {got[first_bad]!r}, expected {expected[first_bad]!r} "
+            f"(columns must be in the order {expected})", file=name, column=got[first_bad])
+    rest = cols[len(expected):]
+    if rest and rest[0] == label:
+        rest = rest[1:]
+    elif require_label:
+        raise TrialFormatError("missing label column", file=name, column=label)
+    unknown = [c for c in rest if not c.startswith(GT_PREFIX)]
+    if unknown:
+        raise TrialFormatError(
+            f"unexpected column(s) {unknown}; extra columns must start with {GT_PREFIX!r}",
+            file=name, column=unknown[0])
+
+
+def _json_default(obj: object) -> object:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Mapping):
+        return dict(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

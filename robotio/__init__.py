@@ -2,6 +2,9 @@
 
 * ``robotio.rosbag``: ROS 1 / ROS 2 (SQLite3, MCAP) bags → trials (``tipforce import rosbag``).
 * ``robotio.rtde``: UR RTDE CSV logs (ur_rtde's recorder) → trials (``tipforce import rtde``).
+* ``robotio.mistool``: the published da Vinci instrument recordings (``tipforce import mis-tool``).
+* ``robotio.csv_import``: a user's CSV logs of any signal set, through a TOML mapping file
+  (``tipforce import csv``).
 * ``robotio.bridge``: a robot source (live RTDE, or a log in real time) streamed to the
   server's WebSocket at 300 Hz (``tipforce robot stream``).
 

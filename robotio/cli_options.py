@@ -26,6 +26,8 @@ OnGap = Annotated[str, typer.Option(
 
 def _fail(message: str) -> None:
     from rich.console import Console
+    from rich.markup import escape
 
-    Console(stderr=True).print(f"[red]error:[/red] {message}", highlight=False)
+    # Messages quote mapping tables ("[context]"): printed as text, not as rich markup.
+    Console(stderr=True).print(f"[red]error:[/red] {escape(message)}", highlight=False)
     raise typer.Exit(code=2)

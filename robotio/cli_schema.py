@@ -1,4 +1,4 @@
-"""`tipforce import mis-tool` (and other schema importers): recordings of any signal set."""
+"""`tipforce import mis-tool` and `tipforce import csv`: recordings of any signal set."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from robotio.cli_options import Fmt, Out, _fail, import_app
+from robotio.cli_options import Fmt, MinSeconds, OnGap, Out, Split, _fail, import_app
 
 
 def parse_context(items: list[str] | None) -> dict[str, str]:
@@ -82,3 +82,42 @@ def mis_tool(
         console.print(f"{r.folder}: {r.trials} trials ({splits}); offsets {offs}"
                       + (f"; pose {pose}" if pose else ""))
     console.print(f"wrote {len(result.files)} trials at {rate:g} Hz; manifest {result.manifest}")
+
+
+@import_app.command("csv")
+def csv_logs(
+    files: Annotated[list[Path], typer.Argument(
+        help="CSV logs (any delimiter), one trial each (split at gaps).")],
+    map_: Annotated[Path, typer.Option(
+        "--map", help="Mapping file (TOML): the schema, each channel's column, unit, scale "
+                      "and offset, the label, the file layout and default context labels "
+                      "(docs/results/robotio.md).")],
+    out: Out,
+    context: Annotated[list[str] | None, typer.Option(
+        help="LABEL=VALUE overriding the mapping's context table; repeatable.")] = None,
+    split: Split = "support",
+    fmt: Fmt = "parquet",
+    min_seconds: MinSeconds = 1.0,
+    on_gap: OnGap = "split",
+) -> None:
+    """Import your own CSV logs through a mapping file: resampled to its rate, anti-aliased."""
+    from rich.console import Console
+
+    from robotio.csv_import import describe, import_csv
+    from robotio.errors import RobotIOError
+    from signals.schema import SchemaError
+
+    if fmt not in ("parquet", "csv"):
+        _fail(f"--format {fmt!r}: expected parquet or csv")
+    if on_gap not in ("split", "fail"):
+        _fail(f"--on-gap {on_gap!r}: expected split or fail")
+    try:
+        result = import_csv(files, map_, out, context=parse_context(context), split=split,
+                            fmt="csv" if fmt == "csv" else "parquet", min_seconds=min_seconds,
+                            split_gaps=on_gap == "split")
+    except (RobotIOError, SchemaError, ValueError) as exc:
+        _fail(str(exc))
+        return
+    console = Console(highlight=False)
+    for line in describe(result):
+        console.print(line, markup=False, soft_wrap=True)

@@ -30,7 +30,23 @@ class MessageTypeError(RobotIOError):
 
 
 class MissingColumnError(RobotIOError):
-    """An RTDE log lacks a column the import needs."""
+    """A log (RTDE, or a CSV of `import csv`) lacks a column the import needs."""
+
+
+class ValueFormatError(RobotIOError):
+    """A log's cell is not a finite number (or is empty)."""
+
+
+class MappingError(RobotIOError):
+    """A mapping file of `tipforce import csv` is malformed; ``key`` names the entry at fault."""
+
+    def __init__(self, message: str, *, source: str, key: str | None = None) -> None:
+        super().__init__(f"{key}: {message}" if key else message, source=source)
+        self.key = key
+
+
+class DatasetMismatchError(RobotIOError):
+    """The output folder holds trials another import cannot join (another schema)."""
 
 
 class StampError(RobotIOError):

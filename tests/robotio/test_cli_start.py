@@ -46,7 +46,7 @@ def test_cli_help_imports_no_heavy_library() -> None:
     doc = json.loads(out.stdout.strip().splitlines()[-1])
     # The walk really visited the commands (a broken walk would pass vacuously).
     assert {"", "simulate", "diagnose", "serve", "models list", "import rosbag",
-            "robot stream"} <= set(doc["commands"])
+            "import mis-tool", "import csv", "robot stream"} <= set(doc["commands"])
     heavy_roots = sorted({m.split(".")[0] for m in doc["heavy"]})
     assert heavy_roots == [], f"--help imported {heavy_roots}: move these imports into commands"
 
@@ -62,6 +62,7 @@ class NoTorch(importlib.abc.MetaPathFinder):
 
 sys.meta_path.insert(0, NoTorch())
 import robotio.bridge, robotio.cli, robotio.importers, robotio.rosbag, robotio.rtde
+import robotio.csv_import
 print("ok")
 """
 

@@ -67,6 +67,37 @@ def _train_film(data: Path, out: Path, *, seed: int, epochs: int, minutes: float
                     f"next: tipforce export --checkpoint {path} --out ARTIFACTS_DIR")
 
 
+def _is_real(data: Path) -> bool:
+    """Return whether a dataset holds recordings of a schema other than the simulator's."""
+    from physics.dataset import Dataset
+    from signals.swab import SWAB
+
+    return Dataset(data).schema != SWAB
+
+
+def _reproduce_real(table: str, data: Path, out: Path, *, seeds: int, jobs: int, k: int,
+                    epochs: int | None, minutes: float | None, command: str) -> Path:
+    """Run Table I or IV of a recorded dataset (training/tables/real_table*.py)."""
+    import dataclasses
+
+    if table == "1":
+        from training.tables.real_table1 import RealTable1Config, run_real_table1
+
+        cfg1 = RealTable1Config(seeds=seeds, jobs=jobs, progress=True)
+        cfg1.train = run_budget(cfg1.train, minutes, epochs)
+        run_real_table1(data, out, cfg1, command=command)
+        return out / "table1.md"
+    if table == "4":
+        from training.tables.real_table4 import RealTable4Config, run_real_table4
+
+        cfg4 = RealTable4Config(seeds=tuple(range(seeds)), jobs=jobs, k=k)
+        cfg4 = dataclasses.replace(cfg4, pretrain=run_budget(cfg4.pretrain, minutes, epochs))
+        run_real_table4(data, out, cfg4, command=command)
+        return out / "table4.md"
+    raise typer.BadParameter(f"recorded data: tables 1 and 4 are defined, not {table!r}",
+                             param_hint="--table")
+
+
 def run_budget(train: _Cfg, minutes: float | None, epochs: int | None) -> _Cfg:
     """Return the TrainConfig (or FiLMTrainConfig) with the per-run budget the user gave."""
     import dataclasses
@@ -189,6 +220,12 @@ def register(app: typer.Typer) -> None:
         _check_data(data)
         console = Console()
         command = "tipforce " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+        if _is_real(data):
+            md = _reproduce_real(table, data, out, seeds=seeds, jobs=jobs, k=k,
+                                 epochs=epochs_per_run, minutes=minutes_per_run,
+                                 command=command)
+            console.print(f"Table {table} (real recordings) → {md}")
+            return
         if table == "4":
             from training.tables.table4_cli import reproduce_table4
 

@@ -38,12 +38,13 @@ import numpy as np
 import torch
 from torch import nn
 
+from signals.swab import SWAB
 from training import formulations as fm
 from training.budget import Budget
 from training.data import Splits, TrialData, Windows
 from training.film import FiLMConfig, FiLMModel, graft_film
 from training.models.lstm import LSTMConfig, LSTMModel
-from training.trainer import TrainConfig, inner_split
+from training.trainer import TrainConfig, inner_split, starts_from_zero
 
 log = logging.getLogger(__name__)
 
@@ -78,6 +79,7 @@ class FiLMTrainConfig:
     windows_per_epoch: int | None = _RECIPE.windows_per_epoch
     inner_val_fraction: float = _RECIPE.inner_val_fraction
     grad_clip: float = _RECIPE.grad_clip
+    trial_start: str = _RECIPE.trial_start  # "auto", "pad" or "zero" (trainer.TrainConfig)
     # tbptt only
     stream_batch: int = 16
     seg_len: int = 3000
@@ -93,10 +95,12 @@ def val_mse(model: FiLMModel, trials: list[TrialData]) -> float:
 
 
 def _window_steps(model: FiLMModel, win: Windows, cfg: FiLMTrainConfig,
-                  rng: np.random.Generator) -> Iterator[torch.Tensor | None]:
+                  rng: np.random.Generator, zero_start: bool = False
+                  ) -> Iterator[torch.Tensor | None]:
     """Yield the loss of each window batch of one epoch (the recipe of trainer.py)."""
     for x, y in fm.seq_window_batches(win, batch=cfg.window_batch, labels=cfg.labels_per_window,
-                                      rng=rng, limit=cfg.windows_per_epoch):
+                                      rng=rng, limit=cfg.windows_per_epoch,
+                                      zero_start=zero_start):
         out, _ = model.forward_seq(x)
         yield fm.masked_mse(out[:, -y.shape[1]:], y)
 
@@ -144,7 +148,9 @@ def pretrain_film(splits: Splits, cfg: FiLMTrainConfig, *,
     budget = Budget(cfg.max_minutes, clock=cfg.budget_clock, threads=cfg.threads)
     for epoch in range(1, cfg.max_epochs + 1):
         model.train()
-        steps = (_window_steps(model, win, cfg, rng) if win is not None
+        steps = (_window_steps(model, win, cfg, rng,
+                               starts_from_zero(cfg.trial_start, getattr(splits, "schema", SWAB)))
+                 if win is not None
                  else _tbptt_steps(model, fit, cfg, rng))
         for loss in steps:
             if loss is not None:
@@ -183,6 +189,7 @@ def lstm_recipe(cfg: FiLMTrainConfig) -> TrainConfig:
         max_minutes=cfg.max_minutes, budget_clock=cfg.budget_clock, seed=cfg.seed,
         threads=cfg.threads, T=cfg.T, window_batch=cfg.window_batch,
         windows_per_epoch=cfg.windows_per_epoch, stream_batch=cfg.stream_batch,
+        trial_start=cfg.trial_start,
         seg_len=cfg.seg_len, chunk=cfg.chunk, burn_in=cfg.burn_in)
 
 

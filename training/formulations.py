@@ -171,17 +171,48 @@ def window_ends(win: Windows, *, count: int | None, rng: np.random.Generator) ->
 
 
 def seq_window_batches(win: Windows, *, batch: int, labels: int, rng: np.random.Generator,
-                       limit: int | None = None
+                       limit: int | None = None, zero_start: bool = False
                        ) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
     """Yield windows (B, W, F) and the labels of their last ``labels`` steps (B, labels).
 
     ``win`` holds windows of W = burn-in + labels samples; the first W − labels steps of
     each window only warm the model's state (or fill its receptive field) up.
+
+    ``zero_start``: a window that would reach back before its trial's first sample (the
+    edge-padded ones) is replaced by the trial's first W samples, scored on the ``labels``
+    steps ending at the same sample; the labels then span all W steps (NaN where unscored).
+    A recurrent model served as a stream starts from a zero state at a trial's first sample,
+    so it must learn to estimate from there: recordings that start mid-motion under load
+    (the instrument rig) are otherwise scored on a start the model never saw in training.
     """
     rows = window_ends(win, count=limit, rng=rng)
     for k in range(0, len(rows), batch):
-        x, y = win.batch(rows[k:k + batch])
-        yield x, y[:, -labels:]
+        part = rows[k:k + batch]
+        if not zero_start:
+            x, y = win.batch(part)
+            yield x, y[:, -labels:]
+            continue
+        yield _zero_start_batch(win, part, labels)
+
+
+def _zero_start_batch(win: Windows, rows: np.ndarray, labels: int
+                      ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Windows of ``rows`` with trial starts taken from a zero state (see seq_window_batches)."""
+    W = win.W
+    offsets = np.asarray(win.offsets)
+    trial = np.searchsorted(offsets, rows, side="right") - 1
+    end = rows - offsets[trial]  # the window's last sample, as an index into its trial
+    lengths = np.array([len(t) for t in win.trials])
+    starts = (end < W - 1) & (lengths[trial] >= W)
+    src = np.where(starts, offsets[trial] + W - 1, rows)  # the trial's first W samples
+    x, y_src = win.batch(src)
+    y = torch.full_like(y_src, float("nan"))
+    y[:, -labels:] = y_src[:, -labels:]
+    for b in np.flatnonzero(starts):
+        lo, hi = max(0, int(end[b]) - labels + 1), int(end[b]) + 1
+        y[b] = float("nan")
+        y[b, lo:hi] = y_src[b, lo:hi]
+    return x, y
 
 
 @torch.no_grad()

@@ -28,6 +28,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from signals.schema import SignalSchema
+from signals.swab import SWAB
 from training import formulations as fm
 from training.budget import Budget
 from training.data import Splits, TrialData, Windows
@@ -75,6 +77,11 @@ class TrainConfig:
     train_stride: int = 4  # window models: a random 1-in-k subset of windows each epoch
     windows_per_epoch: int | None = 10_000
     val_stride: int = 4  # validation windows used for early stopping (window mode)
+    # How a recurrent model learns a trial's first samples (formulations.seq_window_batches):
+    # "pad" (edge padding, the swab benchmark's recipe), "zero" (a zero state at the first
+    # sample, as a stream serves it), "auto" ("zero" for data of any schema but the swab's,
+    # whose trials start at rest).
+    trial_start: str = "auto"
 
     def recipe(self) -> dict[str, Any]:
         """Return the settings every architecture shares under this config (for reports)."""
@@ -182,8 +189,15 @@ def validation_loss(model: nn.Module, trials: list[TrialData], mode: str, T: int
     return mse, math.sqrt(mse) * y_std
 
 
+def starts_from_zero(trial_start: str, schema: SignalSchema) -> bool:
+    """Return whether a recurrent model learns trial starts from a zero state."""
+    if trial_start not in ("auto", "pad", "zero"):
+        raise ValueError(f"trial_start {trial_start!r}: expected auto, pad or zero")
+    return trial_start == "zero" or (trial_start == "auto" and schema != SWAB)
+
+
 def _batches(model: Any, fit: list[TrialData], cfg: TrainConfig, mode: str,
-             rng: np.random.Generator, cache: dict[str, Windows]
+             rng: np.random.Generator, cache: dict[str, Windows], zero_start: bool = False
              ) -> Iterator[tuple[torch.Tensor, torch.Tensor, bool]]:
     """Yield (inputs, labels, is_stream_chunk_start) work items of one epoch."""
     if mode == "seqwin":
@@ -192,7 +206,8 @@ def _batches(model: Any, fit: list[TrialData], cfg: TrainConfig, mode: str,
             cache["seq"] = Windows(fit, cfg.T + cfg.labels_per_window)
         for x, y in fm.seq_window_batches(cache["seq"], batch=cfg.window_batch,
                                           labels=cfg.labels_per_window, rng=rng,
-                                          limit=cfg.windows_per_epoch):
+                                          limit=cfg.windows_per_epoch,
+                                          zero_start=zero_start and model_mode(cfg) == "stream"):
             yield x, y, True
     elif mode == "stream":
         for x, y in fm.stream_batches(fit, batch=cfg.stream_batch,
@@ -248,12 +263,13 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
     cache: dict[str, Windows] = {}
     start, excluded = time.perf_counter(), 0.0
     budget = Budget(cfg.max_minutes, clock=cfg.budget_clock, threads=cfg.threads)
+    zero = starts_from_zero(cfg.trial_start, getattr(splits, "schema", SWAB))
     bar = EpochBar(progress, f"{cfg.arch} seed {cfg.seed}", cfg.max_epochs)
     with bar:
         for epoch in range(1, cfg.max_epochs + 1):
             model.train()
             total, n_samples, state = 0.0, 0, None
-            for x, y, fresh in _batches(model, fit, cfg, tmode, rng, cache):
+            for x, y, fresh in _batches(model, fit, cfg, tmode, rng, cache, zero):
                 if fresh:
                     state = None
                 out, state = _forward(model, x, y, tmode, state)

@@ -4,8 +4,9 @@ Import services and entities from :mod:`registry.services`; errors from
 :mod:`registry.errors`. Layout, one folder per domain (``orm`` rows, ``entities``,
 ``service`` functions, ``flows`` for multi-step work):
 
-* ``models``   — registered models, versions (metadata + ONNX artifacts), aliases + history
-* ``contexts`` — context keys (version, surface, tool), revisions, export/import, re-adapt
+* ``models``   — registered models, versions (metadata, signal schema, ONNX artifacts),
+  aliases + history
+* ``contexts`` — context keys (version, context labels), revisions, export/import, re-adapt
 * ``trials``   — support trials stored by content digest
 * ``jobs``     — durable adaptation jobs (state machine, row-locked claims, recovery)
 * ``keys``     — hashed API keys with scopes

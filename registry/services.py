@@ -11,8 +11,12 @@ after the commit is durable and never by the caller by hand::
     version = registry.register_version(name="tipforce-lstm",
                                         bundle=Bundle.from_dir("export/"),
                                         alias="production", created_by="ann")
-    ctx = registry.context_for_inference(model_version_id=version.id, surface="steel",
-                                         tool="soft")
+    ctx = registry.context_for_inference(model_version_id=version.id,
+                                         labels={"surface": "steel", "tool": "soft"})
+
+Contexts (and jobs, support trials) are named by ``labels``: every context label of the
+version's signal schema (``version.signals``). ``surface=`` and ``tool=`` still name the
+swab's two, so ``context_for_inference(..., surface="steel", tool="soft")`` is the same call.
 
 The session-level functions re-exported below (keyword-only, session first) are the
 building blocks the methods compose; tests and multi-step flows use them inside one
@@ -67,6 +71,8 @@ from registry.jobs.service import (
     fail_job,
     get_job,
     heartbeat,
+    latest_decisions,
+    latest_decisions_by_key,
     list_jobs,
     recover_stale_jobs,
 )
@@ -134,7 +140,8 @@ __all__ = [
     "default_database_url", "delete_alias", "enqueue_job", "export_contexts", "fail_job",
     "files_by_role", "find_support_trials", "finish_adaptation", "get_context",
     "get_context_by_id", "get_job", "get_model_version", "get_model_version_by_id",
-    "get_support_trial", "heartbeat", "import_contexts", "list_api_keys", "list_contexts",
+    "get_support_trial", "heartbeat", "import_contexts", "latest_decisions",
+    "latest_decisions_by_key", "list_api_keys", "list_contexts",
     "list_jobs", "list_models", "list_support_trials", "list_versions", "load_support_trial",
     "make_engine", "metadata_from_spec", "normalise_url", "parse_export", "parse_model_ref",
     "readapt_plan", "readapt_version", "recover_stale_jobs", "register_model_version",

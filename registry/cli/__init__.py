@@ -1,5 +1,8 @@
 """`tipforce models|contexts|db|keys`: the registry's command line.
 
+Where a command names contexts, ``--context LABEL=VALUE`` (repeatable, or pairs joined by
+commas) gives their labels; ``--surface`` and ``--tool`` stay for swab contexts.
+
 Heavy imports (SQLAlchemy, Alembic) happen inside command bodies so `tipforce --help`
 stays fast.
 """
@@ -8,6 +11,7 @@ from __future__ import annotations
 
 import typer
 
+from registry.cli import readapt as _readapt  # noqa: F401 (adds `contexts readapt`)
 from registry.cli.contexts import contexts_app
 from registry.cli.db import db_app
 from registry.cli.keys import keys_app

@@ -7,7 +7,7 @@ import getpass
 import json
 import logging
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any, ParamSpec, TypeVar
 
@@ -17,6 +17,7 @@ if TYPE_CHECKING:
     from registry.artifacts import LocalArtifactStore
     from registry.db import Database
     from registry.services import Registry
+    from signals.schema import SignalSchema
 
 # Alembic logs every plugin it loads at INFO; the commands print their own outcome.
 logging.getLogger("alembic").setLevel(logging.WARNING)
@@ -26,6 +27,12 @@ R = TypeVar("R")
 
 JSON_OPTION = typer.Option(False, "--json", help="Print JSON for scripts instead of a table.")
 BY_OPTION = typer.Option(None, "--by", help="Who does this (default: the login name).")
+CONTEXT_OPTION = typer.Option(
+    None, "--context", metavar="LABEL=VALUE",
+    help="A context label, e.g. instrument=Tool_4 (repeat it, or join pairs with commas).")
+SURFACE_OPTION = typer.Option(None, "--surface", help="Swab contexts: --context surface=VALUE.")
+TOOL_OPTION = typer.Option(None, "--tool", help="Swab contexts: --context tool=VALUE.")
+SWAB_LABELS = ("surface", "tool")
 
 
 def who(by: str | None) -> str:
@@ -144,3 +151,81 @@ def describe_validation_error(exc: Any) -> str:
     """Return a pydantic ValidationError as one line per problem: ``field: message``."""
     return "; ".join(f"{'.'.join(str(p) for p in err['loc']) or 'document'}: {err['msg']}"
                      for err in exc.errors())
+
+
+def parse_context(pairs: Sequence[str] | None, *, surface: str | None = None,
+                  tool: str | None = None) -> dict[str, str] | None:
+    """Return ``--context`` pairs (with ``--surface``/``--tool``) as labels; exit 2 if malformed."""
+    out: dict[str, str] = {}
+    for text in pairs or ():
+        for part in text.split(","):
+            name, sep, value = (s.strip() for s in part.partition("="))
+            if not sep or not name or not value:
+                raise typer.BadParameter(f"{part.strip()!r} is not LABEL=VALUE",
+                                         param_hint="'--context'")
+            if out.get(name, value) != value:
+                raise typer.BadParameter(f"label {name!r} given twice ({out[name]!r} and "
+                                         f"{value!r})", param_hint="'--context'")
+            out[name] = value
+    for name, given in zip(SWAB_LABELS, (surface, tool), strict=True):
+        if given is None:
+            continue
+        if out.get(name, given) != given:
+            raise typer.BadParameter(f"{given!r} disagrees with --context {name}={out[name]}",
+                                     param_hint=f"'--{name}'")
+        out[name] = given
+    return out or None
+
+
+def check_context(labels: Mapping[str, str] | None, schema: SignalSchema | None = None, *,
+                  partial: bool = False) -> None:
+    """Exit 2 naming the label unless ``labels`` fit the schema (or, without one, parse).
+
+    ``partial``: a filter, which may give only some of the schema's labels.
+    """
+    from signals.schema import LABEL_NAME_RE, SchemaError, check_label_value
+
+    if not labels:
+        return
+    try:
+        if schema is not None and not partial:
+            schema.context(labels, what="--context")
+            return
+        for name, value in labels.items():
+            if schema is not None and name not in schema.context_labels:
+                raise SchemaError(f"--context: undeclared label {name!r}; schema "
+                                  f"{schema.name!r} names a regime by "
+                                  f"{list(schema.context_labels)}", field=name)
+            if not LABEL_NAME_RE.match(name):
+                raise SchemaError(f"--context: invalid label name {name!r}", field=name)
+            check_label_value(name, value)
+    except SchemaError as exc:
+        raise typer.BadParameter(str(exc), param_hint="'--context'") from exc
+
+
+def is_swab(labels: Mapping[str, str]) -> bool:
+    """Return whether a context is named by the swab's surface and tool."""
+    return tuple(labels) == SWAB_LABELS
+
+
+def key_columns(items: Sequence[Any]) -> tuple[list[str], Callable[[Any], tuple[str, ...]]]:
+    """Return the columns naming each item's context and a getter of their values.
+
+    Items have ``labels`` and ``context_key``. Items of one schema get a column per label
+    (``surface``, ``tool`` for the swab); a mix of schemas gets one ``context`` column.
+    """
+    names = {tuple(i.labels) for i in items} or {SWAB_LABELS}
+    if len(names) == 1:
+        (labels,) = names
+        return list(labels), lambda i: tuple(i.labels.values())
+    return ["context"], lambda i: (i.context_key,)
+
+
+def regime(labels: Mapping[str, str], key: str) -> str:
+    """Return a context in a few characters: ``steel×soft`` for the swab, else its key."""
+    return f"{labels['surface']}×{labels['tool']}" if is_swab(labels) else key
+
+
+def label_text(labels: Mapping[str, str], key: str) -> str:
+    """Return a context for a sentence: ``steel, soft`` for the swab, else its key."""
+    return ", ".join(labels.values()) if is_swab(labels) else key

@@ -1,4 +1,4 @@
-"""`tipforce contexts list|show|history|jobs|retire|export|import|revert|readapt`."""
+"""`tipforce contexts list|show|history|jobs|retire|export|import|revert` (readapt: readapt.py)."""
 
 from __future__ import annotations
 
@@ -9,11 +9,19 @@ import typer
 
 from registry.cli.common import (
     BY_OPTION,
+    CONTEXT_OPTION,
     JSON_OPTION,
+    SURFACE_OPTION,
+    TOOL_OPTION,
     bank,
+    check_context,
     handle_errors,
+    key_columns,
+    label_text,
+    parse_context,
     print_json,
     print_table,
+    regime,
     when,
     who,
 )
@@ -45,21 +53,25 @@ def _z(z: tuple[float, ...]) -> str:
 @handle_errors
 def list_cmd(model: str | None = MODEL_OPTION,
              all_: bool = typer.Option(False, "--all", help="Include retired contexts."),
-             as_json: bool = JSON_OPTION) -> None:
-    """List contexts, of one model version or of all."""
+             context: list[str] | None = CONTEXT_OPTION, surface: str | None = SURFACE_OPTION,
+             tool: str | None = TOOL_OPTION, as_json: bool = JSON_OPTION) -> None:
+    """List contexts, of one model version or of all (with --context: those with its labels)."""
     from registry.contexts.service import list_contexts
     from registry.models.service import resolve_model
 
+    labels = parse_context(context, surface=surface, tool=tool)
     with bank() as session:
-        version_id = resolve_model(session=session, ref=model).id if model else None
-        contexts = list_contexts(session=session, model_version_id=version_id,
-                                 include_retired=all_)
+        version = resolve_model(session=session, ref=model) if model else None
+        check_context(labels, version.signals if version else None, partial=True)
+        contexts = list_contexts(session=session, model_version_id=version.id if version
+                                 else None, include_retired=all_, labels=labels)
     if as_json:
         print_json(contexts)
         return
-    print_table("Contexts", ["id", "model", "surface", "tool", "status", "rev", "source",
+    columns, key = key_columns(contexts)
+    print_table("Contexts", ["id", "model", *columns, "status", "rev", "source",
                              "rmse before→after", "CV RMSE (gate)", "z"], [
-        (c.id, f"{c.model_name}@{c.model_version}", c.surface, c.tool, c.status,
+        (c.id, f"{c.model_name}@{c.model_version}", *key(c), c.status,
          c.current_revision, c.current.source if c.current else "",
          f"{c.current.rmse_before}→{c.current.rmse_after}" if c.current else "",
          _cv(c.current.validation, "z+readout" if c.current.readout else "z")
@@ -81,8 +93,8 @@ def show_cmd(context_id: int = typer.Argument(..., help="Context id."),
         return
     cur = ctx.current
     print_table(f"Context {ctx.id}", ["field", "value"], [
-        ("model", f"{ctx.model_name}@{ctx.model_version}"), ("surface", ctx.surface),
-        ("tool", ctx.tool), ("status", ctx.status),
+        ("model", f"{ctx.model_name}@{ctx.model_version}"), *ctx.labels.items(),
+        ("status", ctx.status),
         ("current revision", cur.revision if cur else None),
         ("source", cur.source if cur else None), ("z", _z(cur.z) if cur else None),
         ("rmse before / after", f"{cur.rmse_before} / {cur.rmse_after}" if cur else None),
@@ -116,26 +128,33 @@ def history_cmd(context_id: int = typer.Argument(..., help="Context id."),
 def jobs_cmd(state: str | None = typer.Option(
                  None, "--state", help="Only jobs in this state (e.g. rejected)."),
              limit: int = typer.Option(20, "--limit", min=1, max=1000),
+             model: str | None = MODEL_OPTION, context: list[str] | None = CONTEXT_OPTION,
+             surface: str | None = SURFACE_OPTION, tool: str | None = TOOL_OPTION,
              as_json: bool = JSON_OPTION) -> None:
     """List adaptation jobs with the gate's decision, figures and why."""
     from typing import get_args
 
     from registry.errors import InvalidError
     from registry.jobs.service import JobState, list_jobs
+    from registry.models.service import resolve_model
 
     states = get_args(JobState)
     if state is not None and state not in states:
         raise InvalidError(f"--state {state!r}: expected one of {', '.join(states)}",
                            state=state)
+    labels = parse_context(context, surface=surface, tool=tool)
     with bank() as session:
-        found = list_jobs(session=session, state=state, limit=limit)  # type: ignore[arg-type]
+        version = resolve_model(session=session, ref=model) if model else None
+        check_context(labels, version.signals if version else None, partial=True)
+        found = list_jobs(session=session, state=state, limit=limit,  # type: ignore[arg-type]
+                          model_version_id=version.id if version else None, labels=labels)
     if as_json:
         print_json(found)
         return
     rows, why = [], []
     for j in found:
         res = j.result or {}
-        rows.append((j.id[:8], j.state, f"{j.surface}×{j.tool}", j.adaptation.k,
+        rows.append((j.id[:8], j.state, regime(j.labels, j.context_key), j.adaptation.k,
                      res.get("mode") or j.adaptation.mode,
                      _cv(res.get("validation"), res.get("mode")), res.get("revision") or ""))
         if res.get("reason") or j.error:
@@ -155,7 +174,7 @@ def retire_cmd(context_id: int = typer.Argument(..., help="Context id."),
 
     with bank(write=True) as session:
         ctx = retire_context(session=session, context_id=context_id, retired_by=who(by))
-    typer.echo(f"retired context {ctx.id} ({ctx.surface}, {ctx.tool})")
+    typer.echo(f"retired context {ctx.id} ({label_text(ctx.labels, ctx.context_key)})")
 
 
 @contexts_app.command("export")
@@ -164,16 +183,20 @@ def export_cmd(model: str = typer.Option(..., "--model", "-m", help="name[@VERSI
                output: Path | None = typer.Option(None, "--output", "-o",
                                                   help="File to write (default stdout)."),
                history: bool = typer.Option(False, "--history", help="Every revision."),
-               all_: bool = typer.Option(False, "--all", help="Include retired contexts.")
+               all_: bool = typer.Option(False, "--all", help="Include retired contexts."),
+               context: list[str] | None = CONTEXT_OPTION,
+               surface: str | None = SURFACE_OPTION, tool: str | None = TOOL_OPTION,
                ) -> None:
-    """Export a version's contexts as JSON."""
+    """Export a version's contexts as JSON (with --context: those with its labels)."""
     from registry.contexts.transfer import export_contexts
     from registry.models.service import resolve_model
 
+    labels = parse_context(context, surface=surface, tool=tool)
     with bank() as session:
         version = resolve_model(session=session, ref=model)
+        check_context(labels, version.signals, partial=True)
         doc = export_contexts(session=session, model_version_id=version.id, history=history,
-                              include_retired=all_)
+                              include_retired=all_, labels=labels)
     text = doc.model_dump_json(indent=2) + "\n"
     if output is None:
         typer.echo(text, nl=False)
@@ -189,14 +212,21 @@ def import_cmd(file: Path = typer.Argument(..., exists=True, dir_okay=False),
                model: str | None = typer.Option(
                    None, "--model", "-m",
                    help="Target version (default: the exported one; must be the same ONNX)."),
+               context: list[str] | None = CONTEXT_OPTION,
+               surface: str | None = SURFACE_OPTION, tool: str | None = TOOL_OPTION,
                by: str | None = BY_OPTION, as_json: bool = JSON_OPTION) -> None:
-    """Import contexts exported from the same backbone; each becomes an imported revision."""
+    """Import contexts exported from the same backbone; each becomes an imported revision.
+
+    With --context only the document's contexts with those labels are imported.
+    """
     from registry.contexts.transfer import import_contexts, parse_export
 
+    labels = parse_context(context, surface=surface, tool=tool)
+    check_context(labels, partial=True)
     doc = parse_export(file.read_bytes())
     with bank(write=True) as session:
         contexts = import_contexts(session=session, document=doc, created_by=who(by),
-                                   target_ref=model)
+                                   target_ref=model, labels=labels)
     if as_json:
         print_json(contexts)
     else:
@@ -218,67 +248,3 @@ def revert_cmd(context_id: int = typer.Argument(..., help="Context id."),
         print_json(ctx)
     else:
         typer.echo(f"context {ctx.id}: revision {ctx.current_revision} now copies {revision}")
-
-
-def _load_adapt(spec: str) -> object:
-    import importlib
-
-    from registry.errors import InvalidError
-
-    module_name, sep, attr = spec.partition(":")
-    if not sep:
-        raise InvalidError(f"--adapt {spec!r}: expected module:function")
-    try:
-        return getattr(importlib.import_module(module_name), attr)
-    except (ImportError, AttributeError) as exc:
-        raise InvalidError(f"--adapt {spec!r}: cannot load it ({exc})") from exc
-
-
-@contexts_app.command("readapt")
-@handle_errors
-def readapt_cmd(
-    source: str = typer.Option(..., "--from", help="Version whose contexts to rebuild."),
-    target: str = typer.Option(..., "--to", help="Version to rebuild them for."),
-    adapt: str | None = typer.Option(
-        None, "--adapt", help="Another adapter, module:function taking an AdaptRequest and "
-                              "returning an AdaptOutcome (default: the project's gated "
-                              "adapter, runtime.adapt.adapt_context)."),
-    dry_run: bool = typer.Option(False, "--dry-run", help="Only list what would be rebuilt."),
-    by: str | None = BY_OPTION, as_json: bool = JSON_OPTION,
-) -> None:
-    """Rebuild every context of one version onto another from the stored support trials."""
-    from registry.cli.common import open_database, open_store
-    from registry.contexts.flows import default_adapter, readapt_plan, readapt_version
-    from registry.errors import InvalidError
-    from registry.models.service import resolve_model
-
-    db = open_database()
-    try:
-        with db.read() as session:
-            src = resolve_model(session=session, ref=source)
-            dst = resolve_model(session=session, ref=target)
-        if dry_run:
-            plan = readapt_plan(db=db, model_version_id=src.id)
-            if as_json:
-                print_json(plan)
-                return
-            print_table(f"Re-adapt plan {src.ref} → {dst.ref}", ["surface", "tool", "rev",
-                                                                 "trials", "missing", "ready"],
-                        [(i.surface, i.tool, i.revision, len(i.trials), len(i.missing_digests),
-                          "yes" if i.ready else "no") for i in plan])
-            return
-        # --adapt, else the project's gated adapter the app installed (flows.default_adapter)
-        adapter: Any = _load_adapt(adapt) if adapt is not None else default_adapter()
-        if adapter is None:
-            raise InvalidError("no adapter installed (run it as `tipforce contexts readapt`, "
-                               "or pass --adapt module:function; --dry-run shows the plan)")
-        results = readapt_version(db=db, store=open_store(), source_version_id=src.id,
-                                  target_version_id=dst.id, adapt=adapter,
-                                  created_by=who(by))
-    finally:
-        db.dispose()
-    if as_json:
-        print_json(results)
-        return
-    print_table(f"Re-adapted {src.ref} → {dst.ref}", ["surface", "tool", "status", "reason"],
-                [(r.surface, r.tool, r.status, r.reason) for r in results])

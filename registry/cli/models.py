@@ -173,6 +173,10 @@ def show_cmd(ref: str = typer.Argument(..., help="name, name@VERSION or name@ALI
         ("status", version.status), ("architecture", version.architecture),
         ("config", json.dumps(version.config)), ("window T", version.window_t),
         ("sample rate [Hz]", version.sample_rate_hz), ("d_z", version.d_z),
+        ("signal schema", f"{version.signals.name} (label {version.signals.label.name} "
+                          f"[{version.signals.label.unit}]; contexts named by "
+                          f"{', '.join(version.signals.context_labels)})"),
+        ("base context", ", ".join(f"{k}={v}" for k, v in version.base_context.items())),
         ("features", ", ".join(f"{f.name} [{f.unit}]" for f in version.features)),
         ("FSR calibration", ", ".join(f"{c:.4g}" for c in version.fsr_calibration.coeffs)),
         ("data digest", version.data_digest), ("metrics", json.dumps(version.metrics)),

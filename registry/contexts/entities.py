@@ -5,6 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
+from registry.labels import Labelled
 from registry.models.entities import Entity
 
 RevisionSource = Literal["pretrained", "adapted", "imported"]
@@ -33,15 +34,17 @@ class ContextRevision(Entity):
     created_by: str
 
 
-class Context(Entity):
-    """A context key with its current revision."""
+class Context(Labelled):
+    """A context key with its current revision.
+
+    ``labels`` name the regime by the version's context labels (``surface`` and ``tool``
+    for the swab, read as properties too); ``context_key`` is their canonical string.
+    """
 
     id: int
     model_version_id: int
     model_name: str
     model_version: int
-    surface: str
-    tool: str
     status: ContextStatus
     current_revision: int
     created_at: datetime

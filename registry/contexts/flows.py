@@ -10,7 +10,7 @@ own short write transaction.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, Literal, cast
 
 from registry import plugins
@@ -18,6 +18,7 @@ from registry.artifacts import ArtifactStore
 from registry.contexts.entities import Context, NewRevision
 from registry.contexts.service import add_revision, list_contexts
 from registry.db import Database
+from registry.labels import Labelled
 from registry.models.entities import Entity, ModelVersion
 from registry.models.service import get_model_version_by_id
 from registry.trials.service import SupportTrial, find_support_trials
@@ -25,12 +26,10 @@ from registry.trials.service import SupportTrial, find_support_trials
 log = logging.getLogger(__name__)
 
 
-class ReadaptItem(Entity):
+class ReadaptItem(Labelled):
     """One context of the source version and the support trials stored for it."""
 
     context_id: int
-    surface: str
-    tool: str
     revision: int
     trials: tuple[SupportTrial, ...]
     missing_digests: tuple[str, ...]
@@ -41,12 +40,10 @@ class ReadaptItem(Entity):
         return bool(self.trials) and not self.missing_digests
 
 
-class AdaptRequest(Entity):
-    """What ``adapt`` receives: the target version, the key, the trials' bytes."""
+class AdaptRequest(Labelled):
+    """What ``adapt`` receives: the target version, the context's labels, the trials' bytes."""
 
     version: ModelVersion
-    surface: str
-    tool: str
     trials: tuple[tuple[SupportTrial, bytes], ...]
 
 
@@ -77,25 +74,28 @@ def default_adapter() -> AdaptFn | None:
     return None if factory is None else cast(AdaptFn, factory())
 
 
-class ReadaptResult(Entity):
+class ReadaptResult(Labelled):
     """What happened to one context."""
 
-    surface: str
-    tool: str
     status: Literal["rebuilt", "rejected", "skipped", "failed"]
     reason: str = ""
     context: Context | None = None
 
 
-def readapt_plan(*, db: Database, model_version_id: int) -> list[ReadaptItem]:
-    """List every active context of a version with its current revision's stored trials."""
+def readapt_plan(*, db: Database, model_version_id: int,
+                 labels: Mapping[str, str] | None = None) -> list[ReadaptItem]:
+    """List every active context of a version with its current revision's stored trials.
+
+    ``labels`` keep only the contexts with every given label.
+    """
     with db.read() as session:
         items = []
-        for ctx in list_contexts(session=session, model_version_id=model_version_id):
+        for ctx in list_contexts(session=session, model_version_id=model_version_id,
+                                 labels=labels):
             digests = ctx.current.support_digests if ctx.current else ()
             found = find_support_trials(session=session, digests=digests)
             items.append(ReadaptItem(
-                context_id=ctx.id, surface=ctx.surface, tool=ctx.tool,
+                context_id=ctx.id, labels=ctx.labels, context_key=ctx.context_key,
                 revision=ctx.current.revision if ctx.current else 0,
                 trials=tuple(found[d] for d in digests if d in found),
                 missing_digests=tuple(d for d in digests if d not in found)))
@@ -103,32 +103,34 @@ def readapt_plan(*, db: Database, model_version_id: int) -> list[ReadaptItem]:
 
 
 def readapt_version(*, db: Database, store: ArtifactStore, source_version_id: int,
-                    target_version_id: int, adapt: AdaptFn,
-                    created_by: str) -> list[ReadaptResult]:
-    """Adapt every context of the source version onto the target; report each outcome."""
+                    target_version_id: int, adapt: AdaptFn, created_by: str,
+                    labels: Mapping[str, str] | None = None) -> list[ReadaptResult]:
+    """Adapt every context of the source version onto the target; report each outcome.
+
+    ``labels`` keep only the contexts with every given label. A context whose labels the
+    target's schema does not declare fails (the others go on).
+    """
     with db.read() as session:
         target = get_model_version_by_id(session=session, model_version_id=target_version_id)
     results = []
-    for item in readapt_plan(db=db, model_version_id=source_version_id):
+    for item in readapt_plan(db=db, model_version_id=source_version_id, labels=labels):
+        key = {"labels": item.labels, "context_key": item.context_key}
         if not item.ready:
             missing = ", ".join(d[:12] for d in item.missing_digests)
             reason = (f"support trials not stored: {missing}" if missing
                       else "revision lists no support trials")
-            results.append(ReadaptResult(surface=item.surface, tool=item.tool, status="skipped",
-                                         reason=reason))
+            results.append(ReadaptResult(**key, status="skipped", reason=reason))
             continue
         try:
             trials = tuple((t, store.get(t.digest)) for t in item.trials)
-            outcome = adapt(AdaptRequest(version=target, surface=item.surface, tool=item.tool,
-                                         trials=trials))
+            outcome = adapt(AdaptRequest(version=target, **key, trials=trials))
             if outcome.decision == "rejected":
-                results.append(ReadaptResult(surface=item.surface, tool=item.tool,
-                                             status="rejected", reason=outcome.reason))
+                results.append(ReadaptResult(**key, status="rejected", reason=outcome.reason))
                 continue
             with db.write() as session:
                 ctx = add_revision(
-                    session=session, model_version_id=target.id, surface=item.surface,
-                    tool=item.tool, created_by=created_by, new=NewRevision(
+                    session=session, model_version_id=target.id, labels=item.labels,
+                    created_by=created_by, new=NewRevision(
                         z=outcome.z, source="adapted", readout=outcome.readout,
                         support_digests=tuple(t.digest for t in item.trials),
                         rmse_before=outcome.rmse_before, rmse_after=outcome.rmse_after,
@@ -136,10 +138,9 @@ def readapt_version(*, db: Database, store: ArtifactStore, source_version_id: in
                         note=f"re-adapted from context {item.context_id} revision "
                              f"{item.revision}"))
         except Exception as exc:  # one bad context must not stop the others
-            log.exception("re-adapting (%s, %s) failed", item.surface, item.tool)
-            results.append(ReadaptResult(surface=item.surface, tool=item.tool, status="failed",
+            log.exception("re-adapting %s failed", item.context_key)
+            results.append(ReadaptResult(**key, status="failed",
                                          reason=f"{type(exc).__name__}: {exc}"))
             continue
-        results.append(ReadaptResult(surface=item.surface, tool=item.tool, status="rebuilt",
-                                     context=ctx))
+        results.append(ReadaptResult(**key, status="rebuilt", context=ctx))
     return results

@@ -30,7 +30,11 @@ def _in(column: str, values: tuple[str, ...]) -> str:
 
 
 class ContextRow(Base):
-    """A context key: one (model version, surface, tool); its z lives in revisions.
+    """A context key: one (model version, context labels); its z lives in revisions.
+
+    ``labels`` is the context checked against the version's signal schema, in the schema's
+    label order; ``context_key`` its canonical string (``surface=wood,tool=standard``), on
+    which the key is unique.
 
     ``current_revision`` points at exactly one revision of this context (a composite
     foreign key, checked at commit so a revision and the pointer can be written in one
@@ -40,7 +44,7 @@ class ContextRow(Base):
 
     __tablename__ = "contexts"
     __table_args__ = (
-        UniqueConstraint("model_version_id", "surface", "tool"),
+        UniqueConstraint("model_version_id", "context_key"),
         CheckConstraint(_in("status", CONTEXT_STATUSES), name="status_valid"),
         CheckConstraint("(status = 'retired') = (retired_at IS NOT NULL)",
                         name="retired_has_time"),
@@ -54,8 +58,8 @@ class ContextRow(Base):
     id: Mapped[int] = mapped_column(primary_key=True, autoincrement=True)
     model_version_id: Mapped[int] = mapped_column(
         ForeignKey("model_versions.id", ondelete="CASCADE"))
-    surface: Mapped[str] = mapped_column(String(64))
-    tool: Mapped[str] = mapped_column(String(64))
+    labels: Mapped[dict[str, Any]]
+    context_key: Mapped[str] = mapped_column(String(512))
     status: Mapped[str] = mapped_column(String(16), default="active")
     # Incrementing it takes the row lock that orders concurrent writers of this context.
     current_revision: Mapped[int] = mapped_column(default=0)

@@ -4,17 +4,20 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Mapping
 from typing import Any
 
 from sqlalchemy import ColumnElement, Select, select, update
 from sqlalchemy.orm import Session
 
-from registry.base import check_key, check_sha256, utcnow
+from registry.base import check_sha256, utcnow
 from registry.contexts.entities import Context, ContextRevision, NewRevision
 from registry.contexts.orm import ContextRevisionRow, ContextRow
 from registry.db import insert_ignore
 from registry.errors import ConflictError, ContextModelMismatchError, InvalidError, NotFoundError
+from registry.labels import check_context, label_clauses, label_filter, required_labels
 from registry.models.orm import ModelVersionRow, RegisteredModelRow
+from registry.models.service import version_schema
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +50,7 @@ def _entity(found: Any) -> Context:
     row, current, name, version = found
     return Context(
         id=row.id, model_version_id=row.model_version_id, model_name=name,
-        model_version=version, surface=row.surface, tool=row.tool,
+        model_version=version, labels=row.labels, context_key=row.context_key,
         status=row.status, current_revision=row.current_revision,  # type: ignore[arg-type]
         created_at=row.created_at, created_by=row.created_by, retired_at=row.retired_at,
         retired_by=row.retired_by,
@@ -67,30 +70,39 @@ def _check_z(z: tuple[float, ...], d_z: int) -> None:
         raise InvalidError("z contains NaN or infinite values; refusing to store it")
 
 
-def add_revision(*, session: Session, model_version_id: int, surface: str, tool: str,
-                 new: NewRevision, created_by: str) -> Context:
-    """Record a new current revision of a context, creating (or reviving) the context."""
-    check_key(surface, what="surface")
-    check_key(tool, what="tool")
+def checked_context(*, session: Session, model_version_id: int,
+                    labels: Mapping[str, Any]) -> tuple[dict[str, str], str]:
+    """Return labels checked against the version's signal schema, and their key."""
+    schema, ref = version_schema(session=session, model_version_id=model_version_id)
+    return check_context(schema, labels, what=f"context of {ref}")
+
+
+def add_revision(*, session: Session, model_version_id: int, new: NewRevision,
+                 created_by: str, labels: Mapping[str, str] | None = None,
+                 surface: str | None = None, tool: str | None = None) -> Context:
+    """Record a new current revision of a context, creating (or reviving) the context.
+
+    The context is named by ``labels`` (every context label of the version's schema) or,
+    for swab versions, by ``surface`` and ``tool``.
+    """
+    wanted = required_labels(labels=labels, surface=surface, tool=tool)
     for digest in new.support_digests:
         check_sha256(digest, what="support trial digest")
-    d_z = session.scalar(select(ModelVersionRow.d_z).where(ModelVersionRow.id == model_version_id))
-    if d_z is None:
-        raise NotFoundError(f"no model version with id {model_version_id}",
-                            model_version_id=model_version_id)
-    _check_z(new.z, d_z)
+    context, key = checked_context(session=session, model_version_id=model_version_id,
+                                   labels=wanted)  # NotFoundError when there is no version
+    _check_z(new.z, session.scalars(select(ModelVersionRow.d_z)
+                                    .where(ModelVersionRow.id == model_version_id)).one())
     now = utcnow()
-    key = (ContextRow.model_version_id == model_version_id, ContextRow.surface == surface,
-           ContextRow.tool == tool)
+    where = (ContextRow.model_version_id == model_version_id, ContextRow.context_key == key)
     insert_ignore(session, ContextRow.__table__, {
-        "model_version_id": model_version_id, "surface": surface, "tool": tool,
+        "model_version_id": model_version_id, "labels": context, "context_key": key,
         "status": "active", "current_revision": 0, "created_at": now, "created_by": created_by,
-    }, ("model_version_id", "surface", "tool"))
+    }, ("model_version_id", "context_key"))
     # Moving the pointer locks the context row: a concurrent writer waits here and then
     # gets the next number, so both revisions are kept and the later one is current. The
     # pointer names a revision inserted just below; the foreign key is checked at commit.
     context_id, revision = session.execute(
-        update(ContextRow).where(*key)
+        update(ContextRow).where(*where)
         .values(current_revision=ContextRow.current_revision + 1, status="active",
                 retired_at=None, retired_by=None)
         .returning(ContextRow.id, ContextRow.current_revision)
@@ -102,8 +114,8 @@ def add_revision(*, session: Session, model_version_id: int, surface: str, tool:
         job_id=new.job_id, note=new.note, created_at=now, created_by=created_by))
     session.flush()
     session.expire_all()
-    log.info("context %d (%s, %s) revision %d from %s by %s", context_id, surface, tool,
-             revision, new.source, created_by)
+    log.info("context %d (%s) revision %d from %s by %s", context_id, key, revision,
+             new.source, created_by)
     return get_context_by_id(session=session, context_id=context_id)
 
 
@@ -115,52 +127,73 @@ def get_context_by_id(*, session: Session, context_id: int) -> Context:
     return ctx
 
 
-def get_context(*, session: Session, model_version_id: int, surface: str, tool: str) -> Context:
-    """Return the context of one (model version, surface, tool)."""
+def get_context(*, session: Session, model_version_id: int,
+                labels: Mapping[str, str] | None = None, surface: str | None = None,
+                tool: str | None = None) -> Context:
+    """Return the context of one (model version, labels), whatever its status."""
+    wanted = required_labels(labels=labels, surface=surface, tool=tool)
+    schema, ref = version_schema(session=session, model_version_id=model_version_id)
+    context, key = check_context(schema, wanted, what=f"context of {ref}")
     ctx = _one(session, ContextRow.model_version_id == model_version_id,
-               ContextRow.surface == surface, ContextRow.tool == tool)
+               ContextRow.context_key == key)
     if ctx is None:
         raise NotFoundError(
-            f"model version {model_version_id} has no context for surface {surface!r}, tool "
-            f"{tool!r}; adapt one from support trials first",
-            model_version_id=model_version_id, surface=surface, tool=tool)
+            f"{ref} (model version {model_version_id}) has no context {key}; adapt one from "
+            "support trials first", model_version_id=model_version_id, labels=context,
+            context_key=key)
     return ctx
 
 
+def _name(ctx: Context) -> str:
+    return f"{ctx.id} ({ctx.context_key})"
+
+
 def context_for_inference(*, session: Session, model_version_id: int,
+                          labels: Mapping[str, str] | None = None,
                           surface: str | None = None, tool: str | None = None,
                           context_id: int | None = None) -> Context:
-    """Return the active context to run with a version; another version's is an error."""
+    """Return the active context to run with a version; another version's is an error.
+
+    Chosen by ``context_id``, else by ``labels`` (or the swab's ``surface`` and ``tool``).
+    """
     if context_id is not None:
         ctx = get_context_by_id(session=session, context_id=context_id)
-    elif surface is not None and tool is not None:
-        ctx = get_context(session=session, model_version_id=model_version_id, surface=surface,
-                          tool=tool)
     else:
-        raise InvalidError("choose a context by id, or by surface and tool")
+        if labels is None and surface is None and tool is None:
+            raise InvalidError("choose a context by id, or by its labels (surface and tool "
+                               "for the swab)")
+        ctx = get_context(session=session, model_version_id=model_version_id, labels=labels,
+                          surface=surface, tool=tool)
     if ctx.model_version_id != model_version_id:
         raise ContextModelMismatchError(
-            f"context {ctx.id} ({ctx.surface}, {ctx.tool}) belongs to {ctx.model_name}@"
-            f"{ctx.model_version}, not to model version id {model_version_id}; a context only "
-            "works with the backbone that produced it: adapt or re-adapt it for this version",
+            f"context {_name(ctx)} belongs to {ctx.model_name}@{ctx.model_version}, not to "
+            f"model version id {model_version_id}; a context only works with the backbone "
+            "that produced it: adapt or re-adapt it for this version",
             context_id=ctx.id, context_model_version_id=ctx.model_version_id,
             requested_model_version_id=model_version_id)
     if ctx.status != "active":
-        raise ConflictError(f"context {ctx.id} ({ctx.surface}, {ctx.tool}) is retired; "
-                            "adapt a new revision to use it again", context_id=ctx.id)
+        raise ConflictError(f"context {_name(ctx)} is retired; adapt a new revision to use "
+                            "it again", context_id=ctx.id)
     return ctx
 
 
 def list_contexts(*, session: Session, model_version_id: int | None = None,
-                  include_retired: bool = False) -> list[Context]:
-    """Return contexts (of one version, or all), ordered by version, surface, tool."""
-    query = _query()
+                  include_retired: bool = False, labels: Mapping[str, str] | None = None,
+                  surface: str | None = None, tool: str | None = None) -> list[Context]:
+    """Return contexts (of one version, or all), ordered by version then label values.
+
+    ``labels`` (or ``surface`` and/or ``tool``) keep the contexts with every given label.
+    """
+    wanted = label_filter(labels=labels, surface=surface, tool=tool)
+    query = _query().where(*label_clauses(ContextRow.labels, wanted))
     if model_version_id is not None:
         query = query.where(ContextRow.model_version_id == model_version_id)
     if not include_retired:
         query = query.where(ContextRow.status == "active")
-    query = query.order_by(ContextRow.model_version_id, ContextRow.surface, ContextRow.tool)
-    return [_entity(found) for found in session.execute(query).all()]
+    found = [_entity(row) for row in session.execute(query).all()]
+    # Sorted here, not in SQL: label values in schema order (surface, then tool), the same
+    # on every backend whatever its collation.
+    return sorted(found, key=lambda c: (c.model_version_id, tuple(c.labels.values()), c.id))
 
 
 def context_history(*, session: Session, context_id: int) -> list[ContextRevision]:
@@ -195,8 +228,8 @@ def revert_context(*, session: Session, context_id: int, revision: int,
     ctx = session.get(ContextRow, context_id)
     assert ctx is not None  # the revision's foreign key guarantees it
     return add_revision(
-        session=session, model_version_id=ctx.model_version_id, surface=ctx.surface,
-        tool=ctx.tool, created_by=reverted_by, new=NewRevision(
+        session=session, model_version_id=ctx.model_version_id, labels=ctx.labels,
+        created_by=reverted_by, new=NewRevision(
             z=tuple(old.z), source=old.source, readout=old.readout,  # type: ignore[arg-type]
             support_digests=tuple(old.support_digests), rmse_before=old.rmse_before,
             rmse_after=old.rmse_after, validation=old.validation, job_id=old.job_id,

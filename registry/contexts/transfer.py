@@ -1,23 +1,30 @@
-"""Export a version's contexts as JSON and import them back, onto the same backbone only."""
+"""Export a version's contexts as JSON and import them back, onto the same backbone only.
+
+Format version 2 names each context by its ``labels``; version 1 documents (written before
+signal schemas, with ``surface`` and ``tool``) are still read, as swab contexts.
+"""
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from datetime import datetime
 from typing import Any, Literal
 
+from pydantic import model_validator
 from sqlalchemy.orm import Session
 
 from registry.base import utcnow
 from registry.contexts.entities import Context, NewRevision, RevisionSource
 from registry.contexts.service import add_revision, context_history, list_contexts
 from registry.errors import ContextModelMismatchError, InvalidError
+from registry.labels import label_filter
 from registry.models.entities import Entity, ModelVersion
 from registry.models.service import get_model_version_by_id, resolve_model
 
 log = logging.getLogger(__name__)
 FORMAT: Literal["tipforce.contexts"] = "tipforce.contexts"
-FORMAT_VERSION: Literal[1] = 1
+FORMAT_VERSION: Literal[2] = 2
 
 
 class ExportedRevision(Entity):
@@ -37,12 +44,21 @@ class ExportedRevision(Entity):
 
 
 class ExportedContext(Entity):
-    """A context in an export file: its key, status, and its revisions (current last)."""
+    """A context in an export file: its labels, status, and its revisions (current last)."""
 
-    surface: str
-    tool: str
+    labels: dict[str, str]
     status: Literal["active", "retired"]
     revisions: tuple[ExportedRevision, ...]
+
+    @model_validator(mode="before")
+    @classmethod
+    def _legacy_key(cls, data: Any) -> Any:
+        # Format 1 keyed a context by the swab's surface and tool.
+        if isinstance(data, dict) and "labels" not in data and ("surface" in data
+                                                                 or "tool" in data):
+            data = dict(data)
+            data["labels"] = {k: data.pop(k) for k in ("surface", "tool") if k in data}
+        return data
 
 
 class ExportedModel(Entity):
@@ -58,25 +74,29 @@ class ContextExport(Entity):
     """The JSON document ``tipforce contexts export`` writes."""
 
     format: Literal["tipforce.contexts"] = FORMAT
-    format_version: Literal[1] = FORMAT_VERSION
+    format_version: Literal[1, 2] = FORMAT_VERSION
     exported_at: datetime
     model: ExportedModel
     contexts: tuple[ExportedContext, ...]
 
 
 def export_contexts(*, session: Session, model_version_id: int, history: bool = False,
-                    include_retired: bool = False) -> ContextExport:
-    """Return a version's contexts (current revisions, or every revision) as a document."""
+                    include_retired: bool = False,
+                    labels: Mapping[str, str] | None = None) -> ContextExport:
+    """Return a version's contexts (current revisions, or every revision) as a document.
+
+    ``labels`` keep only the contexts with every given label.
+    """
     version = get_model_version_by_id(session=session, model_version_id=model_version_id)
     exported = []
     for ctx in list_contexts(session=session, model_version_id=model_version_id,
-                             include_retired=include_retired):
+                             include_retired=include_retired, labels=labels):
         revisions = context_history(session=session, context_id=ctx.id) if history else (
             [ctx.current] if ctx.current else [])
         # Keep the current revision last, so an import makes the same one current.
         revisions = sorted(revisions, key=lambda r: (r.is_current, r.revision))
         exported.append(ExportedContext(
-            surface=ctx.surface, tool=ctx.tool, status=ctx.status, revisions=tuple(
+            labels=ctx.labels, status=ctx.status, revisions=tuple(
                 ExportedRevision(
                     revision=r.revision, source=r.source, z=r.z, readout=r.readout,
                     support_digests=r.support_digests, rmse_before=r.rmse_before,
@@ -116,24 +136,30 @@ def _check_backbone(doc: ContextExport, target: ModelVersion) -> None:
 
 
 def import_contexts(*, session: Session, document: ContextExport, created_by: str,
-                    target_ref: str | None = None) -> list[Context]:
+                    target_ref: str | None = None,
+                    labels: Mapping[str, str] | None = None) -> list[Context]:
     """Add the document's revisions as ``imported`` revisions of the same backbone's contexts.
 
     The target defaults to the exported name@version; another target is accepted only if
-    its ONNX graph has the same sha256 (the same backbone registered again).
+    its ONNX graph has the same sha256 (the same backbone registered again). Each context's
+    labels are checked against the target's schema. ``labels`` keep only the document's
+    contexts with every given label.
     """
     ref = target_ref or f"{document.model.name}@{document.model.version}"
     target = resolve_model(session=session, ref=ref)
     _check_backbone(document, target)
+    wanted = label_filter(labels=labels)
     imported = []
     for ctx in document.contexts:
+        if any(ctx.labels.get(k) != v for k, v in wanted.items()):
+            continue
         result = None
         for rev in ctx.revisions:
             note = (f"imported from {document.model.name}@{document.model.version} revision "
                     f"{rev.revision} ({rev.source} by {rev.created_by} at "
                     f"{rev.created_at.isoformat()})" + (f"; {rev.note}" if rev.note else ""))
             result = add_revision(
-                session=session, model_version_id=target.id, surface=ctx.surface, tool=ctx.tool,
+                session=session, model_version_id=target.id, labels=ctx.labels,
                 new=NewRevision(z=rev.z, source="imported", readout=rev.readout,
                                 support_digests=rev.support_digests, rmse_before=rev.rmse_before,
                                 rmse_after=rev.rmse_after, validation=rev.validation,

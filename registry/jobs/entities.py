@@ -13,7 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from registry.errors import InvalidError
 from registry.jobs.states import JobState
-from registry.models.entities import Entity
+from registry.labels import Labelled
 
 
 class TrialFile(BaseModel):
@@ -56,14 +56,12 @@ class AdaptationInputs(BaseModel):
         return self.files[i].filename if i < len(self.files) else f"{self.trials[i]}.parquet"
 
 
-class Job(Entity):
-    """An adaptation job as stored."""
+class Job(Labelled):
+    """An adaptation job as stored; ``labels`` name the context it adapts."""
 
     id: str
     state: JobState
     model_version_id: int
-    surface: str
-    tool: str
     inputs: dict[str, Any]
     result: dict[str, Any] | None
     error: str | None

@@ -40,8 +40,8 @@ def finish_adaptation(*, session: Session, job_id: str, outcome: AdaptOutcome,
             **_result(outcome), "context_id": None, "revision": None}), None
     mode = outcome.mode or inputs.mode
     ctx = add_revision(
-        session=session, model_version_id=job.model_version_id, surface=job.surface,
-        tool=job.tool, created_by=created_by, new=NewRevision(
+        session=session, model_version_id=job.model_version_id, labels=job.labels,
+        created_by=created_by, new=NewRevision(
             z=outcome.z, source="adapted", readout=outcome.readout,
             support_digests=inputs.trials, rmse_before=outcome.rmse_before,
             rmse_after=outcome.rmse_after, validation=outcome.validation, job_id=job_id,

@@ -35,8 +35,9 @@ class AdaptationJobRow(Base):
     state: Mapped[str] = mapped_column(String(16), default="queued")
     model_version_id: Mapped[int] = mapped_column(
         ForeignKey("model_versions.id", ondelete="CASCADE"))
-    surface: Mapped[str] = mapped_column(String(64))
-    tool: Mapped[str] = mapped_column(String(64))
+    # The context the job adapts: checked against the version's schema, and its key.
+    labels: Mapped[dict[str, Any]]
+    context_key: Mapped[str] = mapped_column(String(512))
     inputs: Mapped[dict[str, Any]]
     result: Mapped[dict[str, Any] | None]
     error: Mapped[str | None] = mapped_column(Text)

@@ -11,25 +11,27 @@ from __future__ import annotations
 
 import logging
 import uuid
+from collections.abc import Mapping
 from datetime import timedelta
 from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from registry.base import check_key, utcnow
+from registry.base import utcnow
 from registry.errors import InvalidError, InvalidTransitionError, NotFoundError
 from registry.jobs.entities import AdaptationInputs, Job, TrialFile, trial_digests
 from registry.jobs.orm import AdaptationJobRow
 from registry.jobs.states import FINAL_STATES, TRANSITIONS, JobState, _transition
-from registry.models.orm import ModelVersionRow
+from registry.labels import check_context, label_clauses, label_filter, required_labels
+from registry.models.service import version_schema
 from registry.trials.orm import SupportTrialRow
 
 __all__ = [
     "FINAL_STATES", "TRANSITIONS", "AdaptationInputs", "Job", "JobState", "TrialFile",
     "cancel_job", "claim_next_job", "complete_job", "enqueue_job", "fail_job", "get_job",
-    "heartbeat", "latest_decisions", "list_jobs", "recover_stale_jobs", "reject_job",
-    "trial_digests",
+    "heartbeat", "latest_decisions", "latest_decisions_by_key", "list_jobs",
+    "recover_stale_jobs", "reject_job", "trial_digests",
 ]
 
 log = logging.getLogger(__name__)
@@ -47,23 +49,24 @@ def _locked(session: Session, job_id: str) -> AdaptationJobRow:
     return row
 
 
-def enqueue_job(*, session: Session, model_version_id: int, surface: str, tool: str,
+def enqueue_job(*, session: Session, model_version_id: int,
                 inputs: AdaptationInputs | dict[str, Any], created_by: str,
-                max_attempts: int = 3) -> Job:
+                max_attempts: int = 3, labels: Mapping[str, str] | None = None,
+                surface: str | None = None, tool: str | None = None) -> Job:
     """Store a queued job and return it (commit before answering the client).
 
-    ``inputs["trials"]``, when given, lists stored support trials: digests, or mappings
-    with a ``digest`` key (and whatever else the caller keeps, e.g. file names).
+    The context to adapt is named by ``labels`` (checked against the version's schema) or
+    by the swab's ``surface`` and ``tool``. ``inputs["trials"]``, when given, lists stored
+    support trials: digests, or mappings with a ``digest`` key (and whatever else the
+    caller keeps, e.g. file names).
     """
     if isinstance(inputs, AdaptationInputs):
         inputs = inputs.model_dump(mode="json")
-    check_key(surface, what="surface")
-    check_key(tool, what="tool")
+    wanted = required_labels(labels=labels, surface=surface, tool=tool)
     if max_attempts < 1:
         raise InvalidError("max_attempts must be at least 1", max_attempts=max_attempts)
-    if session.get(ModelVersionRow, model_version_id) is None:
-        raise NotFoundError(f"no model version with id {model_version_id}",
-                            model_version_id=model_version_id)
+    schema, ref = version_schema(session=session, model_version_id=model_version_id)
+    context, key = check_context(schema, wanted, what=f"context of {ref}")
     digests = trial_digests(inputs)
     stored = set(session.scalars(select(SupportTrialRow.digest)
                                  .where(SupportTrialRow.digest.in_(digests))))
@@ -74,7 +77,7 @@ def enqueue_job(*, session: Session, model_version_id: int, surface: str, tool: 
     now = utcnow()
     row = AdaptationJobRow(
         id=uuid.uuid4().hex, state="queued", model_version_id=model_version_id,
-        surface=surface, tool=tool, inputs=inputs, result=None, error=None, attempts=0,
+        labels=context, context_key=key, inputs=inputs, result=None, error=None, attempts=0,
         max_attempts=max_attempts, created_at=now, created_by=created_by, updated_at=now)
     session.add(row)
     session.flush()
@@ -89,28 +92,47 @@ def get_job(*, session: Session, job_id: str) -> Job:
     return _entity(row)
 
 
-def list_jobs(*, session: Session, state: JobState | None = None, limit: int = 100) -> list[Job]:
-    """Return jobs, newest first, optionally in one state."""
-    query = select(AdaptationJobRow)
+def list_jobs(*, session: Session, state: JobState | None = None, limit: int = 100,
+              model_version_id: int | None = None, labels: Mapping[str, str] | None = None,
+              surface: str | None = None, tool: str | None = None) -> list[Job]:
+    """Return jobs, newest first, optionally in one state, of one version or context.
+
+    ``labels`` (or ``surface`` and/or ``tool``) keep the jobs with every given label.
+    """
+    wanted = label_filter(labels=labels, surface=surface, tool=tool)
+    query = select(AdaptationJobRow).where(*label_clauses(AdaptationJobRow.labels, wanted))
     if state is not None:
         query = query.where(AdaptationJobRow.state == state)
+    if model_version_id is not None:
+        query = query.where(AdaptationJobRow.model_version_id == model_version_id)
     rows = session.scalars(query.order_by(AdaptationJobRow.created_at.desc(),
                                           AdaptationJobRow.id).limit(limit))
     return [_entity(r) for r in rows]
 
 
-def latest_decisions(*, session: Session, model_version_id: int,
-                     limit: int = 1000) -> dict[tuple[str, str], Job]:
-    """Return the newest succeeded or rejected job per (surface, tool) of a version."""
+def latest_decisions_by_key(*, session: Session, model_version_id: int,
+                            limit: int = 1000) -> dict[str, Job]:
+    """Return the newest succeeded or rejected job per context key of a version."""
     rows = session.scalars(
         select(AdaptationJobRow)
         .where(AdaptationJobRow.model_version_id == model_version_id,
                AdaptationJobRow.state.in_(("succeeded", "rejected")))
         .order_by(AdaptationJobRow.finished_at.desc(), AdaptationJobRow.id).limit(limit))
-    out: dict[tuple[str, str], Job] = {}
+    out: dict[str, Job] = {}
     for row in rows:
-        out.setdefault((row.surface, row.tool), _entity(row))
+        out.setdefault(row.context_key, _entity(row))
     return out
+
+
+def latest_decisions(*, session: Session, model_version_id: int,
+                     limit: int = 1000) -> dict[tuple[str, ...], Job]:
+    """Return the newest succeeded or rejected job per context of a version.
+
+    Keyed by the label values in schema order: ``(surface, tool)`` for the swab.
+    """
+    found = latest_decisions_by_key(session=session, model_version_id=model_version_id,
+                                    limit=limit)
+    return {tuple(job.labels.values()): job for job in found.values()}
 
 
 def claim_next_job(*, session: Session, worker: str) -> Job | None:

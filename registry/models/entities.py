@@ -5,9 +5,18 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    field_validator,
+    model_validator,
+)
 
 from registry.base import SHA256_RE
+from signals.schema import SignalSchema
+from signals.swab import SWAB
 
 VersionStatus = Literal["ready", "archived"]
 AliasAction = Literal["set", "rollback", "delete"]
@@ -26,11 +35,19 @@ class FeatureSpec(Entity):
     unit: str
 
 
-def default_features() -> tuple[FeatureSpec, ...]:
-    """Return the 24 trial-format inputs in order, with their units."""
-    from physics.trial import FEATURES, UNITS
+def features_of(schema: SignalSchema) -> tuple[FeatureSpec, ...]:
+    """Return a signal schema's input channels as feature specs, in model order."""
+    return tuple(FeatureSpec(name=c.name, unit=c.unit) for c in schema.channels)
 
-    return tuple(FeatureSpec(name=f, unit=UNITS[f]) for f in FEATURES)
+
+def default_features() -> tuple[FeatureSpec, ...]:
+    """Return the swab's 24 trial-format inputs in order, with their units."""
+    return features_of(SWAB)
+
+
+def schema_from_doc(doc: dict[str, Any] | None) -> SignalSchema:
+    """Return the schema a version stores (None: the swab's, as before schemas existed)."""
+    return SWAB if doc is None else SignalSchema.from_dict(doc)
 
 
 class Normalisation(Entity):
@@ -59,10 +76,18 @@ class FsrCalibration(Entity):
 
 
 class ModelMetadata(Entity):
-    """What a caller supplies when registering a version (beside the artifacts)."""
+    """What a caller supplies when registering a version (beside the artifacts).
+
+    ``signal_schema`` is ``SignalSchema.to_dict()`` of what the model was trained on (None:
+    the swab's); ``features`` and ``sample_rate_hz`` default to the schema's, and
+    registration refuses features that are not its channels. ``base_context`` is the regime
+    z₀ stands for (empty when the exporter named none).
+    """
 
     architecture: str = Field(min_length=1, max_length=64)
     config: dict[str, Any] = Field(default_factory=dict)
+    signal_schema: dict[str, Any] | None = None
+    base_context: dict[str, str] = Field(default_factory=dict)
     features: tuple[FeatureSpec, ...] = Field(default_factory=default_features)
     window_t: int = Field(ge=1)
     sample_rate_hz: float = Field(default=300.0, gt=0)
@@ -74,12 +99,36 @@ class ModelMetadata(Entity):
     extra: dict[str, Any] = Field(default_factory=dict)
     description: str = ""
 
+    @model_validator(mode="before")
+    @classmethod
+    def _defaults_from_schema(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or ("features" in data and "sample_rate_hz" in data):
+            return data
+        schema = schema_from_doc(data.get("signal_schema"))  # SchemaError is a ValueError
+        data = dict(data)
+        data.setdefault("features", [f.model_dump() for f in features_of(schema)])
+        data.setdefault("sample_rate_hz", schema.sample_rate_hz)
+        return data
+
+    @field_validator("signal_schema")
+    @classmethod
+    def _schema(cls, value: dict[str, Any] | None) -> dict[str, Any] | None:
+        if value is not None:
+            SignalSchema.from_dict(value)  # raises SchemaError (a ValueError) naming the fault
+        return value
+
     @field_validator("data_digest")
     @classmethod
     def _digest(cls, value: str) -> str:
         if not SHA256_RE.match(value):
             raise ValueError("data_digest must be a lowercase hex sha256 (64 characters)")
         return value
+
+    @model_validator(mode="after")
+    def _base_context_fits(self) -> ModelMetadata:
+        if self.base_context:
+            self.signals.context(self.base_context, what="base_context")
+        return self
 
     @model_validator(mode="after")
     def _normalisation_matches_features(self) -> ModelMetadata:
@@ -89,6 +138,11 @@ class ModelMetadata(Entity):
                 f"normalisation has {len(self.normalisation.x_mean)} input statistics but the "
                 f"model has {n} features")
         return self
+
+    @property
+    def signals(self) -> SignalSchema:
+        """Return the signal schema the version is registered with (the swab's when None)."""
+        return schema_from_doc(self.signal_schema)
 
 
 class Artifact(Entity):
@@ -119,10 +173,24 @@ class ModelVersion(Entity):
     metrics: dict[str, float]
     extra: dict[str, Any]
     description: str
+    # SignalSchema.to_dict() (swab versions too) and the regime z₀ stands for.
+    signal_schema: dict[str, Any]
+    base_context: dict[str, str]
     artifacts: tuple[Artifact, ...]
     aliases: tuple[str, ...]
     created_at: datetime
     created_by: str
+    # Parsed once when the entity is built: contexts are checked against it per request.
+    _signals: SignalSchema = PrivateAttr()
+
+    def model_post_init(self, context: Any, /) -> None:
+        """Parse the stored signal schema once."""
+        self._signals = schema_from_doc(self.signal_schema)
+
+    @property
+    def signals(self) -> SignalSchema:
+        """Return the version's signal schema."""
+        return self._signals
 
     @property
     def ref(self) -> str:

@@ -65,6 +65,10 @@ class ModelVersionRow(Base):
     metrics: Mapped[dict[str, Any]]
     extra: Mapped[dict[str, Any]]
     description: Mapped[str] = mapped_column(Text, default="")
+    # signals.SignalSchema.to_dict() of what the model reads (the swab's for older versions)
+    # and the regime its z₀ stands for; contexts of the version are checked against both.
+    signal_schema: Mapped[dict[str, Any]]
+    base_context: Mapped[dict[str, Any]] = mapped_column(default=dict)
     created_at: Mapped[datetime]
     created_by: Mapped[str] = mapped_column(String(128))
 

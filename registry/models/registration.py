@@ -117,6 +117,10 @@ def metadata_from_spec(spec: ArtifactSet, *, data_digest: str,
         "fsr_calibration": FsrCalibration(coeffs=tuple(fsr_coeffs)).model_dump(),
         "d_z": spec.d_z,
         "data_digest": data_digest,
+        # The schema the exporter wrote (None: a swab model); features and the sample rate
+        # default to its channels and rate.
+        "signal_schema": spec.signal_schema,
+        "base_context": dict(spec.base_context),
         # How the exporter says contexts are fitted (`runtime.adapt.AdaptConfig.encoding`):
         # "stream" for backbones trained on whole trials with carried state.
         "extra": {"encoding": str(spec.source.get("encoding", DEFAULT_ENCODING))},

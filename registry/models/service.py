@@ -13,12 +13,14 @@ from registry.artifacts import ArtifactStore
 from registry.base import check_name, utcnow
 from registry.db import insert_ignore
 from registry.errors import InvalidError, NotFoundError
+from registry.labels import schema_invalid
 from registry.models.entities import (
     Artifact,
     ModelMetadata,
     ModelVersion,
     RegisteredModel,
     VersionStatus,
+    schema_from_doc,
 )
 from registry.models.orm import (
     ModelAliasRow,
@@ -26,6 +28,7 @@ from registry.models.orm import (
     ModelVersionRow,
     RegisteredModelRow,
 )
+from signals.schema import SchemaError, SignalSchema
 
 log = logging.getLogger(__name__)
 LATEST = "latest"
@@ -48,7 +51,8 @@ def to_entity(row: ModelVersionRow, aliases: tuple[str, ...] = ()) -> ModelVersi
         window_t=row.window_t, sample_rate_hz=row.sample_rate_hz,
         normalisation=row.normalisation, fsr_calibration=row.fsr_calibration,  # type: ignore[arg-type]
         d_z=row.d_z, data_digest=row.data_digest, metrics=row.metrics, extra=row.extra,
-        description=row.description,
+        description=row.description, signal_schema=row.signal_schema,
+        base_context=row.base_context,
         artifacts=tuple(Artifact(role=a.role, sha256=a.sha256, size_bytes=a.size_bytes,
                                  filename=a.filename) for a in row.artifacts),
         aliases=aliases, created_at=row.created_at, created_by=row.created_by)
@@ -70,6 +74,44 @@ def _model_row(session: Session, name: str) -> RegisteredModelRow:
     return row
 
 
+def check_features(metadata: ModelMetadata) -> SignalSchema:
+    """Return the metadata's schema, refusing features that are not its channels in order."""
+    try:
+        schema = metadata.signals
+    except SchemaError as exc:
+        raise schema_invalid(exc) from exc
+    want = [(c.name, c.unit) for c in schema.channels]
+    got = [(f.name, f.unit) for f in metadata.features]
+    if got == want:
+        return schema
+    for i, (g, w) in enumerate(zip(got, want, strict=False)):
+        if g != w:
+            raise InvalidError(
+                f"feature {i + 1} is {g[0]!r} [{g[1]}] but channel {i + 1} of signal schema "
+                f"{schema.name!r} is {w[0]!r} [{w[1]}]; a version's features are its "
+                "schema's input channels, in order", field=g[0], channel=w[0])
+    names = [n for n, _ in want]
+    missing, extra = names[len(got):], [n for n, _ in got[len(want):]]
+    what = f"missing {missing}" if missing else f"extra {extra}"
+    raise InvalidError(
+        f"the version has {len(got)} features but signal schema {schema.name!r} has "
+        f"{len(want)} input channels ({what}); its channels: {names}",
+        field=(missing or extra)[0], missing=missing, extra=extra)
+
+
+def version_schema(*, session: Session, model_version_id: int) -> tuple[SignalSchema, str]:
+    """Return a version's signal schema and its ``name@version``, or raise NotFoundError."""
+    found = session.execute(
+        select(ModelVersionRow.signal_schema, RegisteredModelRow.name, ModelVersionRow.version)
+        .join(RegisteredModelRow, RegisteredModelRow.id == ModelVersionRow.model_id)
+        .where(ModelVersionRow.id == model_version_id)).one_or_none()
+    if found is None:
+        raise NotFoundError(f"no model version with id {model_version_id}",
+                            model_version_id=model_version_id)
+    doc, name, version = found
+    return schema_from_doc(doc), f"{name}@{version}"
+
+
 def register_model_version(
     *, session: Session, store: ArtifactStore, name: str,
     artifacts: Mapping[str, bytes | Path], metadata: ModelMetadata, created_by: str,
@@ -80,6 +122,7 @@ def register_model_version(
     A file's recorded name is ``filenames[role]``, else the path's name, else ``ROLE.onnx``.
     """
     check_name(name, what="model name")
+    schema = check_features(metadata)
     if "model" not in artifacts:
         raise InvalidError("artifacts must include the ONNX graph under role 'model'",
                            roles=sorted(artifacts))
@@ -112,7 +155,8 @@ def register_model_version(
         sample_rate_hz=meta["sample_rate_hz"], normalisation=meta["normalisation"],
         fsr_calibration=meta["fsr_calibration"], d_z=meta["d_z"],
         data_digest=meta["data_digest"], metrics=meta["metrics"], extra=meta["extra"],
-        description=meta["description"], created_at=now, created_by=created_by,
+        description=meta["description"], signal_schema=schema.to_dict(),
+        base_context=meta["base_context"], created_at=now, created_by=created_by,
         artifacts=stored)
     session.add(row)
     session.flush()

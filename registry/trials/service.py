@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from datetime import datetime
 from pathlib import PurePath
 from typing import Any, Literal
@@ -11,24 +11,28 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from registry.artifacts import ArtifactStore
-from registry.base import check_key, check_sha256, utcnow
+from registry.base import check_sha256, utcnow
 from registry.db import insert_ignore
 from registry.errors import InvalidError, NotFoundError
-from registry.models.entities import Entity
+from registry.labels import (
+    Labelled,
+    check_label_syntax,
+    label_clauses,
+    label_filter,
+    required_labels,
+)
 from registry.trials.orm import SupportTrialRow
 
 TrialFormat = Literal["parquet", "csv"]
 
 
-class SupportTrial(Entity):
+class SupportTrial(Labelled):
     """A stored support trial's record (its bytes are in the artifact store)."""
 
     digest: str
     filename: str
     file_format: TrialFormat
     size_bytes: int
-    surface: str
-    tool: str
     n_rows: int | None
     meta: dict[str, Any]
     uploaded_at: datetime
@@ -38,16 +42,23 @@ class SupportTrial(Entity):
 def _entity(row: SupportTrialRow) -> SupportTrial:
     return SupportTrial(
         digest=row.digest, filename=row.filename, file_format=row.file_format,  # type: ignore[arg-type]
-        size_bytes=row.size_bytes, surface=row.surface, tool=row.tool, n_rows=row.n_rows,
+        size_bytes=row.size_bytes, labels=row.labels, context_key=row.context_key,
+        n_rows=row.n_rows,
         meta=row.meta, uploaded_at=row.uploaded_at, uploaded_by=row.uploaded_by)
 
 
 def store_support_trial(*, session: Session, store: ArtifactStore, data: bytes, filename: str,
-                        surface: str, tool: str, uploaded_by: str, n_rows: int | None = None,
+                        uploaded_by: str, labels: Mapping[str, str] | None = None,
+                        surface: str | None = None, tool: str | None = None,
+                        n_rows: int | None = None,
                         meta: dict[str, Any] | None = None) -> SupportTrial:
-    """Store an uploaded trial file once by digest; a re-upload returns the first record."""
-    check_key(surface, what="surface")
-    check_key(tool, what="tool")
+    """Store an uploaded trial file once by digest; a re-upload returns the first record.
+
+    ``labels`` (or the swab's ``surface`` and ``tool``) name the regime it was recorded in;
+    a trial belongs to no version, so they are checked for syntax only, in the given order.
+    """
+    context, key = check_label_syntax(required_labels(labels=labels, surface=surface,
+                                                      tool=tool), what="support trial")
     if not data:
         raise InvalidError(f"support trial {filename!r} is empty", filename=filename)
     suffix = PurePath(filename).suffix.lower().lstrip(".")
@@ -57,7 +68,7 @@ def store_support_trial(*, session: Session, store: ArtifactStore, data: bytes, 
     digest = store.put(data)
     insert_ignore(session, SupportTrialRow.__table__, {
         "digest": digest, "filename": PurePath(filename).name[:255], "file_format": suffix,
-        "size_bytes": len(data), "surface": surface, "tool": tool, "n_rows": n_rows,
+        "size_bytes": len(data), "labels": context, "context_key": key, "n_rows": n_rows,
         "meta": meta or {}, "uploaded_at": utcnow(), "uploaded_by": uploaded_by,
     }, ("digest",))
     return get_support_trial(session=session, digest=digest)
@@ -79,14 +90,12 @@ def find_support_trials(*, session: Session, digests: Iterable[str]) -> dict[str
     return {r.digest: _entity(r) for r in rows}
 
 
-def list_support_trials(*, session: Session, surface: str | None = None,
+def list_support_trials(*, session: Session, labels: Mapping[str, str] | None = None,
+                        surface: str | None = None,
                         tool: str | None = None) -> list[SupportTrial]:
-    """Return stored trials, optionally of one surface and/or tool, newest first."""
-    query = select(SupportTrialRow)
-    if surface is not None:
-        query = query.where(SupportTrialRow.surface == surface)
-    if tool is not None:
-        query = query.where(SupportTrialRow.tool == tool)
+    """Return stored trials, newest first, optionally with some labels (e.g. one surface)."""
+    wanted = label_filter(labels=labels, surface=surface, tool=tool)
+    query = select(SupportTrialRow).where(*label_clauses(SupportTrialRow.labels, wanted))
     rows = session.scalars(query.order_by(SupportTrialRow.uploaded_at.desc(),
                                           SupportTrialRow.digest))
     return [_entity(r) for r in rows]

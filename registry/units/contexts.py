@@ -5,6 +5,8 @@ Thin: the adaptation flows (registry/contexts/flows.py) own how revisions are ma
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from registry.contexts.entities import Context, ContextRevision
 from registry.contexts.service import (
     context_for_inference,
@@ -22,29 +24,37 @@ from registry.units.base import UnitOfWork
 class ContextUnits(UnitOfWork):
     """Read, retire, export and import contexts."""
 
-    def context_for_inference(self, *, model_version_id: int, surface: str | None = None,
-                              tool: str | None = None,
+    def context_for_inference(self, *, model_version_id: int,
+                              labels: Mapping[str, str] | None = None,
+                              surface: str | None = None, tool: str | None = None,
                               context_id: int | None = None) -> Context:
-        """Return the active context a request names (by id, or by surface and tool)."""
+        """Return the active context a request names (by id, or by labels / surface, tool)."""
         with self._read() as session:
             return context_for_inference(session=session, model_version_id=model_version_id,
-                                         surface=surface, tool=tool, context_id=context_id)
+                                         labels=labels, surface=surface, tool=tool,
+                                         context_id=context_id)
 
     def list_contexts(self, *, model_version_id: int | None = None,
-                      model_ref: str | None = None,
-                      include_retired: bool = False) -> list[Context]:
-        """Return contexts, optionally of one version (by id, or by a ``name@v`` reference)."""
+                      model_ref: str | None = None, include_retired: bool = False,
+                      labels: Mapping[str, str] | None = None, surface: str | None = None,
+                      tool: str | None = None) -> list[Context]:
+        """Return contexts, optionally of one version (by id, or by a ``name@v`` reference).
+
+        ``labels`` (or ``surface`` and/or ``tool``) keep the contexts with every given label.
+        """
         with self._read() as session:
             if model_ref is not None:
                 model_version_id = resolve_model(session=session, ref=model_ref).id
             return list_contexts(session=session, model_version_id=model_version_id,
-                                 include_retired=include_retired)
+                                 include_retired=include_retired, labels=labels,
+                                 surface=surface, tool=tool)
 
-    def get_context(self, *, model_version_id: int, surface: str, tool: str) -> Context:
-        """Return the context of one (model version, surface, tool), whatever its status."""
+    def get_context(self, *, model_version_id: int, labels: Mapping[str, str] | None = None,
+                    surface: str | None = None, tool: str | None = None) -> Context:
+        """Return the context of one (model version, labels), whatever its status."""
         with self._read() as session:
             return get_context(session=session, model_version_id=model_version_id,
-                               surface=surface, tool=tool)
+                               labels=labels, surface=surface, tool=tool)
 
     def get_context_by_id(self, context_id: int) -> Context:
         """Return a context by id."""
@@ -63,16 +73,19 @@ class ContextUnits(UnitOfWork):
                                   retired_by=retired_by)
 
     def export_contexts(self, *, model_ref: str, history: bool = False,
-                        include_retired: bool = False) -> ContextExport:
+                        include_retired: bool = False,
+                        labels: Mapping[str, str] | None = None) -> ContextExport:
         """Return the contexts of the version ``model_ref`` names as an export document."""
         with self._read() as session:
             version = resolve_model(session=session, ref=model_ref)
             return export_contexts(session=session, model_version_id=version.id,
-                                   history=history, include_retired=include_retired)
+                                   history=history, include_retired=include_retired,
+                                   labels=labels)
 
     def import_contexts(self, *, document: ContextExport, created_by: str,
-                        target_ref: str | None = None) -> list[Context]:
+                        target_ref: str | None = None,
+                        labels: Mapping[str, str] | None = None) -> list[Context]:
         """Add an export document's revisions as ``imported`` revisions."""
         with self._write("contexts") as session:
             return import_contexts(session=session, document=document, created_by=created_by,
-                                   target_ref=target_ref)
+                                   target_ref=target_ref, labels=labels)

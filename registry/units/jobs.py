@@ -5,7 +5,7 @@ Thin: the adaptation work (registry/jobs/flows.py) owns how a job's outcome is r
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import timedelta
 from typing import Any
@@ -25,9 +25,12 @@ from registry.jobs.service import (
     get_job,
     heartbeat,
     latest_decisions,
+    latest_decisions_by_key,
     list_jobs,
     recover_stale_jobs,
 )
+from registry.labels import check_context, required_labels
+from registry.models.service import version_schema
 from registry.trials.service import SupportTrial, store_support_trial
 from registry.units.base import UnitOfWork
 
@@ -46,22 +49,28 @@ class NewTrial:
 class JobUnits(UnitOfWork):
     """Queue, claim, beat, finish, cancel and recover adaptation jobs."""
 
-    def enqueue_adaptation(self, *, model_version_id: int, surface: str, tool: str,
-                           trials: Sequence[NewTrial], created_by: str, max_attempts: int,
-                           inputs: Callable[[Sequence[SupportTrial]], AdaptationInputs]
-                           ) -> Job:
+    def enqueue_adaptation(self, *, model_version_id: int, trials: Sequence[NewTrial],
+                           created_by: str, max_attempts: int,
+                           inputs: Callable[[Sequence[SupportTrial]], AdaptationInputs],
+                           labels: Mapping[str, str] | None = None,
+                           surface: str | None = None, tool: str | None = None) -> Job:
         """Store the support trials and their queued job in one transaction.
 
-        ``inputs`` builds the job's inputs from the stored trials' records (their digests),
-        so a crash leaves either the trials and the job, or neither.
+        The context is named by ``labels`` (or the swab's ``surface`` and ``tool``), checked
+        against the version's schema before anything is stored. ``inputs`` builds the job's
+        inputs from the stored trials' records (their digests), so a crash leaves either the
+        trials and the job, or neither.
         """
+        wanted = required_labels(labels=labels, surface=surface, tool=tool)
         with self._write("trials", "jobs") as session:
+            schema, ref = version_schema(session=session, model_version_id=model_version_id)
+            context, _ = check_context(schema, wanted, what=f"context of {ref}")
             stored = [store_support_trial(session=session, store=self.store, data=t.data,
-                                          filename=t.filename, surface=surface, tool=tool,
+                                          filename=t.filename, labels=context,
                                           uploaded_by=created_by, n_rows=t.n_rows,
                                           meta=t.meta) for t in trials]
             return enqueue_job(session=session, model_version_id=model_version_id,
-                               surface=surface, tool=tool, created_by=created_by,
+                               labels=context, created_by=created_by,
                                max_attempts=max_attempts, inputs=inputs(stored))
 
     def finish_adaptation(self, *, job_id: str, outcome: AdaptOutcome,
@@ -80,15 +89,24 @@ class JobUnits(UnitOfWork):
         with self._read() as session:
             return get_job(session=session, job_id=job_id)
 
-    def list_jobs(self, *, state: JobState | None = None, limit: int = 100) -> list[Job]:
-        """Return jobs, newest first, optionally in one state."""
+    def list_jobs(self, *, state: JobState | None = None, limit: int = 100,
+                  model_version_id: int | None = None, labels: Mapping[str, str] | None = None,
+                  surface: str | None = None, tool: str | None = None) -> list[Job]:
+        """Return jobs, newest first, optionally in one state, of one version or context."""
         with self._read() as session:
-            return list_jobs(session=session, state=state, limit=limit)
+            return list_jobs(session=session, state=state, limit=limit,
+                             model_version_id=model_version_id, labels=labels,
+                             surface=surface, tool=tool)
 
-    def latest_decisions(self, model_version_id: int) -> dict[tuple[str, str], Job]:
-        """Return the newest succeeded or rejected job per (surface, tool) of a version."""
+    def latest_decisions(self, model_version_id: int) -> dict[tuple[str, ...], Job]:
+        """Return the newest decided job per context of a version, by its label values."""
         with self._read() as session:
             return latest_decisions(session=session, model_version_id=model_version_id)
+
+    def latest_decisions_by_key(self, model_version_id: int) -> dict[str, Job]:
+        """Return the newest succeeded or rejected job per context key of a version."""
+        with self._read() as session:
+            return latest_decisions_by_key(session=session, model_version_id=model_version_id)
 
     def cancel_job(self, job_id: str) -> Job:
         """Cancel a queued or running job."""

@@ -39,7 +39,7 @@ def test_constraints_follow_the_naming_convention(empty_engine: Engine) -> None:
     migrate.upgrade(empty_engine)
     insp = inspect(empty_engine)
     uniques = {u["name"] for u in insp.get_unique_constraints("contexts")}
-    assert "uq_contexts_model_version_id_surface_tool" in uniques
+    assert "uq_contexts_model_version_id_context_key" in uniques
     fks = {f["name"] for f in insp.get_foreign_keys("model_aliases")}
     assert "fk_model_aliases_model_id_version_model_versions" in fks
     pointer = {f["name"]: f for f in insp.get_foreign_keys("contexts")}[
@@ -50,7 +50,7 @@ def test_constraints_follow_the_naming_convention(empty_engine: Engine) -> None:
 def test_a_schema_drift_is_detected(empty_engine: Engine) -> None:
     migrate.upgrade(empty_engine)
     with empty_engine.begin() as conn:
-        conn.exec_driver_sql("DROP INDEX ix_support_trials_surface_tool")
+        conn.exec_driver_sql("DROP INDEX ix_support_trials_context_key")
     diff = migrate.schema_diff(empty_engine)
     assert any(d[0] == "add_index" for d in diff)
 

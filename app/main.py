@@ -30,9 +30,13 @@ DESCRIPTION = """\
 Tip-force estimation for a deformable swab tool on a UR5e, with a bank of FiLM contexts.
 
 * **Inference** follows the Open Inference Protocol (KServe V2): `POST /v2/models/{name}/infer`
-  with a `window` input `[B, T, 24]` in raw units; request `parameters` choose the context
-  (`surface` + `tool`, or `context_id`); outputs `force_adc` and `force_n`.
-* **Adaptation**: `POST /adaptations` with K support trials → 202 and a durable job.
+  with a `window` input `[B, T, F]` in raw units (F: the version's channels, 24 for the
+  swab); request `parameters` choose the context by the version's context labels
+  (`surface` + `tool` for the swab), or `context_id`; outputs `force_adc` and `force_n`
+  for the swab, one output named after the label for other signal schemas
+  (`GET /v2/models/{name}` lists them with their units).
+* **Adaptation**: `POST /adaptations` with K support trials and the context (`context`:
+  `label=value,...`, or `surface` and `tool`) → 202 and a durable job.
 * **Auth**: `Authorization: Bearer tfk_…` API keys with scopes read < write < admin; writes
   always need a key, reads only when `TIPFORCE_READ_REQUIRES_KEY=true`.
 

@@ -9,6 +9,9 @@
                        surface="steel", tool="hard")           # waits for the job
         force = tf.infer("tipforce-lstm", windows, surface="steel", tool="hard")
         force.newton                                           # numpy array (B,)
+        # a version of another signal schema: name the context by its labels
+        tf.infer("mis-tool", windows, context={"instrument": "Tool_4_Maryland", "jaw": "L",
+                                               "condition": "Pitch_2"}).outputs["tau_jaw"]
 
 ``AsyncClient`` has the same methods as coroutines. Every non-2xx answer raises
 ``ApiError`` with the server's error ``code`` (``not_found``, ``invalid_upload``, …), the
@@ -19,7 +22,7 @@ from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +33,7 @@ from client.protocol import (
     ApiError,
     Force,
     JobFailedError,
+    adaptation_form,
     encode_body,
     infer_body,
     infer_path,
@@ -96,9 +100,13 @@ class Client:
 
     def infer(self, model: str, windows: NDArray[Any], *, version: str | int | None = None,
               surface: str | None = None, tool: str | None = None,
-              context_id: int | None = None) -> Force:
-        """Estimate force for raw windows (B, T, 24) or one (T, 24) under a context."""
-        body = encode_body(infer_body(windows, surface, tool, context_id))
+              context_id: int | None = None,
+              context: Mapping[str, str] | None = None) -> Force:
+        """Estimate for raw windows (B, T, F) or one (T, F) under a context.
+
+        ``context``: the version's context labels (``surface``/``tool`` for the swab).
+        """
+        body = encode_body(infer_body(windows, surface, tool, context_id, context))
         return parse_force(self._json("POST", infer_path(model, version), **body))
 
     def models(self) -> list[dict[str, Any]]:
@@ -134,12 +142,17 @@ class Client:
         return out
 
     def submit_adaptation(self, trials: Sequence[str | Path | tuple[str, bytes]], *,
-                          model: str, surface: str, tool: str, mode: str = "auto"
+                          model: str, surface: str | None = None, tool: str | None = None,
+                          mode: str = "auto", context: Mapping[str, str] | None = None
                           ) -> dict[str, Any]:
-        """Upload support trials; return the queued job (202) without waiting."""
+        """Upload support trials; return the queued job (202) without waiting.
+
+        The context is ``context`` (the version's labels) or the swab's surface and tool.
+        """
         out: dict[str, Any] = self._json(
             "POST", "/adaptations", files=upload_files(trials),
-            data={"model": model, "surface": surface, "tool": tool, "mode": mode})
+            data=adaptation_form(model=model, mode=mode, surface=surface, tool=tool,
+                                 context=context))
         return out
 
     def job(self, job_id: str) -> dict[str, Any]:
@@ -163,11 +176,12 @@ class Client:
             time.sleep(poll_s)
 
     def adapt(self, trials: Sequence[str | Path | tuple[str, bytes]], *, model: str,
-              surface: str, tool: str, mode: str = "auto", timeout_s: float = 300.0
+              surface: str | None = None, tool: str | None = None, mode: str = "auto",
+              timeout_s: float = 300.0, context: Mapping[str, str] | None = None
               ) -> dict[str, Any]:
         """Upload support trials and wait for the new context; return the finished job."""
         job = self.submit_adaptation(trials, model=model, surface=surface, tool=tool,
-                                     mode=mode)
+                                     mode=mode, context=context)
         return self.wait(job["id"], timeout_s=timeout_s)
 
 
@@ -201,9 +215,10 @@ class AsyncClient:
 
     async def infer(self, model: str, windows: NDArray[Any], *,
                     version: str | int | None = None, surface: str | None = None,
-                    tool: str | None = None, context_id: int | None = None) -> Force:
-        """Estimate force for raw windows under a context."""
-        body = encode_body(infer_body(windows, surface, tool, context_id))
+                    tool: str | None = None, context_id: int | None = None,
+                    context: Mapping[str, str] | None = None) -> Force:
+        """Estimate for raw windows under a context (``context``: its labels)."""
+        body = encode_body(infer_body(windows, surface, tool, context_id, context))
         return parse_force(await self._json("POST", infer_path(model, version), **body))
 
     async def models(self) -> list[dict[str, Any]]:
@@ -228,12 +243,14 @@ class AsyncClient:
         return out
 
     async def submit_adaptation(self, trials: Sequence[str | Path | tuple[str, bytes]], *,
-                                model: str, surface: str, tool: str, mode: str = "auto"
-                                ) -> dict[str, Any]:
+                                model: str, surface: str | None = None,
+                                tool: str | None = None, mode: str = "auto",
+                                context: Mapping[str, str] | None = None) -> dict[str, Any]:
         """Upload support trials; return the queued job."""
         out: dict[str, Any] = await self._json(
             "POST", "/adaptations", files=upload_files(trials),
-            data={"model": model, "surface": surface, "tool": tool, "mode": mode})
+            data=adaptation_form(model=model, mode=mode, surface=surface, tool=tool,
+                                 context=context))
         return out
 
     async def job(self, job_id: str) -> dict[str, Any]:
@@ -257,9 +274,10 @@ class AsyncClient:
             await asyncio.sleep(poll_s)
 
     async def adapt(self, trials: Sequence[str | Path | tuple[str, bytes]], *, model: str,
-                    surface: str, tool: str, mode: str = "auto", timeout_s: float = 300.0
-                    ) -> dict[str, Any]:
+                    surface: str | None = None, tool: str | None = None,
+                    mode: str = "auto", timeout_s: float = 300.0,
+                    context: Mapping[str, str] | None = None) -> dict[str, Any]:
         """Upload support trials and wait for the new context."""
         job = await self.submit_adaptation(trials, model=model, surface=surface, tool=tool,
-                                           mode=mode)
+                                           mode=mode, context=context)
         return await self.wait(job["id"], timeout_s=timeout_s)

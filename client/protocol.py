@@ -5,8 +5,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -35,13 +35,19 @@ class JobFailedError(Exception):
 
 @dataclass(frozen=True)
 class Force:
-    """Estimated tip force at the last sample of each window, and the context used."""
+    """The estimate at the last sample of each window, and the context used.
+
+    A swab version answers ``adc`` and ``newton``; a version of another schema answers one
+    output named after its label (``outputs``), in the label's unit, which ``adc`` and
+    ``newton`` then both hold.
+    """
 
     adc: NDArray[np.float32]
     newton: NDArray[np.float32]
     model: str
     version: str
     parameters: dict[str, Any]
+    outputs: dict[str, NDArray[np.float32]] = field(default_factory=dict)
 
 
 def raise_for_status(r: httpx.Response) -> None:
@@ -62,7 +68,8 @@ def raise_for_status(r: httpx.Response) -> None:
 
 
 def infer_body(windows: NDArray[Any], surface: str | None, tool: str | None,
-                context_id: int | None) -> dict[str, Any]:
+                context_id: int | None,
+                context: Mapping[str, str] | None = None) -> dict[str, Any]:
     x = np.asarray(windows, dtype=np.float32)
     if x.ndim == 2:
         x = x[None]
@@ -71,6 +78,8 @@ def infer_body(windows: NDArray[Any], surface: str | None, tool: str | None,
         params["context_id"] = int(context_id)
     if surface is not None or tool is not None:
         params.update(surface=surface, tool=tool)
+    if context is not None:  # each context label is a request parameter
+        params.update({str(k): str(v) for k, v in context.items()})
     body: dict[str, Any] = {"inputs": [{"name": "window", "shape": list(x.shape),
                                         "datatype": "FP32", "data": x.reshape(-1).tolist()}]}
     if params:
@@ -80,8 +89,31 @@ def infer_body(windows: NDArray[Any], surface: str | None, tool: str | None,
 
 def parse_force(body: dict[str, Any]) -> Force:
     outs = {o["name"]: np.asarray(o["data"], dtype=np.float32) for o in body["outputs"]}
-    return Force(adc=outs["force_adc"], newton=outs["force_n"], model=body["model_name"],
-                 version=body["model_version"], parameters=body.get("parameters", {}))
+    if "force_adc" in outs:
+        adc, newton = outs["force_adc"], outs["force_n"]
+    else:  # another schema: one output, the label in its unit
+        adc = newton = next(iter(outs.values()))
+    return Force(adc=adc, newton=newton, model=body["model_name"],
+                 version=body["model_version"], parameters=body.get("parameters", {}),
+                 outputs=outs)
+
+
+def context_field(context: Mapping[str, str]) -> str:
+    """Return context labels as the ``context`` form field (``label=value,label=value``)."""
+    return ",".join(f"{k}={v}" for k, v in context.items())
+
+
+def adaptation_form(*, model: str, mode: str, surface: str | None, tool: str | None,
+                    context: Mapping[str, str] | None) -> dict[str, str]:
+    """Return the form fields of ``POST /adaptations`` (labels, or surface and tool)."""
+    data = {"model": model, "mode": mode}
+    if surface is not None:
+        data["surface"] = surface
+    if tool is not None:
+        data["tool"] = tool
+    if context is not None:
+        data["context"] = context_field(context)
+    return data
 
 
 def encode_body(body: dict[str, Any]) -> dict[str, Any]:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import logging
+import math
 import time
 from collections.abc import Awaitable, Callable, Mapping
 from typing import Any, TypeVar
@@ -33,11 +34,11 @@ from app.limits import RateLimitMiddleware
 from app.metrics import GRPC_LATENCY, GRPC_REQUESTS
 from app.schemas.oip import INPUT_NAME
 from app.serving import oip as core
-from app.serving.infer import F32, InferOutcome
+from app.serving.infer import F32, ContextChoice, InferOutcome
 from app.state import Services
 from app.streaming.coalesce import TRAFFIC
 from registry.errors import AuthenticationError, InvalidError, RegistryError
-from registry.services import Scope
+from registry.services import ModelVersion, Scope
 
 log = logging.getLogger(__name__)
 Req = TypeVar("Req")
@@ -125,11 +126,11 @@ def _parameter(value: str | int | bool | float) -> pb.InferParameter:
     return pb.InferParameter(string_param=value)
 
 
-def window_of(request: pb.ModelInferRequest) -> F32:
+def window_of(request: pb.ModelInferRequest, version: ModelVersion) -> F32:
     """Return the window from ``raw_input_contents`` or the typed ``contents``."""
     if len(request.inputs) != 1:
-        raise InvalidError(f"the model takes one input ({INPUT_NAME!r} [B, T, 24]), "
-                           f"got {len(request.inputs)}")
+        raise InvalidError(f"the model takes one input ({INPUT_NAME!r} [B, T, "
+                           f"{len(version.features)}]), got {len(request.inputs)}")
     tensor = request.inputs[0]
     shape = list(tensor.shape)
     if request.raw_input_contents:
@@ -137,13 +138,13 @@ def window_of(request: pb.ModelInferRequest) -> F32:
             raise InvalidError(f"raw_input_contents has {len(request.raw_input_contents)} "
                                "entries for 1 input")
         return core.window_from_bytes(tensor.name, shape, tensor.datatype,
-                                      request.raw_input_contents[0])
+                                      request.raw_input_contents[0], version)
     if tensor.datatype not in core.ITEM_BYTES:
         raise InvalidError(f"input {tensor.name!r} has datatype {tensor.datatype!r}; send "
                            "FP32 (FP64 is converted)")
     contents = (tensor.contents.fp32_contents if tensor.datatype == "FP32"
                 else tensor.contents.fp64_contents)
-    return core.window_from_values(tensor.name, shape, contents)
+    return core.window_from_values(tensor.name, shape, contents, version)
 
 
 def infer_response(request: pb.ModelInferRequest, out: InferOutcome,
@@ -235,16 +236,26 @@ class InferenceServicer(pb_grpc.GRPCInferenceServiceServicer):  # type: ignore[m
         await self._authorise(context, "read")
         name, ref = request.model_name, request.model_version or None
         try:
-            x = window_of(request)
             choice = core.choose_context(parameters_of(request.parameters))
-            names = core.output_names([o.name for o in request.outputs])
         except RegistryError as exc:
             core.count_failure(name, exc)
             raise
-        if core.can_run_inline(self.services, name, ref, x.size, choice):
-            out = core.run(self.services, name, ref, x, choice)
-        else:
-            out = await run_in_threadpool(core.run, self.services, name, ref, x, choice)
+        size = math.prod(request.inputs[0].shape) if len(request.inputs) == 1 else 0
+        if core.can_run_inline(self.services, name, ref, size, choice):
+            return self._infer(request, name, ref, choice)
+        return await run_in_threadpool(self._infer, request, name, ref, choice)
+
+    def _infer(self, request: pb.ModelInferRequest, name: str, ref: str | None,
+               choice: ContextChoice) -> pb.ModelInferResponse:
+        """Read the request with its version's schema, run it and encode the answer."""
+        try:
+            version = self.services.inference.version(name, ref)
+            x = window_of(request, version)
+            names = core.output_names(version, [o.name for o in request.outputs])
+        except RegistryError as exc:
+            core.count_failure(name, exc)
+            raise
+        out = core.run(self.services, name, ref, x, choice, version)
         return infer_response(request, out, names)
 
 

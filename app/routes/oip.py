@@ -1,5 +1,10 @@
 """Open Inference Protocol (KServe V2 REST): health, metadata, readiness and inference.
 
+The input is ``window`` [B, T, F] (F: the version's channel count); request
+``parameters`` name the context by the version's context labels or ``context_id``, and
+the outputs are the version's (``force_adc``, ``force_n`` for the swab; the label's
+otherwise): ``GET /v2/models/{name}`` lists them with their units.
+
 Inference takes JSON tensors or the binary tensor extension (Triton's and KServe's):
 an ``Inference-Header-Content-Length`` header gives the size of the JSON header, and the
 input's raw little-endian bytes follow it (``parameters.binary_data_size``). Outputs are
@@ -33,6 +38,7 @@ from app.serving import oip as core
 from app.serving.infer import F32, InferOutcome
 from app.state import Services
 from registry.errors import InvalidError, RegistryError
+from registry.services import ModelVersion
 
 router = APIRouter(prefix="/v2", tags=["inference (Open Inference Protocol)"],
                    responses={400: {"model": OipError}, 401: {"model": OipError},
@@ -100,7 +106,7 @@ def version_ready(name: str, version: str, services: ServicesDep, _: ReadAccess)
     return _ready(services, name, version)
 
 
-def _window(body: InferenceRequest, binary: memoryview | None) -> F32:
+def _window(body: InferenceRequest, binary: memoryview | None, version: ModelVersion) -> F32:
     """Return the window from the JSON data or the bytes after the JSON header."""
     tensor = body.inputs[0]
     size = tensor.binary_size()
@@ -111,7 +117,7 @@ def _window(body: InferenceRequest, binary: memoryview | None) -> F32:
         if tensor.data is None:
             raise InvalidError(f"input {tensor.name!r} has neither data nor "
                                "parameters.binary_data_size")
-        return core.window_from_values(tensor.name, tensor.shape, tensor.data)
+        return core.window_from_values(tensor.name, tensor.shape, tensor.data, version)
     if tensor.data is not None:
         raise InvalidError(f"input {tensor.name!r} has both data and binary_data_size")
     if binary is None:
@@ -120,7 +126,7 @@ def _window(body: InferenceRequest, binary: memoryview | None) -> F32:
     if len(binary) != size:
         raise InvalidError(f"input {tensor.name!r} declares binary_data_size {size} but "
                            f"{len(binary)} bytes follow the JSON header")
-    return core.window_from_bytes(tensor.name, tensor.shape, tensor.datatype, binary)
+    return core.window_from_bytes(tensor.name, tensor.shape, tensor.datatype, binary, version)
 
 
 def _flag(params: dict[str, Any] | None, key: str, where: str) -> bool | None:
@@ -142,14 +148,17 @@ def _binary_outputs(body: InferenceRequest, names: list[str]) -> dict[str, bool]
 def _infer(services: Services, name: str, ref: str | None, body: InferenceRequest,
            binary: memoryview | None) -> Response:
     try:
-        x = _window(body, binary)
+        # Cached when the request runs inline (can_run_inline), else off the loop.
+        version = services.inference.version(name, ref)
+        x = _window(body, binary, version)
         choice = core.choose_context(body.parameters)
-        names = core.output_names([o.name for o in body.outputs] if body.outputs else None)
+        names = core.output_names(version,
+                                  [o.name for o in body.outputs] if body.outputs else None)
         as_binary = _binary_outputs(body, names)
     except RegistryError as exc:
         core.count_failure(name, exc)
         raise
-    out = core.run(services, name, ref, x, choice)
+    out = core.run(services, name, ref, x, choice, version)
     return _answer(body, out, names, as_binary)
 
 

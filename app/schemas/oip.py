@@ -4,10 +4,13 @@ With the binary tensor extension an input carries ``parameters.binary_data_size`
 instead of ``data`` (its bytes follow the JSON header), and a binary output carries
 ``parameters.binary_data_size`` instead of ``data``.
 
-Request ``parameters`` pick the context: ``surface`` + ``tool``, or ``context_id``;
-without them the baseline context (z₀) is used. The input is ``window`` [B, T, 24] FP32
-in raw units; the outputs are ``force_adc`` and ``force_n`` [B] FP32, the force at the
-last sample of each window.
+Request ``parameters`` pick the context by the version's context labels (``surface`` +
+``tool`` for the swab; e.g. ``instrument``, ``jaw``, ``condition`` for another schema), or
+by ``context_id``; without them the baseline context (z₀) is used. The input is
+``window`` [B, T, F] FP32 in raw units, F the version's channel count (24 for the swab);
+the outputs are the estimate at the last sample of each window, [B] FP32: ``force_adc``
+and ``force_n`` for the swab, one output named after the label (in its unit) otherwise.
+The model metadata lists them.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from registry.errors import InvalidError
 
 INPUT_NAME = "window"
 INPUT_ALIASES = ("window", "x")
-OUTPUTS = ("force_adc", "force_n")
+OUTPUTS = ("force_adc", "force_n")  # a swab version's (app.serving.signature)
 Datatype = Literal["FP32", "FP64"]
 ParamValue = str | int | float | bool
 
@@ -88,9 +91,10 @@ class RequestInput(Schema):
 
 
 class RequestOutput(Schema):
-    """An output the client wants (default: both); ``parameters.binary_data`` asks for bytes."""
+    """An output the client wants (default: all); ``parameters.binary_data`` asks for bytes."""
 
-    name: Literal["force_adc", "force_n"]
+    name: str = Field(max_length=64, examples=["force_n"],
+                      description="one of the version's outputs (its metadata lists them)")
     parameters: dict[str, ParamValue] | None = None
 
 
@@ -110,8 +114,9 @@ class InferenceRequest(Schema):
 
     id: str | None = Field(default=None, max_length=256)
     parameters: dict[str, ParamValue] | None = Field(
-        default=None, description="`surface` + `tool`, or `context_id` (none: the baseline "
-        "context); `binary_data_output: true` answers every output as binary tensor data")
+        default=None, description="the version's context labels (`surface` + `tool` for "
+        "the swab), or `context_id` (none: the baseline context); `binary_data_output: true` "
+        "answers every output as binary tensor data")
     inputs: list[RequestInput] = Field(min_length=1, max_length=1)
     outputs: list[RequestOutput] | None = None
 

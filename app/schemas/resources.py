@@ -7,6 +7,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.serving.signature import base_context
 from registry.services import (
     AdaptationInputs,
     AliasEvent,
@@ -60,6 +61,10 @@ class ModelVersionPublic(Schema):
     sample_rate_hz: float
     d_z: int
     features: list[str]
+    signal_schema: str = Field(description="The name of the version's signal schema.")
+    label: dict[str, str] = Field(description="The label it estimates: name and unit.")
+    context_labels: list[str] = Field(description="The labels that name a context.")
+    base_context: dict[str, str] = Field(description="The regime z₀ stands for.")
     fsr_calibration: list[float]
     metrics: dict[str, float]
     description: str
@@ -75,7 +80,10 @@ class ModelVersionPublic(Schema):
         return cls(name=v.name, version=v.version, ref=v.ref, status=v.status,
                    architecture=v.architecture, window_t=v.window_t,
                    sample_rate_hz=v.sample_rate_hz, d_z=v.d_z,
-                   features=[f.name for f in v.features],
+                   features=[f.name for f in v.features], signal_schema=v.signals.name,
+                   label={"name": v.signals.label.name, "unit": v.signals.label.unit},
+                   context_labels=list(v.signals.context_labels),
+                   base_context=base_context(v),
                    fsr_calibration=list(v.fsr_calibration.coeffs), metrics=v.metrics,
                    description=v.description, aliases=list(v.aliases),
                    data_digest=v.data_digest,
@@ -168,12 +176,18 @@ class RevisionPublic(Schema):
 
 
 class ContextPublic(Schema):
-    """A context of a model version with its current revision."""
+    """A context of a model version with its current revision.
+
+    ``labels`` name it by the version's context labels; ``surface`` and ``tool`` are the
+    swab's two (null for other schemas).
+    """
 
     id: int
     model: str
-    surface: str
-    tool: str
+    labels: dict[str, str]
+    context_key: str
+    surface: str | None
+    tool: str | None
     status: str
     revision: int | None
     current: RevisionPublic | None
@@ -183,8 +197,8 @@ class ContextPublic(Schema):
     @classmethod
     def of(cls, c: Context) -> ContextPublic:
         """Build from the registry entity."""
-        return cls(id=c.id, model=f"{c.model_name}@{c.model_version}", surface=c.surface,
-                   tool=c.tool, status=c.status,
+        return cls(id=c.id, model=f"{c.model_name}@{c.model_version}", labels=c.labels,
+                   context_key=c.context_key, surface=c.surface, tool=c.tool, status=c.status,
                    revision=c.current.revision if c.current else None,
                    current=RevisionPublic.of(c.current) if c.current else None,
                    created_at=c.created_at, retired_at=c.retired_at)
@@ -212,15 +226,19 @@ class AdaptationPublic(Schema):
     """An adaptation job: its state and, once done, the fit and the new revision."""
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{
-        "id": "3f2a…", "state": "succeeded", "model": "tipforce-lstm@1", "surface": "steel",
+        "id": "3f2a…", "state": "succeeded", "model": "tipforce-lstm@1",
+        "labels": {"surface": "steel", "tool": "hard"},
+        "context_key": "surface=steel,tool=hard", "surface": "steel",
         "tool": "hard", "mode": "z", "k": 5, "attempts": 1, "rmse_before": 61.2,
         "rmse_after": 18.4, "context_id": 4, "revision": 1}]})
 
     id: str
     state: JobState
     model: str
-    surface: str
-    tool: str
+    labels: dict[str, str] = Field(description="The context's labels.")
+    context_key: str
+    surface: str | None = Field(description="The swab's surface (null for other schemas).")
+    tool: str | None = Field(description="The swab's tool (null for other schemas).")
     mode: str
     k: int
     trials: list[TrialPublic]
@@ -248,8 +266,9 @@ class AdaptationPublic(Schema):
         """Build from the registry entity."""
         res: dict[str, Any] = j.result or {}
         inputs = j.adaptation
-        return cls(id=j.id, state=j.state, model=inputs.model,
-                   surface=j.surface, tool=j.tool, mode=inputs.mode, k=inputs.k,
+        return cls(id=j.id, state=j.state, model=inputs.model, labels=j.labels,
+                   context_key=j.context_key, surface=j.surface, tool=j.tool,
+                   mode=inputs.mode, k=inputs.k,
                    trials=_trials(inputs),
                    attempts=j.attempts, max_attempts=j.max_attempts, error=j.error,
                    rmse_before=res.get("rmse_before"), rmse_after=res.get("rmse_after"),

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from app.serving.models import LoadedModel, ModelCache
+from app.serving.signature import checked_context, context_parameters
 from app.serving.ttl import TTLCache
 from registry.errors import InvalidError, NotFoundError
 from registry.services import Context, ModelVersion, Registry, parse_model_ref
+from signals.schema import SignalSchema
 
 F32 = NDArray[np.float32]
 MAX_VERSION = 2**31 - 1  # a larger number is no version (and would overflow the column)
@@ -18,24 +21,73 @@ MAX_VERSION = 2**31 - 1  # a larger number is no version (and would overflow the
 
 @dataclass(frozen=True)
 class ContextChoice:
-    """How a request picks its context: by id, by surface and tool, or the baseline."""
+    """How a request picks its context: by id, by its labels, or the baseline (neither).
+
+    ``labels`` are the context labels a request named (any schema's, in the order given);
+    ``surface`` and ``tool`` are the swab's two, kept as fields for the callers written
+    before other schemas existed. They are checked against a version's schema only when
+    the version is known (``resolve``).
+    """
 
     surface: str | None = None
     tool: str | None = None
     context_id: int | None = None
+    labels: tuple[tuple[str, str], ...] = ()
+
+    @classmethod
+    def of(cls, labels: Mapping[str, str] | None = None,
+           context_id: int | None = None) -> ContextChoice:
+        """Return the choice of a context by its labels (or by id)."""
+        return cls(context_id=context_id, labels=tuple((labels or {}).items()))
+
+    @property
+    def named(self) -> dict[str, str]:
+        """Return every label the request named (surface and tool among them)."""
+        out = dict(self.labels)
+        for key, value in (("surface", self.surface), ("tool", self.tool)):
+            if value is not None:
+                out[key] = value
+        return out
 
     @property
     def baseline(self) -> bool:
         """Return whether no context was asked for (the baseline z₀ is used)."""
-        return self.context_id is None and self.surface is None and self.tool is None
+        return self.context_id is None and not self.labels and self.surface is None \
+            and self.tool is None
 
-    def check(self) -> None:
-        """Raise InvalidError unless the choice names exactly one way of picking."""
-        if self.context_id is not None and (self.surface or self.tool):
-            raise InvalidError("give a context id or surface+tool, not both")
-        if (self.surface is None) != (self.tool is None):
-            raise InvalidError("give both surface and tool to choose a context "
-                               f"(got surface={self.surface!r}, tool={self.tool!r})")
+    @property
+    def key(self) -> tuple[int | None, tuple[tuple[str, str], ...]]:
+        """Return what identifies the choice, however its labels were given."""
+        return self.context_id, tuple(sorted(self.named.items()))
+
+    def resolve(self, schema: SignalSchema, ref: str, *,
+                what: str = "request parameter") -> dict[str, str] | None:
+        """Return the named labels checked against a version's schema (None: by id).
+
+        Raises InvalidError naming the parameters the version reads when a label is not
+        one of its context labels, and the missing labels when only some are given.
+        """
+        named = self.named
+        unknown = [k for k in named if k not in schema.context_labels]
+        if unknown:
+            reads = ", ".join(context_parameters(schema))
+            raise InvalidError(f"unknown {what}(s) {unknown}; {ref} reads {reads} (signal "
+                               f"schema {schema.name!r})", unknown=unknown,
+                               parameters=list(context_parameters(schema)))
+        if self.context_id is not None and named:
+            raise InvalidError("give a context id or the context's labels "
+                               f"({', '.join(schema.context_labels)}), not both")
+        if self.context_id is not None or not named:
+            return None
+        missing = [k for k in schema.context_labels if k not in named]
+        if missing:
+            every = " and ".join(schema.context_labels)
+            got = ", ".join(f"{k}={v!r}" for k, v in named.items())
+            raise InvalidError(
+                f"give {'both' if len(schema.context_labels) == 2 else 'all of'} {every} to "
+                f"choose a context of {ref} (got {got}; missing {missing})",
+                field=missing[0], missing=missing)
+        return checked_context(schema, named, what=f"context of {ref}")
 
 
 @dataclass(frozen=True)
@@ -44,8 +96,8 @@ class InferOutcome:
 
     version: ModelVersion
     context: Context | None  # None: the baseline context
-    force_adc: F32  # (B,)
-    force_n: F32  # (B,)
+    force_adc: F32  # (B,) the model's output: ADC counts (swab), else the label's unit
+    force_n: F32  # (B,) newton by the FSR calibration (swab); the same values otherwise
 
 
 class Inference:
@@ -70,7 +122,7 @@ class Inference:
         version = self._versions.peek((name, ref))
         if version is None or not self.models.is_loaded(version.id):
             return False
-        return choice.baseline or self._contexts.peek((version.id, choice)) is not None
+        return choice.baseline or self._contexts.peek((version.id, choice.key)) is not None
 
     def version(self, name: str, ref: str | None = None) -> ModelVersion:
         """Return the version ``name`` (``name@ref`` allowed) or ``ref`` names."""
@@ -89,25 +141,31 @@ class Inference:
         """Return the loaded version (loading it on first use)."""
         return self.models.get(self.version(name, ref))
 
-    def context(self, version: ModelVersion, choice: ContextChoice) -> Context | None:
-        """Return the context a request chose (None for the baseline)."""
-        choice.check()
+    def context(self, version: ModelVersion, choice: ContextChoice, *,
+                what: str = "request parameter") -> Context | None:
+        """Return the context a request chose (None for the baseline).
+
+        The labels are checked against the version's signal schema first (``what`` names
+        them in the error: request parameters, or a stream's context labels).
+        """
+        labels = choice.resolve(version.signals, version.ref, what=what)
         if choice.baseline:
             return None
 
         def load() -> Context:
             return self.registry.context_for_inference(
-                model_version_id=version.id, surface=choice.surface, tool=choice.tool,
-                context_id=choice.context_id)
+                model_version_id=version.id, labels=labels, context_id=choice.context_id)
 
-        return self._contexts.get_or_load((version.id, choice), load)
+        return self._contexts.get_or_load((version.id, choice.key), load)
 
     def check_window(self, version: ModelVersion, x: F32) -> None:
         """Raise InvalidError unless x is a finite (B, T, F) batch of this version's inputs."""
         n_features = len(version.features)
         if x.ndim != 3 or x.shape[2] != n_features or x.shape[0] < 1 or x.shape[1] < 1:
+            names = ", ".join(f.name for f in version.features)
             raise InvalidError(f"input shape {list(x.shape)} is not [B, T, {n_features}] "
-                               f"(B ≥ 1 windows of T ≥ 1 samples of the {n_features} inputs)")
+                               f"(B ≥ 1 windows of T ≥ 1 samples of {version.ref}'s "
+                               f"{n_features} inputs {names})")
         if x.shape[0] > self.max_batch or x.size > self.max_values:
             raise InvalidError(f"batch of {x.shape[0]} windows ({x.size} values) exceeds the "
                                f"limit of {self.max_batch} windows or {self.max_values} values; "
@@ -117,9 +175,14 @@ class Inference:
             raise InvalidError(f"input has NaN or infinite values, first at window {b}, "
                                f"sample {t}, feature {version.features[f].name!r}")
 
-    def run(self, *, name: str, ref: str | None, x: F32, choice: ContextChoice) -> InferOutcome:
-        """Return force in ADC and N at the last sample of each window under the context."""
-        version = self.version(name, ref)
+    def run(self, *, name: str, ref: str | None, x: F32, choice: ContextChoice,
+            version: ModelVersion | None = None) -> InferOutcome:
+        """Return the estimate at the last sample of each window under the context.
+
+        ``version``: the one ``name``/``ref`` resolved to when the caller looked it up to
+        read the request (so an alias moved meanwhile cannot change the answer's outputs).
+        """
+        version = version or self.version(name, ref)
         self.check_window(version, x)
         context = self.context(version, choice)
         model = self.models.get(version)

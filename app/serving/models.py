@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.serving.bundle import SPEC_ROLE, materialise, verify_cached
+from app.serving.signature import is_fsr
 from registry.errors import ArtifactIntegrityError, InvalidError, NotFoundError
 from registry.services import ArtifactStore, Context, ModelVersion, sha256_file
 from runtime.artifacts import SPEC_FILE
@@ -61,16 +62,23 @@ class LoadedModel:
         return hit
 
     def predict(self, x: F32, params: ContextParams) -> F32:
-        """Return force (ADC) at the last sample of each raw window (B, T, 24) → (B,)."""
+        """Return the label (ADC for the swab) at the last sample of each window (B, T, F)."""
         return self.runtime.predict(x, params)
 
     @property
     def fsr_coeffs(self) -> NDArray[np.float64]:
-        """The version's FSR calibration polynomial, ADC → newton, highest power first."""
+        """The polynomial from the model's output to the unit its estimates are served in.
+
+        Highest power first: the version's FSR calibration (ADC → newton) for a swab
+        version; the identity for a version of another schema, whose label is already in
+        its own unit (``signature.estimate_unit``).
+        """
+        if not is_fsr(self.version.signals):
+            return np.array([1.0, 0.0])
         return np.asarray(self.version.fsr_calibration.coeffs, dtype=np.float64)
 
     def to_newton(self, adc: F32) -> F32:
-        """Map ADC counts to newton with the version's FSR calibration polynomial."""
+        """Map the model's output to the served unit (newton for the swab's FSR)."""
         return np.polyval(self.fsr_coeffs, adc.astype(np.float64)).astype(np.float32)
 
 

@@ -19,18 +19,25 @@ from app.metrics import INFER, INFER_COMPUTE, INFER_FAILURES
 from app.schemas.oip import (
     INPUT_ALIASES,
     INPUT_NAME,
-    OUTPUTS,
     ModelMetadataResponse,
     TensorMetadata,
 )
 from app.serving.infer import F32, ContextChoice, InferOutcome
+from app.serving.signature import (
+    CONTEXT_ID,
+    base_context,
+    context_parameters,
+    is_fsr,
+    output_units,
+)
+from app.serving.signature import output_names as version_outputs
 from app.state import Services
 from registry.errors import InvalidError, RegistryError
+from registry.services import ModelVersion
 
 PLATFORM = "onnx_onnxv1"
 SERVER_NAME = "tipforce"
 EXTENSIONS = ["tipforce_context_parameters", "binary_tensor_data"]
-KNOWN_PARAMETERS = ("surface", "tool", "context_id")
 #: Request parameters of the protocol itself (binary extension), read by the front end.
 PROTOCOL_PARAMETERS = ("binary_data_output",)
 MAX_ID = 2**31 - 1  # database integer ids; larger values cannot name anything
@@ -61,14 +68,23 @@ def database_ready(services: Services) -> bool:
 def model_metadata(services: Services, name: str, ref: str | None) -> ModelMetadataResponse:
     """Describe the input and outputs of the version ``name`` / ``ref`` names."""
     version = services.inference.version(name, ref)
+    schema = version.signals
     n = len(version.features)
+    units = output_units(schema)
     return ModelMetadataResponse(
         name=version.name, versions=[str(version.version)], platform=PLATFORM,
         inputs=[TensorMetadata(name=INPUT_NAME, datatype="FP32", shape=[-1, -1, n])],
-        outputs=[TensorMetadata(name=o, datatype="FP32", shape=[-1]) for o in OUTPUTS],
+        outputs=[TensorMetadata(name=o, datatype="FP32", shape=[-1]) for o in units],
         parameters={"window_t": version.window_t, "sample_rate_hz": version.sample_rate_hz,
                     "features": [f.name for f in version.features],
-                    "aliases": list(version.aliases), "d_z": version.d_z})
+                    "aliases": list(version.aliases), "d_z": version.d_z,
+                    "signal_schema": schema.name,
+                    "channels": [{"name": f.name, "unit": f.unit} for f in version.features],
+                    "label": {"name": schema.label.name, "unit": schema.label.unit},
+                    "output_units": units,
+                    "context_labels": list(schema.context_labels),
+                    "context_parameters": list(context_parameters(schema)),
+                    "base_context": base_context(version)})
 
 
 def model_ready(services: Services, name: str, ref: str | None) -> tuple[str, bool]:
@@ -82,38 +98,41 @@ def model_ready(services: Services, name: str, ref: str | None) -> tuple[str, bo
 
 
 def choose_context(parameters: Mapping[str, Any] | None) -> ContextChoice:
-    """Return the context a request's ``parameters`` choose, or raise InvalidError."""
+    """Return the context a request's ``parameters`` choose, or raise InvalidError.
+
+    Every parameter but ``context_id`` (and the protocol's own) names a context label; the
+    version's signal schema decides which it reads (``ContextChoice.resolve``), so this
+    needs no version and runs before one is looked up.
+    """
     params = {k: v for k, v in (parameters or {}).items() if k not in PROTOCOL_PARAMETERS}
-    unknown = sorted(set(params) - set(KNOWN_PARAMETERS))
-    if unknown:
-        raise InvalidError(f"unknown request parameter(s) {unknown}; this server reads "
-                           f"{', '.join(KNOWN_PARAMETERS)}")
-    cid = params.get("context_id")
+    cid = params.pop(CONTEXT_ID, None)
     if cid is not None and (isinstance(cid, bool) or not isinstance(cid, int | str)
                             or not str(cid).isdigit()):
         raise InvalidError(f"context_id must be an integer id, got {cid!r}")
-    for key in ("surface", "tool"):
-        if key in params and not isinstance(params[key], str):
+    for key, value in params.items():
+        if not isinstance(value, str):
             raise InvalidError(f"parameter {key!r} must be a string")
     if cid is not None and not 1 <= int(cid) <= MAX_ID:
         raise InvalidError(f"context_id {cid} is out of range (1 to {MAX_ID})")
-    return ContextChoice(surface=params.get("surface"), tool=params.get("tool"),
-                         context_id=int(cid) if cid is not None else None)
+    return ContextChoice.of(params, int(cid) if cid is not None else None)
 
 
-def _check_input(name: str, shape: Sequence[int]) -> int:
+def _check_input(name: str, shape: Sequence[int], version: ModelVersion) -> int:
     """Check the input's name and shape; return the number of values the shape holds."""
+    n = len(version.features)
     if name not in INPUT_ALIASES:
-        raise InvalidError(f"unknown input {name!r}; the model's input is {INPUT_NAME!r} "
-                           "with shape [B, T, 24]")
+        raise InvalidError(f"unknown input {name!r}; {version.ref}'s input is "
+                           f"{INPUT_NAME!r} with shape [B, T, {n}]")
     if len(shape) != 3 or any(d < 1 for d in shape):
-        raise InvalidError(f"input shape {list(shape)} is not [B, T, 24] with B, T ≥ 1")
+        raise InvalidError(f"input shape {list(shape)} is not [B, T, {n}] with B, T ≥ 1 "
+                           f"({version.ref} takes {n} inputs)")
     return math.prod(shape)  # exact: a huge shape must not overflow int64
 
 
-def window_from_values(name: str, shape: Sequence[int], data: Any) -> F32:
+def window_from_values(name: str, shape: Sequence[int], data: Any,
+                       version: ModelVersion) -> F32:
     """Return the window a tensor of JSON (or protobuf) numbers describes."""
-    expected = _check_input(name, shape)
+    expected = _check_input(name, shape, version)
     try:
         flat = np.asarray(data, dtype=np.float32).reshape(-1)
     except (ValueError, TypeError) as exc:
@@ -126,9 +145,9 @@ def window_from_values(name: str, shape: Sequence[int], data: Any) -> F32:
 
 
 def window_from_bytes(name: str, shape: Sequence[int], datatype: str,
-                      raw: bytes | memoryview) -> F32:
+                      raw: bytes | memoryview, version: ModelVersion) -> F32:
     """Return the window raw row-major little-endian bytes hold (binary tensor data)."""
-    expected = _check_input(name, shape)
+    expected = _check_input(name, shape, version)
     if datatype not in ITEM_BYTES:
         raise InvalidError(f"input {name!r} has datatype {datatype!r}; send FP32 "
                            "(FP64 is converted)")
@@ -142,14 +161,15 @@ def window_from_bytes(name: str, shape: Sequence[int], datatype: str,
     return flat.astype(np.float32, copy=copy).reshape(tuple(shape))
 
 
-def output_names(requested: Sequence[str] | None) -> list[str]:
-    """Return the outputs to answer (default: all), refusing names the model lacks."""
+def output_names(version: ModelVersion, requested: Sequence[str] | None) -> list[str]:
+    """Return the outputs to answer (default: all), refusing names the version lacks."""
+    outputs = version_outputs(version.signals)
     if not requested:
-        return list(OUTPUTS)
-    unknown = [n for n in requested if n not in OUTPUTS]
+        return list(outputs)
+    unknown = [n for n in requested if n not in outputs]
     if unknown:
-        raise InvalidError(f"unknown output(s) {unknown}; the model's outputs are "
-                           f"{', '.join(OUTPUTS)}")
+        raise InvalidError(f"unknown output(s) {unknown}; {version.ref}'s outputs are "
+                           f"{', '.join(outputs)}", unknown=unknown, outputs=list(outputs))
     return list(requested)
 
 
@@ -164,11 +184,11 @@ def can_run_inline(services: Services, name: str, ref: str | None, n_values: int
 
 
 def run(services: Services, name: str, ref: str | None, x: F32,
-        choice: ContextChoice) -> InferOutcome:
+        choice: ContextChoice, version: ModelVersion | None = None) -> InferOutcome:
     """Run one inference and record it in the inference metrics (both protocols)."""
     try:
         start = time.perf_counter()
-        out = services.inference.run(name=name, ref=ref, x=x, choice=choice)
+        out = services.inference.run(name=name, ref=ref, x=x, choice=choice, version=version)
     except RegistryError as exc:
         INFER_FAILURES.labels(name.partition("@")[0][:64], exc.code).inc()
         raise
@@ -183,18 +203,18 @@ def count_failure(name: str, exc: RegistryError) -> None:
 
 
 def outcome_parameters(out: InferOutcome) -> dict[str, str | int]:
-    """Return the response parameters that say which context answered."""
+    """Return the response parameters that say which context answered, by its labels."""
     if out.context is None or out.context.current is None:
         return {"context": "baseline"}
     params: dict[str, str | int] = {"context": "adapted", "context_id": out.context.id,
-                                    "context_revision": out.context.current.revision}
-    if out.context.surface is not None:
-        params["surface"] = out.context.surface
-    if out.context.tool is not None:
-        params["tool"] = out.context.tool
+                                    "context_revision": out.context.current.revision,
+                                    "context_key": out.context.context_key}
+    params.update(out.context.labels)  # surface and tool for the swab, as before
     return params
 
 
 def outcome_values(out: InferOutcome) -> dict[str, F32]:
-    """Return each output's values by name."""
-    return {"force_adc": out.force_adc, "force_n": out.force_n}
+    """Return each output's values by name (force_adc and force_n, or the label's)."""
+    if is_fsr(out.version.signals):
+        return {"force_adc": out.force_adc, "force_n": out.force_n}
+    return {out.version.signals.label.name: out.force_adc}

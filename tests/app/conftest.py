@@ -38,6 +38,14 @@ def backbone_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def rig_backbone_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Return a backbone of another signal schema (tests/app/rig.py), exported once."""
+    from tests.app.rig import export_rig_backbone
+
+    return export_rig_backbone(tmp_path_factory.mktemp("rig-backbone"))
+
+
+@pytest.fixture(scope="session")
 def sqlite_template(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Return a SQLite file migrated to head once."""
     path = tmp_path_factory.mktemp("template") / "tipforce.db"
@@ -132,6 +140,15 @@ def env(database: Database, tmp_path: Path, backbone_dir: Path) -> Iterator[Env]
     with running(app) as url, httpx.Client(base_url=url, timeout=60) as client:
         yield Env(app=app, client=client, url=url, db=database, settings=settings,
                   admin=keys["admin"], writer=keys["write"], reader=keys["read"])
+
+
+@pytest.fixture
+def rig_env(env: Env, rig_backbone_dir: Path) -> Env:
+    """The ``env`` service with the rig backbone registered too, as ``rig@1`` (production)."""
+    from tests.app.rig import upload_version
+
+    upload_version(env.client, env.admin, rig_backbone_dir)
+    return env
 
 
 def wait_for_job(client: httpx.Client, job_id: str,

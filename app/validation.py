@@ -1,9 +1,12 @@
-"""Checks of uploaded support trials beyond the column layout of physics/trial.py.
+"""Checks of uploaded support trials against the model version's signal schema.
 
-Every error names the file, and where it can the column and the (0-based data) row, so
-a user can find the problem in a spreadsheet. Unit heuristics catch the usual mix-ups
+The columns are the schema's (``t``, its input channels in order, its label; the trial
+format of signals/trial.py), the sample rate is the schema's, and a file whose metadata
+declares another schema or another context is refused naming the difference. Every error
+names the file, and where it can the column and the (0-based data) row, so a user can find
+the problem in a spreadsheet. For the swab schema, unit heuristics catch the usual mix-ups
 (degrees for radians, newtons for ADC counts); they are deliberately loose so that real
-recordings pass.
+recordings pass, and other schemas, whose ranges this module cannot know, skip them.
 """
 
 from __future__ import annotations
@@ -19,17 +22,17 @@ import numpy as np
 import pandas as pd
 
 from app.errors import PayloadTooLargeError, UploadError
-from physics.trial import (
-    COLUMNS,
-    FEATURES,
-    JOINT_POSITIONS,
-    JOINT_VELOCITIES,
-    LABEL,
+from app.serving.signature import is_fsr
+from signals.schema import SchemaError, SignalSchema
+from signals.swab import JOINT_POSITIONS, JOINT_VELOCITIES, LABEL, SWAB, WRENCH
+from signals.trial import (
     METADATA_KEY,
-    WRENCH,
+    SCHEMA_META,
     Trial,
     TrialFormatError,
     check_columns,
+    check_same_schema,
+    context_of,
 )
 
 ADC_MIN, ADC_MAX = -50.0, 4095.0  # widest FSR range accepted (12-bit; noise dips below 0)
@@ -61,8 +64,12 @@ def safe_filename(name: str | None) -> str:
     return base
 
 
-def parse_trial(data: bytes, filename: str) -> Trial:
-    """Parse CSV or Parquet bytes in the trial format (metadata from the Parquet footer)."""
+def parse_trial(data: bytes, filename: str, schema: SignalSchema = SWAB) -> Trial:
+    """Parse CSV or Parquet bytes in the trial format of ``schema`` (metadata from Parquet).
+
+    A file whose metadata declares a signal schema must declare ``schema`` (the model
+    version's): otherwise the error lists how the two differ.
+    """
     suffix = PurePath(filename).suffix.lower()
     if not data:
         raise UploadError("file is empty", file=filename)
@@ -93,11 +100,24 @@ def parse_trial(data: bytes, filename: str) -> Trial:
         else:
             raise UploadError(f"unsupported extension {suffix!r}; upload .parquet or .csv",
                               file=filename)
-        check_columns(frame, name=filename, require_label=True)
+        _same_schema(meta, schema, filename)
+        check_columns(frame, name=filename, require_label=True, schema=schema)
     except TrialFormatError as exc:
         raise UploadError(str(exc), file=exc.file or filename, column=exc.column,
                           row=exc.row) from exc
     return Trial(frame=frame, meta=meta)
+
+
+def _same_schema(meta: dict[str, Any], schema: SignalSchema, filename: str) -> None:
+    """Refuse a file whose metadata declares a signal schema other than the model's."""
+    if SCHEMA_META not in meta:
+        return  # a CSV, or a swab-era file: its columns are checked against the model's
+    try:
+        declared = SignalSchema.from_dict(meta[SCHEMA_META])
+    except SchemaError as exc:
+        raise UploadError(f"file {filename!r}: its metadata's signal schema is malformed: "
+                          f"{exc}", file=filename) from exc
+    check_same_schema(schema, declared, name=filename)
 
 
 def _json_meta(raw: bytes, filename: str) -> dict[str, Any]:
@@ -115,26 +135,31 @@ def _fail(message: str, filename: str, column: str | None = None,
     return UploadError(f"{where}: {message}", file=filename, column=column, row=row)
 
 
-def _numeric(frame: pd.DataFrame, filename: str) -> None:
-    for col in COLUMNS:
+def _numeric(frame: pd.DataFrame, filename: str, schema: SignalSchema) -> None:
+    for col in schema.columns:
         if not pd.api.types.is_numeric_dtype(frame[col]):
             values = pd.to_numeric(frame[col], errors="coerce")
             bad = int(np.flatnonzero(values.isna() & frame[col].notna())[0])
             raise _fail(f"value {frame[col].iloc[bad]!r} is not a number", filename, col, bad)
 
 
-def _finite(frame: pd.DataFrame, filename: str) -> None:
-    for col in ("t", *FEATURES):
+def _label_word(schema: SignalSchema) -> str:
+    return "FSR" if is_fsr(schema) else repr(schema.label.name)
+
+
+def _finite(frame: pd.DataFrame, filename: str, schema: SignalSchema) -> None:
+    for col in ("t", *schema.feature_names):
         values = frame[col].to_numpy(dtype=np.float64)
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
             raise _fail(f"NaN or infinite value ({values[bad[0]]}); inputs must be finite",
                         filename, col, int(bad[0]))
-    label = frame[LABEL].to_numpy(dtype=np.float64)
+    name = schema.label.name
+    label = frame[name].to_numpy(dtype=np.float64)
     bad = np.flatnonzero(np.isinf(label))
     if bad.size:
-        raise _fail("infinite FSR value; leave unlabelled samples empty", filename, LABEL,
-                    int(bad[0]))
+        raise _fail(f"infinite {_label_word(schema)} value; leave unlabelled samples empty",
+                    filename, name, int(bad[0]))
 
 
 def _timing(t: np.ndarray, filename: str, rate_hz: float) -> float:
@@ -157,17 +182,22 @@ def _timing(t: np.ndarray, filename: str, rate_hz: float) -> float:
     return measured
 
 
-def _units(frame: pd.DataFrame, filename: str) -> None:
+def _units(frame: pd.DataFrame, filename: str, schema: SignalSchema) -> None:
+    """The swab's unit heuristics (UR5e joint ranges, FSR counts), on the columns it has."""
     checks = ([(c, MAX_ABS_Q, "rad; the values look like degrees") for c in JOINT_POSITIONS]
               + [(c, MAX_ABS_DQ, "rad/s; the values look like deg/s") for c in JOINT_VELOCITIES]
               + [(c, MAX_ABS_FORCE, "N; the values look like another unit")
                  for c in WRENCH[:3]])
     for col, limit, hint in checks:
+        if col not in schema.feature_names:  # a swab model trained without that group
+            continue
         values = np.abs(frame[col].to_numpy(dtype=np.float64))
         bad = np.flatnonzero(values > limit)
         if bad.size:
             raise _fail(f"|value| {values[bad[0]]:.4g} exceeds {limit:.4g} {hint}", filename,
                         col, int(bad[0]))
+    if not is_fsr(schema):
+        return
     label = frame[LABEL].to_numpy(dtype=np.float64)
     bad = np.flatnonzero((label < ADC_MIN) | (label > ADC_MAX))
     if bad.size:
@@ -183,11 +213,16 @@ def _units(frame: pd.DataFrame, filename: str) -> None:
 
 
 def check_trial(data: bytes, filename: str, *, window_t: int, sample_rate_hz: float,
-                max_rows: int, surface: str | None = None,
-                tool: str | None = None) -> CheckedTrial:
-    """Parse and validate one uploaded support trial; raise UploadError naming the problem."""
+                max_rows: int, surface: str | None = None, tool: str | None = None,
+                schema: SignalSchema = SWAB,
+                context: dict[str, str] | None = None) -> CheckedTrial:
+    """Parse and validate one uploaded support trial; raise UploadError naming the problem.
+
+    ``schema`` is the model version's; ``context`` (or the swab's ``surface`` and
+    ``tool``) the regime the request names, which the file's metadata must not contradict.
+    """
     filename = safe_filename(filename)
-    trial = parse_trial(data, filename)
+    trial = parse_trial(data, filename, schema)
     frame = trial.frame
     if len(frame) > max_rows:
         raise PayloadTooLargeError(
@@ -196,17 +231,22 @@ def check_trial(data: bytes, filename: str, *, window_t: int, sample_rate_hz: fl
     if len(frame) < window_t:
         raise _fail(f"{len(frame)} samples is shorter than the model's window T={window_t}",
                     filename)
-    _numeric(frame, filename)
-    _finite(frame, filename)
+    _numeric(frame, filename, schema)
+    _finite(frame, filename, schema)
     rate = _timing(frame["t"].to_numpy(dtype=np.float64), filename, sample_rate_hz)
-    _units(frame, filename)
-    labelled = int(frame[LABEL].notna().sum())
+    if schema.name == SWAB.name:
+        _units(frame, filename, schema)
+    label = schema.label.name
+    labelled = int(frame[label].notna().sum())
     if labelled == 0:
-        raise _fail("no labelled samples: support trials need the FSR label", filename, LABEL)
-    for key, wanted in (("surface", surface), ("tool", tool)):
-        found = trial.meta.get(key)
-        if wanted is not None and found not in (None, "", wanted):
-            raise _fail(f"the file's metadata says {key} {found!r}, but the request says "
-                        f"{wanted!r}", filename)
+        raise _fail(f"no labelled samples: support trials need the {_label_word(schema)} "
+                    "label", filename, label)
+    wanted = dict(context or {})
+    wanted.update({k: v for k, v in (("surface", surface), ("tool", tool)) if v is not None})
+    found = context_of(trial.meta, schema)
+    for key, value in wanted.items():
+        if found.get(key) not in (None, "", value):
+            raise _fail(f"the file's metadata says {key} {found[key]!r}, but the request says "
+                        f"{value!r}", filename)
     return CheckedTrial(filename=filename, trial=trial, n_rows=len(frame),
                         n_labelled=labelled, sample_rate_hz=rate)

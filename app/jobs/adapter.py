@@ -14,7 +14,6 @@ import numpy as np
 from app.serving.bundle import DEFAULT_ENCODING
 from app.serving.models import LoadedModel, ModelCache, readout_of
 from app.validation import parse_trial
-from physics.trial import Trial
 from registry.services import AdaptFn, AdaptOutcome, AdaptRequest, Context
 from runtime.adapt import (
     DEFAULT_MARGIN,
@@ -25,6 +24,7 @@ from runtime.adapt import (
     Mode,
     adapt_context,
 )
+from signals.trial import Trial
 
 
 def encoding_of(model: LoadedModel) -> Encoding:
@@ -75,7 +75,8 @@ def readapt_adapter(models: ModelCache, *, mode: Mode = DEFAULT_MODE,
     """
     def adapt(request: AdaptRequest) -> AdaptOutcome:
         loaded = models.get(request.version)
-        trials = [parse_trial(data, t.filename) for t, data in request.trials]
+        trials = [parse_trial(data, t.filename, request.version.signals)
+                  for t, data in request.trials]
         return to_record(adapt_loaded(loaded, trials, mode=mode, margin=margin, gate=gate,
                                       digests=[t.digest for t, _ in request.trials]))
 

@@ -14,25 +14,27 @@ from __future__ import annotations
 
 import hashlib
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from app.jobs.adapter import adapt_loaded, to_record
 from app.metrics import job_event
 from app.serving.models import ModelCache
+from app.serving.signature import checked_context
 from app.validation import CheckedTrial, check_trial, parse_trial
 from registry.errors import InvalidError, InvalidTransitionError, NotFoundError, RegistryError
 from registry.services import (
     AdaptationInputs,
     Context,
     Job,
+    ModelVersion,
     NewTrial,
     Registry,
     SupportTrial,
     TrialFile,
-    check_key,
 )
 from runtime.adapt import DEFAULT_MARGIN, MODES, Mode
+from signals.trial import Trial
 
 log = logging.getLogger(__name__)
 
@@ -45,25 +47,51 @@ class Upload:
     data: bytes
 
 
-def submit_adaptation(*, registry: Registry, model: str, surface: str,
-                      tool: str, mode: Mode, uploads: Sequence[Upload], created_by: str,
-                      max_rows: int, max_attempts: int,
-                      margin: float = DEFAULT_MARGIN, gate: bool = True) -> Job:
-    """Validate the support trials, store them and a queued job, commit, return the job."""
-    check_key(surface, what="surface")
-    check_key(tool, what="tool")
+def requested_context(*, labels: Mapping[str, str] | None, surface: str | None,
+                      tool: str | None) -> dict[str, str]:
+    """Return the context a submission names: its labels, or the swab's surface and tool."""
+    if labels is not None:
+        if surface is not None or tool is not None:
+            raise InvalidError("name the context by its labels (context) or by surface and "
+                               "tool, not both", field="context")
+        return dict(labels)
+    if surface is None and tool is None:
+        raise InvalidError("name the context: the field context (label=value,label=value, "
+                           "the version's context labels), or surface and tool (the swab's)",
+                           field="context")
+    if surface is None or tool is None:
+        missing = "surface" if surface is None else "tool"
+        raise InvalidError(f"give both surface and tool (or the context's labels); {missing} "
+                           "is missing", field=missing, missing=[missing])
+    return {"surface": surface, "tool": tool}
+
+
+def submit_adaptation(*, registry: Registry, model: str, surface: str | None = None,
+                      tool: str | None = None, mode: Mode, uploads: Sequence[Upload],
+                      created_by: str, max_rows: int, max_attempts: int,
+                      margin: float = DEFAULT_MARGIN, gate: bool = True,
+                      labels: Mapping[str, str] | None = None) -> Job:
+    """Validate the support trials, store them and a queued job, commit, return the job.
+
+    The context is named by ``labels`` (the version's context labels) or by the swab's
+    ``surface`` and ``tool``; each trial is checked against the version's signal schema
+    before anything is stored.
+    """
+    wanted = requested_context(labels=labels, surface=surface, tool=tool)
     if mode not in MODES:
         raise InvalidError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}",
                            mode=mode)
     if not uploads:
         raise InvalidError("upload at least one support trial (field 'trials')")
     version = registry.resolve_model(model)
+    schema = version.signals
+    context = checked_context(schema, wanted, what=f"context of {version.ref}")
     checked: list[tuple[Upload, CheckedTrial]] = []
     seen: dict[str, str] = {}
     for up in uploads:
         ck = check_trial(up.data, up.filename, window_t=version.window_t,
-                         sample_rate_hz=version.sample_rate_hz, max_rows=max_rows,
-                         surface=surface, tool=tool)
+                         sample_rate_hz=schema.sample_rate_hz, max_rows=max_rows,
+                         schema=schema, context=context)
         digest = hashlib.sha256(up.data).hexdigest()
         if digest in seen:
             raise InvalidError(f"file {ck.filename!r} has the same content as "
@@ -79,14 +107,14 @@ def submit_adaptation(*, registry: Registry, model: str, surface: str,
             files=tuple(TrialFile(filename=ck.filename, rows=ck.n_rows) for _, ck in checked))
 
     job = registry.enqueue_adaptation(
-        model_version_id=version.id, surface=surface, tool=tool, created_by=created_by,
+        model_version_id=version.id, labels=context, created_by=created_by,
         max_attempts=max_attempts, inputs=inputs, trials=[NewTrial(
             data=up.data, filename=ck.filename, n_rows=ck.n_rows,
             meta={"labelled": ck.n_labelled, "sample_rate_hz": ck.sample_rate_hz,
                   **{k: v for k, v in ck.trial.meta.items() if isinstance(v, str | int | float)}})
             for up, ck in checked])
     job_event("queued")
-    log.info("job %s queued: %s %s×%s from %d trial(s)", job.id, version.ref, surface, tool,
+    log.info("job %s queued: %s %s from %d trial(s)", job.id, version.ref, job.context_key,
              len(checked))
     return job
 
@@ -94,10 +122,16 @@ def submit_adaptation(*, registry: Registry, model: str, surface: str,
 def _current(registry: Registry, job: Job) -> Context | None:
     """Return the context this job's regime is served with now, if any."""
     try:
-        return registry.get_context(model_version_id=job.model_version_id,
-                                    surface=job.surface, tool=job.tool)
+        return registry.get_context(model_version_id=job.model_version_id, labels=job.labels)
     except NotFoundError:
         return None
+
+
+def load_trials(registry: Registry, version: ModelVersion,
+                inputs: AdaptationInputs) -> list[Trial]:
+    """Return a job's stored support trials, parsed with its version's signal schema."""
+    return [parse_trial(registry.store.get(d), inputs.filename(i), version.signals)
+            for i, d in enumerate(inputs.trials)]
 
 
 def _mode(inputs: AdaptationInputs) -> Mode:
@@ -113,8 +147,7 @@ def run_adaptation(*, registry: Registry, models: ModelCache, job: Job, worker: 
         version = registry.get_model_version_by_id(job.model_version_id)
         loaded = models.get(version)
         inputs = job.adaptation
-        trials = [parse_trial(registry.store.get(d), inputs.filename(i))
-                  for i, d in enumerate(inputs.trials)]
+        trials = load_trials(registry, version, inputs)
         registry.heartbeat(job_id=job.id, worker=worker)
         outcome = adapt_loaded(loaded, trials, mode=_mode(inputs),
                                current=_current(registry, job), digests=inputs.trials,

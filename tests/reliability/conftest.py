@@ -19,6 +19,7 @@ from tests.app.conftest import (  # noqa: F401 - fixtures shared with the API te
     database,
     make_settings,
     register_tiny,
+    rig_backbone_dir,
     sqlite_template,
 )
 

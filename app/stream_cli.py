@@ -22,6 +22,9 @@ def replay(
     surface: str | None = typer.Option(None, "--surface",
                                        help="Context surface (default: the trial's)."),
     tool: str | None = typer.Option(None, "--tool", help="Context tool (default: the trial's)."),
+    context: list[str] | None = typer.Option(
+        None, "--context", metavar="LABEL=VALUE",
+        help="A context label of the version (repeat, or a=1,b=2; default: the trial's)."),
     baseline: bool = typer.Option(False, "--baseline", help="Use the baseline context z₀."),
     rate: float = typer.Option(300.0, "--rate", min=1.0, help="Samples per second per robot."),
     frame: int = typer.Option(10, "--frame", min=1, help="Samples per frame."),
@@ -40,8 +43,10 @@ def replay(
 
     from app.streaming.replay import ReplayConfig, run_replay
 
+    labels = _labels(context or [])
     cfg = ReplayConfig(files=list(files), url=url, model=model, version=version,
                        robots=robots, surface=surface, tool=tool, baseline=baseline,
+                       context=labels,
                        rate=rate, frame=frame, loop=loop, duration=duration, binary=binary,
                        api_key=api_key)
     console = Console()
@@ -52,6 +57,20 @@ def replay(
     except OSError as exc:
         console.print(f"[red]cannot reach {url}: {exc}; is `tipforce serve` running?[/]")
         raise typer.Exit(1) from None
+
+
+def _labels(items: list[str]) -> dict[str, str] | None:
+    """Return ``--context`` options (``a=1``, repeated or comma-joined) as labels."""
+    out: dict[str, str] = {}
+    for item in items:
+        for part in item.split(","):
+            name, sep, value = (p.strip() for p in part.partition("="))
+            if not sep or not name or not value:
+                raise typer.BadParameter(f"{part!r} is not LABEL=VALUE", param_hint="--context")
+            if name in out:
+                raise typer.BadParameter(f"label {name!r} given twice", param_hint="--context")
+            out[name] = value
+    return out or None
 
 
 def register(app: typer.Typer) -> None:

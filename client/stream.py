@@ -9,6 +9,11 @@
         est = s.send(samples)            # (n, 24) raw inputs → Estimates
         est.newton                       # (n,) force in N, one per sample
 
+    # A version of another signal schema: its context labels, its F inputs per sample.
+    with open_stream(url, "mis-tool", context={"instrument": "Tool_4_Maryland", "jaw": "L",
+                                               "condition": "Pitch_2"}) as s:
+        est = s.send(samples)            # (n, 6) → est.value in the label's unit
+
 ``open_async_stream`` gives the same API as coroutines. Frames go binary (float32) by
 default; ``binary=False`` sends JSON. An ``error`` answer raises ``StreamError`` (the
 stream stays usable); a closed socket raises ``StreamClosed`` with the close code.
@@ -17,7 +22,7 @@ stream stays usable); a closed socket raises ``StreamClosed`` with the close cod
 from __future__ import annotations
 
 import json
-from collections.abc import AsyncIterator, Iterator
+from collections.abc import AsyncIterator, Iterator, Mapping
 from contextlib import asynccontextmanager, contextmanager, suppress
 from typing import Any
 from urllib.parse import urlsplit, urlunsplit
@@ -69,13 +74,24 @@ def stream_url(base_url: str, model: str) -> str:
 
 def _open_message(*, version: str | None, surface: str | None, tool: str | None,
                   context_id: int | None, mode: str, label: str,
-                  window_t: int | None) -> str:
+                  window_t: int | None, context: Mapping[str, str] | None = None) -> str:
     msg: dict[str, Any] = {"type": "open", "mode": mode, "label": label}
     for key, value in (("version", version), ("surface", surface), ("tool", tool),
                        ("context_id", context_id), ("window_t", window_t)):
         if value is not None:
             msg[key] = value
+    if context is not None:
+        msg["context"] = dict(context)
     return json.dumps(msg)
+
+
+def _context_message(surface: str | None, tool: str | None, context_id: int | None,
+                     context: Mapping[str, str] | None) -> dict[str, Any]:
+    msg: dict[str, Any] = {"type": "context", "surface": surface, "tool": tool,
+                           "context_id": context_id}
+    if context is not None:
+        msg["context"] = dict(context)
+    return msg
 
 
 def _reply(raw: str | bytes) -> dict[str, Any] | Estimates:
@@ -132,7 +148,7 @@ class Stream:
 
     def send(self, samples: ArrayLike, fsr: ArrayLike | None = None,
              seq: int | None = None) -> Estimates:
-        """Send one frame of samples (n, 24) (or windows in window mode); return estimates."""
+        """Send one frame of samples (n, F) (or windows in window mode); return estimates."""
         self.seq = self.seq + 1 if seq is None else seq
         self.ws.send(_frame(self.seq, samples, fsr, self.binary))
         reply = self._recv()
@@ -151,10 +167,13 @@ class Stream:
         self._control({"type": "reset"})
 
     def set_context(self, *, surface: str | None = None, tool: str | None = None,
-                    context_id: int | None = None) -> dict[str, Any]:
-        """Switch to another context (None everywhere: the baseline); return its description."""
-        return self._control({"type": "context", "surface": surface, "tool": tool,
-                              "context_id": context_id})
+                    context_id: int | None = None,
+                    context: Mapping[str, str] | None = None) -> dict[str, Any]:
+        """Switch to another context (None everywhere: the baseline); return its description.
+
+        ``context``: the version's context labels, e.g. ``{"instrument": …, "jaw": …}``.
+        """
+        return self._control(_context_message(surface, tool, context_id, context))
 
     def close(self) -> None:
         """Close the stream cleanly."""
@@ -168,14 +187,19 @@ def open_stream(base_url: str, model: str, *, version: str | None = None,
                 surface: str | None = None, tool: str | None = None,
                 context_id: int | None = None, mode: str = "stateful", binary: bool = True,
                 api_key: str | None = None, label: str = "",
-                window_t: int | None = None) -> Iterator[Stream]:
-    """Open a stream on a model (version number or alias; the latest by default)."""
+                window_t: int | None = None,
+                context: Mapping[str, str] | None = None) -> Iterator[Stream]:
+    """Open a stream on a model (version number or alias; the latest by default).
+
+    The context is named by ``context`` (the version's context labels), by ``surface`` and
+    ``tool`` (the swab's), or by ``context_id``; none of them: the baseline.
+    """
     # No permessage-deflate: float32 samples barely compress and zlib costs both ends CPU.
     with connect(stream_url(base_url, model), additional_headers=_headers(api_key),
                  max_size=2**24, compression=None) as ws:
         ws.send(_open_message(version=version, surface=surface, tool=tool,
                               context_id=context_id, mode=mode, label=label,
-                              window_t=window_t))
+                              window_t=window_t, context=context))
         stream = Stream(ws, {}, binary)
         info = stream._recv()
         assert isinstance(info, dict)
@@ -226,10 +250,10 @@ class AsyncStream:
         await self._control({"type": "reset"})
 
     async def set_context(self, *, surface: str | None = None, tool: str | None = None,
-                          context_id: int | None = None) -> dict[str, Any]:
+                          context_id: int | None = None,
+                          context: Mapping[str, str] | None = None) -> dict[str, Any]:
         """Switch to another context; return its description."""
-        return await self._control({"type": "context", "surface": surface, "tool": tool,
-                                    "context_id": context_id})
+        return await self._control(_context_message(surface, tool, context_id, context))
 
     async def close(self) -> None:
         """Close the stream cleanly."""
@@ -243,14 +267,15 @@ async def open_async_stream(base_url: str, model: str, *, version: str | None = 
                             surface: str | None = None, tool: str | None = None,
                             context_id: int | None = None, mode: str = "stateful",
                             binary: bool = True, api_key: str | None = None,
-                            label: str = "", window_t: int | None = None
+                            label: str = "", window_t: int | None = None,
+                            context: Mapping[str, str] | None = None
                             ) -> AsyncIterator[AsyncStream]:
-    """Open a stream on a model, as an async context manager."""
+    """Open a stream on a model, as an async context manager (``context``: its labels)."""
     async with async_connect(stream_url(base_url, model), additional_headers=_headers(api_key),
                              max_size=2**24, compression=None) as ws:
         await ws.send(_open_message(version=version, surface=surface, tool=tool,
                                     context_id=context_id, mode=mode, label=label,
-                                    window_t=window_t))
+                                    window_t=window_t, context=context))
         stream = AsyncStream(ws, {}, binary)
         info = await stream._recv()
         assert isinstance(info, dict)

@@ -4,23 +4,32 @@ Client → server (JSON text unless noted)::
 
     {"type": "open", "version": "production", "surface": "steel", "tool": "hard",
      "mode": "stateful", "label": "robot-7"}                        # first message
-    {"type": "frame", "seq": 1, "samples": [[24 floats], ...], "fsr": [...]}
+    {"type": "open", "context": {"instrument": "Tool_4_Maryland", "jaw": "L",
+     "condition": "Pitch_2"}}                                        # any schema's labels
+    {"type": "frame", "seq": 1, "samples": [[F floats], ...], "fsr": [...]}
     <binary frame>                                                   # same, compact
     {"type": "context", "surface": "wood", "tool": "soft"}          # switch context
     {"type": "reset"}                                                # zero h/c
     {"type": "close"}
 
+A sample has F values: the version's input channels in order (24 for the swab; the
+``opened`` answer lists them). A context is named by the version's context labels
+(``context``; ``surface`` and ``tool`` for the swab), or by ``context_id``.
+
 Server → client: ``opened``, ``estimates`` (one value per sample in ``stateful`` mode,
 one per window in ``window`` mode; binary when the frame was binary), ``error`` (the
-stream stays usable), ``context``, ``reset``, ``closed``.
+stream stays usable), ``context``, ``reset``, ``closed``. Estimates carry the model's
+output (``adc``) and the served value (``newton``): ADC counts and newton for the swab;
+for another schema both are the label in its own unit (``opened``'s ``label``).
 
 Binary frame, little-endian, 20-byte header then row-major float32 rows::
 
     offset size  field
     0      4     magic b"TFS1"
     4      1     kind: 1 = samples
-    5      1     flags: bit 0 = the last column of each row is the FSR (ADC, display only)
-    6      2     width: float32 values per row (24, or 25 with the FSR column)
+    5      1     flags: bit 0 = the last column of each row is the label (the FSR in ADC
+                 for the swab; display only)
+    6      2     width: float32 values per row (F, or F + 1 with the label column)
     8      8     seq (uint64)
     16     4     rows (uint32; in window mode rows = windows × T)
     20     4·rows·width  the rows
@@ -71,11 +80,16 @@ class _Msg(BaseModel):
 
 
 class ContextRef(_Msg):
-    """How a message names a context: surface + tool, or an id (none: the baseline)."""
+    """How a message names a context: its labels, surface + tool (the swab's), or an id.
+
+    None of them: the baseline. ``context`` maps each of the version's context labels to
+    a value, e.g. ``{"instrument": "Tool_4_Maryland", "jaw": "L", "condition": "4"}``.
+    """
 
     surface: str | None = None
     tool: str | None = None
     context_id: int | None = None
+    context: dict[str, str] | None = Field(default=None, max_length=32)
 
 
 class OpenMsg(ContextRef):
@@ -214,13 +228,22 @@ def encode_estimates(seq: int, adc: F32, newton: F32,
 
 @dataclass(frozen=True)
 class Estimates:
-    """Estimates of one frame as the client sees them."""
+    """Estimates of one frame as the client sees them.
+
+    ``adc`` is the model's output and ``newton`` the served value: ADC counts and newton
+    for the swab; for another schema both are the label in its own unit.
+    """
 
     seq: int
     adc: F32
     newton: F32
     low_n: F32 | None = None
     high_n: F32 | None = None
+
+    @property
+    def value(self) -> F32:
+        """Return the served estimate (newton for the swab, else the label's unit)."""
+        return self.newton
 
 
 def decode_estimates(data: bytes) -> Estimates:

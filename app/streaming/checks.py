@@ -23,8 +23,9 @@ def check_frame(f: Frame, *, last_seq: int, features: Sequence[Any], max_rows: i
                          f"seq {last_seq}: duplicate or out of order, frame ignored", f.seq)
     rows, width = f.rows.shape
     if width != len(features):
+        names = ", ".join(str(c.name) for c in features)
         raise FrameError("bad_width", f"samples have {width} values, expected "
-                         f"{len(features)} (the model's inputs in order)", f.seq)
+                         f"{len(features)} (the model's inputs in order: {names})", f.seq)
     if rows == 0 or rows > max_rows:
         raise FrameError("bad_rows", f"frame has {rows} samples; send 1 to {max_rows}", f.seq)
     if window_t is not None and rows % window_t:
@@ -44,13 +45,22 @@ def half_width_of(ctx: Context | None) -> float | None:
 
 
 def label(ctx: Context | None) -> str:
-    """Return a context's short label for the live board."""
-    return "baseline" if ctx is None else f"{ctx.surface}×{ctx.tool} r{ctx.current_revision}"
+    """Return a context's short label for the live board (its label values)."""
+    if ctx is None:
+        return "baseline"
+    return f"{'×'.join(ctx.labels.values())} r{ctx.current_revision}"
 
 
 def describe(ctx: Context | None) -> dict[str, Any] | None:
-    """Return what a client is told about a context (None: the baseline z₀)."""
+    """Return what a client is told about a context (None: the baseline z₀).
+
+    ``labels`` name it by the version's context labels; a swab context keeps ``surface``
+    and ``tool`` beside them.
+    """
     if ctx is None:
         return None
-    return {"id": ctx.id, "surface": ctx.surface, "tool": ctx.tool,
-            "revision": ctx.current_revision}
+    out: dict[str, Any] = {"id": ctx.id, "labels": dict(ctx.labels),
+                           "context_key": ctx.context_key, "revision": ctx.current_revision}
+    if ctx.surface is not None or ctx.tool is not None:
+        out.update(surface=ctx.surface, tool=ctx.tool)
+    return out

@@ -20,6 +20,7 @@ from app.deps import authorise
 from app.metrics import ACTIVE_STREAMS
 from app.serving.infer import ContextChoice
 from app.serving.models import LoadedModel
+from app.serving.signature import estimate_unit
 from app.streaming._fastlane import FastStream
 from app.streaming.checks import describe, half_width_of, label
 from app.streaming.hub import StreamHub
@@ -65,8 +66,10 @@ class StreamOpening:
             raise FrameError(exc.code, exc.message) from None
 
     def _context(self, model: LoadedModel, ref: ContextRef) -> Context | None:
-        choice = ContextChoice(surface=ref.surface, tool=ref.tool, context_id=ref.context_id)
-        return self.hub.services.inference.context(model.version, choice)
+        choice = ContextChoice(surface=ref.surface, tool=ref.tool, context_id=ref.context_id,
+                               labels=tuple((ref.context or {}).items()))
+        return self.hub.services.inference.context(model.version, choice,
+                                                   what="context label")
 
     async def _open(self, msg: OpenMsg) -> None:
         await self._authorise(msg.api_key)
@@ -89,12 +92,19 @@ class StreamOpening:
                        n_features=len(model.version.features))
         ACTIVE_STREAMS.inc()
         v = model.version
+        schema = v.signals
         await self.ws.send_text(json.dumps({
             "type": "opened", "stream_id": self.id, "model": v.ref, "version": v.version,
             "context": describe(ctx), "mode": msg.mode, "window_t": window_t,
             "n_features": engine.n_features, "features": [f.name for f in v.features],
             "sample_rate_hz": v.sample_rate_hz, "idle_timeout_s": self.settings.idle_timeout_s,
-            "fsr_coeffs": list(v.fsr_calibration.coeffs),
+            # The model's output → the served estimate: the FSR calibration for the swab,
+            # the identity for a label already in its unit.
+            "fsr_coeffs": model.fsr_coeffs.tolist(),
+            "signal_schema": schema.name,
+            "label": {"name": schema.label.name, "unit": schema.label.unit},
+            "estimate_unit": estimate_unit(schema),
+            "context_labels": list(schema.context_labels),
             "interval": half_width_of(ctx) is not None,
             "max_rows_per_frame": self.settings.max_rows_per_frame}))
 

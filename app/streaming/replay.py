@@ -13,7 +13,7 @@ from rich.live import Live
 from rich.table import Table
 
 from client.stream import StreamClosed, StreamError, open_async_stream
-from physics.trial import Trial, read_trial
+from signals.trial import SCHEMA_META, Trial, read_trial
 
 SHOWN_ROBOTS = 16  # rows of the live table; the summary row covers every robot
 
@@ -29,6 +29,7 @@ class ReplayConfig:
     robots: int = 1
     surface: str | None = None
     tool: str | None = None
+    context: dict[str, str] | None = None  # the context's labels (any signal schema)
     baseline: bool = False
     rate: float = 300.0
     frame: int = 10
@@ -55,10 +56,12 @@ class RobotStats:
     n_err: int = 0
     latency_ms: list[float] = field(default_factory=list)
     state: str = "connecting"
+    unit: str = "N"  # of the served estimate (the label's unit outside the swab)
+    label_name: str = "FSR"
 
     @property
     def rmse(self) -> float:
-        """Return the running RMSE (N) of the estimate against the FSR."""
+        """Return the running RMSE (in ``unit``) of the estimate against the label."""
         return float(np.sqrt(self.sq_err / self.n_err)) if self.n_err else float("nan")
 
     def percentile(self, q: float) -> float:
@@ -66,19 +69,34 @@ class RobotStats:
         return float(np.percentile(self.latency_ms, q)) if self.latency_ms else float("nan")
 
 
+def _context(cfg: ReplayConfig, trial: Trial
+             ) -> tuple[str | None, str | None, dict[str, str] | None]:
+    """Return the (surface, tool, labels) to open a robot's stream with."""
+    if cfg.baseline:
+        return None, None, None
+    if cfg.context is not None:
+        return cfg.surface, cfg.tool, cfg.context
+    if SCHEMA_META in trial.meta and not (cfg.surface or cfg.tool):  # not a swab trial
+        return None, None, trial.context or None
+    return cfg.surface or trial.surface or None, cfg.tool or trial.tool or None, None
+
+
 async def _robot(i: int, trial: Trial, path: Path, cfg: ReplayConfig, st: RobotStats,
                  stop_at: float | None) -> None:
     x = trial.features()
     fsr = trial.label() if trial.has_label else None
-    surface = None if cfg.baseline else (cfg.surface or trial.surface or None)
-    tool = None if cfg.baseline else (cfg.tool or trial.tool or None)
+    surface, tool, labels = _context(cfg, trial)
     period = cfg.frame / cfg.rate
     try:
         async with open_async_stream(cfg.url, cfg.model, version=cfg.version, surface=surface,
-                                     tool=tool, binary=cfg.binary, api_key=cfg.api_key,
-                                     label=st.name) as s:
+                                     tool=tool, context=labels, binary=cfg.binary,
+                                     api_key=cfg.api_key, label=st.name) as s:
             ctx = s.info.get("context")
-            st.context = f"{ctx['surface']}×{ctx['tool']} r{ctx['revision']}" if ctx else "z₀"
+            st.context = (f"{'×'.join(ctx['labels'].values())} r{ctx['revision']}" if ctx
+                          else "z₀")
+            st.unit = str(s.info.get("estimate_unit", "N"))
+            name = str((s.info.get("label") or {}).get("name", "fsr"))
+            st.label_name = "FSR" if name == "fsr" else name
             coeffs = np.asarray(s.info.get("fsr_coeffs", [1 / 120, 0]), np.float64)
             st.state = "streaming"
             start = time.perf_counter() + (i % 10) * period / 10  # spread the robots
@@ -122,9 +140,11 @@ async def _robot(i: int, trial: Trial, path: Path, cfg: ReplayConfig, st: RobotS
 
 
 def _table(stats: list[RobotStats], elapsed: float) -> Table:
+    unit, what = (stats[0].unit, stats[0].label_name) if stats else ("N", "FSR")
     t = Table(title=f"tipforce stream replay · {len(stats)} robot(s) · {elapsed:.1f} s",
-              caption="estimate vs the trial's FSR, in newton")
-    for col in ("robot", "file", "context", "samples", "estimate N", "FSR N", "RMSE N",
+              caption=f"estimate vs the trial's {what}, in {unit}")
+    for col in ("robot", "file", "context", "samples", f"estimate {unit}", f"{what} {unit}",
+                f"RMSE {unit}",
                 "p50 ms", "p99 ms", "late", "errors", "state"):
         t.add_column(col, justify="right" if col not in ("robot", "file", "context",
                                                          "state") else "left")

@@ -8,8 +8,11 @@ from typing import Any
 
 import numpy as np
 
-from physics.trial import BASELINE, SURFACES, TOOLS
+from app.serving.signature import base_context
 from registry.services import AliasEvent, Context, ContextRevision, Job, ModelVersion, Registry
+from signals.swab import SURFACES, SWAB, TOOLS
+
+Values = tuple[str, ...]  # a context's label values, in the schema's label order
 
 
 @dataclass(frozen=True)
@@ -26,19 +29,29 @@ class Gate:
 
 @dataclass(frozen=True)
 class Cell:
-    """One (surface, tool) cell of the context bank matrix.
+    """One regime of the context bank: a cell of the matrix, or a row of the list.
 
-    ``gate`` shows the cross-validated figures behind the served revision, or, when the
-    newest job of this regime was rejected, that job's figures and why (the context, and
-    so what is served, stayed as it was). Revisions recorded without a gate (imported,
-    pretrained, older ones) show their in-sample support RMSE instead.
+    ``labels`` name the regime by the version's context labels (surface and tool for the
+    swab). ``gate`` shows the cross-validated figures behind the served revision, or,
+    when the newest job of this regime was rejected, that job's figures and why (the
+    context, and so what is served, stayed as it was). Revisions recorded without a gate
+    (imported, pretrained, older ones) show their in-sample support RMSE instead.
     """
 
-    surface: str
-    tool: str
+    labels: dict[str, str]
     context: Context | None
     job: Job | None = None  # the newest succeeded or rejected job of this regime
     baseline: bool = False
+
+    @property
+    def values(self) -> Values:
+        """Return the label values, in the schema's label order."""
+        return tuple(self.labels.values())
+
+    @property
+    def title(self) -> str:
+        """Return the regime's name as the page shows it (``steel × soft``)."""
+        return " × ".join(self.labels.values())
 
     @property
     def support(self) -> int:
@@ -79,13 +92,33 @@ def _gate(decision: str, val: dict[str, Any] | None, mode: Any, reason: str) -> 
 
 @dataclass(frozen=True)
 class Bank:
-    """The context bank of one model version as a surface × tool matrix."""
+    """The context bank of one model version, drawn from its context labels.
+
+    Two labels: a matrix, ``rows`` (values of the first) × ``columns`` (of the second),
+    e.g. surface × tool for the swab. One label, or more than two: a list of the regimes
+    (``cells`` in row order), one column per label.
+    """
 
     version: ModelVersion
-    surfaces: list[str]
-    tools: list[str]
-    cells: dict[tuple[str, str], Cell]
+    labels: tuple[str, ...]
+    rows: list[str]
+    columns: list[str]
+    cells: dict[Values, Cell]
     pca: dict[str, Any]
+
+    @property
+    def grid(self) -> bool:
+        """Return whether the bank is drawn as a matrix (two context labels)."""
+        return len(self.labels) == 2
+
+    def cell(self, *values: str) -> Cell:
+        """Return the cell of these label values (an empty one if nothing is there)."""
+        return self.cells.get(values) or Cell(dict(zip(self.labels, values, strict=True)),
+                                              None)
+
+    def listed(self) -> list[Cell]:
+        """Return the regimes in order: the baseline first, then by label values."""
+        return sorted(self.cells.values(), key=lambda c: (not c.baseline, c.values))
 
 
 @dataclass(frozen=True)
@@ -101,6 +134,10 @@ class ModelRow:
 def _ordered(known: tuple[str, ...], found: set[str]) -> list[str]:
     # The paper's regimes first, in their usual order, then anything else a lab added.
     return [k for k in known if k in found or not found] + sorted(found - set(known))
+
+
+def _values(labels: dict[str, str], order: tuple[str, ...]) -> Values:
+    return tuple(labels.get(k, "") for k in order)
 
 
 def pick_version(registry: Registry, model: str | None, version: str | None
@@ -134,22 +171,34 @@ def pca_2d(z: np.ndarray) -> tuple[np.ndarray, list[float]]:
 
 
 def bank(registry: Registry, version: ModelVersion) -> Bank:
-    """Return the version's context bank matrix and the PCA map of all its context vectors."""
+    """Return the version's context bank and the PCA map of all its context vectors."""
+    schema = version.signals
+    order = schema.context_labels
     contexts = registry.list_contexts(model_version_id=version.id, include_retired=True)
-    decided = registry.latest_decisions(version.id)
-    # The baseline regime always has a row and a column (its cell shows z₀), and so does
-    # every regime a job was decided for (a rejection shows where no context exists).
-    keys = {(c.surface, c.tool) for c in contexts} | set(decided) | {BASELINE}
-    surfaces = _ordered(SURFACES, {k[0] for k in keys})
-    tools = _ordered(TOOLS, {k[1] for k in keys})
-    by_key = {(c.surface, c.tool): c for c in contexts}
-    cells = {(s, t): Cell(s, t, by_key.get((s, t)), job=decided.get((s, t)),
-                          baseline=(s, t) == BASELINE) for s in surfaces for t in tools}
+    decided = {_values(j.labels, order): j
+               for j in registry.latest_decisions_by_key(version.id).values()}
+    by_values = {_values(c.labels, order): c for c in contexts}
+    base = _values(base_context(version), order) if base_context(version) else None
+    # The baseline regime always has a cell (it shows z₀), and so does every regime a
+    # job was decided for (a rejection shows where no context exists).
+    found = set(by_values) | set(decided) | ({base} if base else set())
+    rows: list[str] = []
+    columns: list[str] = []
+    if len(order) == 2:
+        swab = order == SWAB.context_labels
+        rows = _ordered(SURFACES if swab else (), {v[0] for v in found})
+        columns = _ordered(TOOLS if swab else (), {v[1] for v in found})
+        found = {(r, c) for r in rows for c in columns}
+    cells = {v: Cell(dict(zip(order, v, strict=True)), by_values.get(v), job=decided.get(v),
+                     baseline=v == base) for v in found}
     points: list[dict[str, Any]] = []
     for ctx in contexts:
         for rev in registry.context_history(ctx.id):
-            points.append({"surface": ctx.surface, "tool": ctx.tool, "revision": rev.revision,
-                           "current": rev.is_current, "context_id": ctx.id, "z": rev.z})
+            points.append({"labels": ctx.labels, "name": " × ".join(ctx.labels.values()),
+                           "group": next(iter(ctx.labels.values()), ""),
+                           "marker": list(ctx.labels.values())[-1],
+                           "revision": rev.revision, "current": rev.is_current,
+                           "context_id": ctx.id, "z": rev.z})
     if points:
         coords, ratio = pca_2d(np.asarray([p["z"] for p in points], dtype=np.float64))
         for p, (x, y) in zip(points, coords, strict=True):
@@ -157,7 +206,7 @@ def bank(registry: Registry, version: ModelVersion) -> Bank:
             del p["z"]
     else:
         ratio = [0.0, 0.0]
-    return Bank(version=version, surfaces=surfaces, tools=tools, cells=cells,
+    return Bank(version=version, labels=order, rows=rows, columns=columns, cells=cells,
                 pca={"points": points, "variance": ratio})
 
 

@@ -4,11 +4,16 @@ const tipforce = (() => {
   const SURFACE_COLOURS = { wood: "#a0522d", steel: "#4a6fa5", composite: "#2f9e6e" };
   const TOOL_SYMBOLS = { standard: "circle", hard: "square", soft: "diamond" };
   const FALLBACK = ["#8e44ad", "#d35400", "#16a085", "#7f8c8d"];
+  const SYMBOL_FALLBACK = ["x", "triangle-up", "cross", "star", "hexagon", "pentagon"];
   const layoutBase = { margin: { l: 56, r: 16, t: 16, b: 48 }, font: { size: 13 },
                        paper_bgcolor: "#fff", plot_bgcolor: "#fff" };
   const config = { responsive: true, displaylogo: false };
 
-  function colour(surface, i) { return SURFACE_COLOURS[surface] || FALLBACK[i % FALLBACK.length]; }
+  // Colour by a context's first label value (the swab's surface), symbol by its last (tool).
+  function colour(group, i) { return SURFACE_COLOURS[group] || FALLBACK[i % FALLBACK.length]; }
+  function symbol(marker, i) {
+    return TOOL_SYMBOLS[marker] || SYMBOL_FALLBACK[i % SYMBOL_FALLBACK.length];
+  }
 
   function pcaMap(id) {
     const el = document.getElementById(id);
@@ -17,7 +22,7 @@ const tipforce = (() => {
     if (!points.length) { el.textContent = "No context vectors yet."; el.style.height = "auto"; return; }
     const groups = new Map();
     points.forEach((p) => {
-      const key = `${p.surface} × ${p.tool}`;
+      const key = p.name;
       if (!groups.has(key)) groups.set(key, []);
       groups.get(key).push(p);
     });
@@ -28,7 +33,7 @@ const tipforce = (() => {
       textfont: { size: 11, color: "#555" },
       customdata: ps.map((p) => [p.revision, p.context_id]),
       hovertemplate: `${key} r%{customdata[0]}<br>PC1 %{x:.3f}, PC2 %{y:.3f}<extra></extra>`,
-      marker: { color: colour(ps[0].surface, i), symbol: TOOL_SYMBOLS[ps[0].tool] || "x",
+      marker: { color: colour(ps[0].group, i), symbol: symbol(ps[0].marker, i),
                 size: ps.map((p) => (p.current ? 15 : 8)), opacity: ps.map((p) => (p.current ? 1 : 0.45)),
                 line: { width: 1, color: "#fff" } },
     }));

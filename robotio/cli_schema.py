@@ -29,7 +29,10 @@ def mis_tool(
              "*.TXT or *.TXT.xz as published).")],
     out: Out,
     rate: Annotated[float, typer.Option(
-        help="Model sample rate (Hz): the 1 kHz files are resampled, anti-aliased.")] = 100.0,
+        help="Model sample rate (Hz): the 1 kHz files are resampled, anti-aliased.")] = 50.0,
+    channels: Annotated[str, typer.Option(
+        help="default: encoder rates, input torque, current, command; all: also the absolute "
+             "angles (they move with the jaw stop position: see the docs).")] = "default",
     base: Annotated[str | None, typer.Option(
         help="The base condition (folder or condition label, e.g. 4): its trials get "
              "train/val, stratified over the speed × load grid.")] = None,
@@ -54,6 +57,8 @@ def mis_tool(
     from robotio.mistool_import import import_mis_tool
     from signals.schema import SchemaError
 
+    if channels not in ("default", "all"):
+        _fail(f"--channels {channels!r}: expected default or all")
     if offsets not in ("fit", "none"):
         _fail(f"--offsets {offsets!r}: expected fit or none")
     if fmt not in ("parquet", "csv"):
@@ -68,6 +73,7 @@ def mis_tool(
                 bar.update(task, total=total, completed=done, description=folder)
 
             result = import_mis_tool(root, out, rate_hz=rate, base=base,
+                                     channels="all" if channels == "all" else "default",
                                      val_fraction=val_fraction, seed=seed, split=split,
                                      fmt="csv" if fmt == "csv" else "parquet",
                                      offsets="fit" if offsets == "fit" else "none",

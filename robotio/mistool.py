@@ -46,7 +46,7 @@ MAXON_JAW_COUNTS_PER_REV = 4000
 MOTOR_COUNTS_PER_REV = 4196 * 35  # motor encoder through the 35:1 gearbox
 FUTEK_NM_PER_COUNT = 3.9811e-5
 NATIVE_RATE_HZ = 1000.0
-DEFAULT_RATE_HZ = 100.0
+DEFAULT_RATE_HZ = 50.0  # the sweeps are 0.1-0.5 Hz: 50 Hz keeps 25 Hz of bandwidth
 N_COLUMNS = 10
 FOLDER_RE = re.compile(r"^Tool_(?P<n>\d+)_(?P<kind>[A-Za-z]+)_(?P<jaw>[A-Za-z])_(?P<cond>.+)$")
 HEADER_RE = re.compile(r"(?P<freq>[\d.]+)\s*Hz.*?amplitude of\s*(?P<amp>[\d.]+)\s*degrees.*?"
@@ -58,18 +58,34 @@ OFFSET_CHANNELS = ("tau_in", "current", "tau_jaw")
 OffsetMode = Literal["fit", "none"]
 
 
-def mis_tool_schema(rate_hz: float = DEFAULT_RATE_HZ) -> SignalSchema:
+#: The model inputs by default: the encoders' rates, the input torque, the drive's current.
+RATE_CHANNELS = (
+    Channel("omega_in", "rad/s", "velocity", "input disc angular rate (from the CUI encoder)"),
+    Channel("omega_motor", "rad/s", "velocity", "motor angular rate after the 35:1 gearbox"),
+    Channel("tau_in", "mN·m", "torque", "input torque (back-end Futek sensor)"),
+    Channel("current", "A", "current", "measured motor current"),
+    Channel("command", "1", "current", "back-end drive command (−1…1)"),
+)
+#: The absolute angles, added with ``channels="all"``. Left out by default: the motor
+#: encoder has no index (its zero differs between sessions), the disc angle's range moves
+#: with the jaw stop position, and a backbone trained on one stop position turns them into
+#: inputs it never saw (docs/results/real/mis-tool.md: zero-shot error 3× larger).
+ANGLE_CHANNELS = (
+    Channel("theta_in", "rad", "angle", "input disc angle (CUI encoder)"),
+    Channel("theta_motor", "rad", "angle", "motor angle after the 35:1 gearbox"),
+    Channel("target", "rad", "angle", "trajectory target of the input disc"),
+)
+ChannelSet = Literal["default", "all"]
+
+
+def mis_tool_schema(rate_hz: float = DEFAULT_RATE_HZ, channels: ChannelSet = "default"
+                    ) -> SignalSchema:
     """Return the schema of imported instrument trials at ``rate_hz``."""
+    if channels not in ("default", "all"):
+        raise ValueError(f"channels {channels!r}: expected default or all")
     return SignalSchema(
-        name="mis-tool",
-        channels=(
-            Channel("theta_in", "rad", "angle", "input disc angle (CUI encoder)"),
-            Channel("tau_in", "mN·m", "torque", "input torque (back-end Futek sensor)"),
-            Channel("current", "A", "current", "measured motor current"),
-            Channel("command", "1", "current", "back-end drive command (−1…1)"),
-            Channel("theta_motor", "rad", "angle", "motor angle after the 35:1 gearbox"),
-            Channel("target", "rad", "angle", "trajectory target of the input disc"),
-        ),
+        name="mis-tool" if channels == "default" else "mis-tool-all",
+        channels=RATE_CHANNELS + (ANGLE_CHANNELS if channels == "all" else ()),
         label=Channel("tau_jaw", "mN·m", description="jaw torque (front-end Futek sensor)"),
         sample_rate_hz=rate_hz,
         context_labels=("instrument", "jaw", "condition"),
@@ -251,4 +267,10 @@ def resample(channels: Mapping[str, np.ndarray], rate_hz: float, *, source: str
     seg = al.segments[0]
     out = {"t": np.arange(seg.n) / rate_hz}
     out.update({k: seg.data[k] for k in names})
+    # Rates by a backward difference of the anti-aliased angles at the model rate: what a
+    # live client can compute from the samples it has sent (the first repeats the second).
+    for angle, rate in (("theta_in", "omega_in"), ("theta_motor", "omega_motor")):
+        if angle in out:
+            d = np.diff(out[angle]) * rate_hz
+            out[rate] = np.concatenate([d[:1], d]) if len(d) else np.zeros_like(out[angle])
     return out

@@ -11,6 +11,7 @@ import pandas as pd
 from robotio.errors import RobotIOError
 from robotio.mistool import (
     DEFAULT_RATE_HZ,
+    ChannelSet,
     OffsetMode,
     Offsets,
     RawFile,
@@ -80,6 +81,7 @@ def _splits(raws: list[RawFile], *, base: bool, val_fraction: float, seed: int,
 
 
 def import_mis_tool(root: Path, out: Path, *, rate_hz: float = DEFAULT_RATE_HZ,
+                    channels: ChannelSet = "default",
                     base: str | None = None, val_fraction: float = 0.2, seed: int = 0,
                     split: str = "support", fmt: Format = "parquet",
                     offsets: OffsetMode = "fit", context: Mapping[str, str] | None = None,
@@ -91,7 +93,7 @@ def import_mis_tool(root: Path, out: Path, *, rate_hz: float = DEFAULT_RATE_HZ,
     ``train``/``val`` (a hold-out stratified over the speed × load grid); every other
     folder's trials get ``split``. ``context`` overrides the labels from folder names.
     """
-    schema = mis_tool_schema(rate_hz)
+    schema = mis_tool_schema(rate_hz, channels)
     folders = condition_folders(root)
     contexts = {}
     given = dict(context or {})
@@ -130,7 +132,7 @@ def import_mis_tool(root: Path, out: Path, *, rate_hz: float = DEFAULT_RATE_HZ,
                                     offsets=offs, pose=pose))
     files, manifest = write_trials(
         out, trials, schema=schema, fmt=fmt,
-        source={"kind": "mis-tool", "root": str(root), "offsets": offsets,
+        source={"kind": "mis-tool", "root": str(root), "offsets": offsets, "channels": channels,
                 "base": base, "val_fraction": val_fraction, "seed": seed})
     return MisToolImport(schema=schema, files=files, manifest=manifest, folders=reports)
 

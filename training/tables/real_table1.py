@@ -48,7 +48,7 @@ class RealTable1Config:
     seeds: int = 5
     archs: tuple[str, ...] = tuple(ARCHITECTURES)
     train: TrainConfig = field(default_factory=lambda: TrainConfig(
-        T=100, labels_per_window=100, max_epochs=30, windows_per_epoch=4000, patience=6))
+        T=100, labels_per_window=100, max_epochs=30, windows_per_epoch=5000, patience=6))
     lags: tuple[int, ...] = (1, 10, 50)  # linear baseline histories, in samples
     ridge: float = 1e-6  # relative ridge of the linear baseline (keeps it well posed)
     ablations: bool = True

@@ -15,6 +15,9 @@ test trials and a pool; for K ∈ ``ks`` and several support draws from the pool
 * ``finetune`` — every weight trained on the support trials (first draw at the headline
   K), with the base condition's score after it (forgetting).
 
+Support draws are spread over the condition's grid (each stop position and load level
+where K allows), as a lab picks its few support trials, not K at random.
+
 After all adaptations the base condition's predictions are recomputed from the artifacts
 and must be bit-identical. Numbers are measured on real recordings.
 """
@@ -67,7 +70,7 @@ class RealTable4Config:
     draws: int = 5  # support draws per K
     test_fraction: float = 0.4  # of each shifted condition's trials, held out
     pretrain: FiLMTrainConfig = field(default_factory=lambda: FiLMTrainConfig(
-        T=100, labels_per_window=100, max_epochs=30, windows_per_epoch=4000))
+        T=100, labels_per_window=100, max_epochs=30, windows_per_epoch=5000))
     window: int = 100
     max_rows: int = 2000
     margin: float = DEFAULT_MARGIN
@@ -98,10 +101,24 @@ def affine_fit(pred: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return float(gain), float(offset)
 
 
-def _draws(pool: Sequence[int], k: int, n: int, seed: int, ci: int) -> list[list[int]]:
+def _draws(pool: Sequence[int], k: int, n: int, seed: int, ci: int,
+           cells: Sequence[tuple[int, int]] | None = None) -> list[list[int]]:
+    """Return n support draws of k pool trials, spread over the grid when ``cells`` are given.
+
+    A lab picks its few support trials to cover the new condition (each stop position,
+    several loads), not k at random; the spread draw does the same, seeded.
+    """
     k = min(k, len(pool))
     rng = np.random.default_rng([seed, ci, k, 0xD4A])
-    return [sorted(int(i) for i in rng.choice(pool, size=k, replace=False)) for _ in range(n)]
+    if cells is None or k >= len(pool) or k < 1:
+        return [sorted(int(i) for i in rng.choice(pool, size=k, replace=False))
+                for _ in range(n)]
+    sub = [cells[i] for i in pool]
+    out = []
+    for _ in range(n):
+        pick = stratified_holdout(sub, k / len(pool), int(rng.integers(2**31)))[:k]
+        out.append(sorted(int(pool[j]) for j in pick))
+    return out
 
 
 def _one_draw(rt: Runtime, trials: Sequence[Trial], parts: Sequence[Support], support: list[int],
@@ -211,7 +228,8 @@ def evaluate_seed(data: str, seed: int, cfg: RealTable4Config, work: Path) -> di
         if len(trials) < 3:
             log.warning("%s: %d trials, skipped", ctx, len(trials))
             continue
-        test_idx = stratified_holdout(grid_cells(trials), cfg.test_fraction, seed=ci)
+        cells = grid_cells(trials)
+        test_idx = stratified_holdout(cells, cfg.test_fraction, seed=ci)
         pool = [i for i in range(len(trials)) if i not in test_idx]
         parts = encode_each(rt, trials, AdaptConfig())
         test = combine([parts[i] for i in test_idx])
@@ -221,9 +239,9 @@ def evaluate_seed(data: str, seed: int, cfg: RealTable4Config, work: Path) -> di
                                "by_k": {}}
         for k in cfg.ks:
             row["by_k"][str(k)] = [_one_draw(rt, trials, parts, d, test, cfg)
-                                   for d in _draws(pool, k, cfg.draws, seed, ci)]
+                                   for d in _draws(pool, k, cfg.draws, seed, ci, cells)]
         if cfg.finetune_epochs:
-            first = _draws(pool, cfg.k, 1, seed, ci)[0]
+            first = _draws(pool, cfg.k, 1, seed, ci, cells)[0]
             tuned = finetune(model, [trials[i] for i in first], splits, cfg, seed)
             row["finetune"] = {"support": first,
                                "rmse": _stream_rmse(tuned, [trials[i] for i in test_idx],
@@ -257,8 +275,9 @@ def run_real_table4(data: str | Path, out: str | Path, cfg: RealTable4Config, *,
 
     data, out = Path(data), Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    work_dir = Path(work) if work else out / "work"
     ds = Dataset(data)
+    # Checkpoints and ONNX artifacts stay out of the (committed) report folder.
+    work_dir = Path(work) if work else Path("runs") / f"table4-{ds.digest[:12]}"
     start = time.perf_counter()
     seeds: list[dict[str, Any]] = []
     if cfg.jobs <= 1:

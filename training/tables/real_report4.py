@@ -37,6 +37,11 @@ def summarise(doc: dict[str, Any]) -> dict[str, Any]:
         if ft:
             per[c]["finetune"] = _mean([f["rmse"] for f in ft])
             per[c]["finetune_base_after"] = _mean([f["base_rmse_after"] for f in ft])
+        ceil = [r["ceiling"] for r in rows if "ceiling" in r]
+        if ceil:
+            per[c]["ceiling"] = _mean([x["rmse"] for x in ceil])
+            if all("per_stop_rmse" in x for x in ceil):
+                per[c]["ceiling_per_stop"] = _mean([x["per_stop_rmse"] for x in ceil])
         per[c]["accepted"] = sum(d["decision"] == "accepted" for d in draw)
         per[c]["draws"] = len(draw)
         for d in draw:
@@ -107,6 +112,17 @@ def write_table4(doc: dict[str, Any], out: Path) -> Path:
               f"({s['draws']} jobs)",
               f"- mean served RMSE over the conditions {s['served_mean']:.2f} {unit} = "
               f"**{s['served_over_base']:.2f} ×** the base condition's held-out RMSE"]
+    if all("ceiling" in v for v in per.values()):
+        ceil = np.mean([v["ceiling"] for v in per.values()])
+        lines += ["", "## What any context of this backbone can reach", "",
+                  "z + readout fitted on *all* of a condition's trials and scored on them (in "
+                  "sample): no few-shot context can beat it. Where a condition's folder holds "
+                  "several jaw stop positions, the same fitted per stop position.", "",
+                  "| Condition | all trials | per stop position |", "|---|---|---|"]
+        for c, v in per.items():
+            stop = f"{v['ceiling_per_stop']:.2f}" if "ceiling_per_stop" in v else "–"
+            lines.append(f"| {_short(c)} | {v['ceiling']:.2f} | {stop} |")
+        lines.append(f"| **mean** | {ceil:.2f} ({ceil / s['base']:.2f} × base) | – |")
     if has_ft:
         after = np.mean([v["finetune_base_after"] for v in per.values() if "finetune" in v])
         lines.append(f"- full fine-tuning on the same support trials: base condition after it "

@@ -148,6 +148,31 @@ def _one_draw(rt: Runtime, trials: Sequence[Trial], parts: Sequence[Support], su
     return out
 
 
+def context_ceiling(rt: Runtime, trials: Sequence[Trial], parts: Sequence[Support],
+                    max_rows: int) -> dict[str, Any]:
+    """Fit z + readout on ALL of a condition's trials and score it on them (in sample).
+
+    No few-shot context of this backbone can do better on the condition: it bounds what
+    adaptation can reach. Where the condition's grid has stop positions, the same per
+    stop position tells whether the stops, not the few shots, set the bound.
+    """
+    head = rt.head
+
+    def fit_all(sel: Sequence[Support]) -> list[np.ndarray]:
+        res = fit_context(head, combine(sel, 2 * max_rows),
+                          AdaptConfig(k=len(sel), mode="z+readout", max_rows=2 * max_rows))
+        return [p.y_adc - head.predict(p.features, res.z, res.readout) for p in sel]
+
+    out: dict[str, Any] = {"rmse": float(np.sqrt(np.mean(np.concatenate(fit_all(parts)) ** 2)))}
+    stops = [int((t.meta.get("grid") or {}).get("stop", -1)) for t in trials]
+    if len(set(stops)) > 1:
+        res = [r for s in sorted(set(stops))
+               for r in fit_all([p for p, st in zip(parts, stops, strict=True) if st == s])]
+        out |= {"per_stop_rmse": float(np.sqrt(np.mean(np.concatenate(res) ** 2))),
+                "stops": len(set(stops))}
+    return out
+
+
 def finetune(model: Any, support: Sequence[Trial], splits: Splits, cfg: RealTable4Config,
              seed: int) -> Any:
     """Return a copy of the FiLM model with every weight trained on the support trials."""
@@ -234,6 +259,7 @@ def evaluate_seed(data: str, seed: int, cfg: RealTable4Config, work: Path) -> di
         parts = encode_each(rt, trials, AdaptConfig())
         test = combine([parts[i] for i in test_idx])
         row: dict[str, Any] = {"context": ctx, "n_trials": len(trials), "test": test_idx,
+                               "ceiling": context_ceiling(rt, trials, parts, cfg.max_rows),
                                "zero_shot": _rmse(test.y_adc, head.predict(test.features,
                                                                            head.z0)),
                                "by_k": {}}
@@ -299,3 +325,46 @@ def run_real_table4(data: str | Path, out: str | Path, cfg: RealTable4Config, *,
     (out / "table4.json").write_text(json.dumps(doc, indent=1, default=float) + "\n")
     write_table4(doc, out)
     return doc
+
+
+def add_ceilings(data: str | Path, table: str | Path, work: str | Path | None = None
+                 ) -> dict[str, Any]:
+    """Add the context ceiling to every seed and condition of a finished table4.json.
+
+    Recomputed from each seed's exported artifacts (``work``, default the run's ``runs/``
+    folder), without retraining; the report is rewritten.
+    """
+    from training.tables.real_report4 import write_table4
+
+    table = Path(table)
+    doc: dict[str, Any] = json.loads((table / "table4.json").read_text())
+    ds = Dataset(data)
+    if doc["data_digest"] != ds.digest:
+        raise ValueError(f"{table}: made on data {doc['data_digest'][:12]}, {data} is "
+                         f"{ds.digest[:12]}")
+    work_dir = Path(work) if work else Path("runs") / f"table4-{ds.digest[:12]}"
+    max_rows = int(doc["config"]["max_rows"])
+    for seed in doc["seeds"]:
+        rt = Runtime(work_dir / f"artifacts_seed{seed['seed']}")
+        for key, row in seed["conditions"].items():
+            trials = ds.load(ds.select(context=row["context"]))
+            row["ceiling"] = context_ceiling(rt, trials, encode_each(rt, trials, AdaptConfig()),
+                                             max_rows)
+            log.info("seed %s %s: ceiling %s", seed["seed"], key, row["ceiling"])
+    (table / "table4.json").write_text(json.dumps(doc, indent=1, default=float) + "\n")
+    write_table4(doc, table)
+    return doc
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m training.tables.real_table4",
+                                 description="Add the context ceiling to a finished real-data "
+                                             "Table IV and rewrite its report.")
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--table", required=True)
+    ap.add_argument("--work")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    add_ceilings(args.data, args.table, args.work)

@@ -64,12 +64,26 @@ def safe_filename(name: str | None) -> str:
     return base
 
 
+def file_layout(schema: SignalSchema) -> SignalSchema:
+    """Return the schema a version's trial files follow.
+
+    A swab version trained on some of the swab's channels (an input ablation) still takes
+    the swab's full trial files, as it did before schemas existed: the runtime picks its
+    channels by name.
+    """
+    if (schema.name == SWAB.name and schema.label == SWAB.label
+            and set(schema.feature_names) <= set(SWAB.feature_names)):
+        return SWAB
+    return schema
+
+
 def parse_trial(data: bytes, filename: str, schema: SignalSchema = SWAB) -> Trial:
     """Parse CSV or Parquet bytes in the trial format of ``schema`` (metadata from Parquet).
 
     A file whose metadata declares a signal schema must declare ``schema`` (the model
     version's): otherwise the error lists how the two differ.
     """
+    schema = file_layout(schema)
     suffix = PurePath(filename).suffix.lower()
     if not data:
         raise UploadError("file is empty", file=filename)
@@ -222,6 +236,7 @@ def check_trial(data: bytes, filename: str, *, window_t: int, sample_rate_hz: fl
     ``tool``) the regime the request names, which the file's metadata must not contradict.
     """
     filename = safe_filename(filename)
+    schema = file_layout(schema)
     trial = parse_trial(data, filename, schema)
     frame = trial.frame
     if len(frame) > max_rows:

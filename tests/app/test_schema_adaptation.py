@@ -141,3 +141,18 @@ def test_a_wrong_rate_names_the_schema_rate(rig_env: Env) -> None:
     assert "50.0 Hz" in r.json()["error"]["message"]
     assert "100 Hz" in r.json()["error"]["message"]
     assert np.isfinite(slow.frame["t"]).all()
+
+
+def test_a_swab_version_on_some_channels_takes_the_full_swab_files() -> None:
+    from app.validation import check_trial
+    from signals.swab import SWAB
+
+    ablated = replace(SWAB, channels=SWAB.channels[:18])  # trained without the wrist F/T
+    ok = check_trial(trial_bytes(trial(3)), "a.parquet", window_t=64, sample_rate_hz=300.0,
+                     max_rows=10_000, schema=ablated, context={"surface": "composite",
+                                                               "tool": "soft"})
+    assert ok.n_rows == 600
+    rig = check_trial(rig_bytes(rig_trial(3)), "r.parquet", window_t=WINDOW,
+                      sample_rate_hz=RIG.sample_rate_hz, max_rows=10_000, schema=RIG,
+                      context=SHIFTED)
+    assert rig.n_labelled == len(rig_trial(3).frame)

@@ -41,7 +41,7 @@ OTHER_FILES = ("000", "001", "002")
 PITCH_2 = {"instrument": "Tool_4_Maryland", "jaw": "L", "condition": "Pitch_2"}
 KEY = "instrument=Tool_4_Maryland,jaw=L,condition=Pitch_2"
 WINDOW = 50  # 1 s at the imported 50 Hz
-CHANNELS = ["theta_in", "tau_in", "current", "command", "theta_motor", "target"]
+DROPPED = "current"  # the channel the refused support trial lacks
 
 pytestmark = pytest.mark.skipif(not (DATA / BASE_FOLDER).is_dir(),
                                 reason=f"the mis-tool recordings are not at {DATA}")
@@ -102,7 +102,7 @@ def _support(p: Product) -> tuple[list[Path], np.ndarray]:
 
 
 def _missing_channel(path: Path) -> bytes:
-    frame = read_trial(path).frame.drop(columns=["current"])
+    frame = read_trial(path).frame.drop(columns=[DROPPED])
     buf = io.StringIO()
     frame.to_csv(buf, index=False)
     return buf.getvalue().encode()
@@ -110,23 +110,30 @@ def _missing_channel(path: Path) -> bytes:
 
 def test_imported_recordings_adapt_and_serve_a_context_by_its_labels(product: Product) -> None:
     p, c = product, product.client
+    schema = Dataset(p.data).schema  # the import's channels (its defaults may change)
+    channels = list(schema.feature_names)
+    assert DROPPED in channels
     meta = c.get("/v2/models/mis-tool").json()
-    assert meta["inputs"] == [{"name": "window", "datatype": "FP32", "shape": [-1, -1, 6]}]
+    assert meta["inputs"] == [{"name": "window", "datatype": "FP32",
+                               "shape": [-1, -1, len(channels)]}]
     assert [o["name"] for o in meta["outputs"]] == ["tau_jaw"]
-    assert meta["parameters"]["features"] == CHANNELS
+    assert meta["parameters"]["signal_schema"] == "mis-tool"
+    assert meta["parameters"]["features"] == channels
     assert meta["parameters"]["label"] == {"name": "tau_jaw", "unit": "mN·m"}
-    assert meta["parameters"]["channels"][1] == {"name": "tau_in", "unit": "mN·m"}
+    assert meta["parameters"]["channels"] == [{"name": ch.name, "unit": ch.unit}
+                                              for ch in schema.channels]
+    assert {"name": "tau_in", "unit": "mN·m"} in meta["parameters"]["channels"]
     assert meta["parameters"]["context_labels"] == ["instrument", "jaw", "condition"]
     assert meta["parameters"]["base_context"] == {"instrument": "Tool_4_Maryland", "jaw": "L",
                                                   "condition": "4"}
     files, x = _support(p)
 
-    # A support trial without the `current` channel is refused, naming it; nothing is kept.
+    # A support trial without one channel is refused, naming it; nothing is kept.
     before = snapshot(p.db, p.data_dir)
     r = c.post("/adaptations", headers=p.writer, data={"model": "mis-tool", "context": KEY},
                files=[("trials", ("no_current.csv", _missing_channel(files[0]), "text/csv"))])
     assert r.status_code == 422, r.text
-    assert "current" in r.json()["error"]["message"]
+    assert f"missing column(s) ['{DROPPED}']" in r.json()["error"]["message"]
     assert snapshot(p.db, p.data_dir) == before
 
     r = c.post("/adaptations", headers=p.writer, data={"model": "mis-tool", "context": KEY},
@@ -158,7 +165,7 @@ def test_imported_recordings_adapt_and_serve_a_context_by_its_labels(product: Pr
         assert params["condition"] == {"string_param": "Pitch_2"}
 
     with open_stream(p.url, "mis-tool", context=PITCH_2) as s:
-        assert s.info["features"] == CHANNELS
+        assert s.info["features"] == channels
         assert s.info["estimate_unit"] == "mN·m"
         assert s.info["context"]["labels"] == PITCH_2
         est = s.send(x[0])  # one window's samples, streamed from a fresh state

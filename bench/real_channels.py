@@ -16,6 +16,7 @@ import argparse
 import dataclasses
 import logging
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,7 +37,7 @@ def run(shared: Path, work: Path, *, seed: int, k: int, draws: int, epochs: int)
         doc = evaluate_seed(str(data), seed, cfg, work / f"model-{channels}")
         conds = list(doc["conditions"].values())
 
-        def mean(key: str, conds: list[dict] = conds) -> float:
+        def mean(key: str, conds: list[dict[str, Any]] = conds) -> float:
             return float(np.mean([np.mean([d[key] for d in c["by_k"][str(k)]]) for c in conds]))
 
         rows.append((channels, doc["base"]["rmse"], mean("zero_shot"), mean("affine"),

@@ -48,7 +48,9 @@ FUTEK_NM_PER_COUNT = 3.9811e-5
 NATIVE_RATE_HZ = 1000.0
 DEFAULT_RATE_HZ = 50.0  # the sweeps are 0.1-0.5 Hz: 50 Hz keeps 25 Hz of bandwidth
 N_COLUMNS = 10
-FOLDER_RE = re.compile(r"^Tool_(?P<n>\d+)_(?P<kind>[A-Za-z]+)_(?P<jaw>[A-Za-z])_(?P<cond>.+)$")
+# The instrument type may itself hold underscores (Tool_5_Maryland_Bipolar_R_4): the jaw is
+# the first single L or R after it.
+FOLDER_RE = re.compile(r"^Tool_(?P<n>\d+)_(?P<kind>.+?)_(?P<jaw>[LRlr])_(?P<cond>.+)$")
 HEADER_RE = re.compile(r"(?P<freq>[\d.]+)\s*Hz.*?amplitude of\s*(?P<amp>[\d.]+)\s*degrees.*?"
                        r"(?P<load>[\d.]+)\s*percent", re.IGNORECASE)
 POSE_RE = re.compile(r"(?P<what>roll|pitch) of\s*(?P<deg>[+-]?\d+(?:\.\d+)?)\s*degrees",
@@ -188,8 +190,14 @@ def folder_context(folder: Path) -> dict[str, str]:
             "folder name is not Tool_<n>_<type>_<jaw>_<condition> (e.g. "
             "Tool_4_Maryland_L_Pitch_2); pass --context instrument=…,jaw=…,condition=…",
             source=str(folder))
-    return {"instrument": f"Tool_{m['n']}_{m['kind']}", "jaw": m["jaw"],
-            "condition": m["cond"]}
+    # Folder names may hold characters a label value cannot (spaces, brackets): keep the
+    # rest of the name and put '_' in their place.
+    return {"instrument": _label(f"Tool_{m['n']}_{m['kind']}"), "jaw": m["jaw"].upper(),
+            "condition": _label(m["cond"])}
+
+
+def _label(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.+-]", "_", text.strip()).strip("_.+-")[:64] or "unnamed"
 
 
 def folder_pose(folder: Path) -> tuple[dict[str, float], str]:

@@ -102,11 +102,16 @@ def import_mis_tool(root: Path, out: Path, *, rate_hz: float = DEFAULT_RATE_HZ,
         ctx = {} if set(given) >= set(schema.context_labels) else folder_context(folder)
         ctx.update(given)
         contexts[folder] = schema.context(ctx, what=f"folder {folder.name}")
-    if base is not None and not any(base in (f.name, c["condition"])
-                                    for f, c in contexts.items()):
-        names = ", ".join(f.name for f in folders)
-        raise RobotIOError(f"--base {base!r} names no condition folder here ({names})",
-                           source=str(root))
+    if base is not None:
+        named = [f for f, c in contexts.items() if base in (f.name, c["condition"])]
+        exact = [f for f in named if f.name == base]
+        named = exact or named
+        if len(named) != 1:
+            names = ", ".join(f.name for f in (named or folders))
+            raise RobotIOError(
+                f"--base {base!r} names {'no' if not named else len(named)} condition "
+                f"folder(s) here ({names}); give the folder's full name", source=str(root))
+        base = named[0].name
     trials: list[tuple[str, Trial]] = []
     reports = []
     total = sum(len(data_files(f)) for f in folders)
@@ -119,7 +124,7 @@ def import_mis_tool(root: Path, out: Path, *, rate_hz: float = DEFAULT_RATE_HZ,
             done += 1
             if progress is not None:
                 progress(folder.name, done, total)
-        is_base = base is not None and base in (folder.name, ctx["condition"])
+        is_base = base is not None and folder.name == base
         offs = fit_offsets(raws, offsets)
         pose, readme = folder_pose(folder)
         splits = _splits(raws, base=is_base, val_fraction=val_fraction, seed=seed, split=split)

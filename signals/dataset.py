@@ -125,7 +125,9 @@ def read_manifest(root: Path) -> tuple[list[TrialEntry], dict[str, Any]]:
     if doc.get("schema") != MANIFEST_SCHEMA:
         raise ValueError(f"{path}: schema {doc.get('schema')!r}, expected {MANIFEST_SCHEMA!r}")
     info = {k: v for k, v in doc.items() if k not in ("schema", "trials")}
-    return [TrialEntry.from_dict(e) for e in doc["trials"]], info
+    declared = info.get(SCHEMA_META)
+    order = (SignalSchema.from_dict(declared) if declared else SWAB).context_labels
+    return [_in_order(TrialEntry.from_dict(e), order) for e in doc["trials"]], info
 
 
 class Dataset:

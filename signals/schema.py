@@ -100,14 +100,17 @@ class SignalSchema:
                               f"{dup or [self.label.name]} declared twice", field=(dup or
                                                                                   [self.label.name])[0])
         if not self.sample_rate_hz > 0:
-            raise SchemaError(f"sample rate must be > 0 Hz, got {self.sample_rate_hz}")
+            raise SchemaError(f"sample rate must be > 0 Hz, got {self.sample_rate_hz}",
+                              field="sample_rate_hz")
         for lab in self.context_labels:
             if not LABEL_NAME_RE.match(lab) or lab in RESERVED:
                 raise SchemaError(
                     f"invalid context label {lab!r}: use 1-32 lowercase letters, digits or "
                     f"'_' starting with a letter, and none of {sorted(RESERVED)}", field=lab)
-        if len(set(self.context_labels)) != len(self.context_labels):
-            raise SchemaError(f"schema {self.name!r}: a context label is declared twice")
+        twice = sorted({k for k in self.context_labels if self.context_labels.count(k) > 1})
+        if twice:
+            raise SchemaError(f"schema {self.name!r}: context label(s) {twice} declared twice",
+                              field=twice[0])
 
     # -- channels ----------------------------------------------------------------------
     @property
@@ -248,9 +251,10 @@ class SignalSchema:
             out.append(f"channels: missing {missing}, extra {extra}" if missing or extra
                        else f"channel order {list(other.feature_names)} instead of "
                             f"{list(self.feature_names)}")
-        for a, b in zip(self.channels, other.channels, strict=False):
-            if a.name == b.name and a.unit != b.unit:
-                out.append(f"channel {a.name!r} in {b.unit!r}, expected {a.unit!r}")
+        theirs = {c.name: c.unit for c in other.channels}
+        for a in self.channels:
+            if a.name in theirs and theirs[a.name] != a.unit:
+                out.append(f"channel {a.name!r} in {theirs[a.name]!r}, expected {a.unit!r}")
         if (self.label.name, self.label.unit) != (other.label.name, other.label.unit):
             out.append(f"label {other.label.name!r} [{other.label.unit}], expected "
                        f"{self.label.name!r} [{self.label.unit}]")

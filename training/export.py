@@ -162,7 +162,8 @@ def export_artifacts(model: FiLMModel, norm: NormalisationLike, out_dir: str | P
     head.save(out / HEAD_FILE)
     art = ArtifactSet(
         graphs=specs, state_pairs=state_pairs(names), n_features=int(x_mean.shape[0]),
-        feature_names=list(feature_names), window=int(window), d_z=model.cfg.d_z,
+        feature_names=list(feature_names) if schema == SWAB else names_in,
+        window=int(window), d_z=model.cfg.d_z,
         d_h=model.cfg.d_h, d_readout=int(parts.readout.in_features), hidden=hidden,
         z0=[float(v) for v in model.z0.detach().cpu().numpy()],
         normalisation={"x_mean": x_mean.tolist(),

@@ -86,8 +86,8 @@ def test_invalid_or_reserved_context_label_is_named(label: str) -> None:
 
 
 def test_duplicate_context_label_refused() -> None:
-    with pytest.raises(SchemaError,
-                       match=r"^schema 'rig': context label\(s\) \['robot'\] declared twice$") as err:
+    pattern = r"^schema 'rig': context label\(s\) \['robot'\] declared twice$"
+    with pytest.raises(SchemaError, match=pattern) as err:
         make(context_labels=("robot", "robot"))
     assert err.value.field == "robot"
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
+from pydantic import Field
+
 from registry.labels import Labelled
 from registry.models.entities import Entity
 
@@ -52,6 +54,7 @@ class Context(Labelled):
     retired_at: datetime | None
     retired_by: str | None
     current: ContextRevision
+    tags: dict[str, str] = Field(default_factory=dict)
 
     @property
     def z(self) -> tuple[float, ...]:

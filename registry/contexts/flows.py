@@ -10,7 +10,7 @@ own short write transaction.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from typing import Any, Literal, cast
 
 from registry import plugins
@@ -83,15 +83,18 @@ class ReadaptResult(Labelled):
 
 
 def readapt_plan(*, db: Database, model_version_id: int,
-                 labels: Mapping[str, str] | None = None) -> list[ReadaptItem]:
+                 labels: Mapping[str, str] | None = None,
+                 keys: Collection[str] | None = None) -> list[ReadaptItem]:
     """List every active context of a version with its current revision's stored trials.
 
-    ``labels`` keep only the contexts with every given label.
+    ``labels`` keep only the contexts with every given label; ``keys`` only those keys.
     """
     with db.read() as session:
         items = []
         for ctx in list_contexts(session=session, model_version_id=model_version_id,
                                  labels=labels):
+            if keys is not None and ctx.context_key not in keys:
+                continue
             digests = ctx.current.support_digests if ctx.current else ()
             found = find_support_trials(session=session, digests=digests)
             items.append(ReadaptItem(
@@ -104,16 +107,19 @@ def readapt_plan(*, db: Database, model_version_id: int,
 
 def readapt_version(*, db: Database, store: ArtifactStore, source_version_id: int,
                     target_version_id: int, adapt: AdaptFn, created_by: str,
-                    labels: Mapping[str, str] | None = None) -> list[ReadaptResult]:
+                    labels: Mapping[str, str] | None = None,
+                    keys: Collection[str] | None = None) -> list[ReadaptResult]:
     """Adapt every context of the source version onto the target; report each outcome.
 
-    ``labels`` keep only the contexts with every given label. A context whose labels the
-    target's schema does not declare fails (the others go on).
+    ``labels`` keep only the contexts with every given label, ``keys`` only those context
+    keys. A context whose labels the target's schema does not declare fails (the others
+    go on).
     """
     with db.read() as session:
         target = get_model_version_by_id(session=session, model_version_id=target_version_id)
     results = []
-    for item in readapt_plan(db=db, model_version_id=source_version_id, labels=labels):
+    for item in readapt_plan(db=db, model_version_id=source_version_id, labels=labels,
+                             keys=keys):
         key = {"labels": item.labels, "context_key": item.context_key}
         if not item.ready:
             missing = ", ".join(d[:12] for d in item.missing_digests)

@@ -96,3 +96,17 @@ class ContextRevisionRow(Base):
     note: Mapped[str] = mapped_column(Text, default="")
     created_at: Mapped[datetime]
     created_by: Mapped[str] = mapped_column(String(128))
+
+
+class ContextTagRow(Base):
+    """A tag of a context (as MLflow tags a version): one value per key, mutable."""
+
+    __tablename__ = "context_tags"
+    __table_args__ = (UniqueConstraint("context_id", "key"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    context_id: Mapped[int] = mapped_column(ForeignKey("contexts.id", ondelete="CASCADE"))
+    key: Mapped[str] = mapped_column(String(250))
+    value: Mapped[str] = mapped_column(Text, default="")
+    updated_at: Mapped[datetime]
+    updated_by: Mapped[str] = mapped_column(String(128))

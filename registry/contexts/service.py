@@ -12,12 +12,13 @@ from sqlalchemy.orm import Session
 
 from registry.base import check_sha256, utcnow
 from registry.contexts.entities import Context, ContextRevision, NewRevision
-from registry.contexts.orm import ContextRevisionRow, ContextRow
+from registry.contexts.orm import ContextRevisionRow, ContextRow, ContextTagRow
 from registry.db import insert_ignore
 from registry.errors import ConflictError, ContextModelMismatchError, InvalidError, NotFoundError
 from registry.labels import check_context, label_clauses, label_filter, required_labels
 from registry.models.orm import ModelVersionRow, RegisteredModelRow
 from registry.models.service import version_schema
+from registry.tagging import drop_tag, put_tag, tags_of
 
 log = logging.getLogger(__name__)
 
@@ -57,9 +58,14 @@ def _entity(found: Any) -> Context:
         current=revision_entity(current, row.current_revision))
 
 
+def _with_tags(session: Session, contexts: list[Context]) -> list[Context]:
+    tags = tags_of(session, ContextTagRow.context_id, ContextTagRow, [c.id for c in contexts])
+    return [c.model_copy(update={"tags": tags[c.id]}) if tags[c.id] else c for c in contexts]
+
+
 def _one(session: Session, *where: ColumnElement[bool]) -> Context | None:
     found = session.execute(_query().where(*where)).one_or_none()
-    return _entity(found) if found else None
+    return _with_tags(session, [_entity(found)])[0] if found else None
 
 
 def _check_z(z: tuple[float, ...], d_z: int) -> None:
@@ -190,10 +196,20 @@ def list_contexts(*, session: Session, model_version_id: int | None = None,
         query = query.where(ContextRow.model_version_id == model_version_id)
     if not include_retired:
         query = query.where(ContextRow.status == "active")
-    found = [_entity(row) for row in session.execute(query).all()]
+    found = _with_tags(session, [_entity(row) for row in session.execute(query).all()])
     # Sorted here, not in SQL: label values in schema order (surface, then tool), the same
     # on every backend whatever its collation.
     return sorted(found, key=lambda c: (c.model_version_id, tuple(c.labels.values()), c.id))
+
+
+def active_context_keys(*, session: Session, model_id: int, version: int) -> list[str]:
+    """Return the keys of the active contexts of one version (model id, version number)."""
+    keys = session.scalars(
+        select(ContextRow.context_key)
+        .join(ModelVersionRow, ModelVersionRow.id == ContextRow.model_version_id)
+        .where(ModelVersionRow.model_id == model_id, ModelVersionRow.version == version,
+               ContextRow.status == "active"))
+    return sorted(keys)
 
 
 def context_history(*, session: Session, context_id: int) -> list[ContextRevision]:
@@ -234,3 +250,18 @@ def revert_context(*, session: Session, context_id: int, revision: int,
             support_digests=tuple(old.support_digests), rmse_before=old.rmse_before,
             rmse_after=old.rmse_after, validation=old.validation, job_id=old.job_id,
             note=f"reverted to revision {revision}"))
+
+
+def set_context_tag(*, session: Session, context_id: int, key: str, value: str,
+                    set_by: str) -> Context:
+    """Set a tag on a context (retired ones too); return the context."""
+    get_context_by_id(session=session, context_id=context_id)
+    put_tag(session, ContextTagRow, "context_id", context_id, key, value, set_by)
+    return get_context_by_id(session=session, context_id=context_id)
+
+
+def delete_context_tag(*, session: Session, context_id: int, key: str) -> Context:
+    """Delete a tag of a context; return the context."""
+    get_context_by_id(session=session, context_id=context_id)
+    drop_tag(session, ContextTagRow, "context_id", context_id, key, f"context {context_id}")
+    return get_context_by_id(session=session, context_id=context_id)

@@ -180,6 +180,7 @@ class ModelVersion(Entity):
     aliases: tuple[str, ...]
     created_at: datetime
     created_by: str
+    tags: dict[str, str] = Field(default_factory=dict)
     # Parsed once when the entity is built: contexts are checked against it per request.
     _signals: SignalSchema = PrivateAttr()
 
@@ -207,6 +208,18 @@ class ModelVersion(Entity):
         roles = ", ".join(a.role for a in self.artifacts) or "none"
         raise NotFoundError(
             f"{self.ref} has no artifact with role {role!r} (it has: {roles})", role=role)
+
+
+class VersionDeletion(Entity):
+    """What deleting a version removed: the version, its contexts and its jobs."""
+
+    name: str
+    version: int
+    contexts: int
+    jobs: int
+    deleted_at: datetime
+    deleted_by: str
+    note: str = ""
 
 
 class RegisteredModel(Entity):

@@ -116,12 +116,14 @@ class ModelAliasRow(Base):
 
 
 class AliasEventRow(Base):
-    """One move of an alias (append-only): who, when, from which version to which."""
+    """One move of an alias (append-only): who, when, from which version to which.
+
+    No foreign key on the versions: the history keeps a move to a version since deleted
+    (``model_version_deletions`` says when and by whom).
+    """
 
     __tablename__ = "alias_events"
     __table_args__ = (
-        ForeignKeyConstraint(
-            ["model_id", "to_version"], ["model_versions.model_id", "model_versions.version"]),
         CheckConstraint(
             "action IN (" + ", ".join(f"'{a}'" for a in ALIAS_ACTIONS) + ")",
             name="action_valid"),
@@ -138,4 +140,39 @@ class AliasEventRow(Base):
     to_version: Mapped[int | None]
     moved_at: Mapped[datetime]
     moved_by: Mapped[str] = mapped_column(String(128))
+    note: Mapped[str] = mapped_column(Text, default="")
+
+
+class ModelVersionTagRow(Base):
+    """A tag of a version (MLflow's model version tags): one value per key, mutable."""
+
+    __tablename__ = "model_version_tags"
+    __table_args__ = (UniqueConstraint("model_version_id", "key"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    model_version_id: Mapped[int] = mapped_column(
+        ForeignKey("model_versions.id", ondelete="CASCADE"))
+    key: Mapped[str] = mapped_column(String(250))
+    value: Mapped[str] = mapped_column(Text, default="")
+    updated_at: Mapped[datetime]
+    updated_by: Mapped[str] = mapped_column(String(128))
+
+
+class ModelVersionDeletionRow(Base):
+    """The record of a deleted version: its number is never reused, its history stays.
+
+    While a version's row is being deleted in the same transaction, this row is what lets
+    the append-only trigger of ``context_revisions`` delete that version's revisions.
+    """
+
+    __tablename__ = "model_version_deletions"
+    __table_args__ = (UniqueConstraint("model_id", "version"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    model_id: Mapped[int] = mapped_column(ForeignKey("registered_models.id", ondelete="CASCADE"))
+    version: Mapped[int]
+    contexts: Mapped[int] = mapped_column(default=0)
+    jobs: Mapped[int] = mapped_column(default=0)
+    deleted_at: Mapped[datetime]
+    deleted_by: Mapped[str] = mapped_column(String(128))
     note: Mapped[str] = mapped_column(Text, default="")

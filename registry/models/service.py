@@ -26,12 +26,16 @@ from registry.models.orm import (
     ModelAliasRow,
     ModelArtifactRow,
     ModelVersionRow,
+    ModelVersionTagRow,
     RegisteredModelRow,
 )
+from registry.tagging import tags_of
 from signals.schema import SchemaError, SignalSchema
 
 log = logging.getLogger(__name__)
 LATEST = "latest"
+#: The alias an unversioned reference resolves to when the model has it.
+PRODUCTION = "production"
 
 
 def parse_model_ref(ref: str) -> tuple[str, str | None]:
@@ -43,7 +47,8 @@ def parse_model_ref(ref: str) -> tuple[str, str | None]:
     return name, (rest or None)
 
 
-def to_entity(row: ModelVersionRow, aliases: tuple[str, ...] = ()) -> ModelVersion:
+def to_entity(row: ModelVersionRow, aliases: tuple[str, ...] = (),
+              tags: dict[str, str] | None = None) -> ModelVersion:
     """Convert a version row (with its artifacts loaded) to an entity."""
     return ModelVersion(
         id=row.id, name=row.model.name, version=row.version, status=row.status,  # type: ignore[arg-type]
@@ -55,7 +60,8 @@ def to_entity(row: ModelVersionRow, aliases: tuple[str, ...] = ()) -> ModelVersi
         base_context=row.base_context,
         artifacts=tuple(Artifact(role=a.role, sha256=a.sha256, size_bytes=a.size_bytes,
                                  filename=a.filename) for a in row.artifacts),
-        aliases=aliases, created_at=row.created_at, created_by=row.created_by)
+        aliases=aliases, created_at=row.created_at, created_by=row.created_by,
+        tags=tags or {})
 
 
 def _aliases_of(session: Session, row: ModelVersionRow) -> tuple[str, ...]:
@@ -64,6 +70,11 @@ def _aliases_of(session: Session, row: ModelVersionRow) -> tuple[str, ...]:
         .where(ModelAliasRow.model_id == row.model_id, ModelAliasRow.version == row.version)
         .order_by(ModelAliasRow.alias))
     return tuple(names)
+
+
+def _tags_of(session: Session, row: ModelVersionRow) -> dict[str, str]:
+    return tags_of(session, ModelVersionTagRow.model_version_id, ModelVersionTagRow,
+                   [row.id])[row.id]
 
 
 def _model_row(session: Session, name: str) -> RegisteredModelRow:
@@ -168,6 +179,13 @@ def register_model_version(
 def _version_row(session: Session, name: str, ref: str | int | None) -> ModelVersionRow:
     model = _model_row(session, name)
     query = select(ModelVersionRow).where(ModelVersionRow.model_id == model.id)
+    if ref is None:
+        # The version policy: an unversioned reference follows the production alias, so
+        # registering a version (with any other alias, or none) never changes what it gets.
+        pinned = session.scalar(select(ModelAliasRow.version).where(
+            ModelAliasRow.model_id == model.id, ModelAliasRow.alias == PRODUCTION))
+        if pinned is not None:
+            return session.scalars(query.where(ModelVersionRow.version == pinned)).one()
     if ref is None or ref == LATEST:
         row = session.scalar(query.where(ModelVersionRow.status == "ready")
                              .order_by(ModelVersionRow.version.desc()).limit(1))
@@ -190,9 +208,12 @@ def _version_row(session: Session, name: str, ref: str | int | None) -> ModelVer
 
 def get_model_version(*, session: Session, name: str,
                       ref: str | int | None = None) -> ModelVersion:
-    """Return a version by number, alias, or (ref None/'latest') the newest ready one."""
+    """Return a version by number or alias; ref None: @production, else the newest ready.
+
+    ``latest`` always names the newest ready version.
+    """
     row = _version_row(session, name, ref)
-    return to_entity(row, _aliases_of(session, row))
+    return to_entity(row, _aliases_of(session, row), _tags_of(session, row))
 
 
 def resolve_model(*, session: Session, ref: str) -> ModelVersion:
@@ -207,7 +228,7 @@ def get_model_version_by_id(*, session: Session, model_version_id: int) -> Model
     if row is None:
         raise NotFoundError(f"no model version with id {model_version_id}",
                             model_version_id=model_version_id)
-    return to_entity(row, _aliases_of(session, row))
+    return to_entity(row, _aliases_of(session, row), _tags_of(session, row))
 
 
 def list_models(*, session: Session) -> list[RegisteredModel]:
@@ -226,9 +247,12 @@ def list_models(*, session: Session) -> list[RegisteredModel]:
 def list_versions(*, session: Session, name: str) -> list[ModelVersion]:
     """Return every version of a model, oldest first."""
     model = _model_row(session, name)
-    rows = session.scalars(select(ModelVersionRow).where(ModelVersionRow.model_id == model.id)
-                           .order_by(ModelVersionRow.version))
-    return [to_entity(r, _aliases_of(session, r)) for r in rows]
+    rows = list(session.scalars(select(ModelVersionRow)
+                                .where(ModelVersionRow.model_id == model.id)
+                                .order_by(ModelVersionRow.version)))
+    tags = tags_of(session, ModelVersionTagRow.model_version_id, ModelVersionTagRow,
+                   [r.id for r in rows])
+    return [to_entity(r, _aliases_of(session, r), tags[r.id]) for r in rows]
 
 
 def set_version_status(*, session: Session, name: str, version: int,
@@ -237,7 +261,7 @@ def set_version_status(*, session: Session, name: str, version: int,
     row = _version_row(session, name, version)
     row.status = status
     session.flush()
-    return to_entity(row, _aliases_of(session, row))
+    return to_entity(row, _aliases_of(session, row), _tags_of(session, row))
 
 
 def count_versions(*, session: Session) -> int:

@@ -11,10 +11,12 @@ from registry.contexts.entities import Context, ContextRevision
 from registry.contexts.service import (
     context_for_inference,
     context_history,
+    delete_context_tag,
     get_context,
     get_context_by_id,
     list_contexts,
     retire_context,
+    set_context_tag,
 )
 from registry.contexts.transfer import ContextExport, export_contexts, import_contexts
 from registry.models.service import resolve_model
@@ -71,6 +73,18 @@ class ContextUnits(UnitOfWork):
         with self._write("contexts") as session:
             return retire_context(session=session, context_id=context_id,
                                   retired_by=retired_by)
+
+    def set_context_tag(self, *, context_id: int, key: str, value: str,
+                        set_by: str) -> Context:
+        """Set a tag on a context; return the context."""
+        with self._write("contexts") as session:
+            return set_context_tag(session=session, context_id=context_id, key=key,
+                                   value=value, set_by=set_by)
+
+    def delete_context_tag(self, *, context_id: int, key: str) -> Context:
+        """Delete a tag of a context; return the context."""
+        with self._write("contexts") as session:
+            return delete_context_tag(session=session, context_id=context_id, key=key)
 
     def export_contexts(self, *, model_ref: str, history: bool = False,
                         include_retired: bool = False,

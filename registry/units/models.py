@@ -6,12 +6,23 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from registry.models.aliases import alias_history, delete_alias, rollback_alias, set_alias
+from registry.contexts.flows import AdaptFn, ReadaptResult, default_adapter, readapt_version
+from registry.errors import InvalidError
+from registry.models.aliases import (
+    alias_history,
+    alias_target,
+    delete_alias,
+    lost_contexts,
+    rollback_alias,
+    set_alias,
+)
+from registry.models.deletion import delete_version
 from registry.models.entities import (
     AliasEvent,
     ModelMetadata,
     ModelVersion,
     RegisteredModel,
+    VersionDeletion,
     VersionStatus,
 )
 from registry.models.registration import Bundle, register_version
@@ -24,6 +35,7 @@ from registry.models.service import (
     resolve_model,
     set_version_status,
 )
+from registry.models.tags import delete_version_tag, set_version_tag
 from registry.units.base import UnitOfWork
 
 
@@ -72,7 +84,7 @@ class ModelUnits(UnitOfWork):
             return resolve_model(session=session, ref=ref)
 
     def get_model_version(self, name: str, ref: str | int | None = None) -> ModelVersion:
-        """Return a version by number or alias, or (ref None) the newest ready one."""
+        """Return a version by number or alias; ref None: @production, else the newest ready."""
         with self._read() as session:
             return get_model_version(session=session, name=name, ref=ref)
 
@@ -88,19 +100,73 @@ class ModelUnits(UnitOfWork):
             return set_version_status(session=session, name=name, version=version,
                                       status=status)
 
+    def delete_version(self, *, name: str, version: int, deleted_by: str,
+                       note: str = "") -> VersionDeletion:
+        """Delete a version with its contexts and jobs (refused while an alias points at it)."""
+        with self._write("models", "contexts", "jobs") as session:
+            return delete_version(session=session, name=name, version=version,
+                                  deleted_by=deleted_by, note=note)
+
+    def set_version_tag(self, *, name: str, version: int, key: str, value: str,
+                        set_by: str) -> dict[str, str]:
+        """Set a tag on a version; return its tags."""
+        with self._write("models") as session:
+            return set_version_tag(session=session, name=name, version=version, key=key,
+                                   value=value, set_by=set_by)
+
+    def delete_version_tag(self, *, name: str, version: int, key: str) -> dict[str, str]:
+        """Delete a tag of a version; return the tags left."""
+        with self._write("models") as session:
+            return delete_version_tag(session=session, name=name, version=version, key=key)
+
     def set_alias(self, *, name: str, alias: str, version: int, moved_by: str,
-                  note: str = "") -> AliasEvent:
-        """Point ``name@alias`` at a version and record the move."""
+                  note: str = "", force: bool = False) -> AliasEvent:
+        """Point ``name@alias`` at a version and record the move.
+
+        Refused when the version lacks contexts the alias's version serves, unless ``force``.
+        """
         with self._write("models") as session:
             return set_alias(session=session, name=name, alias=alias, version=version,
-                             moved_by=moved_by, note=note)
+                             moved_by=moved_by, note=note, force=force)
+
+    def promote(self, *, name: str, alias: str, version: int, moved_by: str, note: str = "",
+                force: bool = False, adapt: AdaptFn | None = None
+                ) -> tuple[AliasEvent, list[ReadaptResult]]:
+        """Re-adapt onto ``version`` the contexts it lacks, then point the alias at it.
+
+        The contexts come from the alias's current version and its stored support trials
+        (``readapt_version``, the gated adapter by default). A context the gate rejects
+        stays missing, so the move is then refused as ``set_alias`` refuses it (unless
+        ``force``); the contexts that were rebuilt are kept either way.
+        """
+        with self._read() as session:
+            target = get_model_version(session=session, name=name, ref=version)
+            model_id, current = alias_target(session=session, name=name, alias=alias)
+            lost = lost_contexts(session=session, model_id=model_id, from_version=current,
+                                 to_version=version)
+            source = (get_model_version(session=session, name=name, ref=current)
+                      if lost and current is not None else None)
+        results: list[ReadaptResult] = []
+        if source is not None:
+            adapt = adapt or default_adapter()
+            if adapt is None:
+                raise InvalidError("re-adapting needs an adapter: run it through the server "
+                                   "or `tipforce models alias --readapt`")
+            results = readapt_version(db=self.db, store=self.store,
+                                      source_version_id=source.id,
+                                      target_version_id=target.id, adapt=adapt,
+                                      created_by=moved_by, keys=lost)
+            self.hooks.fire(("contexts",))
+        event = self.set_alias(name=name, alias=alias, version=version, moved_by=moved_by,
+                               note=note, force=force)
+        return event, results
 
     def rollback_alias(self, *, name: str, alias: str, moved_by: str,
-                       note: str = "") -> AliasEvent:
+                       note: str = "", force: bool = False) -> AliasEvent:
         """Move an alias back to the version it pointed at before its last move."""
         with self._write("models") as session:
             return rollback_alias(session=session, name=name, alias=alias, moved_by=moved_by,
-                                  note=note)
+                                  note=note, force=force)
 
     def delete_alias(self, *, name: str, alias: str, moved_by: str,
                      note: str = "") -> AliasEvent:

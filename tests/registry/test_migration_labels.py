@@ -89,7 +89,7 @@ def test_swab_rows_upgrade_to_labels_and_downgrade_back(empty_engine: Engine) ->
     before = {name: _rows(empty_engine, name, "surface", "tool")
               for name in ("contexts", "adaptation_jobs", "support_trials")}
     migrate.upgrade(empty_engine)
-    assert migrate.current_revision(empty_engine) == LABELS
+    assert migrate.current_revision(empty_engine) == migrate.head_revision(empty_engine)
     assert migrate.schema_diff(empty_engine) == []
     for name in ("contexts", "adaptation_jobs", "support_trials"):
         assert _rows(empty_engine, name, "labels", "context_key") == _keys(name), name
@@ -134,7 +134,7 @@ def test_a_downgrade_with_other_labels_is_refused_and_changes_nothing(
     add_context(db, rig, {"instrument": "Tool_4", "condition": "Pitch_2"})
     with pytest.raises(RuntimeError, match="instrument=Tool_4,condition=Pitch_2"):
         migrate.downgrade(empty_engine, BEFORE)
-    assert migrate.current_revision(empty_engine) == LABELS
+    assert migrate.current_revision(empty_engine) == migrate.head_revision(empty_engine)
     assert _rows(empty_engine, "contexts", "context_key") == [
         ("instrument=Tool_4,condition=Pitch_2",)]
     assert migrate.schema_diff(empty_engine) == []

@@ -32,6 +32,7 @@ from runtime.adapt.modes import (
 from runtime.adapt.support import Support, combine, encode_each, labelled_count
 from runtime.head_np import F64, FilmHead
 from runtime.onnx_runtime import Runtime
+from signals.swab import SWAB
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +50,7 @@ class Candidate:
 
 @dataclass(frozen=True)
 class Validation:
-    """Leave-one-trial-out RMSE [ADC] of every candidate, pooled over the held-out samples.
+    """Leave-one-trial-out RMSE (label unit) of every candidate, pooled over held-out samples.
 
     ``z0`` is fitted on nothing here, so its RMSE on all support samples is out of sample.
     ``z`` and ``z_readout`` come from K fits that each leave one trial out and are scored
@@ -126,14 +127,15 @@ def _loo_residuals(head: FilmHead, parts: Sequence[Support], cfgs: dict[FitMode,
     return residuals
 
 
-def _decide(val: Validation, mode: FitMode, k: int) -> tuple[Decision, str]:
+def _decide(val: Validation, mode: FitMode, k: int, unit: str = "ADC"
+            ) -> tuple[Decision, str]:
     """Accept only a fit whose CV RMSE beats z₀ and the current revision by the margin."""
     new = val.of(mode)
     if new is None:
         return "rejected", (f"leave-one-trial-out validation needs at least 2 support "
                             f"trials; got {k}")
     keep = 1.0 - val.margin
-    words = [f"cross-validated RMSE {new:.2f} ADC ({mode}) vs z₀ {val.z0:.2f} "
+    words = [f"cross-validated RMSE {new:.2f} {unit} ({mode}) vs z₀ {val.z0:.2f} "
              f"(needs ≤ {keep * val.z0:.2f})"]
     ok = new <= keep * val.z0
     if val.current is not None and val.new_on_current_trials is not None:
@@ -208,7 +210,9 @@ def adapt_context(rt: Runtime, trials: Sequence[Trial], *, mode: Mode = DEFAULT_
                      z_readout=cv.get("z+readout"), folds=len(parts), margin=margin,
                      current_trials=len(fresh), new_on_current_trials=new_on_current)
     final = fit_context(head, everything, cfgs[chosen])
-    decision, reason = _decide(val, chosen, len(parts))
+    schema = rt.spec.signals
+    unit = "ADC" if schema == SWAB else schema.label.unit  # the swab's reasons read as before
+    decision, reason = _decide(val, chosen, len(parts), unit)
     if not gate:
         decision, reason = "accepted", f"gate off (would have been {decision}): {reason}"
     readout = ((tuple(float(v) for v in final.readout[0]), float(final.readout[1]))

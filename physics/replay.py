@@ -162,6 +162,45 @@ def replay_trial(trial: Trial, *, overrides: Mapping[str, float] | None = None,
     return Trial(frame=out, meta=meta)
 
 
+@dataclass(frozen=True)
+class ContactReplay:
+    """A replay's contact, kept so that the FSR can be read again with other parameters."""
+
+    t: np.ndarray
+    contact: Any  # physics.interfaces.ContactResult
+
+
+def replay_contact(trial: Trial, *, overrides: Mapping[str, float] | None = None,
+                   effects: Mapping[str, bool] | None = None) -> ContactReplay:
+    """Return the contact a replay of the trial computes (kinematics and contact chain).
+
+    The FSR stage (``fsr_adc``) reads the normal force and load distribution only, so a
+    simulator patch that changes FSR parameters alone reuses this instead of a full replay.
+    """
+    from physics.contact import simulate_contact
+
+    frame = trial.frame
+    t = frame["t"].to_numpy(dtype=np.float64)
+    q = frame.loc[:, list(JOINT_POSITIONS)].to_numpy(dtype=np.float64)
+    p = replay_params(trial, overrides, effects)
+    rngs = streams(recorded_seed(trial))
+    plan = plan_from_joints(t, q, p)
+    return ContactReplay(t=plan.kin.t, contact=simulate_contact(plan.kin, p, rngs["contact"]))
+
+
+def replay_fsr(trial: Trial, state: ContactReplay, *, overrides: Mapping[str, float] | None,
+               effects: Mapping[str, bool] | None) -> np.ndarray:
+    """Return the FSR reading of a replayed contact with the given parameters and switches.
+
+    Equal to the full replay's ``fsr`` column when ``fsr_noise`` is off (the noise draw is
+    then multiplied by zero, whatever the stream).
+    """
+    from physics.sensors import fsr_adc
+
+    p = replay_params(trial, overrides, effects)
+    return fsr_adc(t=state.t, contact=state.contact, params=p, rng=np.random.default_rng(0))
+
+
 PATCH_SCHEMA = "tipforce.simulator_patch/1"
 
 

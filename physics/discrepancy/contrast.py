@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from physics.discrepancy.events import moving, since_last
 from physics.discrepancy.fitting import Fit
 from physics.discrepancy.library import EFFECTS, experiment
 from physics.discrepancy.problem import Problem
@@ -20,26 +21,12 @@ from physics.discrepancy.signals import F64
 
 
 def load_events(prob: Problem) -> tuple[NDArray[np.bool_], F64]:
-    """Return where the motion moves and, per sample, the time since the last move ended.
+    """Return where a load change is under way and, per sample, the time since the last one.
 
-    Moving is |ẋ| above 5 % of its 99.5th percentile (a ramp that fills 2 % of a record is
-    still the fast part). Before the first move of a file the time is +inf.
+    Load changes are significant moves (``events.events``: travel ≥ 2 % of the stroke, so
+    noise on the motion makes none). Before the first load change of a file the time is +inf.
     """
-    speed = np.abs(prob.v)
-    moving = speed > 0.05 * (float(np.percentile(speed, 99.5)) or 1.0)
-    since = np.full(prob.n, np.inf)
-    for sl in prob.file_slices():
-        t, mv = prob.t[sl], moving[sl]
-        last = -np.inf
-        out = np.full(len(t), np.inf)
-        for i in range(len(t)):
-            if mv[i]:
-                last = t[i]
-                out[i] = 0.0
-            elif np.isfinite(last):
-                out[i] = t[i] - last
-        since[sl] = out
-    return moving, since
+    return moving(prob), since_last(prob)
 
 
 def separation(prob: Problem, winner: str, loser: str, fit_w: Fit, fit_l: Fit,

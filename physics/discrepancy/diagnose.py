@@ -32,6 +32,8 @@ class Finding:
     #: How to rebuild the compact model and the weights of the fit it belongs to.
     recipe: dict[str, float | str] = field(default_factory=dict)
     weights: dict[str, float] = field(default_factory=dict)
+    #: What put it first: "equation error", "free run" or "load-event evidence".
+    decided_by: str = "equation error"
 
 
 @dataclass
@@ -105,17 +107,21 @@ def diagnose_problem(prob: Problem, cfg: SelectConfig | None = None,
         fact = contrast_sentence(work, step.effect, step.runner_up, step.fit, step.runner_fit)
         if fact:
             text = f"{text}; {fact}"
+        if step.anchor:
+            text = f"{text}; load events: {step.anchor}"
         alts: list[dict[str, float | str]] = [
             {"effect": name, "cv_gain": round(g, 4), "chosen_cv_gain": round(step.gain, 4),
              "experiment": experiment(step.effect, name),
              **({"separated_by": s} if (s := contrast_sentence(work, step.effect, name,
-                                                               step.fit, f)) else {})}
+                                                               step.fit, f)) else {}),
+             **({"not_separated": step.anchor} if name in step.unseparated and step.anchor
+                else {})}
             for name, g, f in step.alternatives]
         findings.append(Finding(
             effect=step.effect, model=model,
             parameters={k: float(f"{v:.6g}") for k, v in params.items()},
             evidence=text, confidence=round(step.confidence, 3), alternatives=alts,
-            recipe=recipe, weights=current.coef()))
+            recipe=recipe, weights=current.coef(), decided_by=step.decided_by))
     if not findings:
         scores = sel.scores[0] if sel.scores else {}
         best = max(scores, key=lambda k: scores[k]) if scores else ""

@@ -68,7 +68,16 @@ def solve(G: F64, g: F64, lb: F64, ub: F64) -> F64:
     p = len(g)
     if p == 0:
         return np.zeros(0)
-    d = np.sqrt(np.maximum(np.diag(G), 1e-300))
+    diag = np.diag(G)
+    live = diag > 1e-24 * max(float(diag.max()), 1e-300)
+    if not np.all(live):
+        # A column that is zero up to round-off (a memory of a motion that never moves)
+        # would be scaled up by the standardisation into a weight of 1e15: it is absent.
+        w_live = solve(G[np.ix_(live, live)], g[live], lb[live], ub[live])
+        out = np.zeros(p)
+        out[live] = w_live
+        return out
+    d = np.sqrt(np.maximum(diag, 1e-300))
     Gs = G / np.outer(d, d) + RIDGE * np.eye(p)
     gs = g / d
     if np.all(np.isinf(lb)) and np.all(np.isinf(ub)):

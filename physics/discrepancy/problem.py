@@ -111,12 +111,13 @@ class Problem:
         response after the events. Returns the pinned blocks.
         """
         pinned: list[int] = []
-        tv = np.abs(np.diff(motion, prepend=motion[:1]))
         for sl in self.file_slices():
-            total = float(tv[sl].sum()) or 1.0
-            for b in np.unique(self.block[sl]):
-                if float(tv[sl][self.block[sl] == b].sum()) >= share * total:
-                    pinned.append(int(b))
+            blocks = np.unique(self.block[sl])
+            # Travel of the path through the means of each tenth of a block: noise on the
+            # motion averages out there, so a noisy hold does not outweigh the ramp.
+            tv = {int(b): _coarse_travel(motion[sl][self.block[sl] == b]) for b in blocks}
+            total = sum(tv.values()) or 1.0
+            pinned += [b for b, v in tv.items() if v >= share * total]
         if not pinned:
             return pinned
         keep = ~np.isin(self.holdout_blocks, pinned)
@@ -144,6 +145,15 @@ class Problem:
         starts = np.concatenate([[0], edges])
         stops = np.concatenate([edges, [self.n]])
         return [slice(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
+
+
+def _coarse_travel(x: F64, parts: int = 10) -> float:
+    """Return the total variation of the means of `parts` equal pieces of x (and its ends)."""
+    if len(x) < 2 * parts:
+        return float(np.sum(np.abs(np.diff(x))))
+    means = np.array([float(np.mean(c)) for c in np.array_split(x, parts)])
+    path = np.concatenate([[x[0]], means, [x[-1]]])
+    return float(np.sum(np.abs(np.diff(path))))
 
 
 def make_blocks(lengths: list[int], holdout: float, *, blocks_per_file: int = 40,

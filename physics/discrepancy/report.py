@@ -35,7 +35,8 @@ def to_report(d: Diagnosis) -> dict[str, Any]:
         },
         "missing_physics": [{"effect": f.effect, "model": f.model,
                              "parameters": {k: _num(v) for k, v in f.parameters.items()},
-                             "evidence": f.evidence, "confidence": _num(f.confidence, 3)}
+                             "evidence": f.evidence, "confidence": _num(f.confidence, 3),
+                             "decided_by": f.decided_by}
                             for f in d.findings],
         "fit": {"channel": prob.measured, "holdout_rmse_before": _num(d.holdout_before),
                 "holdout_rmse_after": _num(d.holdout_after)},

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from physics.discrepancy.effects import EFFECTS, Context, Variant, gated, prepared
+from physics.discrepancy.events import anchor, moving_share
 from physics.discrepancy.fitting import Base, Design, Fit, base_of, fit_augmented, fit_design
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
@@ -45,6 +46,13 @@ class Step:
     #: cross-validated gain, its fit).
     alternatives: list[tuple[str, float, Fit]] = field(default_factory=list)
     runner_fit: Fit | None = None
+    #: What put this effect first: the cross-validated equation error, or the load-event
+    #: evidence that overruled it (see ``_memory_choice``).
+    decided_by: str = "equation error"
+    #: Where the decay starts and whether it follows the load (memory effects only).
+    anchor: str = ""
+    #: Look-alikes the data cannot separate from this one, listed whatever their score.
+    unseparated: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -153,6 +161,37 @@ def _fit_with(prob: Problem, base: Base, chosen: list[Variant], var: Variant,
     return fit_augmented(prob, base, var.cols, var.lb, var.ub, labels)
 
 
+#: Effects that need motion (``Effect.needs_motion``) are offered when at least this share
+#: of a lumped record is taken while the motion moves.
+MIN_MOVING = 0.05
+#: The load-event evidence may put a memory look-alike first when its cross-validated cut
+#: is within this much of the winner's (a clear anchoring, see ``events.anchor``).
+SWAP_MARGIN = 0.1
+
+
+def _memory_choice(prob: Problem, current: Fit, order: list[str], top: str,
+                   gains: dict[str, float], cfg: SelectConfig) -> tuple[str, str, str, list[str]]:
+    """Return the top effect, what decided it, the anchoring sentence and unseparated peers.
+
+    When the winner's memory is anchored differently from a runner-up's (relaxation to
+    load changes, drift to time alone), where the decay in the residual starts and
+    whether it follows the load steps decide between them; when the data cannot tell
+    (one load change at the record's start) and the scores are close (SWAP_MARGIN), the
+    runner-up is listed beside the winner whatever the selection margin.
+    """
+    kind = EFFECTS[top].memory if top in EFFECTS else ""
+    other = next((k for k in order if k != top and k in EFFECTS and EFFECTS[k].memory
+                  and kind and EFFECTS[k].memory != kind and gains[k] >= cfg.min_gain), None)
+    if other is None:
+        return top, "equation error", "", []
+    a = anchor(prob, prob.y - current.prediction)
+    if a.verdict == EFFECTS[other].memory and gains[top] - gains[other] < SWAP_MARGIN:
+        return other, "load-event evidence", a.sentence, [top]
+    if a.verdict == "undecided" and gains[top] - gains[other] < SWAP_MARGIN:
+        return top, "equation error", a.sentence, [other]
+    return top, "equation error", a.sentence, []
+
+
 def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
     """Run the greedy held-out selection over the effect banks and parameter refits."""
     cfg = cfg or SelectConfig()
@@ -171,8 +210,10 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
         cands: dict[str, tuple[Fit, Variant | None]] = {}
         lag_on_alt = False
         base = base_of(prob, assemble(prob, sel.chosen, refit=has_refit, physical=True))
+        still = prob.nominal_kind == "lumped" and moving_share(prob) < MIN_MOVING
         for effect, obj in EFFECTS.items():
-            if effect in done or obj.refit or not obj.admits(ctx):
+            if effect in done or obj.refit or (obj.needs_motion and still) \
+                    or not obj.admits(ctx):
                 continue
             if effect in cache:
                 variants = cache[effect]
@@ -218,6 +259,8 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
             beyond = 1.0 - cands[top][0].cv_total / max(pe_fit.cv_total, 1e-300)
             if beyond < cfg.min_gain and gains[REFIT] >= cfg.min_gain:
                 top = REFIT
+        top, decided, anchored, unseparated = _memory_choice(prob, current, order, top, gains,
+                                                             cfg)
         if gains[top] < cfg.min_gain or support[top] < cfg.min_support:
             break
         fit, chosen_var = cands[top]
@@ -225,11 +268,14 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
             prob, cache = prob.alt, {}  # later steps use the derivatives fit for a lag
         runner = next((k for k in order if k != top), "")
         alts = [(k, gains[k], cands[k][0]) for k in order
-                if k != top and gains[k] >= cfg.min_gain and gains[top] - gains[k] < cfg.min_gain]
+                if k != top and ((gains[k] >= cfg.min_gain
+                                  and abs(gains[top] - gains[k]) < cfg.min_gain)
+                                 or k in unseparated)]
         sel.steps.append(Step(effect=top, variant=chosen_var, fit=fit, gain=gains[top],
                               confidence=max(wins[top], 0.05), runner_up=runner,
                               alternatives=alts,
-                              runner_fit=cands[runner][0] if runner else None))
+                              runner_fit=cands[runner][0] if runner else None,
+                              decided_by=decided, anchor=anchored, unseparated=unseparated))
         if top == REFIT or has_refit:
             refit_on = has_refit
         current = fit

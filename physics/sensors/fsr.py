@@ -13,7 +13,7 @@ G0 = ``fsr.adc_per_newton`` at F0 = 1 N (the paper's 1 N ≈ 120 ADC). s(u) ∈ 
 normalised stop operator of width ``fsr.play_width``: rate-independent. The linear lags
 run through ``scipy.signal.lfilter``; the history loop (play, creep clock) is compiled.
 Effect switches: ``fsr_hysteresis``, ``fsr_creep``, ``fsr_lag``, ``fsr_noise``,
-``fsr_quantisation``.
+``fsr_quantisation``; the seat and readout (off by default) in ``fsr_mount.py``.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from scipy.signal import lfilter
 from physics.contact._jit import njit
 from physics.interfaces import ContactResult
 from physics.params import RegimeParams
+from physics.sensors.fsr_mount import load_effects, reading_effects
 
 F64 = NDArray[np.float64]
 
@@ -142,5 +143,7 @@ def fsr_adc(*, t: F64, contact: ContactResult, params: RegimeParams,
             rng: np.random.Generator) -> F64:
     """Return the FSR's ADC counts (N,) for one trial's contact."""
     fsr = FsrParams.from_params(params)
+    dt = sample_step(t)
     load = np.asarray(contact.normal) * np.asarray(contact.load_distribution)
-    return read_adc(conductance(load, sample_step(t), fsr), fsr, rng)
+    load = load_effects(load, dt, params)  # mounting switches, all off by default
+    return read_adc(reading_effects(conductance(load, dt, fsr), t, params), fsr, rng)

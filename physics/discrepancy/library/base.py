@@ -123,11 +123,18 @@ class Effect:
     gateable: ClassVar[bool] = True
     #: Also scored with the derivative window chosen as if short delays were modelled.
     scored_on_lag_window: ClassVar[bool] = False
+    #: Shows only while the motion moves (a function of x or of its reversals): not offered
+    #: for a lumped record that is still almost all the time (one ramp and a long hold),
+    #: where its only evidence would be the ramp, which is fitted but never scored.
+    needs_motion: ClassVar[bool] = False
     #: A refit of the nominal parameters instead of a bank (``parameter_error``).
     refit: ClassVar[bool] = False
     #: How the effect's memory is anchored: "event" (starts at load changes), "time"
     #: (a function of time alone) or "" (no memory).
     memory: ClassVar[str] = ""
+    #: How the effect's size depends on the speed of the motion: "independent" (play,
+    #: friction, hysteresis), "dependent" (a lag, whose error is τ·dF/dt) or "" (neither).
+    rate: ClassVar[str] = ""
     #: What reveals the effect by itself.
     signature: ClassVar[str] = ""
     #: The experiment that tells it from a named look-alike.

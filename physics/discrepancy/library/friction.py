@@ -29,6 +29,8 @@ class Friction(Effect):
     name = "coulomb_friction"
     order = 0
     static = True
+    needs_motion = True
+    rate = "independent"
     signature = "a slow stroke both ways (the step at v = 0 stays whatever the speed)"
     tells_apart: ClassVar[dict[str, str]] = {
         "hysteresis": "cycle at small amplitude, below the suspected stick radius, at two "
@@ -66,6 +68,15 @@ class Friction(Effect):
             out.append(variant(self.name, "load-dependent bank", [c * fn for c in cols],
                                [f"{n}*Fn" for n in names], (lb, ub)))
         return out
+
+    def plausible(self, coef: dict[str, float], ctx: Context) -> bool:
+        """Whether some dry friction is in the fit, not only the viscous term.
+
+        Without a damper in the nominal the bank carries a viscous column; alone, it is a
+        missing damper (or, for a position output, a lag), never Coulomb friction.
+        """
+        return any(w != 0 for key, w in coef.items()
+                   if key.startswith(f"{self.name}:") and "viscous" not in key)
 
     def forms(self, ctx: Context) -> list[Form]:
         prob, o, effect = ctx.prob, ctx.orient, self.name

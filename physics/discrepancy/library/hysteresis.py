@@ -28,6 +28,8 @@ class Hysteresis(Effect):
 
     name = "hysteresis"
     order = 1
+    needs_motion = True
+    rate = "independent"
     signature = "cycles at two rates (the loop area does not change with rate)"
     tells_apart: ClassVar[dict[str, str]] = {
         "viscoelastic_relaxation": "cycle at two rates 10× apart: a rate-independent loop "

@@ -32,6 +32,7 @@ class Lag(Effect):
     static = True
     gateable = False
     scored_on_lag_window = True
+    rate = "dependent"
     signature = "a fast step with a reference sensor (the lag shows as a delay)"
 
     def bank(self, ctx: Context) -> list[Variant]:

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
+from physics.discrepancy.events import moving, per_file, since_last, starts_loaded
 from physics.discrepancy.library.base import (
     Context,
     Effect,
@@ -68,7 +69,7 @@ def tau_range(ctx: Context) -> tuple[float, float]:
     # and soaks up sensor drift, so there the grid stops at T/10. Relaxation tests (a few
     # steps and long holds) get the whole record.
     span = min(ctx.durations)
-    if _n_events(ctx.prob) > MANY_EVENTS:
+    if per_file(ctx.prob) > MANY_EVENTS:
         span = span / 10
     return lo, max(span, 8 * lo)
 
@@ -77,20 +78,13 @@ def tau_range(ctx: Context) -> tuple[float, float]:
 MANY_EVENTS = 12
 
 
-def _n_events(prob: Problem) -> float:
-    """Return the number of separate moves (load changes) per file."""
-    speed = np.abs(prob.v)
-    moving = speed > 0.05 * (float(np.percentile(speed, 99.5)) or 1.0)
-    starts = np.count_nonzero(np.diff(moving.astype(np.int8)) == 1) + int(moving[0])
-    return starts / max(len(prob.file_slices()), 1)
-
-
 class Relaxation(Effect):
     """Viscoelastic relaxation and creep: decays that start at every change of load."""
 
     name = "viscoelastic_relaxation"
     order = 2
     memory = "event"
+    rate = "dependent"
     signature = "a step and a long hold (the force decays after each step)"
     tells_apart: ClassVar[dict[str, str]] = {
         "sensor_drift": "hold the displacement after a second load step (or unload): "
@@ -112,6 +106,24 @@ class Relaxation(Effect):
         return [prob.per_file(partial(relaxation_state, tau=float(tau), dt=dt), prob.x)
                 - visc * float(tau) * prob.v for tau in taus]
 
+    def _earlier(self, ctx: Context, taus: F64) -> list[F64]:
+        """Return decays of a load applied before the record, for files that start under it.
+
+        A specimen logged from the hold on (the ramp before the logger started) still
+        relaxes: each branch's state decays from where the earlier load left it, ∝ the
+        strain the file starts at. Nothing here for files that start at rest or moving.
+        """
+        prob = ctx.prob
+        cols = []
+        for sl in prob.file_slices():
+            if not starts_loaded(prob, sl):
+                continue
+            for tau in taus:
+                col = np.zeros(prob.n)
+                col[sl] = float(prob.x[sl.start]) * np.exp(-prob.t[sl] / float(tau))
+                cols.append(col)
+        return cols
+
     def _taus(self, ctx: Context, lo: int = 6) -> F64:
         t_lo, t_hi = tau_range(ctx)
         return log_grid(t_lo, t_hi, int(np.clip(round(3 * np.log10(t_hi / t_lo)) + 1, lo, 12)))
@@ -125,6 +137,9 @@ class Relaxation(Effect):
             cols.append(ctx.prob.per_file(partial(powerlaw_state, alpha=alpha, t0=5 * dt,
                                                   dt=dt), ctx.prob.x))
             names.append(f"powerlaw(alpha={alpha})")
+        earlier = self._earlier(ctx, taus)
+        cols += earlier
+        names += [f"earlier load({i})" for i in range(len(earlier))]
         out = [variant(self.name, "Prony + power-law bank", cols, names,
                        signed(len(cols), ctx.orient))]
         if ctx.prob.normal is not None:
@@ -160,10 +175,16 @@ class Relaxation(Effect):
         # Prony series (generalised Maxwell model): three branches per decade from the
         # derivative filter to the record length, positive moduli.
         taus = self._taus(ctx, lo=3)
+        # The decays of a load applied before the record (files that start under it) join
+        # the Prony series with the same time constants.
+        earlier = self._earlier(ctx, taus)
+        q = len(taus) + len(earlier)
         forms.append(("Prony series (log-spaced tau)", Variant(
-            effect=effect, label="prony", cols=np.column_stack(self._branches(ctx, taus)),
-            lb=np.full(len(taus), pos), ub=np.full(len(taus), neg),
-            names=[f"k(tau={tau:.3g})" for tau in taus],
+            effect=effect, label="prony",
+            cols=np.column_stack([*self._branches(ctx, taus), *earlier]),
+            lb=np.full(q, pos), ub=np.full(q, neg),
+            names=[f"k(tau={tau:.3g})" for tau in taus]
+            + [f"earlier load({i})" for i in range(len(earlier))],
             params={f"tau{i}_s": float(tau) for i, tau in enumerate(taus)}), 0, 0))
         if prob.normal is not None:
             tl, yh = loaded_time(prob), ctx.prediction
@@ -178,9 +199,7 @@ class Relaxation(Effect):
         return forms
 
     def evidence(self, prob: Problem, r0: F64, yhat0: F64, params: dict[str, float]) -> str:
-        speed = np.abs(prob.v)
-        moving = speed > 0.05 * (float(np.percentile(speed, 99.5)) or 1.0)
-        changes = _hold_changes(prob, r0, ~moving)
+        changes = _hold_changes(prob, r0, ~moving(prob))
         txt = ""
         if changes.size:
             txt = (f"over {changes.size} holds the residual changes by a median "
@@ -199,18 +218,8 @@ class Relaxation(Effect):
     def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool]:
         """Residual against the time since the motion last moved: a decay after each event."""
         prob = d.prob
-        speed = np.abs(prob.v)
-        moving = speed > 0.05 * (float(np.percentile(speed, 99.5)) or 1.0)
-        since = np.zeros(prob.n)
-        for sl in prob.file_slices():
-            t, mv = prob.t[sl], moving[sl]
-            last = float(t[0])
-            out = np.zeros(len(t))
-            for i in range(len(t)):
-                if mv[i]:
-                    last = float(t[i])
-                out[i] = t[i] - last
-            since[sl] = out
+        since = since_last(prob)
+        since[~np.isfinite(since)] = 0.0
         return ("time since the motion last moved, s", since,
                 "residual against time since the last load change: a decay after each", False)
 

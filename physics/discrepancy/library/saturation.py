@@ -17,6 +17,8 @@ if TYPE_CHECKING:
 #: is at most 1 − FLAT. A hinge that only bends the slope is a softening of the force
 #: (friction, a soft spring), which other banks name.
 FLAT = 0.7
+#: ... and the prediction must pass the level by this many noise sigmas (90th percentile).
+MIN_EXCESS = 4.0
 
 
 def _level(name: str) -> float:
@@ -37,12 +39,15 @@ class Saturation(Effect):
     }
 
     def bank(self, ctx: Context) -> list[Variant]:
-        yhat = ctx.prediction
-        hi = np.percentile(yhat, [70, 85, 93, 97, 99.5])
-        lo = np.percentile(yhat, [0.5, 3, 7, 15, 30])
+        yhat, y = ctx.prediction, ctx.prob.y
+        # Levels on the prediction's percentiles, and just inside the measured signal's own
+        # extremes: a clip that only the largest peaks reach sits there.
+        edge = 0.005 * (float(np.ptp(y)) or 1.0)
+        hi = np.append(np.percentile(yhat, [70, 85, 93, 97, 99.5]), float(np.max(y)) - edge)
+        lo = np.append(np.percentile(yhat, [0.5, 3, 7, 15, 30]), float(np.min(y)) + edge)
         cols = [np.maximum(yhat - c, 0.0) for c in hi] + [np.maximum(c - yhat, 0.0) for c in lo]
         names = [f"clip_hi({c:.3g})" for c in hi] + [f"clip_lo({c:.3g})" for c in lo]
-        lb = np.array([-1.0] * len(hi) + [0.0] * len(lo))
+        lb = np.array([-1.0] * len(hi) + [0.0] * len(lo))  # (N,) per hinge
         ub = np.array([0.0] * len(hi) + [1.0] * len(lo))
         return [variant(self.name, "hinge bank", cols, names, (lb, ub))]
 
@@ -52,9 +57,11 @@ class Saturation(Effect):
         Above the highest active upper hinge (below the lowest active lower one) the
         measured signal of a clipped sensor no longer follows the prediction: its slope
         against it is at most 1 − FLAT. Friction or a soft spring bends the force but it
-        keeps rising.
+        keeps rising. And the prediction goes well past the level there (MIN_EXCESS).
         """
         y, yhat = ctx.prob.y, ctx.prediction
+        # The residual's white-noise floor (from its sample-to-sample steps).
+        noise = float(np.median(np.abs(np.diff(y - yhat)))) / 0.6745 / np.sqrt(2.0)
         for side, sign in (("clip_hi", 1.0), ("clip_lo", -1.0)):
             active = [_level(k.split(":", 1)[1]) for k, w in coef.items()
                       if k.startswith(f"{self.name}:{side}") and abs(w) > 0.05]
@@ -62,9 +69,20 @@ class Saturation(Effect):
                 continue
             level = max(active) if sign > 0 else min(active)
             region = (yhat - level) * sign > 0
-            if np.count_nonzero(region) < 20 or np.ptp(yhat[region]) <= 0:
+            if np.count_nonzero(region) < 20:
                 continue
-            if float(np.polyfit(yhat[region], y[region], 1)[0]) > 1.0 - FLAT:
+            yr = yhat[region]
+            spread = float(np.var(yr))
+            if spread <= 1e-12 * (float(np.mean(yr**2)) or 1.0):
+                continue
+            slope = float(np.mean((yr - yr.mean()) * (y[region] - y[region].mean()))) / spread
+            if slope > 1.0 - FLAT:
+                return False
+            # The prediction must go clearly past where the clip begins (its first active
+            # hinge): a clip that only trims its noise is no missing physics.
+            start = min(active) if sign > 0 else max(active)
+            beyond = (yhat - start) * sign
+            if float(np.percentile(beyond[beyond > 0], 90)) < MIN_EXCESS * noise:
                 return False
         return True
 
@@ -72,13 +90,19 @@ class Saturation(Effect):
         yh, effect = ctx.prediction, self.name
         lo_q, hi_q = np.percentile(yh, [0.5, 99.5])
         span = float(hi_q - lo_q) or 1.0
+        mid = 0.5 * float(lo_q + hi_q)
         return [
             ("clip above", lambda c: form(effect, "clip_hi", [np.maximum(yh - (lo_q + c), 0)],
                                           ["w_hi"], [-1.0], [-FLAT], level=float(lo_q + c)),
              0.3 * span, 1.0 * span),
             ("clip below", lambda c: form(effect, "clip_lo", [np.maximum((hi_q - c) - yh, 0)],
                                           ["w_lo"], [FLAT], [1.0], level=float(hi_q - c)),
-             0.3 * span, 1.0 * span)]
+             0.3 * span, 1.0 * span),
+            # A drive's current limit clips both ways, about the middle of the range.
+            ("clip both ways", lambda c: form(
+                effect, "clip_both", [np.maximum(yh - (mid + c), 0), np.maximum((mid - c) - yh, 0)],
+                ["w_hi", "w_lo"], [-1.0, FLAT], [-FLAT, 1.0], level=float(mid + c),
+                level_lo=float(mid - c)), 0.15 * span, 0.5 * span)]
 
     def evidence(self, prob: Problem, r0: F64, yhat0: F64, params: dict[str, float]) -> str:
         y = prob.y

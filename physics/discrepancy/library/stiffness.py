@@ -28,6 +28,7 @@ class Stiffness(Effect):
     name = "nonlinear_stiffness"
     order = 3
     static = True
+    needs_motion = True
     signature = "a slow stroke over the full range (one curved line, both ways)"
     tells_apart: ClassVar[dict[str, str]] = {
         "saturation": "drive past the suspected level with a second, wider-range sensor: a "

@@ -45,7 +45,8 @@ def test_report_schema_and_figures(tmp_path: Path) -> None:
     seg = rep["mismatch"]["segments"][0]
     assert set(seg) == {"file", "channel", "t_start", "t_end", "phase", "share"}
     for item in rep["missing_physics"]:
-        assert set(item) == {"effect", "model", "parameters", "evidence", "confidence"}
+        assert set(item) == {"effect", "model", "parameters", "evidence", "confidence",
+                             "decided_by"}
         assert item["effect"] in VOCABULARY
         assert 0.0 <= item["confidence"] <= 1.0
     assert rep["missing_physics"][0]["effect"] == "sensor_drift"

@@ -73,7 +73,8 @@ def write_table1(doc: dict[str, Any], path: Path) -> Path:
                      f"{doc['config']['jobs']} run(s) at once, one thread each): LSTM "
                      f"{lstm['train_seconds']['train_seconds']['mean'] / 60:.1f} min per run.")
     if doc["ablations"]:
-        lines += ["", "## Input ablation (LSTM)", "",
+        ab = doc["config"].get("ablation_seeds") or doc["config"]["seeds"]
+        lines += ["", "## Input ablation (LSTM)", "", f"{ab} seeds per ablation row.", "",
                   f"| Inputs | Channels | RMSE ({unit}) | nRMSE | R² | p vs all inputs |",
                   "|---|---|---|---|---|---|"]
         if "lstm" in doc["rows"]:

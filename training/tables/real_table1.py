@@ -52,7 +52,7 @@ class RealTable1Config:
     lags: tuple[int, ...] = (1, 10, 50)  # linear baseline histories, in samples
     ridge: float = 1e-6  # relative ridge of the linear baseline (keeps it well posed)
     ablations: bool = True
-    ablation_seeds: int | None = None  # None: as many as `seeds`
+    ablation_seeds: int | None = 3  # None: as many as `seeds` (each ablation is 5 more runs)
     latency_reps: int = 200
     jobs: int = 1
     progress: bool = False

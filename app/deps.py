@@ -19,6 +19,7 @@ from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.concurrency import run_in_threadpool
 
+from app.serving.dataplane import DataPlane
 from app.state import Services
 from registry.errors import AuthenticationError, PermissionDeniedError
 from registry.services import ApiKey, Registry, Scope
@@ -42,6 +43,15 @@ async def get_registry(request: Request) -> Registry:
 
 
 RegistryDep = Annotated[Registry, Depends(get_registry)]
+
+
+async def get_dataplane(request: Request) -> DataPlane:
+    """Return the process's data plane (built once with the services)."""
+    services: Services = request.app.state.services
+    return services.dataplane
+
+
+DataPlaneDep = Annotated[DataPlane, Depends(get_dataplane)]
 
 
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]

@@ -15,12 +15,13 @@ from app.dashboard import routes as dashboard
 from app.errors import ERROR_RESPONSES, install_error_handlers
 from app.limits import BodyLimitMiddleware, RateLimitMiddleware
 from app.metrics import MetricsMiddleware, render
-from app.routes import adaptations, contexts, models, oip
+from app.routes import adaptations, contexts, models, oip, triton
 from app.settings import Settings
 from app.state import Services
 from app.streaming import routes as streaming
 from app.streaming.coalesce import MarkTraffic
 from app.streaming.cpu_latency import cpu_latency
+from app.streaming.hub import StreamHub
 from app.streaming.settings import StreamSettings
 from registry.services import Database
 
@@ -60,11 +61,16 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
     async def _serving() -> AsyncIterator[None]:
         if start_jobs:
             services.jobs.start()
+        # One data plane, built with the services, for every front end: the stream hub
+        # (made here, in the serving process) and the gRPC server get it on construction.
+        if getattr(app.state, "streams", None) is None:
+            app.state.streams = StreamHub(services, plane=services.dataplane)
         grpc_server = None
         if settings.grpc_port:  # imported only when on: grpc is not needed otherwise
             from app.grpc.server import GrpcServer
 
-            grpc_server = GrpcServer(services, host=settings.grpc_host, port=settings.grpc_port)
+            grpc_server = GrpcServer(services, host=settings.grpc_host, port=settings.grpc_port,
+                                     plane=services.dataplane)
             await grpc_server.start()
         gc.freeze()  # start-up objects live for good; see app/streaming/hub.py _freeze_heap
         try:
@@ -79,6 +85,7 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
                   lifespan=lifespan)
     app.state.services = services
     install_error_handlers(app)
+    app.include_router(triton.router)  # first: /v2/models/stats before /v2/models/{name}
     app.include_router(oip.router)
     for module in (models, contexts, adaptations):
         app.include_router(module.router, responses=ERROR_RESPONSES)

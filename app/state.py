@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from app.jobs.executor import DeferringExecutor, InProcessExecutor, JobExecutor
+from app.serving.dataplane import DataPlane
 from app.serving.infer import Inference
 from app.serving.models import ModelCache
 from app.serving.ttl import TTLCache
@@ -24,7 +25,11 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class Services:
-    """Registry, loaded models, inference, job executor and key cache."""
+    """Registry, loaded models, the data plane, job executor and key cache.
+
+    ``dataplane`` is built once here and handed to REST, gRPC and the stream opener;
+    ``inference`` is its resolver (version and context look-ups, cached).
+    """
 
     settings: Settings
     registry: Registry
@@ -32,6 +37,7 @@ class Services:
     inference: Inference
     jobs: JobExecutor
     keys: TTLCache[ApiKey]
+    dataplane: DataPlane
 
     @classmethod
     def build(cls, settings: Settings, db: Database | None = None) -> Services:
@@ -52,8 +58,7 @@ class Services:
         keys: TTLCache[ApiKey] = TTLCache(settings.cache_ttl_s)
         registry.hooks.subscribe(_invalidator(inference, keys))
         return cls(settings=settings, registry=registry, models=models, inference=inference,
-                   jobs=jobs, keys=keys)
-
+                   jobs=jobs, keys=keys, dataplane=DataPlane(registry, models, inference))
 
 
 def _invalidator(inference: Inference, keys: TTLCache[ApiKey]

@@ -26,6 +26,8 @@ def replay(
         None, "--context", metavar="LABEL=VALUE",
         help="A context label of the version (repeat, or a=1,b=2; default: the trial's)."),
     baseline: bool = typer.Option(False, "--baseline", help="Use the baseline context z₀."),
+    strict: bool = typer.Option(False, "--strict",
+                                help="A regime without a context is an error, not z₀."),
     rate: float = typer.Option(300.0, "--rate", min=1.0, help="Samples per second per robot."),
     frame: int = typer.Option(10, "--frame", min=1, help="Samples per frame."),
     loop: bool = typer.Option(False, "--loop", help="Start the trial again at its end."),
@@ -46,7 +48,7 @@ def replay(
     labels = _labels(context or [])
     cfg = ReplayConfig(files=list(files), url=url, model=model, version=version,
                        robots=robots, surface=surface, tool=tool, baseline=baseline,
-                       context=labels,
+                       context=labels, strict=strict,
                        rate=rate, frame=frame, loop=loop, duration=duration, binary=binary,
                        api_key=api_key)
     console = Console()

@@ -101,12 +101,14 @@ class Client:
     def infer(self, model: str, windows: NDArray[Any], *, version: str | int | None = None,
               surface: str | None = None, tool: str | None = None,
               context_id: int | None = None,
-              context: Mapping[str, str] | None = None) -> Force:
+              context: Mapping[str, str] | None = None, strict: bool = False) -> Force:
         """Estimate for raw windows (B, T, F) or one (T, F) under a context.
 
-        ``context``: the version's context labels (``surface``/``tool`` for the swab).
+        ``context``: the version's context labels (``surface``/``tool`` for the swab). A
+        regime without a context is answered with z₀ (``Force.parameters`` say so and why)
+        unless ``strict``, which raises the 404 instead.
         """
-        body = encode_body(infer_body(windows, surface, tool, context_id, context))
+        body = encode_body(infer_body(windows, surface, tool, context_id, context, strict))
         return parse_force(self._json("POST", infer_path(model, version), **body))
 
     def models(self) -> list[dict[str, Any]]:
@@ -216,9 +218,9 @@ class AsyncClient:
     async def infer(self, model: str, windows: NDArray[Any], *,
                     version: str | int | None = None, surface: str | None = None,
                     tool: str | None = None, context_id: int | None = None,
-                    context: Mapping[str, str] | None = None) -> Force:
-        """Estimate for raw windows under a context (``context``: its labels)."""
-        body = encode_body(infer_body(windows, surface, tool, context_id, context))
+                    context: Mapping[str, str] | None = None, strict: bool = False) -> Force:
+        """Estimate for raw windows under a context (``context``: its labels; see Client)."""
+        body = encode_body(infer_body(windows, surface, tool, context_id, context, strict))
         return parse_force(await self._json("POST", infer_path(model, version), **body))
 
     async def models(self) -> list[dict[str, Any]]:

@@ -68,8 +68,8 @@ def raise_for_status(r: httpx.Response) -> None:
 
 
 def infer_body(windows: NDArray[Any], surface: str | None, tool: str | None,
-                context_id: int | None,
-                context: Mapping[str, str] | None = None) -> dict[str, Any]:
+                context_id: int | None, context: Mapping[str, str] | None = None,
+                strict: bool = False) -> dict[str, Any]:
     x = np.asarray(windows, dtype=np.float32)
     if x.ndim == 2:
         x = x[None]
@@ -80,6 +80,8 @@ def infer_body(windows: NDArray[Any], surface: str | None, tool: str | None,
         params.update(surface=surface, tool=tool)
     if context is not None:  # each context label is a request parameter
         params.update({str(k): str(v) for k, v in context.items()})
+    if strict:  # a regime without a context is a 404, not z₀
+        params["strict"] = True
     body: dict[str, Any] = {"inputs": [{"name": "window", "shape": list(x.shape),
                                         "datatype": "FP32", "data": x.reshape(-1).tolist()}]}
     if params:

@@ -74,8 +74,11 @@ def stream_url(base_url: str, model: str) -> str:
 
 def _open_message(*, version: str | None, surface: str | None, tool: str | None,
                   context_id: int | None, mode: str, label: str,
-                  window_t: int | None, context: Mapping[str, str] | None = None) -> str:
+                  window_t: int | None, context: Mapping[str, str] | None = None,
+                  strict: bool = False) -> str:
     msg: dict[str, Any] = {"type": "open", "mode": mode, "label": label}
+    if strict:
+        msg["strict"] = True
     for key, value in (("version", version), ("surface", surface), ("tool", tool),
                        ("context_id", context_id), ("window_t", window_t)):
         if value is not None:
@@ -86,11 +89,14 @@ def _open_message(*, version: str | None, surface: str | None, tool: str | None,
 
 
 def _context_message(surface: str | None, tool: str | None, context_id: int | None,
-                     context: Mapping[str, str] | None) -> dict[str, Any]:
+                     context: Mapping[str, str] | None, strict: bool = False
+                     ) -> dict[str, Any]:
     msg: dict[str, Any] = {"type": "context", "surface": surface, "tool": tool,
                            "context_id": context_id}
     if context is not None:
         msg["context"] = dict(context)
+    if strict:
+        msg["strict"] = True
     return msg
 
 
@@ -167,13 +173,15 @@ class Stream:
         self._control({"type": "reset"})
 
     def set_context(self, *, surface: str | None = None, tool: str | None = None,
-                    context_id: int | None = None,
-                    context: Mapping[str, str] | None = None) -> dict[str, Any]:
+                    context_id: int | None = None, context: Mapping[str, str] | None = None,
+                    strict: bool = False) -> dict[str, Any]:
         """Switch to another context (None everywhere: the baseline); return its description.
 
-        ``context``: the version's context labels, e.g. ``{"instrument": …, "jaw": …}``.
+        ``context``: the version's context labels, e.g. ``{"instrument": …, "jaw": …}``. A
+        regime without a context switches to z₀ (the reply's ``parameters`` say why) unless
+        ``strict``, which raises StreamError ``not_found`` and keeps the stream's context.
         """
-        return self._control(_context_message(surface, tool, context_id, context))
+        return self._control(_context_message(surface, tool, context_id, context, strict))
 
     def close(self) -> None:
         """Close the stream cleanly."""
@@ -188,18 +196,21 @@ def open_stream(base_url: str, model: str, *, version: str | None = None,
                 context_id: int | None = None, mode: str = "stateful", binary: bool = True,
                 api_key: str | None = None, label: str = "",
                 window_t: int | None = None,
-                context: Mapping[str, str] | None = None) -> Iterator[Stream]:
-    """Open a stream on a model (version number or alias; the latest by default).
+                context: Mapping[str, str] | None = None,
+                strict: bool = False) -> Iterator[Stream]:
+    """Open a stream on a model (version number or alias; default @production).
 
     The context is named by ``context`` (the version's context labels), by ``surface`` and
-    ``tool`` (the swab's), or by ``context_id``; none of them: the baseline.
+    ``tool`` (the swab's), or by ``context_id``; none of them: the baseline. A named
+    regime without a context streams with z₀ (``info["parameters"]`` says so and why);
+    ``strict`` makes that an error instead.
     """
     # No permessage-deflate: float32 samples barely compress and zlib costs both ends CPU.
     with connect(stream_url(base_url, model), additional_headers=_headers(api_key),
                  max_size=2**24, compression=None) as ws:
         ws.send(_open_message(version=version, surface=surface, tool=tool,
                               context_id=context_id, mode=mode, label=label,
-                              window_t=window_t, context=context))
+                              window_t=window_t, context=context, strict=strict))
         stream = Stream(ws, {}, binary)
         info = stream._recv()
         assert isinstance(info, dict)
@@ -251,9 +262,11 @@ class AsyncStream:
 
     async def set_context(self, *, surface: str | None = None, tool: str | None = None,
                           context_id: int | None = None,
-                          context: Mapping[str, str] | None = None) -> dict[str, Any]:
-        """Switch to another context; return its description."""
-        return await self._control(_context_message(surface, tool, context_id, context))
+                          context: Mapping[str, str] | None = None,
+                          strict: bool = False) -> dict[str, Any]:
+        """Switch to another context; return its description (see Stream.set_context)."""
+        return await self._control(_context_message(surface, tool, context_id, context,
+                                                    strict))
 
     async def close(self) -> None:
         """Close the stream cleanly."""
@@ -268,14 +281,14 @@ async def open_async_stream(base_url: str, model: str, *, version: str | None = 
                             context_id: int | None = None, mode: str = "stateful",
                             binary: bool = True, api_key: str | None = None,
                             label: str = "", window_t: int | None = None,
-                            context: Mapping[str, str] | None = None
+                            context: Mapping[str, str] | None = None, strict: bool = False
                             ) -> AsyncIterator[AsyncStream]:
     """Open a stream on a model, as an async context manager (``context``: its labels)."""
     async with async_connect(stream_url(base_url, model), additional_headers=_headers(api_key),
                              max_size=2**24, compression=None) as ws:
         await ws.send(_open_message(version=version, surface=surface, tool=tool,
                                     context_id=context_id, mode=mode, label=label,
-                                    window_t=window_t, context=context))
+                                    window_t=window_t, context=context, strict=strict))
         stream = AsyncStream(ws, {}, binary)
         info = await stream._recv()
         assert isinstance(info, dict)

@@ -90,6 +90,8 @@ class ContextRef(_Msg):
     tool: str | None = None
     context_id: int | None = None
     context: dict[str, str] | None = Field(default=None, max_length=32)
+    strict: bool = Field(default=False, description="a named regime without a context is "
+                         "an error (not_found), not served with z₀")
 
 
 class OpenMsg(ContextRef):

@@ -17,7 +17,7 @@ import hashlib
 import logging
 import math
 import time
-from collections.abc import Awaitable, Callable, Mapping
+from collections.abc import Awaitable, Callable
 from typing import Any, TypeVar
 
 import grpc
@@ -30,15 +30,23 @@ from tritonclient.grpc import service_pb2_grpc as pb_grpc
 
 from app.deps import authorise_async
 from app.errors import RateLimitedError, grpc_status_for
+from app.grpc.messages import (
+    index_message,
+    infer_response,
+    parameters_of,
+    statistics_message,
+    window_of,
+)
 from app.limits import RateLimitMiddleware
 from app.metrics import GRPC_LATENCY, GRPC_REQUESTS
-from app.schemas.oip import INPUT_NAME
 from app.serving import oip as core
-from app.serving.infer import F32, ContextChoice, InferOutcome
+from app.serving.dataplane import Call, DataPlane
+from app.serving.infer import ContextChoice
+from app.serving.triton import config_message, model_config, repository_index
 from app.state import Services
 from app.streaming.coalesce import TRAFFIC
-from registry.errors import AuthenticationError, InvalidError, RegistryError
-from registry.services import ModelVersion, Scope
+from registry.errors import AuthenticationError, RegistryError
+from registry.services import Scope
 
 log = logging.getLogger(__name__)
 Req = TypeVar("Req")
@@ -106,66 +114,11 @@ async def _no_app(scope: Any, receive: Any, send: Any) -> None:
     raise RuntimeError("the gRPC server uses only the rate limiter's buckets")
 
 
-def parameters_of(params: Mapping[str, pb.InferParameter]) -> dict[str, Any]:
-    """Return a request's ``parameters`` map as plain values (as the JSON route sees them)."""
-    out: dict[str, Any] = {}
-    for key, value in params.items():
-        which = value.WhichOneof("parameter_choice")
-        if which is not None:
-            out[key] = getattr(value, which)
-    return out
-
-
-def _parameter(value: str | int | bool | float) -> pb.InferParameter:
-    if isinstance(value, bool):
-        return pb.InferParameter(bool_param=value)
-    if isinstance(value, int):
-        return pb.InferParameter(int64_param=value)
-    if isinstance(value, float):
-        return pb.InferParameter(double_param=value)
-    return pb.InferParameter(string_param=value)
-
-
-def window_of(request: pb.ModelInferRequest, version: ModelVersion) -> F32:
-    """Return the window from ``raw_input_contents`` or the typed ``contents``."""
-    if len(request.inputs) != 1:
-        raise InvalidError(f"the model takes one input ({INPUT_NAME!r} [B, T, "
-                           f"{len(version.features)}]), got {len(request.inputs)}")
-    tensor = request.inputs[0]
-    shape = list(tensor.shape)
-    if request.raw_input_contents:
-        if len(request.raw_input_contents) != 1:
-            raise InvalidError(f"raw_input_contents has {len(request.raw_input_contents)} "
-                               "entries for 1 input")
-        return core.window_from_bytes(tensor.name, shape, tensor.datatype,
-                                      request.raw_input_contents[0], version)
-    if tensor.datatype not in core.ITEM_BYTES:
-        raise InvalidError(f"input {tensor.name!r} has datatype {tensor.datatype!r}; send "
-                           "FP32 (FP64 is converted)")
-    contents = (tensor.contents.fp32_contents if tensor.datatype == "FP32"
-                else tensor.contents.fp64_contents)
-    return core.window_from_values(tensor.name, shape, contents, version)
-
-
-def infer_response(request: pb.ModelInferRequest, out: InferOutcome,
-                   names: list[str]) -> pb.ModelInferResponse:
-    """Encode an outcome with raw little-endian outputs (as Triton answers)."""
-    values = core.outcome_values(out)
-    response = pb.ModelInferResponse(model_name=out.version.name,
-                                     model_version=str(out.version.version), id=request.id)
-    for key, value in core.outcome_parameters(out).items():
-        response.parameters[key].CopyFrom(_parameter(value))
-    for n in names:
-        response.outputs.add(name=n, datatype="FP32", shape=[len(values[n])])
-        response.raw_output_contents.append(values[n].astype("<f4").tobytes())
-    return response
-
-
 class InferenceServicer(pb_grpc.GRPCInferenceServiceServicer):  # type: ignore[misc]
-    """The OIP gRPC methods this server offers (the others answer UNIMPLEMENTED)."""
+    """The OIP gRPC methods this server offers; the others answer a clean UNIMPLEMENTED."""
 
-    def __init__(self, services: Services) -> None:
-        self.services = services
+    def __init__(self, services: Services, plane: DataPlane) -> None:
+        self.services, self.plane = services, plane
         settings = services.settings
         # The REST limiter's token buckets, with the same rate and burst per client (a
         # separate instance: a key's budget is per protocol). Its ASGI side is unused.
@@ -195,7 +148,7 @@ class InferenceServicer(pb_grpc.GRPCInferenceServiceServicer):  # type: ignore[m
     async def ServerReady(self, request: pb.ServerReadyRequest,
                           context: grpc.aio.ServicerContext) -> pb.ServerReadyResponse:
         """Ready when the database answers and is migrated (as ``/v2/health/ready``)."""
-        ok = await run_in_threadpool(core.database_ready, self.services)
+        ok = await run_in_threadpool(core.database_ready, self.plane)
         return pb.ServerReadyResponse(ready=ok)
 
     @rpc
@@ -210,7 +163,7 @@ class InferenceServicer(pb_grpc.GRPCInferenceServiceServicer):  # type: ignore[m
                             context: grpc.aio.ServicerContext) -> pb.ModelMetadataResponse:
         """The model's input and outputs (``name@alias`` or version number/alias)."""
         await self._authorise(context, "read")
-        meta = await run_in_threadpool(core.model_metadata, self.services, request.name,
+        meta = await run_in_threadpool(core.model_metadata, self.plane, request.name,
                                        request.version or None)
         tensors = pb.ModelMetadataResponse.TensorMetadata
         return pb.ModelMetadataResponse(
@@ -223,11 +176,40 @@ class InferenceServicer(pb_grpc.GRPCInferenceServiceServicer):  # type: ignore[m
     @rpc
     async def ModelReady(self, request: pb.ModelReadyRequest,
                          context: grpc.aio.ServicerContext) -> pb.ModelReadyResponse:
-        """Load the version if needed and say whether it can serve."""
+        """Load the version if needed and say whether it can serve (unknown: not ready)."""
         await self._authorise(context, "read")
-        _, ok = await run_in_threadpool(core.model_ready, self.services, request.name,
+        _, ok = await run_in_threadpool(self.plane.ready, request.name,
                                         request.version or None)
         return pb.ModelReadyResponse(ready=ok)
+
+    @rpc
+    async def ModelConfig(self, request: pb.ModelConfigRequest,
+                          context: grpc.aio.ServicerContext) -> pb.ModelConfigResponse:
+        """The version's model configuration (Triton's), as ``GET .../config``."""
+        await self._authorise(context, "read")
+        version = await run_in_threadpool(self.plane.version, request.name,
+                                          request.version or None)
+        return pb.ModelConfigResponse(config=config_message(model_config(version)))
+
+    @rpc
+    async def RepositoryIndex(self, request: pb.RepositoryIndexRequest,
+                              context: grpc.aio.ServicerContext
+                              ) -> pb.RepositoryIndexResponse:
+        """Every version of every model with its state (``ready``: only those that serve)."""
+        await self._authorise(context, "read")
+        entries = await run_in_threadpool(
+            lambda: repository_index(self.plane.registry, ready_only=request.ready))
+        return index_message(entries)
+
+    @rpc
+    async def ModelStatistics(self, request: pb.ModelStatisticsRequest,
+                              context: grpc.aio.ServicerContext
+                              ) -> pb.ModelStatisticsResponse:
+        """Counts and durations per model version (all models when the name is empty)."""
+        await self._authorise(context, "read")
+        docs = await run_in_threadpool(self.plane.statistics, request.name or None,
+                                       request.version or None)
+        return statistics_message(docs)
 
     @rpc
     async def ModelInfer(self, request: pb.ModelInferRequest,
@@ -235,40 +217,62 @@ class InferenceServicer(pb_grpc.GRPCInferenceServiceServicer):  # type: ignore[m
         """Force at the last sample of each window, under the context ``parameters`` choose."""
         await self._authorise(context, "read")
         name, ref = request.model_name, request.model_version or None
-        try:
+        with self.plane.counting(name) as call:  # every failure below, counted once
             choice = core.choose_context(parameters_of(request.parameters))
-        except RegistryError as exc:
-            core.count_failure(name, exc)
-            raise
-        size = math.prod(request.inputs[0].shape) if len(request.inputs) == 1 else 0
-        if core.can_run_inline(self.services, name, ref, size, choice):
-            return self._infer(request, name, ref, choice)
-        return await run_in_threadpool(self._infer, request, name, ref, choice)
+            size = math.prod(request.inputs[0].shape) if len(request.inputs) == 1 else 0
+            if self.plane.is_warm(name, ref, size, choice):
+                return self._infer(request, call, ref, choice)
+            return await run_in_threadpool(self._infer, request, call, ref, choice)
 
-    def _infer(self, request: pb.ModelInferRequest, name: str, ref: str | None,
+    def _infer(self, request: pb.ModelInferRequest, call: Call, ref: str | None,
                choice: ContextChoice) -> pb.ModelInferResponse:
         """Read the request with its version's schema, run it and encode the answer."""
-        try:
-            version = self.services.inference.version(name, ref)
-            x = window_of(request, version)
-            names = core.output_names(version, [o.name for o in request.outputs])
-        except RegistryError as exc:
-            core.count_failure(name, exc)
-            raise
-        out = core.run(self.services, name, ref, x, choice, version)
-        return infer_response(request, out, names)
+        version = call.version = self.plane.version(call.name, ref)
+        x = window_of(request, version)
+        names = core.output_names(version, [o.name for o in request.outputs])
+        read_s = time.perf_counter() - call.start
+        out = self.plane.infer(call, ref, x, choice)
+        response = infer_response(request, out, names)
+        self.plane.answered(call, len(x), read_s=read_s, infer_s=out.infer_s)
+        return response
+
+
+def _unimplemented(method: str) -> Callable[..., Awaitable[Any]]:
+    """Return a handler that answers UNIMPLEMENTED, counted, without a traceback."""
+
+    async def handler(self: InferenceServicer, request: Any,
+                      context: grpc.aio.ServicerContext) -> Any:
+        GRPC_REQUESTS.labels(method, "UNIMPLEMENTED").inc()
+        await context.abort(grpc.StatusCode.UNIMPLEMENTED,
+                            f"{method} is not offered by this server (tipforce serves "
+                            f"{', '.join(OFFERED)}); models are loaded from the registry, "
+                            "not from a repository on disk")
+
+    handler.__name__ = handler.__qualname__ = method
+    return handler
+
+
+OFFERED = ("ServerLive", "ServerReady", "ServerMetadata", "ModelMetadata", "ModelReady",
+           "ModelConfig", "RepositoryIndex", "ModelStatistics", "ModelInfer")
+# The base class's stubs raise NotImplementedError, which grpc logs as an error with a
+# traceback and answers as UNKNOWN: every method not offered gets a clean answer instead.
+for _method in dir(pb_grpc.GRPCInferenceServiceServicer):
+    if _method[0].isupper() and _method not in OFFERED:
+        setattr(InferenceServicer, _method, _unimplemented(_method))
 
 
 class GrpcServer:
     """The gRPC server of one process: started and stopped with the HTTP app's lifespan."""
 
-    def __init__(self, services: Services, *, host: str, port: int) -> None:
+    def __init__(self, services: Services, *, host: str, port: int,
+                 plane: DataPlane | None = None) -> None:
         self.services, self.host, self.port = services, host, port
+        plane = plane or services.dataplane
         limit = services.settings.max_request_bytes
         # The body limit of REST holds for gRPC messages too (RESOURCE_EXHAUSTED above it).
         self._server = grpc.aio.server(options=[("grpc.max_receive_message_length", limit),
                                                 ("grpc.max_send_message_length", limit)])
-        pb_grpc.add_GRPCInferenceServiceServicer_to_server(InferenceServicer(services),
+        pb_grpc.add_GRPCInferenceServiceServicer_to_server(InferenceServicer(services, plane),
                                                            self._server)
 
     async def start(self) -> int:

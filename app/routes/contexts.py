@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Path
 
 from app.deps import ReadAccess, RegistryDep, WriteAccess
-from app.schemas.resources import ContextPublic, RevisionPublic
+from app.schemas.resources import ContextPublic, RevisionPublic, TagValue
 from registry.services import ContextExport
 
 router = APIRouter(prefix="/contexts", tags=["contexts"])
@@ -61,3 +61,20 @@ def retire(context_id: ContextId, registry: RegistryDep,
     """Stop serving a context; its history is kept (caches drop after the commit)."""
     return ContextPublic.of(registry.retire_context(context_id=context_id,
                                                     retired_by=principal.name))
+
+
+@router.put("/{context_id}/tags/{key}", response_model=ContextPublic,
+            summary="Set a tag on a context")
+def set_tag(context_id: ContextId, key: str, body: TagValue, registry: RegistryDep,
+            principal: WriteAccess) -> ContextPublic:
+    """Set (or replace) a tag; tags describe a context, they change nothing served."""
+    return ContextPublic.of(registry.set_context_tag(context_id=context_id, key=key,
+                                                     value=body.value, set_by=principal.name))
+
+
+@router.delete("/{context_id}/tags/{key}", response_model=ContextPublic,
+               summary="Delete a tag of a context")
+def delete_tag(context_id: ContextId, key: str, registry: RegistryDep,
+               _: WriteAccess) -> ContextPublic:
+    """Delete a tag (404 when the context has none with that key)."""
+    return ContextPublic.of(registry.delete_context_tag(context_id=context_id, key=key))

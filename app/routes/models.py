@@ -8,8 +8,18 @@ from typing import Annotated, Any
 from fastapi import APIRouter, File, Form, UploadFile, status
 from starlette.concurrency import run_in_threadpool
 
-from app.deps import AdminAccess, ReadAccess, RegistryDep, ServicesDep
-from app.schemas.resources import AliasEventPublic, AliasMove, ModelPublic, ModelVersionPublic
+from app.deps import AdminAccess, ReadAccess, RegistryDep, ServicesDep, WriteAccess
+from app.jobs.adapter import readapt_adapter
+from app.schemas.resources import (
+    AliasEventPublic,
+    AliasMove,
+    ModelPublic,
+    ModelVersionPublic,
+    ReadaptPublic,
+    TagsPublic,
+    TagValue,
+    VersionDeletionPublic,
+)
 from app.uploads import read_uploads
 from registry.errors import InvalidError
 from registry.services import Bundle, ModelVersion
@@ -24,7 +34,8 @@ def list_all(registry: RegistryDep, _: ReadAccess) -> list[ModelPublic]:
 
 
 @router.get("/{ref}", response_model=ModelVersionPublic, summary="Show a version",
-            description="`ref` is `name` (latest ready), `name@3` or `name@alias`.")
+            description="`ref` is `name` (@production, else the newest ready), `name@3` or "
+                        "`name@alias`.")
 def show(ref: str, registry: RegistryDep, _: ReadAccess) -> ModelVersionPublic:
     """Return one version's metadata."""
     return ModelVersionPublic.of(registry.resolve_model(ref))
@@ -72,19 +83,64 @@ async def register(
 
 @router.put("/{name}/aliases/{alias}", response_model=AliasEventPublic,
             summary="Point an alias at a version, or roll it back")
-def move_alias(name: str, alias: str, body: AliasMove, registry: RegistryDep,
-               principal: AdminAccess) -> AliasEventPublic:
-    """Move an alias (every move is kept in its history)."""
+async def move_alias(name: str, alias: str, body: AliasMove, services: ServicesDep,
+                     principal: AdminAccess) -> AliasEventPublic:
+    """Move an alias (every move is kept in its history); see the body for the guard."""
     if (body.version is None) == (not body.rollback):
         raise InvalidError("give exactly one of version or rollback=true")
+    registry = services.registry
     if body.rollback:
+        if body.readapt:
+            raise InvalidError("readapt goes with a version, not with rollback")
         event = registry.rollback_alias(name=name, alias=alias, moved_by=principal.name,
-                                        note=body.note)
-    else:
-        assert body.version is not None
-        event = registry.set_alias(name=name, alias=alias, version=body.version,
-                                   moved_by=principal.name, note=body.note)
-    return AliasEventPublic.of(event)
+                                        note=body.note, force=body.force)
+        return AliasEventPublic.of(event)
+    assert body.version is not None
+    version = body.version
+    if not body.readapt:
+        return AliasEventPublic.of(registry.set_alias(
+            name=name, alias=alias, version=version, moved_by=principal.name, note=body.note,
+            force=body.force))
+    settings = services.settings
+    adapt = readapt_adapter(services.models, margin=settings.adapt_margin,
+                            gate=settings.adapt_gate)
+
+    def promote() -> AliasEventPublic:
+        # Off the event loop: each context's gated re-adaptation takes a while.
+        event, results = registry.promote(name=name, alias=alias, version=version,
+                                          moved_by=principal.name, note=body.note,
+                                          force=body.force, adapt=adapt)
+        return AliasEventPublic.of(event, [ReadaptPublic(
+            context_key=r.context_key, labels=r.labels, status=r.status, reason=r.reason)
+            for r in results])
+
+    return await run_in_threadpool(promote)
+
+
+@router.delete("/{name}/versions/{version}", response_model=VersionDeletionPublic,
+               summary="Delete a version with its contexts and jobs")
+def delete_version(name: str, version: int, registry: RegistryDep,
+                   principal: AdminAccess) -> VersionDeletionPublic:
+    """Delete a version (refused, 409, while an alias points at it); its number stays used."""
+    done = registry.delete_version(name=name, version=version, deleted_by=principal.name)
+    return VersionDeletionPublic(**done.model_dump(exclude={"note"}))
+
+
+@router.put("/{name}/versions/{version}/tags/{key}", response_model=TagsPublic,
+            summary="Set a tag on a version")
+def set_tag(name: str, version: int, key: str, body: TagValue, registry: RegistryDep,
+            principal: WriteAccess) -> TagsPublic:
+    """Set (or replace) a tag; tags describe a version, they change nothing served."""
+    return TagsPublic(tags=registry.set_version_tag(name=name, version=version, key=key,
+                                                    value=body.value, set_by=principal.name))
+
+
+@router.delete("/{name}/versions/{version}/tags/{key}", response_model=TagsPublic,
+               summary="Delete a tag of a version")
+def delete_tag(name: str, version: int, key: str, registry: RegistryDep,
+               _: WriteAccess) -> TagsPublic:
+    """Delete a tag (404 when the version has none with that key)."""
+    return TagsPublic(tags=registry.delete_version_tag(name=name, version=version, key=key))
 
 
 @router.delete("/{name}/aliases/{alias}", response_model=AliasEventPublic,

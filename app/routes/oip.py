@@ -15,6 +15,7 @@ or an output's ``binary_data``). The logic shared with gRPC is in ``app.serving.
 from __future__ import annotations
 
 import math
+import time
 import zlib
 from typing import Any
 
@@ -24,7 +25,7 @@ from pydantic import ValidationError
 from pydantic_core import to_json
 from starlette.concurrency import run_in_threadpool
 
-from app.deps import ReadAccess, ServicesDep
+from app.deps import DataPlaneDep, ReadAccess, ServicesDep
 from app.errors import PayloadTooLargeError
 from app.schemas.oip import (
     InferenceRequest,
@@ -35,9 +36,9 @@ from app.schemas.oip import (
     ServerMetadata,
 )
 from app.serving import oip as core
-from app.serving.infer import F32, InferOutcome
-from app.state import Services
-from registry.errors import InvalidError, RegistryError
+from app.serving.dataplane import Call, DataPlane
+from app.serving.infer import F32, ContextChoice, InferOutcome
+from registry.errors import InvalidError
 from registry.services import ModelVersion
 
 router = APIRouter(prefix="/v2", tags=["inference (Open Inference Protocol)"],
@@ -55,9 +56,9 @@ def live() -> ReadyResponse:
 
 @router.get("/health/ready", response_model=ReadyResponse, summary="Readiness probe",
             responses={503: {"model": ReadyResponse}})
-def ready(services: ServicesDep) -> Any:
+def ready(plane: DataPlaneDep) -> Any:
     """Answer 200 when the database is reachable and migrated, else 503."""
-    if core.database_ready(services):
+    if core.database_ready(plane):
         return ReadyResponse(ready=True)
     return JSONResponse({"ready": False}, status_code=503)
 
@@ -70,40 +71,44 @@ def server_metadata() -> ServerMetadata:
 
 
 @router.get("/models/{name}", response_model=ModelMetadataResponse,
-            summary="Model metadata (latest ready version, or name@alias)")
-def model_metadata(name: str, services: ServicesDep, _: ReadAccess) -> ModelMetadataResponse:
+            summary="Model metadata (@production, else the newest ready; or name@alias)")
+def model_metadata(name: str, plane: DataPlaneDep, _: ReadAccess) -> ModelMetadataResponse:
     """Describe the model's input and outputs."""
-    return core.model_metadata(services, name, None)
+    return core.model_metadata(plane, name, None)
 
 
 @router.get("/models/{name}/versions/{version}", response_model=ModelMetadataResponse,
             summary="Model version metadata (version number or alias)")
-def version_metadata(name: str, version: str, services: ServicesDep,
+def version_metadata(name: str, version: str, plane: DataPlaneDep,
                      _: ReadAccess) -> ModelMetadataResponse:
     """Describe one version's input and outputs."""
-    return core.model_metadata(services, name, version)
+    return core.model_metadata(plane, name, version)
 
 
-def _ready(services: Services, name: str, ref: str | None) -> Any:
-    model, ok = core.model_ready(services, name, ref)
+def _ready(plane: DataPlane, name: str, ref: str | None) -> Any:
+    # An unknown model or version is "not ready" (404), as gRPC's ModelReady says ready=false.
+    model, ok = plane.ready(name, ref)
     if ok:
         return ReadyResponse(name=model, ready=True)
+    if not plane.known(name, ref):
+        return JSONResponse({"name": model, "ready": False}, status_code=404)
     # Clients (tritonclient's is_model_ready) read readiness from the status code.
     return JSONResponse({"name": model, "ready": False}, status_code=503)
 
 
 @router.get("/models/{name}/ready", response_model=ReadyResponse, summary="Model readiness",
-            responses={503: {"model": ReadyResponse}})
-def model_ready(name: str, services: ServicesDep, _: ReadAccess) -> Any:
+            responses={503: {"model": ReadyResponse}, 404: {"model": ReadyResponse}})
+def model_ready(name: str, plane: DataPlaneDep, _: ReadAccess) -> Any:
     """Load the model if needed and say whether it can serve (503 when it cannot)."""
-    return _ready(services, name, None)
+    return _ready(plane, name, None)
 
 
 @router.get("/models/{name}/versions/{version}/ready", response_model=ReadyResponse,
-            summary="Model version readiness", responses={503: {"model": ReadyResponse}})
-def version_ready(name: str, version: str, services: ServicesDep, _: ReadAccess) -> Any:
+            summary="Model version readiness",
+            responses={503: {"model": ReadyResponse}, 404: {"model": ReadyResponse}})
+def version_ready(name: str, version: str, plane: DataPlaneDep, _: ReadAccess) -> Any:
     """Load the version if needed and say whether it can serve (503 when it cannot)."""
-    return _ready(services, name, version)
+    return _ready(plane, name, version)
 
 
 def _window(body: InferenceRequest, binary: memoryview | None, version: ModelVersion) -> F32:
@@ -145,21 +150,18 @@ def _binary_outputs(body: InferenceRequest, names: list[str]) -> dict[str, bool]
     return {n: default if own.get(n) is None else bool(own[n]) for n in names}
 
 
-def _infer(services: Services, name: str, ref: str | None, body: InferenceRequest,
-           binary: memoryview | None) -> Response:
-    try:
-        # Cached when the request runs inline (can_run_inline), else off the loop.
-        version = services.inference.version(name, ref)
-        x = _window(body, binary, version)
-        choice = core.choose_context(body.parameters)
-        names = core.output_names(version,
-                                  [o.name for o in body.outputs] if body.outputs else None)
-        as_binary = _binary_outputs(body, names)
-    except RegistryError as exc:
-        core.count_failure(name, exc)
-        raise
-    out = core.run(services, name, ref, x, choice, version)
-    return _answer(body, out, names, as_binary)
+def _infer(plane: DataPlane, call: Call, ref: str | None, body: InferenceRequest,
+           binary: memoryview | None, choice: ContextChoice) -> Response:
+    # The version is cached when the request runs inline (is_warm), else read off the loop.
+    version = call.version = plane.version(call.name, ref)
+    x = _window(body, binary, version)
+    names = core.output_names(version, [o.name for o in body.outputs] if body.outputs else None)
+    as_binary = _binary_outputs(body, names)
+    read_s = time.perf_counter() - call.start
+    out = plane.infer(call, ref, x, choice)
+    response = _answer(body, out, names, as_binary)
+    plane.answered(call, len(x), read_s=read_s, infer_s=out.infer_s)
+    return response
 
 
 def _answer(body: InferenceRequest, out: InferOutcome, names: list[str],
@@ -216,10 +218,8 @@ def _split(raw: bytes, header: str | None) -> tuple[bytes, memoryview | None]:
     return raw[:n], memoryview(raw)[n:]
 
 
-async def _parse(services: Services,
-                 request: Request) -> tuple[InferenceRequest, memoryview | None]:
-    raw = _decoded(await request.body(), request.headers.get("content-encoding"),
-                   services.settings.max_request_bytes)
+async def _parse(limit: int, request: Request) -> tuple[InferenceRequest, memoryview | None]:
+    raw = _decoded(await request.body(), request.headers.get("content-encoding"), limit)
     text, binary = _split(raw, request.headers.get(HEADER_LENGTH))
     # One pass of pydantic-core's JSON parser: several times faster than FastAPI's
     # json.loads + validation for a window of a few thousand floats.
@@ -236,17 +236,16 @@ def _size(body: InferenceRequest) -> int:
     return math.prod(shape) if all(isinstance(d, int) and d > 0 for d in shape) else 0
 
 
-async def _infer_async(services: Services, name: str, ref: str | None,
+async def _infer_async(plane: DataPlane, limit: int, name: str, ref: str | None,
                        request: Request) -> Response:
-    body, binary = await _parse(services, request)
-    try:
+    # Every failure from here on, of the body, the tensor, the parameters, the version or
+    # the context, is counted once (plane.counting).
+    with plane.counting(name) as call:
+        body, binary = await _parse(limit, request)
         choice = core.choose_context(body.parameters)
-    except RegistryError as exc:
-        core.count_failure(name, exc)
-        raise
-    if core.can_run_inline(services, name, ref, _size(body), choice):
-        return _infer(services, name, ref, body, binary)
-    return await run_in_threadpool(_infer, services, name, ref, body, binary)
+        if plane.is_warm(name, ref, _size(body), choice):
+            return _infer(plane, call, ref, body, binary, choice)
+        return await run_in_threadpool(_infer, plane, call, ref, body, binary, choice)
 
 
 #: The request body is parsed by hand (see ``_parse``); this documents it in OpenAPI.
@@ -258,18 +257,19 @@ BODY_DOC: dict[str, Any] = {"requestBody": {"required": True, "content": {
 
 
 @router.post("/models/{name}/infer", response_model=InferenceResponse,
-             summary="Infer tip force (latest ready version, or name@alias)",
+             summary="Infer tip force (@production, else the newest ready; or name@alias)",
              openapi_extra=BODY_DOC)
-async def infer(name: str, request: Request, services: ServicesDep,
+async def infer(name: str, request: Request, services: ServicesDep, plane: DataPlaneDep,
                 _: ReadAccess) -> Response:
     """Estimate the force at the last sample of each raw window under the chosen context."""
-    return await _infer_async(services, name, None, request)
+    return await _infer_async(plane, services.settings.max_request_bytes, name, None, request)
 
 
 @router.post("/models/{name}/versions/{version}/infer", response_model=InferenceResponse,
              summary="Infer tip force with one version (number or alias)",
              openapi_extra=BODY_DOC)
 async def infer_version(name: str, version: str, request: Request, services: ServicesDep,
-                        _: ReadAccess) -> Response:
+                        plane: DataPlaneDep, _: ReadAccess) -> Response:
     """Estimate the force with a given version (number or alias)."""
-    return await _infer_async(services, name, version, request)
+    return await _infer_async(plane, services.settings.max_request_bytes, name, version,
+                              request)

@@ -22,7 +22,6 @@ from pydantic import BaseModel, ConfigDict, Field
 from registry.errors import InvalidError
 
 INPUT_NAME = "window"
-INPUT_ALIASES = ("window", "x")
 OUTPUTS = ("force_adc", "force_n")  # a swab version's (app.serving.signature)
 Datatype = Literal["FP32", "FP64"]
 ParamValue = str | int | float | bool

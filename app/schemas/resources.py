@@ -73,6 +73,7 @@ class ModelVersionPublic(Schema):
     artifacts: list[ArtifactPublic]
     created_at: datetime
     created_by: str
+    tags: dict[str, str] = Field(default_factory=dict, description="The version's tags.")
 
     @classmethod
     def of(cls, v: ModelVersion) -> ModelVersionPublic:
@@ -88,19 +89,60 @@ class ModelVersionPublic(Schema):
                    description=v.description, aliases=list(v.aliases),
                    data_digest=v.data_digest,
                    artifacts=[ArtifactPublic(**a.model_dump()) for a in v.artifacts],
-                   created_at=v.created_at, created_by=v.created_by)
+                   created_at=v.created_at, created_by=v.created_by, tags=v.tags)
 
 
 class AliasMove(Schema):
-    """``PUT /models/{name}/aliases/{alias}``: point an alias at a version or roll it back."""
+    """``PUT /models/{name}/aliases/{alias}``: point an alias at a version or roll it back.
+
+    A move to a version that lacks contexts the alias's version serves is refused (409,
+    ``details.missing`` lists them) unless ``readapt`` rebuilds them onto it first from
+    their stored support trials (the gated adapter) or ``force`` moves it anyway.
+    """
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={
-        "examples": [{"version": 2, "note": "promote after validation"},
+        "examples": [{"version": 2, "note": "promote after validation", "readapt": True},
                      {"rollback": True, "note": "v2 drifted"}]})
 
     version: int | None = Field(default=None, ge=1)
     rollback: bool = False
     note: str = Field(default="", max_length=1000)
+    readapt: bool = Field(default=False, description="Re-adapt the contexts the version "
+                                                     "lacks before moving (version only).")
+    force: bool = Field(default=False, description="Move even if contexts would be lost "
+                                                   "(those regimes are then served with z₀).")
+
+
+class ReadaptPublic(Schema):
+    """What re-adapting one context before an alias move did."""
+
+    context_key: str
+    labels: dict[str, str]
+    status: str
+    reason: str
+
+
+class TagValue(Schema):
+    """``PUT .../tags/{key}``: the tag's value."""
+
+    value: str = Field(max_length=5000, examples=["validated on lab-3 recordings"])
+
+
+class TagsPublic(Schema):
+    """A version's tags after a change."""
+
+    tags: dict[str, str]
+
+
+class VersionDeletionPublic(Schema):
+    """What ``DELETE /models/{name}/versions/{version}`` removed."""
+
+    name: str
+    version: int
+    contexts: int
+    jobs: int
+    deleted_at: datetime
+    deleted_by: str
 
 
 class AliasEventPublic(Schema):
@@ -113,13 +155,16 @@ class AliasEventPublic(Schema):
     moved_at: datetime
     moved_by: str
     note: str
+    readapted: list[ReadaptPublic] = Field(
+        default_factory=list, description="With readapt: what happened to each context.")
 
     @classmethod
-    def of(cls, e: AliasEvent) -> AliasEventPublic:
+    def of(cls, e: AliasEvent, readapted: list[ReadaptPublic] | None = None
+           ) -> AliasEventPublic:
         """Build from the registry entity."""
         return cls(alias=e.alias, action=e.action, from_version=e.from_version,
                    to_version=e.to_version, moved_at=e.moved_at, moved_by=e.moved_by,
-                   note=e.note)
+                   note=e.note, readapted=readapted or [])
 
 
 class ValidationPublic(Schema):
@@ -193,6 +238,7 @@ class ContextPublic(Schema):
     current: RevisionPublic | None
     created_at: datetime
     retired_at: datetime | None
+    tags: dict[str, str] = Field(default_factory=dict)
 
     @classmethod
     def of(cls, c: Context) -> ContextPublic:
@@ -201,7 +247,7 @@ class ContextPublic(Schema):
                    context_key=c.context_key, surface=c.surface, tool=c.tool, status=c.status,
                    revision=c.current.revision if c.current else None,
                    current=RevisionPublic.of(c.current) if c.current else None,
-                   created_at=c.created_at, retired_at=c.retired_at)
+                   created_at=c.created_at, retired_at=c.retired_at, tags=c.tags)
 
 
 JobState = Literal["queued", "running", "succeeded", "rejected", "failed", "cancelled"]

@@ -1,19 +1,33 @@
-"""Inference as a service: resolve the model and the context, run the window graph."""
+"""Inference as a service: resolve the model and the context, run the window graph.
+
+A request that names a regime (by its labels) with no accepted context is served with the
+baseline z₀, and the answer says so and why (``Chosen.reason``: ``none``, ``rejected``,
+``retired``); ``strict`` requests get the 404 (or 409) instead. A context named by id is
+never replaced: an id names one row.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from app.serving.inputs import check_window
 from app.serving.models import LoadedModel, ModelCache
 from app.serving.signature import checked_context, context_parameters
 from app.serving.ttl import TTLCache
-from registry.errors import InvalidError, NotFoundError
+from registry.errors import (
+    ConflictError,
+    ContextModelMismatchError,
+    InvalidError,
+    NotFoundError,
+    RegistryError,
+)
 from registry.services import Context, ModelVersion, Registry, parse_model_ref
-from signals.schema import SignalSchema
+from signals.schema import SignalSchema, format_key
 
 F32 = NDArray[np.float32]
 MAX_VERSION = 2**31 - 1  # a larger number is no version (and would overflow the column)
@@ -33,12 +47,13 @@ class ContextChoice:
     tool: str | None = None
     context_id: int | None = None
     labels: tuple[tuple[str, str], ...] = ()
+    strict: bool = False  # a named regime without a context is an error, not z₀
 
     @classmethod
-    def of(cls, labels: Mapping[str, str] | None = None,
-           context_id: int | None = None) -> ContextChoice:
+    def of(cls, labels: Mapping[str, str] | None = None, context_id: int | None = None,
+           strict: bool = False) -> ContextChoice:
         """Return the choice of a context by its labels (or by id)."""
-        return cls(context_id=context_id, labels=tuple((labels or {}).items()))
+        return cls(context_id=context_id, labels=tuple((labels or {}).items()), strict=strict)
 
     @property
     def named(self) -> dict[str, str]:
@@ -90,6 +105,28 @@ class ContextChoice:
         return checked_context(schema, named, what=f"context of {ref}")
 
 
+BaselineReason = Literal["requested", "none", "rejected", "retired"]
+
+
+@dataclass(frozen=True)
+class Chosen:
+    """The context a request is served with, and why z₀ when it is the baseline.
+
+    ``reason``: None when a context serves; ``requested`` when none was named; ``none``
+    (the regime has no context), ``rejected`` (its newest adaptation was rejected by the
+    gate) or ``retired`` when a named regime falls back to z₀. ``requested`` is the named
+    regime's key; ``error`` is what a strict request gets instead of the fallback.
+    """
+
+    context: Context | None
+    reason: BaselineReason | None = None
+    requested: str | None = None
+    error: RegistryError | None = None
+
+
+BASELINE = Chosen(None, "requested")
+
+
 @dataclass(frozen=True)
 class InferOutcome:
     """What one inference call produced."""
@@ -98,6 +135,9 @@ class InferOutcome:
     context: Context | None  # None: the baseline context
     force_adc: F32  # (B,) the model's output: ADC counts (swab), else the label's unit
     force_n: F32  # (B,) newton by the FSR calibration (swab); the same values otherwise
+    chosen: Chosen = BASELINE
+    ood: dict[str, str | int | float | bool] | None = None  # the input check's flag
+    infer_s: float = 0.0  # time in ONNX Runtime
 
 
 class Inference:
@@ -108,7 +148,7 @@ class Inference:
         self.registry, self.models = registry, models
         self.max_batch, self.max_values = max_batch, max_values
         self._versions: TTLCache[ModelVersion] = TTLCache(ttl_s)
-        self._contexts: TTLCache[Context] = TTLCache(ttl_s)
+        self._contexts: TTLCache[Chosen] = TTLCache(ttl_s)
 
     def invalidate(self) -> None:
         """Forget cached look-ups (after this process changed aliases or contexts)."""
@@ -143,50 +183,43 @@ class Inference:
 
     def context(self, version: ModelVersion, choice: ContextChoice, *,
                 what: str = "request parameter") -> Context | None:
-        """Return the context a request chose (None for the baseline).
+        """Return the context a request chose (None for the baseline); strict, no fallback."""
+        chosen = self.choose(version, choice, what=what)
+        if chosen.error is not None:
+            raise chosen.error
+        return chosen.context
+
+    def choose(self, version: ModelVersion, choice: ContextChoice, *,
+               what: str = "request parameter") -> Chosen:
+        """Return the context a request is served with (z₀ and why for a missing regime).
 
         The labels are checked against the version's signal schema first (``what`` names
-        them in the error: request parameters, or a stream's context labels).
+        them in the error: request parameters, or a stream's context labels); a bad
+        label, a context id that names nothing and another version's context are errors.
         """
         labels = choice.resolve(version.signals, version.ref, what=what)
         if choice.baseline:
-            return None
+            return BASELINE
 
-        def load() -> Context:
-            return self.registry.context_for_inference(
-                model_version_id=version.id, labels=labels, context_id=choice.context_id)
+        def load() -> Chosen:
+            try:
+                ctx = self.registry.context_for_inference(
+                    model_version_id=version.id, labels=labels, context_id=choice.context_id)
+            except (NotFoundError, ConflictError) as exc:
+                if labels is None or isinstance(exc, ContextModelMismatchError):
+                    raise
+                key = format_key(labels)
+                return Chosen(None, "retired" if isinstance(exc, ConflictError)
+                              else self._why(version, key), key, exc)
+            return Chosen(ctx, requested=ctx.context_key)
 
         return self._contexts.get_or_load((version.id, choice.key), load)
 
+    def _why(self, version: ModelVersion, key: str) -> BaselineReason:
+        """Return why a regime has no context: its newest adaptation was rejected, or none."""
+        job = self.registry.latest_decisions_by_key(version.id).get(key)
+        return "rejected" if job is not None and job.state == "rejected" else "none"
+
     def check_window(self, version: ModelVersion, x: F32) -> None:
-        """Raise InvalidError unless x is a finite (B, T, F) batch of this version's inputs."""
-        n_features = len(version.features)
-        if x.ndim != 3 or x.shape[2] != n_features or x.shape[0] < 1 or x.shape[1] < 1:
-            names = ", ".join(f.name for f in version.features)
-            raise InvalidError(f"input shape {list(x.shape)} is not [B, T, {n_features}] "
-                               f"(B ≥ 1 windows of T ≥ 1 samples of {version.ref}'s "
-                               f"{n_features} inputs {names})")
-        if x.shape[0] > self.max_batch or x.size > self.max_values:
-            raise InvalidError(f"batch of {x.shape[0]} windows ({x.size} values) exceeds the "
-                               f"limit of {self.max_batch} windows or {self.max_values} values; "
-                               "split the request")
-        if not np.isfinite(x).all():
-            b, t, f = (int(i[0]) for i in np.nonzero(~np.isfinite(x)))
-            raise InvalidError(f"input has NaN or infinite values, first at window {b}, "
-                               f"sample {t}, feature {version.features[f].name!r}")
-
-    def run(self, *, name: str, ref: str | None, x: F32, choice: ContextChoice,
-            version: ModelVersion | None = None) -> InferOutcome:
-        """Return the estimate at the last sample of each window under the context.
-
-        ``version``: the one ``name``/``ref`` resolved to when the caller looked it up to
-        read the request (so an alias moved meanwhile cannot change the answer's outputs).
-        """
-        version = version or self.version(name, ref)
-        self.check_window(version, x)
-        context = self.context(version, choice)
-        model = self.models.get(version)
-        params = model.baseline() if context is None else model.context(context)
-        adc = model.predict(x, params)
-        return InferOutcome(version=version, context=context, force_adc=adc,
-                            force_n=model.to_newton(adc))
+        """Raise InvalidError unless x is a window batch this version serves (see inputs)."""
+        check_window(version, x, max_batch=self.max_batch, max_values=self.max_values)

@@ -1,47 +1,38 @@
-"""The Open Inference Protocol's logic, shared by the REST routes and the gRPC service.
+"""The Open Inference Protocol's wire rules, shared by the REST routes and the gRPC service.
 
 Both front ends turn their wire format into the same calls here: the context choice
 from request ``parameters``, the window from a tensor (JSON values or raw little-endian
-bytes), the metrics around one inference, and metadata and readiness. Only encoding and
-the error → status mapping differ between them, so a rule changed here holds for both.
+bytes), metadata, and the answer's parameters. They serve through the data plane
+(``app.serving.dataplane``); only encoding and the error → status mapping differ between
+them, so a rule changed here holds for both.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from app.metrics import INFER, INFER_COMPUTE, INFER_FAILURES
-from app.schemas.oip import (
-    INPUT_ALIASES,
-    INPUT_NAME,
-    ModelMetadataResponse,
-    TensorMetadata,
-)
+from app.schemas.oip import INPUT_NAME, ModelMetadataResponse, TensorMetadata
+from app.serving.dataplane import DataPlane, ParamValue, context_parameters
 from app.serving.infer import F32, ContextChoice, InferOutcome
-from app.serving.signature import (
-    CONTEXT_ID,
-    base_context,
-    context_parameters,
-    is_fsr,
-    output_units,
-)
+from app.serving.inputs import window_policy
+from app.serving.signature import CONTEXT_ID, base_context, is_fsr, output_units
+from app.serving.signature import context_parameters as schema_parameters
 from app.serving.signature import output_names as version_outputs
-from app.state import Services
-from registry.errors import InvalidError, RegistryError
+from registry.errors import InvalidError
 from registry.services import ModelVersion
 
 PLATFORM = "onnx_onnxv1"
 SERVER_NAME = "tipforce"
-EXTENSIONS = ["tipforce_context_parameters", "binary_tensor_data"]
+EXTENSIONS = ["tipforce_context_parameters", "binary_tensor_data", "model_configuration",
+              "model_repository", "statistics"]
 #: Request parameters of the protocol itself (binary extension), read by the front end.
 PROTOCOL_PARAMETERS = ("binary_data_output",)
+STRICT = "strict"  # a named regime without a context is an error (404), not z₀
 MAX_ID = 2**31 - 1  # database integer ids; larger values cannot name anything
-INLINE_VALUES = 16_384  # inputs up to this many values are inferred on the event loop
 #: Bytes per element of the datatypes a window may be sent in (converted to FP32).
 ITEM_BYTES = {"FP32": 4, "FP64": 8}
 _LITTLE_ENDIAN = {"FP32": "<f4", "FP64": "<f8"}
@@ -57,17 +48,17 @@ def server_version() -> str:
         return "0+unknown"
 
 
-def database_ready(services: Services) -> bool:
+def database_ready(plane: DataPlane) -> bool:
     """Return whether the database answers and its schema is current."""
     try:
-        return services.registry.schema_is_current()
+        return plane.registry.schema_is_current()
     except Exception:  # any failure to reach the database means "not ready"
         return False
 
 
-def model_metadata(services: Services, name: str, ref: str | None) -> ModelMetadataResponse:
+def model_metadata(plane: DataPlane, name: str, ref: str | None) -> ModelMetadataResponse:
     """Describe the input and outputs of the version ``name`` / ``ref`` names."""
-    version = services.inference.version(name, ref)
+    version = plane.version(name, ref)
     schema = version.signals
     n = len(version.features)
     units = output_units(schema)
@@ -83,18 +74,9 @@ def model_metadata(services: Services, name: str, ref: str | None) -> ModelMetad
                     "label": {"name": schema.label.name, "unit": schema.label.unit},
                     "output_units": units,
                     "context_labels": list(schema.context_labels),
-                    "context_parameters": list(context_parameters(schema)),
-                    "base_context": base_context(version)})
-
-
-def model_ready(services: Services, name: str, ref: str | None) -> tuple[str, bool]:
-    """Load the version if needed; return its name and whether it can serve now."""
-    version = services.inference.version(name, ref)
-    try:
-        services.models.get(version)
-    except RegistryError:
-        return version.name, False
-    return version.name, version.status == "ready"
+                    "context_parameters": [*schema_parameters(schema), STRICT],
+                    "base_context": base_context(version),
+                    "window_policy": window_policy(version), "tags": version.tags})
 
 
 def choose_context(parameters: Mapping[str, Any] | None) -> ContextChoice:
@@ -105,6 +87,9 @@ def choose_context(parameters: Mapping[str, Any] | None) -> ContextChoice:
     needs no version and runs before one is looked up.
     """
     params = {k: v for k, v in (parameters or {}).items() if k not in PROTOCOL_PARAMETERS}
+    strict = params.pop(STRICT, False)
+    if not isinstance(strict, bool):
+        raise InvalidError(f"parameter {STRICT!r} must be true or false, got {strict!r}")
     cid = params.pop(CONTEXT_ID, None)
     if cid is not None and (isinstance(cid, bool) or not isinstance(cid, int | str)
                             or not str(cid).isdigit()):
@@ -114,15 +99,16 @@ def choose_context(parameters: Mapping[str, Any] | None) -> ContextChoice:
             raise InvalidError(f"parameter {key!r} must be a string")
     if cid is not None and not 1 <= int(cid) <= MAX_ID:
         raise InvalidError(f"context_id {cid} is out of range (1 to {MAX_ID})")
-    return ContextChoice.of(params, int(cid) if cid is not None else None)
+    return ContextChoice.of(params, int(cid) if cid is not None else None, strict=strict)
 
 
 def _check_input(name: str, shape: Sequence[int], version: ModelVersion) -> int:
     """Check the input's name and shape; return the number of values the shape holds."""
     n = len(version.features)
-    if name not in INPUT_ALIASES:
-        raise InvalidError(f"unknown input {name!r}; {version.ref}'s input is "
-                           f"{INPUT_NAME!r} with shape [B, T, {n}]")
+    if name != INPUT_NAME:
+        raise InvalidError(f"unknown input {name!r}; {version.ref}'s one input is named "
+                           f"{INPUT_NAME!r}, shape [B, T, {n}] with T ≥ {version.window_t}",
+                           input=name, expected=INPUT_NAME)
     if len(shape) != 3 or any(d < 1 for d in shape):
         raise InvalidError(f"input shape {list(shape)} is not [B, T, {n}] with B, T ≥ 1 "
                            f"({version.ref} takes {n} inputs)")
@@ -173,43 +159,10 @@ def output_names(version: ModelVersion, requested: Sequence[str] | None) -> list
     return list(requested)
 
 
-def can_run_inline(services: Services, name: str, ref: str | None, n_values: int,
-                   choice: ContextChoice) -> bool:
-    """Return whether a request is small and warm enough to run on the event loop.
-
-    Small warm requests cost a few hundred µs of ONNX Runtime: a thread hop would cost
-    more. Large or cold ones (database, disk) go to a worker thread.
-    """
-    return n_values <= INLINE_VALUES and services.inference.is_warm(name, ref, choice)
-
-
-def run(services: Services, name: str, ref: str | None, x: F32,
-        choice: ContextChoice, version: ModelVersion | None = None) -> InferOutcome:
-    """Run one inference and record it in the inference metrics (both protocols)."""
-    try:
-        start = time.perf_counter()
-        out = services.inference.run(name=name, ref=ref, x=x, choice=choice, version=version)
-    except RegistryError as exc:
-        INFER_FAILURES.labels(name.partition("@")[0][:64], exc.code).inc()
-        raise
-    INFER_COMPUTE.labels(out.version.name).observe(time.perf_counter() - start)
-    INFER.labels(out.version.name, str(out.version.version)).inc(len(x))
-    return out
-
-
-def count_failure(name: str, exc: RegistryError) -> None:
-    """Record a request refused before it reached ``run`` (bad tensor, parameters)."""
-    INFER_FAILURES.labels(name.partition("@")[0][:64], exc.code).inc()
-
-
-def outcome_parameters(out: InferOutcome) -> dict[str, str | int]:
-    """Return the response parameters that say which context answered, by its labels."""
-    if out.context is None or out.context.current is None:
-        return {"context": "baseline"}
-    params: dict[str, str | int] = {"context": "adapted", "context_id": out.context.id,
-                                    "context_revision": out.context.current.revision,
-                                    "context_key": out.context.context_key}
-    params.update(out.context.labels)  # surface and tool for the swab, as before
+def outcome_parameters(out: InferOutcome) -> dict[str, ParamValue]:
+    """Return the response parameters: which context answered (or z₀ and why), OOD flag."""
+    params = context_parameters(out.chosen)
+    params.update(out.ood or {})
     return params
 
 

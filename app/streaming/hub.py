@@ -14,6 +14,7 @@ import numpy as np
 from fastapi import FastAPI
 from numpy.typing import NDArray
 
+from app.serving.dataplane import DataPlane
 from app.serving.models import LoadedModel
 from app.state import Services
 from app.streaming.coalesce import ReadCoalescer
@@ -27,8 +28,10 @@ from app.streaming.shared import SharedBoard
 class StreamHub:
     """Engines keyed by model version id, sharing one ONNX Runtime worker thread."""
 
-    def __init__(self, services: Services, settings: StreamSettings | None = None) -> None:
+    def __init__(self, services: Services, settings: StreamSettings | None = None,
+                 plane: DataPlane | None = None) -> None:
         self.services = services
+        self.plane = plane or services.dataplane  # resolves every open and context switch
         self.settings = settings or StreamSettings()
         self.live = LiveBoard(self.settings.history_samples)
         self._engines: dict[int, VersionEngine] = {}
@@ -133,7 +136,7 @@ _hub_lock = threading.Lock()
 
 
 def hub_of(app: FastAPI) -> StreamHub:
-    """Return the app's stream hub, creating it on first use."""
+    """Return the app's stream hub (``create_app`` builds it; made here for a bare app)."""
     with _hub_lock:
         hub: StreamHub | None = getattr(app.state, "streams", None)
         if hub is None:

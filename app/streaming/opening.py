@@ -18,6 +18,7 @@ from fastapi.security import HTTPAuthorizationCredentials
 
 from app.deps import authorise
 from app.metrics import ACTIVE_STREAMS
+from app.serving.dataplane import Resolution
 from app.serving.infer import ContextChoice
 from app.serving.models import LoadedModel
 from app.serving.signature import estimate_unit
@@ -28,7 +29,6 @@ from app.streaming.metrics import FRAMES
 from app.streaming.settings import StreamSettings
 from client.wire import CloseCode, ContextMsg, ContextRef, FrameError, OpenMsg, ProtocolViolation
 from registry.errors import AuthenticationError, PermissionDeniedError, RegistryError
-from registry.services import Context
 
 # What an opened stream holds: model, engine, slot, mode, window_t, live (its LiveStream),
 # frames (FRAMES' child for its model version), n_features and last_seq. Compiled
@@ -57,24 +57,24 @@ class StreamOpening:
         except (AuthenticationError, PermissionDeniedError) as exc:
             raise ProtocolViolation(exc.message, CloseCode.POLICY) from None
 
-    def _resolve(self, msg: OpenMsg) -> tuple[LoadedModel, Context | None]:
-        inference = self.hub.services.inference
+    def _resolve(self, msg: OpenMsg) -> Resolution:
         try:
-            model = inference.loaded(self.name, msg.version)
-            return model, self._context(model, msg)
+            return self._context(None, msg)
         except RegistryError as exc:
             raise FrameError(exc.code, exc.message) from None
 
-    def _context(self, model: LoadedModel, ref: ContextRef) -> Context | None:
+    def _context(self, model: LoadedModel | None, ref: ContextRef) -> Resolution:
+        """Resolve through the data plane: the open's version, or the stream's own."""
         choice = ContextChoice(surface=ref.surface, tool=ref.tool, context_id=ref.context_id,
-                               labels=tuple((ref.context or {}).items()))
-        return self.hub.services.inference.context(model.version, choice,
-                                                   what="context label")
+                               labels=tuple((ref.context or {}).items()), strict=ref.strict)
+        version = model.version if model is not None else None
+        return self.hub.plane.resolve(self.name, getattr(ref, "version", None), choice,
+                                      version=version, what="context label")
 
     async def _open(self, msg: OpenMsg) -> None:
         await self._authorise(msg.api_key)
-        model, ctx = await asyncio.to_thread(self._resolve, msg)
-        params = model.baseline() if ctx is None else model.context(ctx)
+        res = await asyncio.to_thread(self._resolve, msg)
+        model, ctx, params = res.model, res.chosen.context, res.params
         engine = self.hub.engine(model)
         window_t = msg.window_t or engine.window_t
         try:
@@ -106,19 +106,22 @@ class StreamOpening:
             "estimate_unit": estimate_unit(schema),
             "context_labels": list(schema.context_labels),
             "interval": half_width_of(ctx) is not None,
+            # As an OIP answer's parameters: the context, or z₀ and why.
+            "parameters": res.parameters(),
             "max_rows_per_frame": self.settings.max_rows_per_frame}))
 
     async def _switch(self, msg: ContextMsg) -> None:
         assert self.s is not None
         s = self.s
         try:
-            ctx = await asyncio.to_thread(self._context, s.model, msg)
+            res = await asyncio.to_thread(self._context, s.model, msg)
         except RegistryError as exc:
             raise FrameError(exc.code, f"{exc.message}; the stream keeps its context "
                                        f"{s.live.context}") from None
-        params = s.model.baseline() if ctx is None else s.model.context(ctx)
+        ctx, params = res.chosen.context, res.params
         # FiLM acts after the LSTM, so h/c stay valid under the new context.
         s.engine.pool.set_context(s.slot, params, half_width_of(ctx))
         s.live.context = label(ctx)
         await self.ws.send_text(json.dumps({"type": "context", "context": describe(ctx),
-                                            "interval": half_width_of(ctx) is not None}))
+                                            "interval": half_width_of(ctx) is not None,
+                                            "parameters": res.parameters()}))

@@ -31,6 +31,7 @@ class ReplayConfig:
     tool: str | None = None
     context: dict[str, str] | None = None  # the context's labels (any signal schema)
     baseline: bool = False
+    strict: bool = False  # a regime without a context is an error, not z₀
     rate: float = 300.0
     frame: int = 10
     loop: bool = False
@@ -90,10 +91,12 @@ async def _robot(i: int, trial: Trial, path: Path, cfg: ReplayConfig, st: RobotS
     try:
         async with open_async_stream(cfg.url, cfg.model, version=cfg.version, surface=surface,
                                      tool=tool, context=labels, binary=cfg.binary,
-                                     api_key=cfg.api_key, label=st.name) as s:
+                                     api_key=cfg.api_key, label=st.name,
+                                     strict=cfg.strict) as s:
             ctx = s.info.get("context")
+            why = (s.info.get("parameters") or {}).get("baseline_reason", "requested")
             st.context = (f"{'×'.join(ctx['labels'].values())} r{ctx['revision']}" if ctx
-                          else "z₀")
+                          else "z₀" if why == "requested" else f"z₀ ({why})")
             st.unit = str(s.info.get("estimate_unit", "N"))
             name = str((s.info.get("label") or {}).get("name", "fsr"))
             st.label_name = "FSR" if name == "fsr" else name

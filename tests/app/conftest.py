@@ -106,11 +106,10 @@ def database(request: pytest.FixtureRequest, tmp_path: Path,
 
 
 def register_tiny(db: Database, store: LocalArtifactStore, backbone: Path,
-                  name: str = "tiny") -> None:
-    """Register the tiny backbone as ``name@1`` with alias ``production``."""
+                  name: str = "tiny", alias: str | None = "production") -> None:
+    """Register the tiny backbone as the next version of ``name`` with ``alias``."""
     Registry(db, store).register_version(name=name, bundle=Bundle.from_dir(backbone),
-                                         alias="production", alias_note="",
-                                         created_by="tests")
+                                         alias=alias, alias_note="", created_by="tests")
 
 
 def make_settings(tmp_path: Path, db: Database, **overrides: object) -> Settings:

@@ -63,7 +63,9 @@ def stream_bytes(env: Env, **ctx: str) -> bytes:
 def served(env: Env) -> dict[str, object]:
     return {"infer_ctx": infer_bytes(env, surface=SURFACE, tool=TOOL),
             "infer_base": infer_bytes(env),
-            "infer_other": infer_bytes(env, surface="steel", tool="hard"),
+            # strict: the 404 of a regime without a context (issue 31); without, z₀ answers
+            "infer_other": infer_bytes(env, surface="steel", tool="hard", strict=True),
+            "infer_other_z0": infer_bytes(env, surface="steel", tool="hard"),
             "stream_ctx": stream_bytes(env, surface=SURFACE, tool=TOOL),
             "stream_base": stream_bytes(env)}
 
@@ -77,6 +79,7 @@ def test_a_rejected_adaptation_changes_nothing_that_is_served(env: Env) -> None:
     before = served(env)
     assert before["infer_ctx"][0] == 200  # type: ignore[index]
     assert before["infer_other"][0] == 404  # type: ignore[index]
+    assert before["infer_other_z0"] == before["infer_base"]
 
     env.settings.adapt_gate, env.settings.adapt_margin = True, 0.99
     for surface, tool in ((SURFACE, TOOL), ("steel", "hard")):  # with and without a context

@@ -112,9 +112,16 @@ def test_unknown_model_version_and_context_are_404(env: Env) -> None:
     x = windows(1)
     assert c.post("/v2/models/nope/infer", json=infer_body(x)).status_code == 404
     assert c.get("/v2/models/tiny/versions/7").status_code == 404
-    r = c.post("/v2/models/tiny/infer", json=infer_body(x, surface="steel", tool="hard"))
+    # A regime without a context is served with z₀ (issue 31); strict asks for the 404.
+    r = c.post("/v2/models/tiny/infer", json=infer_body(x, surface="steel", tool="hard",
+                                                        strict=True))
     assert r.status_code == 404
     assert "adapt" in r.json()["error"]
+    r = c.post("/v2/models/tiny/infer", json=infer_body(x, surface="steel", tool="hard"))
+    assert r.status_code == 200
+    assert r.json()["parameters"] == {"context": "baseline", "baseline_reason": "none",
+                                      "requested_context": "surface=steel,tool=hard",
+                                      "out_of_distribution": False}
     r = c.post("/v2/models/tiny/infer", json=infer_body(x, context_id=999))
     assert r.status_code == 404
     assert c.get("/v2/models/tiny/versions/99999999999999999999").status_code == 404

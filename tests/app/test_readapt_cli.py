@@ -40,8 +40,9 @@ def test_readapt_uses_the_projects_gated_adapter(env: Env, cli: typer.Typer,
     job = wait_for_job(env.client, upload(env, files(range(10, 14), OFFSET_ADC),
                                           mode="z+readout").json()["id"])
     assert job["state"] == "succeeded", job
+    # tiny@2 as staging: production cannot move to a version without tiny@1's contexts.
     register_tiny(env.db, LocalArtifactStore(env.settings.registry.artifacts_dir),
-                  backbone_dir)  # type: ignore[arg-type]  # tiny@2
+                  backbone_dir, alias="staging")  # type: ignore[arg-type]
     done = json.loads(run(cli, "contexts", "readapt", "--from", "tiny@1", "--to", "tiny@2",
                           "--json"))
     assert [r["status"] for r in done] == ["rebuilt"], done

@@ -153,7 +153,8 @@ def test_imported_recordings_adapt_and_serve_a_context_by_its_labels(product: Pr
     assert answer["outputs"][0]["shape"] == [len(x)]
     rest = np.asarray(answer["outputs"][0]["data"], np.float32)
     baseline = c.post("/v2/models/mis-tool/infer", json={"inputs": body["inputs"]}).json()
-    assert baseline["parameters"] == {"context": "baseline"}
+    assert {k: baseline["parameters"][k] for k in ("context", "baseline_reason")} == {
+        "context": "baseline", "baseline_reason": "requested"}
     assert not np.allclose(baseline["outputs"][0]["data"], rest)
 
     with grpcclient.InferenceServerClient(p.grpc) as g:

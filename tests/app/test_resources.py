@@ -52,7 +52,7 @@ def test_register_a_version_by_upload_then_move_and_roll_back_the_alias(
     assert r.json()["from_version"] == 1
     assert r.json()["to_version"] == 2
     assert c.post("/v2/models/tiny/versions/production/infer", json={"inputs": [
-        {"name": "window", "shape": [1, 3, 24], "datatype": "FP32", "data": [0.0] * 72}]}
+        {"name": "window", "shape": [1, 64, 24], "datatype": "FP32", "data": [0.0] * 1536}]}
     ).json()["model_version"] == "2"
     r = c.put("/models/tiny/aliases/production", headers=env.admin, json={"rollback": True})
     assert r.json()["to_version"] == 1
@@ -95,7 +95,7 @@ def test_contexts_show_history_export_import_and_retire(env: Env) -> None:
     assert r.json()[0]["current"]["source"] == "imported"
     assert [h["revision"] for h in c.get(f"/contexts/{cid}/history").json()] == [1, 2]
     body = {"parameters": {"context_id": cid}, "inputs": [
-        {"name": "window", "shape": [1, 2, 24], "datatype": "FP32", "data": [0.0] * 48}]}
+        {"name": "window", "shape": [1, 64, 24], "datatype": "FP32", "data": [0.0] * 1536}]}
     assert c.post("/v2/models/tiny/infer", json=body).json()["parameters"][
         "context_revision"] == 2
     assert c.post(f"/contexts/{cid}/retire", headers=env.reader).status_code == 403

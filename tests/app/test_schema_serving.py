@@ -121,7 +121,8 @@ def test_infer_by_labels_answers_the_label_and_says_which_context(served: Served
     base = served.client.post("/v2/models/rig/infer", json=_body(x))
     assert base.status_code == 200, base.text
     out = base.json()
-    assert out["parameters"] == {"context": "baseline"}
+    assert out["parameters"] == {"context": "baseline", "baseline_reason": "requested",
+                                 "out_of_distribution": False}
     assert [o["name"] for o in out["outputs"]] == ["grip_torque"]
     assert out["outputs"][0]["shape"] == [3]
     np.testing.assert_allclose(out["outputs"][0]["data"], _direct(served, x, None), rtol=1e-5)
@@ -150,8 +151,8 @@ def test_infer_by_labels_answers_the_label_and_says_which_context(served: Served
     ({**LABELS, "context_id": 1}, (1, WINDOW, 3), None, 400, ("not both",)),
     ({"instrument": "Tool_A", "condition": "Pitch 2!"}, (1, WINDOW, 3), None, 400,
      ("condition",)),
-    ({"instrument": "Tool_A", "condition": "Roll_1"}, (1, WINDOW, 3), None, 404,
-     ("instrument=Tool_A,condition=Roll_1",)),
+    ({"instrument": "Tool_A", "condition": "Roll_1", "strict": True}, (1, WINDOW, 3), None,
+     404, ("instrument=Tool_A,condition=Roll_1",)),
     ({}, (1, WINDOW, 24), None, 400, ("[B, T, 3]", "jaw_angle, motor_current, cable_tension")),
     ({}, (1, WINDOW, 3), [{"name": "force_n"}], 400, ("unknown output", "grip_torque")),
 ], ids=["swab parameters", "missing label", "labels and id", "bad value", "no such context",

@@ -115,10 +115,13 @@ def test_context_switch_and_refusals_name_the_labels(served: tuple[str, np.ndarr
         assert "unknown context label" in err.value.message
         assert "instrument, condition, context_id" in err.value.message
         assert "keeps its context" in err.value.message
-        with pytest.raises(StreamError) as err:
-            s.set_context(context={"instrument": "Tool_A", "condition": "Roll_9"})
+        with pytest.raises(StreamError) as err:  # strict: the error (issue 31)
+            s.set_context(context={"instrument": "Tool_A", "condition": "Roll_9"}, strict=True)
         assert err.value.code == "not_found"
         assert len(s.send(x).adc) == 10
+        reply = s.set_context(context={"instrument": "Tool_A", "condition": "Roll_9"})
+        assert reply["context"] is None  # without strict: z₀, and why
+        assert reply["parameters"]["baseline_reason"] == "none"
     with pytest.raises(StreamError) as err, open_stream(url, "rig",
                                                        context={"condition": "Pitch_2"}):
         pass
@@ -151,9 +154,14 @@ def test_replay_cli_streams_with_the_trials_labels_or_context_options(
     assert "mN·m" in result.output
     assert "done" in result.output
     result = CliRunner().invoke(root, [*args, "--context", "instrument=Tool_A",
-                                       "--context", "condition=Roll_9"], env={"COLUMNS": "220"})
+                                       "--context", "condition=Roll_9", "--strict"],
+                                env={"COLUMNS": "220"})
     assert result.exit_code == 0, result.output
     assert "not_found" in result.output
+    result = CliRunner().invoke(root, [*args, "--context", "instrument=Tool_A",
+                                       "--context", "condition=Roll_9"], env={"COLUMNS": "220"})
+    assert result.exit_code == 0, result.output
+    assert "z₀ (none)" in result.output
     result = CliRunner().invoke(root, [*args, "--context", "instrument"])
     assert result.exit_code != 0
     assert "LABEL=VALUE" in result.output

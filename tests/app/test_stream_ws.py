@@ -127,7 +127,8 @@ def test_bad_frames_answer_errors_and_the_stream_goes_on(senv: StreamEnv,
             ({"type": "frame", "seq": 1, "samples": x[:5, :20].tolist()}, "bad_width"),
             (encode_binary(1, bad), "not_finite"),
             ({"type": "frame", "seq": 1, "samples": "nope"}, "bad_frame"),
-            ({"type": "context", "surface": "ice", "tool": "hard"}, "not_found"),
+            ({"type": "context", "surface": "ice", "tool": "hard", "strict": True},
+             "not_found"),
         ]
         for msg, code in cases:
             if isinstance(msg, bytes):
@@ -180,7 +181,7 @@ def test_protocol_violations_close_with_code_and_reason(client: Client, first: A
 
 def test_failed_open_keeps_the_socket_for_another_open(client: Client) -> None:
     with client.websocket_connect(PATH) as ws:
-        ws.send_json({"type": "open", "surface": "ice", "tool": "hard"})
+        ws.send_json({"type": "open", "surface": "ice", "tool": "hard", "strict": True})
         assert ws.receive_json()["code"] == "not_found"
         ws.send_json({"type": "open", "version": "7"})
         assert ws.receive_json()["code"] == "not_found"

@@ -103,7 +103,9 @@ def test_http_client_health_metadata_ready_versions_and_aliases(served: Served) 
         meta = c.get_server_metadata()
         assert meta["name"] == "tipforce"
         assert "binary_tensor_data" in meta["extensions"]
-        for name, version, expected in ((MODEL, "", "2"), (MODEL, "1", "1"),
+        # Unversioned: @production (issue 31's version policy); "latest": the newest ready.
+        for name, version, expected in ((MODEL, "", "1"), (MODEL, "latest", "2"),
+                                        (MODEL, "1", "1"),
                                         (MODEL, "production", "1"), (MODEL, "staging", "2"),
                                         (f"{MODEL}@production", "", "1")):
             m = c.get_model_metadata(name, version, headers=served.key)
@@ -185,7 +187,8 @@ def test_grpc_client_health_metadata_ready_versions_and_aliases(served: Served) 
         assert c.is_server_ready()
         meta = c.get_server_metadata(as_json=True)
         assert meta["name"] == "tipforce"
-        for name, version, expected in ((MODEL, "", "2"), (MODEL, "1", "1"),
+        for name, version, expected in ((MODEL, "", "1"), (MODEL, "latest", "2"),
+                                        (MODEL, "1", "1"),
                                         (MODEL, "production", "1"), (MODEL, "staging", "2"),
                                         (f"{MODEL}@staging", "", "2")):
             m = c.get_model_metadata(name, version, headers=headers, as_json=True)

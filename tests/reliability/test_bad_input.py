@@ -130,8 +130,10 @@ def _infer(env: Env, parameters: dict[str, Any], ref: str = "",
 
 
 def test_unknown_surface_tool_and_model_at_inference(renv: Env) -> None:
-    refused(renv, _infer(renv, {"surface": "ice", "tool": TOOL}), 404, "ice")
-    refused(renv, _infer(renv, {"surface": SURFACE, "tool": "brush"}), 404, "brush")
+    # strict: a regime without a context is a 404 (without it, z₀ answers; issue 31)
+    refused(renv, _infer(renv, {"surface": "ice", "tool": TOOL, "strict": True}), 404, "ice")
+    refused(renv, _infer(renv, {"surface": SURFACE, "tool": "brush", "strict": True}), 404,
+            "brush")
     refused(renv, _infer(renv, {"context_id": 999_999}), 404, "999999")
     refused(renv, _infer(renv, {}, model="nope"), 404, "nope")
 

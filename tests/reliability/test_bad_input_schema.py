@@ -106,8 +106,8 @@ def test_frames_of_the_swab_width_are_refused_and_the_stream_goes_on(rigenv: Env
     before = snapshot(rigenv.db, rigenv.settings.data_dir)
     x = rig_trial(14).features()[:10].astype(np.float32)
     with connect(rigenv.url.replace("http", "ws") + "/v2/models/rig/stream") as ws:
-        ws.send(json.dumps({"type": "open", "context": {"instrument": "Tool_A",
-                                                        "condition": "Base"}}))
+        ws.send(json.dumps({"type": "open", "strict": True,
+                            "context": {"instrument": "Tool_A", "condition": "Base"}}))
         opened = json.loads(ws.recv(timeout=10))
         assert opened["type"] == "error"  # no such context yet: the socket stays open
         assert "instrument=Tool_A,condition=Base" in opened["message"]

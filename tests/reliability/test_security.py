@@ -20,9 +20,9 @@ from tests.reliability.state import rows
 MUTATING = {"POST", "PUT", "PATCH", "DELETE"}
 #: POST routes that only read (inference computes, it stores nothing): they need "read".
 #: POSTs that change nothing stored: inference, and the dashboard's sign-in (it checks a
-#: key and sets a cookie; tests/app/test_dashboard.py covers it).
+#: key and sets a cookie; tests/app/test_dashboard.py covers it), Triton's repository index.
 READ_ONLY_POSTS = {"/v2/models/{name}/infer", "/v2/models/{name}/versions/{version}/infer",
-                   "/dashboard/login"}
+                   "/dashboard/login", "/v2/repository/index"}
 #: WebSocket routes and the scope they need: streaming is inference, a read.
 WEBSOCKETS = {"/v2/models/{name}/stream": "read"}
 

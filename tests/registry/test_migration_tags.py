@@ -31,7 +31,7 @@ def test_round_trip_with_a_deleted_version_and_tags(empty_engine: Engine,
                                                     tmp_path: Path) -> None:
     migrate.upgrade(empty_engine, BEFORE)
     migrate.upgrade(empty_engine)
-    assert NEW_TABLES <= set(inspect(empty_engine).get_table_names())
+    assert set(inspect(empty_engine).get_table_names()) >= NEW_TABLES
     db = Database(empty_engine)
     store = LocalArtifactStore(tmp_path / "artifacts")
     reg = Registry(db, store)

@@ -51,7 +51,8 @@ def test_a_move_that_drops_contexts_is_refused_with_their_keys(db: Database,
     with pytest.raises(ConflictError) as err:
         reg.set_alias(name="m", alias="production", version=2, moved_by="t")
     assert err.value.details["missing"] == ["surface=composite,tool=hard"]
-    assert "--readapt" in err.value.message and "force" in err.value.message
+    assert "--readapt" in err.value.message
+    assert "force" in err.value.message
     assert reg.get_model_version("m", "production").version == 1  # unchanged
     event = reg.set_alias(name="m", alias="production", version=2, moved_by="t", force=True)
     assert (event.from_version, event.to_version) == (1, 2)

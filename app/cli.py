@@ -29,6 +29,10 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # Plain click help, inherited by every subcommand: rich's option tables gave the help
+    # text a column of ~25 characters at 80 columns; click's gives it ~50 (and renders
+    # faster). tests/test_cli_width.py renders every help page at COLUMNS=80.
+    rich_markup_mode=None,
 )
 
 

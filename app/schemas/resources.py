@@ -291,8 +291,16 @@ class AdaptationPublic(Schema):
     attempts: int
     max_attempts: int
     error: str | None
-    rmse_before: float | None = Field(description="Support RMSE [ADC] under the baseline z₀.")
-    rmse_after: float | None = Field(description="Support RMSE [ADC] under the fitted context.")
+    rmse_before: float | None = Field(
+        description="In-sample RMSE [ADC] of z₀ on all K support trials.")
+    rmse_after: float | None = Field(
+        description="In-sample RMSE [ADC] of the fit on the same K trials (it saw them).")
+    cv_rmse_before: float | None = Field(
+        default=None, description="Leave-one-trial-out RMSE [ADC] of z₀ on the K support "
+                                  "trials (z₀ is fitted on nothing: the same figure).")
+    cv_rmse_after: float | None = Field(
+        default=None, description="Leave-one-trial-out RMSE [ADC] of the chosen fit on the "
+                                  "same trials: what the gate compares with cv_rmse_before.")
     decision: Literal["accepted", "rejected"] | None = Field(
         default=None, description="The validation gate's decision (state `rejected`: the "
                                   "context stayed as it was).")
@@ -318,6 +326,8 @@ class AdaptationPublic(Schema):
                    trials=_trials(inputs),
                    attempts=j.attempts, max_attempts=j.max_attempts, error=j.error,
                    rmse_before=res.get("rmse_before"), rmse_after=res.get("rmse_after"),
+                   cv_rmse_before=(res.get("validation") or {}).get("z0"),
+                   cv_rmse_after=(res.get("validation") or {}).get(res.get("mode") or "z"),
                    decision=res.get("decision", "accepted" if j.state == "succeeded" else None),
                    reason=res.get("reason"), fit_mode=res.get("mode"),
                    validation=ValidationPublic.parse(res.get("validation")),

@@ -12,6 +12,7 @@ from __future__ import annotations
 import typer
 
 from registry.cli import readapt as _readapt  # noqa: F401 (adds `contexts readapt`)
+from registry.cli import versions as _versions  # noqa: F401 (adds `models delete|tag`)
 from registry.cli.contexts import contexts_app
 from registry.cli.db import db_app
 from registry.cli.keys import keys_app

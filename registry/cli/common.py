@@ -135,7 +135,8 @@ def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence[Any]
 
     table = Table(title=escape(title))
     for col in columns:
-        table.add_column(col)
+        # fold: a long value (a digest, a reason) wraps in its cell instead of being cut
+        table.add_column(col, overflow="fold")
     for row in rows:
         # Escape: units like "[rad]" would otherwise be read as rich markup and vanish.
         table.add_row(*("" if v is None else escape(str(v)) for v in row))
@@ -219,6 +220,11 @@ def key_columns(items: Sequence[Any]) -> tuple[list[str], Callable[[Any], tuple[
         (labels,) = names
         return list(labels), lambda i: tuple(i.labels.values())
     return ["context"], lambda i: (i.context_key,)
+
+
+def rmse(value: float | None) -> str:
+    """Return an RMSE figure as a table shows it (one decimal; – when absent)."""
+    return "–" if value is None else f"{value:.1f}"
 
 
 def regime(labels: Mapping[str, str], key: str) -> str:

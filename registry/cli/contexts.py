@@ -22,6 +22,7 @@ from registry.cli.common import (
     print_json,
     print_table,
     regime,
+    rmse,
     when,
     who,
 )
@@ -42,6 +43,13 @@ def _cv(validation: dict[str, Any] | None, mode: str | None = None) -> str:
     if validation.get("current") is not None:
         text += f", current {validation['current']:.1f}"
     return text
+
+
+def _figures(rev: Any) -> str:
+    """Return a revision's before → after RMSE, cross-validated when the gate measured it."""
+    if rev.validation:
+        return _cv(rev.validation, "z+readout" if rev.readout else "z") + " cv"
+    return f"{rmse(rev.rmse_before)} → {rmse(rev.rmse_after)} in-sample"
 
 
 def _z(z: tuple[float, ...]) -> str:
@@ -69,14 +77,14 @@ def list_cmd(model: str | None = MODEL_OPTION,
         print_json(contexts)
         return
     columns, key = key_columns(contexts)
-    print_table("Contexts", ["id", "model", *columns, "status", "rev", "source",
-                             "rmse before→after", "CV RMSE (gate)", "z"], [
-        (c.id, f"{c.model_name}@{c.model_version}", *key(c), c.status,
-         c.current_revision, c.current.source if c.current else "",
-         f"{c.current.rmse_before}→{c.current.rmse_after}" if c.current else "",
-         _cv(c.current.validation, "z+readout" if c.current.readout else "z")
-         if c.current else "",
-         _z(c.current.z) if c.current else "") for c in contexts])
+    # Fits 80 columns: the figures rounded, z only in `contexts show`.
+    print_table("Contexts", ["id", "model", *columns, "rev", "source", "RMSE [ADC]"], [
+        (c.id, f"{c.model_name}@{c.model_version}", *key(c),
+         f"{c.current_revision}" + ("" if c.status == "active" else f" {c.status}"),
+         c.current.source if c.current else "", _figures(c.current) if c.current else "")
+        for c in contexts])
+    typer.echo("RMSE: the gate's leave-one-trial-out figures on the support trials, "
+               "z₀ → the fit (cv); in-sample when the revision has no gate figures")
 
 
 @contexts_app.command("show")
@@ -97,7 +105,7 @@ def show_cmd(context_id: int = typer.Argument(..., help="Context id."),
         ("status", ctx.status),
         ("current revision", cur.revision if cur else None),
         ("source", cur.source if cur else None), ("z", _z(cur.z) if cur else None),
-        ("rmse before / after", f"{cur.rmse_before} / {cur.rmse_after}" if cur else None),
+        ("RMSE before → after", _figures(cur) if cur else None),
         ("cross-validated (gate)", _cv(cur.validation, "z+readout" if cur.readout else "z")
          if cur else None),
         ("support trials", len(cur.support_digests) if cur else 0),
@@ -117,9 +125,9 @@ def history_cmd(context_id: int = typer.Argument(..., help="Context id."),
     if as_json:
         print_json(revisions)
         return
-    print_table(f"History of context {context_id}", ["rev", "current", "source", "rmse before",
-                                                     "rmse after", "trials", "when", "by"], [
-        (r.revision, "*" if r.is_current else "", r.source, r.rmse_before, r.rmse_after,
+    print_table(f"History of context {context_id}", ["rev", "source", "RMSE [ADC]", "K",
+                                                     "when", "by"], [
+        (f"{r.revision}{' *' if r.is_current else ''}", r.source, _figures(r),
          len(r.support_digests), when(r.created_at), r.created_by) for r in revisions])
 
 
@@ -248,3 +256,29 @@ def revert_cmd(context_id: int = typer.Argument(..., help="Context id."),
         print_json(ctx)
     else:
         typer.echo(f"context {ctx.id}: revision {ctx.current_revision} now copies {revision}")
+
+
+@contexts_app.command("tag")
+@handle_errors
+def tag_cmd(context_id: int = typer.Argument(..., help="Context id."),
+            key: str = typer.Argument(..., help="Tag key, e.g. ticket."),
+            value: str | None = typer.Argument(None, help="Value (omit with --delete)."),
+            delete: bool = typer.Option(False, "--delete", help="Remove the tag."),
+            by: str | None = BY_OPTION, as_json: bool = JSON_OPTION) -> None:
+    """Set (or with --delete remove) a tag on a context; print its tags."""
+    from registry.cli.common import open_registry
+    from registry.errors import InvalidError
+
+    if delete == (value is not None):
+        raise InvalidError("give a VALUE, or --delete without one")
+    with open_registry() as registry:
+        if delete:
+            ctx = registry.delete_context_tag(context_id=context_id, key=key)
+        else:
+            assert value is not None
+            ctx = registry.set_context_tag(context_id=context_id, key=key, value=value,
+                                           set_by=who(by))
+    if as_json:
+        print_json(ctx.tags)
+    else:
+        print_table(f"Tags of context {ctx.id}", ["key", "value"], sorted(ctx.tags.items()))

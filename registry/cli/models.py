@@ -195,30 +195,49 @@ def alias_cmd(
     version: int | None = typer.Argument(None, help="Version to point at."),
     rollback: bool = typer.Option(False, "--rollback", help="Move back to the previous one."),
     delete: bool = typer.Option(False, "--delete", help="Remove the alias."),
+    readapt: bool = typer.Option(
+        False, "--readapt", help="First re-adapt onto VERSION the contexts it lacks."),
+    force: bool = typer.Option(
+        False, "--force", help="Move even if contexts are lost (served with z₀ then)."),
     note: str = typer.Option("", "--note", help="Why (kept in the history)."),
     by: str | None = BY_OPTION,
     as_json: bool = JSON_OPTION,
 ) -> None:
-    """Point an alias at a version, roll it back, or delete it; every move is recorded."""
+    """Point an alias at a version, roll it back, or delete it; every move is recorded.
+
+    A move to a version that lacks contexts the alias's version serves is refused, with
+    their keys, unless --readapt rebuilds them first (from their stored support trials,
+    through the gated adapter) or --force moves it anyway.
+    """
     from registry.errors import InvalidError
 
     if sum((version is not None, rollback, delete)) != 1:
         raise InvalidError("give exactly one of VERSION, --rollback or --delete")
+    if readapt and version is None:
+        raise InvalidError("--readapt goes with a VERSION")
+    results: list[Any] = []
     with open_registry() as registry:
         if rollback:
             event = registry.rollback_alias(name=name, alias=alias, moved_by=who(by),
-                                            note=note)
+                                            note=note, force=force)
         elif delete:
             event = registry.delete_alias(name=name, alias=alias, moved_by=who(by), note=note)
+        elif readapt:
+            assert version is not None
+            event, results = registry.promote(name=name, alias=alias, version=version,
+                                              moved_by=who(by), note=note, force=force)
         else:
             assert version is not None
             event = registry.set_alias(name=name, alias=alias, version=version,
-                                       moved_by=who(by), note=note)
+                                       moved_by=who(by), note=note, force=force)
     if as_json:
-        print_json(event)
-    else:
-        typer.echo(f"{name}@{alias}: {event.from_version or '-'} → {event.to_version or '-'}"
-                   f" ({event.action})")
+        print_json({"event": event, "readapted": results} if readapt else event)
+        return
+    for r in results:
+        typer.echo(f"re-adapt {r.context_key}: {r.status}" + (f" ({r.reason})" if r.reason
+                                                              else ""))
+    typer.echo(f"{name}@{alias}: {event.from_version or '-'} → {event.to_version or '-'}"
+               f" ({event.action})")
 
 
 @models_app.command("history")

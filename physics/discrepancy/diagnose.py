@@ -51,6 +51,9 @@ class Diagnosis:
     whiteness_before: dict[str, float]
     whiteness_after: dict[str, float]
     scores: list[dict[str, float]] = field(default_factory=list)
+    #: Per selection step: free-run held-out RMSE of the top candidates, what decided.
+    free_runs: list[dict[str, float]] = field(default_factory=list)
+    decided: list[str] = field(default_factory=list)
     #: swab only: the simulator patch (``physics.discrepancy.swab.simulator_patch``).
     patch: dict[str, object] | None = None
 
@@ -140,4 +143,4 @@ def diagnose_problem(prob: Problem, cfg: SelectConfig | None = None,
         segments=segments(prob, r0, load), channels=channels,
         holdout_before=_rmse(r0[h]), holdout_after=_rmse(r1[h]),
         whiteness_before=whiteness(r0[h]).to_dict(), whiteness_after=whiteness(r1[h]).to_dict(),
-        scores=sel.scores)
+        scores=sel.scores, free_runs=sel.free_runs, decided=sel.decided)

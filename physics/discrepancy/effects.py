@@ -46,11 +46,11 @@ GATE_TEXT = {"late": "late (t > T/2)", "early": "early (t < T/2)", "high": "x ab
 
 def prepared(variants: list[Variant], prob: Problem) -> list[Variant]:
     """Return variants whose columns went through the problem's prefilter (if it has one)."""
-    if prob.colfilter is None:
+    if prob.colfilters is None:
         return variants
     return [Variant(effect=v.effect, label=v.label, cols=prob.prepare(v.cols), lb=v.lb,
                     ub=v.ub, names=v.names, transform=v.transform, params=dict(v.params),
-                    gate=v.gate) for v in variants]
+                    gate=v.gate, recipe=dict(v.recipe), raw=v.cols) for v in variants]
 
 
 def gated(variants: list[Variant], prob: Problem) -> list[Variant]:

@@ -143,14 +143,27 @@ def _sse(cols: list[F64], r: F64, rows: NDArray[np.bool_]) -> float:
     return float(res @ res)
 
 
-def anchor(prob: Problem, r: F64) -> Anchor:
-    """Return where a decay in the residual r starts, and whether its size follows the steps."""
+#: The scaling test needs few load changes: with many, one free amplitude per change is
+#: a large model that fits noise, and the comparison says nothing.
+MAX_SCALING_EVENTS = 8
+
+
+def anchor(prob: Problem, r: F64, load: F64 | None = None) -> Anchor:
+    """Return where a decay in the residual r starts, and whether its size follows the steps.
+
+    ``load`` (default: the motion) is what the step sizes are read on: for the swab
+    replay, the predicted force, since the sensor's load is not proportional to the
+    penetration.
+    """
     slices = prob.file_slices()
     # A file that starts held under load carries the memory of a load change before it:
     # count its first sample as one (step: the load it starts at).
     loaded = [Event(f, sl.start, sl.start + 1, float(prob.x[sl.start]))
               for f, sl in enumerate(slices) if starts_loaded(prob, sl)]
     evs = sorted(loaded + events(prob), key=lambda e: e.start)
+    if load is not None:
+        evs = [Event(e.file, e.start, e.stop, float(load[e.stop - 1] - load[e.start]))
+               for e in evs]
     T = max(float(prob.t[s][-1]) for s in slices)
     taus = np.geomspace(max(20 * prob.dt, 1e-3 * T), T, 6)
     rows = ~prob.holdout_mask & ~moving(prob)
@@ -174,7 +187,7 @@ def anchor(prob: Problem, r: F64) -> Anchor:
     s_start = _sse(start, r, rows) / total
     sizes = np.abs([e.step for e in evs])
     scales: bool | None = None
-    if len(evs) >= 2 and float(sizes.max()) >= 1.5 * float(sizes.min()):
+    if 2 <= len(evs) <= MAX_SCALING_EVENTS and float(sizes.max()) >= 1.5 * float(sizes.min()):
         s_free = _sse(free, r, rows) / total
         scales = bool(s_event <= s_free + 0.1 * (1.0 - s_free))
     if evs and s_event <= 0.5 * s_start and s_start - s_event >= CLEAR and scales is not False:

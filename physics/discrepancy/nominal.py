@@ -10,36 +10,17 @@ plain finite differences of a noisy position are mostly noise.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
 
+from physics.discrepancy.builder import LUMPED_TERMS, LumpedBuilder, LumpedSpec
+from physics.discrepancy.derivatives import prefilter_choice
 from physics.discrepancy.fitting import Design, fit_design
-from physics.discrepancy.problem import DiagnosisError, Problem, Recording, Terms, make_blocks
-from physics.discrepancy.signals import (
-    F64,
-    SG_WINDOWS,
-    delay,
-    savgol_derivatives,
-    spectral_filter,
-)
+from physics.discrepancy.problem import DiagnosisError, Problem, Recording, make_blocks
+from physics.discrepancy.signals import F64, SG_WINDOWS, delay
 
-LUMPED_TERMS = ("mass", "damper", "spring", "offset")
-
-
-@dataclass(frozen=True)
-class LumpedSpec:
-    """Which lumped terms the nominal model has, and which of them have fixed values."""
-
-    terms: tuple[str, ...]
-    values: dict[str, float]
-
-    @property
-    def free(self) -> tuple[str, ...]:
-        return tuple(t for t in self.terms if t not in self.values)
-
+__all__ = ["LUMPED_TERMS", "LumpedSpec", "lumped_problem", "parse_nominal"]
 
 def parse_nominal(spec: str) -> tuple[str, LumpedSpec | None]:
     """Parse ``swab`` or ``lumped[:term[=value],...]`` into its kind and lumped terms."""
@@ -73,17 +54,14 @@ def parse_nominal(spec: str) -> tuple[str, LumpedSpec | None]:
     return "lumped", LumpedSpec(terms=tuple(terms), values=values)
 
 
-def _term(name: str, x: F64, v: F64, a: F64) -> F64:
-    return {"mass": a, "damper": v, "spring": x, "offset": np.ones_like(x)}[name]
-
-
 def lumped_problem(recs: list[Recording], spec: LumpedSpec, *, holdout: float,
                    inputs: tuple[str, ...] = (), measured: str = "y",
-                   motion: str = "x", force: dict[str, float | str] | None = None) -> Problem:
-    """Stack recordings into a lumped-model problem, choosing the derivative window.
+                   motion: str = "x", force: dict[str, object] | None = None) -> Problem:
+    """Stack recordings into a lumped-model problem, choosing each one's derivatives.
 
-    ``force`` (``{"window": w}``, plus ``"cutoff_hz"`` for a prefilter) skips the choice and
-    builds the problem as a report says it was built (``tipforce diagnose apply``).
+    ``force`` (``{"window": w}`` or ``{"windows": [...]}``, plus ``"cutoff_hz"`` /
+    ``"cutoffs_hz"`` for a prefilter) skips the choice and builds the problem as a report
+    says it was built (``tipforce diagnose apply``).
     """
     for r in recs:
         if r.x is None:
@@ -94,117 +72,67 @@ def lumped_problem(recs: list[Recording], spec: LumpedSpec, *, holdout: float,
     dt = float(np.median(dts))
     if any(abs(d - dt) > 0.05 * dt for d in dts):
         raise DiagnosisError(f"recordings have different sample rates ({dts}); resample first")
-    block, hold, train, fold = make_blocks([len(r.y) for r in recs], holdout)
-    file_id = np.concatenate([np.full(len(r.y), i) for i, r in enumerate(recs)]).astype(np.int64)
-    y = np.concatenate([r.y for r in recs])
-    raw_x = np.concatenate([r.x for r in recs if r.x is not None])
-    t = np.concatenate([r.t - r.t[0] for r in recs])
     known = []
     for name in inputs:
         if not any(name in r.columns for r in recs):
             raise DiagnosisError(f"--input {name!r} is not a column of any recording")
         # A file without the column had no such input applied (e.g. no external pulses).
         known.append(np.concatenate([r.columns.get(name, np.zeros(len(r.y))) for r in recs]))
-
-    def build(window: int) -> Problem:
-        parts = [savgol_derivatives(r.x, dt, window) for r in recs if r.x is not None]
-        x, v, a = (np.concatenate([p[i] for p in parts]) for i in range(3))
-        free_names = list(spec.free) + [f"input:{n}" for n in inputs]
-        free_cols = [_term(n, x, v, a) for n in spec.free] + known
-        refit_names = [n for n in spec.terms if n in spec.values]
-        refit_cols = [_term(n, x, v, a) for n in refit_names]
-        base = np.zeros_like(y)
-        for n in refit_names:
-            base = base + spec.values[n] * _term(n, x, v, a)
-        prob = Problem(
-            files=[r.name for r in recs], file_id=file_id, t=t, dt=dt, y=y, base=base,
-            free=Terms(free_names, _stack(free_cols, len(y))),
-            refit=Terms(refit_names, _stack(refit_cols, len(y)),
-                        {n: spec.values[n] for n in refit_names}),
-            x=x, v=v, a=a, normal=None, phase=None, block=block, holdout_blocks=hold,
-            train_blocks=train, fold=fold, measured=measured, motion=motion,
-            nominal_kind="lumped")
-        prob.pin_event_blocks(raw_x)
-        return prob
-
-    def build_prefiltered(cutoff: float, window: int) -> Problem:
-        """The same problem with every side of the equation through one low-pass.
-
-        The effect banks see the motion through a wider low-pass (3× the cutoff): their
-        columns are nonlinear in it and are filtered after they are formed, the way the
-        force was; the same filter on x first would drop the harmonics a nonlinearity makes.
-        """
-        prob = build(window)
-        wide = min(3.0 * cutoff, 0.45 / dt)
-        prob.x, prob.v, prob.a = (
-            np.concatenate([spectral_filter(r.x, dt, wide, k) for r in recs if r.x is not None])
-            for k in range(3))
-        sl = prob.file_slices()
-        filt = partial(spectral_filter, dt=dt, cutoff=cutoff)
-        x, v, a = (np.concatenate([spectral_filter(r.x, dt, cutoff, k) for r in recs
-                                   if r.x is not None]) for k in range(3))
-        weight = np.ones(len(y))
-        edge = int(min(np.ceil(2.0 / (cutoff * dt)), min(s.stop - s.start for s in sl) // 10))
-        for s in sl:
-            weight[s.start:s.start + edge] = 0.0
-            weight[s.stop - edge:s.stop] = 0.0
-        free_cols = [_term(n, x, v, a) for n in spec.free] + [prob.per_file(filt, k)
-                                                             for k in known]
-        refit_cols = [_term(n, x, v, a) for n in prob.refit.names]
-        base = np.zeros_like(y)
-        for n in prob.refit.names:
-            base = base + spec.values[n] * _term(n, x, v, a)
-        w = weight[:, None]
-        prob.free = Terms(prob.free.names, _stack(free_cols, len(y)) * w)
-        prob.refit = Terms(prob.refit.names, _stack(refit_cols, len(y)) * w, prob.refit.values)
-        prob.y = prob.per_file(filt, y) * weight
-        prob.base = base * weight
-        prob.colfilter, prob.weight = filt, weight
-        return prob
-
+    build = LumpedBuilder(recs=recs, spec=spec, inputs=inputs, known=known, dt=dt,
+                          blocks=make_blocks([len(r.y) for r in recs], holdout),
+                          measured=measured, motion=motion)
+    n = len(recs)
     if force is not None:
-        window = int(force["window"])
-        if "cutoff_hz" in force:
-            prob = build_prefiltered(float(force["cutoff_hz"]), window)
-        else:
-            prob = build(window)
-        prob.window = window
-        prob.nominal_parameters = dict(prob.refit.values)
-        return prob
-
-    plain: dict[int, float] = {}
-    lagged: dict[int, float] = {}
-    built: dict[int, Problem] = {}
+        return _forced(build, force, n)
+    plain: dict[int, F64] = {}
+    lagged: dict[int, F64] = {}
     for window in SG_WINDOWS:
         if window >= min(len(r.y) for r in recs) // 2:
             break
-        prob = build(window)
-        built[window] = prob
-        plain[window] = _window_score(prob, lagged=False)
-        lagged[window] = _window_score(prob, lagged=True)
-    if not built:
+        prob = build.savgol([window] * n)
+        plain[window] = _window_scores(prob, lagged=False)
+        lagged[window] = _window_scores(prob, lagged=True)
+    if not plain:
         raise DiagnosisError("recordings too short for a derivative estimate")
-    # Ties (within 0.1 %) go to the shortest window: it smears load events least.
-    top = min(plain.values())
-    w0 = min(w for w in plain if plain[w] <= top * 1.001)
-    w1 = min(lagged, key=lambda w: lagged[w])
-    prob = built[w0]
-    prob.window = w0
+    # Per recording; ties (within 0.1 %) go to the shortest window: it smears load events
+    # least.
+    w0, w1 = [], []
+    for i in range(n):
+        top = min(plain[w][i] for w in plain)
+        w0.append(min(w for w in plain if plain[w][i] <= top * 1.001))
+        w1.append(min(lagged, key=lambda w: lagged[w][i]))
+    prob = build.savgol(w0)
     if w1 != w0:
         # A lag in the measured signal makes over-smoothed derivatives look best; the lag
-        # candidate is also scored with the window chosen as if short delays were modelled.
-        prob.alt = built[w1]
-        prob.alt.window = w1
+        # candidate is also scored with the windows chosen as if short delays were modelled.
+        prob.alt = build.savgol(w1)
         prob.alt.nominal_parameters = dict(prob.refit.values)
     prob.nominal_parameters = dict(prob.refit.values)
-    prob.derivatives = {"method": "savgol", "window_samples": w0,
-                        "cv_unexplained": round(_unexplained(prob, plain[w0]), 6)}
-    svf = _prefilter_choice(recs, prob, partial(build_prefiltered, window=w0))
+    total = float(sum(plain[w][i] for i, w in enumerate(w0)))
+    prob.derivatives = {"method": "savgol", "window_samples": w0[0] if len(set(w0)) == 1
+                        else w0, "cv_unexplained": round(_unexplained(prob, total), 6)}
+    svf = prefilter_choice(recs, prob, build, w0)
     return svf if svf is not None else prob
 
 
-def _window_score(prob: Problem, *, lagged: bool) -> float:
-    """Return the cross-validated error of the nominal regressors (and delayed copies)."""
+def _forced(build: LumpedBuilder, force: dict[str, object], n: int) -> Problem:
+    """Build the problem with the derivatives a report names."""
+    raw_w = force.get("windows", [force.get("window", SG_WINDOWS[0])] * n)
+    windows = [int(str(w)) for w in raw_w] if isinstance(raw_w, list) else [int(str(raw_w))] * n
+    if len(windows) != n:
+        windows = [windows[0]] * n
+    cut = force.get("cutoffs_hz", [force["cutoff_hz"]] * n if "cutoff_hz" in force else None)
+    if isinstance(cut, list) and any(c is not None for c in cut):
+        cutoffs = [None if c is None else float(str(c)) for c in cut]
+        prob = build.prefiltered((cutoffs * n)[:n] if len(cutoffs) != n else cutoffs, windows)
+    else:
+        prob = build.savgol(windows)
+    prob.nominal_parameters = dict(prob.refit.values)
+    return prob
+
+
+def _window_scores(prob: Problem, *, lagged: bool) -> F64:
+    """Return each recording's cross-validated error of the nominal regressors (+ delays)."""
     both = np.column_stack([prob.free.matrix, prob.refit.matrix])
     if lagged:
         both = np.column_stack([both] + [
@@ -212,7 +140,13 @@ def _window_score(prob: Problem, *, lagged: bool) -> float:
     p = both.shape[1]
     design = Design(A=both, target=prob.y, offset=np.zeros(prob.n), lb=np.full(p, -np.inf),
                     ub=np.full(p, np.inf), labels=[str(i) for i in range(p)])
-    return fit_design(prob, design).cv_total
+    cv = fit_design(prob, design).cv
+    # The file of each training block (blocks are contiguous runs inside one file).
+    first = {int(b): int(prob.file_id[np.argmax(prob.block == b)]) for b in prob.train_blocks}
+    out = np.zeros(len(prob.files))
+    for b, e in zip(prob.train_blocks, cv, strict=True):
+        out[first[int(b)]] += float(e)
+    return out
 
 
 def _unexplained(prob: Problem, cv_total: float) -> float:
@@ -220,76 +154,3 @@ def _unexplained(prob: Problem, cv_total: float) -> float:
     train = np.isin(prob.block, prob.train_blocks)
     yt = prob.y[train]
     return cv_total / (float(np.sum((yt - yt.mean()) ** 2)) or 1.0)
-
-
-def _motion_band(recs: list[Recording], dt: float) -> float:
-    """Return the frequency below which 99 % of the (detrended) motion's power lies."""
-    out = 0.0
-    for r in recs:
-        assert r.x is not None
-        n = len(r.x)
-        power = np.abs(np.fft.rfft(r.x - np.linspace(r.x[0], r.x[-1], n))) ** 2
-        f = np.fft.rfftfreq(n, dt)
-        cum = np.cumsum(power) / (float(power.sum()) or 1.0)
-        out = max(out, float(f[min(int(np.searchsorted(cum, 0.99)), len(f) - 1)]))
-    return out
-
-
-#: Prefiltered equation error replaces the smoothed derivatives only when the parameters
-#: fitted with the latter miss the prefiltered equation by this much (share of variance)
-#: and by this factor: biased derivatives, not noise, then dominate the nominal residual.
-PREFILTER_MARGIN = 0.25
-PREFILTER_FACTOR = 2.0
-
-
-def _prefilter_choice(recs: list[Recording], sg: Problem,
-                      build: Callable[[float], Problem]) -> Problem | None:
-    """Return the prefiltered problem when the data say the smoothed derivatives are biased.
-
-    Smoothed derivatives attenuate ẍ and ẋ in band while the measured force is left as it
-    is, which for a lightly damped resonance sampled ~10× above it wipes out the very
-    nonlinearity being sought. The check is on held-in data and needs no model of the
-    effect: the nominal parameters fitted with the Savitzky–Golay derivatives are put into
-    the prefiltered equation (the same low-pass on force and on every term, derivatives
-    taken exactly in the frequency domain). If the derivatives were sound, those
-    parameters fit it about as well as its own least-squares fit does.
-    """
-    dt = sg.dt
-    nyquist = 0.5 / dt
-    lo = _motion_band(recs, dt)
-    if lo <= 0 or lo >= 0.8 * nyquist:
-        return None
-    sg_train = ~sg.holdout_mask
-    coef, *_ = np.linalg.lstsq(sg.free.matrix[sg_train], (sg.y - sg.base)[sg_train],
-                               rcond=None)
-    scores: dict[float, tuple[float, float, Problem]] = {}
-    for cutoff in np.geomspace(lo, 0.8 * nyquist, 4):
-        prob = build(float(cutoff))
-        B = prob.free.matrix
-        train = ~prob.holdout_mask
-        yt = (prob.y - prob.base)[train]
-        own, *_ = np.linalg.lstsq(B[train], yt, rcond=None)
-        den = float(np.sum((yt - yt.mean()) ** 2)) or 1.0
-        u_own = float(np.sum((yt - B[train] @ own) ** 2)) / den
-        u_sg = float(np.sum((yt - B[train] @ coef) ** 2)) / den
-        scores[float(cutoff)] = (u_own, u_sg, prob)
-    best = min(scores, key=lambda c: scores[c][0])
-    u_own, u_sg, prob = scores[best]
-    sg.derivatives["prefilter_check"] = {
-        f"{c:.4g} Hz": {"own_fit": round(a, 5), "savgol_parameters": round(b, 5)}
-        for c, (a, b, _) in scores.items()}
-    if u_sg - u_own < PREFILTER_MARGIN or u_sg < PREFILTER_FACTOR * u_own:
-        return None
-    prob.window = sg.window
-    prob.nominal_parameters = dict(prob.refit.values)
-    prob.derivatives = {
-        "method": "prefilter", "cutoff_hz": round(best, 6),
-        "why": (f"the mass/damper/spring fitted with smoothed derivatives leave "
-                f"{100 * u_sg:.0f} % of the prefiltered force unexplained, its own fit "
-                f"{100 * u_own:.0f} %: the smoothed derivatives are biased here"),
-        "savgol": {k: v for k, v in sg.derivatives.items()}}
-    return prob
-
-
-def _stack(cols: list[F64], n: int) -> F64:
-    return np.column_stack(cols) if cols else np.zeros((n, 0))

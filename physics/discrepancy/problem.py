@@ -76,20 +76,27 @@ class Problem:
     nominal_parameters: dict[str, float] = field(default_factory=dict)
     extras: dict[str, F64] = field(default_factory=dict)
     orient: float = 1.0  # +1 when the measured signal is the force that drives the motion
-    window: int = 0  # Savitzky–Golay window of the derivatives, samples
+    window: int = 0  # Savitzky–Golay window of the derivatives, samples (the widest file's)
+    windows: list[int] = field(default_factory=list)  # ... of each recording
     alt: Problem | None = None  # the same data with derivatives for a lagged sensor
+    #: With a prefilter: the same recordings unfiltered (smoothed derivatives), where a
+    #: model fitted in the prefiltered equation is run from the input alone (free run).
+    raw: Problem | None = None
     #: How ẋ, ẍ were estimated and why (savgol or prefilter, the cross-validated scores).
     derivatives: dict[str, object] = field(default_factory=dict)
     #: With a state-variable prefilter, every column an effect adds goes through it (per
-    #: file, times the edge weight) exactly as the target and the nominal columns did.
-    colfilter: Callable[[F64], F64] | None = None
+    #: file, times the edge weight) exactly as the target and the nominal columns did;
+    #: one filter per recording, None for a recording that kept smoothed derivatives.
+    colfilters: list[Callable[[F64], F64] | None] | None = None
     weight: F64 | None = None  # (N,) row weight; 0 where the prefilter's edges ring
 
     def prepare(self, cols: F64) -> F64:
         """Return effect columns as this problem's target sees them (prefiltered if any)."""
-        if self.colfilter is None or cols.size == 0:
+        if self.colfilters is None or cols.size == 0:
             return cols
-        out = self.per_file(self.colfilter, cols)
+        out = np.concatenate([fn(cols[s]) if fn is not None else cols[s]
+                              for fn, s in zip(self.colfilters, self.file_slices(),
+                                               strict=True)], axis=0)
         return out * (self.weight[:, None] if out.ndim == 2 else self.weight) \
             if self.weight is not None else out
 

@@ -44,17 +44,32 @@ def to_report(d: Diagnosis) -> dict[str, Any]:
         "alternatives": [{k: (_num(v, 4) if isinstance(v, float) else v) for k, v in a.items()}
                          for a in d.alternatives],
         **({"derivatives": d.derivatives} if d.derivatives else {}),
+        "scoring": scoring(d),
         **({"model": model_section(d)} if prob.nominal_kind == "lumped" and prob.spec else {}),
     }
+
+
+def scoring(d: Diagnosis) -> list[dict[str, Any]]:
+    """Return, per selection step, both scores of the top candidates and which decided."""
+    out = []
+    for i, runs in enumerate(d.free_runs):
+        gains = d.scores[i] if i < len(d.scores) else {}
+        out.append({"equation_error_cv_gain": {k: _num(gains.get(k, 0.0), 4) for k in runs},
+                    "free_run_holdout_rmse": {k: _num(v, 6) for k, v in runs.items()},
+                    "decided_by": d.decided[i] if i < len(d.decided) else "equation error"})
+    return out
 
 
 def model_section(d: Diagnosis) -> dict[str, Any]:
     """Return what `tipforce diagnose apply` needs to recompute the corrected prediction."""
     prob = d.prob
     work = d.selection.prob or prob
-    built: dict[str, float | str] = {"window": work.window}
-    if work.derivatives.get("method") == "prefilter":
-        built["cutoff_hz"] = float(str(work.derivatives["cutoff_hz"]))
+    built: dict[str, object] = {"window": work.window, "windows": list(work.windows)}
+    if work.colfilters is not None:
+        per_file = work.derivatives.get("per_file", [])
+        cut = {str(f["file"]): f.get("cutoff_hz") for f in per_file if isinstance(f, dict)} \
+            if isinstance(per_file, list) else {}
+        built["cutoffs_hz"] = [cut.get(name) for name in work.files]
     return {
         "nominal": prob.spec, "measured": prob.measured, "motion": prob.motion,
         "built": built, "refit": bool(prob.refit.names),
@@ -86,6 +101,10 @@ def summary(d: Diagnosis) -> list[str]:
                      f"(cuts {100 * float(a['cv_gain']):.0f} % vs "
                      f"{100 * float(a['chosen_cv_gain']):.0f} %) — to tell them apart: "
                      f"{a['experiment']}")
+    for i, (runs, how) in enumerate(zip(d.free_runs, d.decided, strict=False), 1):
+        if runs:
+            text = ", ".join(f"{k} {v:.4g}" for k, v in runs.items())
+            lines.append(f" step {i}: decided by {how}; free-run held-out RMSE {text}")
     if d.derivatives:
         dv = d.derivatives
         how = (f"prefilter at {dv.get('cutoff_hz')} Hz ({dv.get('why')})"

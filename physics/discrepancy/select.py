@@ -17,6 +17,7 @@ import numpy as np
 from physics.discrepancy.effects import EFFECTS, Context, Variant, gated, prepared
 from physics.discrepancy.events import anchor, moving_share
 from physics.discrepancy.fitting import Base, Design, Fit, base_of, fit_augmented, fit_design
+from physics.discrepancy.freerun import free_run, ranked_by_both
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
 
@@ -64,6 +65,10 @@ class Selection:
     scores: list[dict[str, float]] = field(default_factory=list)  # per step: effect → gain
     refit: bool = False
     prob: Problem | None = None  # the problem the steps were fitted on (see Problem.alt)
+    #: Per step: the held-out RMSE of the top candidates run from the input alone, and
+    #: what decided the step (equation error, free run, or the load-event evidence).
+    free_runs: list[dict[str, float]] = field(default_factory=list)
+    decided: list[str] = field(default_factory=list)
 
     @property
     def final(self) -> Fit:
@@ -161,6 +166,8 @@ def _fit_with(prob: Problem, base: Base, chosen: list[Variant], var: Variant,
     return fit_augmented(prob, base, var.cols, var.lb, var.ub, labels)
 
 
+#: Candidates (best equation error first) that are also run from the input alone.
+FREE_RUN_TOP = 3
 #: Effects that need motion (``Effect.needs_motion``) are offered when at least this share
 #: of a lumped record is taken while the motion moves.
 MIN_MOVING = 0.05
@@ -184,7 +191,8 @@ def _memory_choice(prob: Problem, current: Fit, order: list[str], top: str,
                   and kind and EFFECTS[k].memory != kind and gains[k] >= cfg.min_gain), None)
     if other is None:
         return top, "equation error", "", []
-    a = anchor(prob, prob.y - current.prediction)
+    a = anchor(prob, prob.y - current.prediction,
+               load=current.prediction if prob.nominal_kind == "swab" else None)
     if a.verdict == EFFECTS[other].memory and gains[top] - gains[other] < SWAP_MARGIN:
         return other, "load-event evidence", a.sentence, [top]
     if a.verdict == "undecided" and gains[top] - gains[other] < SWAP_MARGIN:
@@ -261,6 +269,12 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
                 top = REFIT
         top, decided, anchored, unseparated = _memory_choice(prob, current, order, top, gains,
                                                              cfg)
+        runs = {k: free_run(prob, cands[k][0], sel.chosen, cands[k][1],
+                            has_refit or k == REFIT, assemble) for k in order[:FREE_RUN_TOP]}
+        if decided == "equation error":
+            top, decided = ranked_by_both(gains, runs, top, cfg.min_gain)
+        sel.free_runs.append({k: round(v, 6) for k, v in runs.items()})
+        sel.decided.append(decided)
         if gains[top] < cfg.min_gain or support[top] < cfg.min_support:
             break
         fit, chosen_var = cands[top]

@@ -261,4 +261,4 @@ def run_case3(case: Case3) -> Outcome3:
                     before=d.holdout_before, after=d.holdout_after, seconds=seconds,
                     play_width=float(top.parameters.get("play_width", float("nan"))),
                     lost_motion=rec.lost_motion,
-                    decided_by=str(getattr(d, "decided_by", "")))
+                    decided_by=top.decided_by)

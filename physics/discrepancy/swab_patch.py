@@ -14,6 +14,7 @@ REPORT.json` applies.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Mapping
 
 import numpy as np
@@ -59,10 +60,21 @@ STRENGTH: dict[str, str] = {
     "fsr_saturation": "fsr.saturation", "fsr_quantisation": "fsr.adc_max",
     "fsr_play": "fsr.play_load", "fsr_turn_on": "fsr.turn_on",
 }
+#: A second parameter (the form's width or time constant) fitted once the strength of the
+#: same switch is in the patch: an effect added to a recording need not have the regime's
+#: time constant or loop width.
+SHAPE: dict[str, str] = {
+    "sponge_hysteresis": "sponge.play_width", "fsr_hysteresis": "fsr.play_width",
+    "sponge_relaxation": "sponge.tau_slow", "fsr_creep": "fsr.creep_t0",
+    "sponge_friction": "fsr.friction_rate", "fsr_lag": "fsr.settle_tau",
+}
+#: Switches of the wrist F/T alone: no use for a patch of the FSR channel.
+WRIST_ONLY = frozenset({"ft_drift", "ft_lowpass", "ft_noise", "ft_quantisation",
+                        "tool_gravity_inertia"})
 MIN_PATCH_GAIN = 0.05  # a patch step must cut the training-block RMSE by 5 %
-MAX_PATCH_STEPS = 2
+MAX_PATCH_STEPS = 3  # e.g. a switch, its strength, then its shape
 MAX_CANDIDATES = 6  # switch candidates per step
-MAX_FITS = 3  # strength searches per step
+MAX_FITS = 4  # strength searches per step
 PATCH_FILES = 4  # recordings the steps are chosen on (each candidate replays all of them)
 MIN_GAIN_ERROR = 0.02  # FSR sensitivity errors below the part's ±2 % repeatability are noise
 WIDEN = (0.25, 3.0)  # the strength search's interval: the regime range widened this much
@@ -72,13 +84,21 @@ NEAR_FLOOR = 1.15  # no strength search once a switch brings the RMSE this near 
 def _candidates(recs: list[Trial], effects: Mapping[str, bool], overrides: Mapping[str, float],
                 named: list[str], gain: float | None = None,
                 ) -> list[tuple[dict[str, bool], dict[str, float]]]:
-    """Return switch steps to try: switches the nominal had off, then the FSR sensitivity."""
+    """Return switch steps to try: switches the nominal had off, then the FSR sensitivity.
+
+    Off switches mapped to a named effect first, then those the regime has on and the
+    nominal turned off (a concealed switch is found even when the effect is misnamed).
+    """
     from physics.params import parse_effects
     from physics.replay import replay_params
 
     p = replay_params(recs[0], overrides, parse_effects(nominal_effects(switch_text(effects))))
+    defaults = replay_params(recs[0], {}, None).effects
     off = [k for k, on in sorted(p.effects.items()) if not on and k not in NOISE_EFFECTS]
     mapped = list(dict.fromkeys(s for e in named for s in SIMULATOR_SWITCHES.get(e, ())))
+    # Unmapped switches only where the nominal turned off what the regime has on: a
+    # switch that is off by default is a hypothesis, tried only for an effect it maps to.
+    off = [k for k in off if k in mapped or defaults.get(k, False)]
     none: dict[str, float] = {}
     out: list[tuple[dict[str, bool], dict[str, float]]] = [
         ({s: True}, dict(none)) for s in [*(m for m in mapped if m in off),
@@ -90,7 +110,7 @@ def _candidates(recs: list[Trial], effects: Mapping[str, bool], overrides: Mappi
 
 
 def _strengths(recs: list[Trial], effects: Mapping[str, bool], overrides: Mapping[str, float],
-               named: list[str], done: set[str]
+               named: list[str], done: set[str], fsr: bool
                ) -> list[tuple[str, str, float, float, bool, bool]]:
     """Return (switch, parameter, low, high, log scale, on already) of the searches to run."""
     from physics.params import parse_effects
@@ -98,8 +118,14 @@ def _strengths(recs: list[Trial], effects: Mapping[str, bool], overrides: Mappin
 
     p = replay_params(recs[0], overrides, parse_effects(nominal_effects(switch_text(effects))))
     out = []
-    for s in dict.fromkeys(s for e in named for s in SIMULATOR_SWITCHES.get(e, ())):
-        key = STRENGTH.get(s, "")
+    # The two effects ranked first (a third named effect is usually weak physics), their
+    # switches taken in turn; the wrist sensor's own switches cannot change the FSR.
+    lists = [[s for s in SIMULATOR_SWITCHES.get(e, ()) if not (fsr and s in WRIST_ONLY)]
+             for e in named[:2]]
+    turns = [s for group in itertools.zip_longest(*lists) for s in group if s]
+    for s in dict.fromkeys(turns):
+        # The strength first; once it is in the patch (overrides), the shape.
+        key = SHAPE.get(s, "") if STRENGTH.get(s, "") in overrides else STRENGTH.get(s, "")
         spec = p.specs.get(key)
         if spec is None or key in done:
             continue
@@ -199,8 +225,12 @@ def simulator_patch(recs: list[Trial], prob: Problem, named: list[str], *,
             tried.append({"effects": switch_text(eff), "set": values,
                           "train_rmse": round(consider(eff, values), 6)})
         if step is None or step[0] > NEAR_FLOOR * floor:
+            # Refitted each step (the last step changed what they act against), except
+            # those already in the patch, whose shape is fitted instead.
+            fitted = set(chosen_set)
             for switch, key, lo, hi, log, is_on in _strengths(
-                    recs, {**user, **chosen_eff}, {**overrides, **chosen_set}, named, fitted):
+                    recs, {**user, **chosen_eff}, {**overrides, **chosen_set}, named, fitted,
+                    prob.measured == LABEL):
                 fitted.add(key)
                 on: dict[str, bool] = {} if is_on else {switch: True}
 

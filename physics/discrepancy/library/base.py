@@ -43,6 +43,8 @@ class Variant:
     #: How a compact form was made (form name, tuned parameter, gate and its level), so
     #: ``tipforce diagnose apply`` can rebuild it on a recording.
     recipe: dict[str, float | str] = field(default_factory=dict)
+    #: The columns before the problem's prefilter (a free run is scored without it).
+    raw: F64 | None = None
 
 
 @dataclass

@@ -54,6 +54,32 @@ class Drift(Effect):
             names.append("gain*t")
         return [variant(self.name, "trend bank", cols, names, free_bounds(len(cols)))]
 
+    def plausible(self, coef: dict[str, float], ctx: Context) -> bool:
+        """Whether a drift the fit puts into unloaded samples shows there (swab: free air).
+
+        A sensor's zero drifts whatever the load: where nothing presses on it (replayed
+        normal force ≈ 0) the reading must move as the fitted drift says. An FSR clips at
+        zero, so only a drift upwards can show; a loop or a relaxation of the load reads
+        zero there. Lumped recordings have no unloaded state to check.
+        """
+        prob = ctx.prob
+        if prob.nominal_kind != "swab" or prob.normal is None:
+            return True
+        noise = float(np.median(np.abs(np.diff(prob.y - ctx.prediction)))) / 0.6745
+        # Unloaded and settled: no replayed force, and a prediction within the noise.
+        free = (prob.normal <= 1e-3 * (float(np.max(prob.normal)) or 1.0)) \
+            & (np.abs(ctx.prediction) <= 2.0 * noise)
+        if np.count_nonzero(free) < 20:
+            return True
+        bank = self.bank(ctx)[0]
+        w = np.array([coef.get(f"{self.name}:{n}", 0.0) for n in bank.names])
+        expected = np.maximum(bank.cols[free] @ w, 0.0)
+        size = float(np.mean(expected))
+        if size < 3.0 * noise:
+            return True
+        seen = float(np.mean(np.maximum((prob.y - ctx.prediction)[free], 0.0)))
+        return seen >= 0.3 * size
+
     def forms(self, ctx: Context) -> list[Form]:
         prob, effect = ctx.prob, self.name
 

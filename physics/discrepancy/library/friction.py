@@ -63,11 +63,28 @@ class Friction(Effect):
             names.append("viscous")
             lb, ub = np.append(lb, -np.inf), np.append(ub, np.inf)
         out = [variant(self.name, "sign/Stribeck bank", cols, names, (lb, ub))]
+        if ctx.prob.nominal_kind == "swab":
+            out.append(self._load_rate(ctx))
         if ctx.prob.normal is not None:
             fn = ctx.prob.normal
             out.append(variant(self.name, "load-dependent bank", [c * fn for c in cols],
                                [f"{n}*Fn" for n in names], (lb, ub)))
         return out
+
+    def _load_rate(self, ctx: Context) -> Variant:
+        """Dry friction inside a loaded body (foam cells): ∝ load, with the sign of its rate.
+
+        An FSR embedded in a sponge carries more stress while the load rises than while it
+        falls; the sign follows the load's rate, which in a stroke need not be the
+        penetration's. Columns prediction × tanh(d prediction/dt / s), leading sign.
+        """
+        yh, dt = ctx.prediction, ctx.prob.dt
+        rate = ctx.prob.per_file(lambda s: np.gradient(s, dt), yh)
+        scale = float(np.percentile(np.abs(rate), 95)) or 1.0
+        cols = [yh * np.tanh(rate / (f * scale)) for f in (0.01, 0.05, 0.2)]
+        names = [f"load*tanh(rate/{f:g})" for f in (0.01, 0.05, 0.2)]
+        return variant(self.name, "friction with the load's rate", cols, names,
+                       signed(len(cols), 1.0))
 
     def plausible(self, coef: dict[str, float], ctx: Context) -> bool:
         """Whether some dry friction is in the fit, not only the viscous term.
@@ -98,6 +115,14 @@ class Friction(Effect):
                 effect, "dahl", [prob.per_file(lambda s: play_bank(s, np.array([r]))[:, 0], x) / r,
                                  *vcols], ["Fc", *vn], [pos, *vl], [neg, *vu],
                 presliding_m=r), 1e-4 * xr, 1e-2 * xr)]
+        if prob.nominal_kind == "swab":
+            yh = ctx.prediction
+            rate = prob.per_file(lambda s: np.gradient(s, prob.dt), yh)
+            rs = float(np.percentile(np.abs(rate), 95)) or 1.0
+            forms.append(("friction with the load's rate (mu*load*tanh(rate/s))",
+                          lambda s: form(effect, "load_rate", [yh * np.tanh(rate / s)],
+                                         ["mu_load"], [0.0], [np.inf], rate_scale=s),
+                          0.003 * rs, 0.5 * rs))
         if prob.normal is not None:
             fn = prob.normal
             forms.append(("Coulomb, load-dependent (mu*Fn)",

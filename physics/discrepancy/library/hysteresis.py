@@ -48,13 +48,19 @@ class Hysteresis(Effect):
         out = [variant(self.name, "stop-operator bank", cols,
                        [f"stop(r={r:.3g})" for r in radii], signed(len(cols), ctx.orient))]
         if ctx.prob.nominal_kind == "swab":
-            # A sensor's own loop (the FSR reads high on unloading): stops on the prediction.
+            # Loops of the force itself (stops on the prediction): a sensor's own loop
+            # trails its load (the FSR reads high on unloading), a loss factor of the
+            # sponge's force leads it (more force while pressed further). One sign each.
+            # Radii from 3 % of the range: a loop narrower than that is dry friction with
+            # the load's rate (the friction bank), as on the deformation above.
             yr = float(np.ptp(ctx.prediction)) or 1.0
-            fr = yr * np.array([0.01, 0.03, 0.08, 0.2])
+            fr = yr * np.array([0.03, 0.08, 0.2, 0.35])
             fb = ctx.prob.per_file(lambda s: play_bank(s, fr), ctx.prediction)
-            out.append(variant(self.name, "stop operators on the predicted signal",
-                               [fb[:, i] for i in range(len(fr))],
-                               [f"stopF(r={r:.3g})" for r in fr], signed(len(fr), 1.0)))
+            cols = [fb[:, i] for i in range(len(fr))]
+            for label, sign in (("trailing", -1.0), ("leading", 1.0)):
+                out.append(variant(self.name, f"stop operators on the predicted signal, {label}",
+                                   cols, [f"stopF(r={r:.3g})" for r in fr],
+                                   signed(len(fr), sign)))
         return out
 
     def forms(self, ctx: Context) -> list[Form]:
@@ -70,7 +76,7 @@ class Hysteresis(Effect):
             forms.append(("sensor play operator on the predicted signal", lambda r: form(
                 effect, "stopF",
                 [prob.per_file(lambda s: play_bank(s, np.array([r]))[:, 0], yh) / r],
-                ["half_loop"], [0.0], [np.inf], radius_signal=r), 0.005 * yr, 0.3 * yr))
+                ["half_loop"], [-np.inf], [np.inf], radius_signal=r), 0.005 * yr, 0.3 * yr))
         return forms
 
     def evidence(self, prob: Problem, r0: F64, yhat0: F64, params: dict[str, float]) -> str:

@@ -144,7 +144,22 @@ class Relaxation(Effect):
                        signed(len(cols), ctx.orient))]
         if ctx.prob.normal is not None:
             out.append(self._creep(ctx))
+        if ctx.prob.nominal_kind == "swab":
+            out.append(self._on_prediction(ctx, taus))
         return out
+
+    def _on_prediction(self, ctx: Context, taus: F64) -> Variant:
+        """Maxwell branches driven by the predicted signal: the load itself relaxes.
+
+        The replay's penetration is nearly constant through a stroke while the force the
+        FSR carries changes; a relaxation of that force overshoots each change of the
+        prediction and decays, whatever the deformation did.
+        """
+        dt = ctx.prob.dt
+        cols = [ctx.prob.per_file(partial(relaxation_state, tau=float(tau), dt=dt),
+                                  ctx.prediction) for tau in taus]
+        return variant(self.name, "Maxwell branches on the predicted signal", cols,
+                       [f"maxwellF(tau={tau:.3g})" for tau in taus], signed(len(cols), 1.0))
 
     def _creep(self, ctx: Context) -> Variant:
         """Creep and relaxation under a held load: the prediction × a function of load time."""
@@ -186,6 +201,11 @@ class Relaxation(Effect):
             names=[f"k(tau={tau:.3g})" for tau in taus]
             + [f"earlier load({i})" for i in range(len(earlier))],
             params={f"tau{i}_s": float(tau) for i, tau in enumerate(taus)}), 0, 0))
+        if prob.nominal_kind == "swab":
+            yp = ctx.prediction
+            forms.append(("Zener on the predicted signal", lambda tau: form(
+                effect, "zenerF", [prob.per_file(lambda s: relaxation_state(s, tau, dt), yp)],
+                ["k_load"], [0.0], [np.inf], tau_s=tau), t_lo, t_hi))
         if prob.normal is not None:
             tl, yh = loaded_time(prob), ctx.prediction
             dur = min(ctx.durations)

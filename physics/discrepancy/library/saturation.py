@@ -45,11 +45,24 @@ class Saturation(Effect):
         edge = 0.005 * (float(np.ptp(y)) or 1.0)
         hi = np.append(np.percentile(yhat, [70, 85, 93, 97, 99.5]), float(np.max(y)) - edge)
         lo = np.append(np.percentile(yhat, [0.5, 3, 7, 15, 30]), float(np.min(y)) + edge)
-        cols = [np.maximum(yhat - c, 0.0) for c in hi] + [np.maximum(c - yhat, 0.0) for c in lo]
-        names = [f"clip_hi({c:.3g})" for c in hi] + [f"clip_lo({c:.3g})" for c in lo]
-        lb = np.array([-1.0] * len(hi) + [0.0] * len(lo))  # (N,) per hinge
-        ub = np.array([0.0] * len(hi) + [1.0] * len(lo))
-        return [variant(self.name, "hinge bank", cols, names, (lb, ub))]
+        up = [np.maximum(yhat - c, 0.0) for c in hi]
+        down = [np.maximum(c - yhat, 0.0) for c in lo]
+        up_n = [f"clip_hi({c:.3g})" for c in hi]
+        down_n = [f"clip_lo({c:.3g})" for c in lo]
+        bounds = {"hi": (-1.0, 0.0), "lo": (0.0, 1.0)}
+
+        def bank(label: str, parts: list[tuple[str, list[F64], list[str]]]) -> Variant:
+            cols = [c for _, cs, _ in parts for c in cs]
+            names = [n for _, _, ns in parts for n in ns]
+            lb = np.array([bounds[k][0] for k, cs, _ in parts for _ in cs])
+            ub = np.array([bounds[k][1] for k, cs, _ in parts for _ in cs])
+            return variant(self.name, label, cols, names, (lb, ub))
+
+        # One side alone as well as both: a spurious hinge on one side (noise clipped at a
+        # sensor's zero) must not sink a clean clip on the other in the plausibility check.
+        return [bank("hinge bank", [("hi", up, up_n), ("lo", down, down_n)]),
+                bank("upper hinges", [("hi", up, up_n)]),
+                bank("lower hinges", [("lo", down, down_n)])]
 
     def plausible(self, coef: dict[str, float], ctx: Context) -> bool:
         """Whether the measured signal is flat where the hinges act (a clip, not a bend).

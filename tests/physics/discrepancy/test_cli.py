@@ -29,7 +29,11 @@ def test_report_schema_and_figures(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     rep = json.loads(out.read_text())
     assert list(rep) == ["schema", "nominal", "mismatch", "missing_physics", "fit",
-                         "alternatives", "derivatives", "model"]
+                         "alternatives", "derivatives", "scoring", "model"]
+    for step in rep["scoring"]:
+        assert step["decided_by"] in ("equation error", "equation error and free run",
+                                      "free run", "load-event evidence")
+        assert set(step["free_run_holdout_rmse"]) <= set(VOCABULARY)
     assert rep["model"]["nominal"] == "lumped:mass,damper,spring,offset"
     assert [s["effect"] for s in rep["model"]["steps"]] == [
         f["effect"] for f in rep["missing_physics"]]

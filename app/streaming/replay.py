@@ -49,6 +49,7 @@ class RobotStats:
     context: str = "…"
     samples: int = 0
     frames: int = 0
+    passes: int = 0  # times the whole trial was sent (--loop goes round)
     late: int = 0
     errors: int = 0
     last_est: float = float("nan")
@@ -103,38 +104,43 @@ async def _robot(i: int, trial: Trial, path: Path, cfg: ReplayConfig, st: RobotS
             coeffs = np.asarray(s.info.get("fsr_coeffs", [1 / 120, 0]), np.float64)
             st.state = "streaming"
             start = time.perf_counter() + (i % 10) * period / 10  # spread the robots
-            k = 0
-            while True:
-                lo = (k * cfg.frame) % len(x) if cfg.loop else k * cfg.frame
-                if lo + cfg.frame > len(x) or (stop_at and time.perf_counter() > stop_at):
-                    break
-                if cfg.loop and lo == 0 and k:
+            k = lo = 0
+            while not (stop_at and time.perf_counter() > stop_at):
+                if lo + cfg.frame > len(x) and not (cfg.loop and lo < len(x)):
+                    if not cfg.loop:
+                        break
+                    # The trial starts again: a new trial on the same robot, zero state.
+                    lo = 0
                     await s.reset()
+                # With --loop the last frame of a pass may be shorter (4,501 rows in
+                # frames of 10): it is sent as it is, and the next pass starts at row 0.
+                hi = min(lo + cfg.frame, len(x))
                 due = start + k * period
                 delay = due - time.perf_counter()
                 if delay > 0:
                     await asyncio.sleep(delay)
-                chunk = slice(lo, lo + cfg.frame)
+                chunk = slice(lo, hi)
                 f = None if fsr is None else fsr[chunk]
                 sent = time.perf_counter()
                 try:
                     est = await s.send(x[chunk], fsr=f)
                 except StreamError:
                     st.errors += 1
-                    k += 1
+                    k, lo = k + 1, hi
                     continue
                 now = time.perf_counter()
                 st.latency_ms.append(1e3 * (now - sent))
                 st.late += now - due > period
                 st.frames += 1
-                st.samples += cfg.frame
+                st.samples += hi - lo
+                st.passes += hi == len(x)
                 st.last_est = float(est.newton[-1])
                 if f is not None:
                     fsr_n = np.polyval(coeffs, f.astype(np.float64))
                     st.last_fsr = float(fsr_n[-1])
                     st.sq_err += float(np.sum((est.newton - fsr_n) ** 2))
                     st.n_err += len(f)
-                k += 1
+                k, lo = k + 1, hi
             st.state = "done"
     except StreamClosed as exc:
         st.state = f"closed {exc.code}: {exc.reason}"
@@ -143,24 +149,26 @@ async def _robot(i: int, trial: Trial, path: Path, cfg: ReplayConfig, st: RobotS
 
 
 def _table(stats: list[RobotStats], elapsed: float) -> Table:
+    """Return the live table: 9 columns, so that it fits an 80-column terminal."""
     unit, what = (stats[0].unit, stats[0].label_name) if stats else ("N", "FSR")
     t = Table(title=f"tipforce stream replay · {len(stats)} robot(s) · {elapsed:.1f} s",
-              caption=f"estimate vs the trial's {what}, in {unit}")
-    for col in ("robot", "file", "context", "samples", f"estimate {unit}", f"{what} {unit}",
-                f"RMSE {unit}",
-                "p50 ms", "p99 ms", "late", "errors", "state"):
-        t.add_column(col, justify="right" if col not in ("robot", "file", "context",
-                                                         "state") else "left")
+              caption=f"estimate and {what} in {unit}; RMSE of the estimate against the "
+                      f"{what}; p99: round trip, ms; late/err: frames after their slot / "
+                      "refused")
+    for col in ("robot", "context", "samples", "est.", what, "RMSE", "p99", "late/err",
+                "state"):
+        t.add_column(col, overflow="fold",
+                     justify="left" if col in ("robot", "context", "state") else "right")
     for st in stats[:SHOWN_ROBOTS]:
-        t.add_row(st.name, st.file, st.context, f"{st.samples:,}", f"{st.last_est:.3f}",
-                  f"{st.last_fsr:.3f}", f"{st.rmse:.3f}", f"{st.percentile(50):.2f}",
-                  f"{st.percentile(99):.2f}", str(st.late), str(st.errors), st.state)
+        state = st.state if st.state != "streaming" or not st.passes else f"pass {st.passes + 1}"
+        t.add_row(st.name, st.context, f"{st.samples:,}",
+                  f"{st.last_est:.2f}", f"{st.last_fsr:.2f}", f"{st.rmse:.2f}",
+                  f"{st.percentile(99):.1f}", f"{st.late}/{st.errors}", state)
     if len(stats) > SHOWN_ROBOTS:
         lat = [v for st in stats for v in st.latency_ms]
-        t.add_row(f"all {len(stats)}", "", "", f"{sum(s.samples for s in stats):,}", "", "",
-                  "", f"{np.percentile(lat, 50):.2f}" if lat else "",
-                  f"{np.percentile(lat, 99):.2f}" if lat else "",
-                  str(sum(s.late for s in stats)), str(sum(s.errors for s in stats)), "")
+        t.add_row(f"all {len(stats)}", "", f"{sum(s.samples for s in stats):,}", "", "", "",
+                  f"{np.percentile(lat, 99):.1f}" if lat else "",
+                  f"{sum(s.late for s in stats)}/{sum(s.errors for s in stats)}", "")
     return t
 
 

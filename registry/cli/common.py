@@ -127,13 +127,14 @@ def print_json(obj: Any) -> None:
     sys.stdout.write(json.dumps(to_jsonable(obj), indent=2, sort_keys=True) + "\n")
 
 
-def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
-    """Print a rich table for people."""
+def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence[Any]],
+                caption: str | None = None) -> None:
+    """Print a rich table for people (``caption``: a note below it, wrapped to the width)."""
     from rich.console import Console
     from rich.markup import escape
     from rich.table import Table
 
-    table = Table(title=escape(title))
+    table = Table(title=escape(title), caption=escape(caption) if caption else None)
     for col in columns:
         # fold: a long value (a digest, a reason) wraps in its cell instead of being cut
         table.add_column(col, overflow="fold")
@@ -141,6 +142,16 @@ def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence[Any]
         # Escape: units like "[rad]" would otherwise be read as rich markup and vanish.
         table.add_row(*("" if v is None else escape(str(v)) for v in row))
     Console().print(table)
+
+
+def echo_wrapped(text: str, indent: str = "  ") -> None:
+    """Print a sentence whole, wrapped to the terminal's width (later lines indented)."""
+    import shutil
+    import textwrap
+
+    width = shutil.get_terminal_size((80, 24)).columns
+    typer.echo(textwrap.fill(text, width=max(40, width), subsequent_indent=indent,
+                             break_on_hyphens=False))
 
 
 def when(value: Any) -> str:

@@ -15,6 +15,7 @@ from registry.cli.common import (
     TOOL_OPTION,
     bank,
     check_context,
+    echo_wrapped,
     handle_errors,
     key_columns,
     label_text,
@@ -82,9 +83,8 @@ def list_cmd(model: str | None = MODEL_OPTION,
         (c.id, f"{c.model_name}@{c.model_version}", *key(c),
          f"{c.current_revision}" + ("" if c.status == "active" else f" {c.status}"),
          c.current.source if c.current else "", _figures(c.current) if c.current else "")
-        for c in contexts])
-    typer.echo("RMSE: the gate's leave-one-trial-out figures on the support trials, "
-               "z₀ → the fit (cv); in-sample when the revision has no gate figures")
+        for c in contexts], caption="RMSE on the support trials, z₀ → the fit: cv = the "
+        "gate's leave-one-trial-out figures; in-sample when the revision has none")
 
 
 @contexts_app.command("show")
@@ -170,7 +170,7 @@ def jobs_cmd(state: str | None = typer.Option(
     print_table("Adaptation jobs", ["job", "state", "regime", "K", "mode", "CV RMSE", "rev"],
                 rows)
     for line in why:  # whole sentences, below the table so that nothing is cut
-        typer.echo(line)
+        echo_wrapped(line)
 
 
 @contexts_app.command("retire")

@@ -108,3 +108,32 @@ def test_replay_cli_runs_robots_against_the_fsr(served: tuple[StreamEnv, str],
     assert "robot-3" in result.output
     assert "steel×hard" in result.output
     assert "done" in result.output
+
+
+def test_replay_loop_goes_round_a_trial_whose_length_is_no_multiple_of_the_frame(
+        served: tuple[StreamEnv, str], tmp_path: Path) -> None:
+    import io
+
+    from rich.console import Console
+
+    from app.streaming.replay import ReplayConfig, _table, run_replay
+
+    _, url = served
+    t = trial(44, "steel", "hard", n=155)  # 15 frames of 10 and one of 5 per pass
+    path = write_trial(t, tmp_path / "odd.parquet")
+    out = io.StringIO()
+    cfg = ReplayConfig(files=[path], url=url, model="tiny", frame=10, rate=3000.0,
+                       loop=True, duration=2.0)
+    (st,) = asyncio.run(run_replay(cfg, Console(file=out, width=80)))
+    assert st.passes >= 2, st
+    assert st.samples > 2 * 155
+    assert st.errors == 0
+    assert st.state == "done"
+    # The live table fits 80 columns with every header whole.
+    wide = io.StringIO()
+    Console(file=wide, width=80).print(_table([st] * 3, 2.0))
+    lines = wide.getvalue().splitlines()
+    assert max(len(line) for line in lines) <= 80
+    header = next(line for line in lines if "robot" in line and "context" in line)
+    for name in ("samples", "RMSE", "p99", "late/err", "state"):
+        assert name in header, header

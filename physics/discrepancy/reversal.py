@@ -4,8 +4,9 @@ Two facts separate lost motion (backlash, a dead band) from a lagging sensor and
 friction, and both are read off the nominal residual and the measured signal directly:
 
 * **width against speed** — the loop's half-width (the residual's mean on each branch,
-  velocity sign removed) at slow and at fast speeds. Play and friction give the same
-  width at any speed; a first-order lag's error is τ·dF/dt, so it grows with speed.
+  velocity sign removed) at slow and at fast speeds, on the decelerating part of each
+  stroke. Play and friction give the same width at any speed; a first-order lag's error
+  is τ·dF/dt, so it grows with speed.
 * **standstill after reversals** — how far the measured output moves, per unit of the
   nominal ratio times the input's travel, over the first part of the travel after each
   reversal of the motion. Play: ≈ 0 (the output waits until the play is taken up). A lag
@@ -86,8 +87,13 @@ class SpeedWidth:
 
 
 def width_by_speed(prob: Problem, r0: F64, settle: float = 0.0) -> SpeedWidth | None:
-    """Return the loop's half-width by speed, skipping `settle` of travel after reversals."""
-    mv = moving(prob)
+    """Return the loop's half-width by speed, skipping `settle` of travel after reversals.
+
+    Only the decelerating part of each stroke is used (from its fastest point to the next
+    reversal): there the play has long been taken up, so its width is at its plateau at
+    every speed, while a lag's error falls with the speed towards the reversal.
+    """
+    mv = moving(prob) & (prob.v * prob.a <= 0)
     if settle > 0:
         mv &= travel_since_reversal(prob) >= settle
     if np.count_nonzero(mv) < 30:

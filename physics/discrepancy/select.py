@@ -86,10 +86,15 @@ def orientation(prob: Problem) -> float:
     if both.shape[1] == 0:
         return 1.0
     coef, *_ = np.linalg.lstsq(both, prob.y, rcond=None)
-    for term in ("damper", "spring", "mass"):
-        if term in names:
-            return 1.0 if coef[names.index(term)] >= 0 else -1.0
-    return 1.0
+    # The passive term that carries most of the fitted signal sets the sign: a missing
+    # effect can flip a minor one (play in a spring's linkage acts as negative friction
+    # and pulls a light damper's coefficient below zero).
+    size = {t: abs(float(coef[names.index(t)])) * float(np.std(both[:, names.index(t)]))
+            for t in ("damper", "spring", "mass") if t in names}
+    if not size:
+        return 1.0
+    lead = max(size, key=lambda t: size[t])
+    return 1.0 if coef[names.index(lead)] >= 0 else -1.0
 
 
 PASSIVE = ("mass", "damper", "spring")

@@ -31,6 +31,7 @@ from physics.discrepancy.suite2_plants import (
     _lowpass_exact,
     band_noise,
     bouc_wen,
+    linkage_play,
     multisine,
     oscillator,
     powerlaw_stress,
@@ -127,6 +128,15 @@ def simulate2(case: Case2) -> Recording2:
             z = bouc_wen(x, A=1.0 / (0.05 * stroke), beta=0.5 / (0.05 * stroke),
                          gamma=0.5 / (0.05 * stroke), n_exp=1.0)
             y = y + 0.4 * c * vmax * z
+        elif case.effect in ("backlash", "dead_zone"):
+            # A return spring as stiff as the damper at mid-band, attached through a
+            # linkage with play (backlash) or with clearance about the middle (dead zone).
+            k = c * 2 * np.pi * 1.0
+            half = 0.06 * stroke
+            if case.effect == "backlash":
+                y = y + k * linkage_play(x, half)
+            else:
+                y = y + k * np.sign(x) * np.maximum(np.abs(x) - 2 * half, 0.0)
         measured, motion = "force", "x"
     elif case.family in ("multisine", "growing_noise"):
         f0 = case.options.get("f0", fs / 10)
@@ -214,6 +224,10 @@ def default_cases2(seeds: tuple[int, ...] = (1,)) -> list[Case2]:
                       1000.0, 20.0, noise, dmp, seed),
                 Case2(f"sweep/none, 1 kHz 20 s, {tag}", "sweep", "motion", "none", 1000.0,
                       20.0, noise, dmp, seed),
+                Case2(f"sweep/spring through a linkage with play, 500 Hz 40 s, {tag}", "sweep",
+                      "motion", "backlash", 500.0, 40.0, noise, dmp, seed),
+                Case2(f"sweep/spring with clearance, 500 Hz 40 s, {tag}", "sweep", "motion",
+                      "dead_zone", 500.0, 40.0, noise, dmp, seed),
             ]
     return cases
 

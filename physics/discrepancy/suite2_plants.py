@@ -128,6 +128,19 @@ def oscillator(t: F64, force: F64, m: float, c: float, k: float,
 
 
 
+def linkage_play(x: F64, half: float) -> F64:
+    """Return where a follower driven through a gap of ±half stands (it stays put inside)."""
+    out = np.empty_like(x)
+    pos = float(x[0])
+    for i, xi in enumerate(x):
+        if xi - pos > half:
+            pos = xi - half
+        elif pos - xi > half:
+            pos = xi + half
+        out[i] = pos
+    return out
+
+
 # --- sensors ------------------------------------------------------------------------------
 
 def _lowpass_exact(y: F64, tau: float, dt: float) -> F64:

@@ -33,6 +33,8 @@ FORMS: dict[str, tuple[str, ...]] = {
     "sensor_drift": ("linear", "exp", "gain"),
     "saturation": ("hard_hi", "both", "soft"),
     "parameter_error": ("spring", "damper_mass"),
+    "backlash": ("play",),
+    "dead_zone": ("clearance",),
     "none": ("none",),
 }
 SENSOR = ("sensor_lag", "sensor_drift", "saturation")
@@ -177,6 +179,15 @@ def simulate(case: Case, *, fs: float = 500.0, duration: float = 40.0) -> Synthe
                 e = np.exp(1.5 * z) - 1 - 1.5 * z
             e = e - np.polyval(np.polyfit(x, e, 1), x)  # keep the linear part in k
             e = 2 * amp * e / (np.std(e) or 1.0)
+        elif effect == "backlash":
+            # The spring is driven through a linkage with play (±4 % of the stroke): it
+            # sees the play operator of x, held where the gap left it.
+            r = 0.04 * xr
+            e = -k * play_bank(x, np.array([r]))[:, 0]
+        elif effect == "dead_zone":
+            # A centring spring with clearance (±8 % of the stroke about the middle).
+            r = 0.08 * xr
+            e = -k * np.clip(x - 0.5 * (np.min(x) + np.max(x)), -r, r)
         elif effect == "parameter_error":
             continue
         f = f + e * gate

@@ -166,6 +166,10 @@ class Backlash(Effect):
         travel = params.get("take_up_travel", width)
         k = params.get("nominal.spring", params.get("nominal.gain", 0.0))
         moved = standstill(prob, k, 0.8 * travel) if prob.nominal_kind != "swab" else None
+        if prob.nominal_kind != "swab" and "nominal.spring" in params:
+            # Against the branches' own slope: the nominal's ratio, fitted through the loop,
+            # tilts each branch and turns position into an apparent speed dependence.
+            r0 = prob.y - params["nominal.spring"] * prob.x - params.get("nominal.offset", 0.0)
         sw = width_by_speed(prob, r0, settle=travel)
         txt = (f"after every reversal of {prob.motion} the output lags the input by a lost "
                f"motion of {g3(width)} (play width), taken up over {g3(travel)} of travel")

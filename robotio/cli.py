@@ -162,6 +162,9 @@ def stream(
     speed: Annotated[float, typer.Option(help="--replay: times real time.")] = 1.0,
     fsr_column: Annotated[str, typer.Option(help="--replay: the log's FSR column ('' none).")
                           ] = "fsr",
+    fsr_scale: Annotated[float, typer.Option(
+        help="--replay: ADC counts per unit of the FSR column (e.g. counts per volt).")
+    ] = 1.0,
     api_key: Annotated[str | None, typer.Option(
         envvar="TIPFORCE_API_KEY", show_default=False,
         help="API key (default $TIPFORCE_API_KEY; never shown here).")] = None,
@@ -181,7 +184,7 @@ def stream(
         else:
             assert replay is not None
             source = LogSource(replay, speed=speed, fsr_column=fsr_column or None,
-                               wrench=wrench or "actual_TCP_force")
+                               wrench=wrench or "actual_TCP_force", fsr_scale=fsr_scale)
         cfg = BridgeConfig(url=url, model=model, version=version, surface=surface, tool=tool,
                            frame=frame, duration=duration, log=log, api_key=api_key,
                            live=not quiet)

@@ -10,6 +10,11 @@ torques), the wrench from ``actual_TCP_force`` (base frame; rotated into the too
 with ``actual_TCP_pose`` when the log has it) or ``ft_raw_wrench`` (the sensor's raw
 wrench, sensor frame), and the FSR from a column of the user's choice (an analog input or
 register), times ``fsr_scale`` to give ADC counts.
+
+Any delimiter: commas (ur_rtde), semicolons, tabs, or runs of spaces (UR's own RTDE client
+``record.py`` writes space-delimited logs); it is read from the header line. Rows that
+repeat the previous row exactly (a recorder that wrote one package twice) are dropped and
+the trial's notes say how many; a repeated timestamp with other values is still refused.
 """
 
 from __future__ import annotations
@@ -91,8 +96,9 @@ def _numeric(frame: pd.DataFrame, cols: list[str], file: str) -> np.ndarray:
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
             i = int(bad[0])
+            row = int(frame.index[i])  # the row in the file (repeated rows dropped before)
             raise RobotIOError(f"value {frame[c].iloc[i]!r} is not a finite number "
-                               f"(line {i + 2} of the file)", source=file, column=c, row=i)
+                               f"(line {row + 2} of the file)", source=file, column=c, row=row)
         out[:, j] = values
     return out
 
@@ -105,6 +111,28 @@ def _tool_frame(wrench: np.ndarray, pose: np.ndarray) -> np.ndarray:
     return np.column_stack([inv.apply(wrench[:, :3]), inv.apply(wrench[:, 3:])])
 
 
+def _delimiter(path: Path) -> str:
+    """Return the log's delimiter, read from its header line (runs of spaces: a regex)."""
+    with path.open(encoding="utf-8", errors="replace") as fh:
+        header = fh.readline()
+    for sep in (",", ";", "\t"):
+        if sep in header:
+            return sep
+    return r"\s+"
+
+
+def _drop_repeats(frame: pd.DataFrame, file: str) -> tuple[pd.DataFrame, str | None]:
+    """Drop rows equal to the row before them; return the frame and a note, if any."""
+    repeat = frame.eq(frame.shift()).all(axis=1).to_numpy(copy=True)
+    repeat[0] = False
+    if not repeat.any():
+        return frame, None
+    first = int(np.flatnonzero(repeat)[0])
+    note = (f"dropped {int(repeat.sum())} row(s) that repeat the row before them exactly "
+            f"(the first at line {first + 2} of {file})")
+    return frame.loc[~repeat], note  # the index keeps each row's place in the file
+
+
 def read_rtde_log(path: Path, *, mapping: Mapping[str, str] | None = None,
                   fsr_column: str | None = DEFAULT_FSR_COLUMN, fsr_scale: float = 1.0,
                   wrench: str = "actual_TCP_force") -> RtdeLog:
@@ -115,27 +143,36 @@ def read_rtde_log(path: Path, *, mapping: Mapping[str, str] | None = None,
         raise RobotIOError(f"--wrench {wrench!r}: expected one of {', '.join(WRENCH_VARIABLES)}")
     if not path.exists():
         raise RobotIOError("no such file", source=str(path))
+    sep = _delimiter(path)
     try:
-        frame = pd.read_csv(path, skipinitialspace=True)
-    except (pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        frame = pd.read_csv(path, sep=sep, skipinitialspace=True,
+                            engine="python" if len(sep) > 1 else "c")
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as exc:
         raise RobotIOError(f"not a readable CSV log ({exc})", source=file) from exc
     frame.columns = [str(c).strip() for c in frame.columns]
     ts_col = mapping.get(TIMESTAMP, TIMESTAMP)
     if ts_col not in frame.columns:
-        raise MissingColumnError(f"no time column; the log has {list(frame.columns)[:12]} "
-                                 f"(pass --map {TIMESTAMP}=COLUMN)", source=file, column=ts_col)
+        seen = list(frame.columns)[:12]
+        hint = (f"the header reads as {len(frame.columns)} column(s) split on {sep!r}: "
+                f"{seen}" + (" …" if len(frame.columns) > 12 else ""))
+        raise MissingColumnError(f"no time column {ts_col!r}; {hint} (if the log names it "
+                                 f"otherwise, pass --map {TIMESTAMP}=COLUMN)", source=file,
+                                 column=ts_col)
+    frame, dropped = _drop_repeats(frame, file)
     t = _numeric(frame, [ts_col], file)[:, 0]
     steps = np.diff(t)
     back = np.flatnonzero(steps <= 0)
     if back.size:
         i = int(back[0]) + 1
+        row = int(frame.index[i])
         raise StampError(f"timestamp {t[i]:.6f} s does not increase after {t[i - 1]:.6f} s "
-                         f"(line {i + 2})", source=file, column=ts_col, row=i,
+                         f"(line {row + 2}; rows that repeat the one before exactly are "
+                         "dropped, this one differs)", source=file, column=ts_col, row=row,
                          time_s=float(t[i] - t[0]))
     blocks = [_numeric(frame, _vector_columns(frame, name, mapping, file), file)
               for name in VECTORS]
     w = _numeric(frame, _vector_columns(frame, wrench, mapping, file), file)
-    notes: list[str] = []
+    notes: list[str] = [dropped] if dropped else []
     if wrench == "actual_TCP_force":
         pose_prefix = mapping.get(POSE, POSE)
         if all(f"{pose_prefix}_{i}" in frame.columns for i in range(6)):

@@ -47,12 +47,15 @@ class LogSource:
     """An RTDE CSV log replayed at its own pace (``speed`` times real time)."""
 
     def __init__(self, path: Path, *, speed: float = 1.0, fsr_column: str | None = "fsr",
-                 wrench: str = "actual_TCP_force", batch_s: float = 0.01) -> None:
+                 wrench: str = "actual_TCP_force", batch_s: float = 0.01,
+                 fsr_scale: float = 1.0) -> None:
         from robotio.rtde import read_rtde_log
 
         if speed <= 0:
             raise RobotIOError(f"--speed {speed}: must be positive")
-        self.log = read_rtde_log(path, fsr_column=fsr_column, wrench=wrench)
+        # fsr_scale: ADC counts per unit of the FSR column (a volts input, say), as import.
+        self.log = read_rtde_log(path, fsr_column=fsr_column, wrench=wrench,
+                                 fsr_scale=fsr_scale)
         self.name = f"log {path.name}"
         steps = np.diff(self.log.t)
         self.rate_hz = float(1.0 / np.median(steps)) if len(steps) else 500.0

@@ -1,5 +1,9 @@
 """Effects that look alike: which fact separated two of them, and which test would.
 
+Two facts are read off the data: where a memory is anchored (load events or time, below)
+and, for a rate-independent effect against a rate-dependent one (play or friction against
+a lag), whether the loop's width grows with the speed (``reversal.width_by_speed``).
+
 When a runner-up explains the data within the selection margin it is reported as an
 alternative with the experiment that tells the two apart (``library.experiment``: the
 effect objects know their look-alikes). When one effect is tied to load
@@ -17,6 +21,7 @@ from physics.discrepancy.events import moving, since_last
 from physics.discrepancy.fitting import Fit
 from physics.discrepancy.library import EFFECTS, experiment
 from physics.discrepancy.problem import Problem
+from physics.discrepancy.reversal import width_by_speed
 from physics.discrepancy.signals import F64
 
 
@@ -65,14 +70,48 @@ def separation(prob: Problem, winner: str, loser: str, fit_w: Fit, fit_l: Fit,
     return f"{head}: {why}"
 
 
+def speed_contrast(prob: Problem, winner: str, loser: str, fit_w: Fit) -> str:
+    """Return how the loop's width follows the speed, for a rate-independent and a lag.
+
+    Measured on what the winner's own nominal terms leave (the loop against the branches'
+    slope, not the nominal's tilted one), on the decelerating part of each stroke
+    (``reversal.width_by_speed``).
+    """
+    sw = width_by_speed(prob, prob.y - _nominal_part(prob, fit_w))
+    if sw is None:
+        return ""
+    head = (f"the loop's half-width is {sw.slow:.3g} at the slowest and {sw.fast:.3g} at the "
+            f"fastest third of the speeds ({sw.speed_ratio:.1f}× faster)")
+    indep = EFFECTS[winner].rate == "independent"
+    if indep and sw.rate_independent:
+        return f"{head}: it does not grow with speed, as {winner} and unlike {loser}"
+    if not indep and not sw.rate_independent:
+        return f"{head}: it grows with speed, as {winner} and unlike {loser}"
+    return f"{head}: the speed does not separate {winner} from {loser} here"
+
+
+def _nominal_part(prob: Problem, fit: Fit) -> F64:
+    """Return the nominal terms of a fit's prediction (its effect columns left out)."""
+    coef = fit.coef()
+    out = prob.base.copy()
+    for i, name in enumerate(prob.free.names):
+        out += coef.get(name, 0.0) * prob.free.matrix[:, i]
+    for i, name in enumerate(prob.refit.names):
+        out += coef.get(f"refit:{name}", 0.0) * prob.refit.matrix[:, i]
+    return out
+
+
 def contrast_sentence(prob: Problem, winner: str, loser: str, fit_w: Fit,
                       fit_l: Fit | None) -> str:
-    """Return the separating fact when one effect is event-tied and the other time-only."""
+    """Return the separating fact: memory anchoring (event / time) or rate dependence."""
     known = winner in EFFECTS and loser in EFFECTS
     kinds = (EFFECTS[winner].memory, EFFECTS[loser].memory) if known else ("", "")
-    if fit_l is None or "" in kinds or kinds[0] == kinds[1]:
-        return ""
-    return separation(prob, winner, loser, fit_w, fit_l, tied_winner=kinds[0] == "event")
+    if fit_l is not None and "" not in kinds and kinds[0] != kinds[1]:
+        return separation(prob, winner, loser, fit_w, fit_l, tied_winner=kinds[0] == "event")
+    rates = (EFFECTS[winner].rate, EFFECTS[loser].rate) if known else ("", "")
+    if "" not in rates and rates[0] != rates[1]:
+        return speed_contrast(prob, winner, loser, fit_w)
+    return ""
 
 
-__all__ = ["contrast_sentence", "experiment", "load_events", "separation"]
+__all__ = ["contrast_sentence", "experiment", "load_events", "separation", "speed_contrast"]

@@ -108,8 +108,8 @@ def diagnose_problem(prob: Problem, cfg: SelectConfig | None = None,
         text = evidence(step.effect, prob, r0, nominal.prediction, params, step.gain,
                         step.runner_up)
         fact = contrast_sentence(work, step.effect, step.runner_up, step.fit, step.runner_fit)
-        if fact:
-            text = f"{text}; {fact}"
+        if fact and fact.split(" is ", 1)[0] not in text:
+            text = f"{text}; {fact}"  # unless the effect's own evidence said the same
         if step.anchor:
             text = f"{text}; load events: {step.anchor}"
         alts: list[dict[str, float | str]] = [

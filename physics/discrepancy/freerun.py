@@ -6,8 +6,9 @@ free run takes the weights the candidate was fitted with and runs the model on t
 recorded input alone — the motion, never the measured output — in the measured signal's
 own units, and scores it on the held-out blocks (Ljung, *System Identification*, ch. 7;
 Schoukens & Ljung 2019). For smoothed derivatives the two agree up to the blocks they are
-summed over; for a prefiltered recording the free run is the unfiltered prediction, the
-one a user would simulate.
+summed over, so there the free run is reported and may only confirm the equation error's
+choice; for a prefiltered recording the free run is the unfiltered prediction, the one a
+user would simulate, and it may overrule a winner within the selection margin.
 """
 
 from __future__ import annotations

@@ -277,7 +277,11 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
         runs = {k: free_run(prob, cands[k][0], sel.chosen, cands[k][1],
                             has_refit or k == REFIT, assemble) for k in order[:FREE_RUN_TOP]}
         if decided == "equation error":
-            top, decided = ranked_by_both(gains, runs, top, cfg.min_gain)
+            # Without a prefilter the free run is the held-out equation error on fewer
+            # blocks: reported, and may only confirm; with one it is a different score.
+            new_top, how = ranked_by_both(gains, runs, top, cfg.min_gain)
+            if prob.raw is not None or new_top == top:
+                top, decided = new_top, how
         sel.free_runs.append({k: round(v, 6) for k, v in runs.items()})
         sel.decided.append(decided)
         if gains[top] < cfg.min_gain or support[top] < cfg.min_support:

@@ -48,8 +48,9 @@ def events(prob: Problem) -> list[Event]:
     """Return the significant load changes of every file, in order."""
     speed = np.abs(prob.v)
     fast = speed > 0.05 * (float(np.percentile(speed, 99.5)) or 1.0)
-    lo, hi = np.percentile(prob.x, [2, 98])
-    travel = MIN_TRAVEL * (float(hi - lo) or 1.0)
+    # Of the whole stroke: a percentile range would shrink to the noise for a record that
+    # holds one level 98 % of the time (a single ramp and hold).
+    travel = MIN_TRAVEL * (float(np.ptp(prob.x)) or 1.0)
     out: list[Event] = []
     for f, sl in enumerate(prob.file_slices()):
         mv = fast[sl].astype(np.int8)

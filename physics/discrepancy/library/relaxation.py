@@ -222,7 +222,8 @@ class Relaxation(Effect):
         changes = _hold_changes(prob, r0, ~moving(prob))
         txt = ""
         if changes.size:
-            txt = (f"over {changes.size} holds the residual changes by a median "
+            txt = (f"over {changes.size} hold{'s' if changes.size != 1 else ''} the residual "
+                   f"changes by a median "
                    f"{g3(float(np.median(np.abs(changes))))} {prob.measured} while the motion "
                    f"is still; ")
         taus = [v for k, v in params.items() if k.startswith("tau") and k.endswith("_s")]

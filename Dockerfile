@@ -26,10 +26,11 @@ COPY training ./training
 COPY physics ./physics
 COPY robotio ./robotio
 COPY client ./client
+COPY signals ./signals
 COPY migrations ./migrations
 # The same install as CI, without the train and dev extras: no torch in this image.
 RUN pip install --upgrade pip && pip install . \
-    && python -c "import onnxruntime, app.main, app.streaming._fastlane, app.streaming._tick" \
+    && python -c "import onnxruntime, fastapi_offline, app.main, app.streaming._fastlane, app.streaming._tick" \
     && ! python -c "import torch" 2>/dev/null
 
 # --- runtime: the virtualenv only, a non-root user, a data volume ----------------------

@@ -10,6 +10,7 @@ from typing import Any
 
 from fastapi import FastAPI
 from fastapi.responses import Response
+from fastapi_offline import FastAPIOffline
 
 from app.dashboard import routes as dashboard
 from app.errors import ERROR_RESPONSES, install_error_handlers
@@ -81,8 +82,10 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
             if start_jobs:
                 services.jobs.stop()
 
-    app = FastAPI(title="tipforce", version=_version(), description=DESCRIPTION,
-                  lifespan=lifespan)
+    # Swagger UI (/docs) and ReDoc (/redoc) from the assets fastapi-offline ships, not a CDN:
+    # the docs render on a network without internet access.
+    app = FastAPIOffline(title="tipforce", version=_version(), description=DESCRIPTION,
+                         lifespan=lifespan, static_url="/docs-assets")
     app.state.services = services
     install_error_handlers(app)
     app.include_router(triton.router)  # first: /v2/models/stats before /v2/models/{name}

@@ -263,7 +263,9 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
     cache: dict[str, Windows] = {}
     start, excluded = time.perf_counter(), 0.0
     budget = Budget(cfg.max_minutes, clock=cfg.budget_clock, threads=cfg.threads)
-    zero = starts_from_zero(cfg.trial_start, getattr(splits, "schema", SWAB))
+    schema = getattr(splits, "schema", SWAB)
+    zero = starts_from_zero(cfg.trial_start, schema)
+    unit = "ADC" if schema == SWAB else schema.label.unit
     bar = EpochBar(progress, f"{cfg.arch} seed {cfg.seed}", cfg.max_epochs)
     with bar:
         for epoch in range(1, cfg.max_epochs + 1):
@@ -300,7 +302,7 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
             history.append(entry)
             if on_epoch:
                 on_epoch(entry)
-            bar.advance(f"val RMSE {val_rmse:.1f} ADC")
+            bar.advance(f"val RMSE {val_rmse:.1f} {unit}")
             sched.step(val_mse)
             if val_mse < best[0]:
                 best = (val_mse, epoch, copy.deepcopy(model.state_dict()))
@@ -309,7 +311,7 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
                 break
     model.load_state_dict(best[2])
     model.eval()
-    log.info("%s seed %d: best epoch %d, inner-split RMSE %.2f ADC, %.0f s", cfg.arch, cfg.seed,
-             best[1], history[best[1] - 1].val_rmse_adc, history[-1].seconds)
+    log.info("%s seed %d: best epoch %d, inner-split RMSE %.2f %s, %.0f s", cfg.arch, cfg.seed,
+             best[1], history[best[1] - 1].val_rmse_adc, unit, history[-1].seconds)
     return TrainResult(model, cfg, history, best[1], history[-1].seconds,
                        count_parameters(model))

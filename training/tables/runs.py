@@ -41,6 +41,7 @@ def run_one(splits: Splits, tcfg: TrainConfig, *, eval_stride: int, progress: bo
         "epochs": len(res.history), **ev["pooled"],
         "per_trial_rmse": [t["rmse"] for t in ev["per_trial"]],
         "newton_source": ev["newton_source"],
+        "unit": _unit(splits),
     }
     if windows_too and mode == "stream":
         wpreds = trial_predictions(res.model, splits.val, splits.norm, mode="window",
@@ -49,6 +50,14 @@ def run_one(splits: Splits, tcfg: TrainConfig, *, eval_stride: int, progress: bo
         rec["windows"] = {**wev["pooled"],
                           "per_trial_rmse": [t["rmse"] for t in wev["per_trial"]]}
     return rec, preds, res
+
+
+def _unit(splits: Splits) -> str:
+    """Return the label's unit for messages (``ADC`` for the swab, as the tables print it)."""
+    from signals.swab import SWAB
+
+    schema = getattr(splits, "schema", SWAB)
+    return "ADC" if schema == SWAB else schema.label.unit
 
 
 @dataclass(frozen=True)
@@ -108,7 +117,7 @@ def run_tasks(data: Path, tasks: Sequence[Task], cfg: RunSettings) -> list[Done]
             i = futures[fut]
             done = out[i] = fut.result()
             r = done.rec
-            bar.console.print(f"{r['arch']} seed {r['seed']}: {r['rmse']:.2f} ADC, "
+            bar.console.print(f"{r['arch']} seed {r['seed']}: {r['rmse']:.2f} {r['unit']}, "
                               f"{r['epochs']} epochs, {r['train_seconds']:.0f} s")
             bar.advance(todo)
     return [d for d in out if d is not None]

@@ -168,7 +168,11 @@ def _rmse(errors: list[np.ndarray]) -> float:
 
 def score_regime(cfg: DemoConfig, bench: Path, client: Any, surface: str, tool: str,
                  contextual: bool) -> tuple[float, float]:
-    """Return the held-out test RMSE [ADC] of z₀ and of what is served for the regime."""
+    """Return the held-out test RMSE [ADC] of z₀ and of what is served for the regime.
+
+    ``contextual``: whether the regime's job was accepted (kept for the callers; the
+    served figure is the server's answer either way).
+    """
     from physics.dataset import Dataset
 
     ds = Dataset(bench)
@@ -178,9 +182,10 @@ def score_regime(cfg: DemoConfig, bench: Path, client: Any, surface: str, tool: 
         y = trial.label()[ends]
         base = client.infer(MODEL, x, version=ALIAS).adc - y
         errs_base.append(base)
-        # A rejected job left no context: the regime is served with z₀.
-        errs_served.append(client.infer(MODEL, x, version=ALIAS, surface=surface,
-                                        tool=tool).adc - y if contextual else base)
+        # What the server answers for the regime: its context, or z₀ when the gate
+        # rejected the job (the answer's baseline_reason says "rejected").
+        served = client.infer(MODEL, x, version=ALIAS, surface=surface, tool=tool)
+        errs_served.append(served.adc - y)
     return _rmse(errs_base), _rmse(errs_served)
 
 

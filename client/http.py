@@ -121,10 +121,16 @@ class Client:
         out: dict[str, Any] = self._json("GET", f"/models/{ref}")
         return out
 
-    def set_alias(self, name: str, alias: str, version: int, note: str = "") -> dict[str, Any]:
-        """Point ``name@alias`` at a version (needs an admin key)."""
+    def set_alias(self, name: str, alias: str, version: int, note: str = "", *,
+                  readapt: bool = False, force: bool = False) -> dict[str, Any]:
+        """Point ``name@alias`` at a version (needs an admin key).
+
+        Refused (409, the missing contexts listed) when the version lacks contexts the
+        alias's version serves, unless ``readapt`` rebuilds them first or ``force``.
+        """
         out: dict[str, Any] = self._json("PUT", f"/models/{name}/aliases/{alias}",
-                                         json={"version": version, "note": note})
+                                         json={"version": version, "note": note,
+                                               "readapt": readapt, "force": force})
         return out
 
     def contexts(self, model: str | None = None) -> list[dict[str, Any]]:

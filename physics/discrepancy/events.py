@@ -50,8 +50,11 @@ def events(prob: Problem) -> list[Event]:
     fast = speed > 0.05 * (float(np.percentile(speed, 99.5)) or 1.0)
     # Of the whole stroke: a percentile range would shrink to the noise for a record that
     # holds one level 98 % of the time (a single ramp and hold).
-    travel = MIN_TRAVEL * (float(np.ptp(prob.x)) or 1.0)
+    stroke = float(np.ptp(prob.x))
     out: list[Event] = []
+    if stroke <= 1e-9 * (float(np.max(np.abs(prob.x))) or 1.0):
+        return out  # the motion never moves (round-off is no load change)
+    travel = MIN_TRAVEL * stroke
     for f, sl in enumerate(prob.file_slices()):
         mv = fast[sl].astype(np.int8)
         edges = np.flatnonzero(np.diff(np.concatenate([[0], mv, [0]])))

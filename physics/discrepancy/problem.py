@@ -124,6 +124,12 @@ class Problem:
             # motion averages out there, so a noisy hold does not outweigh the ramp.
             tv = {int(b): _coarse_travel(motion[sl][self.block[sl] == b]) for b in blocks}
             total = sum(tv.values()) or 1.0
+            # Only a record with one or two load changes (a ramp may straddle two blocks,
+            # and a second step is a relaxation test too): with more, the others pin down
+            # the stiffness when one is left out, and pinning would hide what the steps
+            # show (a lag acts during the steps).
+            if sum(v >= 0.05 * total for v in tv.values()) > MAX_PINNED_MOVES:
+                continue
             pinned += [b for b, v in tv.items() if v >= share * total]
         if not pinned:
             return pinned
@@ -152,6 +158,10 @@ class Problem:
         starts = np.concatenate([[0], edges])
         stops = np.concatenate([edges, [self.n]])
         return [slice(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
+
+
+#: Blocks with a move (≥ 5 % of the file's travel) up to which a file counts as a ramp test.
+MAX_PINNED_MOVES = 4
 
 
 def _coarse_travel(x: F64, parts: int = 10) -> float:

@@ -20,10 +20,12 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import median_filter
+from scipy.signal import lfilter
 
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
@@ -140,6 +142,11 @@ class Anchor:
     sentence: str
 
 
+def _decays(u: F64, keep: float) -> F64:
+    """Return impulses u, each decaying by `keep` per sample (a first-order filter)."""
+    return np.asarray(lfilter([1.0], [1.0, -keep], u), dtype=np.float64)
+
+
 def _sse(cols: list[F64], r: F64, rows: NDArray[np.bool_]) -> float:
     A = np.column_stack([np.ones(int(rows.sum())), *[c[rows] for c in cols]])
     coef, *_ = np.linalg.lstsq(A, r[rows], rcond=None)
@@ -172,26 +179,27 @@ def anchor(prob: Problem, r: F64, load: F64 | None = None) -> Anchor:
     taus = np.geomspace(max(20 * prob.dt, 1e-3 * T), T, 6)
     rows = ~prob.holdout_mask & ~moving(prob)
     total = float(np.sum((r[rows] - r[rows].mean()) ** 2)) or 1.0
-    t_ev, prop, free = [], [], []
+    # Σₑ Δxₑ·e^(−(t−tₑ)/τ) after each event is a first-order filter driven by an impulse of
+    # Δxₑ at the end of event e, run per file (uniform sampling).
+    impulses = np.zeros(prob.n)
     for e in evs:
+        impulses[e.stop - 1] += e.step
+    prop = [prob.per_file(partial(_decays, keep=float(np.exp(-prob.dt / tau))), impulses)
+            for tau in taus]
+    few = 2 <= len(evs) <= MAX_SCALING_EVENTS
+    free: list[F64] = []
+    for e in evs if few else []:
         end = slices[e.file].stop
-        after = np.zeros(prob.n)
-        after[e.stop:end] = 1.0
-        t_ev.append((e, after))
-    for tau in taus:
-        col = np.zeros(prob.n)
-        for e, after in t_ev:
-            dec = np.where(after > 0, np.exp(-np.maximum(prob.t - prob.t[e.stop - 1], 0.0)
-                                             / tau), 0.0)
-            col += e.step * dec
+        for tau in taus:
+            dec = np.zeros(prob.n)
+            dec[e.stop:end] = np.exp(-(prob.t[e.stop:end] - prob.t[e.stop - 1]) / tau)
             free.append(dec)
-        prop.append(col)
     start = [np.exp(-prob.t / tau) for tau in taus]
     s_event = _sse(prop, r, rows) / total if evs else 1.0
     s_start = _sse(start, r, rows) / total
     sizes = np.abs([e.step for e in evs])
     scales: bool | None = None
-    if 2 <= len(evs) <= MAX_SCALING_EVENTS and float(sizes.max()) >= 1.5 * float(sizes.min()):
+    if few and float(sizes.max()) >= 1.5 * float(sizes.min()):
         s_free = _sse(free, r, rows) / total
         scales = bool(s_event <= s_free + 0.1 * (1.0 - s_free))
     if evs and s_event <= 0.5 * s_start and s_start - s_event >= CLEAR and scales is not False:

@@ -102,6 +102,9 @@ class Backlash(Effect):
                      "every reversal wherever it happens, a dead band only around its centre",
     }
 
+    def is_static(self, prob: Problem) -> bool:
+        return prob.nominal_kind != "swab"  # swab: play on the prediction
+
     def admits(self, ctx: Context) -> bool:
         """Whether a ratio maps motion to output and the motion reverses (play shows there)."""
         return has_ratio(ctx.prob) and reversals(ctx.prob) >= MIN_REVERSALS

@@ -60,13 +60,14 @@ def check_window(version: ModelVersion, x: F32, *, max_batch: int, max_values: i
 
 def out_of_distribution(version: ModelVersion, x: F32) -> dict[str, str | int | float | bool]:
     """Return the answer's flag for inputs far outside the training data (B, T, F)."""
-    mean = np.asarray(version.normalisation.x_mean, np.float64)
-    std = np.asarray(version.normalisation.x_std, np.float64)
+    mean = np.asarray(version.normalisation.x_mean, np.float32)
+    std = np.asarray(version.normalisation.x_std, np.float32)
+    # One float32 pass for the common case (nothing far); the distances only when flagged.
+    if not (np.abs(x - mean) > OOD_SIGMA * std).any():
+        return {"out_of_distribution": False}
     # (B, F): the largest distance per window and channel, in standard deviations.
     sigma = (np.abs(x.astype(np.float64) - mean) / std).max(axis=1)
     far = sigma > OOD_SIGMA
-    if not far.any():
-        return {"out_of_distribution": False}
     channels = [version.features[j].name for j in np.flatnonzero(far.any(axis=0))]
     return {"out_of_distribution": True, "ood_windows": int(far.any(axis=1).sum()),
             "ood_channels": ",".join(channels[:MAX_OOD_CHANNELS]),

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from physics.discrepancy.events import moving, since_last
+from physics.discrepancy.events import anchor, moving, since_last
 from physics.discrepancy.fitting import Fit
 from physics.discrepancy.library import EFFECTS, experiment
 from physics.discrepancy.problem import Problem
@@ -114,4 +114,34 @@ def contrast_sentence(prob: Problem, winner: str, loser: str, fit_w: Fit,
     return ""
 
 
-__all__ = ["contrast_sentence", "experiment", "load_events", "separation", "speed_contrast"]
+#: The load-event evidence may put a memory look-alike first when its cross-validated cut
+#: is within this much of the winner's (a clear anchoring, see ``events.anchor``).
+SWAP_MARGIN = 0.1
+
+
+def memory_choice(prob: Problem, current: Fit, order: list[str], top: str,
+                  gains: dict[str, float], min_gain: float) -> tuple[str, str, str, list[str]]:
+    """Return the top effect, what decided it, the anchoring sentence and unseparated peers.
+
+    When the winner's memory is anchored differently from a runner-up's (relaxation to
+    load changes, drift to time alone), where the decay in the residual starts and
+    whether it follows the load steps decide between them; when the data cannot tell
+    (one load change at the record's start) and the scores are close (SWAP_MARGIN), the
+    runner-up is listed beside the winner whatever the selection margin.
+    """
+    kind = EFFECTS[top].memory if top in EFFECTS else ""
+    other = next((k for k in order if k != top and k in EFFECTS and EFFECTS[k].memory
+                  and kind and EFFECTS[k].memory != kind and gains[k] >= min_gain), None)
+    if other is None:
+        return top, "equation error", "", []
+    a = anchor(prob, prob.y - current.prediction,
+               load=current.prediction if prob.nominal_kind == "swab" else None)
+    if a.verdict == EFFECTS[other].memory and gains[top] - gains[other] < SWAP_MARGIN:
+        return other, "load-event evidence", a.sentence, [top]
+    if a.verdict == "undecided" and gains[top] - gains[other] < SWAP_MARGIN:
+        return top, "equation error", a.sentence, [other]
+    return top, "equation error", a.sentence, []
+
+
+__all__ = ["contrast_sentence", "experiment", "load_events", "memory_choice", "separation",
+           "speed_contrast"]

@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from physics.discrepancy.contrast import memory_choice
 from physics.discrepancy.effects import EFFECTS, Context, Variant, gated, prepared
-from physics.discrepancy.events import anchor, moving_share
+from physics.discrepancy.events import moving_share
 from physics.discrepancy.fitting import Base, Design, Fit, base_of, fit_augmented, fit_design
 from physics.discrepancy.freerun import free_run, ranked_by_both
 from physics.discrepancy.problem import Problem
@@ -176,35 +177,6 @@ FREE_RUN_TOP = 3
 #: Effects that need motion (``Effect.needs_motion``) are offered when at least this share
 #: of a lumped record is taken while the motion moves.
 MIN_MOVING = 0.05
-#: The load-event evidence may put a memory look-alike first when its cross-validated cut
-#: is within this much of the winner's (a clear anchoring, see ``events.anchor``).
-SWAP_MARGIN = 0.1
-
-
-def _memory_choice(prob: Problem, current: Fit, order: list[str], top: str,
-                   gains: dict[str, float], cfg: SelectConfig) -> tuple[str, str, str, list[str]]:
-    """Return the top effect, what decided it, the anchoring sentence and unseparated peers.
-
-    When the winner's memory is anchored differently from a runner-up's (relaxation to
-    load changes, drift to time alone), where the decay in the residual starts and
-    whether it follows the load steps decide between them; when the data cannot tell
-    (one load change at the record's start) and the scores are close (SWAP_MARGIN), the
-    runner-up is listed beside the winner whatever the selection margin.
-    """
-    kind = EFFECTS[top].memory if top in EFFECTS else ""
-    other = next((k for k in order if k != top and k in EFFECTS and EFFECTS[k].memory
-                  and kind and EFFECTS[k].memory != kind and gains[k] >= cfg.min_gain), None)
-    if other is None:
-        return top, "equation error", "", []
-    a = anchor(prob, prob.y - current.prediction,
-               load=current.prediction if prob.nominal_kind == "swab" else None)
-    if a.verdict == EFFECTS[other].memory and gains[top] - gains[other] < SWAP_MARGIN:
-        return other, "load-event evidence", a.sentence, [top]
-    if a.verdict == "undecided" and gains[top] - gains[other] < SWAP_MARGIN:
-        return top, "equation error", a.sentence, [other]
-    return top, "equation error", a.sentence, []
-
-
 def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
     """Run the greedy held-out selection over the effect banks and parameter refits."""
     cfg = cfg or SelectConfig()
@@ -272,8 +244,8 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
             beyond = 1.0 - cands[top][0].cv_total / max(pe_fit.cv_total, 1e-300)
             if beyond < cfg.min_gain and gains[REFIT] >= cfg.min_gain:
                 top = REFIT
-        top, decided, anchored, unseparated = _memory_choice(prob, current, order, top, gains,
-                                                             cfg)
+        top, decided, anchored, unseparated = memory_choice(prob, current, order, top, gains,
+                                                            cfg.min_gain)
         runs = {k: free_run(prob, cands[k][0], sel.chosen, cands[k][1],
                             has_refit or k == REFIT, assemble) for k in order[:FREE_RUN_TOP]}
         if decided == "equation error":

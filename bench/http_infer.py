@@ -227,7 +227,8 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        artifacts = args.artifacts or export_random(root / "export")
+        # Declared window 64: every shape below has T >= it (the server refuses shorter).
+        artifacts = args.artifacts or export_random(root / "export", window=64)
         prepare(root / "data", artifacts)
         server = Server(root / "data")
         try:

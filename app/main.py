@@ -73,6 +73,7 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
             grpc_server = GrpcServer(services, host=settings.grpc_host, port=settings.grpc_port,
                                      plane=services.dataplane)
             await grpc_server.start()
+        app.state.grpc = grpc_server
         gc.freeze()  # start-up objects live for good; see app/streaming/hub.py _freeze_heap
         try:
             yield

@@ -267,7 +267,7 @@ class GrpcServer:
     def __init__(self, services: Services, *, host: str, port: int,
                  plane: DataPlane | None = None) -> None:
         self.services, self.host, self.port = services, host, port
-        plane = plane or services.dataplane
+        self.plane = plane = plane or services.dataplane
         limit = services.settings.max_request_bytes
         # The body limit of REST holds for gRPC messages too (RESOURCE_EXHAUSTED above it).
         self._server = grpc.aio.server(options=[("grpc.max_receive_message_length", limit),

@@ -17,7 +17,10 @@ The HTTP layer maps ``code`` to a status code in one place; tests assert on ``co
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
+
+if TYPE_CHECKING:
+    from signals.schema import SchemaError
 
 __all__ = [
     "ArtifactIntegrityError",
@@ -69,6 +72,16 @@ class InvalidError(RegistryError):
     """The input is malformed (bad name, wrong length, unknown scope, ...)."""
 
     code = "invalid"
+
+    @classmethod
+    def from_schema(cls, exc: SchemaError) -> InvalidError:
+        """Return a signal schema error as an InvalidError naming the label or channel."""
+        details: dict[str, Any] = {"field": exc.field}
+        if exc.missing:
+            details["missing"] = list(exc.missing)
+        if exc.extra:
+            details["extra"] = list(exc.extra)
+        return cls(str(exc), **details)
 
 
 class ArtifactIntegrityError(RegistryError):

@@ -84,12 +84,7 @@ def required_labels(*, labels: Mapping[str, Any] | None = None, surface: str | N
 
 def schema_invalid(exc: SchemaError) -> InvalidError:
     """Return a signal schema error as the registry's InvalidError, naming the label."""
-    details: dict[str, Any] = {"field": exc.field}
-    if exc.missing:
-        details["missing"] = list(exc.missing)
-    if exc.extra:
-        details["extra"] = list(exc.extra)
-    return InvalidError(str(exc), **details)
+    return InvalidError.from_schema(exc)
 
 
 def context_key(context: Mapping[str, str]) -> str:

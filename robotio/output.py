@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -12,10 +11,10 @@ import pandas as pd
 
 from physics.dataset import (
     MANIFEST,
-    MANIFEST_SCHEMA,
     TrialEntry,
     entry_for,
     file_digest,
+    read_manifest,
     write_manifest,
 )
 from physics.trial import (
@@ -58,14 +57,7 @@ def segment_frame(segment: Segment, *, has_label: bool) -> pd.DataFrame:
 
 
 def _existing(root: Path) -> tuple[list[TrialEntry], dict[str, Any]]:
-    path = root / MANIFEST
-    if not path.exists():
-        return [], {}
-    doc = json.loads(path.read_text())
-    if doc.get("schema") != MANIFEST_SCHEMA:
-        raise ValueError(f"{path}: schema {doc.get('schema')!r}, expected {MANIFEST_SCHEMA!r}")
-    info = {k: v for k, v in doc.items() if k not in ("schema", "trials")}
-    return [TrialEntry.from_dict(e) for e in doc["trials"]], info
+    return read_manifest(root)
 
 
 def write_segments(alignment: Alignment, out: Path, *, surface: str, tool: str,

@@ -62,12 +62,7 @@ def base_context(version: ModelVersion) -> dict[str, str]:
 
 def schema_invalid(exc: SchemaError) -> InvalidError:
     """Return a signal schema error as an InvalidError naming the label or channel."""
-    details: dict[str, Any] = {"field": exc.field}
-    if exc.missing:
-        details["missing"] = list(exc.missing)
-    if exc.extra:
-        details["extra"] = list(exc.extra)
-    return InvalidError(str(exc), **details)
+    return InvalidError.from_schema(exc)
 
 
 def checked_context(schema: SignalSchema, labels: Mapping[str, Any], *,

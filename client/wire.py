@@ -88,7 +88,8 @@ class ContextRef(_Msg):
 
     surface: str | None = None
     tool: str | None = None
-    context_id: int | None = None
+    # A database id: a larger number names nothing (and would overflow the query).
+    context_id: int | None = Field(default=None, ge=1, le=2**31 - 1)
     context: dict[str, str] | None = Field(default=None, max_length=32)
     strict: bool = Field(default=False, description="a named regime without a context is "
                          "an error (not_found), not served with z₀")

@@ -79,6 +79,14 @@ def rpc(fn: Handler[Req, Resp]) -> Handler[Req, Resp]:
             await context.abort(grpc.StatusCode.UNAVAILABLE,
                                 "the database is unreachable or busy; retry shortly")
             raise
+        except grpc.aio.AbortError:
+            raise
+        except Exception:
+            # A bug of ours: its text stays in the server log, the client gets no internals.
+            code = "INTERNAL"
+            log.exception("gRPC %s failed", method)
+            await context.abort(grpc.StatusCode.INTERNAL, "internal error; see the server log")
+            raise
         finally:
             GRPC_REQUESTS.labels(method, code).inc()
             GRPC_LATENCY.labels(method).observe(time.perf_counter() - start)

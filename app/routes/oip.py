@@ -38,6 +38,7 @@ from app.schemas.oip import (
 from app.serving import oip as core
 from app.serving.dataplane import Call, DataPlane
 from app.serving.infer import F32, ContextChoice, InferOutcome
+from app.serving.numbers import parse_count
 from registry.errors import InvalidError
 from registry.services import ModelVersion
 
@@ -211,10 +212,7 @@ def _split(raw: bytes, header: str | None) -> tuple[bytes, memoryview | None]:
     """Split a body into its JSON header and the binary tensor data after it."""
     if header is None:
         return raw, None
-    if not header.strip().isdigit() or int(header) > len(raw):
-        raise InvalidError(f"{HEADER_LENGTH} must be the JSON header's size in bytes "
-                           f"(0 to the body's {len(raw)}), got {header!r}")
-    n = int(header)
+    n = parse_count(header, what=HEADER_LENGTH, maximum=len(raw))  # the JSON header's size
     return raw[:n], memoryview(raw)[n:]
 
 

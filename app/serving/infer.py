@@ -169,7 +169,7 @@ class Inference:
         if ref is None and "@" in name:
             name, ref = parse_model_ref(name)
 
-        if ref is not None and ref.isdigit() and int(ref) > MAX_VERSION:
+        if ref is not None and ref.isascii() and ref.isdigit() and int(ref) > MAX_VERSION:
             raise NotFoundError(f"model {name!r} has no version {ref}", name=name)
 
         def load() -> ModelVersion:

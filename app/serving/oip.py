@@ -19,6 +19,7 @@ from app.schemas.oip import INPUT_NAME, ModelMetadataResponse, TensorMetadata
 from app.serving.dataplane import DataPlane, ParamValue, context_parameters
 from app.serving.infer import F32, ContextChoice, InferOutcome
 from app.serving.inputs import window_policy
+from app.serving.numbers import parse_id
 from app.serving.signature import CONTEXT_ID, base_context, is_fsr, output_units
 from app.serving.signature import context_parameters as schema_parameters
 from app.serving.signature import output_names as version_outputs
@@ -32,7 +33,6 @@ EXTENSIONS = ["tipforce_context_parameters", "binary_tensor_data", "model_config
 #: Request parameters of the protocol itself (binary extension), read by the front end.
 PROTOCOL_PARAMETERS = ("binary_data_output",)
 STRICT = "strict"  # a named regime without a context is an error (404), not z₀
-MAX_ID = 2**31 - 1  # database integer ids; larger values cannot name anything
 #: Bytes per element of the datatypes a window may be sent in (converted to FP32).
 ITEM_BYTES = {"FP32": 4, "FP64": 8}
 _LITTLE_ENDIAN = {"FP32": "<f4", "FP64": "<f8"}
@@ -91,15 +91,11 @@ def choose_context(parameters: Mapping[str, Any] | None) -> ContextChoice:
     if not isinstance(strict, bool):
         raise InvalidError(f"parameter {STRICT!r} must be true or false, got {strict!r}")
     cid = params.pop(CONTEXT_ID, None)
-    if cid is not None and (isinstance(cid, bool) or not isinstance(cid, int | str)
-                            or not str(cid).isdigit()):
-        raise InvalidError(f"context_id must be an integer id, got {cid!r}")
+    context_id = parse_id(cid, what=CONTEXT_ID) if cid is not None else None
     for key, value in params.items():
         if not isinstance(value, str):
             raise InvalidError(f"parameter {key!r} must be a string")
-    if cid is not None and not 1 <= int(cid) <= MAX_ID:
-        raise InvalidError(f"context_id {cid} is out of range (1 to {MAX_ID})")
-    return ContextChoice.of(params, int(cid) if cid is not None else None, strict=strict)
+    return ContextChoice.of(params, context_id, strict=strict)
 
 
 def _check_input(name: str, shape: Sequence[int], version: ModelVersion) -> int:

@@ -20,7 +20,7 @@ log = logging.getLogger(__name__)
 
 def _check_alias(alias: str) -> str:
     check_name(alias, what="alias")
-    if alias.isdigit() or alias == LATEST:
+    if alias.isdigit() or alias == LATEST:  # any digits: '٣' would read as 3 elsewhere
         raise InvalidError(
             f"alias {alias!r} would be read as a version; choose a name with letters",
             alias=alias)

@@ -192,7 +192,7 @@ def _version_row(session: Session, name: str, ref: str | int | None) -> ModelVer
         if row is None:
             raise NotFoundError(f"model {name!r} has no version in status 'ready'", name=name)
         return row
-    if isinstance(ref, int) or ref.isdigit():
+    if isinstance(ref, int) or (ref.isascii() and ref.isdigit()):  # not '²' nor '٣'
         row = session.scalar(query.where(ModelVersionRow.version == int(ref)))
         if row is None:
             raise NotFoundError(

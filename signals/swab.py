@@ -53,3 +53,8 @@ SWAB = SignalSchema(
                 "FSR inside the swab's sponge (the paper's case)",
     extra={"label_per_newton": ADC_PER_NEWTON},
 )
+
+
+def label_unit(schema: SignalSchema) -> str:
+    """Return the label's unit as messages and tables give it (``ADC`` for the swab)."""
+    return "ADC" if schema == SWAB else schema.label.unit

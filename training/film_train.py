@@ -38,7 +38,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from signals.swab import SWAB
+from signals.swab import SWAB, label_unit
 from training import formulations as fm
 from training.budget import Budget
 from training.data import Splits, TrialData, Windows
@@ -165,8 +165,8 @@ def pretrain_film(splits: Splits, cfg: FiLMTrainConfig, *,
         secs = time.perf_counter() - start
         history.append({"epoch": epoch, "val_mse": mse,
                         "val_rmse_adc": math.sqrt(mse) * splits.norm.y_std, "seconds": secs})
-        log.info("FiLM pretraining epoch %d: inner-split RMSE %.2f ADC, %.0f s", epoch,
-                 history[-1]["val_rmse_adc"], secs)
+        log.info("FiLM pretraining epoch %d: inner-split RMSE %.2f %s, %.0f s", epoch,
+                 history[-1]["val_rmse_adc"], label_unit(getattr(splits, "schema", SWAB)), secs)
         sched.step(mse)
         if mse < best[0]:
             best = (mse, epoch, copy.deepcopy(model.state_dict()))
@@ -174,8 +174,8 @@ def pretrain_film(splits: Splits, cfg: FiLMTrainConfig, *,
             break
     model.load_state_dict(best[2])
     model.eval()
-    log.info("FiLM pretraining: best epoch %d, inner-split RMSE %.2f ADC", best[1],
-             math.sqrt(best[0]) * splits.norm.y_std)
+    log.info("FiLM pretraining: best epoch %d, inner-split RMSE %.2f %s", best[1],
+             math.sqrt(best[0]) * splits.norm.y_std, label_unit(getattr(splits, "schema", SWAB)))
     return model, history
 
 
@@ -212,8 +212,8 @@ def _grafted(splits: Splits, cfg: FiLMTrainConfig, backbone: LSTMModel | None
         mse = val_mse(model, stop)
         history = [{"epoch": 0, "val_mse": mse,
                     "val_rmse_adc": math.sqrt(mse) * splits.norm.y_std, "seconds": 0.0}]
-    log.info("FiLM grafted on the LSTM (identity at z₀): inner-split RMSE %.2f ADC",
-             min(h["val_rmse_adc"] for h in history))
+    log.info("FiLM grafted on the LSTM (identity at z₀): inner-split RMSE %.2f %s",
+             min(h["val_rmse_adc"] for h in history), label_unit(getattr(splits, "schema", SWAB)))
     return model, history
 
 

@@ -29,7 +29,7 @@ import torch
 from torch import nn
 
 from signals.schema import SignalSchema
-from signals.swab import SWAB
+from signals.swab import SWAB, label_unit
 from training import formulations as fm
 from training.budget import Budget
 from training.data import Splits, TrialData, Windows
@@ -265,7 +265,7 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
     budget = Budget(cfg.max_minutes, clock=cfg.budget_clock, threads=cfg.threads)
     schema = getattr(splits, "schema", SWAB)
     zero = starts_from_zero(cfg.trial_start, schema)
-    unit = "ADC" if schema == SWAB else schema.label.unit
+    unit = label_unit(schema)
     bar = EpochBar(progress, f"{cfg.arch} seed {cfg.seed}", cfg.max_epochs)
     with bar:
         for epoch in range(1, cfg.max_epochs + 1):

@@ -42,12 +42,20 @@ def who(by: str | None) -> str:
 
 def open_database(*, check_schema: bool = True) -> Database:
     """Open the configured database; refuse one that is not migrated to the latest revision."""
+    import sqlalchemy as sa
+
     from registry import migrate
     from registry.config import RegistryConfig
     from registry.db import Database
     from registry.errors import ConflictError
 
     db = Database.from_url(RegistryConfig.from_env().database_url)
+    if check_schema and not sa.inspect(db.engine).get_table_names():
+        # A database with no tables at all (the embedded default's first use) is created at
+        # the latest revision; one at an older revision is still left to `tipforce db upgrade`.
+        migrate.upgrade(db.engine)
+        typer.echo(f"created the database {db.engine.url.render_as_string(hide_password=True)} "
+                   f"at revision {migrate.head_revision(db.engine)}", err=True)
     if check_schema and not migrate.is_up_to_date(db.engine):
         current = migrate.current_revision(db.engine) or "empty"
         db.dispose()

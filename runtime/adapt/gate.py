@@ -32,7 +32,7 @@ from runtime.adapt.modes import (
 from runtime.adapt.support import Support, combine, encode_each, labelled_count
 from runtime.head_np import F64, FilmHead
 from runtime.onnx_runtime import Runtime
-from signals.swab import SWAB
+from signals.swab import label_unit
 
 log = logging.getLogger(__name__)
 
@@ -211,7 +211,7 @@ def adapt_context(rt: Runtime, trials: Sequence[Trial], *, mode: Mode = DEFAULT_
                      current_trials=len(fresh), new_on_current_trials=new_on_current)
     final = fit_context(head, everything, cfgs[chosen])
     schema = rt.spec.signals
-    unit = "ADC" if schema == SWAB else schema.label.unit  # the swab's reasons read as before
+    unit = label_unit(schema)  # the swab's reasons read as before
     decision, reason = _decide(val, chosen, len(parts), unit)
     if not gate:
         decision, reason = "accepted", f"gate off (would have been {decision}): {reason}"

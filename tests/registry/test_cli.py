@@ -136,3 +136,26 @@ def test_readapt_plan_and_run(cli: typer.Typer, db: Database, tmp_path: Path) ->
                           "--adapt", "tests.registry.workers:fake_adapt", "--json"))
     assert [(r["status"], r["context"]["current"]["z"]) for r in done] == [
         ("rebuilt", [0.5, 0.5, 0.5])]
+
+
+def test_a_new_embedded_database_is_created_on_first_use(tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    # The README's own-robot path registers straight after `tipforce export`: a database
+    # file that does not exist yet is made at the latest revision, not refused.
+    monkeypatch.delenv("TIPFORCE_DATABASE_URL", raising=False)
+    monkeypatch.setenv("TIPFORCE_DATA_DIR", str(tmp_path / "fresh"))
+    from registry import plugins
+
+    monkeypatch.setattr(plugins, "_default_adapter", None)
+    app = typer.Typer()
+
+    @app.callback()
+    def _root() -> None:
+        """Root."""
+
+    register(app)
+    result = CliRunner().invoke(app, ["models", "list", "--json"])
+    assert result.exit_code == 0, result.output
+    assert "created the database" in result.stderr
+    assert json.loads(result.stdout) == []
+    assert "up to date" in run(app, "db", "current")

@@ -54,10 +54,9 @@ def run_one(splits: Splits, tcfg: TrainConfig, *, eval_stride: int, progress: bo
 
 def _unit(splits: Splits) -> str:
     """Return the label's unit for messages (``ADC`` for the swab, as the tables print it)."""
-    from signals.swab import SWAB
+    from signals.swab import SWAB, label_unit
 
-    schema = getattr(splits, "schema", SWAB)
-    return "ADC" if schema == SWAB else schema.label.unit
+    return label_unit(getattr(splits, "schema", SWAB))
 
 
 @dataclass(frozen=True)

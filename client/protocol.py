@@ -49,6 +49,14 @@ class Force:
     parameters: dict[str, Any]
     outputs: dict[str, NDArray[np.float32]] = field(default_factory=dict)
 
+    @property
+    def value(self) -> NDArray[np.float32]:
+        """Return the served estimate (newton for the swab, else the label in its unit).
+
+        The same name as a stream's ``Estimates.value``, so one line reads both.
+        """
+        return self.newton
+
 
 def raise_for_status(r: httpx.Response) -> None:
     if r.is_success:

@@ -215,6 +215,7 @@ def test_python_client_names_the_context_by_labels(served: Served) -> None:
         force = tf.infer("rig", x, context=LABELS)
         assert list(force.outputs) == ["grip_torque"]
         np.testing.assert_allclose(force.newton, _direct(served, x, LABELS), rtol=1e-5)
+        np.testing.assert_array_equal(force.value, force.outputs["grip_torque"])
         assert force.parameters["context_id"] == served.context_id
         swab = tf.infer("tiny", np.zeros((1, 64, 24), np.float32))
         assert list(swab.outputs) == ["force_adc", "force_n"]

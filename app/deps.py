@@ -11,17 +11,20 @@ for each of them: on a loaded 2-core machine every hop can wait a scheduler time
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, Request
+from fastapi.dependencies.models import Dependant
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.concurrency import run_in_threadpool
 
+from app.budgets import Client
+from app.errors import DATABASE_ERRORS
 from app.serving.dataplane import DataPlane
 from app.state import Services
-from registry.errors import AuthenticationError, PermissionDeniedError
+from registry.errors import AuthenticationError, PermissionDeniedError, RegistryError
 from registry.services import ApiKey, Registry, Scope
 
 _bearer = HTTPBearer(auto_error=False, description="An API key: `Authorization: Bearer tfk_…`")
@@ -76,6 +79,18 @@ def _loader(services: Services, token: str) -> Callable[[], ApiKey]:
     return load
 
 
+async def _verified(services: Services, token: str) -> ApiKey:
+    """Return the key a token proves (raise AuthenticationError); a cached one costs no
+    thread hop, only a miss does."""
+    # Keyed by the token's hash so no plain token is kept in memory longer than needed.
+    digest = hashlib.sha256(token.encode()).hexdigest()
+    key = services.keys.peek(digest)
+    if key is None:
+        key = await run_in_threadpool(services.keys.get_or_load, digest,
+                                      _loader(services, token))
+    return key
+
+
 async def authorise_async(services: Services,
                           credentials: HTTPAuthorizationCredentials | None,
                           scope: Scope) -> Principal:
@@ -84,13 +99,32 @@ async def authorise_async(services: Services,
     if anonymous is not None:
         return anonymous
     assert credentials is not None
-    # Keyed by the token's hash so no plain token is kept in memory longer than needed.
-    digest = hashlib.sha256(credentials.credentials.encode()).hexdigest()
-    key = services.keys.peek(digest)
-    if key is None:
-        key = await run_in_threadpool(services.keys.get_or_load, digest,
-                                      _loader(services, credentials.credentials))
-    return _check_scope(key, scope)
+    return _check_scope(await _verified(services, credentials.credentials), scope)
+
+
+def bearer_token(authorization: str | None) -> str | None:
+    """Return the token of an ``Authorization: Bearer <token>`` value (None otherwise)."""
+    scheme, _, token = (authorization or "").strip().partition(" ")
+    return (token.strip() or None) if scheme.lower() == "bearer" else None
+
+
+async def identify(services: Services, token: str | None, address: str) -> Client:
+    """Return who a request proves to be, for its budgets: its verified key, else its address.
+
+    A token that does not verify is anonymous (the route then answers 401). An address
+    whose look-up budget is spent gets no key look-up at all: guessing keys costs the
+    database no more than that budget.
+    """
+    anonymous = Client(key=None, address=address)
+    if not token:
+        return anonymous
+    if services.keys.peek(hashlib.sha256(token.encode()).hexdigest()) is None \
+            and services.budgets.lookups.take(anonymous.id) > 0:
+        return anonymous
+    try:
+        return Client(key=await _verified(services, token), address=address)
+    except (RegistryError, *DATABASE_ERRORS):
+        return anonymous  # the route's own check answers 401, or 503 for the database
 
 
 def authorise(services: Services, credentials: HTTPAuthorizationCredentials | None,
@@ -125,16 +159,51 @@ def _check_scope(key: ApiKey, scope: Scope) -> Principal:
     return Principal(key=key)
 
 
-async def _read(services: ServicesDep, credentials: Credentials) -> Principal:
-    return await authorise_async(services, credentials, "read")
+#: Where ``ClientGate`` (app/limits.py) leaves the client it identified, in the ASGI scope.
+CLIENT_STATE = "tipforce_client"
 
 
-async def _write(services: ServicesDep, credentials: Credentials) -> Principal:
-    return await authorise_async(services, credentials, "write")
+async def admit(services: Services, client: Client | None,
+                credentials: HTTPAuthorizationCredentials | None, scope: Scope) -> Principal:
+    """Return the principal of a request whose key the gate verified already, else check."""
+    if client is not None and client.key is not None:
+        return _check_scope(client.key, scope)
+    return await authorise_async(services, credentials, scope)
 
 
-async def _admin(services: ServicesDep, credentials: Credentials) -> Principal:
-    return await authorise_async(services, credentials, "admin")
+def _gate_client(request: Request) -> Client | None:
+    client: Client | None = request.scope.get("state", {}).get(CLIENT_STATE)
+    return client
+
+
+async def _read(request: Request, services: ServicesDep, credentials: Credentials) -> Principal:
+    return await admit(services, _gate_client(request), credentials, "read")
+
+
+async def _write(request: Request, services: ServicesDep, credentials: Credentials
+                 ) -> Principal:
+    return await admit(services, _gate_client(request), credentials, "write")
+
+
+async def _admin(request: Request, services: ServicesDep, credentials: Credentials
+                 ) -> Principal:
+    return await admit(services, _gate_client(request), credentials, "admin")
+
+
+_SCOPE_OF: dict[Callable[..., Any], Scope] = {_read: "read", _write: "write", _admin: "admin"}
+_RANK: dict[Scope, int] = {"read": 0, "write": 1, "admin": 2}
+
+
+def needed_scope(dependant: Dependant) -> Scope | None:
+    """Return the scope a route's dependencies check (the highest), None for open routes."""
+    found = [_SCOPE_OF[d.call] for d in _walk(dependant) if d.call in _SCOPE_OF]
+    return max(found, key=_RANK.__getitem__) if found else None
+
+
+def _walk(dependant: Dependant) -> Iterator[Dependant]:
+    for dep in dependant.dependencies:
+        yield dep
+        yield from _walk(dep)
 
 
 ReadAccess = Annotated[Principal, Depends(_read)]

@@ -37,6 +37,8 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from registry.errors import InvalidError, RegistryError
 
 log = logging.getLogger(__name__)
+#: A database that cannot answer now: 503 / UNAVAILABLE, a temporary condition.
+DATABASE_ERRORS = (OperationalError, InterfaceError, PoolTimeoutError)
 
 
 class UploadError(InvalidError):
@@ -190,8 +192,18 @@ async def _database_error(request: Request, exc: Exception) -> JSONResponse:
                           message="the database is unreachable or busy; retry shortly")
 
 
+async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+    # A bug of ours: Starlette re-raises it after this answer, so the server logs the
+    # traceback once; the client gets the route family's shape and no internals.
+    body: dict[str, Any] = ({"error": "internal error; see the server log"} if is_oip(request)
+                            else {"error": {"code": "internal", "details": {},
+                                            "message": "internal error; see the server log"}})
+    return JSONResponse(body, status_code=500)
+
+
 def install_error_handlers(app: FastAPI) -> None:
     """Attach the one mapping from typed errors to responses."""
+    app.add_exception_handler(Exception, _unexpected)
     app.add_exception_handler(RegistryError, _registry_error)
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(StarletteHTTPException, _http_error)

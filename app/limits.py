@@ -1,13 +1,27 @@
-"""Request-body size and request-rate limits as ASGI middleware (settings give the numbers)."""
+"""Request-body size, per-client budgets and keys before bodies, as ASGI middleware."""
 
 from __future__ import annotations
 
-import hashlib
 import json
-import threading
-import time
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from fastapi import FastAPI, Request
+from fastapi.routing import APIRoute
+from fastapi.security import HTTPAuthorizationCredentials
+from starlette.datastructures import Headers
+from starlette.exceptions import HTTPException
+from starlette.routing import BaseRoute, Match
+from starlette.types import ASGIApp, Message, Receive, Send
+from starlette.types import Scope as ASGIScope
+
+from app.deps import CLIENT_STATE, admit, bearer_token, identify, needed_scope
+from app.errors import error_response
+from registry.errors import RegistryError
+from registry.services import Scope
+
+if TYPE_CHECKING:
+    from app.state import Services
 
 
 def _too_large(path: str, limit: int) -> tuple[int, bytes]:
@@ -29,8 +43,13 @@ async def _answer(send: Send, status: int, body: bytes,
     await send({"type": "http.response.body", "body": body})
 
 
-class _BodyTooLarge(Exception):
-    pass
+class _BodyTooLarge(HTTPException):
+    """Raised from ``receive``: FastAPI passes an HTTPException out of its body reading
+    (any other exception there becomes a 400), so the error handlers answer 413."""
+
+    def __init__(self, limit: int) -> None:
+        super().__init__(413, f"request body exceeds the limit of {limit} bytes "
+                              "(TIPFORCE_MAX_REQUEST_BYTES)")
 
 
 class BodyLimitMiddleware:
@@ -39,7 +58,7 @@ class BodyLimitMiddleware:
     def __init__(self, app: ASGIApp, limit: int) -> None:
         self.app, self.limit = app, limit
 
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+    async def __call__(self, scope: ASGIScope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
@@ -57,7 +76,7 @@ class BodyLimitMiddleware:
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
                 if seen > self.limit:
-                    raise _BodyTooLarge
+                    raise _BodyTooLarge(self.limit)
             return message
 
         async def tracking(message: Message) -> None:
@@ -73,44 +92,61 @@ class BodyLimitMiddleware:
                 await _answer(send, *_too_large(path, self.limit))
 
 
-class RateLimitMiddleware:
-    """A token bucket per client (its API key, or its address when anonymous)."""
+#: Methods whose requests carry a body worth refusing before it is read.
+_BODY_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 
-    def __init__(self, app: ASGIApp, rate_per_s: float, burst: int) -> None:
-        self.app, self.rate, self.burst = app, rate_per_s, float(burst)
-        self._buckets: dict[str, tuple[float, float]] = {}
-        self._lock = threading.Lock()
 
-    def _client(self, scope: Scope) -> str:
-        for name, value in scope.get("headers", []):
-            if name == b"authorization":
-                return "k:" + hashlib.sha256(value).hexdigest()[:16]
-        client = scope.get("client")
-        return "a:" + (client[0] if client else "unknown")
+class ClientGate:
+    """Charge each request to its client's budget; refuse one that lacks the key its route
+    needs before its body is read (FastAPI reads a form before running dependencies).
 
-    def _take(self, client: str) -> float:
-        """Take a token; return 0 when allowed, else the seconds until one is free."""
-        now = time.monotonic()
-        with self._lock:
-            tokens, last = self._buckets.get(client, (self.burst, now))
-            tokens = min(self.burst, tokens + (now - last) * self.rate)
-            if tokens >= 1:
-                self._buckets[client] = (tokens - 1, now)
-                return 0.0
-            self._buckets[client] = (tokens, now)
-            if len(self._buckets) > 100_000:  # bound memory under address scans
-                self._buckets.clear()
-            return (1 - tokens) / self.rate
+    The client is the verified key, else the peer address (``app.deps.identify``); the
+    route's scope is what its dependencies check (``app.deps.needed_scope``), looked up
+    for requests with a body only. The identified client is left in the scope's state
+    (``CLIENT_STATE``), so the route's own check costs no second key look-up.
+    """
 
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http" or self.rate <= 0:
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+        self._scoped: list[tuple[BaseRoute, Scope]] | None = None
+
+    def _needed(self, fastapi: FastAPI, scope: ASGIScope) -> Scope | None:
+        if self._scoped is None:  # built on first use: every route is added by then
+            self._scoped = [(r, s) for r in _leaves(fastapi.router.routes)
+                            if isinstance(r, APIRoute) and (r.methods or set()) & _BODY_METHODS
+                            and (s := needed_scope(r.dependant)) is not None]
+        for route, needed in self._scoped:
+            if route.matches(scope)[0] is Match.FULL:
+                return needed
+        return None
+
+    async def __call__(self, scope: ASGIScope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        wait = self._take(self._client(scope))
-        if wait > 0:
-            path = scope.get("path", "")
-            body = _body(path, "rate_limited", f"too many requests; retry in {wait:.2f} s "
-                         "(TIPFORCE_RATE_LIMIT_PER_S)")
-            await _answer(send, 429, body, [(b"retry-after", str(max(1, round(wait))).encode())])
+        fastapi: FastAPI = scope["app"]
+        services: Services = fastapi.state.services
+        token = bearer_token(Headers(scope=scope).get("authorization"))
+        peer = scope.get("client")
+        client = await identify(services, token, peer[0] if peer else "unknown")
+        try:
+            services.budgets.charge(client)
+            needed = self._needed(fastapi, scope) if scope["method"] in _BODY_METHODS else None
+            if needed is not None:
+                credentials = (HTTPAuthorizationCredentials(scheme="Bearer", credentials=token)
+                               if token else None)
+                await admit(services, client, credentials, needed)
+        except RegistryError as exc:
+            response = error_response(Request(scope), code=exc.code, message=exc.message,
+                                      details=exc.details)
+            await response(scope, receive, send)
             return
+        scope.setdefault("state", {})[CLIENT_STATE] = client
         await self.app(scope, receive, send)
+
+
+def _leaves(routes: list[BaseRoute]) -> Iterator[BaseRoute]:
+    """Yield the routes of the app and of its included routers (which keep their own)."""
+    for route in routes:
+        inner = getattr(route, "original_router", None)
+        yield from _leaves(inner.routes) if inner is not None else (route,)

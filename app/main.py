@@ -13,8 +13,9 @@ from fastapi.responses import Response
 from fastapi_offline import FastAPIOffline
 
 from app.dashboard import routes as dashboard
+from app.deps import ReadAccess
 from app.errors import ERROR_RESPONSES, install_error_handlers
-from app.limits import BodyLimitMiddleware, RateLimitMiddleware
+from app.limits import BodyLimitMiddleware, ClientGate
 from app.metrics import MetricsMiddleware, render
 from app.routes import adaptations, contexts, models, oip, triton
 from app.settings import Settings
@@ -99,7 +100,7 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
     _document_manual_bodies(app)
 
     @app.get("/metrics", include_in_schema=False)
-    def metrics() -> Response:
+    def metrics(_: ReadAccess) -> Response:  # behind a key when reads need one
         body, content_type = render()
         return Response(body, media_type=content_type)
 
@@ -109,8 +110,7 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins,
                            allow_methods=["GET", "POST", "PUT", "DELETE"],
                            allow_headers=["Authorization", "Content-Type"])
-    app.add_middleware(RateLimitMiddleware, rate_per_s=settings.rate_limit_per_s,
-                       burst=settings.rate_limit_burst)
+    app.add_middleware(ClientGate)  # budgets (Services.budgets), and keys before bodies
     app.add_middleware(BodyLimitMiddleware, limit=settings.max_request_bytes)
     app.add_middleware(MetricsMiddleware)
     app.add_middleware(MarkTraffic)  # HTTP keeps stream read coalescing off while it runs

@@ -1,7 +1,8 @@
 """Prometheus metrics of the service (process-wide, on prometheus-client's registry).
 
 Requests are labelled by route *template* (``/v2/models/{name}/infer``), never by the raw
-path, so label cardinality stays bounded whatever clients send.
+path, and by a known method or ``other``; inference failures by a model name that resolved
+to a version, or ``unknown``: label cardinality stays bounded whatever clients send.
 """
 
 from __future__ import annotations
@@ -52,6 +53,10 @@ ACTIVE_STREAMS = Gauge("tipforce_active_streams", "Open inference streams (WebSo
                        multiprocess_mode="livesum")
 
 
+#: The request methods counted by name; any other (a client may send any token) is "other".
+_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"})
+
+
 def job_event(state: str) -> None:
     """Count one job entering a state."""
     JOB_EVENTS.labels(state=state).inc()
@@ -94,5 +99,6 @@ class MetricsMiddleware:
             route: Any = scope.get("route")
             template = getattr(route, "path", None) or "unmatched"
             method = scope.get("method", "")
+            method = method if method in _METHODS else "other"  # clients choose any word
             REQUESTS.labels(method, template, str(status["code"])).inc()
             LATENCY.labels(method, template).observe(time.perf_counter() - start)

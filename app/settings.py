@@ -51,6 +51,14 @@ class Settings(BaseSettings):
     max_infer_values: int = Field(default=4_000_000, ge=24)
     rate_limit_per_s: float = Field(default=500.0, ge=0, description="Per client; 0 disables.")
     rate_limit_burst: int = Field(default=1000, ge=1)
+    # Per-client budgets (app/budgets.py): a client is a verified key's id or, without
+    # one, the peer address. Streams: per key, per anonymous address, all anonymous
+    # together (so keyed robots always find a slot), and opens per second per client.
+    max_streams_per_key: int = Field(default=1024, ge=1)
+    max_streams_per_address: int = Field(default=64, ge=1)
+    max_anonymous_streams: int = Field(default=1024, ge=1)
+    stream_opens_per_s: float = Field(default=20.0, ge=0, description="Per client; 0: no limit.")
+    stream_open_burst: int = Field(default=100, ge=1)
     # Caches: how long a resolved model ref, context or API key is trusted (bounds how
     # stale another replica's change can look here).
     cache_ttl_s: float = Field(default=2.0, ge=0)

@@ -12,6 +12,7 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from app.budgets import Budgets
 from app.jobs.executor import DeferringExecutor, InProcessExecutor, JobExecutor
 from app.serving.dataplane import DataPlane
 from app.serving.infer import Inference
@@ -25,7 +26,7 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class Services:
-    """Registry, loaded models, the data plane, job executor and key cache.
+    """Registry, loaded models, the data plane, job executor, key cache and budgets.
 
     ``dataplane`` is built once here and handed to REST, gRPC and the stream opener;
     ``inference`` is its resolver (version and context look-ups, cached).
@@ -38,6 +39,7 @@ class Services:
     jobs: JobExecutor
     keys: TTLCache[ApiKey]
     dataplane: DataPlane
+    budgets: Budgets
 
     @classmethod
     def build(cls, settings: Settings, db: Database | None = None) -> Services:
@@ -58,7 +60,8 @@ class Services:
         keys: TTLCache[ApiKey] = TTLCache(settings.cache_ttl_s)
         registry.hooks.subscribe(_invalidator(inference, keys))
         return cls(settings=settings, registry=registry, models=models, inference=inference,
-                   jobs=jobs, keys=keys, dataplane=DataPlane(registry, models, inference))
+                   jobs=jobs, keys=keys, dataplane=DataPlane(registry, models, inference),
+                   budgets=Budgets(settings))
 
 
 def _invalidator(inference: Inference, keys: TTLCache[ApiKey]

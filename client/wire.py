@@ -72,6 +72,7 @@ class CloseCode:
     POLICY = 1008  # authentication or permission
     TOO_BIG = 1009
     INTERNAL = 1011
+    TRY_AGAIN = 1013  # over a per-client budget (streams held, opens per second)
     IDLE = 4008  # idle timeout: the stream's state was freed
 
 

@@ -13,23 +13,22 @@ small warm requests run inline, others in the same thread pool the REST routes u
 from __future__ import annotations
 
 import functools
-import hashlib
 import logging
 import math
 import time
 from collections.abc import Awaitable, Callable
+from contextvars import ContextVar
 from typing import Any, TypeVar
 
 import grpc
 from fastapi.security import HTTPAuthorizationCredentials
-from sqlalchemy.exc import InterfaceError, OperationalError
-from sqlalchemy.exc import TimeoutError as PoolTimeoutError
 from starlette.concurrency import run_in_threadpool
 from tritonclient.grpc import service_pb2 as pb
 from tritonclient.grpc import service_pb2_grpc as pb_grpc
 
-from app.deps import authorise_async
-from app.errors import RateLimitedError, grpc_status_for
+from app.budgets import Client
+from app.deps import admit, bearer_token, identify
+from app.errors import DATABASE_ERRORS, RateLimitedError, grpc_status_for
 from app.grpc.messages import (
     index_message,
     infer_response,
@@ -37,7 +36,6 @@ from app.grpc.messages import (
     statistics_message,
     window_of,
 )
-from app.limits import RateLimitMiddleware
 from app.metrics import GRPC_LATENCY, GRPC_REQUESTS
 from app.serving import oip as core
 from app.serving.dataplane import Call, DataPlane
@@ -52,7 +50,6 @@ log = logging.getLogger(__name__)
 Req = TypeVar("Req")
 Resp = TypeVar("Resp")
 Handler = Callable[[Any, Req, grpc.aio.ServicerContext], Awaitable[Resp]]
-_DATABASE_ERRORS = (OperationalError, InterfaceError, PoolTimeoutError)
 
 
 def rpc(fn: Handler[Req, Resp]) -> Handler[Req, Resp]:
@@ -65,7 +62,7 @@ def rpc(fn: Handler[Req, Resp]) -> Handler[Req, Resp]:
         code = "OK"
         try:
             with TRAFFIC.serving():  # no stream read coalescing while a call runs
-                self.check_rate(context)
+                await self.charge(context)
                 return await fn(self, request, context)
         except RegistryError as exc:
             code = grpc_status_for(exc.code)
@@ -73,7 +70,7 @@ def rpc(fn: Handler[Req, Resp]) -> Handler[Req, Resp]:
                 log.error("gRPC %s failed: [%s] %s", method, exc.code, exc.message)
             await context.abort(grpc.StatusCode[code], exc.message)
             raise  # abort raises; this line only satisfies the type checker
-        except _DATABASE_ERRORS as exc:
+        except DATABASE_ERRORS as exc:
             code = "UNAVAILABLE"
             log.warning("database error on gRPC %s: %s", method, type(exc).__name__)
             await context.abort(grpc.StatusCode.UNAVAILABLE,
@@ -108,18 +105,23 @@ def credentials_of(metadata: Any) -> HTTPAuthorizationCredentials | None:
     return None
 
 
-def client_of(context: grpc.aio.ServicerContext) -> str:
-    """Return the rate-limit identity of a call, derived as the REST limiter derives it."""
+def address_of(context: grpc.aio.ServicerContext) -> str:
+    """Return the peer's address as REST sees it (``ipv4:127.0.0.1:53412`` → ``127.0.0.1``)."""
+    peer = str(context.peer() or "unknown")
+    _, _, rest = peer.partition(":")  # "ipv4:" / "ipv6:" / "unix:"
+    host = rest.rsplit(":", 1)[0] if rest.count(":") and not rest.endswith("]") else rest
+    return host.strip("[]") or peer
+
+
+def _token_of(context: grpc.aio.ServicerContext) -> str | None:
     for key, value in context.invocation_metadata() or ():
         if key.lower() == "authorization":
-            raw = value if isinstance(value, bytes) else str(value).encode()
-            return "k:" + hashlib.sha256(raw).hexdigest()[:16]
-    peer = str(context.peer() or "unknown")  # "ipv4:127.0.0.1:53412"
-    return "a:" + peer.rsplit(":", 1)[0]
+            return bearer_token(value.decode() if isinstance(value, bytes) else str(value))
+    return None
 
 
-async def _no_app(scope: Any, receive: Any, send: Any) -> None:
-    raise RuntimeError("the gRPC server uses only the rate limiter's buckets")
+#: The client the current call was charged to (each gRPC call runs in its own task).
+_CLIENT: ContextVar[Client | None] = ContextVar("tipforce_grpc_client", default=None)
 
 
 class InferenceServicer(pb_grpc.GRPCInferenceServiceServicer):  # type: ignore[misc]
@@ -127,24 +129,17 @@ class InferenceServicer(pb_grpc.GRPCInferenceServiceServicer):  # type: ignore[m
 
     def __init__(self, services: Services, plane: DataPlane) -> None:
         self.services, self.plane = services, plane
-        settings = services.settings
-        # The REST limiter's token buckets, with the same rate and burst per client (a
-        # separate instance: a key's budget is per protocol). Its ASGI side is unused.
-        self._limiter = RateLimitMiddleware(_no_app, rate_per_s=settings.rate_limit_per_s,
-                                            burst=settings.rate_limit_burst)
 
-    def check_rate(self, context: grpc.aio.ServicerContext) -> None:
-        """Raise RateLimitedError when the caller (its key, else its address) is over the rate."""
-        if self._limiter.rate <= 0:
-            return
-        wait = self._limiter._take(client_of(context))
-        if wait > 0:
-            raise RateLimitedError(f"too many requests; retry in {wait:.2f} s "
-                                   "(TIPFORCE_RATE_LIMIT_PER_S)", retry_after_s=wait)
+    async def charge(self, context: grpc.aio.ServicerContext) -> None:
+        """Charge the call to its client (verified key, else address), as REST charges:
+        one budget per client over REST, gRPC and streams (raise RateLimitedError)."""
+        client = await identify(self.services, _token_of(context), address_of(context))
+        _CLIENT.set(client)
+        self.services.budgets.charge(client)
 
     async def _authorise(self, context: grpc.aio.ServicerContext, scope: Scope) -> None:
-        await authorise_async(self.services, credentials_of(context.invocation_metadata()),
-                              scope)
+        await admit(self.services, _CLIENT.get(),
+                    credentials_of(context.invocation_metadata()), scope)
 
     @rpc
     async def ServerLive(self, request: pb.ServerLiveRequest,
@@ -250,6 +245,11 @@ def _unimplemented(method: str) -> Callable[..., Awaitable[Any]]:
 
     async def handler(self: InferenceServicer, request: Any,
                       context: grpc.aio.ServicerContext) -> Any:
+        try:
+            await self.charge(context)  # under the same budget as every other call
+        except RateLimitedError as exc:
+            GRPC_REQUESTS.labels(method, "RESOURCE_EXHAUSTED").inc()
+            await context.abort(grpc.StatusCode.RESOURCE_EXHAUSTED, exc.message)
         GRPC_REQUESTS.labels(method, "UNIMPLEMENTED").inc()
         await context.abort(grpc.StatusCode.UNIMPLEMENTED,
                             f"{method} is not offered by this server (tipforce serves "

@@ -25,6 +25,7 @@ from registry.errors import NotFoundError, RegistryError
 from registry.services import ModelVersion, Registry
 from runtime.onnx_runtime import ContextParams
 
+UNKNOWN_MODEL = "unknown"  # the metric label of every model name that names no version
 INLINE_VALUES = 16_384  # inputs up to this many values are inferred on the event loop
 ParamValue = str | int | float | bool
 
@@ -73,6 +74,7 @@ class DataPlane:
     def __init__(self, registry: Registry, models: ModelCache, inference: Inference) -> None:
         self.registry, self.models, self.inference = registry, models, inference
         self.stats = Statistics()
+        self._named: set[str] = set()  # model names that resolved: metric label values
 
     def version(self, name: str, ref: str | None = None) -> ModelVersion:
         """Return the version ``name`` (``name@ref`` allowed) or ``ref`` names (cached)."""
@@ -106,11 +108,20 @@ class DataPlane:
         try:
             yield call
         except RegistryError as exc:
-            INFER_FAILURES.labels(name.partition("@")[0][:64], exc.code).inc()
+            INFER_FAILURES.labels(self._model_label(call), exc.code).inc()
             if call.version is not None:
                 self.stats.failure(call.version.name, call.version.version,
                                    time.perf_counter() - call.start)
             raise
+
+    def _model_label(self, call: Call) -> str:
+        """Return the metric label of a call's model: a name that resolved to a version
+        here once, else ``unknown``, so random names cannot grow the label set."""
+        if call.version is not None:
+            self._named.add(call.version.name)
+            return call.version.name
+        name = call.name.partition("@")[0]
+        return name if name in self._named else UNKNOWN_MODEL
 
     def infer(self, call: Call, ref: str | None, x: F32, choice: ContextChoice
               ) -> InferOutcome:
@@ -125,6 +136,7 @@ class DataPlane:
         infer_s = time.perf_counter() - start
         INFER_COMPUTE.labels(version.name).observe(infer_s)
         INFER.labels(version.name, str(version.version)).inc(len(x))
+        self._named.add(version.name)
         out = InferOutcome(version=version, context=res.chosen.context, force_adc=adc,
                            force_n=res.model.to_newton(adc), chosen=res.chosen,
                            ood=out_of_distribution(version, x), infer_s=infer_s)

@@ -10,13 +10,14 @@ context in place.
 from __future__ import annotations
 
 import asyncio
-import inspect
 import json
 
 from fastapi import WebSocket
 from fastapi.security import HTTPAuthorizationCredentials
 
-from app.deps import authorise
+from app.budgets import Client
+from app.deps import admit, bearer_token, identify
+from app.errors import RateLimitedError
 from app.metrics import ACTIVE_STREAMS
 from app.serving.dataplane import Resolution
 from app.serving.infer import ContextChoice
@@ -45,17 +46,20 @@ class StreamOpening:
     name: str
     id: str
     s: _Open | None
+    client: Client | None
 
-    async def _authorise(self, api_key: str | None) -> None:
-        header = self.ws.headers.get("authorization", "")
-        token = header[7:].strip() if header.lower().startswith("bearer ") else api_key
+    async def _authorise(self, api_key: str | None) -> Client:
+        """Check the socket's key (header, else the open message's); return the client its
+        budgets are charged to (the verified key, else the peer address)."""
+        token = bearer_token(self.ws.headers.get("authorization")) or api_key
         creds = HTTPAuthorizationCredentials(scheme="Bearer", credentials=token) if token else None
+        peer = self.ws.client
+        client = await identify(self.hub.services, token, peer.host if peer else "unknown")
         try:
-            checked = authorise(self.hub.services, creds, "read")
-            if inspect.isawaitable(checked):  # the dependency is async in app/deps.py
-                await checked
+            await admit(self.hub.services, client, creds, "read")
         except (AuthenticationError, PermissionDeniedError) as exc:
             raise ProtocolViolation(exc.message, CloseCode.POLICY) from None
+        return client
 
     def _resolve(self, msg: OpenMsg) -> Resolution:
         try:
@@ -72,7 +76,20 @@ class StreamOpening:
                                       version=version, what="context label")
 
     async def _open(self, msg: OpenMsg) -> None:
-        await self._authorise(msg.api_key)
+        client = await self._authorise(msg.api_key)
+        budgets = self.hub.services.budgets
+        try:
+            budgets.open_stream(client)
+        except RateLimitedError as exc:
+            raise ProtocolViolation(exc.message, CloseCode.TRY_AGAIN) from None
+        try:
+            await self._opened(msg)
+        except BaseException:
+            budgets.streams.release(client)
+            raise
+        self.client = client  # released with the slot (StreamConnection._free)
+
+    async def _opened(self, msg: OpenMsg) -> None:
         res = await asyncio.to_thread(self._resolve, msg)
         model, ctx, params = res.model, res.chosen.context, res.params
         engine = self.hub.engine(model)

@@ -14,6 +14,7 @@ from collections import deque
 from typing import TYPE_CHECKING, Any
 
 from picows import WSCloseCode, WSMsgType, WSTransport, WSUpgradeRequest
+from starlette.datastructures import Address
 
 from app.streaming._fastlane import FastSocket
 
@@ -32,6 +33,9 @@ class PicowsSocket(FastSocket):
     def __init__(self, transport: WSTransport, request: WSUpgradeRequest) -> None:
         self.transport = transport
         self.headers = request.headers
+        peer = transport.underlying_transport.get_extra_info("peername")
+        # As Starlette's ``WebSocket.client``: the address a stream's budget is charged to.
+        self.client = Address(str(peer[0]), int(peer[1])) if peer else None
         self.inbox: deque[dict[str, Any]] = deque()
         self.backlog: deque[dict[str, Any]] = deque()
         self.fast_busy = False

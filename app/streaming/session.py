@@ -62,6 +62,7 @@ class StreamConnection(StreamOpening, FastCallbacks):
         self.settings = hub.settings
         self.id = uuid.uuid4().hex[:12]
         self.s: _Open | None = None
+        self.client = None  # whose stream budget an open stream holds (StreamOpening)
         # time.monotonic() of the latest message (the idle watchdog reads it); not
         # loop.time(): asyncio.get_running_loop() calls getpid() on every call.
         self._last_message = 0.0
@@ -246,6 +247,9 @@ class StreamConnection(StreamOpening, FastCallbacks):
             log.debug("stream %s: close after disconnect", self.id)
 
     def _free(self) -> None:
+        if self.client is not None:
+            self.hub.services.budgets.streams.release(self.client)
+            self.client = None
         if self.s is not None:
             self.s.engine.release(self.s.slot)
             self.hub.live.remove(self.id)

@@ -280,6 +280,24 @@ def test_fit_offsets_recovers_the_intercepts(pitch: Path) -> None:
     assert fit_offsets([], "none").method == "none: raw readings"
 
 
+def test_fit_offsets_on_a_mirrored_spindle_with_another_gain(tmp_path: Path) -> None:
+    # The source's kept-back conditions include the other jaw: its sensors read with the
+    # opposite sign, and another instrument with another gain. Nothing assumes a sign.
+    mirrored = Rig(tau_in=(-510.0, -2000.0), current=(-0.05, -0.8), tau_jaw=(300.0, 6250.0))
+    folder = tmp_path / "Tool_5_Maryland_R_Pitch_1"
+    for name in ("000.TXT", "001.TXT", "012.TXT", "013.TXT"):
+        write_file(folder / name, rows(load_command(int(name[2])), mirrored))
+    offs = fit_offsets([read_file(f) for f in data_files(folder)])
+    for name in offs.values:
+        off, gain = getattr(mirrored, name)
+        scale = 1.0 if name == "current" else COUNT_MNM
+        assert offs.values[name] == pytest.approx(off * scale, rel=1e-6, abs=1e-9)
+        assert offs.gains[name] == pytest.approx(gain * scale, rel=1e-6)
+    res = import_mis_tool(tmp_path, tmp_path / "out")
+    assert res.folders[0].context == {"instrument": "Tool_5_Maryland", "jaw": "R",
+                                      "condition": "Pitch_1"}
+
+
 # -- the import -----------------------------------------------------------------------------
 
 def trial_of(out: Path, regime: str, stem: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import unicodedata
 from dataclasses import dataclass
 from pathlib import PurePath
 from typing import Any
@@ -42,6 +43,7 @@ MAX_ABS_DQ = 2 * math.pi  # UR5e joint speed limit is π rad/s; beyond 2π looks
 MAX_ABS_FORCE = 500.0  # N; the wrist sensor's range is ±200 N on the UR5e
 RATE_TOLERANCE = 0.02  # relative error of the median sample interval
 JITTER_TOLERANCE = 0.5  # a single interval may deviate this much from the median
+EXTRA_COLUMNS = 64  # beyond the format's columns: refused before decoding, not named one by one
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,13 @@ def safe_filename(name: str | None) -> str:
     if not base or base in (".", "..") or len(base) > 255 or "\x00" in base:
         raise UploadError(f"invalid upload file name {name!r}; give a plain name such as "
                           "trial_0001.parquet")
+    # Control and format characters (U+202E, the right-to-left override, shows
+    # "trial_‮tsv.parquet" reversed in a listing) have no place in a file name.
+    hidden = [f"U+{ord(c):04X}" for c in base if unicodedata.category(c) in ("Cc", "Cf")]
+    if hidden:
+        raise UploadError(f"upload file name {name!r} contains control or format characters "
+                          f"({', '.join(hidden[:3])}); give a plain name such as "
+                          "trial_0001.parquet")
     return base
 
 
@@ -77,11 +86,29 @@ def file_layout(schema: SignalSchema) -> SignalSchema:
     return schema
 
 
-def parse_trial(data: bytes, filename: str, schema: SignalSchema = SWAB) -> Trial:
+def _check_size(filename: str, rows: int, columns: int, schema: SignalSchema,
+                max_rows: int | None, *, about: bool = False) -> None:
+    """Refuse a file too large to decode, from its metadata or header (before decoding)."""
+    if max_rows is not None and rows > max_rows:
+        raise PayloadTooLargeError(
+            f"file {filename!r}: {'about ' if about else ''}{rows} rows exceed the "
+            f"limit of {max_rows} per trial", file=filename, rows=rows, limit=max_rows)
+    expected = len(schema.feature_names) + 2  # t, the input channels, the label
+    if columns > expected + EXTRA_COLUMNS:
+        raise UploadError(f"file {filename!r}: {columns} columns; the trial format of schema "
+                          f"{schema.name!r} "
+                          f"has {expected} (t, its input channels and its label)",
+                          file=filename, columns=columns)
+
+
+def parse_trial(data: bytes, filename: str, schema: SignalSchema = SWAB, *,
+                max_rows: int | None = None) -> Trial:
     """Parse CSV or Parquet bytes in the trial format of ``schema`` (metadata from Parquet).
 
     A file whose metadata declares a signal schema must declare ``schema`` (the model
-    version's): otherwise the error lists how the two differ.
+    version's): otherwise the error lists how the two differ. With ``max_rows``, rows and
+    columns are checked from Parquet's footer or the CSV's header and line count before
+    the file is decoded: a small file of many rows or columns costs no decoded frame.
     """
     schema = file_layout(schema)
     suffix = PurePath(filename).suffix.lower()
@@ -94,6 +121,8 @@ def parse_trial(data: bytes, filename: str, schema: SignalSchema = SWAB) -> Tria
             import pyarrow.parquet as pq
 
             try:
+                footer = pq.ParquetFile(io.BytesIO(data)).metadata
+                _check_size(filename, footer.num_rows, footer.num_columns, schema, max_rows)
                 table = pq.read_table(io.BytesIO(data))
             except (pa.ArrowException, OSError, ValueError) as exc:
                 raise UploadError(f"not a readable Parquet file ({exc})", file=filename) from exc
@@ -107,6 +136,9 @@ def parse_trial(data: bytes, filename: str, schema: SignalSchema = SWAB) -> Tria
             except UnicodeDecodeError as exc:
                 raise UploadError(f"not UTF-8 text (byte {exc.start} is invalid); save the CSV "
                                   "as UTF-8", file=filename) from exc
+            header, _, _ = text.partition("\n")
+            _check_size(filename, max(0, text.count("\n") - 1), header.count(",") + 1, schema,
+                        max_rows, about=True)
             try:
                 frame = pd.read_csv(io.StringIO(text))
             except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
@@ -237,7 +269,7 @@ def check_trial(data: bytes, filename: str, *, window_t: int, sample_rate_hz: fl
     """
     filename = safe_filename(filename)
     schema = file_layout(schema)
-    trial = parse_trial(data, filename, schema)
+    trial = parse_trial(data, filename, schema, max_rows=max_rows)
     frame = trial.frame
     if len(frame) > max_rows:
         raise PayloadTooLargeError(

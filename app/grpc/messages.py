@@ -49,6 +49,9 @@ def window_of(request: pb.ModelInferRequest, version: ModelVersion) -> F32:
         if len(request.raw_input_contents) != 1:
             raise InvalidError(f"raw_input_contents has {len(request.raw_input_contents)} "
                                "entries for 1 input")
+        if tensor.contents.ListFields():  # as REST refuses both data and binary_data_size
+            raise InvalidError(f"input {tensor.name!r} has both typed contents and "
+                               "raw_input_contents; send one of them")
         return core.window_from_bytes(tensor.name, shape, tensor.datatype,
                                       request.raw_input_contents[0], version)
     if tensor.datatype not in core.ITEM_BYTES:

@@ -15,6 +15,7 @@ or an output's ``binary_data``). The logic shared with gRPC is in ``app.serving.
 from __future__ import annotations
 
 import math
+import threading
 import time
 import zlib
 from typing import Any
@@ -39,6 +40,7 @@ from app.serving import oip as core
 from app.serving.dataplane import Call, DataPlane
 from app.serving.infer import F32, ContextChoice, InferOutcome
 from app.serving.numbers import parse_count
+from app.settings import Settings
 from registry.errors import InvalidError
 from registry.services import ModelVersion
 
@@ -47,6 +49,11 @@ router = APIRouter(prefix="/v2", tags=["inference (Open Inference Protocol)"],
                               404: {"model": OipError}, 503: {"model": OipError}})
 HEADER_LENGTH = "Inference-Header-Content-Length"
 BINARY_TYPE = "application/octet-stream"
+#: Bodies up to this size (uncompressed) are parsed on the event loop; larger ones and
+#: every compressed one in a worker thread, at most two at once (memory stays bounded).
+INLINE_BODY_BYTES = 256 * 1024
+_LARGE_PARSES = threading.BoundedSemaphore(2)
+MAX_OTHER_COMMAS = 4096  # commas a request may hold besides those between tensor values
 
 
 @router.get("/health/live", response_model=ReadyResponse, summary="Liveness probe")
@@ -205,6 +212,12 @@ def _decoded(raw: bytes, encoding: str | None, limit: int) -> bytes:
                                    "bytes (TIPFORCE_MAX_REQUEST_BYTES)")
     if not inflater.eof:
         raise InvalidError(f"the {encoding} request body is truncated")
+    rest = inflater.unused_data
+    if rest[:2] == b"\x1f\x8b" and encoding == "gzip":
+        raise InvalidError("the gzip request body has several members; send one gzip stream")
+    if rest:
+        raise InvalidError(f"{len(rest)} bytes follow the end of the {encoding} stream; send "
+                           "the compressed body alone")
     return out
 
 
@@ -216,9 +229,16 @@ def _split(raw: bytes, header: str | None) -> tuple[bytes, memoryview | None]:
     return raw[:n], memoryview(raw)[n:]
 
 
-async def _parse(limit: int, request: Request) -> tuple[InferenceRequest, memoryview | None]:
-    raw = _decoded(await request.body(), request.headers.get("content-encoding"), limit)
-    text, binary = _split(raw, request.headers.get(HEADER_LENGTH))
+def _parse_raw(raw: bytes, encoding: str | None, header: str | None, settings: Settings
+               ) -> tuple[InferenceRequest, memoryview | None]:
+    """Decode, split and parse a request body, within the size and value limits."""
+    raw = _decoded(raw, encoding, settings.max_request_bytes)
+    text, binary = _split(raw, header)
+    # Each JSON value but the last of an array is followed by a comma: a header with far
+    # more commas than values allowed is refused before it becomes Python floats.
+    if text.count(b",") > settings.max_infer_values + MAX_OTHER_COMMAS:
+        raise PayloadTooLargeError(f"the request holds more than {settings.max_infer_values} "
+                                   "values (TIPFORCE_MAX_INFER_VALUES)")
     # One pass of pydantic-core's JSON parser: several times faster than FastAPI's
     # json.loads + validation for a window of a few thousand floats.
     try:
@@ -229,17 +249,33 @@ async def _parse(limit: int, request: Request) -> tuple[InferenceRequest, memory
         raise InvalidError("invalid inference request: " + "; ".join(problems)) from exc
 
 
+def _parse_large(raw: bytes, encoding: str | None, header: str | None, settings: Settings
+                 ) -> tuple[InferenceRequest, memoryview | None]:
+    with _LARGE_PARSES:  # in a worker thread: the event loop serves others meanwhile
+        return _parse_raw(raw, encoding, header, settings)
+
+
+async def _parse(settings: Settings, request: Request
+                 ) -> tuple[InferenceRequest, memoryview | None]:
+    raw = await request.body()
+    encoding = request.headers.get("content-encoding")
+    header = request.headers.get(HEADER_LENGTH)
+    if len(raw) <= INLINE_BODY_BYTES and encoding in (None, "", "identity"):
+        return _parse_raw(raw, encoding, header, settings)
+    return await run_in_threadpool(_parse_large, raw, encoding, header, settings)
+
+
 def _size(body: InferenceRequest) -> int:
     shape = body.inputs[0].shape
     return math.prod(shape) if all(isinstance(d, int) and d > 0 for d in shape) else 0
 
 
-async def _infer_async(plane: DataPlane, limit: int, name: str, ref: str | None,
+async def _infer_async(plane: DataPlane, settings: Settings, name: str, ref: str | None,
                        request: Request) -> Response:
     # Every failure from here on, of the body, the tensor, the parameters, the version or
     # the context, is counted once (plane.counting).
     with plane.counting(name) as call:
-        body, binary = await _parse(limit, request)
+        body, binary = await _parse(settings, request)
         choice = core.choose_context(body.parameters)
         if plane.is_warm(name, ref, _size(body), choice):
             return _infer(plane, call, ref, body, binary, choice)
@@ -260,7 +296,7 @@ BODY_DOC: dict[str, Any] = {"requestBody": {"required": True, "content": {
 async def infer(name: str, request: Request, services: ServicesDep, plane: DataPlaneDep,
                 _: ReadAccess) -> Response:
     """Estimate the force at the last sample of each raw window under the chosen context."""
-    return await _infer_async(plane, services.settings.max_request_bytes, name, None, request)
+    return await _infer_async(plane, services.settings, name, None, request)
 
 
 @router.post("/models/{name}/versions/{version}/infer", response_model=InferenceResponse,
@@ -269,5 +305,4 @@ async def infer(name: str, request: Request, services: ServicesDep, plane: DataP
 async def infer_version(name: str, version: str, request: Request, services: ServicesDep,
                         plane: DataPlaneDep, _: ReadAccess) -> Response:
     """Estimate the force with a given version (number or alias)."""
-    return await _infer_async(plane, services.settings.max_request_bytes, name, version,
-                              request)
+    return await _infer_async(plane, services.settings, name, version, request)

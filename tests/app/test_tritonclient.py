@@ -253,7 +253,8 @@ def test_grpc_client_errors_map_to_status_codes(served: Served) -> None:
                 c.infer(**kwargs)
             assert err.value.status() == f"StatusCode.{status}", (kwargs, err.value)
             assert fragment in (err.value.message() or ""), err.value
-    metrics = httpx.get(f"http://{served.http}/metrics").text
+    # Reads need a key on this server, /metrics included (issue 33).
+    metrics = httpx.get(f"http://{served.http}/metrics", headers=headers).text
     assert 'tipforce_grpc_requests_total{code="NOT_FOUND",method="ModelInfer"}' in metrics
     assert 'tipforce_inference_failures_total{code="invalid",model="tiny"}' in metrics
 

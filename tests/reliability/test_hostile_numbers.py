@@ -143,3 +143,17 @@ def test_stream_context_id_out_of_range_is_a_frame_error(served: Served, cid: ob
         ws.send(json.dumps({"type": "open"}))
         assert json.loads(ws.recv(timeout=10))["type"] == "opened"
     _no_client_errors_logged(caplog)
+
+
+def test_rest_unexpected_errors_answer_json_without_their_text(
+        served: Served, monkeypatch: pytest.MonkeyPatch) -> None:
+    from app.serving import oip
+
+    def boom(parameters: object) -> None:
+        raise ValueError("secret internals /etc/passwd")
+
+    monkeypatch.setattr(oip, "choose_context", boom)
+    r = served.client.post(URL, json=body(windows("tiny", 1)))
+    assert r.status_code == 500
+    assert r.json() == {"error": "internal error; see the server log"}
+    assert "secret" not in r.text

@@ -7,6 +7,7 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 import uvicorn
 from fastapi import FastAPI
@@ -29,13 +30,28 @@ def free_port() -> int:
         return port
 
 
+def server_options(log_level: str = "warning") -> dict[str, Any]:
+    """Return uvicorn's options of every tipforce server: `serve`, the demo, benchmarks.
+
+    The stream route runs on picows inside uvicorn (app/streaming/fastws.py): its message
+    limit holds from the first fragment, as documented. Float32 frames barely compress:
+    per-message deflate would only cost CPU per frame.
+    """
+    from app.streaming.fastws import STREAM_WS
+
+    return {"log_level": log_level, "ws": STREAM_WS, "ws_per_message_deflate": False}
+
+
 @contextmanager
 def running(app: FastAPI, *, host: str = "127.0.0.1", port: int | None = None,
-            log_level: str = "warning") -> Iterator[str]:
-    """Serve the app (lifespan included) and yield its base URL; stop it afterwards."""
+            log_level: str = "warning", ws: str | None = None) -> Iterator[str]:
+    """Serve the app (lifespan included) as `tipforce serve` does, in a thread; yield its
+    base URL and stop it afterwards (``ws``: another uvicorn WebSocket stack, for tests)."""
     port = port or free_port()
-    config = uvicorn.Config(app, host=host, port=port, log_level=log_level, lifespan="on",
-                            ws_per_message_deflate=False)
+    options = server_options(log_level)
+    if ws is not None:
+        options["ws"] = ws
+    config = uvicorn.Config(app, host=host, port=port, lifespan="on", **options)
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()

@@ -33,9 +33,9 @@ def serve(
     """Serve the HTTP API and OIP gRPC (settings from TIPFORCE_* environment variables)."""
     import uvicorn
 
+    from app.background import server_options
     from app.main import create_app
     from app.settings import Settings
-    from app.streaming.fastws import STREAM_WS
 
     _grpc_environment(host, grpc_port)
     settings = Settings()
@@ -44,16 +44,13 @@ def serve(
     typer.echo(f"tipforce serving on http://{host}:{port} (docs at /docs, data in "
                f"{settings.data_dir}, jobs {settings.jobs})"
                + (f", OIP gRPC on {host}:{grpc_port}" if grpc_port else ""))
-    # Float32 frames barely compress: per-message deflate would only cost CPU per frame.
-    # The stream route runs on picows inside uvicorn (app/streaming/fastws.py).
+    # The options the demo and the benchmarks serve with too (app.background).
     if workers == 1:
-        uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level,
-                    ws=STREAM_WS, ws_per_message_deflate=False)
+        uvicorn.run(create_app(settings), host=host, port=port, **server_options(log_level))
         return
     with _multiprocess_environment():
         uvicorn.run("app.commands:worker_app", factory=True, workers=workers, host=host,
-                    port=port, log_level=log_level, ws=STREAM_WS,
-                    ws_per_message_deflate=False)
+                    port=port, **server_options(log_level))
 
 
 _JOBS_LOCK: Any = None  # the open lock file of the process that runs in-process jobs

@@ -168,6 +168,7 @@ class ContactReplay:
 
     t: np.ndarray
     contact: Any  # physics.interfaces.ContactResult
+    indentation: np.ndarray | None = None  # the tip's commanded penetration (foam loops)
 
 
 def replay_contact(trial: Trial, *, overrides: Mapping[str, float] | None = None,
@@ -185,7 +186,8 @@ def replay_contact(trial: Trial, *, overrides: Mapping[str, float] | None = None
     p = replay_params(trial, overrides, effects)
     rngs = streams(recorded_seed(trial))
     plan = plan_from_joints(t, q, p)
-    return ContactReplay(t=plan.kin.t, contact=simulate_contact(plan.kin, p, rngs["contact"]))
+    return ContactReplay(t=plan.kin.t, contact=simulate_contact(plan.kin, p, rngs["contact"]),
+                         indentation=plan.kin.penetration)
 
 
 def replay_fsr(trial: Trial, state: ContactReplay, *, overrides: Mapping[str, float] | None,
@@ -198,7 +200,8 @@ def replay_fsr(trial: Trial, state: ContactReplay, *, overrides: Mapping[str, fl
     from physics.sensors import fsr_adc
 
     p = replay_params(trial, overrides, effects)
-    return fsr_adc(t=state.t, contact=state.contact, params=p, rng=np.random.default_rng(0))
+    return fsr_adc(t=state.t, contact=state.contact, params=p, rng=np.random.default_rng(0),
+                   indentation=state.indentation)
 
 
 PATCH_SCHEMA = "tipforce.simulator_patch/1"

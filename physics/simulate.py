@@ -79,7 +79,8 @@ def sensor_channels(plan: MotionPlan, contact: ContactResult, p: RegimeParams,
     wrench = sensors.true_tip_wrench_at_flange(plan.kin, contact, plan.rotation, p)
     ft = sensors.wrist_ft(kin=plan.kin, contact=contact, rotation=plan.rotation,
                           accel=plan.accel, params=p, rng=rngs["wrist"])
-    fsr = sensors.fsr_adc(t=plan.kin.t, contact=contact, params=p, rng=rngs["fsr"])
+    fsr = sensors.fsr_adc(t=plan.kin.t, contact=contact, params=p, rng=rngs["fsr"],
+                          indentation=plan.kin.penetration)
     return wrench, ft, fsr
 
 

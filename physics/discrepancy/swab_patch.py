@@ -38,7 +38,10 @@ __all__ = ["FSR_STAGE", "NOISE_EFFECTS", "SIMULATOR_SWITCHES", "STRENGTH", "Pred
 #: Which simulator switches can put each named effect into the replay (data, not logic:
 #: the patch search tries these first, then every other switch the nominal had off).
 SIMULATOR_SWITCHES: dict[str, tuple[str, ...]] = {
-    "hysteresis": ("sponge_hysteresis", "fsr_hysteresis", "surface_viscoelastic"),
+    # The foam's loss factor and Jenkins element (off by default) right after the chain's
+    # own loop: a loop of the sponge's force that three fixed widths cannot match.
+    "hysteresis": ("sponge_hysteresis", "sponge_loss", "sponge_yield", "fsr_hysteresis",
+                   "surface_viscoelastic"),
     "viscoelastic_relaxation": ("sponge_relaxation", "fsr_creep", "stem_viscoelastic",
                                 "surface_viscoelastic"),
     "nonlinear_stiffness": ("sponge_nonlinear",),
@@ -59,6 +62,7 @@ STRENGTH: dict[str, str] = {
     "fsr_drift": "fsr.drift", "sponge_friction": "fsr.internal_friction",
     "fsr_saturation": "fsr.saturation", "fsr_quantisation": "fsr.adc_max",
     "fsr_play": "fsr.play_load", "fsr_turn_on": "fsr.turn_on",
+    "sponge_loss": "fsr.loss_factor", "sponge_yield": "fsr.yield_force",
 }
 #: A second parameter (the form's width or time constant) fitted once the strength of the
 #: same switch is in the patch: an effect added to a recording need not have the regime's
@@ -67,6 +71,7 @@ SHAPE: dict[str, str] = {
     "sponge_hysteresis": "sponge.play_width", "fsr_hysteresis": "fsr.play_width",
     "sponge_relaxation": "sponge.tau_slow", "fsr_creep": "fsr.creep_t0",
     "sponge_friction": "fsr.friction_rate", "fsr_lag": "fsr.settle_tau",
+    "sponge_loss": "fsr.loss_width", "sponge_yield": "fsr.yield_width",
 }
 #: Switches of the wrist F/T alone: no use for a patch of the FSR channel.
 WRIST_ONLY = frozenset({"ft_drift", "ft_lowpass", "ft_noise", "ft_quantisation",

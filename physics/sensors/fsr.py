@@ -140,10 +140,15 @@ def sample_step(t: F64) -> float:
 
 
 def fsr_adc(*, t: F64, contact: ContactResult, params: RegimeParams,
-            rng: np.random.Generator) -> F64:
-    """Return the FSR's ADC counts (N,) for one trial's contact."""
+            rng: np.random.Generator, indentation: F64 | None = None) -> F64:
+    """Return the FSR's ADC counts (N,) for one trial's contact.
+
+    ``indentation`` (the tip's commanded penetration, m) drives the foam-pad loops of
+    ``fsr_mount.py`` (off by default); without it they are skipped.
+    """
     fsr = FsrParams.from_params(params)
     dt = sample_step(t)
     load = np.asarray(contact.normal) * np.asarray(contact.load_distribution)
-    load = load_effects(load, dt, params)  # mounting switches, all off by default
+    # The seat's and foam's switches, all off by default.
+    load = load_effects(load, dt, params, indentation)
     return read_adc(reading_effects(conductance(load, dt, fsr), t, params), fsr, rng)

@@ -110,3 +110,28 @@ def test_fsr_is_deterministic() -> None:
     t = times(5.0)
     p = regime()
     assert np.array_equal(_adc(t, _triangle(t), p, seed=4), _adc(t, _triangle(t), p, seed=4))
+
+
+def test_foam_loops_follow_the_indentation_loss_factor_and_yield_force() -> None:
+    from physics.params import load_regime
+    from physics.sensors.fsr_mount import load_effects
+
+    t = times(4.0)
+    f = _triangle(t)  # a press and its release, 0 → 5 → 0 N
+    x = 1e-3 * f / 5.0  # the imposed indentation, 0 → 1 mm → 0
+    up, down = t.size // 4, 3 * t.size // 4  # 2.5 N while pressing, 2.5 N while releasing
+    dt = float(t[1] - t[0])
+    loss = load_regime("wood", "standard", effects={"sponge_loss": True},
+                       overrides={"fsr.loss_factor": 0.1, "fsr.loss_width": 1e-4})
+    u = load_effects(f, dt, loss, x)
+    assert u[up] == pytest.approx(1.1 * f[up], rel=1e-6)  # slider at +1 beyond 0.1 mm
+    assert u[down] == pytest.approx(0.9 * f[down], rel=1e-6)
+    jenkins = load_regime("wood", "standard", effects={"sponge_yield": True},
+                          overrides={"fsr.yield_force": 0.2, "fsr.yield_width": 1e-4})
+    u = load_effects(f, dt, jenkins, x)
+    assert u[up] - f[up] == pytest.approx(0.2, rel=1e-6)  # a constant yield force
+    assert u[down] - f[down] == pytest.approx(-0.2, rel=1e-6)
+    assert u.min() >= 0.0  # foam cannot pull on the FSR
+    assert u[-1] == 0.0  # no load, no stress
+    # Without an indentation (a load alone) the loops have no path and are skipped.
+    assert np.array_equal(load_effects(f, dt, jenkins), f)

@@ -97,3 +97,28 @@ def test_joint_speeds_match_the_wiping_scale() -> None:
     assert 0.15 < dq[5] < 0.40
     assert dq[1] < 0.15
     assert dq[2] < 0.15
+
+
+def test_foam_loops_off_by_default_leave_a_trial_bit_identical() -> None:
+    """The foam-pad loops (``sponge_loss``, ``sponge_yield``) are off by default and, off,
+    leave every column of a simulated trial exactly as it was whatever their parameters."""
+    from physics.params import load_regime
+    from physics.simulate import simulate_trial
+
+    p = load_regime("wood", "standard")
+    assert not p.enabled("sponge_loss")
+    assert not p.enabled("sponge_yield")
+    base = simulate_trial("wood", "standard", seed=3, overrides=SHORT).frame
+    strong = {**SHORT, "fsr.loss_factor": 0.15, "fsr.yield_force": 0.3}
+    off = simulate_trial("wood", "standard", seed=3, overrides=strong,
+                         effects={"sponge_loss": False, "sponge_yield": False}).frame
+    assert list(off.columns) == list(base.columns)
+    assert np.array_equal(off.to_numpy(dtype=float), base.to_numpy(dtype=float))
+    # The FSR counts of this trial as simulated before the loops existed (parent commit
+    # dcdd2ce): the off path is the old one, not merely consistent with itself.
+    counts = base["fsr"].to_numpy(dtype=float)
+    assert (counts.size, counts.sum(), counts.max()) == (2367, 349252.0, 310.0)
+    on = simulate_trial("wood", "standard", seed=3, overrides=SHORT,
+                        effects={"sponge_yield": True}).frame
+    assert not np.array_equal(on["fsr"].to_numpy(), counts)
+    assert np.array_equal(on["fz"].to_numpy(), base["fz"].to_numpy())  # FSR stage only

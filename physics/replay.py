@@ -175,8 +175,9 @@ def replay_contact(trial: Trial, *, overrides: Mapping[str, float] | None = None
                    effects: Mapping[str, bool] | None = None) -> ContactReplay:
     """Return the contact a replay of the trial computes (kinematics and contact chain).
 
-    The FSR stage (``fsr_adc``) reads the normal force and load distribution only, so a
-    simulator patch that changes FSR parameters alone reuses this instead of a full replay.
+    The FSR stage (``fsr_adc``) reads the normal force, the load distribution and the
+    commanded indentation (kept here for the foam-pad loops) only, so a simulator patch
+    that changes FSR parameters alone reuses this instead of a full replay.
     """
     from physics.contact import simulate_contact
 

@@ -68,3 +68,5 @@ def test_fsr_stage_replay_equals_the_full_replay(effects: str, values: dict[str,
     fast = Predictor(trials, "fsr")(effects, values)
     full = replay(trials[0], effects=nominal_effects(effects), overrides=values)
     assert np.array_equal(fast, full.frame["fsr"].to_numpy())
+    plain = replay(trials[0], effects=nominal_effects(None), overrides={})
+    assert not np.array_equal(fast, plain.frame["fsr"].to_numpy())  # the switches act

@@ -49,6 +49,20 @@ if TYPE_CHECKING:
 __all__ = ["STREAM_PATH", "STREAM_WS", "PicowsSocket", "StreamListener", "StreamProtocol"]
 
 log = logging.getLogger(__name__)
+
+
+class _ClientMistakes(logging.LoggerAdapter):  # type: ignore[type-arg]
+    """picows' logger, a level down: a peer's malformed or oversized frame (picows' "WS
+    parser error", at ERROR) is the client's mistake, not the server's (INFO), and a
+    socket's accept and disconnect lines are per-connection chatter (DEBUG)."""
+
+    def log(self, level: int, msg: object, *args: Any, **kwargs: Any) -> None:
+        """Log one level lower than picows asks: ERROR → INFO, INFO → DEBUG."""
+        demoted = {logging.ERROR: logging.INFO, logging.INFO: logging.DEBUG}.get(level, level)
+        super().log(demoted, msg, *args, **kwargs)
+
+
+_PICOWS_LOG = _ClientMistakes(logging.getLogger(f"{__name__}.picows"), {})
 STREAM_WS = "app.streaming.fastws:StreamProtocol"  # uvicorn's ``ws`` setting for this path
 STREAM_PATH = re.compile(r"^/v2/models/([^/]+)/stream/?$")
 
@@ -165,7 +179,7 @@ class StreamProtocol(WSProtocol):  # type: ignore[misc]
         self._server_state = server_state
         self._max_message = hub_of(self._app).settings.max_message_bytes
         super().__init__(
-            None, None, False, self._listener, log, True,  # disconnect on exception
+            None, None, False, self._listener, _PICOWS_LOG, True,  # disconnect on exception
             config.ws_ping_timeout or 20.0,  # handshake timeout
             False, 20.0, 20.0, WSAutoPingStrategy.PING_WHEN_IDLE,  # no server pings
             True,  # answer pings

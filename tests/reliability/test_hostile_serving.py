@@ -5,6 +5,7 @@ for text that is not UTF-8."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import socket
 import struct
@@ -97,11 +98,18 @@ def test_the_demo_server_closes_invalid_utf8_without_a_traceback(
     assert not [r for r in caplog.records if r.exc_info or r.levelno >= logging.ERROR]
 
 
+@pytest.mark.parametrize("extra", [1024, None], ids=["message", "frame"])
 def test_the_demo_server_refuses_an_oversized_first_fragment(
-        database: Database, tmp_path: Path, backbone_dir: Path) -> None:
+        database: Database, tmp_path: Path, backbone_dir: Path, extra: int | None,
+        caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.DEBUG)
     senv = build(database, tmp_path, backbone_dir)
     limit = senv.app.state.streams.settings.max_message_bytes
+    size = limit + extra if extra is not None else 2 * limit + 4096  # past picows' frame limit
     with running(senv.app) as url, _handshake(url) as s:
         # An unfinished message past the limit: closed at once, not buffered to 16 MiB.
-        s.sendall(_frame(0x2, b"\0" * (limit + 1024), fin=False))
+        with contextlib.suppress(OSError):  # the server may close before the last byte
+            s.sendall(_frame(0x2, b"\0" * size, fin=False))
         assert _close_code(s) == CloseCode.TOO_BIG
+    # The client's mistake: nothing at ERROR (picows says "WS parser error" at INFO here).
+    assert not [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]

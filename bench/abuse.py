@@ -134,6 +134,8 @@ class Watch:
     url: str
     key: str
     health_ms: list[float] = field(default_factory=list)
+    health_at: list[float] = field(default_factory=list)
+    robot_at: list[float] = field(default_factory=list)
     health_codes: Counter[int] = field(default_factory=Counter)
     robot_ms: list[float] = field(default_factory=list)
     robot_errors: list[str] = field(default_factory=list)
@@ -157,6 +159,7 @@ class Watch:
                     code = 0
                     self.robot_errors.append(f"health: {type(exc).__name__}")
                 self.health_ms.append(1e3 * (time.perf_counter() - start))
+                self.health_at.append(start)
                 self.health_codes[code] += 1
                 time.sleep(0.02)
 
@@ -182,6 +185,7 @@ class Watch:
                     else:
                         decode_estimates(answer)
                     self.robot_ms.append(1e3 * (time.perf_counter() - start))
+                    self.robot_at.append(start)
                     seq += 1
                     next_at += 1 / 30
                     time.sleep(max(0.0, next_at - time.perf_counter()))
@@ -200,6 +204,8 @@ class Row:
     seconds: float
     ok: bool
     bodies: list[str] = field(default_factory=list)
+    window: tuple[float, float] = (0.0, 0.0)  # perf_counter at its start and end
+    rss_peak: int = 0
 
 
 Probe = Callable[["Bench"], tuple[Counter[str], list[str]]]
@@ -499,6 +505,12 @@ PROBES: list[tuple[str, Probe, str, Callable[[Counter[str]], bool]]] = [
 ]
 
 
+def _within(values: list[float], at: list[float], window: tuple[float, float]
+            ) -> list[float]:
+    """Return the samples taken while a probe ran."""
+    return [v for v, t in zip(values, at, strict=False) if window[0] <= t <= window[1]]
+
+
 def p99(values: list[float]) -> float:
     """Return the 99th percentile (nan when empty)."""
     return float(np.percentile(values, 99)) if values else float("nan")
@@ -523,20 +535,23 @@ def main() -> None:
         db.dispose()
         server = Server(root / "data", root / "server.log")
         try:
-            rss_before = server.rss()
             watch = Watch(server.url, reader)
             threads = watch.start()
-            time.sleep(2)
+            time.sleep(3)  # the robot's stream is open and the model loaded
+            rss_before = server.rss_peak = server.rss()
             bench = Bench(server=server, writer=writer, reader=reader, scale=args.scale)
             rows: list[Row] = []
             for name, probe, expected, check in PROBES:
                 start = time.perf_counter()
+                peak, server.rss_peak = server.rss_peak, server.rss()
                 try:
                     seen, bodies = probe(bench)
                 except Exception as exc:  # a bench: report the probe that broke, go on
                     seen, bodies = Counter({f"{type(exc).__name__}: {exc}"[:60]: 1}), []
-                rows.append(Row(name, expected, seen, time.perf_counter() - start,
-                                check(seen), bodies))
+                end = time.perf_counter()
+                rows.append(Row(name, expected, seen, end - start, check(seen), bodies,
+                                (start, end), server.rss_peak))
+                server.rss_peak = max(peak, server.rss_peak)
                 print(f"  {name}: {dict(seen)}", flush=True)
             time.sleep(3)  # settle
             rss_after = server.rss()
@@ -552,11 +567,16 @@ def main() -> None:
 def report(rows: list[Row], watch: Watch, before: int, peak: int, after: int,
            log: str) -> None:
     """Print the table and the verdict lines."""
-    print(f"\n{'probe':<34} {'documented':<36} {'ok':<3} {'s':>6}  seen")
+    print(f"\n{'probe':<34} {'documented':<36} {'ok':<3} {'s':>5} {'RSS':>5} "
+          f"{'health':>6} {'robot':>6}  seen")
+    print(f"{'':<34} {'':<36} {'':<3} {'':>5} {'peak':>5} {'p99 ms':>6} {'p99 ms':>6}")
     for r in rows:
         seen = ", ".join(f"{k}×{v}" for k, v in r.seen.items())
+        health = p99(_within(watch.health_ms, watch.health_at, r.window))
+        robot = p99(_within(watch.robot_ms, watch.robot_at, r.window))
         print(f"{r.probe:<34} {r.expected:<36} {'✓' if r.ok else '✗':<3} "
-              f"{r.seconds:6.1f}  {seen}")
+              f"{r.seconds:5.1f} {(r.rss_peak - before) / MIB:+5.0f} {health:6.1f} "
+              f"{robot:6.1f}  {seen}")
     five = sum(v for r in rows for k, v in r.seen.items() if k.startswith("5"))
     traceback = any("Traceback" in b for r in rows for b in r.bodies)
     late = sum(ms > 1000 / 30 for ms in watch.robot_ms)

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 import threading
 import time
-import zlib
 from typing import Any
 
 from fastapi import APIRouter, Request, Response
@@ -26,6 +25,7 @@ from pydantic import ValidationError
 from pydantic_core import to_json
 from starlette.concurrency import run_in_threadpool
 
+from app.bodies import BodyLimits, read_body
 from app.deps import DataPlaneDep, ReadAccess, ServicesDep
 from app.errors import PayloadTooLargeError
 from app.schemas.oip import (
@@ -49,8 +49,8 @@ router = APIRouter(prefix="/v2", tags=["inference (Open Inference Protocol)"],
                               404: {"model": OipError}, 503: {"model": OipError}})
 HEADER_LENGTH = "Inference-Header-Content-Length"
 BINARY_TYPE = "application/octet-stream"
-#: Bodies up to this size (uncompressed) are parsed on the event loop; larger ones and
-#: every compressed one in a worker thread, at most two at once (memory stays bounded).
+#: Bodies up to this size (decoded) are parsed on the event loop; larger ones in a worker
+#: thread, at most two at once (memory stays bounded).
 INLINE_BODY_BYTES = 256 * 1024
 _LARGE_PARSES = threading.BoundedSemaphore(2)
 MAX_OTHER_COMMAS = 4096  # commas a request may hold besides those between tensor values
@@ -196,31 +196,6 @@ def _answer(body: InferenceRequest, out: InferOutcome, names: list[str],
                     headers={HEADER_LENGTH: str(len(header))})
 
 
-def _decoded(raw: bytes, encoding: str | None, limit: int) -> bytes:
-    """Undo a gzip or deflate Content-Encoding (tritonclient's request compression)."""
-    if encoding in (None, "", "identity"):
-        return raw
-    if encoding not in ("gzip", "deflate"):
-        raise InvalidError(f"Content-Encoding {encoding!r} is not supported (gzip, deflate)")
-    inflater = zlib.decompressobj(wbits=31 if encoding == "gzip" else 15)
-    try:
-        out = inflater.decompress(raw, limit + 1)  # bounded: a zip bomb stops at the limit
-    except zlib.error as exc:
-        raise InvalidError(f"the {encoding} request body is corrupt: {exc}") from exc
-    if len(out) > limit:
-        raise PayloadTooLargeError(f"decompressed request body exceeds the limit of {limit} "
-                                   "bytes (TIPFORCE_MAX_REQUEST_BYTES)")
-    if not inflater.eof:
-        raise InvalidError(f"the {encoding} request body is truncated")
-    rest = inflater.unused_data
-    if rest[:2] == b"\x1f\x8b" and encoding == "gzip":
-        raise InvalidError("the gzip request body has several members; send one gzip stream")
-    if rest:
-        raise InvalidError(f"{len(rest)} bytes follow the end of the {encoding} stream; send "
-                           "the compressed body alone")
-    return out
-
-
 def _split(raw: bytes, header: str | None) -> tuple[bytes, memoryview | None]:
     """Split a body into its JSON header and the binary tensor data after it."""
     if header is None:
@@ -229,14 +204,11 @@ def _split(raw: bytes, header: str | None) -> tuple[bytes, memoryview | None]:
     return raw[:n], memoryview(raw)[n:]
 
 
-def _parse_raw(raw: bytes, encoding: str | None, header: str | None, settings: Settings
+def _parse_raw(raw: bytes, header: str | None, settings: Settings
                ) -> tuple[InferenceRequest, memoryview | None]:
-    """Decode, split and parse a request body, within the size and value limits."""
-    raw = _decoded(raw, encoding, settings.max_request_bytes)
+    """Split and parse a decoded request body, within the value limit."""
     text, binary = _split(raw, header)
-    # Each JSON value but the last of an array is followed by a comma: a header with far
-    # more commas than values allowed is refused before it becomes Python floats.
-    if text.count(b",") > settings.max_infer_values + MAX_OTHER_COMMAS:
+    if binary is not None and text.count(b",") > _max_commas(settings):  # read uncounted
         raise PayloadTooLargeError(f"the request holds more than {settings.max_infer_values} "
                                    "values (TIPFORCE_MAX_INFER_VALUES)")
     # One pass of pydantic-core's JSON parser: several times faster than FastAPI's
@@ -249,20 +221,29 @@ def _parse_raw(raw: bytes, encoding: str | None, header: str | None, settings: S
         raise InvalidError("invalid inference request: " + "; ".join(problems)) from exc
 
 
-def _parse_large(raw: bytes, encoding: str | None, header: str | None, settings: Settings
+def _max_commas(settings: Settings) -> int:
+    # Each JSON value of a tensor but the last is followed by a comma: a body with far more
+    # commas than values allowed is refused before it becomes Python floats.
+    return settings.max_infer_values + MAX_OTHER_COMMAS
+
+
+def _parse_large(raw: bytes, header: str | None, settings: Settings
                  ) -> tuple[InferenceRequest, memoryview | None]:
     with _LARGE_PARSES:  # in a worker thread: the event loop serves others meanwhile
-        return _parse_raw(raw, encoding, header, settings)
+        return _parse_raw(raw, header, settings)
 
 
 async def _parse(settings: Settings, request: Request
                  ) -> tuple[InferenceRequest, memoryview | None]:
-    raw = await request.body()
-    encoding = request.headers.get("content-encoding")
     header = request.headers.get(HEADER_LENGTH)
-    if len(raw) <= INLINE_BODY_BYTES and encoding in (None, "", "identity"):
-        return _parse_raw(raw, encoding, header, settings)
-    return await run_in_threadpool(_parse_large, raw, encoding, header, settings)
+    # Bounded while it streams in (app/bodies.py): decompressed size and, for JSON, the
+    # comma count; the binary extension's tensor bytes are no JSON, so they go uncounted.
+    raw = await read_body(request, BodyLimits(
+        max_bytes=settings.max_request_bytes, values=settings.max_infer_values,
+        max_commas=_max_commas(settings) if header is None else None))
+    if len(raw) <= INLINE_BODY_BYTES:
+        return _parse_raw(raw, header, settings)
+    return await run_in_threadpool(_parse_large, raw, header, settings)
 
 
 def _size(body: InferenceRequest) -> int:

@@ -149,6 +149,20 @@ def test_json_of_too_many_values_is_refused_before_parsing(
         assert live.status_code == 200
 
 
+def test_json_values_are_counted_while_the_body_streams_in(
+        database: Database, tmp_path: Path, backbone_dir: Path) -> None:
+    with _serve(database, tmp_path, backbone_dir, max_infer_values=10_000) as env:
+        host, port = env.url.removeprefix("http://").split(":")
+        declared = 40 * 1024 * 1024  # under the 64 MiB limit; 1 MiB of it is sent
+        head = (f"POST {URL} HTTP/1.1\r\nHost: {host}\r\nContent-Length: {declared}\r\n"
+                "Content-Type: application/json\r\n\r\n").encode()
+        with socket.create_connection((host, int(port)), timeout=10) as s:
+            s.sendall(head + b'{"inputs": [{"name": "window", "data": [' + b"0," * 524_288)
+            answer = s.recv(65536)
+    assert answer.startswith(b"HTTP/1.1 413"), answer[:200]
+    assert b"TIPFORCE_MAX_INFER_VALUES" in answer
+
+
 # --- uploads ----------------------------------------------------------------------------
 @pytest.fixture
 def small_rows(database: Database, tmp_path: Path, backbone_dir: Path) -> Iterator[Env]:

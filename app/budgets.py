@@ -10,8 +10,9 @@ peer address. Never a raw header: a new header per request would be a new client
     ├── requests   token bucket per client: every HTTP request, gRPC call and stream open
     ├── lookups    token bucket per address: key verifications that miss the key cache
     ├── opens      token bucket per client: stream opens per second
-    └── streams    open streams per client (per key / per anonymous address), and all
-                   anonymous streams together, so keyed clients always find a slot
+    ├── streams    open streams per client (per key / per anonymous address), and all
+    │              anonymous streams together, so keyed clients always find a slot
+    └── pending    stream sockets per address that have not sent their open message yet
 
 One ``Budgets`` per process (``Services.budgets``): a key's budget is the same whichever
 protocol it spends it on.
@@ -27,7 +28,7 @@ from app.errors import RateLimitedError
 from app.settings import Settings
 from registry.services import ApiKey
 
-__all__ = ["Budgets", "Client", "StreamCaps", "TokenBuckets"]
+__all__ = ["Budgets", "Client", "PendingSockets", "StreamCaps", "TokenBuckets"]
 
 _MAX_CLIENTS = 100_000  # bound memory under an address scan
 
@@ -122,6 +123,36 @@ class StreamCaps:
                 self._anonymous = max(0, self._anonymous - 1)
 
 
+class PendingSockets:
+    """Stream sockets per address that have not opened a stream yet (each waits at most
+    the open timeout): a cap, so one address cannot hold every socket of the server."""
+
+    def __init__(self, per_address: int) -> None:
+        self.per_address = per_address
+        self._held: dict[str, int] = {}
+        self._lock = threading.Lock()
+
+    def acquire(self, address: str) -> None:
+        """Count one more pending socket of ``address``, or raise RateLimitedError."""
+        with self._lock:
+            held = self._held.get(address, 0)
+            if held >= self.per_address:
+                raise RateLimitedError(
+                    f"address {address} holds {held} stream sockets without an open "
+                    "message, its limit (TIPFORCE_MAX_PENDING_SOCKETS_PER_ADDRESS); send "
+                    "the open message first", retry_after_s=1.0)
+            self._held[address] = held + 1
+
+    def release(self, address: str) -> None:
+        """Count one pending socket of ``address`` opened or gone."""
+        with self._lock:
+            held = self._held.get(address, 0) - 1
+            if held > 0:
+                self._held[address] = held
+            else:
+                self._held.pop(address, None)
+
+
 class Budgets:
     """The process's per-client budgets (see the module docstring)."""
 
@@ -134,6 +165,7 @@ class Budgets:
         self.streams = StreamCaps(per_key=settings.max_streams_per_key,
                                   per_address=settings.max_streams_per_address,
                                   anonymous=settings.max_anonymous_streams)
+        self.pending = PendingSockets(settings.max_pending_sockets_per_address)
 
     def charge(self, client: Client) -> None:
         """Take one request from the client's budget, or raise RateLimitedError (429)."""

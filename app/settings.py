@@ -59,6 +59,7 @@ class Settings(BaseSettings):
     max_anonymous_streams: int = Field(default=1024, ge=1)
     stream_opens_per_s: float = Field(default=20.0, ge=0, description="Per client; 0: no limit.")
     stream_open_burst: int = Field(default=100, ge=1)
+    max_pending_sockets_per_address: int = Field(default=32, ge=1)
     # Caches: how long a resolved model ref, context or API key is trusted (bounds how
     # stale another replica's change can look here).
     cache_ttl_s: float = Field(default=2.0, ge=0)

@@ -16,6 +16,7 @@ from typing import Any
 from fastapi import WebSocket, WebSocketDisconnect
 from pydantic import ValidationError
 
+from app.errors import RateLimitedError
 from app.metrics import ACTIVE_STREAMS
 from app.streaming.callbacks import FastCallbacks
 from app.streaming.checks import check_frame
@@ -63,6 +64,7 @@ class StreamConnection(StreamOpening, FastCallbacks):
         self.id = uuid.uuid4().hex[:12]
         self.s: _Open | None = None
         self.client = None  # whose stream budget an open stream holds (StreamOpening)
+        self._pending: str | None = None  # the address this socket is pending for
         # time.monotonic() of the latest message (the idle watchdog reads it); not
         # loop.time(): asyncio.get_running_loop() calls getpid() on every call.
         self._last_message = 0.0
@@ -75,12 +77,16 @@ class StreamConnection(StreamOpening, FastCallbacks):
         loop = asyncio.get_running_loop()
         self._last_message = time.monotonic()
         watchdog = loop.create_task(self._watch(asyncio.current_task()))
+        peer = self.ws.client
+        self._pending = peer.host if peer else "unknown"
         try:
+            self._admit_socket(self._pending)
             while self.s is None:
                 try:
                     await self._await_open()
                 except FrameError as err:
                     await self._report(err)
+            self._opened_socket()
             while True:  # the hot path: one iteration per frame, no extra coroutine layers
                 try:
                     await self._dispatch(await self._receive())
@@ -246,7 +252,21 @@ class StreamConnection(StreamOpening, FastCallbacks):
         except Exception:  # the peer is gone already
             log.debug("stream %s: close after disconnect", self.id)
 
+    def _admit_socket(self, address: str) -> None:
+        """Count the socket as pending for its address until it opens a stream (or closes)."""
+        try:
+            self.hub.services.budgets.pending.acquire(address)
+        except RateLimitedError as exc:
+            self._pending = None
+            raise ProtocolViolation(exc.message, CloseCode.TRY_AGAIN) from None
+
+    def _opened_socket(self) -> None:
+        if self._pending is not None:
+            self.hub.services.budgets.pending.release(self._pending)
+            self._pending = None
+
     def _free(self) -> None:
+        self._opened_socket()
         if self.client is not None:
             self.hub.services.budgets.streams.release(self.client)
             self.client = None

@@ -145,6 +145,25 @@ def test_an_anonymous_address_at_its_cap_locks_out_no_one_else(
             assert _open(again)["type"] == "opened"
 
 
+@pytest.mark.parametrize("ws", STACKS)
+def test_sockets_without_an_open_message_are_capped_per_address(
+        database: Database, tmp_path: Path, backbone_dir: Path, ws: str) -> None:
+    senv = build(database, tmp_path, backbone_dir, max_pending_sockets_per_address=2)
+    with serving(senv.app, ws) as url, ExitStack() as stack:
+        idle = [stack.enter_context(_connect(url)) for _ in range(2)]
+        time.sleep(0.2)  # both accepted and counted
+        with _connect(url) as extra:
+            answer = json.loads(extra.recv(timeout=10))
+            with pytest.raises(ConnectionClosed) as closed:
+                extra.recv(timeout=10)
+        assert "TIPFORCE_MAX_PENDING_SOCKETS_PER_ADDRESS" in answer["message"]
+        assert closed.value.rcvd is not None
+        assert closed.value.rcvd.code == CloseCode.TRY_AGAIN
+        assert _open(idle[0])["type"] == "opened"  # an opened stream is pending no more
+        with _connect(url) as again:
+            assert _open(again)["type"] == "opened"
+
+
 def test_stream_opens_per_second_are_limited(database: Database, tmp_path: Path,
                                              backbone_dir: Path) -> None:
     senv = build(database, tmp_path, backbone_dir, stream_opens_per_s=0.01,

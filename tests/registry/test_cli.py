@@ -24,8 +24,15 @@ def cli(db: Database, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> typer.
         url += f"?options=-csearch_path%3D{schema}"
     monkeypatch.setenv("TIPFORCE_DATABASE_URL", url)
     monkeypatch.setenv("TIPFORCE_DATA_DIR", str(tmp_path / "data"))
-    # The registry's CLI alone: no adapter left installed by a test that built the root CLI
-    # (app.commands.register installs the app's), so `readapt` without --adapt is refused.
+    return registry_cli(monkeypatch)
+
+
+def registry_cli(monkeypatch: pytest.MonkeyPatch) -> typer.Typer:
+    """Return the registry's CLI alone under a root command.
+
+    No adapter is left installed by a test that built the root CLI (app.commands.register
+    installs the app's), so `readapt` without --adapt is refused.
+    """
     from registry import plugins
 
     monkeypatch.setattr(plugins, "_default_adapter", None)
@@ -144,16 +151,7 @@ def test_a_new_embedded_database_is_created_on_first_use(tmp_path: Path,
     # file that does not exist yet is made at the latest revision, not refused.
     monkeypatch.delenv("TIPFORCE_DATABASE_URL", raising=False)
     monkeypatch.setenv("TIPFORCE_DATA_DIR", str(tmp_path / "fresh"))
-    from registry import plugins
-
-    monkeypatch.setattr(plugins, "_default_adapter", None)
-    app = typer.Typer()
-
-    @app.callback()
-    def _root() -> None:
-        """Root."""
-
-    register(app)
+    app = registry_cli(monkeypatch)
     result = CliRunner().invoke(app, ["models", "list", "--json"])
     assert result.exit_code == 0, result.output
     assert "created the database" in result.stderr

@@ -155,6 +155,10 @@ def error_response(request: Request, *, code: str, message: str,
     headers = {"WWW-Authenticate": "Bearer"} if status == 401 else {}
     if code == "rate_limited" and details and "retry_after_s" in details:
         headers["Retry-After"] = str(max(1, round(float(details["retry_after_s"]))))
+    if status == 413:
+        # The rest of the body is not wanted: closing the connection spares the server
+        # reading (and parsing) it only to keep the connection alive.
+        headers["Connection"] = "close"
     return JSONResponse(body, status_code=status, headers=headers)
 
 

@@ -39,7 +39,7 @@ async def _answer(send: Send, status: int, body: bytes,
                   headers: list[tuple[bytes, bytes]] | None = None) -> None:
     await send({"type": "http.response.start", "status": status, "headers": [
         (b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
-        *(headers or [])]})
+        (b"connection", b"close"), *(headers or [])]})  # the unread body is not wanted
     await send({"type": "http.response.body", "body": body})
 
 
@@ -94,6 +94,7 @@ class BodyLimitMiddleware:
 
 #: Methods whose requests carry a body worth refusing before it is read.
 _BODY_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
+_SEEN_PATHS = 4096  # (method, path) pairs whose route scope is remembered
 
 
 class ClientGate:
@@ -109,16 +110,21 @@ class ClientGate:
     def __init__(self, app: ASGIApp) -> None:
         self.app = app
         self._scoped: list[tuple[BaseRoute, Scope]] | None = None
+        self._seen: dict[tuple[str, str], Scope | None] = {}  # (method, path) → its scope
 
     def _needed(self, fastapi: FastAPI, scope: ASGIScope) -> Scope | None:
         if self._scoped is None:  # built on first use: every route is added by then
             self._scoped = [(r, s) for r in _leaves(fastapi.router.routes)
                             if isinstance(r, APIRoute) and (r.methods or set()) & _BODY_METHODS
                             and (s := needed_scope(r.dependant)) is not None]
-        for route, needed in self._scoped:
-            if route.matches(scope)[0] is Match.FULL:
-                return needed
-        return None
+        seen = (scope["method"], scope["path"])
+        if seen in self._seen:
+            return self._seen[seen]
+        needed = next((s for r, s in self._scoped if r.matches(scope)[0] is Match.FULL), None)
+        if len(self._seen) >= _SEEN_PATHS:  # paths name models: bound what clients can add
+            self._seen.clear()
+        self._seen[seen] = needed
+        return needed
 
     async def __call__(self, scope: ASGIScope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -139,6 +145,8 @@ class ClientGate:
         except RegistryError as exc:
             response = error_response(Request(scope), code=exc.code, message=exc.message,
                                       details=exc.details)
+            if scope["method"] in _BODY_METHODS:  # its body stays unread: close after this
+                response.headers["Connection"] = "close"
             await response(scope, receive, send)
             return
         scope.setdefault("state", {})[CLIENT_STATE] = client

@@ -24,6 +24,7 @@ import contextlib
 import gzip
 import io
 import json
+import multiprocessing
 import os
 import socket
 import subprocess
@@ -46,15 +47,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from http_infer import MODEL, export_random, prepare
 
+DEMO_MODEL = "tipforce-lstm"  # what `tipforce demo` registers (as @production)
+
 MIB = 1024 * 1024
-URL_INFER = f"/v2/models/{MODEL}/infer"
 
 
 # --- the server ---------------------------------------------------------------------------
 class Server:
-    """`tipforce serve` in a child process, its log in a file, its RSS sampled."""
+    """`tipforce serve` or `tipforce demo` in a child process, its log in a file, its RSS
+    sampled."""
 
-    def __init__(self, data_dir: Path, log: Path) -> None:
+    def __init__(self, data_dir: Path, log: Path, *, demo: bool = False) -> None:
         from app.background import free_port
 
         self.port, self.grpc_port = free_port(), free_port()
@@ -62,25 +65,41 @@ class Server:
         self.log_path = log
         environ = {**os.environ, "TIPFORCE_DATA_DIR": str(data_dir)}
         environ.pop("TIPFORCE_DATABASE_URL", None)
+        ports = ["--port", str(self.port), "--grpc-port", str(self.grpc_port)]
+        command = (["demo", "--minutes", "0.2", "--epochs", "2", "--data-dir", str(data_dir),
+                    *ports] if demo else ["serve", *ports, "--log-level", "warning"])
         self._log = log.open("wb")
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", "from app.cli import main; main()", "serve", "--port",
-             str(self.port), "--grpc-port", str(self.grpc_port), "--log-level", "warning"],
-            env=environ, stdout=self._log, stderr=subprocess.STDOUT)
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{self.url}/v2/health/ready", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        else:
-            self.stop()
-            raise RuntimeError("the server did not become ready in 90 s")
+            [sys.executable, "-c", "from app.cli import main; main()", *command],
+            env={**environ, "COLUMNS": "200"}, stdout=self._log, stderr=subprocess.STDOUT)
+        self.key = self._wait_demo() if demo else self._wait_ready()
         self.rss_peak = self.rss()
         self._sampling = True
         self._sampler = threading.Thread(target=self._sample, daemon=True)
         self._sampler.start()
+
+    def _wait_ready(self, timeout_s: float = 90) -> str:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and self.proc.poll() is None:
+            try:
+                if httpx.get(f"{self.url}/v2/health/ready", timeout=1).status_code == 200:
+                    return ""
+            except httpx.HTTPError:
+                time.sleep(0.2)
+        self.stop()
+        raise RuntimeError(f"the server did not become ready:\n{self.log_path.read_text()}")
+
+    def _wait_demo(self, timeout_s: float = 900) -> str:
+        """Wait for the demo's set-up (simulate, train, adapt); return its admin key."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and self.proc.poll() is None:
+            text = self.log_path.read_text(errors="replace")
+            if "Ctrl-C stops the server" in text:
+                return next(line.split()[2] for line in text.splitlines()
+                            if line.startswith("API key"))
+            time.sleep(1)
+        self.stop()
+        raise RuntimeError(f"the demo did not start serving:\n{self.log_path.read_text()}")
 
     def rss(self) -> int:
         """Return the server's resident set size in bytes."""
@@ -114,13 +133,14 @@ def http(url: str, source: str, timeout: float = 60) -> httpx.Client:
                         transport=httpx.HTTPTransport(local_address=source))
 
 
-def ws_connect(url: str, source: str, headers: dict[str, str] | None = None) -> Any:
-    """Open a stream socket on the bench model from ``source``."""
+def ws_connect(url: str, model: str, source: str,
+               headers: dict[str, str] | None = None) -> Any:
+    """Open a stream socket on ``model`` from ``source``."""
     from websockets.sync.client import connect
 
     from client.stream import stream_url
 
-    target = stream_url(url, MODEL)
+    target = stream_url(url, model)
     host, port = target.split("//", 1)[1].split("/", 1)[0].split(":")
     sock = socket.create_connection((host, int(port)), source_address=(source, 0))
     return connect(target, sock=sock, additional_headers=headers, max_size=2**24,
@@ -132,6 +152,7 @@ class Watch:
     """The concurrent health check and robot: their latencies while the probes run."""
 
     url: str
+    model: str
     key: str
     health_ms: list[float] = field(default_factory=list)
     health_at: list[float] = field(default_factory=list)
@@ -168,7 +189,7 @@ class Watch:
 
         rows = np.zeros((10, 24), np.float32)
         try:
-            with ws_connect(self.url, "127.0.0.3",
+            with ws_connect(self.url, self.model, "127.0.0.3",
                             {"Authorization": f"Bearer {self.key}"}) as ws:
                 ws.send(json.dumps({"type": "open", "label": "robot"}))
                 opened = json.loads(ws.recv(timeout=20))
@@ -191,6 +212,21 @@ class Watch:
                     time.sleep(max(0.0, next_at - time.perf_counter()))
         except Exception as exc:  # a bench: report, never hide
             self.robot_errors.append(f"robot: {type(exc).__name__}: {exc}")
+
+
+def watch_in_child(url: str, model: str, key: str, stop: Any, results: Any) -> None:
+    """Run the health check and the robot in this (child) process until ``stop`` is set.
+
+    A process of their own: the probes' own work in the bench (building 57 MiB bodies,
+    sending them) must not stall the well-behaved clients and pass for server latency.
+    """
+    watch = Watch(url, model, key)
+    threads = watch.start()
+    stop.wait()
+    watch.running = False
+    for t in threads:
+        t.join(timeout=15)
+    results.send(watch)
 
 
 # --- the probes ---------------------------------------------------------------------------
@@ -216,6 +252,7 @@ class Bench:
     """What the probes need: the server, a write key, a read key and the scale."""
 
     server: Server
+    model: str
     writer: str
     reader: str
     scale: float
@@ -225,6 +262,11 @@ class Bench:
         """Return a loopback address no earlier probe used."""
         self.address += 1
         return f"127.0.0.{self.address}"
+
+    @property
+    def infer(self) -> str:
+        """Return the model's infer path."""
+        return f"/v2/models/{self.model}/infer"
 
     def n(self, count: float) -> int:
         """Return a count scaled by --scale (at least 1)."""
@@ -242,7 +284,7 @@ def json_bomb(b: Bench) -> tuple[Counter[str], list[str]]:
            b'"data": [' + b"0," * size + b'0]}]}')
     packed = gzip.compress(doc, 9)
     with http(b.server.url, b.source()) as c:
-        return _statuses([c.post(URL_INFER, content=packed, headers={
+        return _statuses([c.post(b.infer, content=packed, headers={
             "Content-Encoding": "gzip", "Content-Type": "application/json"})])
 
 
@@ -254,7 +296,7 @@ def three_bodies(b: Bench) -> tuple[Counter[str], list[str]]:
 
     def send() -> None:
         with http(b.server.url, b.source()) as c:
-            out.append(c.post(URL_INFER, content=doc,
+            out.append(c.post(b.infer, content=doc,
                               headers={"Content-Type": "application/json"}))
 
     threads = [threading.Thread(target=send) for _ in range(3)]
@@ -269,7 +311,7 @@ def _adapt(b: Bench, name: str, data: bytes, key: str | None) -> httpx.Response:
     headers = {"Authorization": f"Bearer {key}"} if key else {}
     with http(b.server.url, b.source()) as c:
         return c.post("/adaptations", headers=headers,
-                      data={"model": f"{MODEL}@1", "surface": "wood", "tool": "soft"},
+                      data={"model": b.model, "surface": "wood", "tool": "soft"},
                       files=[("trials", (name, data, "application/octet-stream"))])
 
 
@@ -327,7 +369,7 @@ def stream_lockout(b: Bench) -> tuple[Counter[str], list[str]]:
     source = b.source()
     with contextlib.ExitStack() as held:
         for _ in range(b.n(300)):
-            ws = held.enter_context(ws_connect(b.server.url, source))
+            ws = held.enter_context(ws_connect(b.server.url, b.model, source))
             ws.send(json.dumps({"type": "open"}))
             answer = json.loads(ws.recv(timeout=20))
             if answer["type"] == "opened":
@@ -340,7 +382,7 @@ def stream_lockout(b: Bench) -> tuple[Counter[str], list[str]]:
         for label, where, headers in (("keyed robot", b.source(),
                                        {"Authorization": f"Bearer {b.reader}"}),
                                       ("other address", b.source(), None)):
-            with ws_connect(b.server.url, where, headers) as ws:
+            with ws_connect(b.server.url, b.model, where, headers) as ws:
                 ws.send(json.dumps({"type": "open"}))
                 seen[f"{label}: {json.loads(ws.recv(timeout=20))['type']}"] += 1
     return seen, []
@@ -386,19 +428,19 @@ def odd_digits(b: Bench) -> tuple[Counter[str], list[str]]:
                                   "datatype": "FP32", "data": [0.0] * 3600}]}).encode()
     out = []
     with http(b.server.url, b.source()) as c:
-        out.append(c.post(URL_INFER, content=doc, headers={
+        out.append(c.post(b.infer, content=doc, headers={
             "Inference-Header-Content-Length": b"\xb2", "Content-Type": "application/json"}))
         for cid in ("²", "٣", 10**30):
             body = json.loads(doc)
             body["parameters"] = {"context_id": cid}
-            out.append(c.post(URL_INFER, json=body))
+            out.append(c.post(b.infer, json=body))
     return _statuses(out)
 
 
 def stream_digits(b: Bench) -> tuple[Counter[str], list[str]]:
     """A stream opened with context_id 10³⁰, then '²'."""
     seen: Counter[str] = Counter()
-    with ws_connect(b.server.url, b.source()) as ws:
+    with ws_connect(b.server.url, b.model, b.source()) as ws:
         for cid in (10**30, "²"):
             ws.send(json.dumps({"type": "open", "context_id": cid}))
             answer = json.loads(ws.recv(timeout=20))
@@ -436,7 +478,7 @@ def fragments(b: Bench) -> tuple[Counter[str], list[str]]:
     def handshake() -> socket.socket:
         s = socket.create_connection((host, int(port)), timeout=20,
                                      source_address=(b.source(), 0))
-        s.sendall(f"GET /v2/models/{MODEL}/stream HTTP/1.1\r\nHost: x\r\nUpgrade: websocket"
+        s.sendall(f"GET /v2/models/{b.model}/stream HTTP/1.1\r\nHost: x\r\nUpgrade: websocket"
                   "\r\nConnection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
                   "Sec-WebSocket-Version: 13\r\n\r\n".encode())
         got = b""
@@ -519,49 +561,75 @@ def p99(values: list[float]) -> float:
 def main() -> None:
     """Run the probes and print the table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--target", choices=("serve", "demo"), default="serve",
+                    help="`tipforce serve` with a random model, or `tipforce demo` (it "
+                         "simulates, trains for 0.2 min and adapts before serving)")
     ap.add_argument("--artifacts", type=Path, help="an export (default: a random FiLM LSTM)")
     ap.add_argument("--scale", type=float, default=1.0, help="probe sizes and counts × this")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="tipforce-abuse-") as tmp:
         root = Path(tmp)
-        artifacts = args.artifacts or export_random(root / "export")
-        writer = prepare(root / "data", artifacts)
-        from registry.config import DB_FILENAME, sqlite_url
-        from registry.services import Database, LocalArtifactStore, Registry
-
-        db = Database.from_url(sqlite_url(root / "data" / DB_FILENAME))
-        reader = Registry(db, LocalArtifactStore(root / "data" / "artifacts")).create_api_key(
-            name="robot", scopes=["read"], created_by="bench")[1]
-        db.dispose()
-        server = Server(root / "data", root / "server.log")
+        if args.target == "demo":
+            server = Server(root / "data", root / "server.log", demo=True)
+            model, writer = DEMO_MODEL, server.key
+            reader = writer  # the demo prints one admin key
+        else:
+            model, (writer, reader) = MODEL, _serve_keys(root, args.artifacts)
+            server = Server(root / "data", root / "server.log")
+        spawn = multiprocessing.get_context("spawn")
+        stop, (results, child_end) = spawn.Event(), spawn.Pipe(duplex=False)
+        watcher = spawn.Process(target=watch_in_child,
+                                args=(server.url, model, reader, stop, child_end))
         try:
-            watch = Watch(server.url, reader)
-            threads = watch.start()
-            time.sleep(3)  # the robot's stream is open and the model loaded
+            watcher.start()
+            time.sleep(6)  # the watcher started, its robot's stream open, the model loaded
             rss_before = server.rss_peak = server.rss()
-            bench = Bench(server=server, writer=writer, reader=reader, scale=args.scale)
-            rows: list[Row] = []
-            for name, probe, expected, check in PROBES:
-                start = time.perf_counter()
-                peak, server.rss_peak = server.rss_peak, server.rss()
-                try:
-                    seen, bodies = probe(bench)
-                except Exception as exc:  # a bench: report the probe that broke, go on
-                    seen, bodies = Counter({f"{type(exc).__name__}: {exc}"[:60]: 1}), []
-                end = time.perf_counter()
-                rows.append(Row(name, expected, seen, end - start, check(seen), bodies,
-                                (start, end), server.rss_peak))
-                server.rss_peak = max(peak, server.rss_peak)
-                print(f"  {name}: {dict(seen)}", flush=True)
+            log_start = server.log_bytes()
+            bench = Bench(server=server, model=model, writer=writer, reader=reader,
+                          scale=args.scale)
+            rows = [run_probe(bench, *p) for p in PROBES]
             time.sleep(3)  # settle
             rss_after = server.rss()
-            watch.running = False
-            for t in threads:
-                t.join(timeout=15)
+            stop.set()
+            watch: Watch = results.recv()
+            watcher.join(timeout=30)
         finally:
+            stop.set()
             server.stop()
-        report(rows, watch, rss_before, server.rss_peak, rss_after,
-               server.log_path.read_text(errors="replace"))
+        log = server.log_path.read_bytes()[log_start:].decode(errors="replace")
+        print(f"\ntarget: tipforce {args.target}")
+        report(rows, watch, rss_before, server.rss_peak, rss_after, log)
+
+
+def _serve_keys(root: Path, artifacts: Path | None) -> tuple[str, str]:
+    """Register a model for `tipforce serve`; return an admin and a read key."""
+    from registry.config import DB_FILENAME, sqlite_url
+    from registry.services import Database, LocalArtifactStore, Registry
+
+    writer = prepare(root / "data", artifacts or export_random(root / "export"))
+    db = Database.from_url(sqlite_url(root / "data" / DB_FILENAME))
+    reader = Registry(db, LocalArtifactStore(root / "data" / "artifacts")).create_api_key(
+        name="robot", scopes=["read"], created_by="bench")[1]
+    db.dispose()
+    return writer, reader
+
+
+def run_probe(bench: Bench, name: str, probe: Probe, expected: str,
+              check: Callable[[Counter[str]], bool]) -> Row:
+    """Run one probe; its RSS peak and time window go in its row."""
+    server = bench.server
+    start = time.perf_counter()
+    peak, server.rss_peak = server.rss_peak, server.rss()
+    try:
+        seen, bodies = probe(bench)
+    except Exception as exc:  # a bench: report the probe that broke, go on
+        seen, bodies = Counter({f"{type(exc).__name__}: {exc}"[:60]: 1}), []
+    end = time.perf_counter()
+    row = Row(name, expected, seen, end - start, check(seen), bodies, (start, end),
+              server.rss_peak)
+    server.rss_peak = max(peak, server.rss_peak)
+    print(f"  {name}: {dict(seen)}", flush=True)
+    return row
 
 
 def report(rows: list[Row], watch: Watch, before: int, peak: int, after: int,

@@ -92,9 +92,11 @@ def test_a_chunked_upload_over_the_limit_is_a_413(renv: Env) -> None:
     r = renv.client.post("/adaptations", content=_chunks(3 * MAX_REQUEST_BYTES),
                          headers={**headers, **renv.writer})
     refused(renv, r, 413, "TIPFORCE_MAX_REQUEST_BYTES")
+    assert r.headers["connection"] == "close"  # the rest of the body is not read
     r = renv.client.post("/adaptations", content=_chunks(3 * MAX_REQUEST_BYTES),
                          headers=headers)
     assert r.status_code == 401, r.text
+    assert r.headers["connection"] == "close"
 
 
 def test_a_read_key_on_a_write_route_is_refused_before_the_body(renv: Env) -> None:

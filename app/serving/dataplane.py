@@ -16,6 +16,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
+from app.errors import DATABASE_ERRORS
 from app.metrics import INFER, INFER_COMPUTE, INFER_FAILURES
 from app.serving.infer import F32, Chosen, ContextChoice, Inference, InferOutcome
 from app.serving.inputs import out_of_distribution
@@ -115,12 +116,22 @@ class DataPlane:
             raise
 
     def _model_label(self, call: Call) -> str:
-        """Return the metric label of a call's model: a name that resolved to a version
-        here once, else ``unknown``, so random names cannot grow the label set."""
+        """Return the metric label of a call's model: a registered model's name, else
+        ``unknown``, so random names cannot grow the label set.
+
+        A call that failed before its version was resolved (a malformed body) looks the
+        name up once (the version cache's look-up; every call the client's rate allows
+        could have made it anyway); names that resolved are remembered.
+        """
         if call.version is not None:
             self._named.add(call.version.name)
             return call.version.name
         name = call.name.partition("@")[0]
+        if name not in self._named:
+            try:
+                self._named.add(self.version(name).name)
+            except (RegistryError, *DATABASE_ERRORS):
+                return UNKNOWN_MODEL
         return name if name in self._named else UNKNOWN_MODEL
 
     def infer(self, call: Call, ref: str | None, x: F32, choice: ContextChoice

@@ -94,7 +94,7 @@ async def _verified(services: Services, token: str) -> ApiKey:
 async def authorise_async(services: Services,
                           credentials: HTTPAuthorizationCredentials | None,
                           scope: Scope) -> Principal:
-    """Like ``authorise``, but a cached key costs no thread hop (only a miss does)."""
+    """Return the principal for a request needing ``scope``, or raise 401/403 errors."""
     anonymous = _anonymous(services, credentials, scope)
     if anonymous is not None:
         return anonymous
@@ -125,19 +125,6 @@ async def identify(services: Services, token: str | None, address: str) -> Clien
         return Client(key=await _verified(services, token), address=address)
     except (RegistryError, *DATABASE_ERRORS):
         return anonymous  # the route's own check answers 401, or 503 for the database
-
-
-def authorise(services: Services, credentials: HTTPAuthorizationCredentials | None,
-              scope: Scope) -> Principal:
-    """Return the principal for a request needing ``scope``, or raise 401/403 errors."""
-    anonymous = _anonymous(services, credentials, scope)
-    if anonymous is not None:
-        return anonymous
-    assert credentials is not None
-    digest = hashlib.sha256(credentials.credentials.encode()).hexdigest()
-    return _check_scope(services.keys.get_or_load(digest, _loader(services,
-                                                                  credentials.credentials)),
-                        scope)
 
 
 def _anonymous(services: Services, credentials: HTTPAuthorizationCredentials | None,

@@ -257,6 +257,25 @@ class Bench:
     reader: str
     scale: float
     address: int = 10
+    payloads: dict[str, bytes] = field(default_factory=dict)
+
+    def prebuild(self) -> None:
+        """Build the large bodies before the watchers start: building them costs the
+        bench's CPU, which on a small machine would pass for server latency."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        head = b'{"inputs": [{"name": "window", "shape": [1, 150, 24], "datatype": "FP32", '
+        self.payloads["bomb"] = gzip.compress(
+            head + b'"data": [' + b"0," * (self.n(61 * MIB) // 2) + b'0]}]}', 9)
+        self.payloads["57"] = head + b'"data": [' + b"0," * (self.n(57 * MIB) // 2) + b'0]}]}'
+        buf = io.BytesIO()
+        pq.write_table(pa.table({"t": np.zeros(self.n(5_000_000))}), buf)
+        self.payloads["parquet"] = buf.getvalue()
+        n = self.n(1_000_000)
+        self.payloads["csv"] = (",".join(f"c{i}" for i in range(n)).encode() + b"\n"
+                                + b"0," * (n - 1) + b"0\n")
+        self.payloads["30"] = b"0" * self.n(30 * MIB)
 
     def source(self) -> str:
         """Return a loopback address no earlier probe used."""
@@ -279,19 +298,14 @@ def _statuses(responses: list[httpx.Response]) -> tuple[Counter[str], list[str]]
 
 def json_bomb(b: Bench) -> tuple[Counter[str], list[str]]:
     """61 KiB of gzip that inflates to 61 MiB of JSON values."""
-    size = b.n(61 * MIB) // 2
-    doc = (b'{"inputs": [{"name": "window", "shape": [1, 150, 24], "datatype": "FP32", '
-           b'"data": [' + b"0," * size + b'0]}]}')
-    packed = gzip.compress(doc, 9)
     with http(b.server.url, b.source()) as c:
-        return _statuses([c.post(b.infer, content=packed, headers={
+        return _statuses([c.post(b.infer, content=b.payloads["bomb"], headers={
             "Content-Encoding": "gzip", "Content-Type": "application/json"})])
 
 
 def three_bodies(b: Bench) -> tuple[Counter[str], list[str]]:
     """Three concurrent 57 MiB JSON bodies."""
-    doc = (b'{"inputs": [{"name": "window", "shape": [1, 150, 24], "datatype": "FP32", '
-           b'"data": [' + b"0," * (b.n(57 * MIB) // 2) + b'0]}]}')
+    doc = b.payloads["57"]
     out: list[httpx.Response] = []
 
     def send() -> None:
@@ -317,24 +331,17 @@ def _adapt(b: Bench, name: str, data: bytes, key: str | None) -> httpx.Response:
 
 def parquet_rows(b: Bench) -> tuple[Counter[str], list[str]]:
     """A small Parquet file of 5·10⁶ rows, with a write key."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    buf = io.BytesIO()
-    pq.write_table(pa.table({"t": np.zeros(b.n(5_000_000))}), buf)
-    return _statuses([_adapt(b, "rows.parquet", buf.getvalue(), b.writer)])
+    return _statuses([_adapt(b, "rows.parquet", b.payloads["parquet"], b.writer)])
 
 
 def csv_columns(b: Bench) -> tuple[Counter[str], list[str]]:
     """A CSV whose header has 10⁶ columns, with a write key."""
-    n = b.n(1_000_000)
-    data = ",".join(f"c{i}" for i in range(n)).encode() + b"\n" + b"0," * (n - 1) + b"0\n"
-    return _statuses([_adapt(b, "wide.csv", data, b.writer)])
+    return _statuses([_adapt(b, "wide.csv", b.payloads["csv"], b.writer)])
 
 
 def upload_without_key(b: Bench) -> tuple[Counter[str], list[str]]:
     """A 30 MiB multipart upload without a key."""
-    return _statuses([_adapt(b, "big.csv", b"0" * b.n(30 * MIB), None)])
+    return _statuses([_adapt(b, "big.csv", b.payloads["30"], None)])
 
 
 def _chunks(total: int) -> Iterator[bytes]:
@@ -581,12 +588,13 @@ def main() -> None:
         watcher = spawn.Process(target=watch_in_child,
                                 args=(server.url, model, reader, stop, child_end))
         try:
+            bench = Bench(server=server, model=model, writer=writer, reader=reader,
+                          scale=args.scale)
+            bench.prebuild()
             watcher.start()
             time.sleep(6)  # the watcher started, its robot's stream open, the model loaded
             rss_before = server.rss_peak = server.rss()
             log_start = server.log_bytes()
-            bench = Bench(server=server, model=model, writer=writer, reader=reader,
-                          scale=args.scale)
             rows = [run_probe(bench, *p) for p in PROBES]
             time.sleep(3)  # settle
             rss_after = server.rss()

@@ -104,13 +104,13 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
         body, content_type = render()
         return Response(body, media_type=content_type)
 
-    if settings.cors_origins:
+    app.add_middleware(ClientGate)  # budgets (Services.budgets), and keys before bodies
+    if settings.cors_origins:  # outside the gate: its refusals carry the CORS headers too
         from fastapi.middleware.cors import CORSMiddleware
 
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins,
                            allow_methods=["GET", "POST", "PUT", "DELETE"],
                            allow_headers=["Authorization", "Content-Type"])
-    app.add_middleware(ClientGate)  # budgets (Services.budgets), and keys before bodies
     app.add_middleware(BodyLimitMiddleware, limit=settings.max_request_bytes)
     app.add_middleware(MetricsMiddleware)
     app.add_middleware(MarkTraffic)  # HTTP keeps stream read coalescing off while it runs

@@ -106,6 +106,16 @@ def test_a_read_key_on_a_write_route_is_refused_before_the_body(renv: Env) -> No
     assert r.status_code == 403, r.text  # not 413: the scope decided before any byte
 
 
+def test_a_refusal_before_the_body_carries_the_cors_headers(
+        database: Database, tmp_path: Path, backbone_dir: Path) -> None:
+    origin = "https://lab.example"
+    with _serve(database, tmp_path, backbone_dir, cors_origins=[origin]) as env:
+        r = env.client.post("/adaptations", content=_chunks(1024 * 1024), headers={
+            "Origin": origin, "Content-Type": f"multipart/form-data; boundary={BOUNDARY}"})
+    assert r.status_code == 401
+    assert r.headers["access-control-allow-origin"] == origin  # a browser can read why
+
+
 # --- compressed and JSON bodies ---------------------------------------------------------
 def _gzip_post(s: Served, data: bytes) -> httpx.Response:
     return s.client.post(URL, content=data, headers={"Content-Encoding": "gzip",

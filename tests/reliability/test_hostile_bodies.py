@@ -175,6 +175,30 @@ def test_json_values_are_counted_while_the_body_streams_in(
     assert b"TIPFORCE_MAX_INFER_VALUES" in answer
 
 
+def test_large_json_bodies_are_parsed_off_the_event_loop(
+        served: Served, monkeypatch: pytest.MonkeyPatch) -> None:
+    import asyncio
+
+    from app.routes import oip as route
+
+    on_loop: list[bool] = []
+    real = route._parse_raw
+
+    def spy(*args: Any) -> Any:
+        try:
+            asyncio.get_running_loop()
+            on_loop.append(True)
+        except RuntimeError:  # a worker thread: no loop runs here
+            on_loop.append(False)
+        return real(*args)
+
+    monkeypatch.setattr(route, "_parse_raw", spy)
+    small = served.client.post(URL, json=body(windows("tiny", 1)))
+    big = served.client.post(URL, json=body(windows("tiny", 200)))  # ~1 MB of JSON
+    assert small.status_code == big.status_code == 200, big.text
+    assert on_loop == [True, False]  # a small body stays inline; a large one is not
+
+
 # --- uploads ----------------------------------------------------------------------------
 @pytest.fixture
 def small_rows(database: Database, tmp_path: Path, backbone_dir: Path) -> Iterator[Env]:

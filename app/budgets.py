@@ -20,6 +20,8 @@ protocol it spends it on.
 
 from __future__ import annotations
 
+import functools
+import ipaddress
 import threading
 import time
 from dataclasses import dataclass
@@ -42,8 +44,23 @@ class Client:
 
     @property
     def id(self) -> str:
-        """Return the budget's key: ``k:<key id>`` or ``a:<address>``."""
-        return f"k:{self.key.id}" if self.key is not None else f"a:{self.address}"
+        """Return the budget's key: ``k:<key id>``, or ``a:<address>`` (an IPv6 address's
+        /64 network: one host picks any address in it)."""
+        return f"k:{self.key.id}" if self.key is not None else f"a:{_network(self.address)}"
+
+
+@functools.lru_cache(maxsize=4096)
+def _network(address: str) -> str:
+    """Return the address an anonymous budget is kept for: IPv4 as it is, IPv6 by /64."""
+    try:
+        ip = ipaddress.ip_address(address)
+    except ValueError:
+        return address  # "unknown", a unix socket path
+    if isinstance(ip, ipaddress.IPv6Address):
+        if ip.ipv4_mapped is not None:  # ::ffff:10.0.0.1 is 10.0.0.1
+            return str(ip.ipv4_mapped)
+        return str(ipaddress.ip_network(f"{ip}/64", strict=False))
+    return str(ip)
 
 
 class TokenBuckets:
@@ -135,22 +152,23 @@ class PendingSockets:
     def acquire(self, address: str) -> None:
         """Count one more pending socket of ``address``, or raise RateLimitedError."""
         with self._lock:
-            held = self._held.get(address, 0)
+            held = self._held.get(_network(address), 0)
             if held >= self.per_address:
                 raise RateLimitedError(
                     f"address {address} holds {held} stream sockets without an open "
                     "message, its limit (TIPFORCE_MAX_PENDING_SOCKETS_PER_ADDRESS); send "
                     "the open message first", retry_after_s=1.0)
-            self._held[address] = held + 1
+            self._held[_network(address)] = held + 1
 
     def release(self, address: str) -> None:
         """Count one pending socket of ``address`` opened or gone."""
+        network = _network(address)
         with self._lock:
-            held = self._held.get(address, 0) - 1
+            held = self._held.get(network, 0) - 1
             if held > 0:
-                self._held[address] = held
+                self._held[network] = held
             else:
-                self._held.pop(address, None)
+                self._held.pop(network, None)
 
 
 class Budgets:

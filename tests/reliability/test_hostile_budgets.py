@@ -216,6 +216,16 @@ def test_anonymous_streams_together_leave_slots_for_keys() -> None:
     assert caps.count(Client(key=None, address="a")) == 1
 
 
+def test_anonymous_ipv6_clients_are_budgeted_by_their_64_network() -> None:
+    def anonymous(address: str) -> str:
+        return Client(key=None, address=address).id
+
+    assert anonymous("2001:db8:1:2::1") == anonymous("2001:db8:1:2:ffff::7")
+    assert anonymous("2001:db8:1:2::1") != anonymous("2001:db8:1:3::1")
+    assert anonymous("::ffff:10.0.0.1") == anonymous("10.0.0.1") == "a:10.0.0.1"
+    assert anonymous("unknown") == "a:unknown"
+
+
 # --- metrics -----------------------------------------------------------------------------
 def test_unknown_model_names_fold_into_one_label(database: Database, tmp_path: Path,
                                                  backbone_dir: Path) -> None:

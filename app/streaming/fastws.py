@@ -71,10 +71,10 @@ class StreamListener(FastListener):  # type: ignore[misc]
     """One stream socket: reassembles messages and feeds its ``PicowsSocket``."""
 
     def __init__(self, app: FastAPI, name: str, request: WSUpgradeRequest,
-                 max_message_bytes: int) -> None:
+                 max_message_bytes: int, max_queued: int = 256) -> None:
         super().__init__()
         self.app, self.name, self.request = app, name, request
-        self.max_message_bytes = max_message_bytes
+        self.max_message_bytes, self.max_queued = max_message_bytes, max_queued
         self.sock: PicowsSocket | None = None  # FastListener's field
         self.task: asyncio.Task[None] | None = None
         self._parts: list[bytes] = []
@@ -87,7 +87,7 @@ class StreamListener(FastListener):  # type: ignore[misc]
         from app.streaming.hub import hub_of
         from app.streaming.session import StreamConnection
 
-        self.sock = PicowsSocket(transport, self.request)
+        self.sock = PicowsSocket(transport, self.request, self.max_queued)
         conn = StreamConnection(self.sock, hub_of(self.app), self.name)  # type: ignore[arg-type]
         self.sock.conn = conn
         self.task = asyncio.get_running_loop().create_task(conn.serve())
@@ -177,7 +177,8 @@ class StreamProtocol(WSProtocol):  # type: ignore[misc]
 
         self._app = _fastapi_app(config.loaded_app)
         self._server_state = server_state
-        self._max_message = hub_of(self._app).settings.max_message_bytes
+        settings = hub_of(self._app).settings
+        self._max_message, self._max_queued = settings.max_message_bytes, settings.max_queued
         super().__init__(
             None, None, False, self._listener, _PICOWS_LOG, True,  # disconnect on exception
             config.ws_ping_timeout or 20.0,  # handshake timeout
@@ -190,7 +191,8 @@ class StreamProtocol(WSProtocol):  # type: ignore[misc]
         match = STREAM_PATH.match(request.path.decode("latin-1").split("?", 1)[0])
         if match is None:
             return None
-        return StreamListener(self._app, match.group(1), request, self._max_message)
+        return StreamListener(self._app, match.group(1), request, self._max_message,
+                              self._max_queued)
 
     def connection_made(self, transport: asyncio.Transport) -> None:
         """Register with uvicorn (so its shutdown reaches this socket), then picows."""

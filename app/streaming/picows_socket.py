@@ -30,8 +30,12 @@ class PicowsSocket(FastSocket):
     picows' callback reads them on every frame.
     """
 
-    def __init__(self, transport: WSTransport, request: WSUpgradeRequest) -> None:
+    def __init__(self, transport: WSTransport, request: WSUpgradeRequest,
+                 max_queued: int = 256) -> None:
         self.transport = transport
+        # Messages that may wait unanswered (inbox + backlog): a peer that sends without
+        # reading the estimates is closed instead of queueing without bound.
+        self.max_queued = max_queued
         self.headers = request.headers
         peer = transport.underlying_transport.get_extra_info("peername")
         # As Starlette's ``WebSocket.client``: the address a stream's budget is charged to.
@@ -83,7 +87,8 @@ class PicowsSocket(FastSocket):
     def deliver(self, message: dict[str, Any]) -> None:
         """Route one message: the fast path when it can take it, else the coroutine."""
         if self.fast_busy:
-            self.backlog.append(message)
+            if not self._overflowing():
+                self.backlog.append(message)
             return
         data = message.get("bytes")
         if (data is not None and self.conn is not None and self._coroutine_waiting()
@@ -111,7 +116,23 @@ class PicowsSocket(FastSocket):
             while self.backlog:  # the rest follows it, in order
                 self._to_coroutine(self.backlog.popleft())
 
+    def _overflowing(self) -> bool:
+        """Close the socket when ``max_queued`` messages wait already; True when closed."""
+        if len(self.inbox) + len(self.backlog) < self.max_queued:
+            return False
+        self.inbox.clear()
+        self.backlog.clear()
+        if not self.transport.is_disconnected:
+            self.transport.send_close(WSCloseCode.POLICY_VIOLATION,
+                                      f"more than {self.max_queued} messages wait "
+                                      "unanswered; read the answers before sending more"
+                                      .encode())
+            self.transport.disconnect()
+        return True
+
     def _to_coroutine(self, message: dict[str, Any]) -> None:
+        if message["type"] != "websocket.disconnect" and self._overflowing():
+            return
         self.inbox.append(message)
         if self._waiter is not None and not self._waiter.done():
             self._waiter.set_result(None)

@@ -23,6 +23,9 @@ class StreamSettings(BaseSettings):
     max_streams: int = Field(default=4096, ge=1, description="Slots per model version.")
     max_rows_per_frame: int = Field(default=3000, ge=1)
     max_message_bytes: int = Field(default=4 * 1024 * 1024, ge=1024)
+    # Messages a socket may have waiting unanswered (picows path; uvicorn's own WebSocket
+    # stacks stop reading instead): over it the socket is closed with 1008.
+    max_queued: int = Field(default=256, ge=8)
     strategy: Strategy = "batched"
     # ONNX Runtime in a worker thread (it releases the GIL, so sockets are served while a
     # tick computes). False runs ticks on the event loop: two thread wake-ups fewer per

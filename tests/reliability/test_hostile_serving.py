@@ -113,3 +113,35 @@ def test_the_demo_server_refuses_an_oversized_first_fragment(
         assert _close_code(s) == CloseCode.TOO_BIG
     # The client's mistake: nothing at ERROR (picows says "WS parser error" at INFO here).
     assert not [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
+
+
+def test_a_stream_that_sends_without_reading_is_closed_not_queued(
+        database: Database, tmp_path: Path, backbone_dir: Path) -> None:
+    import json
+
+    import numpy as np
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    from app.streaming.settings import StreamSettings
+    from client.stream import stream_url
+    from client.wire import encode_binary
+
+    senv = build(database, tmp_path, backbone_dir, stream=StreamSettings(max_queued=16))
+    rows = np.zeros((10, 24), np.float32)
+    with running(senv.app) as url, connect(stream_url(url, "tiny")) as ws:
+        ws.send(json.dumps({"type": "open"}))
+        assert json.loads(ws.recv(timeout=10))["type"] == "opened"
+        with pytest.raises(ConnectionClosed) as closed:
+            _flood(ws, encode_binary, rows)
+    assert closed.value.rcvd is not None
+    assert closed.value.rcvd.code == CloseCode.POLICY
+    assert "unanswered" in closed.value.rcvd.reason
+
+
+def _flood(ws: Any, encode: Any, rows: Any) -> None:
+    """Send 5,000 frames, far faster than one stream's ticks answer them, then read."""
+    for seq in range(5000):
+        ws.send(encode(seq, rows))
+    while True:
+        ws.recv(timeout=10)

@@ -34,6 +34,7 @@ class BodyLimits:
     max_bytes: int
     max_commas: int | None = None
     values: int = 0
+    setting: str = "TIPFORCE_MAX_REQUEST_BYTES"  # what sets max_bytes, named in the error
 
 
 class _Inflater:
@@ -82,7 +83,7 @@ async def read_body(request: Request, limits: BodyLimits) -> bytes:
         if size > limits.max_bytes:
             what = "decompressed request body" if inflater else "request body"
             raise PayloadTooLargeError(f"{what} exceeds the limit of {limits.max_bytes} "
-                                       "bytes (TIPFORCE_MAX_REQUEST_BYTES)")
+                                       f"bytes ({limits.setting})")
         if limits.max_commas is not None:
             commas += piece.count(b",")
             if commas > limits.max_commas:

@@ -237,10 +237,17 @@ async def _parse(settings: Settings, request: Request
                  ) -> tuple[InferenceRequest, memoryview | None]:
     header = request.headers.get(HEADER_LENGTH)
     # Bounded while it streams in (app/bodies.py): decompressed size and, for JSON, the
-    # comma count; the binary extension's tensor bytes are no JSON, so they go uncounted.
-    raw = await read_body(request, BodyLimits(
-        max_bytes=settings.max_request_bytes, values=settings.max_infer_values,
-        max_commas=_max_commas(settings) if header is None else None))
+    # comma count; the binary extension's tensor bytes are no JSON, so they go uncounted,
+    # but can be no more than the value limit's FP64 bytes after the JSON header.
+    limits = BodyLimits(max_bytes=settings.max_request_bytes,
+                        values=settings.max_infer_values, max_commas=_max_commas(settings))
+    if header is not None:
+        json_bytes = parse_count(header, what=HEADER_LENGTH, maximum=limits.max_bytes)
+        tensor_bytes = json_bytes + settings.max_infer_values * core.ITEM_BYTES["FP64"]
+        limits = BodyLimits(max_bytes=min(limits.max_bytes, tensor_bytes), max_commas=None,
+                            setting="TIPFORCE_MAX_REQUEST_BYTES, or the JSON header and "
+                                    "TIPFORCE_MAX_INFER_VALUES FP64 values")
+    raw = await read_body(request, limits)
     if len(raw) <= INLINE_BODY_BYTES:
         return _parse_raw(raw, header, settings)
     return await run_in_threadpool(_parse_large, raw, header, settings)

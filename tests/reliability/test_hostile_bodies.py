@@ -199,6 +199,19 @@ def test_large_json_bodies_are_parsed_off_the_event_loop(
     assert on_loop == [True, False]  # a small body stays inline; a large one is not
 
 
+def test_binary_tensor_bytes_are_bounded_by_the_value_limit(
+        database: Database, tmp_path: Path, backbone_dir: Path) -> None:
+    header = json.dumps({"inputs": [{"name": "window", "shape": [1, 64, 24],
+                                     "datatype": "FP32",
+                                     "parameters": {"binary_data_size": 400_000}}]}).encode()
+    with _serve(database, tmp_path, backbone_dir, max_infer_values=1000) as env:
+        r = env.client.post(URL, content=header + b"\0" * 400_000, headers={
+            "Inference-Header-Content-Length": str(len(header)),
+            "Content-Type": "application/octet-stream"})
+    assert r.status_code == 413, r.text  # 1,000 FP64 values are 8,000 bytes at most
+    assert "TIPFORCE_MAX_INFER_VALUES" in r.json()["error"]
+
+
 # --- uploads ----------------------------------------------------------------------------
 @pytest.fixture
 def small_rows(database: Database, tmp_path: Path, backbone_dir: Path) -> Iterator[Env]:

@@ -21,6 +21,9 @@ from app.streaming._fastlane import FastSocket
 if TYPE_CHECKING:
     from app.streaming.session import StreamConnection
 
+_CLOSE_GRACE_S = 2.0  # how long a socket closed by the server waits for the peer's reply
+
+
 class PicowsSocket(FastSocket):
     """The part of Starlette's ``WebSocket`` that ``StreamConnection`` uses, over picows.
 
@@ -36,6 +39,7 @@ class PicowsSocket(FastSocket):
         # Messages that may wait unanswered (inbox + backlog): a peer that sends without
         # reading the estimates is closed instead of queueing without bound.
         self.max_queued = max_queued
+        self._closing = False  # closed for queueing too much: later messages are dropped
         self.headers = request.headers
         peer = transport.underlying_transport.get_extra_info("peername")
         # As Starlette's ``WebSocket.client``: the address a stream's budget is charged to.
@@ -117,9 +121,13 @@ class PicowsSocket(FastSocket):
                 self._to_coroutine(self.backlog.popleft())
 
     def _overflowing(self) -> bool:
-        """Close the socket when ``max_queued`` messages wait already; True when closed."""
+        """Close the socket when ``max_queued`` messages wait already; True when closed
+        (what arrives after the close frame is dropped)."""
+        if self._closing:
+            return True
         if len(self.inbox) + len(self.backlog) < self.max_queued:
             return False
+        self._closing = True
         self.inbox.clear()
         self.backlog.clear()
         if not self.transport.is_disconnected:
@@ -127,8 +135,14 @@ class PicowsSocket(FastSocket):
                                       f"more than {self.max_queued} messages wait "
                                       "unanswered; read the answers before sending more"
                                       .encode())
-            self.transport.disconnect()
+            # Not at once: with the peer's frames still unread the kernel would answer a
+            # reset, and the peer would never read why. Its close reply ends it sooner.
+            asyncio.get_running_loop().call_later(_CLOSE_GRACE_S, self._disconnect)
         return True
+
+    def _disconnect(self) -> None:
+        if not self.transport.is_disconnected:
+            self.transport.disconnect()
 
     def _to_coroutine(self, message: dict[str, Any]) -> None:
         if message["type"] != "websocket.disconnect" and self._overflowing():

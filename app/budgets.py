@@ -12,7 +12,9 @@ peer address. Never a raw header: a new header per request would be a new client
     ├── opens      token bucket per client: stream opens per second
     ├── streams    open streams per client (per key / per anonymous address), and all
     │              anonymous streams together, so keyed clients always find a slot
-    └── pending    stream sockets per address that have not sent their open message yet
+    ├── pending    stream sockets per address that have not sent their open message yet
+    └── in_flight  HTTP requests and gRPC calls a client has running at once (each may
+                   hold a body of up to the size limit)
 
 One ``Budgets`` per process (``Services.budgets``): a key's budget is the same whichever
 protocol it spends it on.
@@ -30,7 +32,7 @@ from app.errors import RateLimitedError
 from app.settings import Settings
 from registry.services import ApiKey
 
-__all__ = ["Budgets", "Client", "PendingSockets", "StreamCaps", "TokenBuckets"]
+__all__ = ["Budgets", "Client", "Holdings", "StreamCaps", "TokenBuckets"]
 
 _MAX_CLIENTS = 100_000  # bound memory under an address scan
 
@@ -140,35 +142,40 @@ class StreamCaps:
                 self._anonymous = max(0, self._anonymous - 1)
 
 
-class PendingSockets:
-    """Stream sockets per address that have not opened a stream yet (each waits at most
-    the open timeout): a cap, so one address cannot hold every socket of the server."""
+class Holdings:
+    """How many of something each client holds at once (requests in flight, stream sockets
+    not yet opened), with a cap per key and per anonymous address."""
 
-    def __init__(self, per_address: int) -> None:
-        self.per_address = per_address
+    def __init__(self, *, what: str, per_key: int, per_address: int,
+                 settings: tuple[str, str], advice: str) -> None:
+        self.what, self.per_key, self.per_address = what, per_key, per_address
+        self.settings, self.advice = settings, advice
         self._held: dict[str, int] = {}
         self._lock = threading.Lock()
 
-    def acquire(self, address: str) -> None:
-        """Count one more pending socket of ``address``, or raise RateLimitedError."""
+    def acquire(self, client: Client) -> None:
+        """Count one more held by ``client``, or raise RateLimitedError."""
+        anonymous = client.key is None
+        cap = self.per_address if anonymous else self.per_key
         with self._lock:
-            held = self._held.get(_network(address), 0)
-            if held >= self.per_address:
+            held = self._held.get(client.id, 0)
+            if held >= cap:
+                who = f"address {client.address}" if client.key is None else \
+                    f"API key {client.key.id}"
                 raise RateLimitedError(
-                    f"address {address} holds {held} stream sockets without an open "
-                    "message, its limit (TIPFORCE_MAX_PENDING_SOCKETS_PER_ADDRESS); send "
-                    "the open message first", retry_after_s=1.0)
-            self._held[_network(address)] = held + 1
+                    f"{who} holds {held} {self.what}, its limit "
+                    f"({self.settings[1] if anonymous else self.settings[0]}); "
+                    f"{self.advice}", retry_after_s=1.0)
+            self._held[client.id] = held + 1
 
-    def release(self, address: str) -> None:
-        """Count one pending socket of ``address`` opened or gone."""
-        network = _network(address)
+    def release(self, client: Client) -> None:
+        """Count one held by ``client`` given back."""
         with self._lock:
-            held = self._held.get(network, 0) - 1
+            held = self._held.get(client.id, 0) - 1
             if held > 0:
-                self._held[network] = held
+                self._held[client.id] = held
             else:
-                self._held.pop(network, None)
+                self._held.pop(client.id, None)
 
 
 class Budgets:
@@ -183,7 +190,18 @@ class Budgets:
         self.streams = StreamCaps(per_key=settings.max_streams_per_key,
                                   per_address=settings.max_streams_per_address,
                                   anonymous=settings.max_anonymous_streams)
-        self.pending = PendingSockets(settings.max_pending_sockets_per_address)
+        self.pending = Holdings(
+            what="stream sockets without an open message",
+            per_key=settings.max_pending_sockets_per_address,
+            per_address=settings.max_pending_sockets_per_address,
+            settings=("TIPFORCE_MAX_PENDING_SOCKETS_PER_ADDRESS",) * 2,
+            advice="send the open message first")
+        self.in_flight = Holdings(
+            what="requests in flight", per_key=settings.max_requests_in_flight_per_key,
+            per_address=settings.max_requests_in_flight_per_address,
+            settings=("TIPFORCE_MAX_REQUESTS_IN_FLIGHT_PER_KEY",
+                      "TIPFORCE_MAX_REQUESTS_IN_FLIGHT_PER_ADDRESS"),
+            advice="wait for an answer before sending more")
 
     def charge(self, client: Client) -> None:
         """Take one request from the client's budget, or raise RateLimitedError (429)."""

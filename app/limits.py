@@ -142,6 +142,7 @@ class ClientGate:
                 credentials = (HTTPAuthorizationCredentials(scheme="Bearer", credentials=token)
                                if token else None)
                 await admit(services, client, credentials, needed)
+            services.budgets.in_flight.acquire(client)
         except RegistryError as exc:
             response = error_response(Request(scope), code=exc.code, message=exc.message,
                                       details=exc.details)
@@ -150,7 +151,10 @@ class ClientGate:
             await response(scope, receive, send)
             return
         scope.setdefault("state", {})[CLIENT_STATE] = client
-        await self.app(scope, receive, send)
+        try:
+            await self.app(scope, receive, send)
+        finally:
+            services.budgets.in_flight.release(client)
 
 
 def _leaves(routes: list[BaseRoute]) -> Iterator[BaseRoute]:

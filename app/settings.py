@@ -60,6 +60,10 @@ class Settings(BaseSettings):
     stream_opens_per_s: float = Field(default=20.0, ge=0, description="Per client; 0: no limit.")
     stream_open_burst: int = Field(default=100, ge=1)
     max_pending_sockets_per_address: int = Field(default=32, ge=1)
+    # HTTP requests and gRPC calls running at once, per client: each may hold a body of up
+    # to max_request_bytes, so this bounds what one client can make the server hold.
+    max_requests_in_flight_per_key: int = Field(default=256, ge=1)
+    max_requests_in_flight_per_address: int = Field(default=32, ge=1)
     # Caches: how long a resolved model ref, context or API key is trusted (bounds how
     # stale another replica's change can look here).
     cache_ttl_s: float = Field(default=2.0, ge=0)

@@ -60,9 +60,10 @@ def rpc(fn: Handler[Req, Resp]) -> Handler[Req, Resp]:
     async def wrapper(self: Any, request: Req, context: grpc.aio.ServicerContext) -> Resp:
         start = time.perf_counter()
         code = "OK"
+        held: Client | None = None
         try:
             with TRAFFIC.serving():  # no stream read coalescing while a call runs
-                await self.charge(context)
+                held = await self.charge(context, hold=True)
                 return await fn(self, request, context)
         except RegistryError as exc:
             code = grpc_status_for(exc.code)
@@ -85,6 +86,8 @@ def rpc(fn: Handler[Req, Resp]) -> Handler[Req, Resp]:
             await context.abort(grpc.StatusCode.INTERNAL, "internal error; see the server log")
             raise
         finally:
+            if held is not None:
+                self.services.budgets.in_flight.release(held)
             GRPC_REQUESTS.labels(method, code).inc()
             GRPC_LATENCY.labels(method).observe(time.perf_counter() - start)
 
@@ -130,12 +133,18 @@ class InferenceServicer(pb_grpc.GRPCInferenceServiceServicer):  # type: ignore[m
     def __init__(self, services: Services, plane: DataPlane) -> None:
         self.services, self.plane = services, plane
 
-    async def charge(self, context: grpc.aio.ServicerContext) -> None:
+    async def charge(self, context: grpc.aio.ServicerContext, *, hold: bool = False
+                     ) -> Client | None:
         """Charge the call to its client (verified key, else address), as REST charges:
-        one budget per client over REST, gRPC and streams (raise RateLimitedError)."""
+        one budget per client over REST, gRPC and streams (raise RateLimitedError); with
+        ``hold``, count it in flight too and return the client to release."""
         client = await identify(self.services, _token_of(context), address_of(context))
         _CLIENT.set(client)
         self.services.budgets.charge(client)
+        if not hold:
+            return None
+        self.services.budgets.in_flight.acquire(client)
+        return client
 
     async def _authorise(self, context: grpc.aio.ServicerContext, scope: Scope) -> None:
         await admit(self.services, _CLIENT.get(),

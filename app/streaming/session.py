@@ -16,6 +16,7 @@ from typing import Any
 from fastapi import WebSocket, WebSocketDisconnect
 from pydantic import ValidationError
 
+from app.budgets import Client
 from app.errors import RateLimitedError
 from app.metrics import ACTIVE_STREAMS
 from app.streaming.callbacks import FastCallbacks
@@ -64,7 +65,7 @@ class StreamConnection(StreamOpening, FastCallbacks):
         self.id = uuid.uuid4().hex[:12]
         self.s: _Open | None = None
         self.client = None  # whose stream budget an open stream holds (StreamOpening)
-        self._pending: str | None = None  # the address this socket is pending for
+        self._pending: Client | None = None  # the address this socket is pending for
         # time.monotonic() of the latest message (the idle watchdog reads it); not
         # loop.time(): asyncio.get_running_loop() calls getpid() on every call.
         self._last_message = 0.0
@@ -78,7 +79,7 @@ class StreamConnection(StreamOpening, FastCallbacks):
         self._last_message = time.monotonic()
         watchdog = loop.create_task(self._watch(asyncio.current_task()))
         peer = self.ws.client
-        self._pending = peer.host if peer else "unknown"
+        self._pending = Client(key=None, address=peer.host if peer else "unknown")
         try:
             self._admit_socket(self._pending)
             while self.s is None:
@@ -252,7 +253,7 @@ class StreamConnection(StreamOpening, FastCallbacks):
         except Exception:  # the peer is gone already
             log.debug("stream %s: close after disconnect", self.id)
 
-    def _admit_socket(self, address: str) -> None:
+    def _admit_socket(self, address: Client) -> None:
         """Count the socket as pending for its address until it opens a stream (or closes)."""
         try:
             self.hub.services.budgets.pending.acquire(address)

@@ -109,6 +109,26 @@ def test_grpc_peers_are_the_addresses_rest_sees(peer: str, address: str) -> None
     assert address_of(Context()) == address  # type: ignore[arg-type]
 
 
+def test_requests_in_flight_are_capped_per_client(database: Database, tmp_path: Path,
+                                                  backbone_dir: Path) -> None:
+    with served(database, tmp_path, backbone_dir,
+                max_requests_in_flight_per_address=2) as (url, c, keys, _port):
+        host, port = url.removeprefix("http://").split(":")
+        head = (f"POST /v2/models/tiny/infer HTTP/1.1\r\nHost: {host}\r\n"
+                "Content-Length: 100000\r\nContent-Type: application/json\r\n\r\n{").encode()
+        with ExitStack() as stack:
+            for _ in range(2):  # two slow bodies: both requests wait for the rest
+                s = stack.enter_context(socket.create_connection((host, int(port))))
+                s.sendall(head)
+            time.sleep(0.3)
+            r = c.get("/v2/health/live")
+            assert r.status_code == 429, r.text
+            assert "TIPFORCE_MAX_REQUESTS_IN_FLIGHT_PER_ADDRESS" in r.text
+            assert c.get("/v2/health/live", headers=keys["read"]).status_code == 200
+        time.sleep(0.3)  # the server saw both connections go
+        assert c.get("/v2/health/live").status_code == 200
+
+
 # --- streams -----------------------------------------------------------------------------
 def _connect(url: str, *, source: str = "127.0.0.1",
              headers: dict[str, str] | None = None) -> ClientConnection:

@@ -28,10 +28,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from picows import WSListener, WSMsgType, ws_connect
+from stream_robots_asyncio import REGIMES
 
 from client.wire import _EST_HEAD, ESTIMATE_MAGIC, HEADER_BYTES, KIND_ESTIMATES, encode_binary
-
-REGIMES = [(s, t) for s in ("wood", "steel", "composite") for t in ("standard", "hard", "soft")]
 
 
 def gc_log() -> None:

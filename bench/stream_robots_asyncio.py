@@ -15,7 +15,11 @@ import struct
 import time
 
 import numpy as np
-from stream_robots import REGIMES
+
+from signals.swab import SURFACES, TOOLS
+
+#: The swab's nine regimes, dealt out to robots in turn (stream_robots.py and stream_server.py).
+REGIMES = [(s, t) for s in SURFACES for t in TOOLS]
 
 
 # --- load generator (child process) -----------------------------------------------------

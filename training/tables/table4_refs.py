@@ -15,7 +15,7 @@ import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -25,10 +25,29 @@ from physics.trial import Trial
 from training import formulations as fm
 from training.data import Normalisation, Splits, TrialData, prepare, raw_arrays
 from training.film import FiLMModel
-from training.film_train import tbptt_epoch
+from training.film_train import FiLMTrainConfig, tbptt_epoch
 
-if TYPE_CHECKING:  # table4 imports this module
-    from training.tables.table4 import Table4Config
+
+class RefsConfig(Protocol):
+    """What the reference rows read of a Table IV config (``table4.Table4Config`` is one).
+
+    A protocol, not that class: table4 imports this module, and this one never imports it.
+    """
+
+    @property
+    def pretrain(self) -> FiLMTrainConfig: ...
+
+    @property
+    def finetune_epochs(self) -> int: ...
+
+    @property
+    def oracle_mode(self) -> str: ...
+
+    @property
+    def oracle_epochs(self) -> int: ...
+
+    @property
+    def oracle_minutes(self) -> float: ...
 
 
 @dataclass
@@ -103,7 +122,7 @@ def oracle_score(train: Sequence[Trial], val: Sequence[Trial], test: Sequence[Tr
 
 
 def finetune_row(model: Any, support: list[Trial], test: list[Trial], val_td: Any,
-                 splits: Splits, cfg: Table4Config, seed: int) -> dict[str, float]:
+                 splits: Splits, cfg: RefsConfig, seed: int) -> dict[str, float]:
     """Whole-network fine-tuning on the support trials: its own and the baseline's score."""
     sup_td = prepare(support, [f"s{i}" for i in range(len(support))], splits.features,
                      splits.norm)
@@ -116,7 +135,7 @@ def finetune_row(model: Any, support: list[Trial], test: list[Trial], val_td: An
 
 
 def oracle_row(model: Any, oracle: list[Trial], test: list[Trial], splits: Splits,
-               cfg: Table4Config, seed: int) -> dict[str, Any]:
+               cfg: RefsConfig, seed: int) -> dict[str, Any]:
     """The in-domain oracle: trained on the regime's own trials (scratch or fine-tuned)."""
     if cfg.oracle_mode == "finetune":
         td = prepare(oracle, [f"o{i}" for i in range(len(oracle))], splits.features, splits.norm)

@@ -14,17 +14,35 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar, Protocol
 
 import numpy as np
 
+from physics.discrepancy.fitting import Fit
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
 
-if TYPE_CHECKING:
-    from physics.discrepancy.diagnose import Diagnosis
-
 Transform = Callable[[F64], F64]
+
+
+class Selected(Protocol):
+    """What a figure reads of a selection: the nominal fit."""
+
+    @property
+    def nominal(self) -> Fit: ...
+
+
+class Diagnosed(Protocol):
+    """What an effect's evidence figure reads of a diagnosis (``diagnose.Diagnosis`` is one).
+
+    A protocol here, not the class, so the vocabulary never imports the engine that uses it.
+    """
+
+    @property
+    def prob(self) -> Problem: ...
+
+    @property
+    def selection(self) -> Selected: ...
 
 
 @dataclass
@@ -170,6 +188,6 @@ class Effect:
         """Return the checkable sentence naming the signature in the nominal residual."""
         return ""
 
-    def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool] | None:
+    def figure(self, d: Diagnosed) -> tuple[str, F64, str, bool] | None:
         """Return the evidence plot's x-axis: label, values, title, split by branch."""
         return None

@@ -11,7 +11,7 @@ threshold: the reading stays at zero until its load passes r (min(prediction, r)
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
@@ -22,13 +22,19 @@ from physics.discrepancy.library.backlash import (
     has_ratio,
     standstill_ok,
 )
-from physics.discrepancy.library.base import Context, Effect, Form, Variant, form, g3, signed
+from physics.discrepancy.library.base import (
+    Context,
+    Diagnosed,
+    Effect,
+    Form,
+    Variant,
+    form,
+    g3,
+    signed,
+)
 from physics.discrepancy.library.base import variant as make_variant
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
-
-if TYPE_CHECKING:
-    from physics.discrepancy.diagnose import Diagnosis
 
 #: Half-widths of the band on the grid, as shares of the stroke (or of the prediction).
 RADII = (0.01, 0.02, 0.04, 0.07, 0.12, 0.2)
@@ -122,7 +128,7 @@ class DeadZone(Effect):
                 f"width {g3(2 * r)}) and follows at the ratio outside it, the same on the way "
                 f"up and down (no loop)")
 
-    def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool]:
+    def figure(self, d: Diagnosed) -> tuple[str, F64, str, bool]:
         return (d.prob.motion, d.prob.x,
                 "residual against the input (colour: sign of velocity): one S-curve", True)
 

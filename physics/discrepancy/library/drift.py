@@ -20,7 +20,7 @@ from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
 
 if TYPE_CHECKING:
-    from physics.discrepancy.diagnose import Diagnosis
+    from physics.discrepancy.library.base import Diagnosed
 
 
 class Drift(Effect):
@@ -119,7 +119,7 @@ class Drift(Effect):
         return (f"the residual mean moves with time (first → last tenth of each file: "
                 f"{'; '.join(parts)} {prob.measured}), independent of the motion")
 
-    def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool]:
+    def figure(self, d: Diagnosed) -> tuple[str, F64, str, bool]:
         return "time in file, s", d.prob.t, "residual against time: a trend", False
 
 

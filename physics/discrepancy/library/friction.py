@@ -20,7 +20,7 @@ from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64, play_bank
 
 if TYPE_CHECKING:
-    from physics.discrepancy.diagnose import Diagnosis
+    from physics.discrepancy.library.base import Diagnosed
 
 
 class Friction(Effect):
@@ -150,7 +150,7 @@ class Friction(Effect):
                 f"step of {g3(up - dn)} {prob.measured} at v=0 whatever the speed (Coulomb "
                 f"level Fc={g3(params.get('Fc', params.get('mu', 0.0)))})")
 
-    def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool]:
+    def figure(self, d: Diagnosed) -> tuple[str, F64, str, bool]:
         return (f"velocity of {d.prob.motion}", d.prob.v,
                 "residual against velocity: a step at v = 0", False)
 

@@ -20,7 +20,7 @@ from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64, play_bank
 
 if TYPE_CHECKING:
-    from physics.discrepancy.diagnose import Diagnosis
+    from physics.discrepancy.library.base import Diagnosed
 
 
 class Hysteresis(Effect):
@@ -84,7 +84,7 @@ class Hysteresis(Effect):
                 f"about {g3(params.get('radius', 0.0))} of travel, at slow and fast strokes "
                 f"alike (a rate-independent loop)")
 
-    def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool]:
+    def figure(self, d: Diagnosed) -> tuple[str, F64, str, bool]:
         return (d.prob.motion, d.prob.x,
                 "residual against deformation (colour: sign of velocity)", True)
 

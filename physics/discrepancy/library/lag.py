@@ -3,17 +3,13 @@
 from __future__ import annotations
 
 from functools import partial
-from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.signal import savgol_filter
 
-from physics.discrepancy.library.base import Context, Effect, Form, Variant, g3
+from physics.discrepancy.library.base import Context, Diagnosed, Effect, Form, Variant, g3
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64, delay, lowpass, savgol_derivatives
-
-if TYPE_CHECKING:
-    from physics.discrepancy.diagnose import Diagnosis
 
 #: The longest lag or delay a force sensor and its amplifier may have, s. Sensors respond
 #: in milliseconds; a "lag" of seconds on a quasi-static test is a material memory (or a
@@ -100,7 +96,7 @@ class Lag(Effect):
         return (f"the residual follows −τ·d(prediction)/dt (correlation {c:.2f}) with "
                 f"τ={g3(tau)} s, and does not decay during holds")
 
-    def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool]:
+    def figure(self, d: Diagnosed) -> tuple[str, F64, str, bool]:
         yhat = d.selection.nominal.prediction
         dy = np.concatenate([savgol_derivatives(yhat[s], d.prob.dt, 11)[1]
                              for s in d.prob.file_slices()])

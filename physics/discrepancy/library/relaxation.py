@@ -23,7 +23,7 @@ from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64, log_grid, powerlaw_state, relaxation_state
 
 if TYPE_CHECKING:
-    from physics.discrepancy.diagnose import Diagnosis
+    from physics.discrepancy.library.base import Diagnosed
 
 
 def loaded_time(prob: Problem) -> F64:
@@ -236,7 +236,7 @@ class Relaxation(Effect):
         return (txt + f"a fading-memory term of {prob.motion} started by its changes ({what}) "
                 f"explains it, with positive modulus")
 
-    def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool]:
+    def figure(self, d: Diagnosed) -> tuple[str, F64, str, bool]:
         """Residual against the time since the motion last moved: a decay after each event."""
         prob = d.prob
         since = since_last(prob)

@@ -2,16 +2,22 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
-from physics.discrepancy.library.base import Context, Effect, Form, Variant, form, g3, variant
+from physics.discrepancy.library.base import (
+    Context,
+    Diagnosed,
+    Effect,
+    Form,
+    Variant,
+    form,
+    g3,
+    variant,
+)
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
-
-if TYPE_CHECKING:
-    from physics.discrepancy.diagnose import Diagnosis
 
 #: A clip flattens the measured signal: beyond the level its slope against the prediction
 #: is at most 1 − FLAT. A hinge that only bends the slope is a softening of the force
@@ -126,7 +132,7 @@ class Saturation(Effect):
                 f"{g3(float(np.min(yhat0)))}; {100 * at_top:.1f} % of samples at the maximum "
                 f"{g3(top)}, minimum {g3(bot)}); the residual appears only beyond that level")
 
-    def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool]:
+    def figure(self, d: Diagnosed) -> tuple[str, F64, str, bool]:
         return ("nominal prediction", d.selection.nominal.prediction,
                 "residual against prediction", False)
 

@@ -19,7 +19,7 @@ from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
 
 if TYPE_CHECKING:
-    from physics.discrepancy.diagnose import Diagnosis
+    from physics.discrepancy.library.base import Diagnosed
 
 
 class Stiffness(Effect):
@@ -71,7 +71,7 @@ class Stiffness(Effect):
                 f"{100 * expl:.0f} % of the residual variance, the same while loading and "
                 f"unloading")
 
-    def figure(self, d: Diagnosis) -> tuple[str, F64, str, bool]:
+    def figure(self, d: Diagnosed) -> tuple[str, F64, str, bool]:
         return (d.prob.motion, d.prob.x,
                 "residual against deformation (colour: sign of velocity)", True)
 

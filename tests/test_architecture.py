@@ -42,8 +42,9 @@ def _leaf_modules(graph: grimp.ImportGraph) -> list[str]:
 
 
 def test_no_module_imports_round_a_circle() -> None:
-    # Imports under `if TYPE_CHECKING:` are annotations only and never run.
-    graph = grimp.build_graph(*PACKAGES, exclude_type_checking_imports=True)
+    # Imports under `if TYPE_CHECKING:` count too: a circle of annotations is still two
+    # modules that each need the other to be read.
+    graph = grimp.build_graph(*PACKAGES, exclude_type_checking_imports=False)
     assert module_cycles(graph, _leaf_modules(graph)) == []
 
 

@@ -13,8 +13,11 @@
     ├── AuthenticationError                 unauthorized            401
     ├── PermissionDeniedError               forbidden               403
     ├── PayloadTooLargeError (here)         payload_too_large       413
-    ├── RateLimitedError (here)             rate_limited            429
-    └── UnavailableError (here)             unavailable             503
+    ├── RateLimitedError (here)             rate_limited            429   retryable
+    └── UnavailableError (here)             unavailable             503   retryable
+
+``RegistryError`` derives from the project's root, ``signals.errors.TipforceError``; the two
+``retryable`` ones may succeed when sent again later, unchanged.
 
 The gRPC service maps the same codes to gRPC status codes (``GRPC_STATUS_BY_CODE``).
 Open Inference Protocol routes (``/v2``) answer ``{"error": "<message>"}``; the
@@ -57,12 +60,14 @@ class RateLimitedError(RegistryError):
     """The client sent more requests than the configured rate allows."""
 
     code = "rate_limited"
+    retryable = True
 
 
 class UnavailableError(RegistryError):
     """A dependency (the database) cannot be reached right now; retry later."""
 
     code = "unavailable"
+    retryable = True
 
 
 STATUS_BY_CODE: dict[str, int] = {

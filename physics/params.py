@@ -28,9 +28,10 @@ from typing import Any
 import numpy as np
 
 from physics.trial import check_regime
+from signals.errors import TipforceError
 
 
-class ParameterError(ValueError):
+class ParameterError(TipforceError, ValueError):
     """An unknown parameter or effect, or a value that cannot be used."""
 
 

@@ -30,6 +30,7 @@ from physics.simulate import (
     tare,
 )
 from physics.trial import JOINT_POSITIONS, JOINT_VELOCITIES, Trial, check_regime
+from signals.errors import TipforceError
 
 SLIDE_SPEED = 0.005  # m/s: tangential tip speed above which a contact sample is sliding
 VERTICAL_SPEED = 0.001  # m/s: vertical tip speed that counts as approaching/lifting
@@ -208,7 +209,7 @@ def replay_fsr(trial: Trial, state: ContactReplay, *, overrides: Mapping[str, fl
 PATCH_SCHEMA = "tipforce.simulator_patch/1"
 
 
-class PatchError(ValueError):
+class PatchError(TipforceError, ValueError):
     """A --patch file that holds no usable simulator patch; the message says what is wrong."""
 
 

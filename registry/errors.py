@@ -1,6 +1,6 @@
 """The registry's one exception hierarchy; every error carries a stable ``code``.
 
-::
+Its root derives from the project's (``signals.errors.TipforceError``, with ``retryable``)::
 
     RegistryError                      code
     ├── NotFoundError                  not_found
@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any, ClassVar
 
+from signals.errors import TipforceError
+
 if TYPE_CHECKING:
     from signals.schema import SchemaError
 
@@ -35,7 +37,7 @@ __all__ = [
 ]
 
 
-class RegistryError(Exception):
+class RegistryError(TipforceError):
     """Base of every error the registry raises on purpose."""
 
     code: ClassVar[str] = "registry_error"

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from signals.errors import TipforceError
 
-class RobotIOError(ValueError):
+
+class RobotIOError(TipforceError, ValueError):
     """Bad robot data; the message says where (source, topic/column, time/row) and why."""
 
     def __init__(self, message: str, *, source: str | None = None, topic: str | None = None,

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from signals.errors import TipforceError
 from signals.schema import SignalSchema
 from signals.swab import SWAB
 
@@ -25,7 +26,7 @@ GRAPHS = ("window", "window_z", "step", "encoder", "encoder_step", "head", "film
 Shape = list[int | str]
 
 
-class ArtifactError(ValueError):
+class ArtifactError(TipforceError, ValueError):
     """An artifact set is incomplete, altered, or does not match its description."""
 
 

@@ -15,7 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from runtime.adapt import AdaptConfig, Support, combine, fit_context
+from runtime.adapt import AdaptationError, AdaptConfig, Support, combine, fit_context
 from runtime.head_np import F64, FilmHead
 
 
@@ -30,7 +30,7 @@ def conformal_quantile(abs_residuals: F64, alpha: float) -> float:
 def loto_residuals(head: FilmHead, parts: Sequence[Support], cfg: AdaptConfig) -> F64:
     """Return residuals (ADC) of each support trial under a context fitted without it."""
     if len(parts) < 2:
-        raise ValueError("leave-one-trial-out residuals need at least 2 support trials")
+        raise AdaptationError("leave-one-trial-out residuals need at least 2 support trials")
     out = []
     for i, held in enumerate(parts):
         rest = combine([p for j, p in enumerate(parts) if j != i], cfg.max_rows)

@@ -9,9 +9,11 @@ never imports the simulator::
 
 from __future__ import annotations
 
+from signals.errors import TipforceError, retryable
 from signals.schema import Channel, SchemaError, SignalSchema, format_key, parse_key
 from signals.swab import SWAB
 from signals.trial import Trial, TrialFormatError, read_trial, write_trial
 
-__all__ = ["SWAB", "Channel", "SchemaError", "SignalSchema", "Trial", "TrialFormatError",
-           "format_key", "parse_key", "read_trial", "write_trial"]
+__all__ = ["SWAB", "Channel", "SchemaError", "SignalSchema", "TipforceError", "Trial",
+           "TrialFormatError", "format_key", "parse_key", "read_trial", "retryable",
+           "write_trial"]

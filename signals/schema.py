@@ -20,6 +20,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from signals.errors import TipforceError
+
 SCHEMA_FORMAT = "tipforce.signals/1"
 CHANNEL_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,63}$")
 LABEL_NAME_RE = re.compile(r"^[a-z][a-z0-9_]{0,31}$")
@@ -30,7 +32,7 @@ TIME = "t"
 GT_PREFIX = "gt_"
 
 
-class SchemaError(ValueError):
+class SchemaError(TipforceError, ValueError):
     """Data does not match a signal schema; the message names the channel or label.
 
     ``field`` is the channel or context label at fault; ``missing`` and ``extra`` list

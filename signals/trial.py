@@ -25,6 +25,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from signals.errors import TipforceError
 from signals.schema import GT_PREFIX, SchemaError, SignalSchema
 from signals.swab import SWAB
 
@@ -35,7 +36,7 @@ CONTEXT_META = "context"
 Format = Literal["parquet", "csv"]
 
 
-class TrialFormatError(ValueError):
+class TrialFormatError(TipforceError, ValueError):
     """A trial file does not follow the trial format; the message says where and how."""
 
     def __init__(self, message: str, *, file: str | None = None, column: str | None = None,

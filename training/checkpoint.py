@@ -16,6 +16,7 @@ from typing import Any
 import torch
 from torch import nn
 
+from signals.errors import TipforceError
 from training.data import Normalisation
 from training.models import build_model, config_from_dict
 
@@ -24,7 +25,7 @@ REQUIRED = ("state_dict", "config", "arch", "normalisation", "features", "T", "d
             "code_version")
 
 
-class CheckpointError(ValueError):
+class CheckpointError(TipforceError, ValueError):
     """A checkpoint file is missing, unreadable or lacks required entries."""
 
 

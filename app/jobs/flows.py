@@ -22,7 +22,7 @@ from app.metrics import job_event
 from app.serving.models import ModelCache
 from app.serving.signature import checked_context
 from app.validation import CheckedTrial, check_trial, parse_trial
-from registry.errors import InvalidError, InvalidTransitionError, NotFoundError, RegistryError
+from registry.errors import InvalidError, InvalidTransitionError, NotFoundError
 from registry.services import (
     AdaptationInputs,
     Context,
@@ -34,6 +34,7 @@ from registry.services import (
     TrialFile,
 )
 from runtime.adapt import DEFAULT_MARGIN, MODES, Mode
+from signals.errors import retryable
 from signals.trial import Trial
 
 log = logging.getLogger(__name__)
@@ -161,8 +162,8 @@ def run_adaptation(*, registry: Registry, models: ModelCache, job: Job, worker: 
         return registry.get_job(job.id)
     except Exception as exc:
         # Bad input fails for good; anything else (a lost database, a killed worker's
-        # leftovers) is retried while attempts remain.
-        retry = not isinstance(exc, RegistryError | ValueError)
+        # leftovers) is retried while attempts remain (signals.errors.retryable).
+        retry = retryable(exc)
         log.warning("job %s attempt %d failed: %s: %s", job.id, job.attempts,
                     type(exc).__name__, exc)
         failed = registry.fail_job(job_id=job.id, retry=retry,

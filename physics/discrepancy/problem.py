@@ -15,11 +15,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from physics.discrepancy.signals import F64
+from signals.errors import TipforceError
 
 I64 = NDArray[np.int64]
 
 
-class DiagnosisError(ValueError):
+class DiagnosisError(TipforceError, ValueError):
     """The recordings or options cannot be diagnosed; the message says what to change."""
 
 

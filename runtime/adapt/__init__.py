@@ -29,6 +29,7 @@ from runtime.adapt.modes import (
     DEFAULT_MODE,
     FIT_MODES,
     MODES,
+    AdaptationError,
     AdaptConfig,
     Encoding,
     FitMode,
@@ -46,7 +47,8 @@ from runtime.adapt.support import (
 
 __all__ = [
     "CV_TOL", "DEFAULT_MARGIN", "DEFAULT_MODE", "FIT_MODES", "MODES", "AdaptConfig",
-    "AdaptResult", "AdaptationOutcome", "Candidate", "Decision", "Encoding", "FitMode", "Mode",
+    "AdaptResult", "AdaptationError", "AdaptationOutcome", "Candidate", "Decision", "Encoding",
+    "FitMode", "Mode",
     "Support", "Validation", "adapt", "adapt_context", "combine", "encode", "encode_each",
     "fit_context", "stream_features", "trial_arrays", "window_features",
 ]

@@ -17,7 +17,7 @@ from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
 
 from physics.trial import Trial
-from runtime.adapt.modes import FIT_MODES, AdaptConfig
+from runtime.adapt.modes import FIT_MODES, AdaptationError, AdaptConfig
 from runtime.adapt.support import Support, encode
 from runtime.head_np import F64, FilmHead, loss_and_grad, loss_and_grad_projected
 from runtime.onnx_runtime import Runtime
@@ -50,9 +50,9 @@ class AdaptResult:
 def fit_context(head: FilmHead, support: Support, cfg: AdaptConfig) -> AdaptResult:
     """Optimise z (and a readout copy in mode z+readout) on cached support features."""
     if cfg.mode not in FIT_MODES:
-        raise ValueError(f"unknown adaptation mode {cfg.mode!r}; expected one of {FIT_MODES}")
+        raise AdaptationError(f"unknown adaptation mode {cfg.mode!r}; expected one of {FIT_MODES}")
     if len(support.y_norm) == 0:
-        raise ValueError("no labelled support samples: adaptation needs trials with the "
+        raise AdaptationError("no labelled support samples: adaptation needs trials with the "
                          "model's label column")
     start = time.perf_counter()
     d_z, w0, c0 = head.d_z, head.readout_w, head.readout_b
@@ -98,5 +98,5 @@ def adapt(rt: Runtime, trials: Sequence[Trial], cfg: AdaptConfig | None = None) 
     """Adapt a new context from the first ``cfg.k`` labelled support trials."""
     cfg = cfg or AdaptConfig()
     if len(trials) < cfg.k:
-        raise ValueError(f"adaptation needs k={cfg.k} support trials, got {len(trials)}")
+        raise AdaptationError(f"adaptation needs k={cfg.k} support trials, got {len(trials)}")
     return fit_context(rt.head, encode(rt, trials[: cfg.k], cfg), cfg)

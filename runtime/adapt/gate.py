@@ -24,6 +24,7 @@ from runtime.adapt.modes import (
     DEFAULT_MODE,
     FIT_MODES,
     MODES,
+    AdaptationError,
     AdaptConfig,
     Encoding,
     FitMode,
@@ -164,13 +165,13 @@ def adapt_context(rt: Runtime, trials: Sequence[Trial], *, mode: Mode = DEFAULT_
     the gate; for labs that validate elsewhere, and for tests of other properties).
     """
     if mode not in MODES:
-        raise ValueError(f"unknown adaptation mode {mode!r}; expected one of {MODES}")
+        raise AdaptationError(f"unknown adaptation mode {mode!r}; expected one of {MODES}")
     if not 0.0 <= margin < 1.0:
-        raise ValueError(f"margin must be in [0, 1); got {margin}")
+        raise AdaptationError(f"margin must be in [0, 1); got {margin}")
     if not trials:
-        raise ValueError("adaptation needs at least one labelled support trial")
+        raise AdaptationError("adaptation needs at least one labelled support trial")
     if digests and len(digests) != len(trials):
-        raise ValueError(f"got {len(digests)} digests for {len(trials)} trials")
+        raise AdaptationError(f"got {len(digests)} digests for {len(trials)} trials")
     start = time.perf_counter()
     base = replace(cfg or AdaptConfig(), k=len(trials), encoding=encoding)
     label = rt.spec.signals.label.name
@@ -179,7 +180,7 @@ def adapt_context(rt: Runtime, trials: Sequence[Trial], *, mode: Mode = DEFAULT_
     parts = encode_each(rt, trials, base, stride=stride)
     for i, part in enumerate(parts):
         if len(part.y_adc) == 0:
-            raise ValueError(f"support trial {i} has no labelled samples (`{label}` column)")
+            raise AdaptationError(f"support trial {i} has no labelled samples (`{label}` column)")
     head, everything = rt.head, combine(parts)
     cfgs = {m: replace(base, mode=m) for m in FIT_MODES}
     # The 2·K fold fits stop at a looser tolerance: their held-out RMSE moves in the 4th

@@ -9,6 +9,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal, get_args
 
+from signals.errors import TipforceError
+
+
+class AdaptationError(TipforceError, ValueError):
+    """The support trials or the settings cannot give a fit (no labels, wrong k, bad mode)."""
+
 # FitMode: what the solver fits; Mode: what a caller may ask for ("auto" lets the gate's
 # cross-validation choose between the two fit modes).
 FitMode = Literal["z", "z+readout"]

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from physics.trial import FEATURES, Trial
-from runtime.adapt.modes import AdaptConfig
+from runtime.adapt.modes import AdaptationError, AdaptConfig
 from runtime.head_np import F64
 from runtime.onnx_runtime import Runtime
 
@@ -80,7 +80,7 @@ def encode_each(rt: Runtime, trials: Sequence[Trial], cfg: AdaptConfig, *, strid
         T = cfg.window or rt.spec.window
         feats = [window_features(rt, x, e, T) for (x, _), e in zip(arrays, ends, strict=True)]
     else:
-        raise ValueError(f"unknown encoding {cfg.encoding!r}; expected 'stream' or 'window'")
+        raise AdaptationError(f"unknown encoding {cfg.encoding!r}; expected 'stream' or 'window'")
     h = rt.head
     secs = (time.perf_counter() - start) / max(len(trials), 1)
     return [Support(features=f.astype(np.float64), y_norm=(y[e] - h.y_mean) / h.y_std,

@@ -43,7 +43,7 @@ def encoding_of(model: LoadedModel) -> Encoding:
 
 def candidate_of(ctx: Context | None) -> Candidate | None:
     """Return the served revision of an active context as the gate's incumbent."""
-    if ctx is None or ctx.status != "active" or ctx.current is None:
+    if ctx is None or ctx.status != "active":
         return None
     return Candidate(z=np.asarray(ctx.current.z, dtype=np.float64), readout=readout_of(ctx),
                      support_digests=frozenset(ctx.current.support_digests))

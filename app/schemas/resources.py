@@ -107,8 +107,7 @@ class ContextPublic(Schema):
         """Build from the registry entity."""
         return cls(id=c.id, model=f"{c.model_name}@{c.model_version}", labels=c.labels,
                    context_key=c.context_key, surface=c.surface, tool=c.tool, status=c.status,
-                   revision=c.current.revision if c.current else None,
-                   current=RevisionPublic.of(c.current) if c.current else None,
+                   revision=c.current.revision, current=RevisionPublic.of(c.current),
                    created_at=c.created_at, retired_at=c.retired_at, tags=c.tags)
 
 

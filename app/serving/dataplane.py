@@ -48,7 +48,7 @@ class Resolution:
 def context_parameters(chosen: Chosen) -> dict[str, ParamValue]:
     """Return the answer's context parameters: the context by its labels, or z₀ and why."""
     ctx = chosen.context
-    if ctx is None or ctx.current is None:
+    if ctx is None:
         params: dict[str, ParamValue] = {"context": "baseline",
                                          "baseline_reason": chosen.reason or "requested"}
         if chosen.requested:

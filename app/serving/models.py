@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from app.serving.bundle import SPEC_ROLE, materialise, verify_cached
 from app.serving.signature import is_fsr
-from registry.errors import ArtifactIntegrityError, InvalidError, NotFoundError
+from registry.errors import ArtifactIntegrityError, NotFoundError
 from registry.services import ArtifactStore, Context, ModelVersion, sha256_file
 from runtime.artifacts import SPEC_FILE
 from runtime.onnx_runtime import ContextParams, Runtime, context_params
@@ -28,7 +28,7 @@ F32 = NDArray[np.float32]
 
 def readout_of(ctx: Context) -> tuple[NDArray[np.float64], float] | None:
     """Return a context's own readout (mode z+readout) as (w, b), or None for the shared one."""
-    readout = ctx.current.readout if ctx.current else None
+    readout = ctx.current.readout
     if not readout:
         return None
     return np.asarray(readout["w"], dtype=np.float64), float(readout["b"])
@@ -49,8 +49,6 @@ class LoadedModel:
 
     def context(self, ctx: Context) -> ContextParams:
         """Return the graph inputs of a context's current revision (computed once)."""
-        if ctx.current is None:
-            raise InvalidError(f"context {ctx.id} has no revision to serve")
         key = (ctx.id, ctx.current.revision)
         with self._lock:
             hit = self._contexts.get(key)

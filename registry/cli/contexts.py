@@ -82,7 +82,7 @@ def list_cmd(model: str | None = MODEL_OPTION,
     print_table("Contexts", ["id", "model", *columns, "rev", "source", "RMSE [ADC]"], [
         (c.id, f"{c.model_name}@{c.model_version}", *key(c),
          f"{c.current_revision}" + ("" if c.status == "active" else f" {c.status}"),
-         c.current.source if c.current else "", _figures(c.current) if c.current else "")
+         c.current.source, _figures(c.current))
         for c in contexts], caption="RMSE on the support trials, z₀ → the fit: cv = the "
         "gate's leave-one-trial-out figures; in-sample when the revision has none")
 

@@ -37,7 +37,7 @@ class ContextRevision(Entity):
 
 
 class Context(Labelled):
-    """A context key with its current revision.
+    """A context key with its current revision (always one: ``current`` is never None).
 
     ``labels`` name the regime by the version's context labels (``surface`` and ``tool``
     for the swab, read as properties too); ``context_key`` is their canonical string.

@@ -95,11 +95,11 @@ def readapt_plan(*, db: Database, model_version_id: int,
                                  labels=labels):
             if keys is not None and ctx.context_key not in keys:
                 continue
-            digests = ctx.current.support_digests if ctx.current else ()
+            digests = ctx.current.support_digests
             found = find_support_trials(session=session, digests=digests)
             items.append(ReadaptItem(
                 context_id=ctx.id, labels=ctx.labels, context_key=ctx.context_key,
-                revision=ctx.current.revision if ctx.current else 0,
+                revision=ctx.current.revision,
                 trials=tuple(found[d] for d in digests if d in found),
                 missing_digests=tuple(d for d in digests if d not in found)))
         return items

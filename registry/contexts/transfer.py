@@ -91,8 +91,8 @@ def export_contexts(*, session: Session, model_version_id: int, history: bool = 
     exported = []
     for ctx in list_contexts(session=session, model_version_id=model_version_id,
                              include_retired=include_retired, labels=labels):
-        revisions = context_history(session=session, context_id=ctx.id) if history else (
-            [ctx.current] if ctx.current else [])
+        revisions = (context_history(session=session, context_id=ctx.id) if history
+                     else [ctx.current])
         # Keep the current revision last, so an import makes the same one current.
         revisions = sorted(revisions, key=lambda r: (r.is_current, r.revision))
         exported.append(ExportedContext(

@@ -46,7 +46,6 @@ def finish_adaptation(*, session: Session, job_id: str, outcome: AdaptOutcome,
             support_digests=inputs.trials, rmse_before=outcome.rmse_before,
             rmse_after=outcome.rmse_after, validation=outcome.validation, job_id=job_id,
             note=f"adaptation job ({mode})"))
-    assert ctx.current is not None
     done = complete_job(session=session, job_id=job_id, result={
         **_result(outcome), "context_id": ctx.id, "revision": ctx.current.revision})
     return done, ctx

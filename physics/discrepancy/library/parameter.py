@@ -7,8 +7,12 @@ from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
 
 
-class ParameterError(Effect):
-    """Not a missing term: the nominal model is right with other parameter values."""
+class ParameterShift(Effect):
+    """Not a missing term: the nominal model is right with other parameter values.
+
+    An effect, not an exception (``physics.params.ParameterError`` is the exception); its
+    ``name`` stays ``parameter_error``, the word the reports and stored diagnoses use.
+    """
 
     name = "parameter_error"
     order = 7
@@ -22,4 +26,4 @@ class ParameterError(Effect):
                 f"extra term explains more than that")
 
 
-EFFECT = ParameterError()
+EFFECT = ParameterShift()

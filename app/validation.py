@@ -1,40 +1,30 @@
 """Checks of uploaded support trials against the model version's signal schema.
 
-The columns are the schema's (``t``, its input channels in order, its label; the trial
-format of signals/trial.py), the sample rate is the schema's, and a file whose metadata
-declares another schema or another context is refused naming the difference. Every error
-names the file, and where it can the column and the (0-based data) row, so a user can find
-the problem in a spreadsheet. For the swab schema, unit heuristics catch the usual mix-ups
-(degrees for radians, newtons for ADC counts); they are deliberately loose so that real
-recordings pass, and other schemas, whose ranges this module cannot know, skip them.
+The files are read by the one trial reader, ``signals.trial.decode_trial``: the columns
+are the schema's (``t``, its input channels in order, its label), the sample rate is the
+schema's, and a file whose metadata declares another schema or another context is
+refused naming the difference. Every error names the file, and where it can the column
+and the (0-based data) row, so a user can find the problem in a spreadsheet. For the
+swab schema, unit heuristics catch the usual mix-ups (degrees for radians, newtons for
+ADC counts); they are deliberately loose so that real recordings pass, and other
+schemas, whose ranges this module cannot know, skip them.
 """
 
 from __future__ import annotations
 
-import io
-import json
 import math
 import unicodedata
 from dataclasses import dataclass
 from pathlib import PurePath
-from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from app.errors import PayloadTooLargeError, UploadError
 from app.serving.signature import is_fsr
-from signals.schema import SchemaError, SignalSchema
+from signals.schema import SignalSchema
 from signals.swab import JOINT_POSITIONS, JOINT_VELOCITIES, LABEL, SWAB, WRENCH
-from signals.trial import (
-    METADATA_KEY,
-    SCHEMA_META,
-    Trial,
-    TrialFormatError,
-    check_columns,
-    check_same_schema,
-    context_of,
-)
+from signals.trial import Trial, TrialFormatError, context_of, decode_trial
 
 ADC_MIN, ADC_MAX = -50.0, 4095.0  # widest FSR range accepted (12-bit; noise dips below 0)
 NEWTON_LIKE_MAX = 50.0  # fractional labels all below this look like newtons, not counts
@@ -105,73 +95,23 @@ def parse_trial(data: bytes, filename: str, schema: SignalSchema = SWAB, *,
                 max_rows: int | None = None) -> Trial:
     """Parse CSV or Parquet bytes in the trial format of ``schema`` (metadata from Parquet).
 
-    A file whose metadata declares a signal schema must declare ``schema`` (the model
-    version's): otherwise the error lists how the two differ. With ``max_rows``, rows and
-    columns are checked from Parquet's footer or the CSV's header and line count before
-    the file is decoded: a small file of many rows or columns costs no decoded frame.
+    The one trial reader (``signals.trial.decode_trial``), with the label required and,
+    with ``max_rows``, rows and columns checked from Parquet's footer or the CSV's header
+    and line count before the file is decoded. A file whose metadata declares a signal
+    schema must declare ``schema`` (the model version's): otherwise the error lists how
+    the two differ.
     """
     schema = file_layout(schema)
-    suffix = PurePath(filename).suffix.lower()
-    if not data:
-        raise UploadError("file is empty", file=filename)
-    meta: dict[str, Any] = {}
-    try:
-        if suffix == ".parquet":
-            import pyarrow as pa
-            import pyarrow.parquet as pq
 
-            try:
-                footer = pq.ParquetFile(io.BytesIO(data)).metadata
-                _check_size(filename, footer.num_rows, footer.num_columns, schema, max_rows)
-                table = pq.read_table(io.BytesIO(data))
-            except (pa.ArrowException, OSError, ValueError) as exc:
-                raise UploadError(f"not a readable Parquet file ({exc})", file=filename) from exc
-            raw = (table.schema.metadata or {}).get(METADATA_KEY)
-            if raw:
-                meta = _json_meta(raw, filename)
-            frame = table.to_pandas()
-        elif suffix == ".csv":
-            try:
-                text = data.decode("utf-8")
-            except UnicodeDecodeError as exc:
-                raise UploadError(f"not UTF-8 text (byte {exc.start} is invalid); save the CSV "
-                                  "as UTF-8", file=filename) from exc
-            header, _, _ = text.partition("\n")
-            _check_size(filename, max(0, text.count("\n") - 1), header.count(",") + 1, schema,
-                        max_rows, about=True)
-            try:
-                frame = pd.read_csv(io.StringIO(text))
-            except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
-                raise UploadError(f"not a readable CSV file ({exc})", file=filename) from exc
-        else:
-            raise UploadError(f"unsupported extension {suffix!r}; upload .parquet or .csv",
-                              file=filename)
-        _same_schema(meta, schema, filename)
-        check_columns(frame, name=filename, require_label=True, schema=schema)
+    def check_size(rows: int, columns: int, *, about: bool) -> None:
+        _check_size(filename, rows, columns, schema, max_rows, about=about)
+
+    try:
+        return decode_trial(data, filename, schema=schema, require_label=True,
+                            check_size=check_size)
     except TrialFormatError as exc:
         raise UploadError(str(exc), file=exc.file or filename, column=exc.column,
                           row=exc.row) from exc
-    return Trial(frame=frame, meta=meta)
-
-
-def _same_schema(meta: dict[str, Any], schema: SignalSchema, filename: str) -> None:
-    """Refuse a file whose metadata declares a signal schema other than the model's."""
-    if SCHEMA_META not in meta:
-        return  # a CSV, or a swab-era file: its columns are checked against the model's
-    try:
-        declared = SignalSchema.from_dict(meta[SCHEMA_META])
-    except SchemaError as exc:
-        raise UploadError(f"file {filename!r}: its metadata's signal schema is malformed: "
-                          f"{exc}", file=filename) from exc
-    check_same_schema(schema, declared, name=filename)
-
-
-def _json_meta(raw: bytes, filename: str) -> dict[str, Any]:
-    try:
-        meta = json.loads(raw)
-    except ValueError as exc:
-        raise UploadError("the Parquet 'tipforce' metadata is not JSON", file=filename) from exc
-    return meta if isinstance(meta, dict) else {}
 
 
 def _fail(message: str, filename: str, column: str | None = None,

@@ -14,11 +14,12 @@ Other tools and users depend on this layout, so it is kept exactly:
 
 from __future__ import annotations
 
+import io
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 import pandas as pd
@@ -164,31 +165,88 @@ def read_trial(path: str | Path, *, schema: SignalSchema | None = None) -> Trial
     path = Path(path)
     if not path.exists():
         raise TrialFormatError("no such file", file=str(path))
-    if path.suffix == ".parquet":
-        table = pq.read_table(path)
-        raw = (table.schema.metadata or {}).get(METADATA_KEY)
-        meta = json.loads(raw) if raw else {}
-        frame = table.to_pandas()
-    elif path.suffix == ".csv":
-        try:
-            frame = pd.read_csv(path)
-        except UnicodeDecodeError as exc:
-            raise TrialFormatError(f"not UTF-8 text ({exc.reason})", file=path.name) from exc
-        except pd.errors.EmptyDataError as exc:
-            raise TrialFormatError("file is empty", file=path.name) from exc
-        side = sidecar_path(path)
-        meta = json.loads(side.read_text()) if side.exists() else {}
+    side = sidecar_path(path)
+    meta = (json.loads(side.read_text()) if path.suffix == ".csv" and side.exists()
+            else None)
+    return decode_trial(path.read_bytes(), path.name, schema=schema, meta=meta)
+
+
+class SizeCheck(Protocol):
+    """Refuses a file too large to decode, from its footer or header (before decoding)."""
+
+    def __call__(self, rows: int, columns: int, *, about: bool) -> None:
+        """Raise if ``rows`` (about that many, for a CSV) or ``columns`` are too many."""
+
+
+def decode_trial(data: bytes, name: str, *, schema: SignalSchema | None = None,
+                 meta: dict[str, Any] | None = None, require_label: bool = False,
+                 check_size: SizeCheck | None = None) -> Trial:
+    """Decode a trial file's bytes (``name``'s extension: .parquet or .csv); the one reader.
+
+    A Parquet file carries its metadata; a CSV's comes in ``meta`` (its sidecar).
+    ``check_size`` sees the rows and columns from Parquet's footer or the CSV's header and
+    line count before the file is decoded, so a small file of many rows costs no frame.
+    Every problem is a TrialFormatError naming the file (and the column where it can).
+    """
+    suffix = Path(name).suffix.lower()
+    if suffix not in (".parquet", ".csv"):
+        raise TrialFormatError(f"unsupported extension {suffix!r}; expected .parquet or .csv",
+                               file=name)
+    if not data:
+        raise TrialFormatError("file is empty", file=name)
+    if suffix == ".parquet":
+        meta, frame = _decode_parquet(data, name, check_size)
     else:
-        raise TrialFormatError(
-            f"unsupported extension {path.suffix!r}; expected .parquet or .csv", file=path.name
-        )
-    declared = _declared_schema(meta, path.name)
+        frame = _decode_csv(data, name, check_size)
+    meta = dict(meta or {})
+    declared = _declared_schema(meta, name)
     if schema is not None and declared is not None:
-        check_same_schema(schema, declared, name=path.name)
+        check_same_schema(schema, declared, name=name)
     if schema is not None and declared is None and schema != SWAB:
         meta[SCHEMA_META] = schema.to_dict()
-    check_columns(frame, schema=declared or schema or SWAB, name=path.name)
+    check_columns(frame, schema=declared or schema or SWAB, name=name,
+                  require_label=require_label)
     return Trial(frame=frame, meta=meta)
+
+
+def _decode_parquet(data: bytes, name: str, check_size: SizeCheck | None
+                    ) -> tuple[dict[str, Any], pd.DataFrame]:
+    try:
+        if check_size is not None:
+            footer = pq.ParquetFile(io.BytesIO(data)).metadata
+            check_size(footer.num_rows, footer.num_columns, about=False)
+        table = pq.read_table(io.BytesIO(data))
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        if isinstance(exc, TrialFormatError):
+            raise
+        raise TrialFormatError(f"not a readable Parquet file ({exc})", file=name) from exc
+    raw = (table.schema.metadata or {}).get(METADATA_KEY)
+    meta: dict[str, Any] = {}
+    if raw:
+        try:
+            doc = json.loads(raw)
+        except ValueError as exc:
+            raise TrialFormatError("the Parquet 'tipforce' metadata is not JSON",
+                                   file=name) from exc
+        meta = doc if isinstance(doc, dict) else {}
+    return meta, table.to_pandas()
+
+
+def _decode_csv(data: bytes, name: str, check_size: SizeCheck | None) -> pd.DataFrame:
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise TrialFormatError(f"not UTF-8 text (byte {exc.start} is invalid); save the CSV "
+                               "as UTF-8", file=name) from exc
+    if check_size is not None:
+        header, _, _ = text.partition("\n")
+        check_size(max(0, text.count("\n") - 1), header.count(",") + 1, about=True)
+    try:
+        return pd.read_csv(io.StringIO(text))
+    except pd.errors.EmptyDataError as exc:
+        raise TrialFormatError("file is empty", file=name) from exc
+    except (pd.errors.ParserError, ValueError) as exc:
+        raise TrialFormatError(f"not a readable CSV file ({exc})", file=name) from exc
 
 
 def _declared_schema(meta: Mapping[str, Any], name: str) -> SignalSchema | None:

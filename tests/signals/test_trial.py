@@ -13,7 +13,14 @@ import pytest
 
 from signals.schema import Channel
 from signals.swab import COLUMNS, FEATURES, SWAB
-from signals.trial import Trial, TrialFormatError, check_columns, read_trial, write_trial
+from signals.trial import (
+    Trial,
+    TrialFormatError,
+    check_columns,
+    decode_trial,
+    read_trial,
+    write_trial,
+)
 from tests.signals.builders import RIG, rig_trial
 
 
@@ -155,3 +162,44 @@ def test_check_columns_with_a_schema_order_label_and_extras() -> None:
                                                r"\['extra'\]; extra columns must start with "
                                                r"'gt_'"):
         check_columns(odd, schema=RIG)
+
+
+@pytest.mark.parametrize("suffix", [".parquet", ".csv"])
+def test_bytes_and_files_go_through_the_one_reader(tmp_path: Path, suffix: str) -> None:
+    trial = rig_trial()
+    path = write_trial(trial, tmp_path / f"trial_0000{suffix}")
+    meta = json.loads(path.with_suffix(".json").read_text()) if suffix == ".csv" else None
+    decoded = decode_trial(path.read_bytes(), path.name, schema=RIG, meta=meta,
+                           require_label=True)
+    from_file = read_trial(path, schema=RIG)
+    assert decoded.meta == from_file.meta
+    pd.testing.assert_frame_equal(decoded.frame, from_file.frame)
+
+
+@pytest.mark.parametrize("suffix", [".parquet", ".csv"])
+def test_size_is_checked_before_decoding(tmp_path: Path, suffix: str) -> None:
+    path = write_trial(rig_trial(n=20), tmp_path / f"trial_0000{suffix}")
+    seen: list[tuple[int, int, bool]] = []
+
+    class TooLarge(Exception):
+        pass
+
+    def check_size(rows: int, columns: int, *, about: bool) -> None:
+        seen.append((rows, columns, about))
+        raise TooLarge
+
+    with pytest.raises(TooLarge):
+        decode_trial(path.read_bytes(), path.name, schema=RIG, check_size=check_size)
+    assert seen == [(20, 6, suffix == ".csv")]
+
+
+@pytest.mark.parametrize(("name", "data", "message"), [
+    ("x.parquet", b"PAR1 not really", "not a readable Parquet file"),
+    ("x.csv", b"\xff\xfe,t", "not UTF-8 text"),
+    ("x.csv", b"", "file is empty"),
+    ("x.xlsx", b"x", "unsupported extension"),
+])
+def test_unreadable_bytes_name_the_file(name: str, data: bytes, message: str) -> None:
+    with pytest.raises(TrialFormatError, match=message) as info:
+        decode_trial(data, name)
+    assert info.value.file == name

@@ -11,10 +11,13 @@ from typing import TYPE_CHECKING, Any
 import typer
 
 if TYPE_CHECKING:
+    from app.settings import Settings
     from registry.services import AdaptFn
 
 HOST_OPTION = typer.Option("127.0.0.1", "--host", help="Interface to listen on.")
 PORT_OPTION = typer.Option(8000, "--port", help="TCP port.")
+#: The one Settings of `serve --workers N`, as JSON, for the processes uvicorn spawns.
+SETTINGS_ENV = "TIPFORCE_SERVE_SETTINGS_JSON"
 GRPC_PORT_OPTION = typer.Option(8001, "--grpc-port", min=0, max=65535,
                                 help="OIP gRPC port (0: no gRPC).")
 
@@ -37,8 +40,8 @@ def serve(
     from app.main import create_app
     from app.settings import Settings
 
-    _grpc_environment(host, grpc_port)
-    settings = Settings()
+    # The command's flags are fields of the one Settings (the rest from TIPFORCE_*).
+    settings = Settings(grpc_port=grpc_port, grpc_host=host)
     if migrate:
         _upgrade(settings.database_url)
     typer.echo(f"tipforce serving on http://{host}:{port} (docs at /docs, data in "
@@ -48,7 +51,7 @@ def serve(
     if workers == 1:
         uvicorn.run(create_app(settings), host=host, port=port, **server_options(log_level))
         return
-    with _multiprocess_environment():
+    with _multiprocess_environment(settings):
         uvicorn.run("app.commands:worker_app", factory=True, workers=workers, host=host,
                     port=port, **server_options(log_level))
 
@@ -64,12 +67,13 @@ def worker_app() -> Any:
     running job must never see.
     """
     import fcntl
+    import os
 
     from app.main import create_app
     from app.settings import Settings
 
     global _JOBS_LOCK
-    settings = Settings()
+    settings = Settings.model_validate_json(os.environ[SETTINGS_ENV])
     lock = (Path(settings.data_dir) / ".serve-jobs.lock").open("a")
     try:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -80,12 +84,14 @@ def worker_app() -> Any:
 
 
 @contextmanager
-def _multiprocess_environment() -> Iterator[None]:
+def _multiprocess_environment(settings: Settings) -> Iterator[None]:
     """Fresh shared directories for one multi-process start, removed after it.
 
     PROMETHEUS_MULTIPROC_DIR: prometheus_client's multiprocess mode (each process writes
     its metrics to files there; /metrics adds them up). TIPFORCE_STREAM_SHARED_DIR: the
-    processes' live boards (app/streaming/shared.py). The worker processes inherit both.
+    processes' live boards (app/streaming/shared.py). The worker processes inherit both,
+    and the parent's one ``Settings`` as JSON (SETTINGS_ENV): a spawned process has no
+    other channel, and so every process serves with the settings the command built.
     """
     import os
     import shutil
@@ -94,9 +100,13 @@ def _multiprocess_environment() -> Iterator[None]:
     dirs = {"PROMETHEUS_MULTIPROC_DIR": tempfile.mkdtemp(prefix="tipforce-metrics-"),
             "TIPFORCE_STREAM_SHARED_DIR": tempfile.mkdtemp(prefix="tipforce-live-")}
     os.environ.update(dirs)
+    shared = settings.stream.model_copy(update={"shared_dir": Path(dirs[
+        "TIPFORCE_STREAM_SHARED_DIR"])})
+    os.environ[SETTINGS_ENV] = settings.model_copy(update={"stream": shared}).model_dump_json()
     try:
         yield
     finally:
+        os.environ.pop(SETTINGS_ENV, None)
         for name, path in dirs.items():
             os.environ.pop(name, None)
             shutil.rmtree(path, ignore_errors=True)
@@ -151,17 +161,9 @@ def demo(
     """Simulate, train, export, register, adapt the eight shifted regimes, then serve."""
     from app.demo import DemoConfig, run_demo
 
-    _grpc_environment(host, grpc_port)
     run_demo(DemoConfig(host=host, port=port, data_dir=data_dir, minutes=minutes,
-                        max_epochs=epochs, serve=serve_after, json_path=json_path))
-
-
-def _grpc_environment(host: str, grpc_port: int) -> None:
-    """Put the gRPC flags in the environment: every Settings() of this process tree sees them."""
-    import os
-
-    os.environ["TIPFORCE_GRPC_PORT"] = str(grpc_port)
-    os.environ["TIPFORCE_GRPC_HOST"] = host
+                        max_epochs=epochs, serve=serve_after, json_path=json_path,
+                        grpc_port=grpc_port))
 
 
 def _upgrade(url: str) -> None:

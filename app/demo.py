@@ -54,6 +54,7 @@ class DemoConfig:
     mode: str = "auto"  # the gate picks z or z + readout per regime
     max_epochs: int = 100  # the budget, not the epoch count, ends training
     json_path: Path | None = None  # also write the table as JSON
+    grpc_port: int = 0  # OIP gRPC beside HTTP on host (`tipforce demo --grpc-port`); 0: off
 
 
 
@@ -232,7 +233,10 @@ def run_demo(cfg: DemoConfig) -> list[RegimeRow]:
     # the progress bars.
     for noisy in ("httpx", "runtime.adapt", "app.jobs.flows", "registry.contexts.service"):
         logging.getLogger(noisy).setLevel(logging.WARNING)
-    settings = Settings(data_dir=cfg.data_dir) if cfg.data_dir else Settings()
+    if cfg.data_dir:
+        settings = Settings(data_dir=cfg.data_dir, grpc_port=cfg.grpc_port, grpc_host=cfg.host)
+    else:
+        settings = Settings(grpc_port=cfg.grpc_port, grpc_host=cfg.host)
     work = settings.data_dir / "demo"
     console.rule("tipforce demo (simulated data)")
     console.print(f"data directory {settings.data_dir}")

@@ -24,7 +24,6 @@ from app.streaming import routes as streaming
 from app.streaming.coalesce import MarkTraffic
 from app.streaming.cpu_latency import cpu_latency
 from app.streaming.hub import StreamHub
-from app.streaming.settings import StreamSettings
 from registry.services import Database
 
 log = logging.getLogger(__name__)
@@ -55,7 +54,7 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
-        with cpu_latency(StreamSettings().cpu_latency_us):
+        with cpu_latency(settings.stream.cpu_latency_us):
             async with _serving():
                 yield
 
@@ -66,7 +65,7 @@ def create_app(settings: Settings | None = None, *, db: Database | None = None,
         # One data plane, built with the services, for every front end: the stream hub
         # (made here, in the serving process) and the gRPC server get it on construction.
         if getattr(app.state, "streams", None) is None:
-            app.state.streams = StreamHub(services, plane=services.dataplane)
+            app.state.streams = StreamHub(services, settings.stream, plane=services.dataplane)
         grpc_server = None
         if settings.grpc_port:  # imported only when on: grpc is not needed otherwise
             from app.grpc.server import GrpcServer

@@ -13,6 +13,7 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from app.streaming.settings import StreamSettings
 from registry.services import (
     RegistryConfig,
     default_data_dir,
@@ -72,6 +73,8 @@ class Settings(BaseSettings):
     # OIP gRPC beside HTTP (`tipforce serve --grpc-port`, default 8001 there); 0: off.
     grpc_port: int = Field(default=0, ge=0, le=65535)
     grpc_host: str = "127.0.0.1"
+    # The stream endpoint's limits and timeouts (``TIPFORCE_STREAM_<FIELD>``).
+    stream: StreamSettings = Field(default_factory=StreamSettings)
 
     @field_validator("database_url")
     @classmethod

@@ -1,4 +1,7 @@
-"""Settings of the stream endpoint (``TIPFORCE_STREAM_<FIELD>`` in the environment)."""
+"""Settings of the stream endpoint (``TIPFORCE_STREAM_<FIELD>`` in the environment).
+
+A part of the one ``app.settings.Settings`` (its ``stream`` field), read with it.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +11,7 @@ from pathlib import Path
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from app.streaming.engine import Strategy
+from app.streaming.frames import Strategy
 
 
 class StreamSettings(BaseSettings):

@@ -74,3 +74,39 @@ def test_grpc_shares_the_rate_and_size_limits(database: Database, tmp_path: Path
             c.is_server_live()
         assert err.value.status() == "StatusCode.RESOURCE_EXHAUSTED"
         assert "TIPFORCE_RATE_LIMIT_PER_S" in (err.value.message() or "")
+
+
+def test_serve_flags_are_settings_not_environment(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    import uvicorn
+
+    import app.main
+    from app import commands
+    from app.settings import Settings
+
+    monkeypatch.setenv("TIPFORCE_DATA_DIR", str(tmp_path))
+    monkeypatch.delenv("TIPFORCE_GRPC_PORT", raising=False)
+    monkeypatch.delenv("TIPFORCE_GRPC_HOST", raising=False)
+    built: list[Settings] = []
+    monkeypatch.setattr(app.main, "create_app", lambda settings: built.append(settings))
+    monkeypatch.setattr(uvicorn, "run", lambda *args, **kwargs: None)
+    commands.serve(host="127.0.0.2", port=1, migrate=False, log_level="info", grpc_port=9,
+                   workers=1)
+    assert [(s.grpc_host, s.grpc_port) for s in built] == [("127.0.0.2", 9)]
+    assert "TIPFORCE_GRPC_PORT" not in os.environ
+    assert "TIPFORCE_GRPC_HOST" not in os.environ
+
+
+def test_worker_processes_get_the_parents_settings(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    from app import commands
+    from app.settings import Settings
+
+    settings = Settings(data_dir=tmp_path, grpc_port=9, grpc_host="127.0.0.2")
+    with commands._multiprocess_environment(settings):
+        passed = Settings.model_validate_json(os.environ[commands.SETTINGS_ENV])
+        shared = os.environ["TIPFORCE_STREAM_SHARED_DIR"]
+    # The same settings, with the start's shared live-board directory for the streams.
+    assert passed.stream.shared_dir == Path(shared)
+    assert passed.model_copy(update={"stream": settings.stream}) == settings
+    assert commands.SETTINGS_ENV not in os.environ

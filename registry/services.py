@@ -46,6 +46,7 @@ from registry.contexts.flows import (
     readapt_plan,
     readapt_version,
 )
+from registry.contexts.records import Readout, Validation
 from registry.contexts.service import (
     add_revision,
     context_for_inference,
@@ -158,6 +159,7 @@ __all__ = [
     "NewTrial",
     "ReadaptItem",
     "ReadaptResult",
+    "Readout",
     "RegisteredModel",
     "Registry",
     "RegistryConfig",
@@ -165,6 +167,7 @@ __all__ = [
     "SupportTrial",
     "Topic",
     "TrialFile",
+    "Validation",
     "VersionDeletion",
     "VersionStatus",
     "add_revision",

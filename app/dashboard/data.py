@@ -71,7 +71,7 @@ class Cell:
         if rev is not None and rev.validation:
             reason = str(job.result.get("reason", "")) if job and job.result and \
                 job.id == rev.job_id else ""
-            return _gate("accepted", rev.validation, _mode_of(rev), reason)
+            return _gate("accepted", rev.validation.to_json(), _mode_of(rev), reason)
         return None
 
 

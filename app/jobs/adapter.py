@@ -14,7 +14,14 @@ import numpy as np
 from app.serving.bundle import DEFAULT_ENCODING
 from app.serving.models import LoadedModel, ModelCache, readout_of
 from app.validation import parse_trial
-from registry.services import AdaptFn, AdaptOutcome, AdaptRequest, Context
+from registry.services import (
+    AdaptFn,
+    AdaptOutcome,
+    AdaptRequest,
+    Context,
+    Readout,
+    Validation,
+)
 from runtime.adapt import (
     DEFAULT_MARGIN,
     DEFAULT_MODE,
@@ -59,11 +66,18 @@ def adapt_loaded(model: LoadedModel, trials: Sequence[Trial], *, mode: Mode = DE
 
 
 def to_record(outcome: AdaptationOutcome) -> AdaptOutcome:
-    """Return the outcome as the registry records it (revision and job result)."""
-    return AdaptOutcome(z=outcome.z, readout=outcome.readout_dict(),
+    """Return the outcome as the registry records it (revision and job result), typed."""
+    val = outcome.validation
+    readout = None if outcome.readout is None else Readout(w=outcome.readout[0],
+                                                           b=outcome.readout[1])
+    return AdaptOutcome(z=outcome.z, readout=readout,
                         rmse_before=outcome.rmse_before, rmse_after=outcome.rmse_after,
                         decision=outcome.decision, reason=outcome.reason, mode=outcome.mode,
-                        validation=outcome.validation.as_dict())
+                        validation=Validation(
+                            z0=val.z0, current=val.current, z=val.z, z_readout=val.z_readout,
+                            folds=val.folds, margin=val.margin,
+                            current_trials=val.current_trials,
+                            new_on_current_trials=val.new_on_current_trials))
 
 
 def readapt_adapter(models: ModelCache, *, mode: Mode = DEFAULT_MODE,

@@ -78,7 +78,9 @@ class RevisionPublic(Schema):
         return cls(revision=r.revision, is_current=r.is_current, source=r.source, z=list(r.z),
                    has_readout=bool(r.readout), support_digests=list(r.support_digests),
                    rmse_before=r.rmse_before, rmse_after=r.rmse_after,
-                   validation=ValidationPublic.parse(r.validation), job_id=r.job_id,
+                   validation=ValidationPublic.parse(
+                       None if r.validation is None else r.validation.to_json()),
+                   job_id=r.job_id,
                    note=r.note, created_at=r.created_at, created_by=r.created_by)
 
 

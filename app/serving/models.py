@@ -29,9 +29,9 @@ F32 = NDArray[np.float32]
 def readout_of(ctx: Context) -> tuple[NDArray[np.float64], float] | None:
     """Return a context's own readout (mode z+readout) as (w, b), or None for the shared one."""
     readout = ctx.current.readout
-    if not readout:
+    if readout is None:
         return None
-    return np.asarray(readout["w"], dtype=np.float64), float(readout["b"])
+    return np.asarray(readout.w, dtype=np.float64), readout.b
 
 
 @dataclass

@@ -40,8 +40,7 @@ def check_frame(f: Frame, *, last_seq: int, features: Sequence[Any], max_rows: i
 def half_width_of(ctx: Context | None) -> float | None:
     """Return a context's conformal interval half-width (ADC), if its revision stores one."""
     readout = ctx.current.readout if ctx is not None else None
-    value = readout.get("interval_adc") if readout else None
-    return float(value) if isinstance(value, int | float) else None
+    return None if readout is None else readout.interval_adc
 
 
 def label(ctx: Context | None) -> str:

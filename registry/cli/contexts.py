@@ -49,7 +49,7 @@ def _cv(validation: dict[str, Any] | None, mode: str | None = None) -> str:
 def _figures(rev: Any) -> str:
     """Return a revision's before → after RMSE, cross-validated when the gate measured it."""
     if rev.validation:
-        return _cv(rev.validation, "z+readout" if rev.readout else "z") + " cv"
+        return _cv(rev.validation.to_json(), "z+readout" if rev.readout else "z") + " cv"
     return f"{rmse(rev.rmse_before)} → {rmse(rev.rmse_after)} in-sample"
 
 
@@ -106,8 +106,8 @@ def show_cmd(context_id: int = typer.Argument(..., help="Context id."),
         ("current revision", cur.revision if cur else None),
         ("source", cur.source if cur else None), ("z", _z(cur.z) if cur else None),
         ("RMSE before → after", _figures(cur) if cur else None),
-        ("cross-validated (gate)", _cv(cur.validation, "z+readout" if cur.readout else "z")
-         if cur else None),
+        ("cross-validated (gate)", _cv(cur.validation.to_json() if cur.validation else None,
+                                       "z+readout" if cur.readout else "z")),
         ("support trials", len(cur.support_digests) if cur else 0),
         ("created", f"{when(ctx.created_at)} by {ctx.created_by}"),
     ])

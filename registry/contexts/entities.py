@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Literal
+from typing import Literal
 
 from pydantic import Field
 
+from registry.contexts.records import Readout, Validation
 from registry.labels import Labelled
 from registry.models.entities import Entity
 
@@ -23,13 +24,13 @@ class ContextRevision(Entity):
     is_current: bool
     source: RevisionSource
     z: tuple[float, ...]
-    readout: dict[str, Any] | None
+    readout: Readout | None
     support_digests: tuple[str, ...]
     rmse_before: float | None
     rmse_after: float | None
     # The validation gate's figures when it was adapted: leave-one-trial-out RMSE [ADC]
     # of z₀, the revision it replaced, z-only and z + readout, the folds and the margin.
-    validation: dict[str, Any] | None = None
+    validation: Validation | None = None
     job_id: str | None
     note: str
     created_at: datetime
@@ -67,10 +68,10 @@ class NewRevision(Entity):
 
     z: tuple[float, ...]
     source: RevisionSource = "adapted"
-    readout: dict[str, Any] | None = None
+    readout: Readout | None = None
     support_digests: tuple[str, ...] = ()
     rmse_before: float | None = None
     rmse_after: float | None = None
-    validation: dict[str, Any] | None = None
+    validation: Validation | None = None
     job_id: str | None = None
     note: str = ""

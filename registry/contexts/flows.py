@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Collection, Mapping
-from typing import Any, Literal, cast
+from typing import Literal, cast
 
 from registry import plugins
 from registry.artifacts import ArtifactStore
 from registry.contexts.entities import Context, NewRevision
+from registry.contexts.records import Readout, Validation
 from registry.contexts.service import add_revision, list_contexts
 from registry.db import Database
 from registry.labels import Labelled
@@ -56,13 +57,13 @@ class AdaptOutcome(Entity):
     """
 
     z: tuple[float, ...]
-    readout: dict[str, Any] | None = None
+    readout: Readout | None = None
     rmse_before: float | None = None
     rmse_after: float | None = None
     decision: Literal["accepted", "rejected"] = "accepted"
     reason: str = ""
     mode: str | None = None  # the fit mode used (z or z+readout)
-    validation: dict[str, Any] | None = None
+    validation: Validation | None = None
 
 
 AdaptFn = Callable[[AdaptRequest], AdaptOutcome]

@@ -13,6 +13,7 @@ from sqlalchemy.orm import Session
 from registry.base import check_sha256, utcnow
 from registry.contexts.entities import Context, ContextRevision, NewRevision
 from registry.contexts.orm import ContextRevisionRow, ContextRow, ContextTagRow
+from registry.contexts.records import Readout, Validation
 from registry.db import insert_ignore
 from registry.errors import ConflictError, ContextModelMismatchError, InvalidError, NotFoundError
 from registry.labels import check_context, label_clauses, label_filter, required_labels
@@ -28,9 +29,11 @@ def revision_entity(row: ContextRevisionRow, current_revision: int) -> ContextRe
     return ContextRevision(
         id=row.id, context_id=row.context_id, revision=row.revision,
         is_current=row.revision == current_revision,
-        source=row.source, z=tuple(row.z), readout=row.readout,  # type: ignore[arg-type]
+        source=row.source, z=tuple(row.z),  # type: ignore[arg-type]
+        readout=None if row.readout is None else Readout.model_validate(row.readout),
         support_digests=tuple(row.support_digests), rmse_before=row.rmse_before,
-        rmse_after=row.rmse_after, validation=row.validation, job_id=row.job_id,
+        rmse_after=row.rmse_after, job_id=row.job_id,
+        validation=None if row.validation is None else Validation.model_validate(row.validation),
         note=row.note,
         created_at=row.created_at, created_by=row.created_by)
 
@@ -115,8 +118,10 @@ def add_revision(*, session: Session, model_version_id: int, new: NewRevision,
         .execution_options(synchronize_session=False)).one()
     session.add(ContextRevisionRow(
         context_id=context_id, revision=revision, source=new.source,
-        z=list(new.z), readout=new.readout, support_digests=list(new.support_digests),
-        rmse_before=new.rmse_before, rmse_after=new.rmse_after, validation=new.validation,
+        z=list(new.z), readout=None if new.readout is None else new.readout.to_json(),
+        support_digests=list(new.support_digests), rmse_before=new.rmse_before,
+        rmse_after=new.rmse_after,
+        validation=None if new.validation is None else new.validation.to_json(),
         job_id=new.job_id, note=new.note, created_at=now, created_by=created_by))
     session.flush()
     session.expire_all()
@@ -246,9 +251,12 @@ def revert_context(*, session: Session, context_id: int, revision: int,
     return add_revision(
         session=session, model_version_id=ctx.model_version_id, labels=ctx.labels,
         created_by=reverted_by, new=NewRevision(
-            z=tuple(old.z), source=old.source, readout=old.readout,  # type: ignore[arg-type]
+            z=tuple(old.z), source=old.source,  # type: ignore[arg-type]
+            readout=None if old.readout is None else Readout.model_validate(old.readout),
             support_digests=tuple(old.support_digests), rmse_before=old.rmse_before,
-            rmse_after=old.rmse_after, validation=old.validation, job_id=old.job_id,
+            rmse_after=old.rmse_after, job_id=old.job_id,
+            validation=(None if old.validation is None
+                        else Validation.model_validate(old.validation)),
             note=f"reverted to revision {revision}"))
 
 

@@ -98,9 +98,11 @@ def export_contexts(*, session: Session, model_version_id: int, history: bool = 
         exported.append(ExportedContext(
             labels=ctx.labels, status=ctx.status, revisions=tuple(
                 ExportedRevision(
-                    revision=r.revision, source=r.source, z=r.z, readout=r.readout,
+                    revision=r.revision, source=r.source, z=r.z,
+                    readout=None if r.readout is None else r.readout.to_json(),
                     support_digests=r.support_digests, rmse_before=r.rmse_before,
-                    rmse_after=r.rmse_after, validation=r.validation, note=r.note,
+                    rmse_after=r.rmse_after, note=r.note,
+                    validation=None if r.validation is None else r.validation.to_json(),
                     created_at=r.created_at,
                     created_by=r.created_by) for r in revisions)))
     return ContextExport(

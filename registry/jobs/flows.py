@@ -21,7 +21,8 @@ def _result(outcome: AdaptOutcome) -> dict[str, Any]:
     if outcome.validation is None and outcome.decision == "accepted":
         return fit  # an adapter without a gate: the result as it always was
     return {**fit, "decision": outcome.decision, "reason": outcome.reason,
-            "mode": outcome.mode, "validation": outcome.validation}
+            "mode": outcome.mode,
+            "validation": None if outcome.validation is None else outcome.validation.to_json()}
 
 
 def finish_adaptation(*, session: Session, job_id: str, outcome: AdaptOutcome,

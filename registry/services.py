@@ -38,13 +38,14 @@ from registry.config import (
 )
 from registry.contexts.entities import Context, ContextRevision, NewRevision
 from registry.contexts.flows import (
+    Adapter,
     AdaptFn,
     AdaptOutcome,
     AdaptRequest,
     ReadaptItem,
     ReadaptResult,
     readapt_plan,
-    readapt_version,
+    record_adaptation,
 )
 from registry.contexts.records import Readout, Validation
 from registry.contexts.service import (
@@ -141,6 +142,7 @@ __all__ = [
     "AdaptOutcome",
     "AdaptRequest",
     "AdaptationInputs",
+    "Adapter",
     "AliasEvent",
     "ApiKey",
     "ArtifactStore",
@@ -211,7 +213,7 @@ __all__ = [
     "parse_export",
     "parse_model_ref",
     "readapt_plan",
-    "readapt_version",
+    "record_adaptation",
     "recover_stale_jobs",
     "register_model_version",
     "register_version",

@@ -82,7 +82,7 @@ def to_record(outcome: AdaptationOutcome) -> AdaptOutcome:
 
 def readapt_adapter(models: ModelCache, *, mode: Mode = DEFAULT_MODE,
                     margin: float = DEFAULT_MARGIN, gate: bool = True) -> AdaptFn:
-    """Return the adapter ``registry.contexts.flows.readapt_version`` calls per context.
+    """Return the adapter ``Registry.readapt`` calls per context.
 
     The target version is a new backbone, so no revision of it exists yet: the gate
     compares against the target's z₀ only.

@@ -56,9 +56,10 @@ def readapt_cmd(
     With --context only the contexts with those labels are rebuilt.
     """
     from registry.cli.common import open_database, open_store
-    from registry.contexts.flows import default_adapter, readapt_plan, readapt_version
+    from registry.contexts.flows import default_adapter, readapt_plan
     from registry.errors import InvalidError
     from registry.models.service import resolve_model
+    from registry.services import Registry
 
     labels = parse_context(context, surface=surface, tool=tool)
     db = open_database()
@@ -83,9 +84,9 @@ def readapt_cmd(
         if adapter is None:
             raise InvalidError("no adapter installed (run it as `tipforce contexts readapt`, "
                                "or pass --adapt module:function; --dry-run shows the plan)")
-        results = readapt_version(db=db, store=open_store(), source_version_id=src.id,
-                                  target_version_id=dst.id, adapt=adapter,
-                                  created_by=who(by), labels=labels)
+        results = Registry(db, open_store()).readapt(
+            source_version_id=src.id, target_version_id=dst.id, adapter=adapter,
+            created_by=who(by), labels=labels)
     finally:
         db.dispose()
     if as_json:

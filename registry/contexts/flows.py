@@ -1,27 +1,28 @@
 """Re-adapt: rebuild every context of one version onto another from the stored trials.
 
 The adaptation algorithm lives in ``runtime.adapt`` (``adapt_context``; the app wraps it as
-``app.jobs.adapter.readapt_adapter``); callers pass it as ``adapt`` so the registry imports
-neither torch nor onnxruntime. A context whose adaptation the gate rejects is not rebuilt.
-Each context is adapted outside any transaction (it may take seconds) and recorded in its
-own short write transaction.
+``app.jobs.adapter.readapt_adapter``); callers pass it as an ``Adapter`` so the registry
+imports neither torch nor onnxruntime. ``Registry.readapt`` (registry/units/readapt.py) runs
+the plan: a context whose adaptation the gate rejects is not rebuilt; each is adapted
+outside any transaction (it may take seconds) and recorded by ``record_adaptation`` in its
+own short write transaction, whose commit hooks tell the caches.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Collection, Mapping
-from typing import Literal, cast
+from collections.abc import Collection, Mapping
+from typing import Literal, Protocol, cast
+
+from sqlalchemy.orm import Session
 
 from registry import plugins
-from registry.artifacts import ArtifactStore
 from registry.contexts.entities import Context, NewRevision
 from registry.contexts.records import Readout, Validation
 from registry.contexts.service import add_revision, list_contexts
 from registry.db import Database
 from registry.labels import Labelled
 from registry.models.entities import Entity, ModelVersion
-from registry.models.service import get_model_version_by_id
 from registry.trials.service import SupportTrial, find_support_trials
 
 log = logging.getLogger(__name__)
@@ -66,7 +67,16 @@ class AdaptOutcome(Entity):
     validation: Validation | None = None
 
 
-AdaptFn = Callable[[AdaptRequest], AdaptOutcome]
+class Adapter(Protocol):
+    """Adapts one context onto a version: the project's is ``app.jobs.adapter``'s."""
+
+    def __call__(self, request: AdaptRequest, /) -> AdaptOutcome:
+        """Fit the request's context from its support trials; say whether the gate took it."""
+        ...
+
+
+#: The former name of ``Adapter`` (any callable from an AdaptRequest to an AdaptOutcome).
+AdaptFn = Adapter
 
 def default_adapter() -> AdaptFn | None:
     """Return a fresh default re-adapt adapter, or None when the app installed none
@@ -106,48 +116,18 @@ def readapt_plan(*, db: Database, model_version_id: int,
         return items
 
 
-def readapt_version(*, db: Database, store: ArtifactStore, source_version_id: int,
-                    target_version_id: int, adapt: AdaptFn, created_by: str,
-                    labels: Mapping[str, str] | None = None,
-                    keys: Collection[str] | None = None) -> list[ReadaptResult]:
-    """Adapt every context of the source version onto the target; report each outcome.
+def record_adaptation(*, session: Session, model_version_id: int, labels: Mapping[str, str],
+                      outcome: AdaptOutcome, support_digests: tuple[str, ...],
+                      created_by: str, note: str, job_id: str | None = None) -> Context:
+    """Record an accepted adaptation as the context's new current revision; the one place.
 
-    ``labels`` keep only the contexts with every given label, ``keys`` only those context
-    keys. A context whose labels the target's schema does not declare fails (the others
-    go on).
+    Jobs (``registry.jobs.flows.finish_adaptation``, in the job's transaction) and
+    re-adaptation (``Registry.readapt``, through ``Registry.record_adaptation``) both call it.
     """
-    with db.read() as session:
-        target = get_model_version_by_id(session=session, model_version_id=target_version_id)
-    results = []
-    for item in readapt_plan(db=db, model_version_id=source_version_id, labels=labels,
-                             keys=keys):
-        key = {"labels": item.labels, "context_key": item.context_key}
-        if not item.ready:
-            missing = ", ".join(d[:12] for d in item.missing_digests)
-            reason = (f"support trials not stored: {missing}" if missing
-                      else "revision lists no support trials")
-            results.append(ReadaptResult(**key, status="skipped", reason=reason))
-            continue
-        try:
-            trials = tuple((t, store.get(t.digest)) for t in item.trials)
-            outcome = adapt(AdaptRequest(version=target, **key, trials=trials))
-            if outcome.decision == "rejected":
-                results.append(ReadaptResult(**key, status="rejected", reason=outcome.reason))
-                continue
-            with db.write() as session:
-                ctx = add_revision(
-                    session=session, model_version_id=target.id, labels=item.labels,
-                    created_by=created_by, new=NewRevision(
-                        z=outcome.z, source="adapted", readout=outcome.readout,
-                        support_digests=tuple(t.digest for t in item.trials),
-                        rmse_before=outcome.rmse_before, rmse_after=outcome.rmse_after,
-                        validation=outcome.validation,
-                        note=f"re-adapted from context {item.context_id} revision "
-                             f"{item.revision}"))
-        except Exception as exc:  # one bad context must not stop the others
-            log.exception("re-adapting %s failed", item.context_key)
-            results.append(ReadaptResult(**key, status="failed",
-                                         reason=f"{type(exc).__name__}: {exc}"))
-            continue
-        results.append(ReadaptResult(**key, status="rebuilt", context=ctx))
-    return results
+    return add_revision(
+        session=session, model_version_id=model_version_id, labels=labels,
+        created_by=created_by, new=NewRevision(
+            z=outcome.z, source="adapted", readout=outcome.readout,
+            support_digests=support_digests, rmse_before=outcome.rmse_before,
+            rmse_after=outcome.rmse_after, validation=outcome.validation, job_id=job_id,
+            note=note))

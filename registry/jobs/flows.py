@@ -10,9 +10,8 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from registry.contexts.entities import Context, NewRevision
-from registry.contexts.flows import AdaptOutcome
-from registry.contexts.service import add_revision
+from registry.contexts.entities import Context
+from registry.contexts.flows import AdaptOutcome, record_adaptation
 from registry.jobs.service import Job, complete_job, get_job, reject_job
 
 
@@ -40,13 +39,10 @@ def finish_adaptation(*, session: Session, job_id: str, outcome: AdaptOutcome,
         return reject_job(session=session, job_id=job_id, result={
             **_result(outcome), "context_id": None, "revision": None}), None
     mode = outcome.mode or inputs.mode
-    ctx = add_revision(
+    ctx = record_adaptation(
         session=session, model_version_id=job.model_version_id, labels=job.labels,
-        created_by=created_by, new=NewRevision(
-            z=outcome.z, source="adapted", readout=outcome.readout,
-            support_digests=inputs.trials, rmse_before=outcome.rmse_before,
-            rmse_after=outcome.rmse_after, validation=outcome.validation, job_id=job_id,
-            note=f"adaptation job ({mode})"))
+        outcome=outcome, support_digests=inputs.trials, created_by=created_by,
+        job_id=job_id, note=f"adaptation job ({mode})")
     done = complete_job(session=session, job_id=job_id, result={
         **_result(outcome), "context_id": ctx.id, "revision": ctx.current.revision})
     return done, ctx

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from registry.contexts.flows import AdaptFn, ReadaptResult, default_adapter, readapt_version
+from registry.contexts.flows import Adapter, ReadaptResult, default_adapter
 from registry.errors import InvalidError
 from registry.models.aliases import (
     alias_history,
@@ -36,10 +36,10 @@ from registry.models.service import (
     set_version_status,
 )
 from registry.models.tags import delete_version_tag, set_version_tag
-from registry.units.base import UnitOfWork
+from registry.units.readapt import ReadaptUnits
 
 
-class ModelUnits(UnitOfWork):
+class ModelUnits(ReadaptUnits):
     """Register versions, look them up, archive them and move their aliases."""
 
     def register_version(self, *, name: str, bundle: Bundle, created_by: str,
@@ -130,12 +130,12 @@ class ModelUnits(UnitOfWork):
                              moved_by=moved_by, note=note, force=force)
 
     def promote(self, *, name: str, alias: str, version: int, moved_by: str, note: str = "",
-                force: bool = False, adapt: AdaptFn | None = None
+                force: bool = False, adapt: Adapter | None = None
                 ) -> tuple[AliasEvent, list[ReadaptResult]]:
         """Re-adapt onto ``version`` the contexts it lacks, then point the alias at it.
 
         The contexts come from the alias's current version and its stored support trials
-        (``readapt_version``, the gated adapter by default). A context the gate rejects
+        (``readapt``, the gated adapter by default). A context the gate rejects
         stays missing, so the move is then refused as ``set_alias`` refuses it (unless
         ``force``); the contexts that were rebuilt are kept either way.
         """
@@ -148,15 +148,12 @@ class ModelUnits(UnitOfWork):
                       if lost and current is not None else None)
         results: list[ReadaptResult] = []
         if source is not None:
-            adapt = adapt or default_adapter()
-            if adapt is None:
+            adapter = adapt or default_adapter()
+            if adapter is None:
                 raise InvalidError("re-adapting needs an adapter: run it through the server "
                                    "or `tipforce models alias --readapt`")
-            results = readapt_version(db=self.db, store=self.store,
-                                      source_version_id=source.id,
-                                      target_version_id=target.id, adapt=adapt,
-                                      created_by=moved_by, keys=lost)
-            self.hooks.fire(("contexts",))
+            results = self.readapt(source_version_id=source.id, target_version_id=target.id,
+                                   adapter=adapter, created_by=moved_by, keys=lost)
         event = self.set_alias(name=name, alias=alias, version=version, moved_by=moved_by,
                                note=note, force=force)
         return event, results

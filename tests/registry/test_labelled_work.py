@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from registry.artifacts import LocalArtifactStore
-from registry.contexts.flows import AdaptOutcome, AdaptRequest, readapt_plan, readapt_version
+from registry.contexts.flows import AdaptOutcome, AdaptRequest, readapt_plan
 from registry.db import Database
 from registry.errors import InvalidError
 from registry.models.entities import ModelVersion
@@ -130,16 +130,16 @@ def test_readapt_carries_labels_onto_a_version_of_the_same_schema(
                 support_digests=(digest,))
     plan = readapt_plan(db=db, model_version_id=rig.id, labels={"condition": "Pitch_2"})
     assert [(i.labels, i.ready) for i in plan] == [(TOOL4, True)]
-    results = readapt_version(db=db, store=store, source_version_id=rig.id,
-                              target_version_id=new.id, adapt=_fake_adapt, created_by="ann")
+    results = Registry(db, store).readapt(source_version_id=rig.id, target_version_id=new.id,
+                                          adapter=_fake_adapt, created_by="ann")
     assert [(r.context_key, r.status) for r in results] == [
         ("instrument=Tool_1,condition=Baseline", "rebuilt"),
         ("instrument=Tool_4_Maryland,condition=Pitch_2", "rebuilt")]
     assert results[1].context is not None
     assert results[1].context.labels == TOOL4
     # Onto a swab version the rig's labels are undeclared: each context fails, saying why.
-    onto_swab = readapt_version(db=db, store=store, source_version_id=rig.id,
-                                target_version_id=swab.id, adapt=_fake_adapt,
-                                created_by="ann", labels=TOOL4)
+    onto_swab = Registry(db, store).readapt(source_version_id=rig.id, target_version_id=swab.id,
+                                            adapter=_fake_adapt, created_by="ann",
+                                            labels=TOOL4)
     assert [r.status for r in onto_swab] == ["failed"]
     assert "instrument" in onto_swab[0].reason

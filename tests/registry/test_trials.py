@@ -5,10 +5,11 @@ from __future__ import annotations
 import pytest
 
 from registry.artifacts import LocalArtifactStore
-from registry.contexts.flows import AdaptOutcome, AdaptRequest, readapt_plan, readapt_version
+from registry.contexts.flows import AdaptOutcome, AdaptRequest, readapt_plan
 from registry.contexts.service import context_for_inference
 from registry.db import Database
 from registry.errors import ArtifactIntegrityError, InvalidError
+from registry.services import Registry
 from registry.trials.service import (
     list_support_trials,
     load_support_trial,
@@ -65,8 +66,8 @@ def test_readapt_rebuilds_every_context_with_stored_trials(db: Database,
         seen.append(request)
         return AdaptOutcome(z=(0.25, -0.25), rmse_before=40.0, rmse_after=8.0)
 
-    results = readapt_version(db=db, store=store, source_version_id=old.id,
-                              target_version_id=new.id, adapt=adapt, created_by="ann")
+    results = Registry(db, store).readapt(source_version_id=old.id, target_version_id=new.id,
+                                          adapter=adapt, created_by="ann")
     status = {(r.surface, r.tool): r.status for r in results}
     assert status == {("steel", "soft"): "rebuilt", ("wood", "hard"): "skipped",
                       ("composite", "hard"): "skipped"}
@@ -95,7 +96,35 @@ def test_readapt_reports_a_failing_adaptation_and_goes_on(db: Database,
             raise RuntimeError("diverged")
         return AdaptOutcome(z=(1.0, 1.0, 1.0, 1.0))
 
-    results = readapt_version(db=db, store=store, source_version_id=old.id,
-                              target_version_id=new.id, adapt=adapt, created_by="ann")
+    results = Registry(db, store).readapt(source_version_id=old.id, target_version_id=new.id,
+                                          adapter=adapt, created_by="ann")
     assert [(r.surface, r.status) for r in results] == [("steel", "failed"), ("wood", "rebuilt")]
     assert "diverged" in results[0].reason
+
+
+def test_readapt_records_through_the_registry_and_its_hooks(db: Database,
+                                                            store: LocalArtifactStore) -> None:
+    old = make_version(db, store)
+    new = make_version(db, store, scale=2.0)
+    a = _upload(db, store, b"trial-a")
+    make_context(db, old, "steel", "soft", support_digests=(a,))
+    make_context(db, old, "wood", "soft", support_digests=(a,))
+    registry = Registry(db, store)
+    told: list[set[str]] = []
+    registry.hooks.subscribe(lambda topics: told.append(set(topics)))
+
+    def adapt(request: AdaptRequest) -> AdaptOutcome:
+        if request.surface == "wood":
+            return AdaptOutcome(z=(0.0,) * 4, decision="rejected", reason="no better")
+        return AdaptOutcome(z=(1.0, 1.0, 1.0, 1.0), rmse_before=9.0, rmse_after=3.0)
+
+    results = registry.readapt(source_version_id=old.id, target_version_id=new.id,
+                               adapter=adapt, created_by="ann")
+    assert [(r.surface, r.status) for r in results] == [("steel", "rebuilt"),
+                                                        ("wood", "rejected")]
+    # One committed revision, one notice to the caches; the rejected context wrote nothing.
+    assert told == [{"contexts"}]
+    rebuilt = results[0].context
+    assert rebuilt is not None
+    assert rebuilt.current.note.startswith("re-adapted from context")
+    assert rebuilt.current.rmse_after == 3.0

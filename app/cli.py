@@ -10,8 +10,14 @@ from __future__ import annotations
 
 import importlib
 import logging
+from typing import TYPE_CHECKING
 
 import typer
+
+from registry.plugins import Lent
+
+if TYPE_CHECKING:
+    from registry.services import Adapter
 
 # Packages whose `cli` module contributes subcommands, in help order.
 COMMAND_OWNERS = (
@@ -36,10 +42,20 @@ app = typer.Typer(
 )
 
 
+def _gated_adapter() -> Adapter:
+    from app.jobs.adapter import cli_readapt_adapter
+
+    return cli_readapt_adapter()
+
+
 @app.callback()
 def _root(
+    ctx: typer.Context,
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Log at DEBUG level."),
 ) -> None:
+    # `tipforce contexts readapt` and `models alias --readapt` re-adapt with the project's
+    # gated adapter (app.jobs.adapter), lent to the registry's commands (registry.plugins).
+    ctx.obj = Lent(adapter_factory=_gated_adapter)
     logging.basicConfig(
         level=logging.DEBUG if verbose else logging.INFO,
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",

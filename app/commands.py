@@ -12,7 +12,6 @@ import typer
 
 if TYPE_CHECKING:
     from app.settings import Settings
-    from registry.services import AdaptFn
 
 HOST_OPTION = typer.Option("127.0.0.1", "--host", help="Interface to listen on.")
 PORT_OPTION = typer.Option(8000, "--port", help="TCP port.")
@@ -172,22 +171,11 @@ def _upgrade(url: str) -> None:
     upgrade_database(url)
 
 
-def _readapt_adapter() -> AdaptFn:
-    from app.jobs.adapter import cli_readapt_adapter
-
-    return cli_readapt_adapter()
-
-
 def register(app: typer.Typer) -> None:
     """Add the service's commands to the root `tipforce` app."""
     app.command("serve")(serve)
     app.command("worker")(worker)
     app.command("demo")(demo)
-    # `tipforce contexts readapt` uses the project's gated adapter (app.jobs.adapter).
-    # registry.plugins, not registry.services: --help must not import SQLAlchemy.
-    from registry.plugins import set_default_adapter
-
-    set_default_adapter(_readapt_adapter)
     # The streaming issue's commands (`tipforce stream ...`) live beside the streaming code.
     try:
         streaming_cli = importlib.import_module("app.streaming.cli")

@@ -117,7 +117,6 @@ from registry.models.service import (
     resolve_model,
     set_version_status,
 )
-from registry.plugins import set_default_adapter
 from registry.trials.service import (
     SupportTrial,
     find_support_trials,
@@ -222,7 +221,6 @@ __all__ = [
     "revoke_api_key",
     "rollback_alias",
     "set_alias",
-    "set_default_adapter",
     "set_version_status",
     "sha256_bytes",
     "sha256_file",

@@ -15,7 +15,7 @@ from app.serving.bundle import DEFAULT_ENCODING
 from app.serving.models import LoadedModel, ModelCache, readout_of
 from app.validation import parse_trial
 from registry.services import (
-    AdaptFn,
+    Adapter,
     AdaptOutcome,
     AdaptRequest,
     Context,
@@ -81,7 +81,7 @@ def to_record(outcome: AdaptationOutcome) -> AdaptOutcome:
 
 
 def readapt_adapter(models: ModelCache, *, mode: Mode = DEFAULT_MODE,
-                    margin: float = DEFAULT_MARGIN, gate: bool = True) -> AdaptFn:
+                    margin: float = DEFAULT_MARGIN, gate: bool = True) -> Adapter:
     """Return the adapter ``Registry.readapt`` calls per context.
 
     The target version is a new backbone, so no revision of it exists yet: the gate
@@ -97,7 +97,7 @@ def readapt_adapter(models: ModelCache, *, mode: Mode = DEFAULT_MODE,
     return adapt
 
 
-def cli_readapt_adapter() -> AdaptFn:
+def cli_readapt_adapter() -> Adapter:
     """Return the gated adapter on the configured store (``tipforce contexts readapt``)."""
     from app.settings import Settings
     from registry.services import LocalArtifactStore

@@ -18,6 +18,7 @@ from registry.cli.common import (
     when,
     who,
 )
+from registry.plugins import lent_adapter
 
 if TYPE_CHECKING:
     from registry.services import ModelVersion, Registry
@@ -190,6 +191,7 @@ def show_cmd(ref: str = typer.Argument(..., help="name, name@VERSION or name@ALI
 @models_app.command("alias")
 @handle_errors
 def alias_cmd(
+    ctx: typer.Context,
     name: str = typer.Argument(..., help="Model name."),
     alias: str = typer.Argument(..., help="Alias, e.g. production."),
     version: int | None = typer.Argument(None, help="Version to point at."),
@@ -225,7 +227,8 @@ def alias_cmd(
         elif readapt:
             assert version is not None
             event, results = registry.promote(name=name, alias=alias, version=version,
-                                              moved_by=who(by), note=note, force=force)
+                                              moved_by=who(by), note=note, force=force,
+                                              adapt=lent_adapter(ctx))
         else:
             assert version is not None
             event = registry.set_alias(name=name, alias=alias, version=version,

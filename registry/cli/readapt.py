@@ -40,6 +40,7 @@ def _load_adapt(spec: str) -> object:
 @contexts_app.command("readapt")
 @handle_errors
 def readapt_cmd(
+    ctx: typer.Context,
     source: str = typer.Option(..., "--from", help="Version whose contexts to rebuild."),
     target: str = typer.Option(..., "--to", help="Version to rebuild them for."),
     adapt: str | None = typer.Option(
@@ -56,9 +57,10 @@ def readapt_cmd(
     With --context only the contexts with those labels are rebuilt.
     """
     from registry.cli.common import open_database, open_store
-    from registry.contexts.flows import default_adapter, readapt_plan
+    from registry.contexts.flows import readapt_plan
     from registry.errors import InvalidError
     from registry.models.service import resolve_model
+    from registry.plugins import lent_adapter
     from registry.services import Registry
 
     labels = parse_context(context, surface=surface, tool=tool)
@@ -79,8 +81,8 @@ def readapt_cmd(
                         [(*key(i), i.revision, len(i.trials), len(i.missing_digests),
                           "yes" if i.ready else "no") for i in plan])
             return
-        # --adapt, else the project's gated adapter the app installed (flows.default_adapter)
-        adapter: Any = _load_adapt(adapt) if adapt is not None else default_adapter()
+        # --adapt, else the project's gated adapter the root command lent (registry.plugins)
+        adapter: Any = _load_adapt(adapt) if adapt is not None else lent_adapter(ctx)
         if adapter is None:
             raise InvalidError("no adapter installed (run it as `tipforce contexts readapt`, "
                                "or pass --adapt module:function; --dry-run shows the plan)")

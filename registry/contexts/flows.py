@@ -12,11 +12,10 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Collection, Mapping
-from typing import Literal, Protocol, cast
+from typing import Literal, Protocol
 
 from sqlalchemy.orm import Session
 
-from registry import plugins
 from registry.contexts.entities import Context, NewRevision
 from registry.contexts.records import Readout, Validation
 from registry.contexts.service import add_revision, list_contexts
@@ -77,13 +76,6 @@ class Adapter(Protocol):
 
 #: The former name of ``Adapter`` (any callable from an AdaptRequest to an AdaptOutcome).
 AdaptFn = Adapter
-
-def default_adapter() -> AdaptFn | None:
-    """Return a fresh default re-adapt adapter, or None when the app installed none
-    (``registry.plugins``)."""
-    factory = plugins.default_adapter_factory()
-    return None if factory is None else cast(AdaptFn, factory())
-
 
 class ReadaptResult(Labelled):
     """What happened to one context."""

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from registry.contexts.flows import Adapter, ReadaptResult, default_adapter
+from registry.contexts.flows import Adapter, ReadaptResult
 from registry.errors import InvalidError
 from registry.models.aliases import (
     alias_history,
@@ -135,9 +135,9 @@ class ModelUnits(ReadaptUnits):
         """Re-adapt onto ``version`` the contexts it lacks, then point the alias at it.
 
         The contexts come from the alias's current version and its stored support trials
-        (``readapt``, the gated adapter by default). A context the gate rejects
-        stays missing, so the move is then refused as ``set_alias`` refuses it (unless
-        ``force``); the contexts that were rebuilt are kept either way.
+        (``readapt`` with ``adapt``, the caller's adapter: the server's gated one). A context
+        the gate rejects stays missing, so the move is then refused as ``set_alias`` refuses
+        it (unless ``force``); the contexts that were rebuilt are kept either way.
         """
         with self._read() as session:
             target = get_model_version(session=session, name=name, ref=version)
@@ -148,12 +148,11 @@ class ModelUnits(ReadaptUnits):
                       if lost and current is not None else None)
         results: list[ReadaptResult] = []
         if source is not None:
-            adapter = adapt or default_adapter()
-            if adapter is None:
+            if adapt is None:
                 raise InvalidError("re-adapting needs an adapter: run it through the server "
                                    "or `tipforce models alias --readapt`")
             results = self.readapt(source_version_id=source.id, target_version_id=target.id,
-                                   adapter=adapter, created_by=moved_by, keys=lost)
+                                   adapter=adapt, created_by=moved_by, keys=lost)
         event = self.set_alias(name=name, alias=alias, version=version, moved_by=moved_by,
                                note=note, force=force)
         return event, results

@@ -18,10 +18,6 @@ from tests.app.test_gate_api import OFFSET_ADC, files
 def cli(env: Env, backbone_dir: object, monkeypatch: pytest.MonkeyPatch) -> typer.Typer:
     """The root `tipforce` command on the test's bank, as the console script builds it."""
     from app import cli as root
-    from registry import plugins
-
-    # build() installs the app's adapter for the registry CLI: undo it after the test.
-    monkeypatch.setattr(plugins, "_default_adapter", None)
     monkeypatch.setenv("TIPFORCE_DATABASE_URL", env.settings.database_url)
     monkeypatch.setenv("TIPFORCE_DATA_DIR", str(env.settings.data_dir))
     return root.build()

@@ -30,12 +30,9 @@ def cli(db: Database, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> typer.
 def registry_cli(monkeypatch: pytest.MonkeyPatch) -> typer.Typer:
     """Return the registry's CLI alone under a root command.
 
-    No adapter is left installed by a test that built the root CLI (app.commands.register
-    installs the app's), so `readapt` without --adapt is refused.
+    Its root lends no adapter (app/cli.py's lends the project's), so `readapt` without
+    --adapt is refused.
     """
-    from registry import plugins
-
-    monkeypatch.setattr(plugins, "_default_adapter", None)
     app = typer.Typer()
 
     @app.callback()

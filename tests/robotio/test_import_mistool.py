@@ -533,10 +533,6 @@ def cli() -> typer.Typer:
 def root(monkeypatch: pytest.MonkeyPatch) -> typer.Typer:
     """The root `tipforce` command as the console script builds it (app.cli)."""
     from app import cli as root_cli
-    from registry import plugins
-
-    # build() installs the app's adapter for the registry CLI: undo it after the test.
-    monkeypatch.setattr(plugins, "_default_adapter", None)
     return root_cli.build()
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 from pathlib import Path
 from typing import Any
@@ -16,16 +17,22 @@ log = logging.getLogger(__name__)
 
 
 def migrations_dir() -> Path:
-    """Return the directory of the installed ``migrations`` package."""
-    import migrations
+    """Return the directory of the installed ``migrations`` package, without importing it.
 
-    # __path__ rather than __file__: an editable install made before migrations/ had an
-    # __init__.py maps it as a namespace package, which has no __file__.
-    for entry in migrations.__path__:
+    The revisions sit above the registry (their env.py imports its tables), so the registry
+    finds them as package data (``find_spec``), with no import arrow back up; Alembic loads
+    env.py itself.
+    """
+    spec = importlib.util.find_spec("migrations")
+    # The search locations rather than an origin: an editable install made before
+    # migrations/ had an __init__.py maps it as a namespace package, which has no file.
+    locations = list(spec.submodule_search_locations or ()) if spec is not None else []
+    for entry in locations:
         path = Path(entry)
         if (path / "env.py").is_file():
             return path.resolve()
-    raise RuntimeError(f"no Alembic env.py in the migrations package ({list(migrations.__path__)})")
+    raise RuntimeError(f"no Alembic env.py in the migrations package ({locations}); "
+                       "reinstall tipforce (`pip install -e .`)")
 
 
 def alembic_config(engine: Engine) -> Config:

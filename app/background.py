@@ -30,6 +30,18 @@ def free_port() -> int:
         return port
 
 
+def port_in_use(host: str, port: int) -> bool:
+    """Return whether a listening socket cannot be bound at ``host:port`` now."""
+    with socket.socket() as s:
+        # As uvicorn binds: SO_REUSEADDR, so a port in TIME_WAIT does not count as taken.
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, port))
+        except OSError:
+            return True
+        return False
+
+
 def server_options(log_level: str = "warning") -> dict[str, Any]:
     """Return uvicorn's options of every tipforce server: `serve`, the demo, benchmarks.
 

@@ -158,8 +158,15 @@ def demo(
     grpc_port: int = GRPC_PORT_OPTION,
 ) -> None:
     """Simulate, train, export, register, adapt the eight shifted regimes, then serve."""
+    from app.background import port_in_use
     from app.demo import DemoConfig, run_demo
 
+    # Checked before minutes of set-up, not found when the server starts at the end.
+    for option, number in (("--port", port), ("--grpc-port", grpc_port)):
+        if number and port_in_use(host, number):
+            raise typer.BadParameter(
+                f"port {number} on {host} is in use (another tipforce serve or demo?); "
+                f"stop it or pass another {option}", param_hint=option)
     run_demo(DemoConfig(host=host, port=port, data_dir=data_dir, minutes=minutes,
                         max_epochs=epochs, serve=serve_after, json_path=json_path,
                         grpc_port=grpc_port))

@@ -53,3 +53,22 @@ def test_summary_counts_wins_and_accepted_losses() -> None:
     wins = sum(r.test_rmse_adapted < r.test_rmse_z0 for r in rs)
     assert f"in {wins} of 8 regimes" in line
     assert "simulated" in line
+
+
+def test_a_port_in_use_is_refused_before_the_set_up(tmp_path: Path) -> None:
+    import socket
+
+    from typer.testing import CliRunner
+
+    from app import cli as root
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = CliRunner().invoke(root.build(), [
+            "demo", "--no-serve", "--port", str(port), "--grpc-port", "0",
+            "--data-dir", str(tmp_path)])
+    assert result.exit_code == 2, result.output
+    assert f"port {port} on 127.0.0.1 is in use" in result.output
+    assert not (tmp_path / "demo").exists()  # nothing simulated, trained or registered

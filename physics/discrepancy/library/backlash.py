@@ -11,25 +11,19 @@ what tells it from a lagging sensor, whose error is τ·dF/dt.
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from physics.discrepancy.events import motion_noise, reversals
-from physics.discrepancy.library.base import (
-    Context,
-    Diagnosed,
-    Effect,
-    Form,
-    Variant,
-    form,
-    g3,
-    signed,
-)
+from physics.discrepancy.library.base import Context, Effect, Form, Variant, form, g3, signed
 from physics.discrepancy.library.base import variant as make_variant
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.reversal import standstill, width_by_speed
 from physics.discrepancy.signals import F64, play_bank
+
+if TYPE_CHECKING:
+    from physics.discrepancy.library.base import Diagnosed
 
 #: Half-widths of the play on the bank's grid, as shares of the stroke (2–98 % range).
 RADII = (0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12)

@@ -11,7 +11,7 @@ threshold: the reading stays at zero until its load passes r (min(prediction, r)
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -22,19 +22,13 @@ from physics.discrepancy.library.backlash import (
     has_ratio,
     standstill_ok,
 )
-from physics.discrepancy.library.base import (
-    Context,
-    Diagnosed,
-    Effect,
-    Form,
-    Variant,
-    form,
-    g3,
-    signed,
-)
+from physics.discrepancy.library.base import Context, Effect, Form, Variant, form, g3, signed
 from physics.discrepancy.library.base import variant as make_variant
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
+
+if TYPE_CHECKING:
+    from physics.discrepancy.library.base import Diagnosed
 
 #: Half-widths of the band on the grid, as shares of the stroke (or of the prediction).
 RADII = (0.01, 0.02, 0.04, 0.07, 0.12, 0.2)

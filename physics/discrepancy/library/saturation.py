@@ -2,22 +2,16 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from physics.discrepancy.library.base import (
-    Context,
-    Diagnosed,
-    Effect,
-    Form,
-    Variant,
-    form,
-    g3,
-    variant,
-)
+from physics.discrepancy.library.base import Context, Effect, Form, Variant, form, g3, variant
 from physics.discrepancy.problem import Problem
 from physics.discrepancy.signals import F64
+
+if TYPE_CHECKING:
+    from physics.discrepancy.library.base import Diagnosed
 
 #: A clip flattens the measured signal: beyond the level its slope against the prediction
 #: is at most 1 − FLAT. A hinge that only bends the slope is a softening of the force

@@ -9,6 +9,7 @@ from registry.contexts.flows import AdaptOutcome, AdaptRequest, readapt_plan
 from registry.contexts.service import context_for_inference
 from registry.db import Database
 from registry.errors import ArtifactIntegrityError, InvalidError
+from registry.models.entities import ModelVersion
 from registry.services import Registry
 from registry.trials.service import (
     list_support_trials,
@@ -83,13 +84,20 @@ def test_readapt_rebuilds_every_context_with_stored_trials(db: Database,
     assert ctx.current.rmse_after == 8.0
 
 
-def test_readapt_reports_a_failing_adaptation_and_goes_on(db: Database,
-                                                          store: LocalArtifactStore) -> None:
+def _two_contexts_to_readapt(db: Database, store: LocalArtifactStore
+                             ) -> tuple[ModelVersion, ModelVersion]:
+    """Return an old version with two contexts on one stored trial, and a new version."""
     old = make_version(db, store)
     new = make_version(db, store, scale=2.0)
     a = _upload(db, store, b"trial-a")
     make_context(db, old, "steel", "soft", support_digests=(a,))
     make_context(db, old, "wood", "soft", support_digests=(a,))
+    return old, new
+
+
+def test_readapt_reports_a_failing_adaptation_and_goes_on(db: Database,
+                                                          store: LocalArtifactStore) -> None:
+    old, new = _two_contexts_to_readapt(db, store)
 
     def adapt(request: AdaptRequest) -> AdaptOutcome:
         if request.surface == "steel":
@@ -104,11 +112,7 @@ def test_readapt_reports_a_failing_adaptation_and_goes_on(db: Database,
 
 def test_readapt_records_through_the_registry_and_its_hooks(db: Database,
                                                             store: LocalArtifactStore) -> None:
-    old = make_version(db, store)
-    new = make_version(db, store, scale=2.0)
-    a = _upload(db, store, b"trial-a")
-    make_context(db, old, "steel", "soft", support_digests=(a,))
-    make_context(db, old, "wood", "soft", support_digests=(a,))
+    old, new = _two_contexts_to_readapt(db, store)
     registry = Registry(db, store)
     told: list[set[str]] = []
     registry.hooks.subscribe(lambda topics: told.append(set(topics)))

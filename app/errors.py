@@ -193,12 +193,17 @@ async def _http_error(request: Request, exc: Exception) -> JSONResponse:
     return response
 
 
-async def _database_error(request: Request, exc: Exception) -> JSONResponse:
-    # An unreachable or locked database is a temporary condition, not a server bug.
+def database_error_response(request: Request, exc: Exception) -> JSONResponse:
+    """Answer a database error: an unreachable or locked database is a temporary
+    condition, not a server bug (503, also from middleware the handlers do not cover)."""
     log.warning("database error on %s %s: %s", request.method, request.url.path,
                 type(exc).__name__)
     return error_response(request, code="unavailable",
                           message="the database is unreachable or busy; retry shortly")
+
+
+async def _database_error(request: Request, exc: Exception) -> JSONResponse:
+    return database_error_response(request, exc)
 
 
 async def _unexpected(request: Request, exc: Exception) -> JSONResponse:

@@ -16,7 +16,7 @@ from starlette.types import ASGIApp, Message, Receive, Send
 from starlette.types import Scope as ASGIScope
 
 from app.deps import CLIENT_STATE, admit, bearer_token, identify, needed_scope
-from app.errors import error_response
+from app.errors import DATABASE_ERRORS, database_error_response, error_response
 from registry.errors import RegistryError
 from registry.services import Scope
 
@@ -143,9 +143,12 @@ class ClientGate:
                                if token else None)
                 await admit(services, client, credentials, needed)
             services.budgets.in_flight.acquire(client)
-        except RegistryError as exc:
-            response = error_response(Request(scope), code=exc.code, message=exc.message,
-                                      details=exc.details)
+        except (RegistryError, *DATABASE_ERRORS) as exc:
+            # Middleware runs outside the app's exception handlers: map the errors here.
+            response = (error_response(Request(scope), code=exc.code, message=exc.message,
+                                       details=exc.details)
+                        if isinstance(exc, RegistryError)
+                        else database_error_response(Request(scope), exc))
             if scope["method"] in _BODY_METHODS:  # its body stays unread: close after this
                 response.headers["Connection"] = "close"
             await response(scope, receive, send)

@@ -133,13 +133,18 @@ class StreamCaps:
     def release(self, client: Client) -> None:
         """Count one stream of ``client`` closed."""
         with self._lock:
-            held = self._open.get(client.id, 0) - 1
-            if held > 0:
-                self._open[client.id] = held
-            else:
-                self._open.pop(client.id, None)
+            _give_back(self._open, client.id)
             if client.key is None:
                 self._anonymous = max(0, self._anonymous - 1)
+
+
+def _give_back(counts: dict[str, int], client_id: str) -> None:
+    """Count one of ``client_id``'s holdings given back (forgetting a client at zero)."""
+    held = counts.get(client_id, 0) - 1
+    if held > 0:
+        counts[client_id] = held
+    else:
+        counts.pop(client_id, None)
 
 
 class Holdings:
@@ -171,11 +176,7 @@ class Holdings:
     def release(self, client: Client) -> None:
         """Count one held by ``client`` given back."""
         with self._lock:
-            held = self._held.get(client.id, 0) - 1
-            if held > 0:
-                self._held[client.id] = held
-            else:
-                self._held.pop(client.id, None)
+            _give_back(self._held, client.id)
 
 
 class Budgets:

@@ -254,3 +254,12 @@ def regime(labels: Mapping[str, str], key: str) -> str:
 def label_text(labels: Mapping[str, str], key: str) -> str:
     """Return a context for a sentence: ``steel, soft`` for the swab, else its key."""
     return ", ".join(labels.values()) if is_swab(labels) else key
+
+
+def tag_value(value: str | None, delete: bool) -> str | None:
+    """Return a tag command's value (None: delete); refuse both or neither."""
+    from registry.errors import InvalidError
+
+    if delete == (value is not None):
+        raise InvalidError("give a VALUE, or --delete without one")
+    return value

@@ -266,16 +266,13 @@ def tag_cmd(context_id: int = typer.Argument(..., help="Context id."),
             delete: bool = typer.Option(False, "--delete", help="Remove the tag."),
             by: str | None = BY_OPTION, as_json: bool = JSON_OPTION) -> None:
     """Set (or with --delete remove) a tag on a context; print its tags."""
-    from registry.cli.common import open_registry
-    from registry.errors import InvalidError
+    from registry.cli.common import open_registry, tag_value
 
-    if delete == (value is not None):
-        raise InvalidError("give a VALUE, or --delete without one")
+    value = tag_value(value, delete)
     with open_registry() as registry:
-        if delete:
+        if value is None:
             ctx = registry.delete_context_tag(context_id=context_id, key=key)
         else:
-            assert value is not None
             ctx = registry.set_context_tag(context_id=context_id, key=key, value=value,
                                            set_by=who(by))
     if as_json:

@@ -11,6 +11,7 @@ from registry.cli.common import (
     open_registry,
     print_json,
     print_table,
+    tag_value,
     who,
 )
 from registry.cli.models import models_app
@@ -42,15 +43,11 @@ def tag_cmd(name: str = typer.Argument(..., help="Model name."),
             delete: bool = typer.Option(False, "--delete", help="Remove the tag."),
             by: str | None = BY_OPTION, as_json: bool = JSON_OPTION) -> None:
     """Set (or with --delete remove) a tag on a version; print its tags."""
-    from registry.errors import InvalidError
-
-    if delete == (value is not None):
-        raise InvalidError("give a VALUE, or --delete without one")
+    value = tag_value(value, delete)
     with open_registry() as registry:
-        if delete:
+        if value is None:
             tags = registry.delete_version_tag(name=name, version=version, key=key)
         else:
-            assert value is not None
             tags = registry.set_version_tag(name=name, version=version, key=key,
                                             value=value, set_by=who(by))
     if as_json:

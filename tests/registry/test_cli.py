@@ -154,3 +154,9 @@ def test_a_new_embedded_database_is_created_on_first_use(tmp_path: Path,
     assert "created the database" in result.stderr
     assert json.loads(result.stdout) == []
     assert "up to date" in run(app, "db", "current")
+
+
+def test_a_tag_command_needs_a_value_or_delete_but_not_both(cli: typer.Typer) -> None:
+    for args in (("models", "tag", "tf", "1", "ticket"),
+                 ("contexts", "tag", "1", "ticket", "T-1", "--delete")):
+        assert "give a VALUE, or --delete without one" in run(cli, *args, ok=False)

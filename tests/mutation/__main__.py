@@ -76,7 +76,7 @@ def run(
     console.print(f"{took / 60:.1f} min on {jobs} worker(s)")
     news = [(s, o) for s in scores for o in s.new + [o for o, _ in s.stale]]
     if news:
-        console.print(f"[bold]{len(news)} survivor(s) not in tests/mutation/survivors.toml[/]: "
+        console.print(f"[bold]{len(news)} survivor(s) not in tests/mutation/survivors/[/]: "
                       "kill each with a test, or read it and list it:")
         for s, o in news:
             console.print(o.diff, markup=False, highlight=False, soft_wrap=True)
@@ -91,7 +91,7 @@ def run(
                   f"mutmut {version('mutmut')}, {dt.date.today():%Y-%m-%d}, commit `{commit}` "
                   f"(plus the working tree), {platform.machine()} with {jobs} worker(s): "
                   f"{took / 60:.1f} min. Modules and their tests: `tests/mutation/modules.toml`; "
-                  f"read survivors: `tests/mutation/survivors.toml`.")
+                  f"read survivors: `tests/mutation/survivors/`.")
         flags = " ".join(f"-m {n}" for n in module or [])
         command = f"python -m tests.mutation run {flags}".strip()
         report.write_text(markdown(scores, command=command, header=header) + "\n")

@@ -1,4 +1,4 @@
-"""What the mutation suite runs (modules.toml) and the survivors it knows of (survivors.toml)."""
+"""What the mutation suite runs (modules.toml) and the survivors it knows of (survivors/*.toml)."""
 
 from __future__ import annotations
 
@@ -58,11 +58,16 @@ def load_modules(path: Path = HERE / "modules.toml") -> dict[str, Module]:
     }
 
 
-def load_listed(path: Path = HERE / "survivors.toml") -> dict[str, Listed]:
-    """Read the listed survivors by name; a name listed twice, or without a reason, is an error."""
-    raw = tomllib.loads(path.read_text()) if path.exists() else {}
+def load_listed(folder: Path = HERE / "survivors") -> dict[str, Listed]:
+    """Read the listed survivors (one file a module) by name; a name listed twice is an error."""
     out: dict[str, Listed] = {}
-    for entry in raw.get("mutant", []):
+    for path in sorted(folder.glob("*.toml")):
+        _read_listed(path, out)
+    return out
+
+
+def _read_listed(path: Path, out: dict[str, Listed]) -> None:
+    for entry in tomllib.loads(path.read_text()).get("mutant", []):
         name = entry["name"]
         if name in out:
             raise ValueError(f"{path}: mutant {name} is listed twice")
@@ -73,4 +78,3 @@ def load_listed(path: Path = HERE / "survivors.toml") -> dict[str, Listed]:
             raise ValueError(f"{path}: mutant {name} has kind {kind!r}; expected one of {KINDS}")
         out[name] = Listed(name=name, line=entry["line"].strip(), kind=kind,
                            reason=entry["reason"].strip())
-    return out

@@ -59,9 +59,10 @@ class Score:
 
 
 def suggestion(o: Outcome, module: Module) -> str:
-    """Return a survivors.toml entry for an unlisted survivor, to fill in once read."""
+    """Return an entry for tests/mutation/survivors/<module>.toml, to fill in once read."""
     line = o.mutated_line.replace("\\", "\\\\").replace('"', '\\"')
-    return (f'[[mutant]]  # {module.name}: {o.status}\nname = "{o.name}"\nline = "{line}"\n'
+    return (f'[[mutant]]  # survivors/{module.name}.toml: {o.status}\n'
+            f'name = "{o.name}"\nline = "{line}"\n'
             f'kind = "equivalent"  # or "survivor"\nreason = ""\n')
 
 

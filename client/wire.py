@@ -251,15 +251,19 @@ class Estimates:
 
 
 def decode_estimates(data: bytes) -> Estimates:
-    """Decode a binary estimates message."""
+    """Decode a binary estimates message; a malformed one is a ValueError naming the fault."""
+    if len(data) < _EST_HEAD.size:
+        raise ValueError(f"estimates message of {len(data)} bytes is shorter than its "
+                         f"{_EST_HEAD.size}-byte header")
     magic, kind, flags, _, seq, n = _EST_HEAD.unpack_from(data)
     if magic != ESTIMATE_MAGIC or kind != KIND_ESTIMATES:
         raise ValueError(f"not an estimates message: {magic!r} kind {kind}")
-    arrays = np.frombuffer(data, dtype="<f4", offset=_EST_HEAD.size)
     k = 4 if flags & FLAG_INTERVAL else 2
-    if arrays.size != k * n:
-        raise ValueError(f"estimates message has {arrays.size} values, expected {k * n}")
-    parts = arrays.reshape(k, n)
+    size = len(data) - _EST_HEAD.size  # checked in bytes: a partial float is refused too
+    if size != 4 * k * n:
+        raise ValueError(f"estimates message has {size} bytes of values, expected {k * n} "
+                         f"float32 ({4 * k * n} bytes)")
+    parts = np.frombuffer(data, dtype="<f4", offset=_EST_HEAD.size).reshape(k, n)
     if k == 4:
         return Estimates(seq, parts[0], parts[1], parts[2], parts[3])
     return Estimates(seq, parts[0], parts[1])

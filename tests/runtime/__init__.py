@@ -1,0 +1,1 @@
+"""Tests of the torch-free runtime (mirrors runtime/)."""

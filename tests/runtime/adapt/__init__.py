@@ -1,0 +1,1 @@
+"""Tests of few-shot adaptation and its validation gate (runtime/adapt/)."""

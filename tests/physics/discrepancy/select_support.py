@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from physics.discrepancy.effects import EFFECTS, Context, Effect, Variant
+from physics.discrepancy.library import Form
 from physics.discrepancy.problem import Problem, Terms, make_blocks
 from physics.discrepancy.signals import F64
 
@@ -58,6 +59,9 @@ class Stub(Effect):
         self.cols = cols
         self.calls = 0
         self.seen: list[Context] = []
+        self.refined: list[Context] = []
+        self.says = ""
+        self.formless = False
         self._implausible = implausible
         self._admits = admits
         self._static = static
@@ -65,6 +69,9 @@ class Stub(Effect):
     def bank(self, ctx: Context) -> list[Variant]:
         self.calls += 1
         self.seen.append(ctx)
+        return self._variants()
+
+    def _variants(self) -> list[Variant]:
         return [Variant(effect=self.name, label=f"{self.name} column {i}", cols=c[:, None],
                         lb=np.zeros(1), ub=np.full(1, np.inf), names=[f"w{i}"], params={"i": i})
                 for i, c in enumerate(self.cols)]
@@ -78,14 +85,28 @@ class Stub(Effect):
     def plausible(self, coef: dict[str, float], ctx: Context) -> bool:
         return not any(f"{self.name}:w{i}" in coef for i in self._implausible)
 
+    def forms(self, ctx: Context) -> list[Form]:
+        """Return one fixed compact form per column (none when ``formless``)."""
+        self.refined.append(ctx)
+        if self.formless:
+            return []
+        return [(f"{self.name} model {i}", v, 0.0, 0.0) for i, v in enumerate(self._variants())]
+
+    def evidence(self, prob: Problem, r0: F64, yhat0: F64, params: dict[str, float]) -> str:
+        return self.says
+
 
 def stub(name: str, *cols: F64, needs_motion: bool = False, lag_window: bool = False,
          memory: str = "", static: bool = False, implausible: tuple[int, ...] = (),
-         admits: bool = True) -> Stub:
+         admits: bool = True, says: str = "", formless: bool = False,
+         gateable: bool = False, rate: str = "") -> Stub:
     """Return a stand-in effect called ``name`` offering one variant per column."""
     cls = type(f"Stub_{name}", (Stub,), {"name": name, "needs_motion": needs_motion,
-                                         "scored_on_lag_window": lag_window, "memory": memory})
+                                         "scored_on_lag_window": lag_window, "memory": memory,
+                                         "gateable": gateable, "rate": rate,
+                                         "signature": f"{name} sign"})
     made: Stub = cls(*cols, static=static, implausible=implausible, admits=admits)
+    made.says, made.formless = says, formless
     return made
 
 

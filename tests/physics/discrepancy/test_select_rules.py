@@ -20,8 +20,8 @@ from physics.discrepancy.select import (
 from tests.physics.discrepancy.select_support import N, Stub, noise, only, problem, stub
 
 
-def _cfg(**kw: float) -> SelectConfig:
-    return SelectConfig(n_boot=int(kw.pop("n_boot", 60)), max_effects=1, **kw)
+def _cfg(*, min_gain: float = 0.03, min_support: float = 0.9) -> SelectConfig:
+    return SelectConfig(min_gain=min_gain, min_support=min_support, n_boot=60, max_effects=1)
 
 
 def _up(x: float) -> float:

@@ -116,10 +116,13 @@ def window_from_values(name: str, shape: Sequence[int], data: Any,
     """Return the window a tensor of JSON (or protobuf) numbers describes."""
     expected = _check_input(name, shape, version)
     try:
-        flat = np.asarray(data, dtype=np.float32).reshape(-1)
+        with np.errstate(over="raise"):
+            flat = np.asarray(data, dtype=np.float32).reshape(-1)
     except (ValueError, TypeError) as exc:
         raise InvalidError("input data must be numbers (flat row-major, or nested like the "
                            "shape)") from exc
+    except (OverflowError, FloatingPointError) as exc:  # past float64's range, or FP32's
+        raise _out_of_range(name) from exc
     if flat.size != expected:
         raise InvalidError(f"input has {flat.size} values but shape {list(shape)} needs "
                            f"{expected}")
@@ -140,7 +143,16 @@ def window_from_bytes(name: str, shape: Sequence[int], datatype: str,
     flat = np.frombuffer(raw, dtype=_LITTLE_ENDIAN[datatype])
     # The bytes start wherever the JSON header ended: copy when that is not aligned.
     copy = datatype != "FP32" or not flat.flags.aligned
-    return flat.astype(np.float32, copy=copy).reshape(tuple(shape))
+    try:
+        with np.errstate(over="raise"):
+            return flat.astype(np.float32, copy=copy).reshape(tuple(shape))
+    except FloatingPointError as exc:  # an FP64 value past FP32's range
+        raise _out_of_range(name) from exc
+
+
+def _out_of_range(name: str) -> InvalidError:
+    return InvalidError(f"input {name!r} has a value outside FP32's range (±3.4e38)",
+                        input=name)
 
 
 def output_names(version: ModelVersion, requested: Sequence[str] | None) -> list[str]:

@@ -137,11 +137,23 @@ def run_module(module: Module, *, jobs: int, names: list[str] | None = None,
     dest = sync_tree(module)
     if not module.present_tests(dest):
         raise SystemExit(f"module {module.name}: none of its tests exist: {list(module.tests)}")
-    done = _mutmut(dest, "run", "--max-children", str(jobs), *(names or []))
+    _run_mutmut(module, dest, jobs, names or [])
+    outcomes = read_outcomes(module, dest, names)
+    # "suspicious": mutmut's runner raised instead of returning an exit code (seen once
+    # under heavy load); such a verdict says nothing, so run those mutants once more.
+    again = [o.name for o in outcomes if o.status == "suspicious"]
+    if again:
+        _run_mutmut(module, dest, jobs, again)
+        redone = {o.name: o for o in read_outcomes(module, dest, again)}
+        outcomes = [redone.get(o.name, o) for o in outcomes]
+    return outcomes
+
+
+def _run_mutmut(module: Module, dest: Path, jobs: int, names: list[str]) -> None:
+    done = _mutmut(dest, "run", "--max-children", str(jobs), *names)
     if done.returncode != 0:
         raise SystemExit(f"module {module.name}: mutmut run failed (exit {done.returncode}); "
                          f"its output is above, its working copy is {dest}")
-    return read_outcomes(module, dest, names)
 
 
 def read_outcomes(module: Module, dest: Path, names: list[str] | None = None) -> list[Outcome]:

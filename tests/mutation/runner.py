@@ -8,6 +8,7 @@ makes a rerun after a new test cheap), chooses a sample, and reads mutmut's resu
 from __future__ import annotations
 
 import json
+import os
 import random
 import shutil
 import subprocess
@@ -52,8 +53,13 @@ class Outcome:
 
 
 def workdir(module: Module) -> Path:
-    """Return this module's working copy (kept between runs so mutmut's cache is reused)."""
-    return Path(tempfile.gettempdir()) / "tipforce-mutation" / module.name
+    """Return this module's working copy (kept between runs so mutmut's cache is reused).
+
+    Under ``$TIPFORCE_MUTATION_DIR`` when set (CI gives a fresh folder: no cached verdicts).
+    """
+    root = os.environ.get("TIPFORCE_MUTATION_DIR")
+    base = Path(root) if root else Path(tempfile.gettempdir()) / "tipforce-mutation"
+    return base / module.name
 
 
 def _tree_files() -> list[str]:

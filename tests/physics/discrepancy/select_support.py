@@ -15,6 +15,7 @@ import pytest
 
 from physics.discrepancy.effects import EFFECTS, Context, Effect, Variant
 from physics.discrepancy.library import Form
+from physics.discrepancy.library.base import Transform
 from physics.discrepancy.problem import Problem, Terms, make_blocks
 from physics.discrepancy.signals import F64
 
@@ -60,6 +61,9 @@ class Stub(Effect):
         self.calls = 0
         self.seen: list[Context] = []
         self.refined: list[Context] = []
+        self.asked: list[Context | Problem] = []  # what admits, plausible, is_static saw
+        self.transform: Transform | None = None
+        self.told: list[tuple[Problem, F64, F64, dict[str, float]]] = []  # evidence's inputs
         self.says = ""
         self.formless = False
         self._implausible = implausible
@@ -72,17 +76,24 @@ class Stub(Effect):
         return self._variants()
 
     def _variants(self) -> list[Variant]:
+        if self.transform is not None:
+            return [Variant(effect=self.name, label=f"{self.name} transform",
+                            cols=np.zeros((len(self.cols[0]), 0)), lb=np.zeros(0),
+                            ub=np.zeros(0), names=[], transform=self.transform)]
         return [Variant(effect=self.name, label=f"{self.name} column {i}", cols=c[:, None],
                         lb=np.zeros(1), ub=np.full(1, np.inf), names=[f"w{i}"], params={"i": i})
                 for i, c in enumerate(self.cols)]
 
     def is_static(self, prob: Problem) -> bool:
+        self.asked.append(prob)
         return self._static
 
     def admits(self, ctx: Context) -> bool:
+        self.asked.append(ctx)
         return self._admits
 
     def plausible(self, coef: dict[str, float], ctx: Context) -> bool:
+        self.asked.append(ctx)
         return not any(f"{self.name}:w{i}" in coef for i in self._implausible)
 
     def forms(self, ctx: Context) -> list[Form]:
@@ -93,21 +104,30 @@ class Stub(Effect):
         return [(f"{self.name} model {i}", v, 0.0, 0.0) for i, v in enumerate(self._variants())]
 
     def evidence(self, prob: Problem, r0: F64, yhat0: F64, params: dict[str, float]) -> str:
+        self.told.append((prob, r0, yhat0, params))
         return self.says
 
 
 def stub(name: str, *cols: F64, needs_motion: bool = False, lag_window: bool = False,
          memory: str = "", static: bool = False, implausible: tuple[int, ...] = (),
          admits: bool = True, says: str = "", formless: bool = False,
-         gateable: bool = False, rate: str = "") -> Stub:
+         gateable: bool = False, rate: str = "", transform: Transform | None = None) -> Stub:
     """Return a stand-in effect called ``name`` offering one variant per column."""
     cls = type(f"Stub_{name}", (Stub,), {"name": name, "needs_motion": needs_motion,
                                          "scored_on_lag_window": lag_window, "memory": memory,
                                          "gateable": gateable, "rate": rate,
                                          "signature": f"{name} sign"})
     made: Stub = cls(*cols, static=static, implausible=implausible, admits=admits)
-    made.says, made.formless = says, formless
+    made.says, made.formless, made.transform = says, formless, transform
     return made
+
+
+def patchy() -> tuple[Problem, Stub]:
+    """Return an effect that acts in two training blocks only: its resamples disagree."""
+    p = problem()
+    col = np.sign(p.v) * np.isin(p.block, p.train_blocks[:2])
+    p.y = 2.0 * p.x + 0.5 + 0.05 * col + noise(scale=0.05)
+    return p, stub("alpha", col)
 
 
 def first_variant(effect: Effect, prob: Problem) -> Variant:

@@ -8,7 +8,15 @@ import pytest
 from physics.discrepancy.diagnose import Diagnosis, diagnose_problem
 from physics.discrepancy.library import experiment
 from physics.discrepancy.select import SelectConfig
-from tests.physics.discrepancy.select_support import N, Refit, noise, only, problem, stub
+from tests.physics.discrepancy.select_support import (
+    N,
+    Refit,
+    noise,
+    only,
+    patchy,
+    problem,
+    stub,
+)
 
 ONE = SelectConfig(n_boot=60, max_effects=1)
 TWO = SelectConfig(n_boot=60, max_effects=2)
@@ -94,14 +102,14 @@ def test_an_effect_without_a_compact_form_is_left_out(monkeypatch: pytest.Monkey
 def test_no_finding_says_the_best_candidate_and_its_cut(monkeypatch: pytest.MonkeyPatch) -> None:
     p = problem()
     p.y = 2.0 * p.x + 0.5 + 0.3 * np.sign(p.v) + noise()
-    only(monkeypatch, stub("alpha", np.cos(np.arange(N) * 1.3)), stub("beta", np.sign(p.v)))
+    only(monkeypatch, stub("alpha", np.sign(p.v)), stub("beta", np.cos(np.arange(N) * 1.3)))
     d = diagnose_problem(p, SelectConfig(n_boot=60, max_effects=1, min_gain=1.5))
     (f,) = d.findings
-    best = d.scores[0]["beta"]
-    assert best > d.scores[0]["alpha"]
+    best = d.scores[0]["alpha"]
+    assert best > d.scores[0]["beta"]
     assert (f.effect, f.model, f.parameters) == ("none", "nominal", {})
     assert f.evidence == ("no candidate cuts the cross-validated squared error by 150 % or "
-                          f"more (best: beta, {100 * best:.1f} %)")
+                          f"more (best: alpha, {100 * best:.1f} %)")
     assert f.confidence == round(1.0 - best, 3)
     assert d.final is d.selection.nominal
     assert d.holdout_after == d.holdout_before
@@ -211,3 +219,49 @@ def test_the_forms_are_fitted_on_the_problem_the_steps_used(
     h = p.holdout_mask
     assert d.holdout_after == pytest.approx(float(np.sqrt(np.mean(
         (p.y - d.final.prediction)[h] ** 2))))
+
+
+def test_the_evidence_is_read_off_the_nominal_residual(monkeypatch: pytest.MonkeyPatch) -> None:
+    p = problem()
+    p.y = 2.0 * p.x + 0.5 + 0.3 * np.sign(p.v) + noise()
+    a = stub("alpha", np.sign(p.v), says="alpha seen")
+    only(monkeypatch, a, stub("beta", p.x**3))
+    d = diagnose_problem(p, ONE)
+    ((prob, r0, yhat0, params),) = a.told
+    assert prob is p
+    np.testing.assert_array_equal(yhat0, d.selection.nominal.prediction)
+    np.testing.assert_array_equal(r0, p.y - d.selection.nominal.prediction)
+    assert params["w0"] == pytest.approx(d.findings[0].parameters["w0"], rel=1e-5)
+
+
+def test_a_found_term_is_modelled_with_the_refit_terms(monkeypatch: pytest.MonkeyPatch) -> None:
+    p = problem(refit={"spring": 1.5}, free=("offset",))
+    p.y = 2.0 * p.x + 0.5 + 0.3 * np.sign(p.v) + noise()
+    only(monkeypatch, Refit(), stub("alpha", np.sign(p.v)))
+    d = diagnose_problem(p, ONE)
+    f = d.findings[0]
+    assert f.effect == "alpha"
+    assert set(f.weights) == {"offset", "refit:spring", "alpha:w0"}
+    assert f.parameters["nominal.spring"] == pytest.approx(2.0, abs=0.01)
+
+
+def test_the_confidence_is_given_to_three_decimals(monkeypatch: pytest.MonkeyPatch) -> None:
+    p, alpha = patchy()
+    only(monkeypatch, alpha)
+    d = diagnose_problem(p, SelectConfig(n_boot=300, max_effects=1, min_gain=0.2,
+                                         min_support=0.0))
+    raw = d.selection.steps[0].confidence
+    assert round(raw, 3) != round(raw, 4)  # a share of 300 resamples
+    assert d.findings[0].confidence == round(raw, 3)
+
+
+def test_only_the_unseparated_look_alike_is_marked_so(monkeypatch: pytest.MonkeyPatch) -> None:
+    p = problem()
+    decay = np.exp(-p.t / 2.0)
+    p.y = 2.0 * p.x + 0.5 + 0.3 * decay + noise()
+    only(monkeypatch, stub("alpha", decay, memory="event"),
+         stub("beta", decay + 0.05 * p.t / p.t[-1], memory="time"),
+         stub("gamma", decay + 0.02 * np.cos(np.arange(N) * 1.3)))
+    d = diagnose_problem(p, ONE)
+    marked = {str(a["effect"]): "not_separated" in a for a in d.findings[0].alternatives}
+    assert marked == {"beta": True, "gamma": False}

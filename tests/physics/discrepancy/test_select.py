@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from physics.discrepancy.fitting import fit_design
+from physics.discrepancy.problem import Problem
 from physics.discrepancy.select import REFIT, SelectConfig, Selection, Step, assemble, select
 from tests.physics.discrepancy.select_support import N, noise, only, problem, stub
 
@@ -30,6 +31,8 @@ def test_the_strongest_effect_enters_first_and_the_next_is_scored_against_it(
     first, second = sel.steps
     assert first.runner_up == "beta"
     assert first.runner_fit is not None
+    runner_gain = 1.0 - first.runner_fit.cv_total / sel.nominal.cv_total
+    assert runner_gain == pytest.approx(sel.scores[0]["beta"])
     assert second.runner_up == ""
     assert second.runner_fit is None
     # Each step's gain is the cut of the model it joins, not of the nominal one.
@@ -46,6 +49,11 @@ def test_the_strongest_effect_enters_first_and_the_next_is_scored_against_it(
     np.testing.assert_array_equal(b.seen[1].prediction, first.fit.prediction)
     np.testing.assert_array_equal(b.seen[0].prediction, sel.nominal.prediction)
     assert a.calls == 1  # never offered again once taken
+    # Banks, preconditions and checks see this problem in its orientation.
+    assert all(c.prob is p and c.orient == 1.0 for c in a.seen + b.seen)
+    asked = [c if isinstance(c, Problem) else c.prob for c in a.asked + b.asked]
+    assert len(asked) >= 5
+    assert all(q is p for q in asked)
 
 
 def test_max_effects_caps_the_steps(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -192,3 +200,35 @@ def test_the_default_fields_of_a_step_and_a_selection() -> None:
     assert SelectConfig() == SelectConfig(min_gain=0.03, min_support=0.9, max_effects=3,
                                           n_boot=400, seed=0)
     assert REFIT == "parameter_error"
+
+
+def test_the_lowest_cross_validated_error_wins_whatever_the_name(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    y, friction, cubic = _data()
+    only(monkeypatch, stub("alpha", cubic), stub("zeta", friction))
+    sel = select(problem(y), SelectConfig(n_boot=60, max_effects=1))
+    assert [s.effect for s in sel.steps] == ["zeta"]
+    assert sel.steps[0].runner_up == "alpha"
+
+
+def test_an_effect_confined_to_late_samples_is_chosen_with_its_gate(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    p = problem()
+    late = (p.t > 0.5 * p.t[-1]).astype(float)
+    p.y = 2.0 * p.x + 0.5 + 0.3 * np.sign(p.v) * late + noise()
+    only(monkeypatch, stub("alpha", np.sign(p.v), gateable=True), stub("beta", p.x**3))
+    step = select(p, SelectConfig(n_boot=60, max_effects=1)).steps[0]
+    assert step.variant is not None
+    assert (step.effect, step.variant.gate, step.variant.names) == ("alpha", "late",
+                                                                    ["w0|late"])
+
+
+def test_a_transform_effect_is_fitted_with_the_refit_terms_on(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    p = problem(refit={"spring": 1.5}, free=("offset",))
+    p.y = 2.0 * np.roll(p.x, 8) + 0.5 + noise()
+    only(monkeypatch, stub("alpha", p.x, transform=lambda s: np.roll(s, 8, axis=0)),
+         stub("beta", np.cos(np.arange(N) * 1.3)))
+    sel = select(p, SelectConfig(n_boot=60, max_effects=1))
+    assert sel.steps[0].effect == "alpha"
+    assert sel.steps[0].fit.design.labels == ["offset", "refit:spring"]

@@ -60,6 +60,24 @@ def test_a_signal_with_no_passive_content_counts_as_positive() -> None:
     assert orientation(p) == 1.0  # y = 0: the coefficient is 0, not negative
 
 
+def test_a_single_passive_column_sets_the_sign() -> None:
+    p = problem(free=("spring",))
+    p.y = -p.x
+    assert orientation(p) == -1.0
+
+
+def test_the_bound_follows_the_sign_of_the_orientation_only() -> None:
+    p = problem(refit={"damper": 3.0}, free=("spring",))
+    p.orient = 0.5
+    (lb,), (ub,) = _nominal_bounds(p, True, True)
+    np.testing.assert_array_equal(lb, [0.0, -3.0])
+    np.testing.assert_array_equal(ub, [INF, INF])
+    p.orient = 0.0  # no sign known: no passive bound
+    (lb,), (ub,) = _nominal_bounds(p, True, True)
+    np.testing.assert_array_equal(lb, [-INF, -INF])
+    np.testing.assert_array_equal(ub, [INF, INF])
+
+
 def test_passive_nominal_terms_keep_their_physical_sign() -> None:
     p = problem(refit={"damper": 3.0, "offset": 1.0},
                 free=("mass", "damper", "spring", "offset"))
@@ -159,3 +177,23 @@ def test_a_transform_variant_or_one_chosen_before_is_fitted_on_the_whole_design(
     ref = fit_design(p, assemble(p, [_doubling(), _column("alpha")], refit=False))
     np.testing.assert_allclose(got.prediction, ref.prediction)
     assert got.design.labels == ["spring", "offset", "alpha:a", "alpha:b"]
+
+
+def test_a_transform_variant_keeps_the_refit_columns() -> None:
+    p = problem(refit={"damper": 3.0}, free=("spring",))
+    p.y = 4.0 * p.x + noise()
+    p.orient = 1.0
+    base = base_of(p, assemble(p, [], refit=True))
+    got = _fit_with(p, base, [], _doubling(), True)
+    assert got.design.labels == ["spring", "refit:damper"]
+
+
+def test_column_variants_after_column_variants_reuse_the_base_grams() -> None:
+    p = problem(free=("spring", "offset"))
+    p.y = 4.0 * p.x + 1.0 + noise()
+    p.orient = 1.0
+    chosen = [_column("beta", power=2)]
+    base = base_of(p, assemble(p, chosen, refit=False))
+    got = _fit_with(p, base, chosen, _column("alpha"), False)
+    assert got.design.A.shape == (0, 6)  # the Gram route keeps no design matrix
+    assert got.design.offset is base.design.offset

@@ -216,3 +216,10 @@ def test_the_bootstrap_resamples_every_block() -> None:
     _, support = _boot(tiny, np.full(3, 1e-3), SelectConfig(min_gain=0.5, n_boot=20),
                        np.random.default_rng(0))
     assert support == {"a": 1.0}
+
+
+def test_the_bootstrap_scales_cuts_by_the_base_error_however_small() -> None:
+    wins, support = _boot({"a": np.full(3, 0.5e-3)}, np.full(3, 1e-3),
+                          SelectConfig(min_gain=0.9, n_boot=20), np.random.default_rng(0))
+    assert wins == {"a": 0.0}  # a cut of 50 %, not of 99.9 %
+    assert support == {"a": 1.0}

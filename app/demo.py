@@ -3,7 +3,7 @@
 Simulate the nine-regime benchmark (full baseline split: 56 training + 14 validation
 trials; 5 support + held-out test trials per shifted regime), train the LSTM on the
 baseline regime with the shared window recipe within a time budget (``--minutes``) and
-graft FiLM on it as the identity at z₀ (``FiLMTrainConfig.stage``), export it to ONNX,
+graft FiLM on it as the identity at z₀ (``TrainConfig.init_from``), export it to ONNX,
 register it, start the server, adapt the eight shifted regimes *through the HTTP API*
 from their five support trials (each job's validation gate decides whether its context is
 used), score z₀ against what is then served for each regime on the held-out test trials
@@ -92,14 +92,14 @@ def train_and_export(cfg: DemoConfig, bench: Path, out: Path, console: Console
     try:
         from training.data import load_splits
         from training.export import export_artifacts
-        from training.film_train import FiLMTrainConfig, pretrain_film, val_mse
+        from training.film_train import film_recipe, pretrain_film, val_mse
     except ModuleNotFoundError as exc:
         raise SystemExit(f"the demo trains a model and needs the train extra ({exc.name} is "
                          "missing): pip install -e '.[train]'") from exc
     splits = load_splits(bench)
     with console.status(f"training the FiLM LSTM on {len(splits.train)} baseline trials "
                         f"(window recipe, ≤ {cfg.minutes:g} min)…"):
-        model, history = pretrain_film(splits, FiLMTrainConfig(
+        model, history = pretrain_film(splits, film_recipe(
             max_epochs=cfg.max_epochs, max_minutes=cfg.minutes, seed=cfg.seed, threads=2,
             budget_clock="wall"))
         val_rmse = float(np.sqrt(val_mse(model, splits.val)) * splits.norm.y_std)

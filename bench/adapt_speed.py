@@ -27,7 +27,7 @@ from runtime.adapt import AdaptConfig, adapt, adapt_context, encode
 from runtime.onnx_runtime import Runtime
 from training.data import load_splits, prepare
 from training.export import export_artifacts
-from training.film_train import FiLMTrainConfig, load_film_checkpoint, pretrain_film
+from training.film_train import film_recipe, load_film_checkpoint, pretrain_film
 
 
 def naive_adapt(model, support, target_mse: float, *, lr: float, max_steps: int):  # type: ignore[no-untyped-def]
@@ -78,7 +78,7 @@ def main() -> None:
     if args.checkpoint:
         model, _ = load_film_checkpoint(args.checkpoint)
     else:
-        model, _ = pretrain_film(splits, FiLMTrainConfig(
+        model, _ = pretrain_film(splits, film_recipe(
             max_epochs=15, patience=15, stream_batch=2, chunk=120, burn_in=50, lr=5e-3))
     export_artifacts(model, splits.norm, tmp / "art", window=100, feature_names=splits.features)
     rt = Runtime(tmp / "art")

@@ -17,7 +17,7 @@ from rich.console import Console
 from rich.table import Table
 
 from training.latency import onnx_latency, stream_step_latency, torch_latency
-from training.models import ARCHITECTURES, build_model, count_parameters
+from training.models import TABLE1, build_model, count_parameters
 from training.tables.report import PAPER_T1
 
 
@@ -32,7 +32,7 @@ def main() -> None:
     for col in ("model", "params", "eager", "ONNX Runtime", "eager/ORT", "max |Δ|",
                 "paper (i9, eager?)"):
         table.add_column(col)
-    for name in ARCHITECTURES:
+    for name in TABLE1:
         model = build_model(name, **({"T": args.T} if name in ("mlp", "transformer") else {}))
         model.eval()
         eager = torch_latency(model, args.T, 24, reps=args.reps)

@@ -85,8 +85,8 @@ def save_checkpoint(path: str | Path, *, model: nn.Module, arch: str, config: An
     return path
 
 
-def load_checkpoint(path: str | Path) -> Checkpoint:
-    """Load a checkpoint written by ``save_checkpoint`` and rebuild its model."""
+def load_checkpoint_doc(path: str | Path) -> dict[str, Any]:
+    """Read a checkpoint's entries, checked, with an older layout brought up to this one."""
     path = Path(path)
     if not path.exists():
         raise CheckpointError(f"{path}: no such checkpoint; train one with `tipforce train`")
@@ -100,10 +100,34 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
     if missing:
         raise CheckpointError(f"{path}: checkpoint lacks {missing}; re-save it with "
                               "training.checkpoint.save_checkpoint")
+    return _upgrade(doc)
+
+
+def _upgrade(doc: dict[str, Any]) -> dict[str, Any]:
+    """Bring an older FiLM checkpoint (config ``{"lstm", "film"}``, no schema) up to date."""
+    config = doc["config"]
+    if doc["arch"] == "lstm_film" and isinstance(config, dict) and "lstm" in config:
+        from training.models.lstm_film import LSTMFiLMConfig
+
+        new = LSTMFiLMConfig.from_parts(config["lstm"], config["film"])
+        doc = {**doc, "config": dataclasses.asdict(new), "schema": CHECKPOINT_SCHEMA}
+    return doc
+
+
+def model_from_doc(doc: dict[str, Any]) -> nn.Module:
+    """Rebuild a checkpoint's model from its architecture name and config (eval mode)."""
     config = config_from_dict(doc["arch"], doc["config"])
     model = build_model(doc["arch"], config)
     model.load_state_dict(doc["state_dict"])
     model.eval()
+    return model
+
+
+def load_checkpoint(path: str | Path) -> Checkpoint:
+    """Load a checkpoint written by ``save_checkpoint`` and rebuild its model."""
+    doc = load_checkpoint_doc(path)
+    model = model_from_doc(doc)
+    config = config_from_dict(doc["arch"], doc["config"])
     extra = {k: v for k, v in doc.items() if k not in (*REQUIRED, "schema")}
     return Checkpoint(model, doc["arch"], config, Normalisation.from_dict(doc["normalisation"]),
                       list(doc["features"]), int(doc["T"]), str(doc["data_digest"]),

@@ -99,7 +99,7 @@ def _reproduce_real(table: str, data: Path, out: Path, *, seeds: int, jobs: int,
 
 
 def run_budget(train: _Cfg, minutes: float | None, epochs: int | None) -> _Cfg:
-    """Return the TrainConfig (or FiLMTrainConfig) with the per-run budget the user gave."""
+    """Return the TrainConfig with the per-run budget the user gave."""
     import dataclasses
 
     if minutes is not None:

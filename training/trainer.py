@@ -1,4 +1,4 @@
-"""Adam + early stopping on an inner split of the training trials, deterministic on CPU.
+"""The one training loop: Adam + early stopping on an inner split, deterministic on CPU.
 
 One recipe for every architecture (``formulation="windows"``, the default): overlapping
 windows from random training trials, the same Adam settings, batch, schedule and stopping
@@ -17,11 +17,12 @@ the *training* trials (drawn with the seed); ``splits.val`` is never seen during
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 import math
 import time
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -32,63 +33,19 @@ from signals.schema import SignalSchema
 from signals.swab import SWAB, label_unit
 from training import formulations as fm
 from training.budget import Budget
+from training.config import TrainConfig
 from training.data import Splits, TrialData, Windows
+from training.film import FiLMConfig, FiLMModel, graft_film
 from training.models import architecture, build_model, count_parameters
+from training.models.lstm_film import LSTMFiLMConfig
 from training.progress import EpochBar
+from training.steps import epoch_items, fit_epoch
+
+__all__ = ["EpochLog", "TrainConfig", "TrainResult", "backbone_recipe", "inner_split",
+           "make_model", "model_mode", "predict", "set_determinism", "starts_from_zero",
+           "train", "train_mode", "validation_loss"]
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class TrainConfig:
-    """Everything that decides a training run (recorded in the checkpoint)."""
-
-    arch: str = "lstm"
-    model: dict[str, Any] = field(default_factory=dict)  # overrides of the model config
-    T: int = 100  # window length (window models), burn-in (sequence models), evaluation
-    formulation: str = "windows"  # the shared recipe; "tbptt"/"efficient" or "naive"
-    labels_per_window: int = 100  # K: labelled steps after the burn-in (sequence models)
-    inner_val_fraction: float = 0.15  # training trials held back for early stopping
-    score_heldout: bool = False  # record splits.val RMSE per epoch (never used to decide)
-    lr: float = 1e-3
-    weight_decay: float = 0.0
-    grad_clip: float = 1.0
-    lr_decay: float = 0.5  # multiply lr by this when val loss stalls for lr_patience epochs
-    lr_patience: int = 2
-    max_epochs: int = 40
-    patience: int = 6
-    max_minutes: float | None = None  # cap on training, counted on budget_clock
-    budget_clock: str = "cpu"  # "cpu": process CPU time / threads; "wall" (training/budget.py)
-    seed: int = 0
-    # One thread: on a shared 2-core machine a second OpenMP thread mostly spin-waits.
-    threads: int = 1
-    # stream mode (recurrent)
-    stream_batch: int = 16
-    seg_len: int = 3000
-    chunk: int = 300
-    burn_in: int = 300
-    # conv mode (causal convolutions)
-    conv_batch: int = 32
-    conv_chunk: int = 512
-    # the window recipe (all architectures), window mode and naive. Fixed for issue #14
-    # before any table was trained with it; profiled on the shared 2-core machine: the LSTM
-    # does ~200 windows of T + K = 200 per second, so an epoch of 10k windows takes ~50 s.
-    window_batch: int = 64
-    train_stride: int = 4  # window models: a random 1-in-k subset of windows each epoch
-    windows_per_epoch: int | None = 10_000
-    val_stride: int = 4  # validation windows used for early stopping (window mode)
-    # How a recurrent model learns a trial's first samples (formulations.seq_window_batches):
-    # "pad" (edge padding, the swab benchmark's recipe), "zero" (a zero state at the first
-    # sample, as a stream serves it), "auto" ("zero" for data of any schema but the swab's,
-    # whose trials start at rest).
-    trial_start: str = "auto"
-
-    def recipe(self) -> dict[str, Any]:
-        """Return the settings every architecture shares under this config (for reports)."""
-        keys = ("formulation", "T", "labels_per_window", "lr", "weight_decay", "grad_clip",
-                "lr_decay", "lr_patience", "max_epochs", "patience", "max_minutes", "budget_clock",
-                "window_batch", "windows_per_epoch", "inner_val_fraction", "val_stride")
-        return {k: getattr(self, k) for k in keys}
 
 
 @dataclass
@@ -196,64 +153,45 @@ def starts_from_zero(trial_start: str, schema: SignalSchema) -> bool:
     return trial_start == "zero" or (trial_start == "auto" and schema != SWAB)
 
 
-def _batches(model: Any, fit: list[TrialData], cfg: TrainConfig, mode: str,
-             rng: np.random.Generator, cache: dict[str, Windows], zero_start: bool = False
-             ) -> Iterator[tuple[torch.Tensor, torch.Tensor, bool]]:
-    """Yield (inputs, labels, is_stream_chunk_start) work items of one epoch."""
-    if mode == "seqwin":
-        # The windows (a view over the trials, concatenated once) are cached for the run.
-        if "seq" not in cache:
-            cache["seq"] = Windows(fit, cfg.T + cfg.labels_per_window)
-        for x, y in fm.seq_window_batches(cache["seq"], batch=cfg.window_batch,
-                                          labels=cfg.labels_per_window, rng=rng,
-                                          limit=cfg.windows_per_epoch,
-                                          zero_start=zero_start and model_mode(cfg) == "stream"):
-            yield x, y, True
-    elif mode == "stream":
-        for x, y in fm.stream_batches(fit, batch=cfg.stream_batch,
-                                      seg_len=cfg.seg_len, chunk=cfg.chunk,
-                                      burn_in=cfg.burn_in, rng=rng):
-            for k, (xc, yc) in enumerate(fm.tbptt_chunks(x, y, cfg.chunk)):
-                yield xc, yc, k == 0
-    elif mode == "conv":
-        field_ = int(model.receptive_field)
-        if "conv" not in cache:
-            cache["conv"] = Windows(fit, cfg.conv_chunk + field_ - 1)
-        for x, y in fm.conv_batches(fit, batch=cfg.conv_batch, chunk=cfg.conv_chunk,
-                                    field=field_, rng=rng, windows=cache["conv"]):
-            yield x, y, True
-    else:
-        if "win" not in cache:
-            cache["win"] = Windows(fit, cfg.T)
-        for x, y in fm.window_batches(cache["win"], batch=cfg.window_batch,
-                                      stride=cfg.train_stride, rng=rng,
-                                      limit=cfg.windows_per_epoch):
-            yield x, y, True
+def backbone_recipe(cfg: TrainConfig) -> TrainConfig:
+    """Return the LSTM config a graft trains: ``cfg``'s recipe, the backbone's model fields."""
+    lstm_fields = set(LSTMFiLMConfig().lstm().__dataclass_fields__)
+    return dataclasses.replace(cfg, arch="lstm", init_from="scratch",
+                               model={k: v for k, v in cfg.model.items() if k in lstm_fields})
 
 
-def _forward(model: Any, x: torch.Tensor, y: torch.Tensor, mode: str, state: Any
-             ) -> tuple[torch.Tensor, Any]:
-    """Return the outputs aligned with the labels y (and the carried state in stream mode)."""
-    if mode == "stream":
-        out, state = model.forward_seq(x, state)
-        return out, tuple((h.detach(), c.detach()) for h, c in state)
-    if mode == "seqwin":
-        seq = model.forward_seq(x)
-        seq = seq[0] if isinstance(seq, tuple) else seq  # the LSTM also returns its state
-        return seq[:, -y.shape[1]:], None
-    if mode == "conv":
-        return model.forward_seq(x)[:, -y.shape[1]:], None
-    return model(x), None
+def _film_config(cfg: TrainConfig, n_features: int, backbone: Any) -> FiLMConfig:
+    """Return the projectors' config of ``cfg``, sized to the backbone's state."""
+    film = LSTMFiLMConfig(n_features=n_features, **cfg.model).film()
+    return dataclasses.replace(film, d_h=int(backbone.d_h))
 
 
-def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
-          on_epoch: Callable[[EpochLog], None] | None = None) -> TrainResult:
-    """Train ``cfg.arch`` on the fit part of ``splits.train``; stop on its inner split."""
+def _initial_model(cfg: TrainConfig, n_features: int, backbone: nn.Module | None) -> nn.Module:
+    """Build ``cfg``'s model, on a copy of a trained backbone when one is given (lstm_film)."""
+    if backbone is None:
+        return make_model(cfg, n_features)
+    if cfg.arch != "lstm_film":
+        raise ValueError(f"a backbone starts an lstm_film run, not {cfg.arch!r}")
+    return FiLMModel(copy.deepcopy(backbone), _film_config(cfg, n_features, backbone))
+
+
+def train(splits: Splits, cfg: TrainConfig, *, backbone: nn.Module | None = None,
+          progress: bool = False, on_epoch: Callable[[EpochLog], None] | None = None
+          ) -> TrainResult:
+    """Train ``cfg.arch`` on the fit part of ``splits.train``; stop on its inner split.
+
+    ``lstm_film`` with ``init_from="graft"`` trains the LSTM (or takes ``backbone``) and
+    grafts identity FiLM on it; with ``"scratch"`` it is trained jointly, from ``backbone``
+    when one is given.
+    """
+    cfg.check()
+    if cfg.init_from == "graft":
+        return _graft(splits, cfg, backbone, progress=progress, on_epoch=on_epoch)
     set_determinism(cfg.seed, cfg.threads)
     rng = np.random.default_rng(cfg.seed)
     mode, tmode = model_mode(cfg), train_mode(cfg)
     fit, stop = inner_split(splits.train, cfg.inner_val_fraction, cfg.seed)
-    model: Any = make_model(cfg, len(splits.features))
+    model: Any = _initial_model(cfg, len(splits.features), backbone)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(
         opt, factor=cfg.lr_decay, patience=cfg.lr_patience, min_lr=cfg.lr * 1e-2)
@@ -264,29 +202,15 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
     start, excluded = time.perf_counter(), 0.0
     budget = Budget(cfg.max_minutes, clock=cfg.budget_clock, threads=cfg.threads)
     schema = getattr(splits, "schema", SWAB)
-    zero = starts_from_zero(cfg.trial_start, schema)
+    zero = starts_from_zero(cfg.trial_start, schema) and mode == "stream"
     unit = label_unit(schema)
     bar = EpochBar(progress, f"{cfg.arch} seed {cfg.seed}", cfg.max_epochs)
     with bar:
         for epoch in range(1, cfg.max_epochs + 1):
             model.train()
-            total, n_samples, state = 0.0, 0, None
-            for x, y, fresh in _batches(model, fit, cfg, tmode, rng, cache, zero):
-                if fresh:
-                    state = None
-                out, state = _forward(model, x, y, tmode, state)
-                loss = fm.masked_mse(out, y)
-                if loss is None:
-                    continue
-                opt.zero_grad(set_to_none=True)
-                loss.backward()  # type: ignore[no-untyped-call]
-                nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-                opt.step()
-                n = int(torch.isfinite(y).sum())
-                total += float(loss.detach()) * n
-                n_samples += n
-                if budget.exceeded:
-                    break
+            items = epoch_items(model, fit, cfg, tmode, rng, cache, zero)
+            total, n_samples = fit_epoch(model, items, opt, tmode=tmode,
+                                         grad_clip=cfg.grad_clip, budget=budget)
             val_mse, val_rmse = validation_loss(model, stop, mode, cfg.T, val_stride,
                                                 splits.norm.y_std)
             seconds = time.perf_counter() - start - excluded
@@ -315,3 +239,20 @@ def train(splits: Splits, cfg: TrainConfig, *, progress: bool = False,
              best[1], history[best[1] - 1].val_rmse_adc, unit, history[-1].seconds)
     return TrainResult(model, cfg, history, best[1], history[-1].seconds,
                        count_parameters(model))
+
+
+def _graft(splits: Splits, cfg: TrainConfig, backbone: nn.Module | None, *, progress: bool,
+           on_epoch: Callable[[EpochLog], None] | None) -> TrainResult:
+    """Train the LSTM by ``cfg``'s recipe (unless given), then graft identity FiLM on it."""
+    n = len(splits.features)
+    if backbone is None:
+        res = train(splits, backbone_recipe(cfg), progress=progress, on_epoch=on_epoch)
+        model = graft_film(res.model, _film_config(cfg, n, res.model), seed=cfg.seed).eval()
+        return dataclasses.replace(res, model=model, config=cfg,
+                                   n_params=count_parameters(model))
+    model = graft_film(backbone, _film_config(cfg, n, backbone), seed=cfg.seed).eval()
+    # A given backbone: score it on the inner split for the record (epoch 0, no training).
+    _, stop = inner_split(splits.train, cfg.inner_val_fraction, cfg.seed)
+    mse, rmse = validation_loss(model, stop, "stream", cfg.T, 1, splits.norm.y_std)
+    entry = EpochLog(0, math.nan, mse, rmse, 0.0, 0)
+    return TrainResult(model, cfg, [entry], 0, 0.0, count_parameters(model))

@@ -23,13 +23,13 @@ def export_tiny_backbone(out: Path) -> Path:
     """Pretrain a FiLM LSTM for a few epochs on a synthetic baseline and export it."""
     from training.data import load_splits
     from training.export import export_artifacts
-    from training.film_train import FiLMTrainConfig, pretrain_film
+    from training.film_train import film_recipe, pretrain_film
     from training.synthetic import write_synthetic_benchmark
 
     with tempfile.TemporaryDirectory() as tmp:
         splits = load_splits(write_synthetic_benchmark(tmp, n_train=6, n_val=2,
                                                        n_samples=900))
-    model, _ = pretrain_film(splits, FiLMTrainConfig(
+    model, _ = pretrain_film(splits, film_recipe(
         formulation="tbptt", max_epochs=4, seg_len=900, chunk=300, burn_in=100, stream_batch=6,
         threads=1))
     export_artifacts(model, splits.norm, out, window=WINDOW_T,

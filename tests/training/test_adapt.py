@@ -15,7 +15,7 @@ from runtime.onnx_runtime import Runtime
 from tests.training.film_fixtures import random_film_model, random_norm, write_synthetic_dataset
 from training.data import load_splits
 from training.export import export_artifacts
-from training.film_train import FiLMTrainConfig, pretrain_film
+from training.film_train import film_recipe, pretrain_film
 
 
 @pytest.fixture(scope="module")
@@ -23,8 +23,8 @@ def pretrained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Runtime, Datas
     root = write_synthetic_dataset(tmp_path_factory.mktemp("ds"), n_train=4, n_val=1,
                                    n_support=5, n_test=2)
     splits = load_splits(root)
-    cfg = FiLMTrainConfig(formulation="tbptt", max_epochs=6, patience=6, stream_batch=2, lr=5e-3,
-                          chunk=120, burn_in=50, threads=1)
+    cfg = film_recipe(formulation="tbptt", max_epochs=6, patience=6, stream_batch=2, lr=5e-3,
+                      chunk=120, burn_in=50, threads=1)
     model, _ = pretrain_film(splits, cfg)
     art = tmp_path_factory.mktemp("art")
     export_artifacts(model, splits.norm, art, window=50, feature_names=splits.features)

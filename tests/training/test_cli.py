@@ -78,11 +78,11 @@ def test_train_film_refuses_window_only_options(tiny_bench: Path, tmp_path: Path
 
 def test_a_run_budget_in_epochs_does_not_depend_on_the_machine() -> None:
     from training.cli import run_budget
-    from training.film_train import FiLMTrainConfig
+    from training.film_train import film_recipe
     from training.trainer import TrainConfig
 
     cfg = run_budget(TrainConfig(), None, 12)
     assert (cfg.max_epochs, cfg.max_minutes) == (12, None)
-    both = run_budget(FiLMTrainConfig(), 5.0, 12)
+    both = run_budget(film_recipe(), 5.0, 12)
     assert (both.max_epochs, both.max_minutes) == (12, 5.0)
     assert run_budget(TrainConfig(), None, None) == TrainConfig()

@@ -129,14 +129,14 @@ def test_altered_artifact_fails_closed(tmp_path: Path) -> None:
 def test_film_checkpoint_exports_to_a_loadable_artifact_set(tmp_path: Path) -> None:
     from types import SimpleNamespace
 
-    from training.film_train import FiLMTrainConfig, save_film_checkpoint
+    from training.film_train import film_recipe, save_film_checkpoint
     from training.tables.table4_cli import export_film
 
     model = random_film_model(seed=6)
     splits = SimpleNamespace(norm=random_norm(), features=[f"f{i}" for i in range(24)],
                              digest="d" * 64)
     ckpt = save_film_checkpoint(tmp_path / "film.pt", model, splits,  # type: ignore[arg-type]
-                                FiLMTrainConfig())
+                                film_recipe())
     export_film(ckpt, tmp_path / "art", window=30)
     rt = Runtime(tmp_path / "art")
     assert rt.spec.window == 30

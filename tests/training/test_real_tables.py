@@ -191,12 +191,12 @@ def test_run_real_table1_end_to_end(rig_data: Path, tmp_path: Path) -> None:
 
 
 def test_run_real_table4_end_to_end(rig_data: Path, tmp_path: Path) -> None:
-    from training.film_train import FiLMTrainConfig
+    from training.film_train import film_recipe
 
     cfg = RealTable4Config(seeds=(0,), ks=(1, 2), k=2, draws=1, window=20, max_rows=400,
                            finetune_epochs=1, finetune_windows=16,
-                           pretrain=FiLMTrainConfig(T=20, labels_per_window=20, max_epochs=1,
-                                                    windows_per_epoch=64))
+                           pretrain=film_recipe(T=20, labels_per_window=20, max_epochs=1,
+                                                windows_per_epoch=64))
     out, work = tmp_path / "t4", tmp_path / "work"
     doc = run_real_table4(rig_data, out, cfg, command="tipforce reproduce --table 4",
                           work=work)

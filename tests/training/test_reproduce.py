@@ -101,13 +101,13 @@ def test_served_backbone_is_compared_with_table1_on_the_same_trials(tiny_bench: 
 
 def test_served_backbone_scores_saved_checkpoints(tiny_bench: Path, tmp_path: Path) -> None:
     from training.data import load_splits
-    from training.film_train import FiLMTrainConfig, pretrain_film, save_film_checkpoint
+    from training.film_train import film_recipe, pretrain_film, save_film_checkpoint
     from training.tables.served_backbone import run
 
     reproduce("1", tiny_bench, tmp_path, tiny(archs=("lstm",)))
     splits = load_splits(tiny_bench)
-    cfg = FiLMTrainConfig(T=30, labels_per_window=20, windows_per_epoch=128, max_epochs=1,
-                          stage="graft")
+    cfg = film_recipe(T=30, labels_per_window=20, windows_per_epoch=128, max_epochs=1,
+                      init_from="graft")
     model, hist = pretrain_film(splits, cfg)
     save_film_checkpoint(tmp_path / "film_seed0.pt", model, splits, cfg, {"history": hist})
     doc = run(tiny_bench, tmp_path / "table1.json", seeds=1, jobs=1, minutes=None,

@@ -12,8 +12,9 @@ from runtime.adapt import AdaptConfig, encode_each
 from runtime.context_select import auroc
 from runtime.onnx_runtime import Runtime
 from tests.training.film_fixtures import write_synthetic_dataset
-from training.film_train import FiLMTrainConfig
+from training.film_train import film_recipe
 from training.tables.table4 import ForgettingError, Table4Config, _check_retained, run_table4
+from training.trainer import TrainConfig
 
 
 @pytest.fixture(scope="module")
@@ -24,8 +25,8 @@ def table(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path, Path]: 
     cfg = Table4Config(
         seeds=(0,), k=2, k_sweep=(1, 3), window=20, finetune_epochs=1,
         oracle_minutes=0.05, oracle_epochs=1, selection_seconds=0.2,
-        pretrain=FiLMTrainConfig(formulation="tbptt", max_epochs=2, patience=2, stream_batch=2,
-                                 chunk=120, burn_in=50, threads=1))
+        pretrain=film_recipe(formulation="tbptt", max_epochs=2, patience=2, stream_batch=2,
+                             chunk=120, burn_in=50, threads=1))
     return run_table4(data, out, cfg), out, data
 
 
@@ -101,7 +102,7 @@ def test_runs_over_disjoint_seeds_merge_into_one_report(
 def test_seeds_in_parallel_processes_match_serial_ones(
         table: tuple[dict, Path, Path], tmp_path: Path) -> None:  # type: ignore[type-arg]
     doc, _, data = table
-    cfg = Table4Config(**{**doc["config"], "pretrain": FiLMTrainConfig(**doc["config"]["pretrain"]),
+    cfg = Table4Config(**{**doc["config"], "pretrain": TrainConfig(**doc["config"]["pretrain"]),
                           "seeds": (0, 1), "jobs": 2, "finetune_epochs": 0, "oracle": False,
                           **{k: tuple(v) for k, v in doc["config"].items()
                              if k in ("k_sweep", "modes")}})

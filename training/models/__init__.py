@@ -11,12 +11,14 @@ from torch import nn
 
 from training.models.cnn import CNNConfig, CNNModel
 from training.models.lstm import LSTMConfig, LSTMModel
+from training.models.lstm_film import LSTMFiLMConfig, build_lstm_film
 from training.models.mlp import MLPConfig, MLPModel
 from training.models.tcn import TCNConfig, TCNModel
 from training.models.transformer import TransformerConfig, TransformerModel
 
 __all__ = [
     "ARCHITECTURES",
+    "TABLE1",
     "Architecture",
     "architecture",
     "build_model",
@@ -36,6 +38,8 @@ class Architecture:
     # "window": one forward per window (unfolded windows).
     mode: str
     label: str
+    # Compared in Table I (the five estimators); the served lstm_film is Table IV's model.
+    in_table1: bool = True
 
 
 ARCHITECTURES: dict[str, Architecture] = {
@@ -47,8 +51,12 @@ ARCHITECTURES: dict[str, Architecture] = {
         Architecture("transformer", TransformerConfig, TransformerModel, "window",
                      "Transformer"),
         Architecture("lstm", LSTMConfig, LSTMModel, "stream", "LSTM (ours)"),
+        Architecture("lstm_film", LSTMFiLMConfig, build_lstm_film, "stream",
+                     "LSTM + FiLM (served)", in_table1=False),
     )
 }
+#: The architectures Table I compares, in its order.
+TABLE1: tuple[str, ...] = tuple(n for n, a in ARCHITECTURES.items() if a.in_table1)
 
 
 def architecture(name: str) -> Architecture:

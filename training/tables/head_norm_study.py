@@ -29,9 +29,10 @@ import torch
 
 from physics.dataset import Dataset
 from physics.trial import BASELINE, regime_name
+from training.config import TrainConfig
 from training.data import Splits, TrialData, load_splits, prepare
 from training.film import FiLMModel
-from training.film_train import FiLMTrainConfig, pretrain_film, val_mse
+from training.film_train import film_recipe, pretrain_film, val_mse
 
 log = logging.getLogger(__name__)
 BASE = regime_name(*BASELINE)
@@ -74,7 +75,7 @@ def rmse_adc(model: FiLMModel, feats: torch.Tensor, y: torch.Tensor, z: torch.Te
     return float(torch.sqrt((err ** 2).mean())) * y_std
 
 
-def study_one(splits: Splits, ds: Dataset, cfg: FiLMTrainConfig, stride: int
+def study_one(splits: Splits, ds: Dataset, cfg: TrainConfig, stride: int
               ) -> dict[str, Any]:
     """Pretrain one backbone and adapt z on every shifted regime; return the numbers."""
     start = time.perf_counter()
@@ -83,7 +84,7 @@ def study_one(splits: Splits, ds: Dataset, cfg: FiLMTrainConfig, stride: int
         p.requires_grad_(False)
     y_std = splits.norm.y_std
     out: dict[str, Any] = {
-        "head_norm": cfg.head_norm, "train_seconds": time.perf_counter() - start,
+        "head_norm": cfg.model["head_norm"], "train_seconds": time.perf_counter() - start,
         "epochs": len(history), "inner_rmse_adc": min(h["val_rmse_adc"] for h in history),
         "val_rmse_adc_z0": math.sqrt(val_mse(model, splits.val)) * y_std, "regimes": {}}
     for regime in [r for r in ds.regimes() if r != BASE]:
@@ -101,7 +102,7 @@ def study_one(splits: Splits, ds: Dataset, cfg: FiLMTrainConfig, stride: int
             "support_rmse_z": rmse_adc(model, fs, ys, z, y_std),
             "test_rmse_z0": rmse_adc(model, ft, yt, None, y_std),
             "test_rmse_z": rmse_adc(model, ft, yt, z, y_std)}
-        log.info("%s %s: support %.1f → %.1f ADC", cfg.head_norm, regime,
+        log.info("%s %s: support %.1f → %.1f ADC", cfg.model["head_norm"], regime,
                  out["regimes"][regime]["support_rmse_z0"],
                  out["regimes"][regime]["support_rmse_z"])
     sup = [r["support_rmse_z"] for r in out["regimes"].values()]
@@ -132,7 +133,7 @@ def write_report(doc: dict[str, Any], out: Path) -> Path:
         "backbone per choice: a small study, not a table.", "",
         f"Command: `{doc['command']}`", "",
         f"Data: `{doc['data']}` (manifest digest `{doc['data_digest'][:12]}`). Both "
-        f"backbones: `FiLMTrainConfig` {doc['recipe']} (the shared window recipe), seed "
+        f"backbones: `film_recipe()` {doc['recipe']} (the shared window recipe), seed "
         f"{doc['seed']}. z alone fitted by L-BFGS on every {doc['stride']}th labelled sample "
         "of the 5 support trials (stream features), everything else frozen.", "",
         f"**Decision (support-set error only): `{d['choice']}`** — rule: {d['rule']}; "
@@ -174,13 +175,13 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     splits, ds = load_splits(args.data), Dataset(args.data)
-    base = FiLMTrainConfig(seed=args.seed, max_minutes=args.minutes)
-    results = {norm: study_one(splits, ds, replace(base, head_norm=norm), args.stride)
+    base = film_recipe(seed=args.seed, max_minutes=args.minutes)
+    results = {norm: study_one(splits, ds, replace(base, model={"head_norm": norm}), args.stride)
                for norm in ("layer", "batch")}
     doc = {"command": "python -m training.tables.head_norm_study " + shlex.join(
         argv if argv is not None else sys.argv[1:]), "data": str(args.data),
         "data_digest": ds.digest, "seed": args.seed, "stride": args.stride,
-        "recipe": {k: v for k, v in asdict(base).items() if k not in ("seed", "head_norm")},
+        "recipe": {k: v for k, v in asdict(base).items() if k not in ("seed", "model")},
         "results": results, "decision": decide(results)}
     print(write_report(doc, args.out))
 

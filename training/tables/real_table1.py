@@ -30,7 +30,7 @@ import numpy as np
 from physics.dataset import Dataset
 from training.data import Splits, TrialData, load_splits, select_features
 from training.metrics import TrialPrediction, evaluate, wilcoxon_p
-from training.models import ARCHITECTURES, architecture
+from training.models import TABLE1, architecture
 from training.tables.runs import Task, _trial_means, run_tasks, summarise
 from training.trainer import TrainConfig
 
@@ -46,7 +46,7 @@ class RealTable1Config:
     """What a real-data Table I run does (recorded in table1.json)."""
 
     seeds: int = 5
-    archs: tuple[str, ...] = tuple(ARCHITECTURES)
+    archs: tuple[str, ...] = TABLE1
     train: TrainConfig = field(default_factory=lambda: TrainConfig(
         T=100, labels_per_window=100, max_epochs=30, windows_per_epoch=5000, patience=6))
     lags: tuple[int, ...] = (1, 10, 50)  # linear baseline histories, in samples

@@ -49,8 +49,9 @@ from runtime.artifacts import load_spec
 from runtime.onnx_runtime import Runtime
 from signals.splits import stratified_holdout
 from signals.trial import Trial
+from training.config import TrainConfig
 from training.data import Splits, load_splits, prepare
-from training.film_train import FiLMTrainConfig, pretrain_film, save_film_checkpoint
+from training.film_train import film_recipe, pretrain_film, save_film_checkpoint
 
 log = logging.getLogger(__name__)
 METHODS = ("zero_shot", "affine", "z", "z+readout", "served")
@@ -69,7 +70,7 @@ class RealTable4Config:
     k: int = 5  # the headline support size
     draws: int = 5  # support draws per K
     test_fraction: float = 0.4  # of each shifted condition's trials, held out
-    pretrain: FiLMTrainConfig = field(default_factory=lambda: FiLMTrainConfig(
+    pretrain: TrainConfig = field(default_factory=lambda: film_recipe(
         T=100, labels_per_window=100, max_epochs=30, windows_per_epoch=5000))
     window: int = 100
     max_rows: int = 2000
@@ -179,10 +180,9 @@ def finetune(model: Any, support: Sequence[Trial], splits: Splits, cfg: RealTabl
     import copy
 
     import torch
-    from torch import nn
 
-    from training import formulations as fm
     from training.data import Windows
+    from training.steps import fit_epoch, seqwin_items
 
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
@@ -196,17 +196,9 @@ def finetune(model: Any, support: Sequence[Trial], splits: Splits, cfg: RealTabl
     opt = torch.optim.Adam(tuned.parameters(), lr=pc.lr)
     tuned.train()
     for _ in range(cfg.finetune_epochs):
-        for x, y in fm.seq_window_batches(win, batch=pc.window_batch,
-                                          labels=pc.labels_per_window, rng=rng,
-                                          limit=cfg.finetune_windows, zero_start=True):
-            out, _ = tuned.forward_seq(x)
-            loss = fm.masked_mse(out[:, -y.shape[1]:], y)
-            if loss is None:
-                continue
-            opt.zero_grad(set_to_none=True)
-            loss.backward()  # type: ignore[no-untyped-call]
-            nn.utils.clip_grad_norm_(tuned.parameters(), pc.grad_clip)
-            opt.step()
+        items = seqwin_items(win, batch=pc.window_batch, labels=pc.labels_per_window, rng=rng,
+                             limit=cfg.finetune_windows, zero_start=True)
+        fit_epoch(tuned, items, opt, tmode="seqwin", grad_clip=pc.grad_clip)
     tuned.eval()
     return tuned
 

@@ -17,7 +17,7 @@ from typing import Any
 from training.data import ABLATIONS, load_splits, select_features
 from training.evaluate import trial_predictions
 from training.metrics import TrialPrediction, evaluate, wilcoxon_p
-from training.models import ARCHITECTURES, architecture
+from training.models import TABLE1, architecture
 from training.tables.runs import Done, Task, _trial_means, run_one, run_tasks, summarise
 from training.trainer import TrainConfig, train
 
@@ -37,7 +37,7 @@ class ReproduceConfig:
 
     seeds: int = 5
     quick: bool = False
-    archs: tuple[str, ...] = tuple(ARCHITECTURES)
+    archs: tuple[str, ...] = TABLE1
     fractions: tuple[float, ...] = FRACTIONS
     ablations: tuple[str, ...] = tuple(ABLATIONS)
     t_sweep: tuple[int, ...] = T_SWEEP

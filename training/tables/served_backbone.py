@@ -39,11 +39,12 @@ def _one(data: str, seed: int, minutes: float | None, warm: bool = False,
     """
     from training import formulations as fm
     from training.data import load_splits
-    from training.film_train import FiLMTrainConfig, load_film_checkpoint, pretrain_film
+    from training.film_train import STAGE_INIT, film_recipe, load_film_checkpoint, pretrain_film
 
     splits = load_splits(data)
     # a warm start is the joint stage run from a trained LSTM (a graft would add nothing)
-    cfg = FiLMTrainConfig(seed=seed, max_minutes=minutes, stage="joint" if warm else stage)
+    cfg = film_recipe(seed=seed, max_minutes=minutes,
+                      init_from=STAGE_INIT["joint" if warm else stage])
     t0 = time.perf_counter()
     backbone, lstm_rmse = None, None
     if checkpoint:
@@ -55,10 +56,10 @@ def _one(data: str, seed: int, minutes: float | None, warm: bool = False,
         if warm:
             from dataclasses import replace
 
-            from training.film_train import lstm_recipe
             from training.tables.runs import run_one
+            from training.trainer import backbone_recipe
 
-            rec, _, res = run_one(splits, replace(lstm_recipe(cfg), max_minutes=(
+            rec, _, res = run_one(splits, replace(backbone_recipe(cfg), max_minutes=(
                 minutes if lstm_minutes is None else lstm_minutes)), eval_stride=1)
             backbone, lstm_rmse = res.model, rec["rmse"]
         model, history = pretrain_film(splits, cfg, backbone=backbone)
@@ -104,7 +105,7 @@ def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None,
         runs = list(pool.map(_one, [str(data)] * seeds, range(seeds), [minutes] * seeds,
                              [warm] * seeds, [lstm_minutes] * seeds, [stage] * seeds, paths))
     per_trial = list(np.mean([r["per_trial_rmse"] for r in runs], axis=0))
-    stage = str(runs[0]["config"].get("stage", "joint"))
+    stage = _stage(runs[0]["config"])
     if checkpoints:
         minutes = runs[0]["config"].get("max_minutes")
     return {"data": str(data), "table1": str(table1), "data_digest": t1.get("data_digest"),
@@ -120,6 +121,13 @@ def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None,
             "recipe_cap_minutes": minutes, "warm_start": warm,
             "lstm_minutes": lstm_minutes if warm else None, "stage": stage,
             "checkpoints": checkpoints}
+
+
+def _stage(config: dict[str, Any]) -> str:
+    """Return a run's stage name: from ``init_from``, or an older config's ``stage``."""
+    if "init_from" in config:
+        return "graft" if config["init_from"] == "graft" else "joint"
+    return str(config.get("stage", "joint"))
 
 
 def _warm_line(doc: dict[str, Any]) -> str:

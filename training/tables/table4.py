@@ -1,6 +1,6 @@
 """Table IV: zero-shot vs few-shot context adaptation over the nine regimes, and more.
 
-Per seed: pretrain the FiLM model on the baseline regime (``FiLMTrainConfig.stage``),
+Per seed: pretrain the FiLM model on the baseline regime (``TrainConfig.init_from``),
 export the ONNX artifact set, then, from the artifacts only like the service, adapt one
 context per shifted regime from K support trials and score it on its test trials. The
 baseline's predictions are re-computed after all adaptations and must be bit-identical
@@ -27,12 +27,13 @@ from runtime.adapt import AdaptConfig, Support, combine, encode_each, fit_contex
 from runtime.artifacts import load_spec
 from runtime.conformal import conformal_quantile, coverage, interval_half_width
 from runtime.onnx_runtime import Runtime
+from training.config import TrainConfig
 from training.data import Splits, load_splits, prepare
 from training.export import export_artifacts
 from training.film import FiLMModel
 from training.film_train import (
     ARCH,
-    FiLMTrainConfig,
+    film_recipe,
     load_film_checkpoint,
     pretrain_film,
     save_film_checkpoint,
@@ -57,7 +58,7 @@ class Table4Config:
     k: int = 5
     k_sweep: tuple[int, ...] = (1, 2, 3, 5, 10)
     modes: tuple[str, ...] = ("z", "z+readout")
-    pretrain: FiLMTrainConfig = field(default_factory=FiLMTrainConfig)
+    pretrain: TrainConfig = field(default_factory=film_recipe)
     window: int = 100
     max_rows: int = 2000
     finetune_epochs: int = 20  # 0 skips the fine-tuning reference

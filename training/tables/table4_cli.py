@@ -50,8 +50,10 @@ def reproduce_table4(*, data: Path, out: Path, seeds: int = 5, quick: bool = Fal
         cfg = replace(cfg, pretrain=replace(cfg.pretrain, max_minutes=pretrain_minutes))
     if pretrain_epochs is not None:  # a budget that does not depend on the machine's speed
         cfg = replace(cfg, pretrain=replace(cfg.pretrain, max_epochs=pretrain_epochs))
-    if stage is not None:  # "joint" or "graft" (training/film_train.py FiLMTrainConfig.stage)
-        cfg = replace(cfg, pretrain=replace(cfg.pretrain, stage=stage))
+    if stage is not None:  # "joint" or "graft" (training/film_train.py STAGE_INIT)
+        from training.film_train import STAGE_INIT
+
+        cfg = replace(cfg, pretrain=replace(cfg.pretrain, init_from=STAGE_INIT[stage]))
     cfg = replace(cfg, jobs=jobs, **(overrides or {}))
     notes = ["Reduced run (`--quick`): shorter pretraining, fine-tuning and oracle "
              "training."] if quick else []
@@ -66,11 +68,11 @@ def train_film(*, data: Path, out: Path, seed: int = 0, max_minutes: float | Non
     """Pretrain a FiLM model (backbone + projectors + head + z₀) and save its checkpoint."""
     from training.checkpoint import load_checkpoint
     from training.data import load_splits
-    from training.film_train import FiLMTrainConfig, pretrain_film, save_film_checkpoint
+    from training.film_train import film_recipe, pretrain_film, save_film_checkpoint
 
     splits = load_splits(data, regime=context)
-    cfg = FiLMTrainConfig(seed=seed, max_minutes=max_minutes, max_epochs=max_epochs,
-                          **(overrides or {}))
+    cfg = film_recipe(seed=seed, max_minutes=max_minutes, max_epochs=max_epochs,
+                      **(overrides or {}))
     bb = load_checkpoint(backbone).model if backbone else None
     model, hist = pretrain_film(splits, cfg, backbone=bb)  # type: ignore[arg-type]
     return save_film_checkpoint(out, model, splits, cfg, {"history": hist})
@@ -142,7 +144,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--jobs", type=int, default=1, help="seeds at once (one process each)")
     ap.add_argument("--stage", choices=("joint", "graft"),
                     help="backbone pretraining: joint FiLM training, or Table I's LSTM with "
-                    "identity FiLM grafted on (default: FiLMTrainConfig's)")
+                    "identity FiLM grafted on (default: graft, film_recipe's)")
     ap.add_argument("--seed-offset", type=int, default=0, help="first seed (seeds N..N+S-1)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")

@@ -23,9 +23,10 @@ from torch import nn
 
 from physics.trial import Trial
 from training import formulations as fm
+from training.config import TrainConfig
 from training.data import Normalisation, Splits, TrialData, prepare, raw_arrays
 from training.film import FiLMModel
-from training.film_train import FiLMTrainConfig, tbptt_epoch
+from training.steps import fit_epoch, stream_items
 
 
 class RefsConfig(Protocol):
@@ -35,7 +36,7 @@ class RefsConfig(Protocol):
     """
 
     @property
-    def pretrain(self) -> FiLMTrainConfig: ...
+    def pretrain(self) -> TrainConfig: ...
 
     @property
     def finetune_epochs(self) -> int: ...
@@ -88,7 +89,7 @@ def finetune_full(model: FiLMModel, support: Sequence[TrialData], *, epochs: int
     for _ in range(epochs):
         batches = fm.stream_batches(support, batch=batch, seg_len=seg_len, chunk=chunk,
                                     burn_in=burn_in, rng=rng)
-        tbptt_epoch(tuned, batches, opt, chunk=chunk, grad_clip=1.0)
+        fit_epoch(tuned, stream_items(batches, chunk), opt, tmode="stream", grad_clip=1.0)
     tuned.eval()
     return tuned
 

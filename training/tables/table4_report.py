@@ -184,15 +184,15 @@ def _provenance(doc: dict[str, Any]) -> list[str]:
     """Name the benchmark protocol and the pretraining recipe the table was made with."""
     line = protocol_line(doc)
     pre = doc["config"].get("pretrain", {})
-    keys = ("stage", "formulation", "head_norm", "T", "labels_per_window", "lr", "window_batch",
-            "windows_per_epoch", "max_epochs", "patience", "inner_val_fraction", "max_minutes",
-            "budget_clock")
+    keys = ("init_from", "stage", "formulation", "head_norm", "model", "T", "labels_per_window",
+            "lr", "window_batch", "windows_per_epoch", "max_epochs", "patience",
+            "inner_val_fraction", "max_minutes", "budget_clock")
     recipe = ", ".join(f"{k}={pre[k]}" for k in keys if k in pre)
     runs = "; ".join(f"seed {s['seed']}: {s['pretrain'].get('epoch', '?')} epoch(s), "
                      f"{s['pretrain'].get('seconds', float('nan')):.0f} s, inner-split RMSE "
                      f"{s['pretrain'].get('best_val_rmse_adc', float('nan')):.1f}"
                      for s in doc["seeds"] if isinstance(s.get("pretrain"), dict))
-    return [line, f"Backbone recipe: `training/film_train.py` `FiLMTrainConfig` — "
+    return [line, f"Backbone recipe: `training/film_train.py` `film_recipe()` — "
             f"{recipe or 'not recorded'} (early stopping on an inner split of the training "
             "trials; the validation and test trials are only scored).",
             *([f"Pretraining: {runs}."] if runs else [])]

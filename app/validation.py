@@ -23,7 +23,7 @@ import pandas as pd
 from app.errors import PayloadTooLargeError, UploadError
 from app.serving.signature import is_fsr
 from signals.schema import SignalSchema
-from signals.swab import JOINT_POSITIONS, JOINT_VELOCITIES, LABEL, SWAB, WRENCH
+from signals.swab import JOINT_POSITIONS, JOINT_VELOCITIES, LABEL, SWAB, WRENCH, file_layout
 from signals.trial import Trial, TrialFormatError, context_of, decode_trial
 
 ADC_MIN, ADC_MAX = -50.0, 4095.0  # widest FSR range accepted (12-bit; noise dips below 0)
@@ -61,19 +61,6 @@ def safe_filename(name: str | None) -> str:
                           f"({', '.join(hidden[:3])}); give a plain name such as "
                           "trial_0001.parquet")
     return base
-
-
-def file_layout(schema: SignalSchema) -> SignalSchema:
-    """Return the schema a version's trial files follow.
-
-    A swab version trained on some of the swab's channels (an input ablation) still takes
-    the swab's full trial files, as it did before schemas existed: the runtime picks its
-    channels by name.
-    """
-    if (schema.name == SWAB.name and schema.label == SWAB.label
-            and set(schema.feature_names) <= set(SWAB.feature_names)):
-        return SWAB
-    return schema
 
 
 def _check_size(filename: str, rows: int, columns: int, schema: SignalSchema,

@@ -60,6 +60,7 @@ from registry.contexts.service import (
 from registry.contexts.transfer import ContextExport, export_contexts, import_contexts, parse_export
 from registry.db import Database, make_engine
 from registry.hooks import CommitHooks, Topic
+from registry.jobs.adapter import ServedAdapter
 from registry.jobs.flows import finish_adaptation
 from registry.jobs.service import (
     AdaptationInputs,
@@ -165,6 +166,7 @@ __all__ = [
     "Registry",
     "RegistryConfig",
     "Scope",
+    "ServedAdapter",
     "SupportTrial",
     "Topic",
     "TrialFile",

@@ -58,3 +58,16 @@ SWAB = SignalSchema(
 def label_unit(schema: SignalSchema) -> str:
     """Return the label's unit as messages and tables give it (``ADC`` for the swab)."""
     return "ADC" if schema == SWAB else schema.label.unit
+
+
+def file_layout(schema: SignalSchema) -> SignalSchema:
+    """Return the schema a version's trial files follow.
+
+    A swab version trained on some of the swab's channels (an input ablation) still takes
+    the swab's full trial files, as it did before schemas existed: the runtime picks its
+    channels by name.
+    """
+    if (schema.name == SWAB.name and schema.label == SWAB.label
+            and set(schema.feature_names) <= set(SWAB.feature_names)):
+        return SWAB
+    return schema

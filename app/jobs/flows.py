@@ -2,12 +2,12 @@
 
 ``submit_adaptation`` commits the support trials and the queued job in one transaction
 (``Registry.enqueue_adaptation``) before it returns, so a 202 always names a job that
-survives a restart. ``run_adaptation`` fits the context outside any transaction
-(``app.jobs.adapter``: the validation-gated ``runtime.adapt.adapt_context``) and then
-records the outcome in one transaction (``Registry.finish_adaptation``): an accepted fit's
-new revision together with the job's success, or a rejected job with its figures and no
-revision. A crash leaves either all or nothing; the registry's commit hooks drop the
-cached contexts after that commit.
+survives a restart. ``run_adaptation`` hands a claimed job to ``Registry.run_adaptation``,
+which fits the context outside any transaction (``registry.jobs.adapter.ServedAdapter``:
+the validation-gated ``runtime.adapt.adapt_context``) and then records the outcome in one
+transaction: an accepted fit's new revision together with the job's success, or a rejected
+job with its figures and no revision. A crash leaves either all or nothing; the registry's
+commit hooks drop the cached contexts after that commit.
 """
 
 from __future__ import annotations
@@ -17,25 +17,20 @@ import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from app.jobs.adapter import adapt_loaded, to_record
 from app.metrics import job_event
 from app.serving.models import ModelCache
 from app.serving.signature import checked_context
-from app.validation import CheckedTrial, check_trial, parse_trial
-from registry.errors import InvalidError, InvalidTransitionError, NotFoundError
+from app.validation import CheckedTrial, check_trial
+from registry.errors import InvalidError
 from registry.services import (
     AdaptationInputs,
-    Context,
     Job,
-    ModelVersion,
     NewTrial,
     Registry,
     SupportTrial,
     TrialFile,
 )
 from runtime.adapt import DEFAULT_MARGIN, MODES, Mode
-from signals.errors import retryable
-from signals.trial import Trial
 
 log = logging.getLogger(__name__)
 
@@ -120,58 +115,16 @@ def submit_adaptation(*, registry: Registry, model: str, surface: str | None = N
     return job
 
 
-def _current(registry: Registry, job: Job) -> Context | None:
-    """Return the context this job's regime is served with now, if any."""
-    try:
-        return registry.get_context(model_version_id=job.model_version_id, labels=job.labels)
-    except NotFoundError:
-        return None
-
-
-def load_trials(registry: Registry, version: ModelVersion,
-                inputs: AdaptationInputs) -> list[Trial]:
-    """Return a job's stored support trials, parsed with its version's signal schema."""
-    return [parse_trial(registry.store.get(d), inputs.filename(i), version.signals)
-            for i, d in enumerate(inputs.trials)]
-
-
-def _mode(inputs: AdaptationInputs) -> Mode:
-    if inputs.mode not in MODES:
-        raise InvalidError(f"job inputs: unknown mode {inputs.mode!r}; expected one of "
-                           f"{', '.join(MODES)}", mode=inputs.mode)
-    return inputs.mode  # type: ignore[return-value]  # checked just above
-
-
 def run_adaptation(*, registry: Registry, models: ModelCache, job: Job, worker: str) -> Job:
-    """Run a claimed (running) job to the end; return it succeeded or failed."""
-    try:
-        version = registry.get_model_version_by_id(job.model_version_id)
-        loaded = models.get(version)
-        inputs = job.adaptation
-        trials = load_trials(registry, version, inputs)
-        registry.heartbeat(job_id=job.id, worker=worker)
-        outcome = adapt_loaded(loaded, trials, mode=_mode(inputs),
-                               current=_current(registry, job), digests=inputs.trials,
-                               gate=inputs.gate,
-                               margin=DEFAULT_MARGIN if inputs.margin is None
-                               else inputs.margin)
-        done, _ctx = registry.finish_adaptation(job_id=job.id, created_by=job.created_by,
-                                                outcome=to_record(outcome))
-    except InvalidTransitionError as exc:  # cancelled meanwhile: nothing was saved
-        log.info("job %s was not saved: %s", job.id, exc.message)
-        return registry.get_job(job.id)
-    except Exception as exc:
-        # Bad input fails for good; anything else (a lost database, a killed worker's
-        # leftovers) is retried while attempts remain (signals.errors.retryable).
-        retry = retryable(exc)
-        log.warning("job %s attempt %d failed: %s: %s", job.id, job.attempts,
-                    type(exc).__name__, exc)
-        failed = registry.fail_job(job_id=job.id, retry=retry,
-                                   error=f"{type(exc).__name__}: {exc}")
-        job_event(failed.state)
-        return failed
-    job_event(done.state)
-    log.info("job %s %s: %s", job.id, done.state, outcome.reason)
+    """Run a claimed (running) job to the end; return it succeeded, rejected or failed.
+
+    The walk from the stored trials to the stored context is the registry's
+    (``Registry.run_adaptation``); the server lends it the version's loaded runtime.
+    """
+    done = registry.run_adaptation(job=job, worker=worker,
+                                   runtime_of=lambda version: models.get(version).runtime)
+    if done.state != "cancelled":  # a job cancelled meanwhile was not run to an end
+        job_event(done.state)
     return done
 
 

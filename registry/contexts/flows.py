@@ -1,11 +1,12 @@
 """Re-adapt: rebuild every context of one version onto another from the stored trials.
 
-The adaptation algorithm lives in ``runtime.adapt`` (``adapt_context``; the app wraps it as
-``app.jobs.adapter.readapt_adapter``); callers pass it as an ``Adapter`` so the registry
-imports neither torch nor onnxruntime. ``Registry.readapt`` (registry/units/readapt.py) runs
-the plan: a context whose adaptation the gate rejects is not rebuilt; each is adapted
-outside any transaction (it may take seconds) and recorded by ``record_adaptation`` in its
-own short write transaction, whose commit hooks tell the caches.
+The adaptation algorithm lives in ``runtime.adapt`` (``adapt_context``; the project's
+``Adapter`` is ``registry.jobs.adapter.ServedAdapter``, bound to a loaded version); callers
+pass an ``Adapter``, so a test can fit without ONNX Runtime. ``Registry.readapt``
+(registry/units/readapt.py) runs the plan: a context whose adaptation the gate rejects is
+not rebuilt; each is adapted outside any transaction (it may take seconds) and recorded by
+``record_adaptation`` in its own short write transaction, whose commit hooks tell the
+caches.
 """
 
 from __future__ import annotations
@@ -42,10 +43,14 @@ class ReadaptItem(Labelled):
 
 
 class AdaptRequest(Labelled):
-    """What ``adapt`` receives: the target version, the context's labels, the trials' bytes."""
+    """What ``adapt`` receives: the target version, the context's labels, the trials' bytes.
+
+    ``current``: the context the version serves now (the gate's incumbent), if any.
+    """
 
     version: ModelVersion
     trials: tuple[tuple[SupportTrial, bytes], ...]
+    current: Context | None = None
 
 
 class AdaptOutcome(Entity):
@@ -67,7 +72,7 @@ class AdaptOutcome(Entity):
 
 
 class Adapter(Protocol):
-    """Adapts one context onto a version: the project's is ``app.jobs.adapter``'s."""
+    """Adapts one context onto a version: the project's is ``registry.jobs.adapter``'s."""
 
     def __call__(self, request: AdaptRequest, /) -> AdaptOutcome:
         """Fit the request's context from its support trials; say whether the gate took it."""

@@ -1,17 +1,22 @@
 """The units of work on adaptation jobs: enqueue with their trials, run, finish, recover.
 
-Thin: the adaptation work (registry/jobs/flows.py) owns how a job's outcome is recorded.
+Thin: the adaptation work (registry/jobs/flows.py) owns how a job's outcome is recorded;
+``run_adaptation`` walks a claimed job from its stored trials to its stored context.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import timedelta
 from typing import Any
 
 from registry.contexts.entities import Context
-from registry.contexts.flows import AdaptOutcome
+from registry.contexts.flows import AdaptOutcome, AdaptRequest
+from registry.contexts.service import get_context
+from registry.errors import InvalidError, InvalidTransitionError, NotFoundError
+from registry.jobs.adapter import ServedAdapter
 from registry.jobs.flows import finish_adaptation
 from registry.jobs.service import (
     AdaptationInputs,
@@ -30,9 +35,15 @@ from registry.jobs.service import (
     recover_stale_jobs,
 )
 from registry.labels import check_context, required_labels
-from registry.models.service import version_schema
-from registry.trials.service import SupportTrial, store_support_trial
+from registry.models.entities import ModelVersion
+from registry.models.service import get_model_version_by_id, version_schema
+from registry.trials.service import SupportTrial, find_support_trials, store_support_trial
 from registry.units.base import UnitOfWork
+from runtime.adapt import DEFAULT_MARGIN, MODES
+from runtime.onnx_runtime import Runtime
+from signals.errors import retryable
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -83,6 +94,62 @@ class JobUnits(UnitOfWork):
         with self._write("jobs", "contexts") as session:
             return finish_adaptation(session=session, job_id=job_id, outcome=outcome,
                                      created_by=created_by)
+
+    def run_adaptation(self, *, job: Job, worker: str,
+                       runtime_of: Callable[[ModelVersion], Runtime]) -> Job:
+        """Run a claimed (running) job to the end; return it succeeded, rejected or failed.
+
+        Reads the job's stored trials, fits them with the gated ``ServedAdapter`` on the
+        version's runtime (``runtime_of``: the server's model cache) outside any
+        transaction, and records the outcome with the job's end in one. Bad input fails for
+        good; anything else (a lost database, a killed worker's leftovers) is retried while
+        attempts remain (``signals.errors.retryable``). A job cancelled meanwhile saves
+        nothing.
+        """
+        try:
+            request, adapter = self._adaptation(job, runtime_of)
+            self.heartbeat(job_id=job.id, worker=worker)
+            outcome = adapter(request)
+            done, _ = self.finish_adaptation(job_id=job.id, created_by=job.created_by,
+                                             outcome=outcome)
+        except InvalidTransitionError as exc:  # cancelled meanwhile: nothing was saved
+            log.info("job %s was not saved: %s", job.id, exc.message)
+            return self.get_job(job.id)
+        except Exception as exc:
+            log.warning("job %s attempt %d failed: %s: %s", job.id, job.attempts,
+                        type(exc).__name__, exc)
+            return self.fail_job(job_id=job.id, retry=retryable(exc),
+                                 error=f"{type(exc).__name__}: {exc}")
+        log.info("job %s %s: %s", job.id, done.state, outcome.reason)
+        return done
+
+    def _adaptation(self, job: Job, runtime_of: Callable[[ModelVersion], Runtime]
+                    ) -> tuple[AdaptRequest, ServedAdapter]:
+        """Return a job's request (version, stored trials, incumbent) and its adapter."""
+        inputs = job.adaptation
+        if inputs.mode not in MODES:
+            raise InvalidError(f"job inputs: unknown mode {inputs.mode!r}; expected one of "
+                               f"{', '.join(MODES)}", mode=inputs.mode)
+        with self._read() as session:
+            version = get_model_version_by_id(session=session,
+                                              model_version_id=job.model_version_id)
+            records = find_support_trials(session=session, digests=inputs.trials)
+            try:
+                current: Context | None = get_context(
+                    session=session, model_version_id=job.model_version_id, labels=job.labels)
+            except NotFoundError:
+                current = None
+        adapter = ServedAdapter(runtime_of(version), mode=inputs.mode,  # type: ignore[arg-type]
+                                margin=DEFAULT_MARGIN if inputs.margin is None else inputs.margin,
+                                gate=inputs.gate)
+        missing = [d for d in inputs.trials if d not in records]
+        if missing:
+            raise NotFoundError(f"job {job.id}: support trial(s) {', '.join(missing)} are not "
+                                "stored", job_id=job.id)
+        trials = tuple((records[d].model_copy(update={"filename": inputs.filename(i)}),
+                        self.store.get(d)) for i, d in enumerate(inputs.trials))
+        return AdaptRequest(version=version, labels=job.labels, context_key=job.context_key,
+                            trials=trials, current=current), adapter
 
     def get_job(self, job_id: str) -> Job:
         """Return a job by id."""

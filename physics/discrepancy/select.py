@@ -232,6 +232,8 @@ def select(prob: Problem, cfg: SelectConfig | None = None) -> Selection:
         if has_refit and not refit_on:
             cands[REFIT] = (
                 fit_design(prob, assemble(prob, sel.chosen, refit=True)), None)
+        if not cands:
+            break  # every effect is taken or none applies: nothing is left to score
         base_cv = current.cv
         gains = {k: 1.0 - f.cv_total / max(current.cv_total, 1e-300) for k, (f, _) in cands.items()}
         sel.scores.append(gains)

@@ -232,3 +232,16 @@ def test_a_transform_effect_is_fitted_with_the_refit_terms_on(
     sel = select(p, SelectConfig(n_boot=60, max_effects=1))
     assert sel.steps[0].effect == "alpha"
     assert sel.steps[0].fit.design.labels == ["offset", "refit:spring"]
+
+
+def test_the_selection_stops_when_no_effect_is_left_to_score(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    y, friction, cubic = _data()
+    only(monkeypatch, stub("alpha", friction), stub("beta", cubic))
+    sel = select(problem(y), SelectConfig(n_boot=60, max_effects=3))
+    assert [s.effect for s in sel.steps] == ["alpha", "beta"]
+    assert len(sel.scores) == len(sel.decided) == len(sel.free_runs) == 2
+    only(monkeypatch, stub("alpha", friction, admits=False))
+    sel = select(problem(y), SelectConfig(n_boot=60))
+    assert sel.steps == []
+    assert sel.scores == []

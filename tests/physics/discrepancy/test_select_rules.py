@@ -17,7 +17,15 @@ from physics.discrepancy.select import (
     orientation,
     select,
 )
-from tests.physics.discrepancy.select_support import N, Stub, noise, only, problem, stub
+from tests.physics.discrepancy.select_support import (
+    N,
+    Stub,
+    noise,
+    only,
+    patchy,
+    problem,
+    stub,
+)
 
 
 def _cfg(*, min_gain: float = 0.03, min_support: float = 0.9) -> SelectConfig:
@@ -65,17 +73,9 @@ def test_a_cut_exactly_at_the_margin_enters_and_one_just_above_does_not(
     assert select(p, _cfg(min_gain=_up(g), min_support=0.0)).steps == []
 
 
-def _patchy() -> tuple[Problem, Stub]:
-    """Return an effect that acts in two training blocks only: its resamples disagree."""
-    p = problem()
-    col = np.sign(p.v) * np.isin(p.block, p.train_blocks[:2])
-    p.y = 2.0 * p.x + 0.5 + 0.05 * col + noise(scale=0.05)
-    return p, stub("alpha", col)
-
-
 def test_the_support_is_the_share_of_resamples_with_half_the_cut(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    p, alpha = _patchy()
+    p, alpha = patchy()
     only(monkeypatch, alpha)
     nominal, fits = _first_step(p, [alpha])
     g = _gain(fits["alpha"], nominal)
@@ -93,7 +93,7 @@ def test_the_support_is_the_share_of_resamples_with_half_the_cut(
 
 
 def test_the_confidence_is_reproducible_for_a_seed(monkeypatch: pytest.MonkeyPatch) -> None:
-    p, alpha = _patchy()
+    p, alpha = patchy()
     only(monkeypatch, alpha)
     nominal, fits = _first_step(p, [alpha])
     g = _gain(fits["alpha"], nominal)

@@ -30,6 +30,7 @@ def refused(parse: Callable[..., Any], *args: Any) -> InvalidError:
     return err.value
 
 
+datatypes = st.sampled_from(["FP32", "FP64"])
 #: [B, T, 24] shapes, small enough to keep the examples fast.
 shapes = st.tuples(st.integers(1, 3), st.integers(1, 8), st.just(N))
 #: Any float32: the parser passes NaN and infinities on (the input check names them), so a

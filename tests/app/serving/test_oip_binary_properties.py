@@ -15,14 +15,13 @@ from tests.app.serving.oip_cases import (
     OIP,
     N,
     as_bytes,
+    datatypes,
     finite_f32,
     refused,
     shapes,
     triton_request,
     windows,
 )
-
-datatypes = st.sampled_from(["FP32", "FP64"])
 
 
 @OIP
@@ -39,6 +38,8 @@ def test_triton_binary_tensors_parse_back_to_the_same_window(registered: Registe
     assert out.dtype == np.float32
     assert out.shape == x.shape
     np.testing.assert_array_equal(out, x.astype(np.float32))  # NaN in the same places
+    if datatype == "FP32":  # taken as sent: every bit, NaN payloads too
+        assert out.tobytes() == x.tobytes()
 
 
 @OIP
@@ -57,15 +58,15 @@ def test_triton_json_tensors_parse_back_to_the_same_window(registered: Registere
 
 
 @OIP
-@given(shape=shapes, datatype=datatypes, cut=st.integers(1, 64), extra=st.binary(max_size=16))
+@given(shape=shapes, datatype=datatypes, cut=st.integers(1, 64),
+       extra=st.binary(min_size=1, max_size=16))
 def test_bytes_short_of_the_shape_or_past_it_are_refused(registered: Registered,
                                                          shape: tuple[int, int, int],
                                                          datatype: str, cut: int,
                                                          extra: bytes) -> None:
     raw = as_bytes(np.zeros(shape), datatype)
     need = len(raw)
-    for wrong in (raw[:-cut], raw + extra):
-        assume(len(wrong) != need)
+    for wrong in (raw[:-cut], raw + extra):  # at least 96 bytes: the cut leaves some
         err = refused(window_from_bytes, "window", list(shape), datatype, wrong,
                       registered.swab)
         assert err.message == (f"input 'window' with shape {list(shape)} and datatype "

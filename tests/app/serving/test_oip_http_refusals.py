@@ -12,11 +12,10 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from registry.services import ModelVersion
-from tests.app.serving.oip_cases import LE, OIP, N, as_bytes, shapes, triton_request
+from tests.app.serving.oip_cases import LE, OIP, N, as_bytes, datatypes, shapes, triton_request
 
 URL = "/v2/models/swab/infer"
 HEADER = "Inference-Header-Content-Length"
-datatypes = st.sampled_from(["FP32", "FP64"])
 
 
 def post(http: httpx.Client, header: dict[str, Any], raw: bytes) -> str:

@@ -42,6 +42,14 @@ def test_a_support_digest_that_is_not_a_sha256_is_invalid(db: Database,
     assert err.value.details["value"] == "ABC"
 
 
+def test_labels_the_versions_schema_does_not_name_are_invalid(db: Database,
+                                                              rig: ModelVersion) -> None:
+    with pytest.raises(InvalidError) as err:
+        add_context(db, rig, {"instrument": "T1", "jaw": "L"})
+    assert str(err.value).startswith(f"context of {rig.ref}: missing label(s) ['condition']")
+    assert err.value.details["extra"] == ["jaw"]
+
+
 def test_an_unknown_version_is_not_found(db: Database) -> None:
     with db.write() as s, pytest.raises(NotFoundError) as err:
         add_revision(session=s, model_version_id=42, surface="steel", tool="soft",

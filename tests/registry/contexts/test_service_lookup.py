@@ -59,7 +59,7 @@ def test_a_missing_context_is_not_found_naming_the_version_and_key(
     assert err.value.details == {"model_version_id": rig.id, "labels": TOOL4,
                                  "context_key": TOOL4_KEY}
     assert f"{rig.ref} (model version {rig.id}) has no context {TOOL4_KEY}" in str(err.value)
-    assert "adapt one" in str(err.value)
+    assert "adapt one from support trials first" in str(err.value)
 
 
 def test_a_lookup_of_another_versions_key_is_not_found(db: Database, version: ModelVersion,
@@ -73,7 +73,8 @@ def test_labels_that_the_schema_does_not_declare_are_invalid(db: Database,
                                                              rig: ModelVersion) -> None:
     with db.read() as s, pytest.raises(InvalidError) as err:
         get_context(session=s, model_version_id=rig.id, surface="steel", tool="soft")
-    assert "surface" in str(err.value)
+    assert str(err.value).startswith(f"context of {rig.ref}: missing label(s) ")
+    assert err.value.details["extra"] == ["surface", "tool"]
 
 
 def test_an_unknown_context_id_is_not_found_naming_it(db: Database) -> None:
@@ -110,6 +111,7 @@ def test_inference_without_a_choice_is_invalid(db: Database, version: ModelVersi
     with db.read() as s, pytest.raises(InvalidError) as err:
         context_for_inference(session=s, model_version_id=version.id)
     assert "choose a context by id, or by its labels" in str(err.value)
+    assert "(surface and tool for the swab)" in str(err.value)
 
 
 def test_inference_with_another_versions_context_names_both_versions(
@@ -121,6 +123,7 @@ def test_inference_with_another_versions_context_names_both_versions(
                                  "requested_model_version_id": rig.id}
     assert (f"context {ctx.id} (surface=steel,tool=soft) belongs to {version.ref}, not to "
             f"model version id {rig.id}") in str(err.value)
+    assert "adapt or re-adapt it for this version" in str(err.value)
 
 
 def test_inference_with_a_retired_context_is_a_conflict(db: Database,
@@ -135,6 +138,7 @@ def test_inference_with_a_retired_context_is_a_conflict(db: Database,
                                       **choice)  # type: ignore[arg-type]
             assert err.value.details == {"context_id": ctx.id}
             assert f"context {ctx.id} (surface=steel,tool=soft) is retired" in str(err.value)
+            assert "adapt a new revision to use it again" in str(err.value)
         # Retired contexts are still found by key, for reading.
         found = get_context(session=s, model_version_id=version.id, surface="steel",
                             tool="soft")

@@ -86,7 +86,8 @@ def test_an_import_onto_another_graph_names_both_backbones(
                                  "target": other.ref}
     assert (f"made for {version.ref} (ONNX sha256 {sha[:12]}…, d_z=4), but the target is "
             f"{other.ref} (sha256 {target_sha[:12]}…, d_z=4)") in str(err.value)
-    assert "re-adapt from the support trials" in str(err.value)
+    assert ("a context works only with its own backbone: re-adapt from the support trials "
+            "instead") in str(err.value)
 
 
 def test_an_import_onto_the_same_graph_with_another_d_z_is_refused(

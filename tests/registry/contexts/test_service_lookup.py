@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from sqlalchemy import text
 
 from registry.contexts.service import (
     context_for_inference,
@@ -157,3 +158,18 @@ def test_history_lists_every_revision_oldest_first_marking_the_current(
     assert [(r.revision, r.z[0], r.note, r.is_current) for r in history] == [
         (1, 0.0, "fit 0", False), (2, 1.0, "fit 1", False), (3, 2.0, "fit 2", True)]
     assert {r.context_id for r in history} == {ctx.id}
+
+
+def test_history_is_in_revision_order_whatever_order_the_rows_were_written(
+        db: Database, version: ModelVersion) -> None:
+    ctx = make_context(db, version)
+    insert = text("INSERT INTO context_revisions (context_id, revision, source, z, "
+                  "support_digests, note, created_at, created_by) VALUES (:c, :r, 'imported', "
+                  "'[0, 0, 0, 0]', '[]', '', :now, 'loader')")
+    with db.write() as s:  # a loader that wrote the newest revision first
+        for r in (3, 2):
+            s.execute(insert, {"c": ctx.id, "r": r, "now": ctx.created_at.replace(tzinfo=None)})
+        s.execute(text("UPDATE contexts SET current_revision = 3 WHERE id = :c"), {"c": ctx.id})
+    with db.read() as s:
+        history = context_history(session=s, context_id=ctx.id)
+    assert [(r.revision, r.is_current) for r in history] == [(1, False), (2, False), (3, True)]

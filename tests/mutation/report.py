@@ -76,8 +76,10 @@ def markdown(scores: list[Score], *, command: str, header: str) -> str:
                     f"{len(s.detected)} | {len(s.equivalent)} | {len(s.surviving)} | "
                     f"{100 * s.score:.1f} % | {ok} |")
     parts = [header, "", f"Command: `{command}`", "", *rows, "",
-             "*detected* counts mutants a test failed on (killed) or that ran past mutmut's time "
-             "limit; the score is detected ÷ (mutants − equivalent).", ""]
+             "*detected* counts mutants a test failed on (killed), that ran past mutmut's time "
+             "limit, or that the type checker caught; a crash of the forked test process "
+             "(segfault, suspicious) is rerun once and, if it persists, counts as surviving. "
+             "The score is detected ÷ (mutants − equivalent).", ""]
     for s in scores:
         if not (s.equivalent or s.surviving):
             continue

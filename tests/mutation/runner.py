@@ -24,8 +24,12 @@ from tests.mutation.plan import ROOT, Module, dotted
 #: Everything the tests import, copied beside the mutated files inside mutmut's `mutants/`.
 ALSO_COPY = ("app", "bench", "client", "physics", "registry", "robotio", "runtime", "signals",
              "training", "migrations", "alembic.ini")
-#: Counted as detected: a test failed, or the mutant hung past mutmut's time limit.
-DETECTED = {"killed", "timeout", "caught by type check", "segfault"}
+#: Counted as detected: a test failed, or the mutant hung past mutmut's time limit. A crash
+#: of the forked test process ("segfault": SIGSEGV/SIGKILL; "suspicious": any other signal,
+#: e.g. SIGABRT) is not: gRPC's threads crash forks whatever the mutant does, so such a
+#: verdict says nothing. It is run once more, and counts against the score if it persists.
+DETECTED = {"killed", "timeout", "caught by type check"}
+CRASHED = {"segfault", "suspicious"}
 #: Ignored binaries that the tree needs but git does not hold (the compiled stream lane).
 COMPILED = ("app/streaming/*.so",)
 
@@ -145,9 +149,7 @@ def run_module(module: Module, *, jobs: int, names: list[str] | None = None,
         raise SystemExit(f"module {module.name}: none of its tests exist: {list(module.tests)}")
     _run_mutmut(module, dest, jobs, names or [])
     outcomes = read_outcomes(module, dest, names)
-    # "suspicious": mutmut's runner raised instead of returning an exit code (seen once
-    # under heavy load); such a verdict says nothing, so run those mutants once more.
-    again = [o.name for o in outcomes if o.status == "suspicious"]
+    again = [o.name for o in outcomes if o.status in CRASHED]
     if again:
         _run_mutmut(module, dest, jobs, again)
         redone = {o.name: o for o in read_outcomes(module, dest, again)}

@@ -64,6 +64,14 @@ def test_timeouts_are_detected_and_uncovered_mutants_survive() -> None:
     assert s.score == pytest.approx(0.5)
 
 
+def test_a_crashed_test_process_is_not_a_kill() -> None:
+    s = Score(module=MODULE, outcomes=[outcome(1, "killed"), outcome(2, "segfault"),
+                                       outcome(3, "suspicious")], listed={})
+    assert [o.status for o in s.detected] == ["killed"]
+    assert [o.status for o in s.new] == ["segfault", "suspicious"]
+    assert s.score == pytest.approx(1 / 3)
+
+
 def test_the_mutated_line_is_the_first_added_line() -> None:
     assert outcome(1, "survived").mutated_line == "return sorted(set(out), key=None)"
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -159,3 +160,15 @@ def test_adapt_defaults_to_five_trials_z_only(rt: FakeRuntime) -> None:
 def test_adapt_refuses_fewer_than_k_trials(rt: FakeRuntime) -> None:
     with pytest.raises(AdaptationError, match="adaptation needs k=3 support trials, got 2"):
         adapt(rt, labelled_trials(rt, 2), AdaptConfig(k=3))  # type: ignore[arg-type]
+
+
+def test_a_z_only_fit_never_solves_for_a_readout(rt: FakeRuntime) -> None:
+    # A dead trunk (every ReLU off) makes the unregularised readout problem singular: a
+    # z-only fit must not touch it.
+    dead = replace(rt.head, ln_b=np.full(rt.head.ln_b.shape, -50.0))
+    sup = support(rt)
+    with pytest.raises(np.linalg.LinAlgError):
+        fit_context(dead, sup, AdaptConfig(mode="z+readout", l2_readout=0.0))
+    res = fit_context(dead, sup, AdaptConfig(mode="z", l2_readout=0.0))
+    assert res.readout is None
+    np.testing.assert_allclose(res.residuals, sup.y_adc - dead.predict(sup.features, res.z))

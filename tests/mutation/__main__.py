@@ -74,6 +74,10 @@ def run(
                       str(len(s.new) + len(s.stale)))
     console.print(table)
     console.print(f"{took / 60:.1f} min on {jobs} worker(s)")
+    orphans = [] if sample_size else [(s, e) for s in scores for e in s.orphans()]
+    for s, e in orphans:
+        console.print(f"[bold]listed but no longer a mutant[/] ({s.module.name}): {e.name}",
+                      highlight=False)
     news = [(s, o) for s in scores for o in s.new + [o for o, _ in s.stale]]
     if news:
         console.print(f"[bold]{len(news)} survivor(s) not in tests/mutation/survivors/[/]: "
@@ -96,7 +100,8 @@ def run(
         command = f"python -m tests.mutation run {flags}".strip()
         report.write_text(markdown(scores, command=command, header=header) + "\n")
         console.print(f"wrote {report}")
-    if check and (news or (not sample_size and any(s.score < TARGET for s in scores))):
+    if check and (news or orphans
+                  or (not sample_size and any(s.score < TARGET for s in scores))):
         raise typer.Exit(1)
 
 

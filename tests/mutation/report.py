@@ -42,6 +42,12 @@ class Score:
             else:
                 self.known.append((o, entry))
 
+    def orphans(self) -> list[Listed]:
+        """Return listed entries of this module that name no mutant of this run (full runs)."""
+        names = {o.name for o in self.outcomes}
+        return [e for n, e in sorted(self.listed.items())
+                if self.module.owns(n) and n not in names]
+
     @property
     def scored(self) -> int:
         """Return the mutants that count: all checked ones but the equivalent."""
@@ -81,9 +87,15 @@ def markdown(scores: list[Score], *, command: str, header: str) -> str:
              "(segfault, suspicious) is rerun once and, if it persists, counts as surviving. "
              "The score is detected ÷ (mutants − equivalent).", ""]
     for s in scores:
-        if not (s.equivalent or s.surviving):
+        orphans = s.orphans()
+        if not (s.equivalent or s.surviving or orphans):
             continue
         parts += [f"## {s.module.title}", ""]
+        if orphans:
+            parts += ["Listed in survivors/ but no longer a mutant (the code moved: read again):",
+                      ""]
+            parts += [f"- `{e.name}` — `{e.line}`" for e in orphans]
+            parts.append("")
         if s.equivalent:
             parts += ["Equivalent (no test can tell them from the original):", ""]
             parts += [f"- `{o.name}` — `{e.line}` — {e.reason}" for o, e in s.equivalent]

@@ -64,6 +64,14 @@ def test_timeouts_are_detected_and_uncovered_mutants_survive() -> None:
     assert s.score == pytest.approx(0.5)
 
 
+def test_an_entry_naming_no_mutant_of_a_full_run_is_an_orphan() -> None:
+    gone = listed(7)
+    s = Score(module=MODULE, outcomes=[outcome(1, "killed")],
+              listed={**gone, "physics.other.x_g__mutmut_1": next(iter(gone.values()))})
+    assert [e.name for e in s.orphans()] == ["registry.keys.service.x_f__mutmut_7"]
+    assert "no longer a mutant" in markdown([s], command="c", header="h")
+
+
 def test_a_crashed_test_process_is_not_a_kill() -> None:
     s = Score(module=MODULE, outcomes=[outcome(1, "killed"), outcome(2, "segfault"),
                                        outcome(3, "suspicious")], listed={})

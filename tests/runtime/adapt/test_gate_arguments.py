@@ -1,5 +1,4 @@
-"""What ``adapt_context`` refuses (typed, saying what was wrong), what it encodes and strides,
-and what its outcome and log line report."""
+"""What ``adapt_context`` refuses, encodes and strides, and what its outcome and log report."""
 
 from __future__ import annotations
 

@@ -1,8 +1,7 @@
-"""How ``auto`` chooses between z-only and z + readout, and which held-out figure it then reports.
+"""How ``auto`` chooses between z-only and z + readout, and the held-out figure it reports."""
 
-Where the boundary must be exact, the fold residuals are given (``_loo_residuals`` stubbed),
-so the cross-validated RMSEs are known numbers: 2.0 for z-only, the readout's chosen.
-"""
+# Where the boundary must be exact, the fold residuals are given (``_loo_residuals`` stubbed),
+# so the cross-validated RMSEs are known numbers: 2.0 for z-only, the readout's as chosen.
 
 from __future__ import annotations
 

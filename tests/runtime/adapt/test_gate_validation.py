@@ -1,5 +1,4 @@
-"""What the gate scores: each trial by a fit that never saw it, the incumbent on the trials it was
-not fitted on, z₀ on every sample, and the fit it serves on all of them."""
+"""What the gate scores: each trial held out, the incumbent on its fresh trials, z₀ on all."""
 
 from __future__ import annotations
 

@@ -28,7 +28,7 @@ def test_a_z_of_the_wrong_length_is_invalid_naming_both_lengths(
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), float("-inf")])
 def test_a_z_with_one_value_not_finite_is_invalid(db: Database, version: ModelVersion,
                                                    bad: float) -> None:
-    with pytest.raises(InvalidError, match="NaN or infinite"):
+    with pytest.raises(InvalidError, match=r"^z contains NaN or infinite values; refusing"):
         make_context(db, version, z=(1.0, bad, 3.0, 4.0))
     with db.read() as s, pytest.raises(NotFoundError):
         get_context_by_id(session=s, context_id=1)

@@ -124,7 +124,8 @@ def test_inference_with_another_versions_context_names_both_versions(
                                  "requested_model_version_id": rig.id}
     assert (f"context {ctx.id} (surface=steel,tool=soft) belongs to {version.ref}, not to "
             f"model version id {rig.id}") in str(err.value)
-    assert "adapt or re-adapt it for this version" in str(err.value)
+    assert str(err.value).endswith(
+        "only works with the backbone that produced it: adapt or re-adapt it for this version")
 
 
 def test_inference_with_a_retired_context_is_a_conflict(db: Database,

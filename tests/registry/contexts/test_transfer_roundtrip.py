@@ -15,7 +15,7 @@ from registry.db import Database
 from registry.models.entities import ModelVersion
 from registry.models.service import register_model_version
 
-from ..factories import make_context, metadata, onnx_bytes
+from ..factories import make_context, make_version, metadata, onnx_bytes
 from .revisions import DIGESTS, READOUT, VALIDATION, full_revision
 
 EXPORTED = ("source", "z", "readout", "support_digests", "rmse_before", "rmse_after",
@@ -112,6 +112,16 @@ def test_a_history_export_puts_the_current_revision_last(
         (back,) = import_contexts(session=s, document=doc, created_by="ann",
                                   target_ref="copy@1")
     assert back.z == (2.0, 0.0, 0.0, 0.0)
+
+
+def test_an_export_holds_only_the_versions_own_contexts(
+        db: Database, store: LocalArtifactStore, version: ModelVersion) -> None:
+    other = make_version(db, store, scale=2.0)
+    make_context(db, other, "glass", "soft")
+    make_context(db, version, "wood", "soft")
+    with db.read() as s:
+        doc = export_contexts(session=s, model_version_id=version.id, include_retired=True)
+    assert [c.labels for c in doc.contexts] == [{"surface": "wood", "tool": "soft"}]
 
 
 def test_exports_and_imports_keep_only_the_contexts_asked_for(

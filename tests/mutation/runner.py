@@ -49,10 +49,15 @@ class Outcome:
 
     @property
     def mutated_line(self) -> str:
-        """Return the first added line of the diff, stripped: what the mutant wrote."""
-        for line in self.diff.splitlines():
+        """Return what the mutant wrote: its first added line, stripped, or for a mutant
+        that only deletes, ``deleted: <the first deleted line>``."""
+        lines = self.diff.splitlines()
+        for line in lines:
             if line.startswith("+") and not line.startswith("+++"):
                 return line[1:].strip()
+        for line in lines:
+            if line.startswith("-") and not line.startswith("---"):
+                return "deleted: " + line[1:].strip()
         return ""
 
 

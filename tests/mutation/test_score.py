@@ -80,8 +80,11 @@ def test_a_crashed_test_process_is_not_a_kill() -> None:
     assert s.score == pytest.approx(1 / 3)
 
 
-def test_the_mutated_line_is_the_first_added_line() -> None:
+def test_the_mutated_line_is_the_first_added_line_or_the_deleted_one() -> None:
     assert outcome(1, "survived").mutated_line == "return sorted(set(out), key=None)"
+    deleting = Outcome(name="m", status="survived",
+                       diff="--- a\n+++ b\n@@ -1,2 +1 @@\n x = 1\n-    session.flush()")
+    assert deleting.mutated_line == "deleted: session.flush()"
 
 
 def test_a_sample_is_the_same_for_the_same_seed_and_differs_for_another() -> None:

@@ -19,7 +19,15 @@ from client.wire import (
     estimates_json,
     frame_from_json,
 )
-from tests.client.wire_cases import WIRE, arrays, bits, finite_f32, seqs, with_column
+from tests.client.wire_cases import (
+    WIRE,
+    arrays,
+    assert_rows_and_labels,
+    bits,
+    finite_f32,
+    seqs,
+    with_column,
+)
 
 
 def _frame_error(**fields: object) -> FrameError:
@@ -36,12 +44,7 @@ def test_a_json_frame_becomes_float32_rows_and_labels(
     rows, fsr = case
     f = frame_from_json(FrameMsg(type="frame", seq=3, samples=rows.tolist(), fsr=fsr.tolist()))
     assert (f.seq, f.binary) == (3, False)
-    assert f.rows.dtype == np.float32
-    assert f.fsr is not None
-    assert f.fsr.dtype == np.float32
-    assert f.rows.shape == rows.shape
-    np.testing.assert_array_equal(bits(f.rows), bits(rows))
-    np.testing.assert_array_equal(bits(f.fsr), bits(fsr))
+    assert_rows_and_labels(f, rows, fsr)
 
 
 def test_a_json_frame_without_labels_has_none() -> None:

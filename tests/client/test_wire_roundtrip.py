@@ -19,6 +19,7 @@ from tests.client.wire_cases import (
     HEADER,
     WIRE,
     arrays,
+    assert_rows_and_labels,
     bits,
     frame_header,
     matrices,
@@ -51,12 +52,7 @@ def test_a_frame_with_a_label_column_decodes_to_rows_and_labels_apart(
     assert HEADER.unpack_from(data)[2:4] == (1, rows.shape[1] + 1)  # flags, width
     f = decode_binary(data)
     assert (f.seq, f.binary) == (seq, True)
-    assert f.rows.shape == rows.shape
-    assert f.fsr is not None
-    assert f.fsr.shape == fsr.shape
-    assert f.fsr.dtype == np.float32
-    np.testing.assert_array_equal(bits(f.rows), bits(rows))
-    np.testing.assert_array_equal(bits(f.fsr), bits(fsr))
+    assert_rows_and_labels(f, rows, fsr)
 
 
 def test_the_frame_header_is_the_documented_layout() -> None:

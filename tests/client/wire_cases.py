@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from numpy.typing import ArrayLike, NDArray
 
+from client.wire import Frame
+
 #: The documented 20-byte little-endian header of both binary messages (client/wire.py):
 #: magic, kind (uint8), flags (uint8), width or 2 reserved bytes (uint16), seq (uint64),
 #: rows or n (uint32). Packed here from the documentation, not from the module's own struct.
@@ -70,3 +72,15 @@ def arrays(k: int, elements: st.SearchStrategy[float] = any_f32
            ) -> st.SearchStrategy[NDArray[np.float32]]:
     """Return a strategy of (k, n) float32 arrays: k estimate arrays of one length n."""
     return hnp.arrays(np.float32, st.tuples(st.just(k), st.integers(0, 8)), elements=elements)
+
+
+def assert_rows_and_labels(f: Frame, rows: NDArray[np.float32], fsr: NDArray[np.float32]
+                           ) -> None:
+    """Assert a decoded frame holds exactly these float32 rows and labels, bit for bit."""
+    assert f.rows.dtype == np.float32
+    assert f.rows.shape == rows.shape
+    assert f.fsr is not None
+    assert f.fsr.dtype == np.float32
+    assert f.fsr.shape == fsr.shape
+    np.testing.assert_array_equal(bits(f.rows), bits(rows))
+    np.testing.assert_array_equal(bits(f.fsr), bits(fsr))

@@ -130,6 +130,17 @@ def patchy() -> tuple[Problem, Stub]:
     return p, stub("alpha", col)
 
 
+def memory_look_alikes(monkeypatch: pytest.MonkeyPatch) -> Problem:
+    """Return one decay from the record's start, offered as an event-anchored effect
+    ("alpha") and a time-anchored look-alike ("beta"): the load events cannot tell them apart."""
+    p = problem()
+    decay = np.exp(-p.t / 2.0)
+    p.y = 2.0 * p.x + 0.5 + 0.3 * decay + noise()
+    only(monkeypatch, stub("alpha", decay, memory="event"),
+         stub("beta", decay + 0.05 * p.t / p.t[-1], memory="time"))
+    return p
+
+
 def first_variant(effect: Effect, prob: Problem) -> Variant:
     """Return the first variant of an effect's bank on ``prob`` (before any selection)."""
     return effect.bank(Context(prob=prob, orient=1.0, prediction=np.zeros(prob.n)))[0]

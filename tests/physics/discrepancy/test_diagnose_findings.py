@@ -11,6 +11,7 @@ from physics.discrepancy.select import SelectConfig
 from tests.physics.discrepancy.select_support import (
     N,
     Refit,
+    memory_look_alikes,
     noise,
     only,
     patchy,
@@ -138,11 +139,7 @@ def test_with_no_step_scored_none_has_no_best(monkeypatch: pytest.MonkeyPatch) -
 
 def test_memory_look_alikes_are_reported_with_what_separated_them(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    p = problem()
-    decay = np.exp(-p.t / 2.0)
-    p.y = 2.0 * p.x + 0.5 + 0.3 * decay + noise()
-    only(monkeypatch, stub("alpha", decay, memory="event"),
-         stub("beta", decay + 0.05 * p.t / p.t[-1], memory="time"))
+    p = memory_look_alikes(monkeypatch)
     d = diagnose_problem(p, ONE)
     f = d.findings[0]
     step = d.selection.steps[0]

@@ -11,6 +11,7 @@ from physics.discrepancy.select import SelectConfig, assemble, select
 from tests.physics.discrepancy.select_support import (
     N,
     first_variant,
+    memory_look_alikes,
     noise,
     only,
     problem,
@@ -131,11 +132,7 @@ def test_the_free_run_rebuilds_each_candidate_with_the_refit_terms(
 
 def test_memory_look_alikes_are_weighed_by_the_load_events(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    p = problem()
-    decay = np.exp(-p.t / 2.0)
-    p.y = 2.0 * p.x + 0.5 + 0.3 * decay + noise()
-    only(monkeypatch, stub("alpha", decay, memory="event"),
-         stub("beta", decay + 0.05 * p.t / p.t[-1], memory="time"))
+    p = memory_look_alikes(monkeypatch)
     sel = select(p, SelectConfig(n_boot=60, max_effects=1))
     step = sel.steps[0]
     # One decay from the record's start: the load events cannot tell the two apart, so the

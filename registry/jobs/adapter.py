@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,18 +21,12 @@ from registry.contexts.flows import AdaptOutcome, AdaptRequest
 from registry.contexts.records import Readout, Validation
 from registry.models.entities import ModelVersion
 from registry.models.registration import DEFAULT_ENCODING
-from runtime.adapt import (
-    DEFAULT_MARGIN,
-    DEFAULT_MODE,
-    AdaptationOutcome,
-    Candidate,
-    Encoding,
-    Mode,
-    adapt_context,
-)
-from runtime.onnx_runtime import Runtime
 from signals.swab import file_layout
 from signals.trial import Trial, decode_trial
+
+if TYPE_CHECKING:  # runtime.adapt loads onnxruntime: the registry imports it only to fit
+    from runtime.adapt import AdaptationOutcome, Candidate, Encoding, Mode
+    from runtime.onnx_runtime import Runtime
 
 
 def encoding_of(version: ModelVersion) -> Encoding:
@@ -50,6 +45,8 @@ def encoding_of(version: ModelVersion) -> Encoding:
 
 def candidate_of(ctx: Context | None) -> Candidate | None:
     """Return the served revision of an active context as the gate's incumbent."""
+    from runtime.adapt import Candidate
+
     if ctx is None or ctx.status != "active":
         return None
     readout = ctx.current.readout
@@ -82,17 +79,24 @@ def read_trials(version: ModelVersion, files: Sequence[tuple[str, bytes]]) -> li
 
 @dataclass(frozen=True)
 class ServedAdapter:
-    """Fits contexts on one loaded version with the gate's settings (an ``Adapter``)."""
+    """Fits contexts on one loaded version with the gate's settings (an ``Adapter``).
+
+    ``mode`` and ``margin`` None: the gate's defaults (``runtime.adapt.DEFAULT_MODE``,
+    ``DEFAULT_MARGIN``).
+    """
 
     runtime: Runtime
-    mode: Mode = DEFAULT_MODE
-    margin: float = DEFAULT_MARGIN
+    mode: Mode | None = None
+    margin: float | None = None
     gate: bool = True
 
     def __call__(self, request: AdaptRequest, /) -> AdaptOutcome:
         """Fit the request's context on its trials; the gate compares with ``current``."""
+        from runtime.adapt import DEFAULT_MARGIN, DEFAULT_MODE, adapt_context
+
         trials = read_trials(request.version, [(t.filename, data) for t, data in request.trials])
         return to_record(adapt_context(
-            self.runtime, trials, mode=self.mode, encoding=encoding_of(request.version),
-            current=candidate_of(request.current), digests=[t.digest for t, _ in request.trials],
-            margin=self.margin, gate=self.gate))
+            self.runtime, trials, mode=DEFAULT_MODE if self.mode is None else self.mode,
+            encoding=encoding_of(request.version), current=candidate_of(request.current),
+            digests=[t.digest for t, _ in request.trials],
+            margin=DEFAULT_MARGIN if self.margin is None else self.margin, gate=self.gate))

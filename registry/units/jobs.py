@@ -10,7 +10,7 @@ import logging
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import timedelta
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from registry.contexts.entities import Context
 from registry.contexts.flows import AdaptOutcome, AdaptRequest
@@ -39,9 +39,10 @@ from registry.models.entities import ModelVersion
 from registry.models.service import get_model_version_by_id, version_schema
 from registry.trials.service import SupportTrial, find_support_trials, store_support_trial
 from registry.units.base import UnitOfWork
-from runtime.adapt import DEFAULT_MARGIN, MODES
-from runtime.onnx_runtime import Runtime
 from signals.errors import retryable
+
+if TYPE_CHECKING:  # runtime.adapt loads onnxruntime: imported only when a job runs
+    from runtime.onnx_runtime import Runtime
 
 log = logging.getLogger(__name__)
 
@@ -126,6 +127,8 @@ class JobUnits(UnitOfWork):
     def _adaptation(self, job: Job, runtime_of: Callable[[ModelVersion], Runtime]
                     ) -> tuple[AdaptRequest, ServedAdapter]:
         """Return a job's request (version, stored trials, incumbent) and its adapter."""
+        from runtime.adapt import MODES
+
         inputs = job.adaptation
         if inputs.mode not in MODES:
             raise InvalidError(f"job inputs: unknown mode {inputs.mode!r}; expected one of "
@@ -140,8 +143,7 @@ class JobUnits(UnitOfWork):
             except NotFoundError:
                 current = None
         adapter = ServedAdapter(runtime_of(version), mode=inputs.mode,  # type: ignore[arg-type]
-                                margin=DEFAULT_MARGIN if inputs.margin is None else inputs.margin,
-                                gate=inputs.gate)
+                                margin=inputs.margin, gate=inputs.gate)
         missing = [d for d in inputs.trials if d not in records]
         if missing:
             raise NotFoundError(f"job {job.id}: support trial(s) {', '.join(missing)} are not "

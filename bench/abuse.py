@@ -34,10 +34,58 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from abuse_clients import MIB, Server, Watch, watch_in_child
-from abuse_probes import PROBES, Bench, Probe, Row
+from abuse_links import (
+    fragments,
+    grpc_unimplemented,
+    header_bypass,
+    metric_names,
+    odd_digits,
+    stream_digits,
+    stream_lockout,
+)
+from abuse_probes import (
+    Bench,
+    Probe,
+    Row,
+    chunked_upload,
+    csv_columns,
+    json_bomb,
+    parquet_rows,
+    three_bodies,
+    upload_without_key,
+)
 from http_infer import MODEL, export_random, prepare
 
 DEMO_MODEL = "tipforce-lstm"  # what `tipforce demo` registers (as @production)
+
+#: Each probe: what it sends, the probe, the documented answer, and how to tell it came.
+PROBES: list[tuple[str, Probe, str, Callable[[Counter[str]], bool]]] = [
+    ("gzip JSON bomb (61 KiB → 61 MiB)", json_bomb, "413", lambda s: set(s) == {"413"}),
+    ("3 × 57 MiB JSON at once", three_bodies, "413", lambda s: set(s) == {"413"}),
+    ("Parquet 5·10⁶ rows (write key)", parquet_rows, "413", lambda s: set(s) == {"413"}),
+    ("CSV 10⁶ columns (write key)", csv_columns, "422", lambda s: set(s) == {"422"}),
+    ("30 MiB multipart, no key", upload_without_key, "401", lambda s: set(s) == {"401"}),
+    ("200 MB chunked: key / no key", chunked_upload, "413, 401",
+     lambda s: s == Counter({"413": 1, "401": 1})),
+    ("300 anonymous stream opens", stream_lockout, "64 opened, rest 1013; others open",
+     lambda s: s["opened"] <= 64 and s["keyed robot: opened"] == 1
+     and s["other address: opened"] == 1),
+    ("4,000 GETs, fresh Basic header", header_bypass, "429 after the burst",
+     lambda s: s["429"] > 0),
+    ("2,000 infers, random names", metric_names, "404; /metrics bounded",
+     lambda s: set(k for k in s if not k.startswith("/")) <= {"404", "429"}),
+    ("odd digits (REST)", odd_digits, "400", lambda s: set(s) == {"400"}),
+    ("odd digits (stream open)", stream_digits, "error bad_open",
+     lambda s: set(s) == {"error bad_open"}),
+    ("1,500 unimplemented gRPC calls", grpc_unimplemented,
+     "UNIMPLEMENTED, then RESOURCE_EXHAUSTED",
+     lambda s: s["RESOURCE_EXHAUSTED"] + s["UNIMPLEMENTED"] == sum(
+         v for k, v in s.items() if not k.startswith("logged"))),
+    ("20 × unfinished 15 MiB fragment", fragments, "1009; not UTF-8: 1007",
+     lambda s: s["closed 1009"] == sum(v for k, v in s.items() if k.startswith("closed"))
+     and s["not UTF-8: closed 1007"] == 1),
+]
+
 
 
 

@@ -1,15 +1,11 @@
-"""The probes of bench/abuse.py (issue 33), each from a loopback address of its own."""
+"""The bench of bench/abuse.py (issue 33) and its probes of request bodies and uploads."""
 
 from __future__ import annotations
 
-import contextlib
 import gzip
 import io
-import json
-import socket
 import sys
 import threading
-import uuid
 from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -21,7 +17,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from abuse_clients import MIB, Server, http, ws_connect
+from abuse_clients import MIB, Server, http
 
 
 # --- the probes ---------------------------------------------------------------------------
@@ -87,14 +83,14 @@ class Bench:
         return max(1, int(count * self.scale))
 
 
-def _statuses(responses: list[httpx.Response]) -> tuple[Counter[str], list[str]]:
+def statuses(responses: list[httpx.Response]) -> tuple[Counter[str], list[str]]:
     return Counter(str(r.status_code) for r in responses), [r.text[:2000] for r in responses]
 
 
 def json_bomb(b: Bench) -> tuple[Counter[str], list[str]]:
     """61 KiB of gzip that inflates to 61 MiB of JSON values."""
     with http(b.server.url, b.source()) as c:
-        return _statuses([c.post(b.infer, content=b.payloads["bomb"], headers={
+        return statuses([c.post(b.infer, content=b.payloads["bomb"], headers={
             "Content-Encoding": "gzip", "Content-Type": "application/json"})])
 
 
@@ -113,7 +109,7 @@ def three_bodies(b: Bench) -> tuple[Counter[str], list[str]]:
         t.start()
     for t in threads:
         t.join()
-    return _statuses(out)
+    return statuses(out)
 
 
 def _adapt(b: Bench, name: str, data: bytes, key: str | None) -> httpx.Response:
@@ -126,17 +122,17 @@ def _adapt(b: Bench, name: str, data: bytes, key: str | None) -> httpx.Response:
 
 def parquet_rows(b: Bench) -> tuple[Counter[str], list[str]]:
     """A small Parquet file of 5·10⁶ rows, with a write key."""
-    return _statuses([_adapt(b, "rows.parquet", b.payloads["parquet"], b.writer)])
+    return statuses([_adapt(b, "rows.parquet", b.payloads["parquet"], b.writer)])
 
 
 def csv_columns(b: Bench) -> tuple[Counter[str], list[str]]:
     """A CSV whose header has 10⁶ columns, with a write key."""
-    return _statuses([_adapt(b, "wide.csv", b.payloads["csv"], b.writer)])
+    return statuses([_adapt(b, "wide.csv", b.payloads["csv"], b.writer)])
 
 
 def upload_without_key(b: Bench) -> tuple[Counter[str], list[str]]:
     """A 30 MiB multipart upload without a key."""
-    return _statuses([_adapt(b, "big.csv", b.payloads["30"], None)])
+    return statuses([_adapt(b, "big.csv", b.payloads["30"], None)])
 
 
 def _chunks(total: int) -> Iterator[bytes]:
@@ -160,190 +156,4 @@ def chunked_upload(b: Bench) -> tuple[Counter[str], list[str]]:
                                   headers={**headers, **auth}))
             except httpx.HTTPError as exc:  # the server answered and closed mid-upload
                 return Counter({type(exc).__name__: 1}), []
-    return _statuses(out)
-
-
-def stream_lockout(b: Bench) -> tuple[Counter[str], list[str]]:
-    """300 anonymous stream opens from one address, then a keyed and a new address's open."""
-    from websockets.exceptions import ConnectionClosed
-
-    seen: Counter[str] = Counter()
-    source = b.source()
-    with contextlib.ExitStack() as held:
-        for _ in range(b.n(300)):
-            ws = held.enter_context(ws_connect(b.server.url, b.model, source))
-            ws.send(json.dumps({"type": "open"}))
-            answer = json.loads(ws.recv(timeout=20))
-            if answer["type"] == "opened":
-                seen["opened"] += 1
-                continue
-            try:
-                ws.recv(timeout=10)
-            except ConnectionClosed as closed:
-                seen[f"closed {closed.rcvd.code if closed.rcvd else '?'}"] += 1
-        for label, where, headers in (("keyed robot", b.source(),
-                                       {"Authorization": f"Bearer {b.reader}"}),
-                                      ("other address", b.source(), None)):
-            with ws_connect(b.server.url, b.model, where, headers) as ws:
-                ws.send(json.dumps({"type": "open"}))
-                seen[f"{label}: {json.loads(ws.recv(timeout=20))['type']}"] += 1
-    return seen, []
-
-
-def header_bypass(b: Bench) -> tuple[Counter[str], list[str]]:
-    """4,000 GETs (4 threads) from one address, with a fresh `Authorization: Basic <n>` each."""
-    seen: Counter[str] = Counter()
-    source = b.source()
-
-    def get() -> None:
-        with http(b.server.url, source) as c:
-            for _ in range(b.n(1000)):
-                seen[str(c.get("/v2/health/live", headers={
-                    "Authorization": f"Basic {uuid.uuid4().hex}"}).status_code)] += 1
-
-    threads = [threading.Thread(target=get) for _ in range(4)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    return seen, []
-
-
-def metric_names(b: Bench) -> tuple[Counter[str], list[str]]:
-    """2,000 infers to random model names; /metrics size before and after."""
-    seen: Counter[str] = Counter()
-    with http(b.server.url, b.source()) as c:
-        before = len(c.get("/metrics").content)
-        doc = {"inputs": [{"name": "window", "shape": [1, 1, 24], "datatype": "FP32",
-                           "data": [0.0] * 24}]}
-        for _ in range(b.n(2000)):
-            seen[str(c.post(f"/v2/models/x{uuid.uuid4().hex[:10]}/infer",
-                            json=doc).status_code)] += 1
-        after = len(c.get("/metrics").content)
-    seen[f"/metrics {before // 1024}→{after // 1024} KiB"] += 1
-    return seen, []
-
-
-def odd_digits(b: Bench) -> tuple[Counter[str], list[str]]:
-    """Odd digits: the binary header length '\\xb2', context_id '²', '٣' and 10³⁰ (REST)."""
-    doc = json.dumps({"inputs": [{"name": "window", "shape": [1, 150, 24],
-                                  "datatype": "FP32", "data": [0.0] * 3600}]}).encode()
-    out = []
-    with http(b.server.url, b.source()) as c:
-        out.append(c.post(b.infer, content=doc, headers={
-            "Inference-Header-Content-Length": b"\xb2", "Content-Type": "application/json"}))
-        for cid in ("²", "٣", 10**30):
-            body = json.loads(doc)
-            body["parameters"] = {"context_id": cid}
-            out.append(c.post(b.infer, json=body))
-    return _statuses(out)
-
-
-def stream_digits(b: Bench) -> tuple[Counter[str], list[str]]:
-    """A stream opened with context_id 10³⁰, then '²'."""
-    seen: Counter[str] = Counter()
-    with ws_connect(b.server.url, b.model, b.source()) as ws:
-        for cid in (10**30, "²"):
-            ws.send(json.dumps({"type": "open", "context_id": cid}))
-            answer = json.loads(ws.recv(timeout=20))
-            seen[f"{answer['type']} {answer.get('code', '')}".strip()] += 1
-    return seen, []
-
-
-def grpc_unimplemented(b: Bench) -> tuple[Counter[str], list[str]]:
-    """1,500 anonymous calls of an unimplemented gRPC method; and context_id '²'."""
-    import grpc
-    from tritonclient.grpc import service_pb2 as pb
-    from tritonclient.grpc import service_pb2_grpc as pb_grpc
-
-    seen: Counter[str] = Counter()
-    logged = b.server.log_bytes()
-    with grpc.insecure_channel(f"127.0.0.1:{b.server.grpc_port}") as channel:
-        stub = pb_grpc.GRPCInferenceServiceStub(channel)
-        for _ in range(b.n(1500)):
-            try:
-                stub.RepositoryModelLoad(pb.RepositoryModelLoadRequest(model_name="x"))
-                seen["OK"] += 1
-            except grpc.RpcError as exc:
-                seen[exc.code().name] += 1
-    seen[f"logged {b.server.log_bytes() - logged} B"] += 1
-    return seen, []
-
-
-def fragments(b: Bench) -> tuple[Counter[str], list[str]]:
-    """20 sockets each sending an unfinished 15 MiB fragment; one text frame not UTF-8."""
-    import struct
-
-    seen: Counter[str] = Counter()
-    host, port = b.server.url.removeprefix("http://").split(":")
-
-    def handshake() -> socket.socket:
-        s = socket.create_connection((host, int(port)), timeout=20,
-                                     source_address=(b.source(), 0))
-        s.sendall(f"GET /v2/models/{b.model}/stream HTTP/1.1\r\nHost: x\r\nUpgrade: websocket"
-                  "\r\nConnection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
-                  "Sec-WebSocket-Version: 13\r\n\r\n".encode())
-        got = b""
-        while b"\r\n\r\n" not in got:
-            got += s.recv(4096)
-        return s
-
-    def frame(opcode: int, payload: bytes, fin: bool) -> bytes:
-        head = bytes([(0x80 if fin else 0) | opcode])
-        n = len(payload)
-        head += (bytes([0x80 | n]) if n < 126 else bytes([0x80 | 126]) + struct.pack(">H", n)
-                 if n < 65536 else bytes([0x80 | 127]) + struct.pack(">Q", n))
-        return head + b"\0\0\0\0" + payload
-
-    def close_code(s: socket.socket) -> str:
-        data = b""
-        try:
-            while True:
-                chunk = s.recv(65536)
-                if not chunk:
-                    return "dropped"
-                data += chunk
-                at = data.find(b"\x88")
-                if at >= 0 and len(data) >= at + 4:
-                    return f"closed {struct.unpack('>H', data[at + 2:at + 4])[0]}"
-        except OSError as exc:
-            return type(exc).__name__
-
-    payload = b"\0" * b.n(15 * MIB)
-    for _ in range(b.n(20)):
-        with handshake() as s:
-            with contextlib.suppress(OSError):  # the server may close before the end
-                s.sendall(frame(0x2, payload, fin=False))
-            seen[close_code(s)] += 1
-    with handshake() as s:
-        s.sendall(frame(0x1, b"\xff\xfe", fin=True))
-        seen[f"not UTF-8: {close_code(s)}"] += 1
-    return seen, []
-
-
-PROBES: list[tuple[str, Probe, str, Callable[[Counter[str]], bool]]] = [
-    ("gzip JSON bomb (61 KiB → 61 MiB)", json_bomb, "413", lambda s: set(s) == {"413"}),
-    ("3 × 57 MiB JSON at once", three_bodies, "413", lambda s: set(s) == {"413"}),
-    ("Parquet 5·10⁶ rows (write key)", parquet_rows, "413", lambda s: set(s) == {"413"}),
-    ("CSV 10⁶ columns (write key)", csv_columns, "422", lambda s: set(s) == {"422"}),
-    ("30 MiB multipart, no key", upload_without_key, "401", lambda s: set(s) == {"401"}),
-    ("200 MB chunked: key / no key", chunked_upload, "413, 401",
-     lambda s: s == Counter({"413": 1, "401": 1})),
-    ("300 anonymous stream opens", stream_lockout, "64 opened, rest 1013; others open",
-     lambda s: s["opened"] <= 64 and s["keyed robot: opened"] == 1
-     and s["other address: opened"] == 1),
-    ("4,000 GETs, fresh Basic header", header_bypass, "429 after the burst",
-     lambda s: s["429"] > 0),
-    ("2,000 infers, random names", metric_names, "404; /metrics bounded",
-     lambda s: set(k for k in s if not k.startswith("/")) <= {"404", "429"}),
-    ("odd digits (REST)", odd_digits, "400", lambda s: set(s) == {"400"}),
-    ("odd digits (stream open)", stream_digits, "error bad_open",
-     lambda s: set(s) == {"error bad_open"}),
-    ("1,500 unimplemented gRPC calls", grpc_unimplemented,
-     "UNIMPLEMENTED, then RESOURCE_EXHAUSTED",
-     lambda s: s["RESOURCE_EXHAUSTED"] + s["UNIMPLEMENTED"] == sum(
-         v for k, v in s.items() if not k.startswith("logged"))),
-    ("20 × unfinished 15 MiB fragment", fragments, "1009; not UTF-8: 1007",
-     lambda s: s["closed 1009"] == sum(v for k, v in s.items() if k.startswith("closed"))
-     and s["not UTF-8: closed 1007"] == 1),
-]
+    return statuses(out)

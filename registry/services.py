@@ -60,7 +60,7 @@ from registry.contexts.service import (
 from registry.contexts.transfer import ContextExport, export_contexts, import_contexts, parse_export
 from registry.db import Database, make_engine
 from registry.hooks import CommitHooks, Topic
-from registry.jobs.adapter import ServedAdapter
+from registry.jobs.adapter import ServedAdapter, readout_of
 from registry.jobs.flows import finish_adaptation
 from registry.jobs.service import (
     AdaptationInputs,
@@ -214,6 +214,7 @@ __all__ = [
     "parse_export",
     "parse_model_ref",
     "readapt_plan",
+    "readout_of",
     "record_adaptation",
     "recover_stale_jobs",
     "register_model_version",

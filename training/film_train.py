@@ -52,11 +52,6 @@ def film_recipe(**settings: Any) -> TrainConfig:
     return TrainConfig(**{"arch": ARCH, "init_from": "graft", **settings})
 
 
-def film_config(cfg: TrainConfig) -> LSTMFiLMConfig:
-    """Return the model config ``cfg`` builds (its ``model`` overrides on the defaults)."""
-    return LSTMFiLMConfig(**cfg.model)
-
-
 def val_mse(model: FiLMModel, trials: list[TrialData]) -> float:
     """Return the pooled normalised MSE of streamed predictions under z₀."""
     preds = fm.predict_stream(model, trials)

@@ -18,20 +18,12 @@ from numpy.typing import NDArray
 from app.serving.bundle import SPEC_ROLE, materialise, verify_cached
 from app.serving.signature import is_fsr
 from registry.errors import ArtifactIntegrityError, NotFoundError
-from registry.services import ArtifactStore, Context, ModelVersion, sha256_file
+from registry.services import ArtifactStore, Context, ModelVersion, readout_of, sha256_file
 from runtime.artifacts import SPEC_FILE
 from runtime.onnx_runtime import ContextParams, Runtime, context_params
 
 log = logging.getLogger(__name__)
 F32 = NDArray[np.float32]
-
-
-def readout_of(ctx: Context) -> tuple[NDArray[np.float64], float] | None:
-    """Return a context's own readout (mode z+readout) as (w, b), or None for the shared one."""
-    readout = ctx.current.readout
-    if readout is None:
-        return None
-    return np.asarray(readout.w, dtype=np.float64), readout.b
 
 
 @dataclass

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from registry.contexts.entities import Context
 from registry.contexts.flows import AdaptOutcome, AdaptRequest
@@ -43,16 +44,21 @@ def encoding_of(version: ModelVersion) -> Encoding:
     return "window" if encoding == "window" else "stream"
 
 
+def readout_of(ctx: Context) -> tuple[NDArray[np.float64], float] | None:
+    """Return a context's own readout (mode z+readout) as (w, b), or None for the shared one."""
+    readout = ctx.current.readout
+    if readout is None:
+        return None
+    return np.asarray(readout.w, dtype=np.float64), readout.b
+
+
 def candidate_of(ctx: Context | None) -> Candidate | None:
     """Return the served revision of an active context as the gate's incumbent."""
     from runtime.adapt import Candidate
 
     if ctx is None or ctx.status != "active":
         return None
-    readout = ctx.current.readout
-    return Candidate(z=np.asarray(ctx.current.z, dtype=np.float64),
-                     readout=None if readout is None
-                     else (np.asarray(readout.w, dtype=np.float64), readout.b),
+    return Candidate(z=np.asarray(ctx.current.z, dtype=np.float64), readout=readout_of(ctx),
                      support_digests=frozenset(ctx.current.support_digests))
 
 

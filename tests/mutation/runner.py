@@ -121,6 +121,8 @@ def _mutmut(dest: Path, *args: str, quiet: bool = False) -> subprocess.Completed
 
 def mutant_names(module: Module, dest: Path) -> list[str]:
     """List every mutant mutmut makes of the module's sources (without running any)."""
+    # In a child process in the working copy: mutmut reads its configuration from the
+    # current folder's pyproject.toml at import, and the tree's own has no [tool.mutmut].
     code = (
         "import json, sys\n"
         "from mutmut.mutation.file_mutation import mutate_file_contents\n"

@@ -125,8 +125,10 @@ def run(data: Path, table1: Path, seeds: int, jobs: int, minutes: float | None,
 
 def _stage(config: dict[str, Any]) -> str:
     """Return a run's stage name: from ``init_from``, or an older config's ``stage``."""
+    from training.film_train import STAGE_INIT
+
     if "init_from" in config:
-        return "graft" if config["init_from"] == "graft" else "joint"
+        return {init: stage for stage, init in STAGE_INIT.items()}[config["init_from"]]
     return str(config.get("stage", "joint"))
 
 

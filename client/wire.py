@@ -58,6 +58,8 @@ KIND_SAMPLES = 1
 KIND_ESTIMATES = 2
 FLAG_FSR = 1
 FLAG_INTERVAL = 1
+# Flag bits a later version may define: a frame that sets one is refused, not misread.
+UNDEFINED_FLAGS = 0xFF & ~FLAG_FSR
 _FRAME_HEAD = struct.Struct("<4sBBHQI")
 _EST_HEAD = struct.Struct("<4sBBHQI")
 HEADER_BYTES = _FRAME_HEAD.size  # 20
@@ -181,6 +183,10 @@ def decode_binary(data: bytes) -> Frame:
     if magic != FRAME_MAGIC or kind != KIND_SAMPLES:
         raise ProtocolViolation(f"binary message starts with {magic!r} kind {kind}, not a "
                                 f"{FRAME_MAGIC!r} samples frame")
+    if flags & UNDEFINED_FLAGS:
+        raise ProtocolViolation(f"binary frame sets flag bits {flags & UNDEFINED_FLAGS:#04x}, "
+                                "which this protocol does not define (bit 0 only: the label "
+                                "column)")
     expected = HEADER_BYTES + 4 * rows * width
     if len(data) != expected:
         raise ProtocolViolation(f"binary frame says {rows} rows × {width} floats "
@@ -258,6 +264,9 @@ def decode_estimates(data: bytes) -> Estimates:
     magic, kind, flags, _, seq, n = _EST_HEAD.unpack_from(data)
     if magic != ESTIMATE_MAGIC or kind != KIND_ESTIMATES:
         raise ValueError(f"not an estimates message: {magic!r} kind {kind}")
+    if flags & ~FLAG_INTERVAL:
+        raise ValueError(f"estimates message sets flag bits {flags & ~FLAG_INTERVAL:#04x}, "
+                         "which this protocol does not define (bit 0 only: the interval)")
     k = 4 if flags & FLAG_INTERVAL else 2
     size = len(data) - _EST_HEAD.size  # checked in bytes: a partial float is refused too
     if size != 4 * k * n:

@@ -32,12 +32,13 @@ def export(model: str, registry: RegistryDep, _: ReadAccess, history: bool = Fal
 
 @router.post("/import", response_model=list[ContextPublic], summary="Import contexts",
              description="Adds the document's revisions as `imported` revisions; the target "
-                         "must be the same backbone (same ONNX sha256).")
+                         "must be the same backbone (same ONNX sha256). A context retired in "
+                         "the target is a 409 unless `revive=true`.")
 def import_(document: ContextExport, registry: RegistryDep, principal: WriteAccess,
-            target: str | None = None) -> list[ContextPublic]:
+            target: str | None = None, revive: bool = False) -> list[ContextPublic]:
     """Import an export document onto its own backbone (caches drop after the commit)."""
     imported = registry.import_contexts(document=document, created_by=principal.name,
-                                        target_ref=target)
+                                        target_ref=target, revive=revive)
     return [ContextPublic.of(c) for c in imported]
 
 

@@ -116,17 +116,38 @@ def window_from_values(name: str, shape: Sequence[int], data: Any,
     """Return the window a tensor of JSON (or protobuf) numbers describes."""
     expected = _check_input(name, shape, version)
     try:
+        # Without a dtype first: numpy would turn "1.5" and true into numbers silently.
+        # (A true among floats still reads as 1.0: numpy gives float64 and no trace.)
+        values = np.asarray(data)
+    except ValueError as exc:  # ragged nesting
+        raise InvalidError(_NOT_NUMBERS) from exc
+    if values.dtype.kind not in "iuf":
+        _check_objects(values)
+    try:
         with np.errstate(over="raise"):
-            flat = np.asarray(data, dtype=np.float32).reshape(-1)
+            flat = values.astype(np.float32).reshape(-1)
     except (ValueError, TypeError) as exc:
-        raise InvalidError("input data must be numbers (flat row-major, or nested like the "
-                           "shape)") from exc
+        raise InvalidError(_NOT_NUMBERS) from exc
     except (OverflowError, FloatingPointError) as exc:  # past float64's range, or FP32's
         raise _out_of_range(name) from exc
     if flat.size != expected:
         raise InvalidError(f"input has {flat.size} values but shape {list(shape)} needs "
                            f"{expected}")
     return flat.reshape(tuple(shape))
+
+
+_NOT_NUMBERS = "input data must be numbers (flat row-major, or nested like the shape)"
+_KIND_WORDS = {"b": "true/false", "U": "strings", "S": "strings", "c": "complex numbers"}
+
+
+def _check_objects(values: np.ndarray) -> None:
+    """Refuse data numpy did not read as numbers, naming what it holds instead."""
+    if values.dtype.kind in _KIND_WORDS:
+        raise InvalidError(f"{_NOT_NUMBERS}; got {_KIND_WORDS[values.dtype.kind]}")
+    # An object array: integers past int64 (checked for range below), or a mix.
+    for v in values.reshape(-1):
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise InvalidError(f"{_NOT_NUMBERS}; got {type(v).__name__} {v!r:.40}")
 
 
 def window_from_bytes(name: str, shape: Sequence[int], datatype: str,

@@ -222,6 +222,9 @@ def import_cmd(file: Path = typer.Argument(..., exists=True, dir_okay=False),
                    help="Target version (default: the exported one; must be the same ONNX)."),
                context: list[str] | None = CONTEXT_OPTION,
                surface: str | None = SURFACE_OPTION, tool: str | None = TOOL_OPTION,
+               revive: bool = typer.Option(
+                   False, "--revive", help="Also import onto contexts retired here (they are "
+                   "served again); without it such an import is refused."),
                by: str | None = BY_OPTION, as_json: bool = JSON_OPTION) -> None:
     """Import contexts exported from the same backbone; each becomes an imported revision.
 
@@ -234,7 +237,7 @@ def import_cmd(file: Path = typer.Argument(..., exists=True, dir_okay=False),
     doc = parse_export(file.read_bytes())
     with bank(write=True) as session:
         contexts = import_contexts(session=session, document=doc, created_by=who(by),
-                                   target_ref=model, labels=labels)
+                                   target_ref=model, labels=labels, revive=revive)
     if as_json:
         print_json(contexts)
     else:

@@ -12,12 +12,20 @@ from datetime import datetime
 from typing import Any, Literal
 
 from pydantic import model_validator
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from registry.base import utcnow
 from registry.contexts.entities import Context, NewRevision, RevisionSource
-from registry.contexts.service import add_revision, context_history, list_contexts
-from registry.errors import ContextModelMismatchError, InvalidError
+from registry.contexts.orm import ContextRow
+from registry.contexts.service import (
+    add_revision,
+    checked_context,
+    context_history,
+    list_contexts,
+    retire_context,
+)
+from registry.errors import ConflictError, ContextModelMismatchError, InvalidError
 from registry.labels import label_filter
 from registry.models.entities import Entity, ModelVersion
 from registry.models.service import get_model_version_by_id, resolve_model
@@ -137,24 +145,45 @@ def _check_backbone(doc: ContextExport, target: ModelVersion) -> None:
             exported_model=doc.model.model_dump(), target=target.ref)
 
 
+def _refuse_revivals(session: Session, target: ModelVersion,
+                     contexts: list[ExportedContext]) -> None:
+    """Refuse, before anything is written, to bring back contexts retired in the target."""
+    retired = []
+    for ctx in contexts:
+        _, key = checked_context(session=session, model_version_id=target.id,
+                                 labels=ctx.labels)
+        status = session.scalar(select(ContextRow.status).where(
+            ContextRow.model_version_id == target.id, ContextRow.context_key == key))
+        if status == "retired":
+            retired.append(key)
+    if retired:
+        raise ConflictError(
+            f"{len(retired)} of these contexts are retired in {target.ref}: "
+            f"{', '.join(retired)}; importing would serve them again. Import with revive "
+            "(--revive) to do that, or leave them out (--context)", retired=retired)
+
+
 def import_contexts(*, session: Session, document: ContextExport, created_by: str,
-                    target_ref: str | None = None,
-                    labels: Mapping[str, str] | None = None) -> list[Context]:
+                    target_ref: str | None = None, labels: Mapping[str, str] | None = None,
+                    revive: bool = False) -> list[Context]:
     """Add the document's revisions as ``imported`` revisions of the same backbone's contexts.
 
     The target defaults to the exported name@version; another target is accepted only if
     its ONNX graph has the same sha256 (the same backbone registered again). Each context's
     labels are checked against the target's schema. ``labels`` keep only the document's
-    contexts with every given label.
+    contexts with every given label. A context retired in the target is a conflict (nothing
+    is imported) unless ``revive``; one retired in the document is imported retired.
     """
     ref = target_ref or f"{document.model.name}@{document.model.version}"
     target = resolve_model(session=session, ref=ref)
     _check_backbone(document, target)
     wanted = label_filter(labels=labels)
+    chosen = [ctx for ctx in document.contexts
+              if all(ctx.labels.get(k) == v for k, v in wanted.items())]
+    if not revive:
+        _refuse_revivals(session, target, chosen)
     imported = []
-    for ctx in document.contexts:
-        if any(ctx.labels.get(k) != v for k, v in wanted.items()):
-            continue
+    for ctx in chosen:
         result = None
         for rev in ctx.revisions:
             note = (f"imported from {document.model.name}@{document.model.version} revision "
@@ -167,6 +196,9 @@ def import_contexts(*, session: Session, document: ContextExport, created_by: st
                                 rmse_after=rev.rmse_after, validation=rev.validation,
                                 note=note),
                 created_by=created_by)
+        if result is not None and ctx.status == "retired":
+            result = retire_context(session=session, context_id=result.id,
+                                    retired_by=created_by)
         if result is not None:
             imported.append(result)
     log.info("imported %d context(s) into %s", len(imported), target.ref)

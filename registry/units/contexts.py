@@ -98,8 +98,9 @@ class ContextUnits(UnitOfWork):
 
     def import_contexts(self, *, document: ContextExport, created_by: str,
                         target_ref: str | None = None,
-                        labels: Mapping[str, str] | None = None) -> list[Context]:
+                        labels: Mapping[str, str] | None = None,
+                        revive: bool = False) -> list[Context]:
         """Add an export document's revisions as ``imported`` revisions."""
         with self._write("contexts") as session:
             return import_contexts(session=session, document=document, created_by=created_by,
-                                   target_ref=target_ref, labels=labels)
+                                   target_ref=target_ref, labels=labels, revive=revive)

@@ -13,6 +13,7 @@ from app.background import running
 from app.main import create_app
 from registry.contexts.entities import NewRevision
 from registry.contexts.service import add_revision
+from registry.labels import context_key
 from registry.models.service import resolve_model
 from runtime.artifacts import SPEC_FILE, load_spec
 from tests.app.conftest import Env, make_settings
@@ -105,6 +106,14 @@ def test_contexts_show_history_export_import_and_retire(env: Env) -> None:
     assert r.status_code == 409
     assert "retired" in r.json()["error"]
     assert c.get("/contexts").json() == []
+    # The export taken before the retirement does not bring the context back unasked.
+    r = c.post("/contexts/import", headers=env.writer, json=doc)
+    assert r.status_code == 409, r.text
+    assert r.json()["error"]["details"]["retired"] == [context_key(doc["contexts"][0]["labels"])]
+    assert c.get("/contexts").json() == []
+    r = c.post("/contexts/import", headers=env.writer, json=doc, params={"revive": True})
+    assert r.status_code == 200, r.text
+    assert [x["status"] for x in c.get("/contexts").json()] == ["active"]
 
 
 def test_errors_have_one_shape_and_openapi_documents_every_route(env: Env) -> None:

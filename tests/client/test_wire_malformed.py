@@ -107,6 +107,22 @@ def test_the_label_flag_on_a_zero_width_frame_is_a_bad_width_error(rows: int) ->
     assert "FSR flag needs at least one column" in err.value.message
 
 
+@pytest.mark.parametrize("flags", [2, 3, 0x80, 0xFF])
+def test_a_frame_with_an_undefined_flag_bit_is_a_protocol_violation(flags: int) -> None:
+    # A later version's flag must not be misread as this version's frame.
+    reason = _violation(frame_header(flags=flags, width=2, rows=1) + floats_le([1, 2])).reason
+    assert reason == (f"binary frame sets flag bits {flags & 0xFE:#04x}, which this protocol "
+                      "does not define (bit 0 only: the label column)")
+
+
+@pytest.mark.parametrize("flags", [2, 3, 0x80])
+def test_an_estimates_message_with_an_undefined_flag_bit_is_refused(flags: int) -> None:
+    with pytest.raises(ValueError, match="does not define") as err:
+        decode_estimates(estimates_header(flags=flags, n=1) + bytes(16 if flags & 1 else 8))
+    assert str(err.value) == (f"estimates message sets flag bits {flags & 0xFE:#04x}, which "
+                              "this protocol does not define (bit 0 only: the interval)")
+
+
 @pytest.mark.parametrize(("magic", "kind"), [(b"TFE2", 2), (b"TFS1", 2), (b"TFE1", 1),
                                              (b"TFE1", 0)])
 def test_an_estimates_message_with_another_magic_or_kind_is_refused(

@@ -10,7 +10,7 @@ from registry.artifacts import LocalArtifactStore
 from registry.contexts.service import context_history, list_contexts, retire_context
 from registry.contexts.transfer import export_contexts, import_contexts, parse_export
 from registry.db import Database
-from registry.errors import ContextModelMismatchError, InvalidError
+from registry.errors import ConflictError, ContextModelMismatchError, InvalidError
 from registry.models.entities import ModelVersion
 from registry.models.service import register_model_version
 
@@ -59,11 +59,47 @@ def test_history_export_keeps_order_and_makes_the_same_revision_current(
     with db.write() as s:
         ctx = list_contexts(session=s)[0]
         retire_context(session=s, context_id=ctx.id, retired_by="x")
-        (back,) = import_contexts(session=s, document=doc, created_by="ann")
+        (back,) = import_contexts(session=s, document=doc, created_by="ann", revive=True)
         history = context_history(session=s, context_id=back.id)
     assert back.z == (3.0, 0.0, 0.0, 0.0)
     assert back.status == "active"
     assert len(history) == 6
+
+
+def test_an_import_onto_a_retired_context_is_refused_and_writes_nothing(
+        db: Database, store: LocalArtifactStore) -> None:
+    v = make_version(db, store)
+    make_context(db, v, "steel", "soft", z=(1.0, 0.0, 0.0, 0.0))
+    make_context(db, v, "wood", "hard", z=(2.0, 0.0, 0.0, 0.0))
+    doc = parse_export(_export(db, v))
+    with db.write() as s:
+        wood = next(c for c in list_contexts(session=s) if c.surface == "wood")
+        retire_context(session=s, context_id=wood.id, retired_by="ops")
+    with db.write() as s, pytest.raises(ConflictError) as err:
+        import_contexts(session=s, document=doc, created_by="ann")
+    assert err.value.code == "conflict"  # 409 (app/errors.py)
+    assert "1 of these contexts are retired in tipforce-lstm@1: " in str(err.value)
+    assert err.value.details["retired"] == [wood.context_key]
+    with db.read() as s:  # the active one was not touched either
+        after = {c.surface: (c.status, c.current_revision) for c in
+                 list_contexts(session=s, include_retired=True)}
+    assert after == {"steel": ("active", 1), "wood": ("retired", 1)}
+
+
+def test_a_context_retired_in_the_document_is_imported_retired(
+        db: Database, store: LocalArtifactStore) -> None:
+    v = make_version(db, store)
+    make_context(db, v, "steel", "soft")
+    with db.write() as s:
+        retire_context(session=s, context_id=list_contexts(session=s)[0].id, retired_by="ops")
+    doc = parse_export(_export(db, v, include_retired=True))
+    assert [c.status for c in doc.contexts] == ["retired"]
+    with db.write() as s:
+        v2 = register_model_version(session=s, store=store, name="copy",
+                                    artifacts={"model": onnx_bytes()}, metadata=metadata(),
+                                    created_by="t")
+        (back,) = import_contexts(session=s, document=doc, created_by="ann", target_ref="copy@1")
+    assert (back.model_version_id, back.status, back.retired_by) == (v2.id, "retired", "ann")
 
 
 def test_import_onto_another_backbone_is_refused(db: Database, store: LocalArtifactStore) -> None:

@@ -59,12 +59,21 @@ def test_the_shape_rule_names_the_versions_channel_count(registered: Registered)
         "takes 3 inputs)"
 
 
-@pytest.mark.parametrize("data", [["a"] * N, [[1.0, 2.0], [3.0]], [{}] * N, [[0.0] * N, "x"],
-                                  [1 + 2j] * N])
-def test_values_that_are_not_numbers_are_refused(swab: ModelVersion, data: object) -> None:
+NOT_NUMBERS = "input data must be numbers (flat row-major, or nested like the shape)"
+
+
+@pytest.mark.parametrize(("data", "got"), [
+    (["a"] * N, "; got strings"), (["1.5"] * N, "; got strings"),
+    ([True] * N, "; got true/false"), ([1 + 2j] * N, "; got complex numbers"),
+    ([{}] * N, "; got dict {}"), ([None] * N, "; got NoneType None"),
+    ([10**400, "2.0"] + [0.0] * (N - 2), "; got str '2.0'"),
+    ([10**400, False] + [0.0] * (N - 2), "; got bool False"),
+    ([[1.0, 2.0], [3.0]], ""), ([[0.0] * N, "x"], "")])
+def test_values_that_are_not_numbers_are_refused(swab: ModelVersion, data: object,
+                                                 got: str) -> None:
+    # Numeric strings and booleans too: numpy would read them as numbers without a word.
     err = refused(window_from_values, "window", [1, 1, N], data, swab)
-    assert err.message == ("input data must be numbers (flat row-major, or nested like the "
-                           "shape)")
+    assert err.message == NOT_NUMBERS + got
 
 
 @pytest.mark.parametrize(("count", "shape"), [(47, [1, 2, N]), (49, [1, 2, N]), (0, [1, 1, N]),

@@ -43,6 +43,7 @@ class Protocol:
     description: str
     plan: str  # "shared" (one plan per regime) or "per_trial"
     tare_seconds: float
+    effects: Mapping[str, bool] = field(default_factory=dict)  # switched by the protocol
 
     def plan_seed(self, seed: int) -> int | None:
         """Return the plan seed of a benchmark made with ``seed`` (None: plan per trial).
@@ -60,7 +61,8 @@ class Protocol:
         import hashlib
 
         return {"name": self.name, "description": self.description, "plan": self.plan,
-                "tare_seconds": self.tare_seconds, "file": "physics/data/protocols.toml",
+                "tare_seconds": self.tare_seconds, "effects": dict(sorted(self.effects.items())),
+                "file": "physics/data/protocols.toml",
                 "file_sha256": hashlib.sha256(_protocols_text().encode()).hexdigest()}
 
 
@@ -92,7 +94,14 @@ def load_protocol(name: str) -> Protocol:
     tare = t.get("tare_seconds", 0.0)
     if not isinstance(tare, int | float) or tare < 0:
         raise ValueError(f"protocol {name!r}: tare_seconds {tare!r}, expected a number >= 0")
-    return Protocol(name, str(t.get("description", "")), plan, float(tare))
+    from physics.params import parse_effects
+
+    raw = t.get("effects", "")
+    if not isinstance(raw, str):
+        raise ValueError(f"protocol {name!r}: effects {raw!r}, expected a string like "
+                         "'+name,-name'")
+    return Protocol(name, str(t.get("description", "")), plan, float(tare),
+                    parse_effects(raw))
 
 
 @dataclass(frozen=True)
@@ -141,7 +150,7 @@ def regime_jobs(surface: str, tool: str, splits: tuple[tuple[str, int], ...], *,
             index = len(jobs)
             jobs.append(TrialJob(surface, tool, split, index,
                                  trial_seed(seed, surface, tool, index), fmt,
-                                 dict(overrides or {}), dict(effects or {}),
+                                 dict(overrides or {}), {**proto.effects, **(effects or {})},
                                  plan_seed, proto.tare_seconds, proto.name))
     return jobs
 

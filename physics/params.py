@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from physics.latent import Latent, LatentError, check_latents, couple, parse_latents
 from physics.trial import check_regime
 from signals.errors import TipforceError
 
@@ -102,6 +103,8 @@ class RegimeParams:
     specs: Mapping[str, ParamSpec]
     effects: Mapping[str, bool]
     overrides: Mapping[str, float] = field(default_factory=dict)
+    latents: Mapping[str, Latent] = field(default_factory=dict)
+    latent_values: Mapping[str, float] = field(default_factory=dict)  # ℓ of a drawn trial
 
     def __getitem__(self, key: str) -> float:
         try:
@@ -120,7 +123,9 @@ class RegimeParams:
         """Return a copy with every ``per_trial`` parameter drawn uniformly from its range.
 
         Parameters fixed with ``--set`` are not redrawn. Keys are drawn in sorted order so
-        the same seed gives the same trial whatever the file's layout.
+        the same seed gives the same trial whatever the file's layout. Then the enabled
+        latents (``physics/latent.py``) move the parameters they couple, after every
+        other draw: with them off, the trial is what it was without them.
         """
         specs = dict(self.specs)
         for key in sorted(specs):
@@ -128,7 +133,8 @@ class RegimeParams:
             if spec.per_trial and key not in self.overrides \
                     and spec.lo is not None and spec.hi is not None:
                 specs[key] = replace(spec, value=float(rng.uniform(spec.lo, spec.hi)))
-        return replace(self, specs=specs)
+        ell = couple(specs, self.latents, self.effects, self.overrides, rng)
+        return replace(self, specs=specs, latent_values=ell)
 
     def values(self) -> dict[str, float]:
         """Return ``{key: value}`` for the trial metadata."""
@@ -188,5 +194,10 @@ def load_regime(surface: str, tool: str, *, overrides: Mapping[str, float] | Non
         if name not in switches:
             raise ParameterError(_unknown("effect", name, switches))
         switches[name] = on
+    latents = parse_latents(doc.get("latent", {}))
+    try:
+        check_latents(latents, specs, switches)
+    except LatentError as exc:
+        raise ParameterError(str(exc)) from None
     return RegimeParams(surface=surface, tool=tool, specs=specs, effects=switches,
-                        overrides=overrides)
+                        overrides=overrides, latents=latents)

@@ -241,6 +241,8 @@ def simulate_parts(surface: str, tool: str, *, seed: int,
         "plan_seed": plan_seed,
         "ft_tare_seconds": float(tare_seconds),
     }
+    if p.latent_values:  # the hidden causes' draws ℓ ~ N(0, 1), for analysis only
+        meta["latent"] = dict(p.latent_values)
     return SimulationParts(trial=Trial(frame=frame, meta=meta), params=p, plan=plan,
                            contact=contact, arm=arm, wrench=wrench, path=path, passes=passes)
 

@@ -144,9 +144,10 @@ def _check_objects(values: np.ndarray) -> None:
     """Refuse data numpy did not read as numbers, naming what it holds instead."""
     if values.dtype.kind in _KIND_WORDS:
         raise InvalidError(f"{_NOT_NUMBERS}; got {_KIND_WORDS[values.dtype.kind]}")
-    # An object array: integers past int64 (checked for range below), or a mix.
+    # An object array: integers past int64 (checked for range below), JSON nulls (NaN: a
+    # missing sample, which the window check names), or a mix.
     for v in values.reshape(-1):
-        if isinstance(v, bool) or not isinstance(v, int | float):
+        if isinstance(v, bool) or not (v is None or isinstance(v, int | float)):
             raise InvalidError(f"{_NOT_NUMBERS}; got {type(v).__name__} {v!r:.40}")
 
 

@@ -9,9 +9,11 @@ Per sample, from the tip's normal force F and the load-distribution factor η:
     y     = LP_τ1[(1 − w)·G_c + w·LP_τ2[G_c]]      (fast lag + slow mechanical settling)
     ADC   = clip(round(y + noise), 0, adc_max)
 
-G0 = ``fsr.adc_per_newton`` at F0 = 1 N (the paper's 1 N ≈ 120 ADC). s(u) ∈ [−1, 1] is a
-normalised stop operator of width ``fsr.play_width``: rate-independent. The linear lags
-run through ``scipy.signal.lfilter``; the history loop (play, creep clock) is compiled.
+G0 = ``fsr.adc_per_newton`` at F0 = 1 N (the paper's 1 N ≈ 120 ADC); ``gain`` is the part's
+own repeatability times ``fsr.moisture`` (1 unless the ``latent_water`` latent moves it).
+s(u) ∈ [−1, 1] is a normalised stop operator of width ``fsr.play_width``: rate-independent.
+The linear lags run through ``scipy.signal.lfilter``; the history loop (play, creep clock)
+is compiled.
 Effect switches: ``fsr_hysteresis``, ``fsr_creep``, ``fsr_lag``, ``fsr_noise``,
 ``fsr_quantisation``; the seat and readout (off by default) in ``fsr_mount.py``.
 """
@@ -60,7 +62,7 @@ class FsrParams:
         return cls(
             adc_per_newton=p["fsr.adc_per_newton"],
             exponent=p["fsr.exponent"],
-            gain=p["fsr.gain"],
+            gain=p["fsr.gain"] * p["fsr.moisture"],
             hysteresis=p["fsr.hysteresis"] if p.enabled("fsr_hysteresis") else 0.0,
             play_width=p["fsr.play_width"],
             creep=p["fsr.creep"] if p.enabled("fsr_creep") else 0.0,

@@ -65,7 +65,8 @@ NOT_NUMBERS = "input data must be numbers (flat row-major, or nested like the sh
 @pytest.mark.parametrize(("data", "got"), [
     (["a"] * N, "; got strings"), (["1.5"] * N, "; got strings"),
     ([True] * N, "; got true/false"), ([1 + 2j] * N, "; got complex numbers"),
-    ([{}] * N, "; got dict {}"), ([None] * N, "; got NoneType None"),
+    ([{}] * N, "; got dict {}"), ([None, "x"] + [0.0] * (N - 2), "; got str 'x'"),
+    ([None, True] + [0.0] * (N - 2), "; got bool True"),
     ([10**400, "2.0"] + [0.0] * (N - 2), "; got str '2.0'"),
     ([10**400, False] + [0.0] * (N - 2), "; got bool False"),
     ([[1.0, 2.0], [3.0]], ""), ([[0.0] * N, "x"], "")])
@@ -97,6 +98,12 @@ def test_a_number_outside_fp32s_range_is_refused_not_an_internal_error(
     err = refused(window_from_values, "window", [1, 1, N], [0.0] * (N - 1) + [value], swab)
     assert err.message == "input 'window' has a value outside FP32's range (±3.4e38)"
     assert err.details == {"input": "window"}
+
+
+def test_json_nulls_are_missing_samples_for_the_window_check(swab: ModelVersion) -> None:
+    out = window_from_values("window", [1, 1, N], [None, 2**70] + [0.0] * (N - 2), swab)
+    assert np.isnan(out[0, 0, 0])
+    assert out[0, 0, 1] == np.float32(2**70)
 
 
 def test_nan_and_infinities_pass_on_to_the_window_check(swab: ModelVersion) -> None:

@@ -12,23 +12,22 @@ small warm requests run inline, others in the same thread pool the REST routes u
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 import time
 from collections.abc import Awaitable, Callable
 from contextvars import ContextVar
-from typing import Any, TypeVar
+from typing import Any
 
 import grpc
-from fastapi.security import HTTPAuthorizationCredentials
 from starlette.concurrency import run_in_threadpool
 from tritonclient.grpc import service_pb2 as pb
 from tritonclient.grpc import service_pb2_grpc as pb_grpc
 
 from app.budgets import Client
-from app.deps import admit, bearer_token, identify
-from app.errors import DATABASE_ERRORS, RateLimitedError, grpc_status_for
+from app.deps import admit, identify
+from app.errors import RateLimitedError
+from app.grpc.calls import address_of, credentials_of, rpc, token_of
 from app.grpc.messages import (
     index_message,
     infer_response,
@@ -36,91 +35,15 @@ from app.grpc.messages import (
     statistics_message,
     window_of,
 )
-from app.metrics import GRPC_LATENCY, GRPC_REQUESTS
+from app.metrics import GRPC_REQUESTS
 from app.serving import oip as core
 from app.serving.dataplane import Call, DataPlane
 from app.serving.infer import ContextChoice
 from app.serving.triton import config_message, model_config, repository_index
 from app.state import Services
-from app.streaming.coalesce import TRAFFIC
-from registry.errors import AuthenticationError, RegistryError
 from registry.services import Scope
 
 log = logging.getLogger(__name__)
-Req = TypeVar("Req")
-Resp = TypeVar("Resp")
-Handler = Callable[[Any, Req, grpc.aio.ServicerContext], Awaitable[Resp]]
-
-
-def rpc(fn: Handler[Req, Resp]) -> Handler[Req, Resp]:
-    """Count and time a call, and turn typed errors into gRPC status codes (one place)."""
-    method = fn.__name__
-
-    @functools.wraps(fn)
-    async def wrapper(self: Any, request: Req, context: grpc.aio.ServicerContext) -> Resp:
-        start = time.perf_counter()
-        code = "OK"
-        held: Client | None = None
-        try:
-            with TRAFFIC.serving():  # no stream read coalescing while a call runs
-                held = await self.charge(context, hold=True)
-                return await fn(self, request, context)
-        except RegistryError as exc:
-            code = grpc_status_for(exc.code)
-            if code == "INTERNAL":
-                log.error("gRPC %s failed: [%s] %s", method, exc.code, exc.message)
-            await context.abort(grpc.StatusCode[code], exc.message)
-            raise  # abort raises; this line only satisfies the type checker
-        except DATABASE_ERRORS as exc:
-            code = "UNAVAILABLE"
-            log.warning("database error on gRPC %s: %s", method, type(exc).__name__)
-            await context.abort(grpc.StatusCode.UNAVAILABLE,
-                                "the database is unreachable or busy; retry shortly")
-            raise
-        except grpc.aio.AbortError:
-            raise
-        except Exception:
-            # A bug of ours: its text stays in the server log, the client gets no internals.
-            code = "INTERNAL"
-            log.exception("gRPC %s failed", method)
-            await context.abort(grpc.StatusCode.INTERNAL, "internal error; see the server log")
-            raise
-        finally:
-            if held is not None:
-                self.services.budgets.in_flight.release(held)
-            GRPC_REQUESTS.labels(method, code).inc()
-            GRPC_LATENCY.labels(method).observe(time.perf_counter() - start)
-
-    return wrapper
-
-
-def credentials_of(metadata: Any) -> HTTPAuthorizationCredentials | None:
-    """Return the bearer key in the call's ``authorization`` metadata, if any."""
-    for key, value in metadata or ():
-        if key.lower() != "authorization":
-            continue
-        text = value.decode() if isinstance(value, bytes) else str(value)
-        scheme, _, token = text.strip().partition(" ")
-        if scheme.lower() != "bearer" or not token.strip():
-            raise AuthenticationError("the authorization metadata must be "
-                                      "'Bearer tfk_…'")
-        return HTTPAuthorizationCredentials(scheme="Bearer", credentials=token.strip())
-    return None
-
-
-def address_of(context: grpc.aio.ServicerContext) -> str:
-    """Return the peer's address as REST sees it (``ipv4:127.0.0.1:53412`` → ``127.0.0.1``)."""
-    peer = str(context.peer() or "unknown")
-    _, _, rest = peer.partition(":")  # "ipv4:" / "ipv6:" / "unix:"
-    host = rest.rsplit(":", 1)[0] if rest.count(":") and not rest.endswith("]") else rest
-    return host.strip("[]") or peer
-
-
-def _token_of(context: grpc.aio.ServicerContext) -> str | None:
-    for key, value in context.invocation_metadata() or ():
-        if key.lower() == "authorization":
-            return bearer_token(value.decode() if isinstance(value, bytes) else str(value))
-    return None
 
 
 #: The client the current call was charged to (each gRPC call runs in its own task).
@@ -138,7 +61,7 @@ class InferenceServicer(pb_grpc.GRPCInferenceServiceServicer):  # type: ignore[m
         """Charge the call to its client (verified key, else address), as REST charges:
         one budget per client over REST, gRPC and streams (raise RateLimitedError); with
         ``hold``, count it in flight too and return the client to release."""
-        client = await identify(self.services, _token_of(context), address_of(context))
+        client = await identify(self.services, token_of(context), address_of(context))
         _CLIENT.set(client)
         self.services.budgets.charge(client)
         if not hold:

@@ -100,7 +100,7 @@ def test_rest_grpc_and_unimplemented_grpc_calls_share_one_budget(
     ("ipv4:127.0.0.1:53412", "127.0.0.1"), ("ipv6:[::1]:5000", "::1"),
     ("unix:/tmp/grpc.sock", "/tmp/grpc.sock")])
 def test_grpc_peers_are_the_addresses_rest_sees(peer: str, address: str) -> None:
-    from app.grpc.server import address_of
+    from app.grpc.calls import address_of
 
     class Context:
         def peer(self) -> str:

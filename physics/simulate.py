@@ -127,7 +127,9 @@ def joint_path(t: np.ndarray, q: np.ndarray, p: RegimeParams, *,
     rotation = flange[:, :3, :3].copy()
     flange_pos = flange[:, :3, 3] - surface_offset(p)
     axis = -rotation[:, :, 2]  # tool axis u, from tip to flange
-    tip = flange_pos - p["tool.stem_length"] * axis
+    # Where the tip really is: the swab may sit off the tool model's length in the gripper
+    # (grip_placement; 0 by default, and x + 0.0 is x to the bit).
+    tip = flange_pos - (p["tool.stem_length"] + p["tool.grip_offset"]) * axis
     velocity = np.gradient(tip, dt, axis=0)
     accel = np.gradient(np.gradient(flange_pos, dt, axis=0), dt, axis=0)
     tilt = np.arccos(np.clip(axis[:, 2], -1.0, 1.0))

@@ -19,7 +19,8 @@ NOISE_EFFECTS = ("fsr_noise", "ft_noise")
 #: Switches that act in the FSR stage only (the contact chain does not see them).
 FSR_STAGE = frozenset({"fsr_hysteresis", "fsr_creep", "fsr_lag", "fsr_noise",
                        "fsr_quantisation", "sponge_friction", "fsr_play", "fsr_turn_on",
-                       "fsr_drift", "fsr_saturation", "sponge_loss", "sponge_yield"})
+                       "fsr_drift", "fsr_saturation", "sponge_loss", "sponge_yield",
+                       "fsr_drying"})
 
 
 def replay(trial: Trial, *, effects: str | None, overrides: Mapping[str, float],

@@ -15,7 +15,9 @@ s(u) ∈ [−1, 1] is a normalised stop operator of width ``fsr.play_width``: ra
 The linear lags run through ``scipy.signal.lfilter``; the history loop (play, creep clock)
 is compiled.
 Effect switches: ``fsr_hysteresis``, ``fsr_creep``, ``fsr_lag``, ``fsr_noise``,
-``fsr_quantisation``; the seat and readout (off by default) in ``fsr_mount.py``.
+``fsr_quantisation``; ``fsr_drying`` (off by default: the sensitivity falls as the trial
+squeezes the sponge's water out, ``drying``); the seat and readout (off by default) in
+``fsr_mount.py``.
 """
 
 from __future__ import annotations
@@ -153,4 +155,20 @@ def fsr_adc(*, t: F64, contact: ContactResult, params: RegimeParams,
     load = np.asarray(contact.normal) * np.asarray(contact.load_distribution)
     # The seat's and foam's switches, all off by default.
     load = load_effects(load, dt, params, indentation)
-    return read_adc(reading_effects(conductance(load, dt, fsr), t, params), fsr, rng)
+    reading = conductance(load, dt, fsr)
+    if params.enabled("fsr_drying"):
+        reading = reading * drying(np.asarray(contact.normal), dt, params)
+    return read_adc(reading_effects(reading, t, params), fsr, rng)
+
+
+def drying(normal: F64, dt: float, params: RegimeParams) -> F64:
+    """Return the FSR's sensitivity factor 1 − dry_loss · b(t) as the sponge is squeezed.
+
+    b is the squeezed-out share of the sponge's water buffer, the chain's own law
+    db = (1 − b)·F·dt / dose (``physics.contact.sponge``), solved in closed form on the
+    tip's normal force: b = 1 − exp(−∫F dt / dose). It only grows within a trial, so the
+    factor depends on the trial's whole loading history, not on its last window.
+    """
+    dose = np.cumsum(np.maximum(normal, 0.0)) * dt
+    b = 1.0 - np.exp(-dose / params["sponge.squeeze_dose"])
+    return np.asarray(1.0 - params["fsr.dry_loss"] * b)

@@ -44,7 +44,8 @@ def _check(n: int, rotation: np.ndarray, accel: np.ndarray | None = None) -> Non
 
 def _tip_lever(contact: ContactResult, rotation: F64, params: RegimeParams) -> F64:
     """Return the flange → deflected tip vector in S, (N, 3)."""
-    return np.asarray(rotation[:, :, 2] * params["tool.stem_length"] + contact.stem_deflection)
+    length = params["tool.stem_length"] + params["tool.grip_offset"]  # as in joint_path
+    return np.asarray(rotation[:, :, 2] * length + contact.stem_deflection)
 
 
 def true_tip_wrench_at_flange(kin: TipKinematics, contact: ContactResult, rotation: F64,

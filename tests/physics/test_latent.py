@@ -14,7 +14,7 @@ from physics.latent import Latent, check_latents
 from physics.params import ParameterError, RegimeParams, load_regime
 from physics.sensors.fsr import FsrParams, conductance
 
-LATENTS = {"latent_water": True, "session_wear": True}
+LATENTS = {"latent_water": True, "session_wear": True, "grip_placement": True}
 N = 1500
 
 
@@ -39,12 +39,13 @@ def test_the_latents_are_off_by_default_and_then_draw_nothing(off: list[RegimePa
         assert drawn.latent_values == {}
         assert drawn.values() == bare.draw(np.random.default_rng(i)).values()
     assert {d["fsr.moisture"] for d in off} == {1.0}
+    assert {d["tool.grip_offset"] for d in off} == {0.0}
 
 
 @pytest.mark.parametrize(("latent", "key", "sign"), [
     ("water", "sponge.k1", -1), ("water", "fsr.moisture", 1), ("water", "sponge.relax_slow", 1),
     ("water", "sponge.squeeze_dose", 1), ("wear", "sponge.k1", -1),
-    ("wear", "sponge.hysteresis", 1), ("wear", "fsr.creep", 1)])
+    ("wear", "sponge.hysteresis", 1), ("wear", "fsr.creep", 1), ("grip", "tool.grip_offset", 1)])
 def test_a_latent_moves_its_parameters_in_its_direction(on: list[RegimeParams], latent: str,
                                                         key: str, sign: int) -> None:
     rho = load_regime("wood", "standard").latents[latent].couplings[key]
@@ -54,7 +55,8 @@ def test_a_latent_moves_its_parameters_in_its_direction(on: list[RegimeParams], 
     assert r == pytest.approx(6 / np.pi * np.arcsin(rho / 2), abs=0.06)
 
 
-@pytest.mark.parametrize("key", ["sponge.k1", "sponge.relax_slow", "fsr.moisture", "fsr.creep"])
+@pytest.mark.parametrize("key", ["sponge.k1", "sponge.relax_slow", "fsr.moisture", "fsr.creep",
+                                 "tool.grip_offset"])
 def test_every_coupled_parameter_keeps_its_range_and_a_uniform_marginal(
         on: list[RegimeParams], key: str) -> None:
     spec = load_regime("wood", "standard").specs[key]
@@ -113,13 +115,14 @@ def test_a_correlation_beyond_one_is_refused() -> None:
 
 def test_the_paper_latent_protocol_switches_them_on_and_the_user_can_switch_them_off() -> None:
     proto = load_protocol("paper-latent")
-    assert proto.effects == LATENTS
-    assert proto.record()["effects"] == LATENTS
+    wanted = {**LATENTS, "fsr_drying": True}
+    assert proto.effects == wanted
+    assert proto.record()["effects"] == wanted
     assert load_protocol("paper").effects == {}
     jobs = benchmark_jobs(protocol="paper-latent")
-    assert all(j.effects == LATENTS for j in jobs)
+    assert all(j.effects == wanted for j in jobs)
     off = benchmark_jobs(protocol="paper-latent", effects={"latent_water": False})
-    assert all(j.effects == {"latent_water": False, "session_wear": True} for j in off)
+    assert all(j.effects == {**wanted, "latent_water": False} for j in off)
 
 
 def test_an_unknown_effect_in_a_protocol_is_still_refused_when_simulating() -> None:
@@ -143,3 +146,40 @@ def test_a_wetter_sponge_reads_higher_on_the_fsr_per_newton_in_simulated_trials(
         per_newton.append(float(np.median(f["fsr"] / f["gt_fn"])))
     assert spearmanr(water, per_newton)[0] > 0.5
     assert "latent" not in simulate_trial("wood", "standard", seed=0, overrides=short).meta
+
+
+def test_a_swab_further_out_in_the_gripper_presses_harder_on_the_same_path() -> None:
+    # grip_placement's signature under the paper protocol's shared plan: the flange path is
+    # the same in every trial, so the tip's extra length is extra depth and extra force.
+    from physics.benchmark import load_protocol
+    from physics.interfaces import PHASES
+    from physics.simulate import simulate_trial
+
+    plan_seed = load_protocol("paper").plan_seed(0)
+    offset, force = [], []
+    for seed in range(8):
+        trial = simulate_trial("wood", "standard", seed=seed, plan_seed=plan_seed,
+                               effects={"grip_placement": True}, tare_seconds=0.1)
+        sliding = trial.frame["gt_phase"] == PHASES.index("sliding")
+        offset.append(trial.meta["params"]["tool.grip_offset"])
+        force.append(float(trial.frame.loc[sliding, "gt_fn"].median()))
+    assert spearmanr(offset, force)[0] > 0.8
+    assert max(force) - min(force) > 0.5  # N: ±1 mm of grip is about ±1 N here
+
+
+def test_the_fsr_reads_less_as_the_trial_squeezes_the_sponge_and_only_then() -> None:
+    # fsr_drying's signature: under a constant load the sensitivity falls with the load
+    # the trial has put through the sponge so far (never back), by dry_loss at most;
+    # with no load nothing is squeezed, and with the switch off the reading is untouched.
+    from physics.sensors.fsr import drying
+
+    p = load_regime("wood", "standard", effects={"fsr_drying": True})
+    dt, dose, loss = 1 / 300, p["sponge.squeeze_dose"], p["fsr.dry_loss"]
+    held = np.full(3000, 3.0)  # 10 s at 3 N
+    f = drying(held, dt, p)
+    assert np.all(np.diff(f) < 0)
+    assert f[-1] == pytest.approx(1.0 - loss * (1.0 - np.exp(-30.0 / dose)), rel=1e-3)
+    released = drying(np.concatenate([held, np.zeros(3000)]), dt, p)
+    assert np.all(released[3000:] == released[2999])  # unloaded: it does not recover
+    assert np.all(drying(np.zeros(100), dt, p) == 1.0)
+    assert not load_regime("wood", "standard").enabled("fsr_drying")

@@ -8,7 +8,8 @@ regressor (gradient-boosted trees, scikit-learn's HistGradientBoostingRegressor,
 settings) on three views of each sample of the baseline regime and score it on the
 validation trials:
 
-* ``window``: the 24 inputs now and 33, 66 and 99 samples ago (what a T = 100 window spans);
+* ``window``: the 24 inputs now and 33, 66 and 99 samples ago, and each input's mean and
+  standard deviation over the last 100 samples (what a T = 100 window holds, summarised);
 * ``+ history``: the window and causal exponential averages of every input with time
   constants 1, 3 and 10 s, and the time since the trial started (what memory can add);
 * ``+ oracle``: the window and the trial's hidden draws (metadata: sponge stiffness,
@@ -29,6 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from scipy.signal import lfilter
 from sklearn.ensemble import HistGradientBoostingRegressor
 
@@ -53,7 +55,9 @@ def _ema(x: np.ndarray, tau: float) -> np.ndarray:
 def _views(trial: Trial) -> dict[str, np.ndarray]:
     x = trial.frame.loc[:, list(FEATURES)].to_numpy(dtype=np.float64)
     n = x.shape[0]
-    window = np.hstack([x[START - lag: n - lag] for lag in TAPS])
+    frame = pd.DataFrame(x).rolling(TAPS[-1] + 1, min_periods=1)  # the T = 100 window
+    summary = [frame.mean().to_numpy()[START:], frame.std().fillna(0.0).to_numpy()[START:]]
+    window = np.hstack([*(x[START - lag: n - lag] for lag in TAPS), *summary])
     hist = [_ema(x, tau)[START:] for tau in TAUS]
     t = (np.arange(START, n) / RATE)[:, None]
     params = trial.meta.get("params", {})

@@ -123,11 +123,9 @@ def window_from_values(name: str, shape: Sequence[int], data: Any,
         raise InvalidError(_NOT_NUMBERS) from exc
     if values.dtype.kind not in "iuf":
         _check_objects(values)
-    try:
+    try:  # numbers, or (checked above) an object array of ints, floats and nulls only
         with np.errstate(over="raise"):
             flat = values.astype(np.float32).reshape(-1)
-    except (ValueError, TypeError) as exc:
-        raise InvalidError(_NOT_NUMBERS) from exc
     except (OverflowError, FloatingPointError) as exc:  # past float64's range, or FP32's
         raise _out_of_range(name) from exc
     if flat.size != expected:

@@ -63,7 +63,7 @@ def test_ragged_json_samples_are_a_bad_width_error_asking_for_equal_rows() -> No
 def test_no_samples_at_all_are_a_bad_width_error() -> None:
     err = _frame_error(samples=[])
     assert err.code == "bad_width"
-    assert "samples must be a list of rows" in err.message
+    assert err.message == "samples must be a list of rows"
 
 
 @pytest.mark.parametrize(("n", "width", "labels"), [(2, 3, 3), (2, 3, 1), (3, 2, 2), (1, 1, 0)])

@@ -104,7 +104,7 @@ def test_the_label_flag_on_a_zero_width_frame_is_a_bad_width_error(rows: int) ->
     with pytest.raises(FrameError) as err:
         decode_binary(frame_header(flags=1, width=0, rows=rows, seq=12))
     assert (err.value.code, err.value.seq) == ("bad_width", 12)
-    assert "FSR flag needs at least one column" in err.value.message
+    assert err.value.message == "the FSR flag needs at least one column"
 
 
 @pytest.mark.parametrize("flags", [2, 3, 0x80, 0xFF])

@@ -71,19 +71,26 @@ def test_an_import_onto_a_retired_context_is_refused_and_writes_nothing(
     v = make_version(db, store)
     make_context(db, v, "steel", "soft", z=(1.0, 0.0, 0.0, 0.0))
     make_context(db, v, "wood", "hard", z=(2.0, 0.0, 0.0, 0.0))
+    make_context(db, v, "composite", "hard", z=(3.0, 0.0, 0.0, 0.0))
     doc = parse_export(_export(db, v))
     with db.write() as s:
-        wood = next(c for c in list_contexts(session=s) if c.surface == "wood")
-        retire_context(session=s, context_id=wood.id, retired_by="ops")
+        gone = [c for c in list_contexts(session=s) if c.tool == "hard"]
+        for c in gone:
+            retire_context(session=s, context_id=c.id, retired_by="ops")
+    keys = [c.context_key for c in sorted(gone, key=lambda c: c.surface)]
     with db.write() as s, pytest.raises(ConflictError) as err:
         import_contexts(session=s, document=doc, created_by="ann")
     assert err.value.code == "conflict"  # 409 (app/errors.py)
-    assert "1 of these contexts are retired in tipforce-lstm@1: " in str(err.value)
-    assert err.value.details["retired"] == [wood.context_key]
+    assert err.value.message == (
+        f"2 of these contexts are retired in tipforce-lstm@1: {keys[0]}, {keys[1]}; importing "
+        "would serve them again. Import with revive (--revive) to do that, or leave them out "
+        "(--context)")
+    assert err.value.details["retired"] == keys
     with db.read() as s:  # the active one was not touched either
         after = {c.surface: (c.status, c.current_revision) for c in
                  list_contexts(session=s, include_retired=True)}
-    assert after == {"steel": ("active", 1), "wood": ("retired", 1)}
+    assert after == {"steel": ("active", 1), "wood": ("retired", 1),
+                     "composite": ("retired", 1)}
 
 
 def test_a_context_retired_in_the_document_is_imported_retired(

@@ -100,6 +100,17 @@ def test_a_number_outside_fp32s_range_is_refused_not_an_internal_error(
     assert err.details == {"input": "window"}
 
 
+def test_nested_data_of_mixed_python_numbers_is_checked_value_by_value(
+        swab: ModelVersion) -> None:
+    # An object array (a null or an int past int64 among floats) nested like the shape: each
+    # value is checked, not each row.
+    ok = window_from_values("window", [1, 2, N], [[[None] + [1.0] * (N - 1), [2**70] * N]], swab)
+    assert np.isnan(ok[0, 0, 0])
+    assert ok[0, 1, 0] == np.float32(2**70)
+    err = refused(window_from_values, "window", [1, 2, N], [[[10**400] * N, [0.0] * N]], swab)
+    assert err.message == "input 'window' has a value outside FP32's range (±3.4e38)"
+
+
 def test_json_nulls_are_missing_samples_for_the_window_check(swab: ModelVersion) -> None:
     out = window_from_values("window", [1, 1, N], [None, 2**70] + [0.0] * (N - 2), swab)
     assert np.isnan(out[0, 0, 0])

@@ -2,26 +2,10 @@
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any
-
 import pytest
 
-from signals.schema import (
-    SchemaError,
-    SignalSchema,
-    format_key,
-    parse_key,
-)
+from signals.schema import SchemaError, format_key, parse_key
 from tests.signals.builders import RIG
-
-U, V, W = RIG.channels
-FORCE = RIG.label
-
-
-def make(**changes: Any) -> SignalSchema:
-    """Return RIG with the given fields replaced (validated again)."""
-    return dataclasses.replace(RIG, **changes)
 
 
 def test_context_in_schema_label_order() -> None:

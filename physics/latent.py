@@ -30,14 +30,28 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.special import ndtr, ndtri
 
-if TYPE_CHECKING:
-    from physics.params import ParamSpec
+
+class Spec(Protocol):
+    """What a latent reads of a parameter (``physics.params.ParamSpec`` has it; this module
+    does not import that one, which imports this)."""
+
+    @property
+    def value(self) -> float: ...
+
+    @property
+    def lo(self) -> float | None: ...
+
+    @property
+    def hi(self) -> float | None: ...
+
+    @property
+    def per_trial(self) -> bool: ...
 
 #: Keeps Φ⁻¹(u) finite at a draw exactly on the range's end.
 _EDGE = 1e-12
@@ -74,7 +88,7 @@ def parse_latents(tables: Mapping[str, Any]) -> dict[str, Latent]:
     return {name: Latent.parse(name, raw) for name, raw in sorted(tables.items())}
 
 
-def check_latents(latents: Mapping[str, Latent], specs: Mapping[str, ParamSpec],
+def check_latents(latents: Mapping[str, Latent], specs: Mapping[str, Spec],
                   effects: Mapping[str, bool]) -> None:
     """Refuse a latent that names an unknown switch or parameter, or overfills a parameter.
 
@@ -101,25 +115,26 @@ def check_latents(latents: Mapping[str, Latent], specs: Mapping[str, ParamSpec],
         raise LatentError(f"latent correlations overfill {worst}; they must sum to ≤ 1")
 
 
-def couple(specs: dict[str, ParamSpec], latents: Mapping[str, Latent],
+def couple(specs: Mapping[str, Spec], latents: Mapping[str, Latent],
            effects: Mapping[str, bool], fixed: Mapping[str, float],
-           rng: np.random.Generator) -> dict[str, float]:
-    """Move the coupled parameters of ``specs`` in place; return each enabled latent's ℓ.
+           rng: np.random.Generator) -> tuple[dict[str, float], dict[str, float]]:
+    """Return the coupled parameters' new values and each enabled latent's ℓ.
 
     ``fixed`` (``--set``) parameters are not moved. Nothing is drawn when no latent is on.
     """
     on = [lat for _, lat in sorted(latents.items()) if effects.get(lat.effect, False)]
     if not on:
-        return {}
+        return {}, {}
     ell = {lat.name: float(rng.standard_normal()) for lat in on}
     weights: dict[str, list[tuple[float, float]]] = {}
     for lat in on:
         for key, rho in lat.couplings.items():
             if key not in fixed:
                 weights.setdefault(key, []).append((rho, ell[lat.name]))
+    moved: dict[str, float] = {}
     for key in sorted(weights):
         spec = specs[key]
-        lo, hi = float(spec.lo), float(spec.hi)  # type: ignore[arg-type]  # checked on load
+        lo, hi = float(spec.lo or 0.0), float(spec.hi or 0.0)  # both set: checked on load
         if spec.per_trial and hi > lo:
             u = min(max((spec.value - lo) / (hi - lo), _EDGE), 1.0 - _EDGE)
             own = float(ndtri(u))
@@ -128,5 +143,5 @@ def couple(specs: dict[str, ParamSpec], latents: Mapping[str, Latent],
         shared = sum(rho * e for rho, e in weights[key])
         rest = max(0.0, 1.0 - sum(rho * rho for rho, _ in weights[key]))
         x = shared + math.sqrt(rest) * own
-        specs[key] = replace(spec, value=lo + float(ndtr(x)) * (hi - lo))
-    return ell
+        moved[key] = lo + float(ndtr(x)) * (hi - lo)
+    return moved, ell

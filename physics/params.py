@@ -133,7 +133,9 @@ class RegimeParams:
             if spec.per_trial and key not in self.overrides \
                     and spec.lo is not None and spec.hi is not None:
                 specs[key] = replace(spec, value=float(rng.uniform(spec.lo, spec.hi)))
-        ell = couple(specs, self.latents, self.effects, self.overrides, rng)
+        moved, ell = couple(specs, self.latents, self.effects, self.overrides, rng)
+        for key, value in moved.items():
+            specs[key] = replace(specs[key], value=value)
         return replace(self, specs=specs, latent_values=ell)
 
     def values(self) -> dict[str, float]:

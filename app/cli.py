@@ -24,6 +24,7 @@ COMMAND_OWNERS = (
     "physics.cli",  # simulate, plot
     "physics.discrepancy.cli",  # diagnose
     "training.cli",  # train, reproduce, export
+    "training.calibrate.cli",  # calibrate
     "registry.cli",  # models, contexts, db
     "app.commands",  # serve, demo, worker, keys, stream
     "robotio.cli",  # import rosbag|rtde, robot stream

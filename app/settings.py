@@ -32,6 +32,13 @@ class Settings(BaseSettings):
     data_dir: Path = Field(default_factory=default_data_dir,
                            description="Artifacts, uploads, model cache and the SQLite file.")
     database_url: str = Field(default="", description="SQLAlchemy URL; empty: SQLite in data_dir.")
+    # Where `tipforce calibrate` folders are read from (the dashboard's calibrations page);
+    # unset: <data_dir>/calibrations.
+    calibrations_dir: Path = Field(
+        default_factory=lambda data: Path(data.get("data_dir") or default_data_dir())
+        / "calibrations",
+        description="Calibration folders (each with a report.json); unset: "
+                    "data_dir/calibrations.")
     # Reads (inference, listing) may be open on a lab network; writes always need a key.
     read_requires_key: bool = False
     # Job execution: threads in the server, or procrastinate workers on PostgreSQL.

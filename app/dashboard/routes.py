@@ -1,4 +1,4 @@
-"""``/dashboard``: the context bank, models, jobs and live streams, rendered on the server.
+"""``/dashboard``: the context bank, models, jobs, live streams and calibration reports.
 
 Every asset ships with the package: the templates and CSS/JS here, and plotly's own
 bundled ``plotly.min.js`` from the ``plotly`` pip package (no CDN).
@@ -17,7 +17,7 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Redirect
 from fastapi.security import HTTPAuthorizationCredentials
 from fastapi.templating import Jinja2Templates
 
-from app.dashboard import data
+from app.dashboard import calibrations, data
 from app.deps import Credentials, Principal, RegistryDep, ServicesDep, authorise_async
 from app.streaming.hub import hub_of
 from registry.errors import AuthenticationError, NotFoundError, PermissionDeniedError
@@ -124,6 +124,35 @@ def live(request: Request, who: PageAccess) -> HTMLResponse:
     if who is None:
         return _sign_in(request)
     return templates.TemplateResponse(request, "live.html", {"page": "live"})
+
+
+@router.get("/calibrations", response_class=HTMLResponse, name="dashboard_calibrations")
+def calibration_list(request: Request, services: ServicesDep, who: PageAccess) -> HTMLResponse:
+    """Render the calibration folders of TIPFORCE_CALIBRATIONS_DIR, newest first."""
+    if who is None:
+        return _sign_in(request)
+    root = services.settings.calibrations_dir
+    return templates.TemplateResponse(request, "calibrations.html", {
+        "calibrations": calibrations.list_calibrations(root), "root": root,
+        "page": "calibrations"})
+
+
+@router.get("/calibrations/{name}", response_class=HTMLResponse, name="dashboard_calibration")
+def calibration(request: Request, name: str, services: ServicesDep,
+                who: PageAccess) -> HTMLResponse:
+    """Render one calibration's report (404 for a name that is not a folder there)."""
+    if who is None:
+        return _sign_in(request)
+    cal = calibrations.find(services.settings.calibrations_dir, name)
+    return templates.TemplateResponse(request, "calibration.html", {
+        "cal": cal, "baseline": calibrations.BASELINE, "page": "calibrations"})
+
+
+@router.get("/calibrations/{name}/heldout_trial.png", name="dashboard_calibration_plot")
+def calibration_plot(name: str, services: ServicesDep, _: ApiAccess) -> FileResponse:
+    """Serve a calibration's held-out plot: only that file, inside that folder."""
+    path = calibrations.plot_path(services.settings.calibrations_dir, name)
+    return FileResponse(path, media_type="image/png")
 
 
 @router.get("/api/streams", name="dashboard_streams")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from physics.discrepancy.diagnose import Diagnosis
+from physics.discrepancy.diagnose import Diagnosis, Finding
 
 SCHEMA = "tipforce.diagnosis/1"
 
@@ -33,11 +33,7 @@ def to_report(d: Diagnosis) -> dict[str, Any]:
                           "t_end": _num(s.t_end), "phase": s.phase, "share": _num(s.share, 4)}
                          for s in d.segments],
         },
-        "missing_physics": [{"effect": f.effect, "model": f.model,
-                             "parameters": {k: _num(v) for k, v in f.parameters.items()},
-                             "evidence": f.evidence, "confidence": _num(f.confidence, 3),
-                             "decided_by": f.decided_by}
-                            for f in d.findings],
+        "missing_physics": [finding_entry(f) for f in d.findings],
         "fit": {"channel": prob.measured, "holdout_rmse_before": _num(d.holdout_before),
                 "holdout_rmse_after": _num(d.holdout_after)},
         **({"simulator_patch": d.patch} if d.patch is not None else {}),
@@ -47,6 +43,14 @@ def to_report(d: Diagnosis) -> dict[str, Any]:
         "scoring": scoring(d),
         **({"model": model_section(d)} if prob.nominal_kind == "lumped" and prob.spec else {}),
     }
+
+
+def finding_entry(f: Finding) -> dict[str, Any]:
+    """Return one named effect as REPORT.json's ``missing_physics`` lists it."""
+    return {"effect": f.effect, "model": f.model,
+            "parameters": {k: _num(v) for k, v in f.parameters.items()},
+            "evidence": f.evidence, "confidence": _num(f.confidence, 3),
+            "decided_by": f.decided_by}
 
 
 def scoring(d: Diagnosis) -> list[dict[str, Any]]:

@@ -71,7 +71,9 @@ def robot_streaming(url: str, senv: Any, seconds: float) -> Iterator[None]:
 
 
 def check_dashboard(url: str, senv: Any, out: Path) -> list[Path]:
-    """Open the bank, find nine cells, open a cell's history, watch a live stream; save PNGs."""
+    """Open the bank, find nine cells, open a cell's history, watch a live stream; save PNGs.
+
+    Last, open the calibrations page (it must render with no calibration folders)."""
     shots = [out / "dashboard.png", out / "dashboard_context.png", out / "dashboard_live.png"]
     with browser_page() as page:
         page.goto(f"{url}/dashboard")
@@ -92,6 +94,8 @@ def check_dashboard(url: str, senv: Any, out: Path) -> list[Path]:
             page.wait_for_function(
                 "document.getElementById('live').data[0].x.length > 100", timeout=15000)
             page.screenshot(path=str(shots[2]), full_page=True)
+        page.goto(f"{url}/dashboard/calibrations")  # renders (no calibration folders here)
+        assert page.locator('[data-testid="calibrations"]').count() == 1
     return shots
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy.signal import lfilter
 
 from physics.benchmark import load_protocol
 from physics.simulate import simulate_trial
@@ -41,11 +42,10 @@ CONCEALED = tuple(TRUTH)
 
 
 def _lowpass(y: F64, tau: float, dt: float) -> F64:
-    e, acc, out = float(np.exp(-dt / tau)), float(y[0]), np.empty_like(y)
-    for i, v in enumerate(y):
-        acc = e * acc + (1 - e) * v
-        out[i] = acc
-    return out
+    """Return y through a first-order lag starting at rest at y[0] (scipy's IIR filter)."""
+    e = float(np.exp(-dt / tau))
+    out, _ = lfilter([1.0 - e], [1.0, -e], y, zi=[e * float(y[0])])
+    return np.asarray(out)
 
 
 def _lagged(frame: pd.DataFrame) -> pd.DataFrame:

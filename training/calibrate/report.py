@@ -90,16 +90,17 @@ def plot_trial(path: Any, trial: Trial, rows: Sequence[Any], index: int = 0) -> 
     import matplotlib.pyplot as plt
 
     t = trial.frame["t"].to_numpy(np.float64)
-    fig, ax = plt.subplots(figsize=(10, 4.2))
+    fig, ax = plt.subplots(figsize=(10, 4.8))
     ax.plot(t, trial.frame["fsr"].to_numpy(np.float64), color="black", lw=1.6,
             label="recorded FSR")
     for r in rows:
-        ax.plot(t, r.predictions[index], lw=0.9, alpha=0.85,
-                label=f"{r.name} ({r.per_trial[index]:.1f} ADC)")
+        if r.name in REQUIRED:  # the other rows are in the table; five lines stay readable
+            ax.plot(t, r.predictions[index], lw=0.9, alpha=0.85,
+                    label=f"{r.name} ({r.per_trial[index]:.1f} ADC)")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("FSR [ADC]")
     ax.set_title(f"held-out real trial {trial.meta.get('trial_id', index)}")
-    ax.legend(fontsize=7, ncol=2, loc="upper right")
+    ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.14))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -96,23 +96,12 @@ def _fit(rt: Runtime, parts: Sequence[Support]) -> tuple[F64, tuple[F64, float] 
 
 def fitted_on(rt: Runtime, trials: Sequence[Trial], real: Sequence[Trial] = (), *,
               what: str = "calibrated") -> Context:
-    """Fit z + readout on simulated trials (and real ones, each trial weighted alike).
-
-    ``info["cv_rmse"]``, out of sample on the real support trials: fitted on the simulated
-    trials alone, the RMSE on all of them; with them, leave one real trial out at a time.
-    """
-    sim, reals = _parts(rt, trials), _parts(rt, real)
-    z, readout = _fit(rt, sim + reals)
+    """Fit z + readout on simulated trials (and real ones, each trial weighted alike)."""
+    z, readout = _fit(rt, _parts(rt, trials) + _parts(rt, real))
     note = f"z + readout fitted on {len(trials)} {what} simulated trials"
-    if not real:
-        return Context(z, readout, note=note)
-    errs = []
-    for i in range(len(reals)):
-        zi, ri = _fit(rt, sim + reals[:i] + reals[i + 1:])
-        errs.append(reals[i].y_adc - rt.head.predict(reals[i].features, zi, ri))
-    cv = float(np.sqrt(np.mean(np.concatenate(errs) ** 2)))
-    return Context(z, readout, note=note + f" and the {len(real)} real support trials",
-                   info={"cv_rmse": cv})
+    if real:
+        note += f" and the {len(real)} real support trials"
+    return Context(z, readout, note=note)
 
 
 def score(name: str, rt: Runtime, ctx: Context, test: Sequence[Trial], *, started: float
@@ -129,22 +118,16 @@ def score(name: str, rt: Runtime, ctx: Context, test: Sequence[Trial], *, starte
 
 @dataclass
 class Trained:
-    """A backbone trained here: its runtime, the torch model and its normalisation."""
+    """A backbone trained here: its runtime and how the training went."""
 
     runtime: Runtime
     info: dict[str, Any]
-    model: Any
-    norm: Any
 
 
 def train_backbone(train: Sequence[Trial], val: Sequence[Trial], out: Path, *, epochs: int,
-                   seed: int, window: int, names: tuple[str, str] = ("train", "val"),
-                   start: Trained | None = None, lr: float | None = None) -> Trained:
-    """Train the FiLM LSTM (the served recipe) on trials, export it, load its runtime.
-
-    ``start``: fine-tune that backbone jointly with FiLM (``init_from="scratch"`` from its
-    LSTM, its normalisation kept) instead of training from random weights.
-    """
+                   seed: int, window: int, names: tuple[str, str] = ("train", "val")
+                   ) -> Trained:
+    """Train the FiLM LSTM (the served recipe) on trials, export it, load its runtime."""
     import hashlib
 
     from training.data import Normalisation, Splits, prepare, raw_arrays, select_features
@@ -152,11 +135,8 @@ def train_backbone(train: Sequence[Trial], val: Sequence[Trial], out: Path, *, e
     from training.film_train import film_recipe, pretrain_film, val_mse
 
     features = select_features()
-    if start is not None:
-        norm = start.norm
-    else:
-        arrays = [raw_arrays(t, features) for t in train]
-        norm = Normalisation.fit([a[0] for a in arrays], [a[1] for a in arrays])
+    arrays = [raw_arrays(t, features) for t in train]
+    norm = Normalisation.fit([a[0] for a in arrays], [a[1] for a in arrays])
     digest = hashlib.sha256("|".join(str(t.meta.get("trial_id", i))
                                      for i, t in enumerate(train)).encode()).hexdigest()
     splits = Splits(
@@ -167,18 +147,12 @@ def train_backbone(train: Sequence[Trial], val: Sequence[Trial], out: Path, *, e
     # A fixed epoch count (early stopping may end it sooner), never a wall-clock budget:
     # under a busy machine a 3-minute budget gave 9 epochs and 11.46 ADC, alone 13 and 9.04.
     settings: dict[str, Any] = {"max_epochs": epochs, "seed": seed, "threads": 2}
-    if start is not None:
-        settings["init_from"] = "scratch"
-    if lr is not None:
-        settings["lr"] = lr
     began = time.perf_counter()
-    model, history = pretrain_film(splits, film_recipe(**settings),
-                                   backbone=None if start is None else start.model.backbone)
+    model, history = pretrain_film(splits, film_recipe(**settings))
     seconds = time.perf_counter() - began
     export_artifacts(model, splits.norm, out, window=window, feature_names=list(features),
                      source={"arch": "lstm_film", "data_digest": digest})
     val_rmse = float(np.sqrt(val_mse(model, splits.val)) * norm.y_std)
     info = {"epochs": len(history), "train_seconds": round(seconds, 1),
-            "train_trials": len(train), "val_trials": len(val), "val_rmse": round(val_rmse, 3),
-            "fine_tuned": start is not None}
-    return Trained(Runtime(out), info, model, norm)
+            "train_trials": len(train), "val_trials": len(val), "val_rmse": round(val_rmse, 3)}
+    return Trained(Runtime(out), info)

@@ -24,7 +24,6 @@
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -184,8 +183,3 @@ def run(cfg: CalibrateConfig, say: Say = print) -> Calibration:
     write_report(result, test)
     return result
 
-
-def load_report(path: Path) -> dict[str, Any]:
-    """Read a calibration's report.json (the dashboard and the tests use this)."""
-    doc: dict[str, Any] = json.loads(Path(path).read_text())
-    return doc

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from robotio.csv_mapping import CsvMapping, FileSpec, Source
+from robotio.csv_spec import CsvMapping, FileSpec, Source
 from robotio.errors import (
     MissingColumnError,
     RobotIOError,

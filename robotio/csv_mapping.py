@@ -20,10 +20,10 @@ import hashlib
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from robotio.csv_spec import CsvMapping, FileSpec, Source, TimeSpec
 from robotio.errors import MappingError
 from signals.schema import (
     CHANNEL_RE,
@@ -45,63 +45,9 @@ _NO_GROUP = tuple(k for k in SOURCE_KEYS if k != "group")
 ALLOWED = {"channel": SOURCE_KEYS, "label": _NO_GROUP, "gt": _NO_GROUP}
 REQUIRED = {"channel": ("name", "column", "unit"), "label": ("name", "unit"),
             "gt": ("name", "column")}
-
-
-@dataclass(frozen=True)
-class Source:
-    """One output column: the CSV column it is read from and its linear conversion."""
-
-    name: str  # the trial column (``gt_`` included for ground truth)
-    column: str | None  # None: a label declared but not recorded
-    key: str  # the mapping entry, for messages (``channel 3``)
-    scale: float = 1.0
-    offset: float = 0.0
-
-
-@dataclass(frozen=True)
-class TimeSpec:
-    """Where the time stamps come from: a column (seconds = raw * scale + offset) or a rate."""
-
-    column: str | None
-    scale: float = 1.0
-    offset: float = 0.0
-    rate_hz: float | None = None  # logs without stamps: row k at k / rate_hz
-
-
-@dataclass(frozen=True)
-class FileSpec:
-    """How the CSV files are laid out."""
-
-    time: TimeSpec
-    delimiter: str = ","
-    comment: str | None = None
-    decimal: str = "."
-    skip_rows: int = 0
-
-
-@dataclass(frozen=True)
-class CsvMapping:
-    """A parsed mapping file: the schema, the file layout, and every column's source."""
-
-    path: Path
-    schema: SignalSchema
-    file: FileSpec
-    channels: tuple[Source, ...]
-    label: Source | None  # None when the logs carry no label column
-    gt: tuple[Source, ...] = ()
-    context: dict[str, str] = field(default_factory=dict)
-    sha256: str = ""
-
-    @property
-    def sources(self) -> tuple[Source, ...]:
-        """Return every column to read: the inputs, the label (if recorded), the gt columns."""
-        label = (self.label,) if self.label is not None and self.label.column else ()
-        return (*self.channels, *label, *self.gt)
-
-    def to_meta(self) -> dict[str, Any]:
-        """Return where each trial column came from, for a trial's metadata."""
-        return {s.name: {"column": s.column, "scale": s.scale, "offset": s.offset}
-                for s in self.sources}
+# The parsed form lives in robotio/csv_spec.py; re-exported for the importers and tests.
+__all__ = ["ALLOWED", "REQUIRED", "CsvMapping", "FileSpec", "Source", "TimeSpec",
+           "read_mapping"]
 
 
 class _Reader:
